@@ -1,0 +1,8 @@
+//! The convey planner: Bayesian goal inference under a chosen convention, the
+//! revealing and assistive action of eq. (opt), blending (Algorithm 1), and the
+//! `solve` audit contract.
+
+pub mod assistance;
+pub mod json_input;
+pub mod reveal;
+pub mod scenario;

@@ -1,0 +1,430 @@
+//! The revealing + assistive action of eq. (opt):
+//!
+//! `a_R = argmax_a π(a|θ*) / Σ_θ π(a|θ)  s.t.  V_θ*(s) − Q_θ*(s, a) ≤ ε,  a ∈ 𝒜`.
+//!
+//! On a listed action set the problem is solved exactly by enumeration. On the speed
+//! ball the feasible set is convex (the speed ball intersected with a sub-level set of
+//! θ*'s convex cost-to-go: a ball around the goal for a reach) but the objective is not
+//! concave, so a trust-region sequential convex programme is run from several starts:
+//! each step minimises the linearised objective over the feasible set intersected with
+//! a trust region — a second-order-cone programme solved by clarabel — and the best
+//! feasible action found is returned. The purely assistive action is always one of the
+//! starts, so the result is never worse than plain assistance.
+//!
+//! Two objectives are offered ([`Weighting`]): the paper's, which drops the prior, and
+//! the posterior-weighted one, which maximises `b^{t+1}(θ*)` itself. The paper's keeps
+//! exaggerating at any confidence (it scores how much an input *would* say about θ*);
+//! the posterior-weighted one saturates once the robot is confident and then reveals
+//! little, trading teaching for directness.
+
+mod cone_program;
+mod objective;
+
+pub use cone_program::{ConeProgram, SubProblem, SubSolution, TaskRegion};
+pub use objective::Objective;
+
+use convey_common::convention::log_normalizers_into;
+use convey_common::task::CostShape;
+use convey_common::{ActionSet, Belief, Convention, Situation, Vector};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Weighting {
+    /// The paper's eq. (opt): `π(a|θ*) / Σ_θ π(a|θ)`.
+    #[default]
+    Uniform,
+    /// `b(θ*)π(a|θ*) / Σ_θ b(θ)π(a|θ) = b^{t+1}(θ*)`.
+    Posterior,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimizerSettings {
+    /// Trust-region iterations per start.
+    pub max_iterations: usize,
+    /// Extra starts at the feasible set's extreme points along ±each axis.
+    pub axis_starts: bool,
+}
+
+impl OptimizerSettings {
+    /// Thorough: every start (audit, tests, study).
+    pub const THOROUGH: OptimizerSettings = OptimizerSettings {
+        max_iterations: 60,
+        axis_starts: true,
+    };
+    /// Per-tick in the service: assistive start, warm start, steepest extreme point.
+    pub const REAL_TIME: OptimizerSettings = OptimizerSettings {
+        max_iterations: 12,
+        axis_starts: false,
+    };
+}
+
+impl Default for OptimizerSettings {
+    fn default() -> Self {
+        Self::THOROUGH
+    }
+}
+
+pub struct RevealRequest<'a> {
+    pub convention: &'a dyn Convention,
+    pub situation: Situation<'a>,
+    pub actions: &'a ActionSet,
+    /// Index of θ*.
+    pub target: usize,
+    /// Bound on `V − Q` for this step (metres).
+    pub epsilon: f64,
+    pub weighting: Weighting,
+    /// Needed for [`Weighting::Posterior`]; ignored otherwise.
+    pub belief: Option<&'a Belief>,
+    /// The previous tick's action, if any.
+    pub warm_start: Option<Vector>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Revealed {
+    pub action: Vector,
+    /// The paper's objective `π(a|θ*) / Σ_θ π(a|θ)` at `action`.
+    pub objective: f64,
+    /// The optimised objective (equal to `objective` for [`Weighting::Uniform`]).
+    pub weighted_objective: f64,
+    /// `ε − (V − Q)`, never negative.
+    pub slack: f64,
+    /// `V_θ*(s)` (metres).
+    pub value: f64,
+    /// The purely assistive action toward θ*.
+    pub assistive_action: Vector,
+    /// Convex sub-problems solved for this action.
+    pub subproblems: u32,
+}
+
+pub struct RevealingOptimizer {
+    settings: OptimizerSettings,
+    program: ConeProgram,
+    log_normalizers: Vec<f64>,
+    log_weights: Vec<f64>,
+    uniform_weights: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+const MAX_STARTS: usize = 2 + 2 * convey_common::MAX_DIM + 1;
+
+impl RevealingOptimizer {
+    pub fn new(settings: OptimizerSettings) -> Self {
+        RevealingOptimizer {
+            settings,
+            program: ConeProgram::new(),
+            log_normalizers: Vec::new(),
+            log_weights: Vec::new(),
+            uniform_weights: Vec::new(),
+            scratch: Vec::new(),
+        }
+    }
+
+    pub fn settings(&self) -> OptimizerSettings {
+        self.settings
+    }
+
+    /// Sub-problems solved so far and how many needed a fresh clarabel solver.
+    pub fn solver_counters(&self) -> (u64, u64) {
+        (self.program.solves, self.program.rebuilds)
+    }
+
+    pub fn solve(&mut self, request: &RevealRequest) -> Revealed {
+        let tasks = request.situation.tasks.len();
+        // Sizes only change when the task set does; steady state does not allocate.
+        self.log_normalizers.resize(tasks, 0.0);
+        self.uniform_weights.resize(tasks, 0.0);
+        self.scratch.resize(tasks, 0.0);
+        self.log_weights.clear();
+        match (request.weighting, request.belief) {
+            (Weighting::Posterior, Some(b)) if b.len() == tasks => {
+                self.log_weights.extend_from_slice(b.log_probabilities())
+            }
+            _ => self.log_weights.resize(tasks, 0.0),
+        }
+        log_normalizers_into(
+            request.convention,
+            &request.situation,
+            request.actions,
+            &mut self.log_normalizers,
+        );
+        match request.actions {
+            ActionSet::Discrete(list) => self.solve_discrete(request, list),
+            ActionSet::Ball { v_max } => self.solve_ball(request, *v_max),
+        }
+    }
+
+    /// The paper's objective and the optimised (possibly posterior-weighted) one at `a`.
+    fn objectives(&self, request: &RevealRequest, a: &Vector) -> (f64, f64) {
+        let ratio = |weights: &[f64]| {
+            let objective = Objective {
+                convention: request.convention,
+                situation: &request.situation,
+                log_normalizers: &self.log_normalizers,
+                log_weights: weights,
+                target: request.target,
+            };
+            (-objective.cost(a)).exp()
+        };
+        (ratio(&self.uniform_weights), ratio(&self.log_weights))
+    }
+
+    fn solve_discrete(&mut self, request: &RevealRequest, list: &[Vector]) -> Revealed {
+        let s = &request.situation;
+        let task = &s.tasks[request.target];
+        let tv = request.actions.task_value(task, &s.state, s.dt);
+        let mut best: Option<(f64, Vector, f64)> = None;
+        for a in list {
+            let gap = tv.value - task.q_value(&s.state, a, s.dt);
+            if gap > request.epsilon {
+                continue;
+            }
+            let (_, weighted) = self.objectives(request, a);
+            if best.is_none_or(|(w, _, _)| weighted > w) {
+                best = Some((weighted, *a, request.epsilon - gap));
+            }
+        }
+        let (weighted, action, slack) = best.unwrap_or((0.0, tv.assistive_action, request.epsilon));
+        let (objective, _) = self.objectives(request, &action);
+        Revealed {
+            action,
+            objective,
+            weighted_objective: weighted,
+            slack: slack.max(0.0),
+            value: tv.value,
+            assistive_action: tv.assistive_action,
+            subproblems: 0,
+        }
+    }
+
+    fn solve_ball(&mut self, request: &RevealRequest, v_max: f64) -> Revealed {
+        let s = &request.situation;
+        let task = &s.tasks[request.target];
+        let tv = request.actions.task_value(task, &s.state, s.dt);
+        let feasibility = Feasibility {
+            request,
+            v_max,
+            value: tv.value,
+            assistive: tv.assistive_action,
+        };
+        let solves_before = self.program.solves;
+        let mut best = tv.assistive_action;
+        if request.epsilon > 0.0 {
+            let region = task_region(request, v_max, tv.value);
+            let mut starts = [Vector::zeros(s.state.dim()); MAX_STARTS];
+            let mut count = 0;
+            let mut add_start = |a: Vector, starts: &mut [Vector; MAX_STARTS]| {
+                if count < MAX_STARTS
+                    && starts[..count]
+                        .iter()
+                        .all(|b| b.distance(&a) > 1e-9 * v_max)
+                {
+                    starts[count] = a;
+                    count += 1;
+                }
+            };
+            add_start(tv.assistive_action, &mut starts);
+            if let Some(w) = request
+                .warm_start
+                .filter(|w| w.is_finite() && w.dim() == s.state.dim())
+            {
+                add_start(feasibility.repair(w), &mut starts);
+            }
+            // The extreme point along steepest ascent of the objective from the
+            // assistive action, and optionally along ±every axis.
+            let (_, g) = self.cost_and_gradient(request, &tv.assistive_action);
+            if let Some(a) = g
+                .normalized()
+                .and_then(|dir| self.extreme_point(&region, v_max, dir))
+            {
+                add_start(feasibility.repair(a), &mut starts);
+            }
+            if self.settings.axis_starts {
+                for axis in 0..s.state.dim() {
+                    for sign in [1.0, -1.0] {
+                        let dir = Vector::unit(s.state.dim(), axis) * sign;
+                        if let Some(a) = self.extreme_point(&region, v_max, dir) {
+                            add_start(feasibility.repair(a), &mut starts);
+                        }
+                    }
+                }
+            }
+            let mut best_cost = self.cost(request, &best);
+            for start in &starts[..count] {
+                let (a, cost) = self.descend(request, &region, v_max, &feasibility, *start);
+                if cost < best_cost {
+                    best_cost = cost;
+                    best = a;
+                }
+            }
+        }
+        let (objective, weighted) = self.objectives(request, &best);
+        Revealed {
+            action: best,
+            objective,
+            weighted_objective: weighted,
+            slack: feasibility.slack(&best).max(0.0),
+            value: tv.value,
+            assistive_action: tv.assistive_action,
+            subproblems: (self.program.solves - solves_before) as u32,
+        }
+    }
+
+    fn cost(&mut self, request: &RevealRequest, a: &Vector) -> f64 {
+        self.cost_and_gradient(request, a).0
+    }
+
+    fn cost_and_gradient(&mut self, request: &RevealRequest, a: &Vector) -> (f64, Vector) {
+        let objective = Objective {
+            convention: request.convention,
+            situation: &request.situation,
+            log_normalizers: &self.log_normalizers,
+            log_weights: &self.log_weights,
+            target: request.target,
+        };
+        objective.cost_and_gradient(a, &mut self.scratch)
+    }
+
+    /// The feasible action furthest along `direction`.
+    fn extreme_point(
+        &mut self,
+        region: &TaskRegion,
+        v_max: f64,
+        direction: Vector,
+    ) -> Option<Vector> {
+        match self.program.solve(&SubProblem {
+            cost: -direction,
+            v_max,
+            region: *region,
+            trust_region: None,
+        }) {
+            SubSolution::Solved(a) => Some(a),
+            SubSolution::Failed(_) => None,
+        }
+    }
+
+    /// Trust-region sequential convex programming from a feasible start.
+    fn descend(
+        &mut self,
+        request: &RevealRequest,
+        region: &TaskRegion,
+        v_max: f64,
+        feasibility: &Feasibility,
+        start: Vector,
+    ) -> (Vector, f64) {
+        let mut a = start;
+        let (mut cost, mut gradient) = self.cost_and_gradient(request, &a);
+        let mut radius = 0.5 * v_max;
+        for _ in 0..self.settings.max_iterations {
+            if radius < 1e-9 * v_max || gradient.norm() == 0.0 || !cost.is_finite() {
+                break;
+            }
+            let step = match self.program.solve(&SubProblem {
+                cost: gradient,
+                v_max,
+                region: *region,
+                trust_region: Some((a, radius)),
+            }) {
+                SubSolution::Solved(z) => feasibility.repair(z),
+                SubSolution::Failed(_) => {
+                    radius *= 0.25;
+                    continue;
+                }
+            };
+            let predicted = gradient.dot(&(a - step));
+            if predicted <= 1e-13 * (1.0 + cost.abs()) {
+                break;
+            }
+            let (new_cost, new_gradient) = self.cost_and_gradient(request, &step);
+            let ratio = (cost - new_cost) / predicted;
+            if new_cost < cost {
+                let full_step = a.distance(&step) >= 0.9 * radius;
+                a = step;
+                cost = new_cost;
+                gradient = new_gradient;
+                if ratio > 0.75 && full_step {
+                    radius = (2.0 * radius).min(2.0 * v_max);
+                } else if ratio < 0.25 {
+                    radius *= 0.5;
+                }
+            } else {
+                radius *= 0.25;
+            }
+        }
+        (a, cost)
+    }
+}
+
+/// The feasible set's exact test and a repair for solver output that is a hair outside.
+struct Feasibility<'a> {
+    request: &'a RevealRequest<'a>,
+    v_max: f64,
+    value: f64,
+    assistive: Vector,
+}
+
+impl Feasibility<'_> {
+    fn slack(&self, a: &Vector) -> f64 {
+        let s = &self.request.situation;
+        let q = s.tasks[self.request.target].q_value(&s.state, a, s.dt);
+        self.request.epsilon - (self.value - q)
+    }
+
+    fn feasible(&self, a: &Vector) -> bool {
+        a.norm() <= self.v_max && self.slack(a) >= 0.0
+    }
+
+    /// Returns `a` if feasible, else the feasible point nearest to it on the segment
+    /// from the (always feasible) assistive action. The set is convex.
+    fn repair(&self, a: Vector) -> Vector {
+        if self.feasible(&a) {
+            return a;
+        }
+        let (mut inside, mut outside) = (0.0, 1.0);
+        for _ in 0..60 {
+            let mid = 0.5 * (inside + outside);
+            if self.feasible(&(self.assistive + (a - self.assistive) * mid)) {
+                inside = mid;
+            } else {
+                outside = mid;
+            }
+        }
+        self.assistive + (a - self.assistive) * inside
+    }
+}
+
+/// θ*'s region `{a : V − Q(a) ≤ ε}` in action space, or `Inactive` where it cannot bind.
+fn task_region(request: &RevealRequest, v_max: f64, value: f64) -> TaskRegion {
+    let s = &request.situation;
+    let state = s.state;
+    let shape = s.tasks[request.target].cost_shape(&state);
+    let level = shape.cost(&state) - value + request.epsilon;
+    let to_action = 1.0 / s.dt;
+    match shape {
+        CostShape::Euclidean { target, offset } => {
+            let centre = (target - state) * to_action;
+            let radius = (level - offset) * to_action;
+            if centre.norm() + v_max <= radius {
+                TaskRegion::Inactive
+            } else {
+                TaskRegion::Ball { centre, radius }
+            }
+        }
+        CostShape::Rail { end, axis } => {
+            let centre = (end - state) * to_action;
+            let radius = level * to_action;
+            let along = centre.dot(&axis);
+            let at_zero = (centre - axis * along).norm() + along.abs();
+            if at_zero + std::f64::consts::SQRT_2 * v_max <= radius {
+                TaskRegion::Inactive
+            } else {
+                TaskRegion::Rail {
+                    centre,
+                    axis,
+                    radius,
+                }
+            }
+        }
+    }
+}

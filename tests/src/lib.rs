@@ -1,0 +1,1 @@
+//! Cross-process and multi-host tests of convey live in `tests/`.
