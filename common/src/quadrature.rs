@@ -165,6 +165,9 @@ fn sphere_fraction_inside(dim: usize, rho: f64, dist: f64, r: f64) -> f64 {
 pub fn log_ball_integral_exp_neg_distance(s: &Vector, r: f64, g: &Vector, beta: f64) -> f64 {
     let dim = s.dim();
     let dist = s.distance(g);
+    if dim == 3 {
+        return log_ball_integral_exp_neg_distance_3d(dist, r, beta);
+    }
     let area = unit_sphere_area(dim);
     let radial = |rho: f64| -> f64 {
         let frac = sphere_fraction_inside(dim, rho, dist, r);
@@ -179,6 +182,52 @@ pub fn log_ball_integral_exp_neg_distance(s: &Vector, r: f64, g: &Vector, beta: 
         add_interval(&mut acc, r - dist, r + dist, radial);
     } else {
         add_interval(&mut acc, dist - r, dist + r, radial);
+    }
+    acc.value()
+}
+
+/// The 3-D case in closed-form shape: the area of the sphere of radius ρ around `g`
+/// inside the ball is `4πρ²` while the sphere is wholly inside, and
+/// `(π/D)·ρ·(r² − (ρ − D)²)` while it cuts the boundary. Both integrands are a
+/// polynomial times `e^{−βρ}`, so a plain Gauss rule is accurate and needs one `exp`
+/// per node.
+fn log_ball_integral_exp_neg_distance_3d(dist: f64, r: f64, beta: f64) -> f64 {
+    fn piece(lo: f64, hi: f64, beta: f64, mut poly: impl FnMut(f64) -> f64) -> f64 {
+        if hi <= lo {
+            return f64::NEG_INFINITY;
+        }
+        let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+        let mut sum = 0.0;
+        let mut add = |t: f64, w: f64| {
+            let rho = mid + half * t;
+            sum += w * poly(rho) * (-beta * (rho - lo)).exp();
+        };
+        if beta * (hi - lo) <= 8.0 {
+            let rule = gauss_legendre_16();
+            rule.nodes
+                .iter()
+                .zip(&rule.weights)
+                .for_each(|(t, w)| add(*t, *w));
+        } else {
+            let rule = gauss_legendre_48();
+            rule.nodes
+                .iter()
+                .zip(&rule.weights)
+                .for_each(|(t, w)| add(*t, *w));
+        }
+        if sum > 0.0 {
+            -beta * lo + (half * sum).ln()
+        } else {
+            f64::NEG_INFINITY
+        }
+    }
+    let mut acc = LogSumExp::default();
+    if dist < r {
+        acc.add(piece(0.0, r - dist, beta, |rho| 4.0 * PI * rho * rho), 1.0);
+    }
+    if dist > 0.0 {
+        let cut = |rho: f64| (PI / dist) * rho * (r * r - (rho - dist).powi(2)).max(0.0);
+        acc.add(piece((dist - r).abs(), dist + r, beta, cut), 1.0);
     }
     acc.value()
 }

@@ -40,14 +40,14 @@ impl Vector {
         })
     }
 
-    pub fn new2(x: f64, y: f64) -> Self {
+    pub const fn new2(x: f64, y: f64) -> Self {
         Vector {
             coords: [x, y, 0.0],
             dim: 2,
         }
     }
 
-    pub fn new3(x: f64, y: f64, z: f64) -> Self {
+    pub const fn new3(x: f64, y: f64, z: f64) -> Self {
         Vector {
             coords: [x, y, z],
             dim: 3,

@@ -188,6 +188,11 @@ impl SharedAutonomy {
         self.convention.as_ref()
     }
 
+    /// Convex sub-problems solved so far, and how many needed a fresh clarabel solver.
+    pub fn solver_counters(&self) -> (u64, u64) {
+        self.optimizer.solver_counters()
+    }
+
     pub fn refused_updates(&self) -> u64 {
         self.refused_updates
     }
@@ -259,11 +264,14 @@ impl SharedAutonomy {
         // An idle joystick says nothing about the task.
         let observed = human.norm() > 0.0;
         let mut belief_updated = false;
+        let memoryless = !self.convention.uses_history();
         if observed {
             belief_updated = self.observe(state, human, dt, &actions);
             self.remember(Observation { state, human, dt });
             self.history.push(human);
         }
+        // Memoryless conventions' normalisers depend only on the state: reuse them.
+        let reuse_normalizers = observed && memoryless;
 
         let target = self.belief.most_likely();
         let confidence = self.belief.probability(target);
@@ -287,6 +295,7 @@ impl SharedAutonomy {
             weighting: self.config.weighting,
             belief: Some(&self.belief),
             warm_start: self.last_robot_action,
+            log_normalizers: reuse_normalizers.then_some(&self.log_normalizers[..]),
         });
         self.last_robot_action = Some(revealed.action);
         let (blended, beta) = match self.config.condition {

@@ -3,6 +3,7 @@
 //! `solve` audit contract.
 
 pub mod assistance;
+pub mod fixtures;
 pub mod json_input;
 pub mod reveal;
 pub mod scenario;

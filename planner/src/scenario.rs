@@ -118,6 +118,7 @@ impl Scenario {
             weighting: self.weighting,
             belief: Some(&belief),
             warm_start: None,
+            log_normalizers: None,
         });
         Ok(Solution {
             belief: belief.probabilities().collect(),

@@ -82,6 +82,7 @@ impl Case {
             weighting,
             belief,
             warm_start: None,
+            log_normalizers: None,
         });
         let mut log_z = vec![0.0; self.tasks.len()];
         log_normalizers_into(convention.as_ref(), &situation, &actions, &mut log_z);
@@ -97,13 +98,24 @@ impl Case {
             let sum: f64 = terms.iter().map(|t| (t - max).exp()).sum();
             (terms[target] - max - sum.ln()).exp()
         };
-        let goal = self.tasks[target].final_point();
-        let distance = self.state.distance(&goal);
-        let value = distance.min(self.dt * self.v_max);
+        // Reach tasks: V and Q from their definitions, independently of the code under
+        // test. Axis skills: the task's own Q and V (checked against a dense search in
+        // convey-common's task tests).
+        let task = &self.tasks[target];
+        let value = match task.kind {
+            convey_common::TaskKind::Reach { goal } => {
+                self.state.distance(&goal).min(self.dt * self.v_max)
+            }
+            _ => actions.task_value(task, &self.state, self.dt).value,
+        };
+        let q = |a: &Vector| match task.kind {
+            convey_common::TaskKind::Reach { goal } => {
+                self.state.distance(&goal) - (self.state + *a * self.dt).distance(&goal)
+            }
+            _ => task.q_value(&self.state, a, self.dt),
+        };
         let feasible = |a: &Vector| {
-            a.norm() <= self.v_max * (1.0 + 1e-12)
-                && value - (distance - (self.state + *a * self.dt).distance(&goal))
-                    <= self.epsilon + 1e-12
+            a.norm() <= self.v_max * (1.0 + 1e-12) && value - q(a) <= self.epsilon + 1e-12
         };
         let brute = brute_force(self.state.dim(), self.v_max, &objective, &feasible);
         let optimised_value = objective(&revealed.action);
@@ -307,5 +319,54 @@ proptest! {
         let c = Case { epsilon: 1e6, ..c };
         let (revealed, brute) = c.run(Weighting::Uniform, None);
         prop_assert!(revealed.objective >= brute.best - 2e-3, "{} < {}", revealed.objective, brute.best);
+    }
+}
+
+fn drawer_case() -> impl Strategy<Value = Case> {
+    (
+        -0.4f64..0.1,
+        -0.06f64..0.06,
+        0usize..3,
+        prop_oneof![Just(0.1), Just(0.01)],
+        0.0f64..1.5,
+        0.05f64..0.3,
+    )
+        .prop_map(|(x, y, kind, dt, eps_fraction, v_max)| {
+            let drawer = Task {
+                name: "drawer".into(),
+                kind: convey_common::TaskKind::Axis {
+                    handle: Vector::new2(0.0, 0.0),
+                    axis: Vector::new2(-1.0, 0.0),
+                    stroke: 0.3,
+                    capture_radius: 0.03,
+                },
+            };
+            let tasks = vec![drawer, Task::reach("soup_can", Vector::new2(-0.2, 0.4))];
+            let spec = match kind {
+                0 => ConventionSpec::Boltzmann { beta: 60.0 },
+                1 => ConventionSpec::Cosine { beta: 5.0 },
+                _ => ConventionSpec::Directional {
+                    beta: 3.0,
+                    directions: vec![Vector::new2(0.0, -1.0), Vector::new2(0.0, 1.0)],
+                },
+            };
+            Case {
+                state: Vector::new2(x, y),
+                tasks,
+                spec,
+                v_max,
+                dt,
+                epsilon: eps_fraction * v_max * dt,
+            }
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+
+    /// Axis skills (approach and pull phases) as θ*: feasible and near the brute force.
+    #[test]
+    fn matches_brute_force_for_axis_skills(c in drawer_case()) {
+        check(&c)?;
     }
 }

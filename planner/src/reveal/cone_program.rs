@@ -127,6 +127,9 @@ fn settings() -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
+        // Iterative refinement costs a third of the solve time on these tiny
+        // problems; the result is made exactly feasible by the caller anyway.
+        .iterative_refinement_enable(false)
         .max_iter(60)
         .build()
         .unwrap_or_default()

@@ -41,22 +41,30 @@ pub enum Weighting {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OptimizerSettings {
-    /// Trust-region iterations per start.
+    /// Trust-region iterations (convex sub-problems) per descent.
     pub max_iterations: usize,
-    /// Extra starts at the feasible set's extreme points along ±each axis.
-    pub axis_starts: bool,
+    /// Extra starts at the feasible set's extreme points along ±each axis and along
+    /// the objective's steepest ascent from the assistive action.
+    pub extreme_starts: bool,
+    /// Descend from every start (else only from the best one).
+    pub descend_from_every_start: bool,
 }
 
 impl OptimizerSettings {
-    /// Thorough: every start (audit, tests, study).
+    /// Thorough: many starts, run to convergence (audit, tests, study).
     pub const THOROUGH: OptimizerSettings = OptimizerSettings {
         max_iterations: 60,
-        axis_starts: true,
+        extreme_starts: true,
+        descend_from_every_start: true,
     };
-    /// Per-tick in the service: assistive start, warm start, steepest extreme point.
+    /// The service's real-time iteration: each tick continues from the previous tick's
+    /// action (or the assistive one, whichever is better now) with two trust-region
+    /// steps, so the optimisation converges across ticks while the state moves slowly,
+    /// at a bounded cost per tick.
     pub const REAL_TIME: OptimizerSettings = OptimizerSettings {
-        max_iterations: 12,
-        axis_starts: false,
+        max_iterations: 2,
+        extreme_starts: false,
+        descend_from_every_start: false,
     };
 }
 
@@ -79,6 +87,9 @@ pub struct RevealRequest<'a> {
     pub belief: Option<&'a Belief>,
     /// The previous tick's action, if any.
     pub warm_start: Option<Vector>,
+    /// Log-normalisers of the convention over `actions` in this situation, when the
+    /// caller already has them (one per task).
+    pub log_normalizers: Option<&'a [f64]>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -105,7 +116,15 @@ pub struct RevealingOptimizer {
     log_weights: Vec<f64>,
     uniform_weights: Vec<f64>,
     scratch: Vec<f64>,
+    /// Trust-region radius (fraction of v_max) the last descent ended with; the next
+    /// warm-started descent begins there instead of re-learning it every tick.
+    carried_radius: Option<f64>,
+    /// θ* of the previous request: a change makes the warm start meaningless.
+    last_target: Option<usize>,
 }
+
+/// Trust-region steps of a cold real-time tick.
+const COLD_ITERATIONS: usize = 6;
 
 const MAX_STARTS: usize = 2 + 2 * convey_common::MAX_DIM + 1;
 
@@ -118,6 +137,8 @@ impl RevealingOptimizer {
             log_weights: Vec::new(),
             uniform_weights: Vec::new(),
             scratch: Vec::new(),
+            carried_radius: None,
+            last_target: None,
         }
     }
 
@@ -143,12 +164,15 @@ impl RevealingOptimizer {
             }
             _ => self.log_weights.resize(tasks, 0.0),
         }
-        log_normalizers_into(
-            request.convention,
-            &request.situation,
-            request.actions,
-            &mut self.log_normalizers,
-        );
+        match request.log_normalizers {
+            Some(given) if given.len() == tasks => self.log_normalizers.copy_from_slice(given),
+            _ => log_normalizers_into(
+                request.convention,
+                &request.situation,
+                request.actions,
+                &mut self.log_normalizers,
+            ),
+        }
         match request.actions {
             ActionSet::Discrete(list) => self.solve_discrete(request, list),
             ActionSet::Ball { v_max } => self.solve_ball(request, *v_max),
@@ -210,6 +234,19 @@ impl RevealingOptimizer {
         };
         let solves_before = self.program.solves;
         let mut best = tv.assistive_action;
+        // A real-time tick with no usable warm start (first tick, θ* changed) is cold:
+        // it searches like a thorough solve, once, and the following ticks track.
+        let cold = request.warm_start.is_none() || self.last_target != Some(request.target);
+        self.last_target = Some(request.target);
+        if cold {
+            self.carried_radius = None;
+        }
+        let extreme_starts = self.settings.extreme_starts || cold;
+        let iterations = if cold {
+            self.settings.max_iterations.max(COLD_ITERATIONS)
+        } else {
+            self.settings.max_iterations
+        };
         if request.epsilon > 0.0 {
             let region = task_region(request, v_max, tv.value);
             let mut starts = [Vector::zeros(s.state.dim()); MAX_STARTS];
@@ -231,16 +268,16 @@ impl RevealingOptimizer {
             {
                 add_start(feasibility.repair(w), &mut starts);
             }
-            // The extreme point along steepest ascent of the objective from the
-            // assistive action, and optionally along ±every axis.
-            let (_, g) = self.cost_and_gradient(request, &tv.assistive_action);
-            if let Some(a) = g
-                .normalized()
-                .and_then(|dir| self.extreme_point(&region, v_max, dir))
-            {
-                add_start(feasibility.repair(a), &mut starts);
-            }
-            if self.settings.axis_starts {
+            if extreme_starts {
+                // The extreme point along steepest ascent of the objective from the
+                // assistive action, and along ±every axis.
+                let (_, g) = self.cost_and_gradient(request, &tv.assistive_action);
+                if let Some(a) = g
+                    .normalized()
+                    .and_then(|dir| self.extreme_point(&region, v_max, dir))
+                {
+                    add_start(feasibility.repair(a), &mut starts);
+                }
                 for axis in 0..s.state.dim() {
                     for sign in [1.0, -1.0] {
                         let dir = Vector::unit(s.state.dim(), axis) * sign;
@@ -251,10 +288,26 @@ impl RevealingOptimizer {
                 }
             }
             let mut best_cost = self.cost(request, &best);
-            for start in &starts[..count] {
-                let (a, cost) = self.descend(request, &region, v_max, &feasibility, *start);
+            if self.settings.descend_from_every_start {
+                for start in &starts[..count] {
+                    let (a, cost) =
+                        self.descend(request, &region, v_max, &feasibility, *start, iterations);
+                    if cost < best_cost {
+                        best_cost = cost;
+                        best = a;
+                    }
+                }
+            } else {
+                for start in &starts[1..count] {
+                    let cost = self.cost(request, start);
+                    if cost < best_cost {
+                        best_cost = cost;
+                        best = *start;
+                    }
+                }
+                let (a, cost) =
+                    self.descend(request, &region, v_max, &feasibility, best, iterations);
                 if cost < best_cost {
-                    best_cost = cost;
                     best = a;
                 }
             }
@@ -286,7 +339,9 @@ impl RevealingOptimizer {
         objective.cost_and_gradient(a, &mut self.scratch)
     }
 
-    /// The feasible action furthest along `direction`.
+    /// The feasible action furthest along `direction`. The trust region (radius
+    /// 2·v_max around 0) cannot bind; it keeps the problem structure of the descent
+    /// steps so that one clarabel solver serves both.
     fn extreme_point(
         &mut self,
         region: &TaskRegion,
@@ -297,7 +352,7 @@ impl RevealingOptimizer {
             cost: -direction,
             v_max,
             region: *region,
-            trust_region: None,
+            trust_region: Some((Vector::zeros(direction.dim()), 2.0 * v_max)),
         }) {
             SubSolution::Solved(a) => Some(a),
             SubSolution::Failed(_) => None,
@@ -312,11 +367,16 @@ impl RevealingOptimizer {
         v_max: f64,
         feasibility: &Feasibility,
         start: Vector,
+        iterations: usize,
     ) -> (Vector, f64) {
         let mut a = start;
         let (mut cost, mut gradient) = self.cost_and_gradient(request, &a);
-        let mut radius = 0.5 * v_max;
-        for _ in 0..self.settings.max_iterations {
+        let carry = !self.settings.descend_from_every_start && request.warm_start.is_some();
+        let mut radius = match self.carried_radius {
+            Some(fraction) if carry => (2.0 * fraction).clamp(1e-4, 0.5) * v_max,
+            _ => 0.5 * v_max,
+        };
+        for _ in 0..iterations {
             if radius < 1e-9 * v_max || gradient.norm() == 0.0 || !cost.is_finite() {
                 break;
             }
@@ -352,6 +412,7 @@ impl RevealingOptimizer {
                 radius *= 0.25;
             }
         }
+        self.carried_radius = Some(radius / v_max);
         (a, cost)
     }
 }
