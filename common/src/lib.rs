@@ -13,9 +13,14 @@ pub mod convention;
 pub mod epsilon;
 pub mod error;
 pub mod history;
+pub mod keys;
+#[cfg(feature = "node")]
+pub mod node;
 pub mod quadrature;
+pub mod status;
 pub mod task;
 pub mod vector;
+pub mod wire;
 
 pub use action_set::ActionSet;
 pub use belief::Belief;

@@ -1,1 +1,202 @@
-fn main() {}
+//! `convey-operator`: the operator station. Reads a gamepad, the keyboard, a script
+//! or a simulated operator, maps it to an end-effector velocity with a deadman, and
+//! publishes it at a fixed rate; shows the robot's belief and, in the Written
+//! condition, the plain-language hint.
+
+mod config;
+mod episodes;
+mod input;
+mod mapping;
+mod panel;
+mod station;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use config::OperatorConfig;
+use convey_common::Vector;
+use convey_common::node::{self, NodeArgs};
+use input::{InputSource, Reading, View};
+use station::Station;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+#[command(name = "convey-operator", version, about = "convey operator station")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Drive the robot from an input source.
+    Run {
+        #[command(flatten)]
+        node: NodeArgs,
+        /// `gamepad`, `keyboard`, `script:PATH` or `simulated`.
+        #[arg(long, default_value = "gamepad")]
+        input: String,
+        /// The simulated operator's goal (a task name of the running scene).
+        #[arg(long)]
+        goal: Option<String>,
+    },
+    /// Run one reach per task with the simulated operator, resetting between reaches,
+    /// and print a summary (the one-command demo runs this).
+    Episodes {
+        #[command(flatten)]
+        node: NodeArgs,
+        /// Give up on a reach after this many seconds.
+        #[arg(long, default_value_t = 30.0)]
+        timeout: f64,
+        /// Write the summary as JSON here as well.
+        #[arg(long)]
+        summary: Option<PathBuf>,
+    },
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run { node, input, goal } => run(node, &input, goal),
+        Command::Episodes {
+            node,
+            timeout,
+            summary,
+        } => episodes::run(node, timeout, summary),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            let _ = crossterm::terminal::disable_raw_mode();
+            eprintln!("convey-operator: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+pub fn load(node: &NodeArgs) -> Result<Option<OperatorConfig>> {
+    if node.show_default_config {
+        node::show_default_config::<OperatorConfig>()?;
+        return Ok(None);
+    }
+    let config: OperatorConfig = node::load_config(node.config.as_deref())?;
+    config.validate().context("invalid operator config")?;
+    Ok(Some(config))
+}
+
+/// SIGINT/SIGTERM set the returned flag.
+pub fn stop_flag() -> Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let set = flag.clone();
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            runtime.block_on(node::shutdown_signal());
+            set.store(true, Ordering::Relaxed);
+        })?;
+    Ok(flag)
+}
+
+/// Task goals from the planner's live configuration.
+pub fn task_goals(station: &Station) -> Result<Vec<(String, Vector)>> {
+    let text = station.query(&station.keys.planner_config(), None, Duration::from_secs(5))?;
+    let value: serde_json::Value = serde_json::from_str(&text).context("planner config reply")?;
+    let tasks: Vec<convey_common::Task> =
+        serde_json::from_value(value.get("tasks").cloned().unwrap_or_default())
+            .context("planner config tasks")?;
+    Ok(tasks
+        .into_iter()
+        .map(|t| (t.name.clone(), t.final_point()))
+        .collect())
+}
+
+fn run(node: NodeArgs, input: &str, goal: Option<String>) -> Result<std::process::ExitCode> {
+    node::init_logging();
+    let Some(config) = load(&node)? else {
+        return Ok(std::process::ExitCode::SUCCESS);
+    };
+    let mut station = Station::connect(&node)?;
+    let mut source: Box<dyn InputSource> = match input {
+        "gamepad" => Box::new(input::gamepad::Gamepad::open(
+            input::gamepad::parse_button(&config.gamepad.deadman_button)?,
+        )?),
+        "keyboard" => Box::new(input::keyboard::Keyboard::open()?),
+        "simulated" => {
+            let name = goal.context("--input simulated needs --goal TASK")?;
+            let goals = task_goals(&station)?;
+            let (_, position) = goals
+                .iter()
+                .find(|(n, _)| *n == name)
+                .with_context(|| format!("no task {name:?} in the planner's scene"))?;
+            Box::new(input::simulated::Simulated::new(
+                *position,
+                config.simulated.clone(),
+            ))
+        }
+        other => match other.strip_prefix("script:") {
+            Some(path) => Box::new(input::script::Script::load(std::path::Path::new(path))?),
+            None => anyhow::bail!(
+                "unknown --input {other:?} (gamepad, keyboard, script:PATH, simulated)"
+            ),
+        },
+    };
+    let stop = stop_flag()?;
+    let interactive = source.interactive();
+    let period = Duration::from_secs_f64(1.0 / config.rate_hz);
+    let started = Instant::now();
+    let mut next = Instant::now();
+    let mut last_panel = Instant::now() - Duration::from_secs(1);
+    tracing::info!(
+        "operator for robot {} up: input {}, {} Hz",
+        node.robot_id,
+        source.name(),
+        config.rate_hz
+    );
+    while !stop.load(Ordering::Relaxed) {
+        let status = station.status();
+        let view = View {
+            elapsed: started.elapsed().as_secs_f64(),
+            robot_position: station.robot_position(),
+        };
+        let (velocity, deadman) = match source.read(&view) {
+            Reading::Axes { axes, deadman } => (mapping::map_axes(&config.mapping, axes), deadman),
+            Reading::Velocity { velocity, deadman } => {
+                (velocity.clamp_norm(config.mapping.max_speed), deadman)
+            }
+            Reading::Done => break,
+        };
+        // No deadman, no motion.
+        station.publish(if deadman { velocity } else { Vector::zeros(3) }, deadman);
+        let panel_period = if interactive {
+            Duration::from_millis(100)
+        } else {
+            Duration::from_secs(1)
+        };
+        if last_panel.elapsed() >= panel_period {
+            let lines = panel::render(status.as_ref(), source.name(), deadman);
+            if interactive {
+                panel::draw(&lines);
+            } else {
+                tracing::info!("{}", lines.join(" | "));
+            }
+            last_panel = Instant::now();
+        }
+        next += period;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            next = now;
+        }
+    }
+    // Leave the robot at rest.
+    station.publish(Vector::zeros(3), false);
+    drop(source);
+    station.close();
+    Ok(std::process::ExitCode::SUCCESS)
+}

@@ -67,6 +67,12 @@ fn default_rescore_window() -> usize {
     200
 }
 
+impl Default for AssistanceConfig {
+    fn default() -> Self {
+        Self::paper_defaults()
+    }
+}
+
 impl AssistanceConfig {
     /// The paper's part-1 set-up at the service's scale: Boltzmann, ε = 0.04 m/s
     /// decaying over the last 0.15 m, confidence-arbitrated blending.

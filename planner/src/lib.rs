@@ -4,6 +4,10 @@
 
 pub mod assistance;
 pub mod fixtures;
+pub mod hint;
 pub mod json_input;
+pub mod live_config;
 pub mod reveal;
 pub mod scenario;
+pub mod scene;
+pub mod service;

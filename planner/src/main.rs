@@ -21,6 +21,17 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the planner service.
+    Run {
+        #[command(flatten)]
+        node: convey_common::node::NodeArgs,
+        /// Scene file (overrides the config's `scene`).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Layout of the scene (overrides the config's `layout`).
+        #[arg(long)]
+        layout: Option<String>,
+    },
     /// Solve one scenario of eq. (opt) and print the result as one JSON object
     /// (the audit contract; see planner/examples/).
     Solve {
@@ -30,8 +41,14 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    convey_common::node::init_logging();
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Run {
+            node,
+            scene,
+            layout,
+        } => run(node, scene, layout),
         Command::Solve { scenario } => solve(&scenario),
     };
     match result {
@@ -41,6 +58,30 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn run(
+    node: convey_common::node::NodeArgs,
+    scene: Option<PathBuf>,
+    layout: Option<String>,
+) -> Result<()> {
+    use convey_planner::service::PlannerServiceConfig;
+    if node.show_default_config {
+        return convey_common::node::show_default_config::<PlannerServiceConfig>();
+    }
+    let config: PlannerServiceConfig = convey_common::node::load_config(node.config.as_deref())?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    runtime.block_on(convey_planner::service::run(
+        node.robot_id.clone(),
+        &node.zenoh,
+        config,
+        scene,
+        layout,
+    ))
 }
 
 fn solve(path: &PathBuf) -> Result<()> {

@@ -1,1 +1,221 @@
-fn main() {}
+//! `convey-robot`: the executor next to the arm. Receives blended velocity commands
+//! from the planner, enforces the watchdog and the Cartesian limits, drives the
+//! backend and publishes the robot state.
+
+mod backend;
+mod command_gate;
+mod config;
+mod executor;
+mod limits;
+mod sim;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use command_gate::CommandGate;
+use config::RobotConfig;
+use convey_common::keys::{Keys, Node};
+use convey_common::node::{self, NodeArgs, PeerWatch, RateLimitedWarning};
+use convey_common::wire;
+use convey_common::{Vector, keys::RobotId};
+use executor::{Executor, Requests};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+use zenoh::qos::{CongestionControl, Priority};
+
+#[derive(Parser)]
+#[command(
+    name = "convey-robot",
+    version,
+    about = "convey executor: drives the arm from the planner's commands, safely"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the executor.
+    Run {
+        #[command(flatten)]
+        node: NodeArgs,
+        /// Which arm to drive.
+        #[arg(long, value_enum, default_value = "sim")]
+        backend: BackendKind,
+    },
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum BackendKind {
+    /// Kinematic end-effector simulation.
+    Sim,
+}
+
+static BAD_COMMANDS: RateLimitedWarning =
+    RateLimitedWarning::new("executor command refused", Duration::from_secs(2));
+
+fn main() -> std::process::ExitCode {
+    node::init_logging();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run { node, backend } => run(node, backend),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("convey-robot: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: NodeArgs, backend: BackendKind) -> Result<()> {
+    if args.show_default_config {
+        return node::show_default_config::<RobotConfig>();
+    }
+    let config: RobotConfig = node::load_config(args.config.as_deref())?;
+    config.validate().context("invalid robot config")?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    runtime.block_on(serve(args, backend, config))
+}
+
+async fn serve(args: NodeArgs, backend: BackendKind, config: RobotConfig) -> Result<()> {
+    let keys = Keys::new(&args.robot_id);
+    let session = args.zenoh.open().await?;
+    let peers = PeerWatch::start(&session, &keys, Node::Robot).await?;
+    let gate = Arc::new(CommandGate::new(Duration::from_secs_f64(
+        config.watchdog_timeout_ms / 1000.0,
+    )));
+
+    let subscriber_gate = gate.clone();
+    let _commands = session
+        .declare_subscriber(keys.executor_command())
+        .callback(move |sample| {
+            let payload = sample.payload().to_bytes();
+            if let Err(rejection) = subscriber_gate.offer(&payload, wire::now_ns(), Instant::now())
+            {
+                BAD_COMMANDS.warn(&rejection);
+            }
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+
+    let state_publisher = session
+        .declare_publisher(keys.robot_state())
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .express(true)
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+
+    let start = Vector::new3(config.start[0], config.start[1], config.start[2]);
+    let arm: Box<dyn backend::ArmBackend> = match backend {
+        BackendKind::Sim => Box::new(sim::SimArm::new(start)),
+    };
+    tracing::info!(
+        "robot {} up: backend {}, {} Hz control, {} Hz state, watchdog {} ms",
+        args.robot_id,
+        arm.name(),
+        config.rate_hz,
+        config.state_rate_hz,
+        config.watchdog_timeout_ms
+    );
+    let executor = Executor {
+        backend: arm,
+        gate: gate.clone(),
+        limits: limits::CartesianLimits {
+            max_speed: config.max_speed,
+            max_acceleration: config.max_acceleration,
+            stop_deceleration: config.stop_deceleration,
+            workspace_min: config.workspace_min,
+            workspace_max: config.workspace_max,
+        },
+        rate_hz: config.rate_hz,
+        state_rate_hz: config.state_rate_hz,
+        session: node::new_session_id(),
+    };
+    let requests = Arc::new(Requests::default());
+    let loop_requests = requests.clone();
+    let control = std::thread::Builder::new()
+        .name("control".into())
+        .spawn(move || {
+            executor.run(&loop_requests, |state| {
+                if let Err(e) = state_publisher.put(state.encode()).wait() {
+                    tracing::debug!("robot state not sent: {e}");
+                }
+            })
+        })
+        .context("starting the control thread")?;
+
+    let home = session
+        .declare_queryable(keys.robot_home())
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let status_key = keys.robot_status();
+    let robot_id = args.robot_id.clone();
+    let mut report = tokio::time::interval(Duration::from_millis(200));
+    let shutdown = node::shutdown_signal();
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = report.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers).await,
+            query = home.recv_async() => {
+                let Ok(query) = query else { break };
+                requests.home.store(true, Ordering::Relaxed);
+                let deadline = Instant::now() + Duration::from_secs(2);
+                while requests.home.load(Ordering::Relaxed) && Instant::now() < deadline {
+                    tokio::time::sleep(Duration::from_millis(2)).await;
+                }
+                let reply = if requests.home.load(Ordering::Relaxed) {
+                    query.reply_err("the arm did not come to rest within 2 s").await
+                } else {
+                    query.reply(keys.robot_home(), r#"{"homed":true}"#).await
+                };
+                if let Err(e) = reply {
+                    tracing::warn!("home reply failed: {e}");
+                }
+            }
+        }
+    }
+    tracing::info!("stopping the arm");
+    requests.shutdown.store(true, Ordering::Relaxed);
+    let joined = tokio::task::spawn_blocking(move || control.join()).await;
+    if !matches!(joined, Ok(Ok(()))) {
+        tracing::error!("the control thread ended abnormally");
+    }
+    let c = gate.counters();
+    tracing::info!(
+        "arm at rest; commands accepted {}, bad {}, stale {}, out of order {}",
+        c.accepted,
+        c.bad_payloads,
+        c.dropped_stale,
+        c.dropped_out_of_order
+    );
+    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+async fn publish_status(
+    session: &zenoh::Session,
+    key: &str,
+    robot: &RobotId,
+    gate: &CommandGate,
+    peers: &PeerWatch,
+) {
+    let status = serde_json::json!({
+        "robot_id": robot.as_str(),
+        "stamp_ns": wire::now_ns(),
+        "counters": gate.counters(),
+        "peers": peers.peers(),
+    });
+    if let Err(e) = session.put(key, status.to_string()).await {
+        tracing::debug!("robot status not sent: {e}");
+    }
+}

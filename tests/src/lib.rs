@@ -1,1 +1,234 @@
-//! Cross-process and multi-host tests of convey live in `tests/`.
+//! Helpers for cross-process tests, the demo and the latency benchmark: find the
+//! convey binaries, start nodes as child processes on loopback with explicit
+//! endpoints (multicast scouting off), and stop them — SIGTERM for a clean shutdown,
+//! SIGKILL for a crash — always reaping them.
+
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Directory holding the workspace binaries (next to the running executable, or its
+/// parent for test executables under `deps/`).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_default();
+    let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
+    if dir.ends_with("deps") {
+        dir.parent().map(Path::to_path_buf).unwrap_or(dir)
+    } else {
+        dir
+    }
+}
+
+pub fn binary(name: &str) -> Result<PathBuf> {
+    let path = bin_dir().join(name);
+    if path.exists() {
+        Ok(path)
+    } else {
+        anyhow::bail!(
+            "{} not found: build the binaries first (`cargo build --workspace --bins`)",
+            path.display()
+        )
+    }
+}
+
+/// The workspace root (for `deploy/`), from the current directory or the binaries'.
+pub fn workspace_root() -> PathBuf {
+    let candidates = [
+        std::env::current_dir().unwrap_or_default(),
+        bin_dir().join("../.."),
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".."),
+    ];
+    candidates
+        .into_iter()
+        .find(|p| p.join("deploy/scenes/paper.toml").exists())
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// A free TCP port on 127.0.0.1.
+pub fn free_port() -> Result<u16> {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
+    Ok(listener.local_addr()?.port())
+}
+
+pub fn endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// A child process that is killed and reaped when dropped.
+pub struct NodeProcess {
+    pub name: String,
+    child: Option<Child>,
+}
+
+impl NodeProcess {
+    pub fn spawn(
+        name: &str,
+        binary_name: &str,
+        args: &[String],
+        quiet: bool,
+    ) -> Result<NodeProcess> {
+        let mut command = Command::new(binary(binary_name)?);
+        command.args(args).stdin(Stdio::null());
+        if quiet {
+            command.stdout(Stdio::null()).stderr(Stdio::null());
+        }
+        if std::env::var_os("RUST_LOG").is_none() {
+            command.env("RUST_LOG", "warn");
+        }
+        let child = command
+            .spawn()
+            .with_context(|| format!("starting {binary_name}"))?;
+        Ok(NodeProcess {
+            name: name.into(),
+            child: Some(child),
+        })
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().map(|c| c.id() as i32).unwrap_or(0)
+    }
+
+    fn signal(&self, signal: i32) {
+        if let Some(child) = &self.child {
+            // SAFETY: kill(2) on our own child's pid; no memory is involved.
+            unsafe {
+                libc::kill(child.id() as i32, signal);
+            }
+        }
+    }
+
+    /// SIGTERM, then wait up to `grace` for a clean exit (SIGKILL after that).
+    pub fn terminate(&mut self, grace: Duration) -> Option<std::process::ExitStatus> {
+        self.signal(libc::SIGTERM);
+        let deadline = Instant::now() + grace;
+        while Instant::now() < deadline {
+            if let Some(child) = self.child.as_mut()
+                && let Ok(Some(status)) = child.try_wait()
+            {
+                self.child = None;
+                return Some(status);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        self.kill();
+        None
+    }
+
+    /// SIGKILL: the node dies without any chance to clean up.
+    pub fn kill(&mut self) {
+        self.signal(libc::SIGKILL);
+        if let Some(mut child) = self.child.take() {
+            let _ = child.wait();
+        }
+    }
+
+    pub fn wait(&mut self, limit: Duration) -> Option<std::process::ExitStatus> {
+        let deadline = Instant::now() + limit;
+        while Instant::now() < deadline {
+            if let Some(child) = self.child.as_mut()
+                && let Ok(Some(status)) = child.try_wait()
+            {
+                self.child = None;
+                return Some(status);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+}
+
+impl Drop for NodeProcess {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Endpoints and robot id of a stack on this machine: the planner and the robot
+/// listen on their own ports, everyone connects to everyone explicitly.
+#[derive(Clone, Debug)]
+pub struct Topology {
+    pub robot_id: String,
+    pub planner_port: u16,
+    pub robot_port: u16,
+}
+
+impl Topology {
+    pub fn new(robot_id: &str) -> Result<Self> {
+        Ok(Topology {
+            robot_id: robot_id.into(),
+            planner_port: free_port()?,
+            robot_port: free_port()?,
+        })
+    }
+
+    fn common(&self) -> Vec<String> {
+        vec![
+            "--robot-id".into(),
+            self.robot_id.clone(),
+            "--no-multicast".into(),
+            "--cfg".into(),
+            "transport/link/tx/lease:1000".into(),
+        ]
+    }
+
+    pub fn planner_args(&self, extra: &[&str]) -> Vec<String> {
+        let mut a = vec!["run".to_string()];
+        a.extend(self.common());
+        a.extend(["--listen".into(), endpoint(self.planner_port)]);
+        a.extend([
+            "--scene".into(),
+            workspace_root()
+                .join("deploy/scenes/paper.toml")
+                .display()
+                .to_string(),
+        ]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    }
+
+    pub fn robot_args(&self, extra: &[&str]) -> Vec<String> {
+        let mut a = vec!["run".to_string()];
+        a.extend(self.common());
+        a.extend([
+            "--listen".into(),
+            endpoint(self.robot_port),
+            "--connect".into(),
+            endpoint(self.planner_port),
+        ]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    }
+
+    /// Arguments for an operator subcommand (`run`, `episodes`).
+    pub fn operator_args(&self, subcommand: &str, extra: &[&str]) -> Vec<String> {
+        let mut a = vec![subcommand.to_string()];
+        a.extend(self.common());
+        a.extend([
+            "--connect".into(),
+            endpoint(self.planner_port),
+            "--connect".into(),
+            endpoint(self.robot_port),
+        ]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    }
+
+    /// A zenoh config for an in-process client of this stack (tests, benchmarks).
+    pub fn client_config(&self) -> Result<zenoh::Config> {
+        let mut c = zenoh::Config::default();
+        let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+            c.insert_json5(k, v)
+                .map_err(|e| anyhow::anyhow!("{k}: {e}"))
+        };
+        set(&mut c, "mode", r#""peer""#)?;
+        set(&mut c, "scouting/multicast/enabled", "false")?;
+        set(
+            &mut c,
+            "connect/endpoints",
+            &serde_json::to_string(&[endpoint(self.planner_port), endpoint(self.robot_port)])?,
+        )?;
+        set(&mut c, "listen/endpoints", "[]")?;
+        Ok(c)
+    }
+}

@@ -1,0 +1,49 @@
+//! What the three node programs share beyond the math: one set of zenoh options for
+//! every binary, TOML configuration files that reject unknown keys, logging, signals,
+//! liveliness of the peers, and rate-limited reporting of bad payloads.
+
+mod args;
+mod config_file;
+mod peers;
+mod report;
+
+pub use args::{NodeArgs, ZenohArgs};
+pub use config_file::{load_config, show_default_config};
+pub use peers::PeerWatch;
+pub use report::RateLimitedWarning;
+
+/// Initialises `tracing` to stderr, filtered by `RUST_LOG` (default `info`).
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+}
+
+/// Resolves when SIGINT or SIGTERM arrives.
+pub async fn shutdown_signal() {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut term = match signal(SignalKind::terminate()) {
+        Ok(s) => s,
+        Err(_) => {
+            let _ = tokio::signal::ctrl_c().await;
+            return;
+        }
+    };
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+}
+
+/// A random session id for this process's message streams.
+pub fn new_session_id() -> u32 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(crate::wire::now_ns());
+    h.write_u32(std::process::id());
+    h.finish() as u32
+}

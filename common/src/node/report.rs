@@ -1,0 +1,41 @@
+//! A warning that is logged at most once per interval, with the count of what it
+//! suppressed: bad payloads must be counted and logged, never flood the log.
+
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+pub struct RateLimitedWarning {
+    what: &'static str,
+    interval: Duration,
+    state: Mutex<(Option<Instant>, u64)>,
+}
+
+impl RateLimitedWarning {
+    pub const fn new(what: &'static str, interval: Duration) -> Self {
+        RateLimitedWarning {
+            what,
+            interval,
+            state: Mutex::new((None, 0)),
+        }
+    }
+
+    pub fn warn(&self, detail: &dyn std::fmt::Display) {
+        let Ok(mut state) = self.state.lock() else {
+            return;
+        };
+        let now = Instant::now();
+        let due = state
+            .0
+            .is_none_or(|last| now.duration_since(last) >= self.interval);
+        if due {
+            let suppressed = state.1;
+            tracing::warn!(
+                "{}: {detail} ({suppressed} more since the last report)",
+                self.what
+            );
+            *state = (Some(now), 0);
+        } else {
+            state.1 += 1;
+        }
+    }
+}

@@ -1,0 +1,168 @@
+//! One reach per task with the simulated operator, as the paper's interactions: home
+//! the arm, reset the planner's belief, drive until the goal is reached (or time runs
+//! out), then record time, operator inputs and the final belief.
+
+use crate::input::simulated::Simulated;
+use crate::input::{InputSource, Reading, View};
+use crate::station::Station;
+use crate::{load, stop_flag, task_goals};
+use anyhow::Result;
+use convey_common::Vector;
+use convey_common::node::{self, NodeArgs};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Serialize)]
+pub struct Episode {
+    pub task: String,
+    pub reached: bool,
+    pub seconds: f64,
+    pub inputs: u64,
+    pub theta_star: String,
+    pub belief_in_task: f64,
+    pub final_distance: f64,
+}
+
+pub fn run(
+    node: NodeArgs,
+    timeout: f64,
+    summary: Option<PathBuf>,
+) -> Result<std::process::ExitCode> {
+    node::init_logging();
+    let Some(config) = load(&node)? else {
+        return Ok(std::process::ExitCode::SUCCESS);
+    };
+    let mut station = Station::connect(&node)?;
+    let stop = stop_flag()?;
+    // The planner may still be starting: retry the config for a few seconds.
+    let goals = {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            match task_goals(&station) {
+                Ok(g) => break g,
+                Err(e) if Instant::now() < deadline => {
+                    tracing::info!("waiting for the planner: {e:#}");
+                    std::thread::sleep(Duration::from_millis(300));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    };
+    let period = Duration::from_secs_f64(1.0 / config.rate_hz);
+    let tolerance = config.simulated.tolerance;
+    let mut results = Vec::new();
+    for (i, (task, goal)) in goals.iter().enumerate() {
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        if let Err(e) = station.query(&station.keys.robot_home(), None, Duration::from_secs(5)) {
+            tracing::warn!("could not home the arm: {e:#}");
+        }
+        station.query(&station.keys.planner_reset(), None, Duration::from_secs(5))?;
+        // Wait for a fresh state from the arm at its start.
+        let waiting = Instant::now();
+        while station.robot_position().is_none() && waiting.elapsed() < Duration::from_secs(10) {
+            station.publish(Vector::zeros(3), false);
+            std::thread::sleep(period);
+        }
+        let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i));
+        let started = Instant::now();
+        let mut inputs = 0u64;
+        let mut next = Instant::now();
+        let mut settled_since: Option<Instant> = None;
+        while started.elapsed().as_secs_f64() < timeout && !stop.load(Ordering::Relaxed) {
+            let position = station.robot_position();
+            let view = View {
+                elapsed: started.elapsed().as_secs_f64(),
+                robot_position: position,
+            };
+            match simulated.read(&view) {
+                Reading::Velocity { velocity, deadman } => {
+                    settled_since = None;
+                    if velocity.norm() > 0.0 {
+                        inputs += 1;
+                    }
+                    station.publish(velocity.clamp_norm(config.mapping.max_speed), deadman);
+                }
+                // At the goal: let go of the stick; done once the arm has settled there.
+                _ => {
+                    station.publish(Vector::zeros(3), false);
+                    let since = *settled_since.get_or_insert_with(Instant::now);
+                    if since.elapsed() > Duration::from_millis(300) {
+                        break;
+                    }
+                }
+            }
+            next += period;
+            let now = Instant::now();
+            if next > now {
+                std::thread::sleep(next - now);
+            } else {
+                next = now;
+            }
+        }
+        station.publish(Vector::zeros(3), false);
+        let seconds = started.elapsed().as_secs_f64();
+        std::thread::sleep(Duration::from_millis(100));
+        let position = station.robot_position();
+        let final_distance = position.map(|p| p.distance(goal)).unwrap_or(f64::INFINITY);
+        let status = station.status();
+        let (theta_star, belief_in_task) = status
+            .map(|s| {
+                (
+                    s.theta_star.clone(),
+                    s.belief.get(task).copied().unwrap_or(0.0),
+                )
+            })
+            .unwrap_or_default();
+        let episode = Episode {
+            task: task.clone(),
+            reached: final_distance <= 2.0 * tolerance,
+            seconds,
+            inputs,
+            theta_star,
+            belief_in_task,
+            final_distance,
+        };
+        tracing::info!("{episode:?}");
+        results.push(episode);
+    }
+    println!(
+        "{:<14} {:>8} {:>8} {:>7} {:>14} {:>10}",
+        "task", "reached", "time s", "inputs", "θ* (final)", "b(task)"
+    );
+    for e in &results {
+        println!(
+            "{:<14} {:>8} {:>8.2} {:>7} {:>14} {:>10.3}",
+            e.task,
+            if e.reached { "yes" } else { "NO" },
+            e.seconds,
+            e.inputs,
+            e.theta_star,
+            e.belief_in_task
+        );
+    }
+    if let Some(path) = summary {
+        std::fs::write(&path, serde_json::to_string_pretty(&results)?)?;
+    }
+    station.close();
+    let ok =
+        results.len() == goals.len() && results.iter().all(|e| e.reached && e.theta_star == e.task);
+    Ok(if ok {
+        std::process::ExitCode::SUCCESS
+    } else {
+        std::process::ExitCode::FAILURE
+    })
+}
+
+/// The same simulated operator settings with a per-episode seed.
+fn seeded(
+    config: &crate::config::SimulatedConfig,
+    episode: usize,
+) -> crate::config::SimulatedConfig {
+    let mut c = config.clone();
+    c.seed = config.seed.wrapping_add(episode as u64 * 7919);
+    c
+}

@@ -1,0 +1,455 @@
+//! The planner service: Algorithm 1 over zenoh. Each operator command runs one tick
+//! (belief update, θ*, eq. (opt), blend) against the latest robot state and is
+//! answered at once by an executor command; status is published at a fixed rate;
+//! the configuration is read and changed live through a queryable.
+//!
+//! Nothing is acted on that is malformed, stale, replayed or out of order: such
+//! payloads are counted and logged (rate-limited). Without a fresh robot state, or
+//! with the operator's deadman released, the executor is told to rest.
+
+use crate::assistance::{AssistanceConfig, Condition, SharedAutonomy, TickOutput};
+use crate::hint::written_hint;
+use crate::live_config::{ConfigRequest, live_config};
+use crate::reveal::OptimizerSettings;
+use crate::scene::{OperatorFrame, Scene};
+use anyhow::Result;
+use convey_common::keys::{Keys, Node, RobotId};
+use convey_common::node::{self, PeerWatch, RateLimitedWarning};
+use convey_common::status::{PlannerCounters, PlannerStatus};
+use convey_common::wire::{
+    self, ExecutorCommand, Header, OperatorCommand, RobotState, SequenceGate, flags,
+};
+use convey_common::{Task, Vector};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::qos::{CongestionControl, Priority};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerServiceConfig {
+    /// Scene file (TOML) and the layout to use.
+    pub scene: PathBuf,
+    pub layout: String,
+    /// Status publish rate (Hz, at least 20).
+    pub status_rate_hz: f64,
+    /// Operator commands and robot states older than this are not acted on (ms).
+    pub stale_after_ms: f64,
+    pub assistance: AssistanceConfig,
+}
+
+impl Default for PlannerServiceConfig {
+    fn default() -> Self {
+        PlannerServiceConfig {
+            scene: PathBuf::from("deploy/scenes/paper.toml"),
+            layout: "far".into(),
+            status_rate_hz: 25.0,
+            stale_after_ms: 100.0,
+            assistance: AssistanceConfig::paper_defaults(),
+        }
+    }
+}
+
+static BAD_OPERATOR: RateLimitedWarning =
+    RateLimitedWarning::new("operator command refused", Duration::from_secs(2));
+static BAD_STATE: RateLimitedWarning =
+    RateLimitedWarning::new("robot state refused", Duration::from_secs(2));
+
+struct LatestState {
+    state: RobotState,
+    received: Instant,
+}
+
+struct Shared {
+    planner: Mutex<SharedAutonomy>,
+    last_tick: Mutex<Option<TickOutput>>,
+    robot: Mutex<Option<LatestState>>,
+    robot_gate: Mutex<SequenceGate>,
+    counters: Mutex<PlannerCounters>,
+    hint: Mutex<String>,
+    start: Vector,
+    frame: OperatorFrame,
+}
+
+impl Shared {
+    fn count(&self, f: impl FnOnce(&mut PlannerCounters)) {
+        if let Ok(mut c) = self.counters.lock() {
+            f(&mut c);
+        }
+    }
+
+    fn refresh_hint(&self, planner: &SharedAutonomy) {
+        let hint = written_hint(
+            &planner.config().convention,
+            planner.tasks(),
+            self.start,
+            planner.config().v_max,
+            &self.frame,
+        );
+        if let Ok(mut h) = self.hint.lock() {
+            *h = hint;
+        }
+    }
+}
+
+fn vec3(v: [f64; 3]) -> Vector {
+    Vector::new3(v[0], v[1], v[2])
+}
+
+fn arr(v: Vector) -> [f64; 3] {
+    [v.get(0), v.get(1), v.get(2)]
+}
+
+pub async fn run(
+    robot_id: RobotId,
+    zenoh: &node::ZenohArgs,
+    config: PlannerServiceConfig,
+    scene_override: Option<PathBuf>,
+    layout_override: Option<String>,
+) -> Result<()> {
+    let scene_path = scene_override.unwrap_or(config.scene.clone());
+    let scene = Scene::load(&scene_path)?;
+    let layout = scene
+        .layout(layout_override.as_deref().unwrap_or(&config.layout))?
+        .clone();
+    if !(config.status_rate_hz >= 20.0 && config.status_rate_hz <= 1000.0) {
+        anyhow::bail!(
+            "status_rate_hz must be between 20 and 1000, got {}",
+            config.status_rate_hz
+        );
+    }
+    let stale = Duration::from_secs_f64(config.stale_after_ms.max(1.0) / 1000.0);
+    let planner = SharedAutonomy::new(
+        layout.tasks.clone(),
+        config.assistance.clone(),
+        OptimizerSettings::REAL_TIME,
+    )
+    .map_err(|e| anyhow::anyhow!("invalid planner config: {e}"))?;
+    let shared = Arc::new(Shared {
+        planner: Mutex::new(planner),
+        last_tick: Mutex::new(None),
+        robot: Mutex::new(None),
+        robot_gate: Mutex::new(SequenceGate::default()),
+        counters: Mutex::new(PlannerCounters::default()),
+        hint: Mutex::new(String::new()),
+        start: scene.start(),
+        frame: scene.operator_frame.clone(),
+    });
+    if let Ok(p) = shared.planner.lock() {
+        shared.refresh_hint(&p);
+    }
+
+    let keys = Keys::new(&robot_id);
+    let session = zenoh.open().await?;
+    let peers = PeerWatch::start(&session, &keys, Node::Planner).await?;
+    let executor = session
+        .declare_publisher(keys.executor_command())
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .express(true)
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+
+    let state_shared = shared.clone();
+    let _states = session
+        .declare_subscriber(keys.robot_state())
+        .callback(move |sample| {
+            let payload = sample.payload().to_bytes();
+            match RobotState::decode(&payload) {
+                Ok(state) => {
+                    let fresh = state_shared
+                        .robot_gate
+                        .lock()
+                        .map(|mut g| g.accept(&state.header))
+                        .unwrap_or(false);
+                    if !fresh {
+                        state_shared.count(|c| c.dropped_out_of_order += 1);
+                        return;
+                    }
+                    state_shared.count(|c| c.robot_states += 1);
+                    if let Ok(mut r) = state_shared.robot.lock() {
+                        *r = Some(LatestState {
+                            state,
+                            received: Instant::now(),
+                        });
+                    }
+                }
+                Err(e) => {
+                    state_shared.count(|c| c.bad_payloads += 1);
+                    BAD_STATE.warn(&e);
+                }
+            }
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<OperatorCommand>(64);
+    let op_shared = shared.clone();
+    let _operator = session
+        .declare_subscriber(keys.operator_command())
+        .callback(move |sample| {
+            let payload = sample.payload().to_bytes();
+            match OperatorCommand::decode(&payload) {
+                Ok(command) => {
+                    if tx.try_send(command).is_err() {
+                        op_shared.count(|c| c.dropped_stale += 1);
+                    }
+                }
+                Err(e) => {
+                    op_shared.count(|c| c.bad_payloads += 1);
+                    BAD_OPERATOR.warn(&e);
+                }
+            }
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+
+    let config_queryable = session
+        .declare_queryable(keys.planner_config())
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let reset_queryable = session
+        .declare_queryable(keys.planner_reset())
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let status_key = keys.planner_status();
+    let mut status_timer =
+        tokio::time::interval(Duration::from_secs_f64(1.0 / config.status_rate_hz));
+    status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let session_id = node::new_session_id();
+    let mut operator_gate = SequenceGate::default();
+    let mut executor_seq: u64 = 0;
+    let mut status_seq: u64 = 0;
+    let mut last_operator: Option<Instant> = None;
+    tracing::info!(
+        "planner for robot {robot_id} up: scene {} layout {} ({} tasks), condition {}, convention {}",
+        scene.name,
+        layout.name,
+        layout.tasks.len(),
+        config.assistance.condition.name(),
+        config.assistance.convention.name()
+    );
+    let shutdown = node::shutdown_signal();
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            Some(command) = rx.recv() => {
+                let now_ns = wire::now_ns();
+                if wire::age_s(command.header.stamp_ns, now_ns).abs() > stale.as_secs_f64() {
+                    shared.count(|c| c.dropped_stale += 1);
+                    continue;
+                }
+                if !operator_gate.accept(&command.header) {
+                    shared.count(|c| c.dropped_out_of_order += 1);
+                    continue;
+                }
+                shared.count(|c| c.operator_commands += 1);
+                let now = Instant::now();
+                let dt = last_operator.map(|t| now.duration_since(t).as_secs_f64()).unwrap_or(0.01).clamp(0.001, 0.1);
+                last_operator = Some(now);
+                let (velocity, engaged) = tick(&shared, &command, dt, stale);
+                executor_seq += 1;
+                let out = ExecutorCommand {
+                    header: Header { session: session_id, seq: executor_seq, stamp_ns: wire::now_ns() },
+                    velocity: arr(velocity),
+                    operator_seq: command.header.seq,
+                    operator_stamp_ns: command.header.stamp_ns,
+                    engaged,
+                };
+                if let Err(e) = executor.put(out.encode()).await {
+                    tracing::debug!("executor command not sent: {e}");
+                }
+            }
+            _ = status_timer.tick() => {
+                status_seq += 1;
+                let status = build_status(&shared, &robot_id, status_seq, peers.peers());
+                match serde_json::to_string(&status) {
+                    Ok(json) => {
+                        if let Err(e) = session.put(&status_key, json).await {
+                            tracing::debug!("status not sent: {e}");
+                        }
+                    }
+                    Err(e) => tracing::error!("status not serialisable: {e}"),
+                }
+            }
+            Ok(query) = config_queryable.recv_async() => {
+                let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+                let reply = configure(&shared, &payload);
+                let sent = match reply {
+                    Ok(json) => query.reply(keys.planner_config(), json).await,
+                    Err(reason) => {
+                        tracing::warn!("config request refused: {reason}");
+                        query.reply_err(reason).await
+                    }
+                };
+                if let Err(e) = sent {
+                    tracing::warn!("config reply failed: {e}");
+                }
+            }
+            Ok(query) = reset_queryable.recv_async() => {
+                if let Ok(mut p) = shared.planner.lock() {
+                    p.reset();
+                }
+                if let Ok(mut t) = shared.last_tick.lock() {
+                    *t = None;
+                }
+                tracing::info!("new interaction: belief reset");
+                if let Err(e) = query.reply(keys.planner_reset(), r#"{"reset":true}"#).await {
+                    tracing::warn!("reset reply failed: {e}");
+                }
+            }
+        }
+    }
+    // Tell the executor to rest before leaving.
+    executor_seq += 1;
+    let rest = ExecutorCommand {
+        header: Header {
+            session: session_id,
+            seq: executor_seq,
+            stamp_ns: wire::now_ns(),
+        },
+        velocity: [0.0; 3],
+        operator_seq: 0,
+        operator_stamp_ns: 0,
+        engaged: false,
+    };
+    let _ = executor.put(rest.encode()).await;
+    tracing::info!("planner stopped");
+    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// One tick for one operator command: the velocity to send and whether the executor
+/// may move.
+fn tick(shared: &Shared, command: &OperatorCommand, dt: f64, stale: Duration) -> (Vector, bool) {
+    let robot = shared.robot.lock().ok().and_then(|r| {
+        r.as_ref()
+            .filter(|l| l.received.elapsed() <= stale && l.state.flags & flags::MOTION_REFUSED == 0)
+            .map(|l| vec3(l.state.position))
+    });
+    let Some(position) = robot else {
+        return (Vector::zeros(3), false);
+    };
+    let human = if command.deadman {
+        vec3(command.velocity)
+    } else {
+        Vector::zeros(3)
+    };
+    let Ok(mut planner) = shared.planner.lock() else {
+        return (Vector::zeros(3), false);
+    };
+    match planner.tick(position, human, dt) {
+        Ok(out) => {
+            shared.count(|c| {
+                c.ticks += 1;
+                c.refused_updates = planner.refused_updates();
+            });
+            if let Ok(mut t) = shared.last_tick.lock() {
+                *t = Some(out);
+            }
+            if command.deadman {
+                (out.blended, true)
+            } else {
+                (Vector::zeros(3), false)
+            }
+        }
+        Err(e) => {
+            BAD_OPERATOR.warn(&e);
+            (Vector::zeros(3), false)
+        }
+    }
+}
+
+/// Handles one config query: no payload reads, a payload changes.
+fn configure(shared: &Shared, payload: &[u8]) -> Result<String, String> {
+    let Ok(mut planner) = shared.planner.lock() else {
+        return Err("planner unavailable".into());
+    };
+    if !payload.iter().all(|b| b.is_ascii_whitespace()) {
+        let text =
+            std::str::from_utf8(payload).map_err(|_| "request is not UTF-8 text".to_string())?;
+        if text.len() > 1 << 20 {
+            shared.count(|c| c.config_rejections += 1);
+            return Err("request larger than 1 MiB".into());
+        }
+        let request: ConfigRequest = match crate::json_input::parse(text) {
+            Ok(r) => r,
+            Err(e) => {
+                shared.count(|c| c.config_rejections += 1);
+                return Err(one_line(&e.to_string()));
+            }
+        };
+        if !request.is_empty() {
+            if let Err(e) = request.apply(&mut planner) {
+                shared.count(|c| c.config_rejections += 1);
+                return Err(one_line(&e));
+            }
+            shared.count(|c| c.config_changes += 1);
+            shared.refresh_hint(&planner);
+            tracing::info!(
+                "config changed: condition {}, convention {}, ε {} m/s",
+                planner.config().condition.name(),
+                planner.config().convention.name(),
+                planner.config().epsilon.start
+            );
+        }
+    }
+    serde_json::to_string(&live_config(&planner)).map_err(|e| e.to_string())
+}
+
+fn one_line(s: &str) -> String {
+    s.lines().next().unwrap_or("").to_string()
+}
+
+fn build_status(
+    shared: &Shared,
+    robot_id: &RobotId,
+    seq: u64,
+    peers: convey_common::status::Peers,
+) -> PlannerStatus {
+    let mut status = PlannerStatus {
+        robot_id: robot_id.to_string(),
+        seq,
+        stamp_ns: wire::now_ns(),
+        peers,
+        ..PlannerStatus::default()
+    };
+    if let Ok(planner) = shared.planner.lock() {
+        let tasks: &[Task] = planner.tasks();
+        status.tasks = tasks.iter().map(|t| t.name.clone()).collect();
+        for (t, p) in tasks.iter().zip(planner.belief().probabilities()) {
+            status.belief.insert(t.name.clone(), p);
+        }
+        let star = planner.belief().most_likely();
+        status.theta_star = tasks[star].name.clone();
+        status.confidence = planner.belief().probability(star);
+        status.condition = planner.config().condition.name().into();
+        status.convention = Some(planner.config().convention.clone());
+        status.epsilon = match planner.config().condition {
+            Condition::Ours => planner.config().epsilon.start,
+            _ => 0.0,
+        };
+    }
+    if let Ok(Some(out)) = shared.last_tick.lock().as_deref() {
+        status.epsilon = out.epsilon;
+        status.beta = out.beta;
+        status.human_action = arr(out.human_action);
+        status.robot_action = arr(out.robot_action);
+        status.blended = arr(out.blended);
+    }
+    if let Ok(robot) = shared.robot.lock()
+        && let Some(l) = robot.as_ref()
+    {
+        status.robot_position = Some(l.state.position);
+        status.robot_motion_refused = l.state.flags & flags::MOTION_REFUSED != 0;
+    }
+    if let Ok(h) = shared.hint.lock() {
+        status.hint = h.clone();
+    }
+    if let Ok(c) = shared.counters.lock() {
+        status.counters = c.clone();
+    }
+    status
+}

@@ -1,0 +1,111 @@
+//! The one-command demo: starts the planner, the simulated arm and the simulated
+//! operator as three processes on this machine, runs one reach per task of the
+//! shipped scene under `ours`, prints a summary and exits 0 when every reach got to
+//! its goal with the planner inferring the right task.
+//!
+//! `cargo build --workspace --bins && ./target/debug/convey-demo`
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use convey_tests::{NodeProcess, Topology, workspace_root};
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(
+    name = "convey-demo",
+    about = "Run the full convey stack on this machine: one reach per task"
+)]
+struct Args {
+    /// Scene layout: far, middle or near.
+    #[arg(long, default_value = "far")]
+    layout: String,
+    /// Condition: ours, no-assist, written or teleop.
+    #[arg(long, default_value = "ours")]
+    condition: String,
+    /// Seconds allowed per reach.
+    #[arg(long, default_value_t = 30.0)]
+    timeout: f64,
+}
+
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(true) => std::process::ExitCode::SUCCESS,
+        Ok(false) => std::process::ExitCode::FAILURE,
+        Err(e) => {
+            eprintln!("convey-demo: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<bool> {
+    let args = Args::parse();
+    let topology = Topology::new(&format!("demo-{}", std::process::id()))?;
+    let runs = workspace_root().join("runs");
+    std::fs::create_dir_all(&runs).context("creating runs/")?;
+    let config = runs.join("demo-planner.toml");
+    let planner_config = format!(
+        "layout = \"{}\"\n{}",
+        args.layout,
+        convey_planner_config(&args.condition)
+    );
+    std::fs::write(&config, planner_config)?;
+    println!(
+        "convey demo: planner, robot (sim) and simulated operator as three processes; robot id {}, layout {}, condition {}",
+        topology.robot_id, args.layout, args.condition
+    );
+    let config_arg = config.display().to_string();
+    let mut planner = NodeProcess::spawn(
+        "planner",
+        "convey-planner",
+        &topology.planner_args(&["--config", &config_arg]),
+        false,
+    )?;
+    let mut robot = NodeProcess::spawn("robot", "convey-robot", &topology.robot_args(&[]), false)?;
+    let summary = runs.join("demo-summary.json");
+    let summary_arg = summary.display().to_string();
+    let timeout = args.timeout.to_string();
+    let mut operator = NodeProcess::spawn(
+        "operator",
+        "convey-operator",
+        &topology.operator_args(
+            "episodes",
+            &["--timeout", &timeout, "--summary", &summary_arg],
+        ),
+        false,
+    )?;
+    let status = operator.wait(Duration::from_secs_f64(args.timeout * 4.0 + 30.0));
+    let planner_exit = planner.terminate(Duration::from_secs(5));
+    let robot_exit = robot.terminate(Duration::from_secs(5));
+    let ok = status.is_some_and(|s| s.success());
+    println!(
+        "summary written to {}; planner {}, robot {} on SIGTERM",
+        summary.display(),
+        describe(planner_exit),
+        describe(robot_exit)
+    );
+    println!(
+        "{}",
+        if ok {
+            "demo: every reach got to its goal and the planner inferred the task"
+        } else {
+            "demo: FAILED (see above)"
+        }
+    );
+    Ok(ok)
+}
+
+fn describe(exit: Option<std::process::ExitStatus>) -> &'static str {
+    match exit {
+        Some(s) if s.success() => "stopped cleanly",
+        Some(_) => "exited with an error",
+        None => "had to be killed",
+    }
+}
+
+/// The planner's configuration for the demo (the defaults with the chosen condition).
+fn convey_planner_config(condition: &str) -> String {
+    format!(
+        "[assistance]\ncondition = \"{condition}\"\nv_max = 0.25\n[assistance.convention]\nkind = \"boltzmann\"\nbeta = 100.0\n[assistance.epsilon]\nstart = 0.04\ndecay_distance = 0.15\n[assistance.blend]\nkind = \"arbitrated\"\nlow_confidence = 0.4\nhigh_confidence = 0.9\nmin_beta = 0.3\n"
+    )
+}

@@ -1,0 +1,379 @@
+//! The three programs as separate processes on loopback (multicast scouting off).
+//! Tests wait with bounded timeouts but assert on behaviour, not on speed: where the
+//! issue states a deadline it is checked on the executor's own state stamps.
+
+use convey_common::keys::{Keys, RobotId};
+use convey_common::status::PlannerStatus;
+use convey_common::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
+use convey_tests::{NodeProcess, Topology};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+fn err(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("{e}")
+}
+
+/// An in-process observer of one robot's public keys.
+struct Observer {
+    session: zenoh::Session,
+    keys: Keys,
+    statuses: Arc<Mutex<Vec<PlannerStatus>>>,
+    states: Arc<Mutex<Vec<RobotState>>>,
+    robot_status: Arc<Mutex<Option<serde_json::Value>>>,
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+impl Observer {
+    fn new(topology: &Topology) -> anyhow::Result<Self> {
+        let session = zenoh::open(topology.client_config()?).wait().map_err(err)?;
+        let keys = Keys::new(&RobotId::new(topology.robot_id.clone())?);
+        let statuses = Arc::new(Mutex::new(Vec::new()));
+        let states = Arc::new(Mutex::new(Vec::new()));
+        let robot_status = Arc::new(Mutex::new(None));
+        let (a, b, c) = (statuses.clone(), states.clone(), robot_status.clone());
+        let subs = vec![
+            session
+                .declare_subscriber(keys.planner_status())
+                .callback(move |s| {
+                    if let Ok(st) = serde_json::from_slice::<PlannerStatus>(&s.payload().to_bytes())
+                    {
+                        a.lock().unwrap().push(st);
+                    }
+                })
+                .wait()
+                .map_err(err)?,
+            session
+                .declare_subscriber(keys.robot_state())
+                .callback(move |s| {
+                    if let Ok(st) = RobotState::decode(&s.payload().to_bytes()) {
+                        b.lock().unwrap().push(st);
+                    }
+                })
+                .wait()
+                .map_err(err)?,
+            session
+                .declare_subscriber(keys.robot_status())
+                .callback(move |s| {
+                    if let Ok(v) =
+                        serde_json::from_slice::<serde_json::Value>(&s.payload().to_bytes())
+                    {
+                        *c.lock().unwrap() = Some(v);
+                    }
+                })
+                .wait()
+                .map_err(err)?,
+        ];
+        Ok(Observer {
+            session,
+            keys,
+            statuses,
+            states,
+            robot_status,
+            _subs: subs,
+        })
+    }
+
+    fn wait_for<T>(&self, what: &str, limit: Duration, mut f: impl FnMut(&Self) -> Option<T>) -> T {
+        let deadline = Instant::now() + limit;
+        loop {
+            if let Some(v) = f(self) {
+                return v;
+            }
+            assert!(Instant::now() < deadline, "timed out waiting for {what}");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    fn last_status(&self) -> Option<PlannerStatus> {
+        self.statuses.lock().unwrap().last().cloned()
+    }
+
+    fn last_state(&self) -> Option<RobotState> {
+        self.states.lock().unwrap().last().copied()
+    }
+
+    fn query(&self, key: &str, payload: Option<&str>) -> Result<String, String> {
+        let mut get = self.session.get(key).timeout(Duration::from_secs(5));
+        if let Some(p) = payload {
+            get = get.payload(p.to_string());
+        }
+        let replies = get.wait().map_err(|e| e.to_string())?;
+        let reply = replies.recv().map_err(|_| "no reply".to_string())?;
+        match reply.result() {
+            Ok(s) => Ok(s.payload().try_to_string().unwrap().into_owned()),
+            Err(e) => Err(e.payload().try_to_string().unwrap().into_owned()),
+        }
+    }
+}
+
+fn start_planner_and_robot(topology: &Topology) -> (NodeProcess, NodeProcess) {
+    let planner = NodeProcess::spawn(
+        "planner",
+        "convey-planner",
+        &topology.planner_args(&["--layout", "middle"]),
+        false,
+    )
+    .unwrap();
+    let robot =
+        NodeProcess::spawn("robot", "convey-robot", &topology.robot_args(&[]), false).unwrap();
+    (planner, robot)
+}
+
+fn unique(name: &str) -> String {
+    format!(
+        "{name}-{}-{}",
+        std::process::id(),
+        wire::now_ns() % 1_000_000
+    )
+}
+
+#[test]
+fn simulated_operator_reaches_every_goal_and_the_planner_infers_it() {
+    let topology = Topology::new(&unique("episodes")).unwrap();
+    let (_planner, _robot) = start_planner_and_robot(&topology);
+    let summary = std::env::temp_dir().join(format!("{}.json", topology.robot_id));
+    let summary_arg = summary.display().to_string();
+    let mut operator = NodeProcess::spawn(
+        "operator",
+        "convey-operator",
+        &topology.operator_args("episodes", &["--timeout", "30", "--summary", &summary_arg]),
+        false,
+    )
+    .unwrap();
+    let exit = operator
+        .wait(Duration::from_secs(150))
+        .expect("operator finished");
+    let results: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(results.len(), 2, "{results:?}");
+    for r in &results {
+        assert_eq!(r["reached"], true, "{r}");
+        assert_eq!(r["theta_star"], r["task"], "{r}");
+        assert!(r["belief_in_task"].as_f64().unwrap() > 0.5, "{r}");
+        assert!(r["inputs"].as_u64().unwrap() > 0);
+    }
+    assert!(exit.success());
+}
+
+#[test]
+fn live_swap_through_the_config_queryable() {
+    let topology = Topology::new(&unique("swap")).unwrap();
+    let (_planner, _robot) = start_planner_and_robot(&topology);
+    let observer = Observer::new(&topology).unwrap();
+    observer.wait_for("planner status", Duration::from_secs(20), |o| {
+        o.last_status()
+    });
+    let current = observer
+        .query(&observer.keys.planner_config(), None)
+        .unwrap();
+    let current: serde_json::Value = serde_json::from_str(&current).unwrap();
+    assert_eq!(current["convention"]["kind"], "boltzmann");
+
+    let reply = observer
+        .query(
+            &observer.keys.planner_config(),
+            Some(r#"{"convention": {"kind": "cosine", "beta": 8}, "epsilon": 0.02}"#),
+        )
+        .unwrap();
+    let reply: serde_json::Value = serde_json::from_str(&reply).unwrap();
+    assert_eq!(reply["convention"]["kind"], "cosine");
+    assert_eq!(reply["epsilon"]["start"], 0.02);
+    // The next status published after the reply (one status period, 40 ms) shows it.
+    let seq_at_reply = observer.last_status().map(|s| s.seq).unwrap_or(0);
+    let next = observer.wait_for("a status after the swap", Duration::from_secs(5), |o| {
+        o.statuses
+            .lock()
+            .unwrap()
+            .iter()
+            .find(|s| s.seq > seq_at_reply + 1)
+            .cloned()
+    });
+    assert_eq!(next.convention.as_ref().map(|c| c.name()), Some("cosine"));
+    assert_eq!(next.counters.config_changes, 1);
+
+    // Invalid requests are refused with a one-line reason; cosine keeps running.
+    for bad in [
+        r#"{"convention": {"kind": "directional", "beta": 1, "directions": [[0, 0, 1]]}}"#,
+        r#"{"epsilon": -1}"#,
+        r#"{"convention": {"kind": "telepathy"}}"#,
+        r#"{"bogus": true}"#,
+        "not json",
+    ] {
+        let reason = observer
+            .query(&observer.keys.planner_config(), Some(bad))
+            .unwrap_err();
+        assert!(
+            !reason.is_empty() && !reason.contains('\n'),
+            "{bad}: {reason:?}"
+        );
+    }
+    let after = observer
+        .query(&observer.keys.planner_config(), None)
+        .unwrap();
+    assert!(after.contains(r#""kind":"cosine""#), "{after}");
+    let seq = observer.last_status().unwrap().seq;
+    let later = observer.wait_for("a later status", Duration::from_secs(5), |o| {
+        o.last_status().filter(|s| s.seq > seq + 1)
+    });
+    assert_eq!(later.convention.as_ref().map(|c| c.name()), Some("cosine"));
+    assert_eq!(later.counters.config_rejections, 5);
+}
+
+#[test]
+fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
+    let topology = Topology::new(&unique("kill")).unwrap();
+    let (mut planner, _robot) = start_planner_and_robot(&topology);
+    let observer = Observer::new(&topology).unwrap();
+    observer.wait_for("planner status", Duration::from_secs(20), |o| {
+        o.last_status()
+    });
+    let _operator = NodeProcess::spawn(
+        "operator",
+        "convey-operator",
+        &topology.operator_args("run", &["--input", "simulated", "--goal", "notepad"]),
+        false,
+    )
+    .unwrap();
+    observer.wait_for("the arm moving", Duration::from_secs(20), |o| {
+        o.last_state()
+            .filter(|s| s.velocity.iter().map(|v| v * v).sum::<f64>().sqrt() > 0.05)
+    });
+    planner.kill();
+    let killed_at = wire::now_ns();
+    let rest = observer.wait_for("the arm at rest", Duration::from_secs(5), |o| {
+        o.states
+            .lock()
+            .unwrap()
+            .iter()
+            .find(|s| s.header.stamp_ns > killed_at && s.velocity == [0.0; 3])
+            .copied()
+    });
+    // On the executor's own clock: from the first state that reported the last command
+    // it ever got, to rest, at most the watchdog timeout (100 ms) + one operator tick
+    // (10 ms) + one state period (4 ms) of reporting granularity.
+    let states = observer.states.lock().unwrap().clone();
+    let last_command = rest.last_command_seq;
+    let first_with_last = states
+        .iter()
+        .find(|s| s.last_command_seq == last_command)
+        .expect("last command reported");
+    let stopped_after = (rest.header.stamp_ns - first_with_last.header.stamp_ns) as f64 * 1e-9;
+    eprintln!(
+        "arm at rest {:.1} ms after the last command it received",
+        stopped_after * 1e3
+    );
+    assert!(
+        stopped_after <= 0.100 + 0.010 + 0.004 + 0.004,
+        "at rest {stopped_after:.3} s after the last command"
+    );
+    assert_ne!(rest.flags & wire::flags::WATCHDOG, 0);
+    // And it stays at rest: no commands arrive, so nothing moves.
+    let count = states.len();
+    std::thread::sleep(Duration::from_millis(500));
+    let after: Vec<RobotState> = observer.states.lock().unwrap()[count..].to_vec();
+    assert!(!after.is_empty());
+    assert!(
+        after
+            .iter()
+            .all(|s| s.velocity == [0.0; 3] && s.position == rest.position),
+        "the arm moved without commands"
+    );
+}
+
+#[test]
+fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
+    let topology = Topology::new(&unique("garbage")).unwrap();
+    let (_planner, _robot) = start_planner_and_robot(&topology);
+    let observer = Observer::new(&topology).unwrap();
+    observer.wait_for("planner status", Duration::from_secs(20), |o| {
+        o.last_status()
+    });
+    let start = observer.wait_for("robot state", Duration::from_secs(20), |o| o.last_state());
+    let k = &observer.keys;
+    let header = Header {
+        session: 99,
+        seq: 1,
+        stamp_ns: wire::now_ns(),
+    };
+    let mut nan_exec = ExecutorCommand {
+        header,
+        velocity: [0.3, 0.0, 0.0],
+        operator_seq: 1,
+        operator_stamp_ns: 0,
+        engaged: true,
+    }
+    .encode()
+    .to_vec();
+    nan_exec[28..36].copy_from_slice(&f64::NAN.to_le_bytes());
+    let mut nan_op = OperatorCommand {
+        header,
+        velocity: [0.2, 0.0, 0.0],
+        deadman: true,
+    }
+    .encode()
+    .to_vec();
+    nan_op[36..44].copy_from_slice(&f64::INFINITY.to_le_bytes());
+    let valid_exec = ExecutorCommand {
+        header,
+        velocity: [0.3, 0.0, 0.0],
+        operator_seq: 1,
+        operator_stamp_ns: 0,
+        engaged: true,
+    }
+    .encode()
+    .to_vec();
+    let payloads: Vec<Vec<u8>> = vec![
+        b"garbage".to_vec(),
+        vec![],
+        valid_exec[..20].to_vec(),
+        [valid_exec.clone(), vec![0; 4096]].concat(),
+        vec![0xff; 1 << 16],
+        nan_exec,
+        nan_op,
+    ];
+    for key in [k.operator_command(), k.executor_command(), k.robot_state()] {
+        for p in &payloads {
+            observer.session.put(&key, p.clone()).wait().unwrap();
+        }
+    }
+    // A valid-looking executor command from the past (stale) must not move the arm either.
+    let stale = ExecutorCommand {
+        header: Header {
+            session: 98,
+            seq: 5,
+            stamp_ns: wire::now_ns() - 5_000_000_000,
+        },
+        velocity: [0.3, 0.0, 0.0],
+        operator_seq: 1,
+        operator_stamp_ns: 0,
+        engaged: true,
+    };
+    observer
+        .session
+        .put(k.executor_command(), stale.encode().to_vec())
+        .wait()
+        .unwrap();
+    for bad in ["{", "[1, 2]", r#"{"epsilon": NaN}"#, "\u{0}\u{1}"] {
+        assert!(observer.query(&k.planner_config(), Some(bad)).is_err());
+    }
+    let planner = observer.wait_for("planner counters", Duration::from_secs(5), |o| {
+        o.last_status()
+            .filter(|s| s.counters.bad_payloads >= 2 * payloads.len() as u64)
+    });
+    assert_eq!(planner.counters.operator_commands, 0);
+    let robot = observer.wait_for("robot counters", Duration::from_secs(5), |o| {
+        o.robot_status.lock().unwrap().clone().filter(|v| {
+            v["counters"]["bad_payloads"].as_u64().unwrap_or(0) >= payloads.len() as u64 - 1
+        })
+    });
+    assert_eq!(robot["counters"]["accepted"], 0, "{robot}");
+    assert!(
+        robot["counters"]["dropped_stale"].as_u64().unwrap() >= 1,
+        "{robot}"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    let now = observer.last_state().unwrap();
+    assert_eq!(now.position, start.position, "the arm moved");
+    assert_eq!(now.velocity, [0.0; 3]);
+}
