@@ -138,3 +138,22 @@ impl OperatorConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_round_trips_through_toml_and_unknown_keys_are_rejected() {
+        let text = toml::to_string_pretty(&OperatorConfig::default()).unwrap();
+        let back: OperatorConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, OperatorConfig::default());
+        assert!(toml::from_str::<OperatorConfig>("[mapping]\ndeadzone = 0.1").is_err());
+        let mut bad = OperatorConfig::default();
+        bad.rate_hz = 1000.0;
+        assert!(bad.validate().is_err());
+        bad = OperatorConfig::default();
+        bad.mapping.x.axis = 3;
+        assert!(bad.validate().is_err());
+    }
+}

@@ -10,6 +10,11 @@ use crate::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weight
 use crate::scene::OperatorFrame;
 use convey_common::{ActionSet, ConventionSpec, InputHistory, Situation, Task, Vector};
 
+/// A task name as a person reads it: `soup_can` → `soup can`.
+fn spoken(name: &str) -> String {
+    name.replace(['_', '-'], " ")
+}
+
 fn frame_vector(v: [f64; 3]) -> Vector {
     Vector::new3(v[0], v[1], v[2])
         .normalized()
@@ -60,14 +65,14 @@ pub fn written_hint(
                 let how = if fraction < 35.0 { "a little" } else { "widely" };
                 format!(
                     "To ask for the {}, wiggle the stick left and right {how} (about {fraction:.0}% of full tilt).",
-                    t.name
+                    spoken(&t.name)
                 )
             })
             .collect(),
         ConventionSpec::Directional { directions, .. } => tasks
             .iter()
             .zip(directions)
-            .map(|(t, d)| format!("To ask for the {}, push {}.", t.name, describe_direction(d, frame)))
+            .map(|(t, d)| format!("To ask for the {}, push {}.", spoken(&t.name), describe_direction(d, frame)))
             .collect(),
         ConventionSpec::Boltzmann { .. } | ConventionSpec::Cosine { .. } => {
             let Ok(convention) = spec.build(tasks) else {
@@ -89,7 +94,11 @@ pub fn written_hint(
                         warm_start: None,
                         log_normalizers: None,
                     });
-                    format!("To ask for the {}, push {}.", tasks[target].name, describe_direction(&revealed.action, frame))
+                    format!(
+                        "To ask for the {}, push {}.",
+                        spoken(&tasks[target].name),
+                        describe_direction(&revealed.action, frame)
+                    )
                 })
                 .collect()
         }
@@ -131,13 +140,22 @@ mod tests {
             0.25,
             &OperatorFrame::default(),
         );
+        eprintln!("hint: {hint}");
+        let sentence = |task: &str| {
+            hint.split(". ")
+                .find(|s| s.contains(&format!("the {task}, push")))
+                .unwrap_or_else(|| panic!("no sentence for {task}: {hint}"))
+                .to_string()
+        };
+        let soup = sentence("soup can");
+        let notepad = sentence("notepad");
         assert!(
-            hint.contains("soup_can, push") && hint.contains("to the left"),
-            "{hint}"
+            soup.contains("to the left") && !soup.contains("right"),
+            "{soup}"
         );
         assert!(
-            hint.contains("notepad, push") && hint.contains("to the right"),
-            "{hint}"
+            notepad.contains("to the right") && !notepad.contains("left"),
+            "{notepad}"
         );
     }
 }

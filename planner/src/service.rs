@@ -453,3 +453,24 @@ fn build_status(
     }
     status
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_round_trips_through_toml_and_unknown_keys_are_rejected() {
+        let text = toml::to_string_pretty(&PlannerServiceConfig::default()).unwrap();
+        let back: PlannerServiceConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, PlannerServiceConfig::default());
+        assert!(
+            toml::from_str::<PlannerServiceConfig>("layout = \"far\"\nlayuot = \"near\"").is_err()
+        );
+        assert!(
+            toml::from_str::<PlannerServiceConfig>(
+                "[assistance]\ncondition = \"ours\"\nsparkle = 1"
+            )
+            .is_err()
+        );
+    }
+}

@@ -78,3 +78,22 @@ impl RobotConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_round_trips_through_toml_and_unknown_keys_are_rejected() {
+        let text = toml::to_string_pretty(&RobotConfig::default()).unwrap();
+        let back: RobotConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, RobotConfig::default());
+        assert!(toml::from_str::<RobotConfig>("rate_hz = 500.0\nspeed_limit = 3.0").is_err());
+        let mut bad = RobotConfig::default();
+        bad.state_rate_hz = 1000.0;
+        assert!(bad.validate().is_err());
+        bad = RobotConfig::default();
+        bad.start = [5.0, 0.0, 0.0];
+        assert!(bad.validate().is_err());
+    }
+}
