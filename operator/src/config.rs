@@ -149,10 +149,12 @@ mod tests {
         let back: OperatorConfig = toml::from_str(&text).unwrap();
         assert_eq!(back, OperatorConfig::default());
         assert!(toml::from_str::<OperatorConfig>("[mapping]\ndeadzone = 0.1").is_err());
-        let mut bad = OperatorConfig::default();
-        bad.rate_hz = 1000.0;
+        let bad = OperatorConfig {
+            rate_hz: 1000.0,
+            ..Default::default()
+        };
         assert!(bad.validate().is_err());
-        bad = OperatorConfig::default();
+        let mut bad = OperatorConfig::default();
         bad.mapping.x.axis = 3;
         assert!(bad.validate().is_err());
     }

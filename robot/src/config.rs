@@ -89,11 +89,15 @@ mod tests {
         let back: RobotConfig = toml::from_str(&text).unwrap();
         assert_eq!(back, RobotConfig::default());
         assert!(toml::from_str::<RobotConfig>("rate_hz = 500.0\nspeed_limit = 3.0").is_err());
-        let mut bad = RobotConfig::default();
-        bad.state_rate_hz = 1000.0;
+        let bad = RobotConfig {
+            state_rate_hz: 1000.0,
+            ..Default::default()
+        };
         assert!(bad.validate().is_err());
-        bad = RobotConfig::default();
-        bad.start = [5.0, 0.0, 0.0];
+        let bad = RobotConfig {
+            start: [5.0, 0.0, 0.0],
+            ..Default::default()
+        };
         assert!(bad.validate().is_err());
     }
 }
