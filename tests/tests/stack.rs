@@ -10,6 +10,16 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
+/// The stack tests run one at a time: each starts several processes with 500 Hz loops,
+/// and on a 2-core machine running them side by side would only measure the scheduler.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 fn err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("{e}")
 }
@@ -130,6 +140,7 @@ fn unique(name: &str) -> String {
 
 #[test]
 fn simulated_operator_reaches_every_goal_and_the_planner_infers_it() {
+    let _serial = serial();
     let topology = Topology::new(&unique("episodes")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let summary = std::env::temp_dir().join(format!("{}.json", topology.robot_id));
@@ -158,6 +169,7 @@ fn simulated_operator_reaches_every_goal_and_the_planner_infers_it() {
 
 #[test]
 fn live_swap_through_the_config_queryable() {
+    let _serial = serial();
     let topology = Topology::new(&unique("swap")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let observer = Observer::new(&topology).unwrap();
@@ -222,6 +234,7 @@ fn live_swap_through_the_config_queryable() {
 
 #[test]
 fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
+    let _serial = serial();
     let topology = Topology::new(&unique("kill")).unwrap();
     let (mut planner, _robot) = start_planner_and_robot(&topology);
     let observer = Observer::new(&topology).unwrap();
@@ -283,6 +296,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
 
 #[test]
 fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
+    let _serial = serial();
     let topology = Topology::new(&unique("garbage")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let observer = Observer::new(&topology).unwrap();
