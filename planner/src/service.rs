@@ -1,6 +1,6 @@
 //! The planner service: Algorithm 1 over zenoh. Each operator command runs one tick
 //! (belief update, θ*, eq. (opt), blend) against the latest robot state and is
-//! answered at once by an executor command; status is published at a fixed rate;
+//! answered at once by an executor command, inside zenoh's subscriber callback; status is published at a fixed rate;
 //! the configuration is read and changed live through a queryable.
 //!
 //! Nothing is acted on that is malformed, stale, replayed or out of order: such
@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -70,6 +71,17 @@ struct Shared {
     hint: Mutex<String>,
     start: Vector,
     frame: OperatorFrame,
+    /// The command path's own state: operator stream gate, executor sequence, the
+    /// time of the previous operator command (for dt).
+    command_path: Mutex<CommandPath>,
+    stale: Duration,
+}
+
+struct CommandPath {
+    operator_gate: SequenceGate,
+    executor_seq: u64,
+    last_operator: Option<Instant>,
+    session_id: u32,
 }
 
 impl Shared {
@@ -135,6 +147,13 @@ pub async fn run(
         hint: Mutex::new(String::new()),
         start: scene.start(),
         frame: scene.operator_frame.clone(),
+        command_path: Mutex::new(CommandPath {
+            operator_gate: SequenceGate::default(),
+            executor_seq: 0,
+            last_operator: None,
+            session_id: node::new_session_id(),
+        }),
+        stale,
     });
     if let Ok(p) = shared.planner.lock() {
         shared.refresh_hint(&p);
@@ -184,16 +203,21 @@ pub async fn run(
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
 
-    let (tx, mut rx) = tokio::sync::mpsc::channel::<OperatorCommand>(64);
+    // The command path runs in the subscriber callback itself: decode, check, tick,
+    // publish — no hand-over to another thread between joystick and executor.
+    let executor = Arc::new(executor);
     let op_shared = shared.clone();
+    let op_executor = executor.clone();
     let _operator = session
         .declare_subscriber(keys.operator_command())
         .callback(move |sample| {
             let payload = sample.payload().to_bytes();
             match OperatorCommand::decode(&payload) {
                 Ok(command) => {
-                    if tx.try_send(command).is_err() {
-                        op_shared.count(|c| c.dropped_stale += 1);
+                    if let Some(out) = handle_operator_command(&op_shared, &command)
+                        && let Err(e) = op_executor.put(out.encode()).wait()
+                    {
+                        tracing::debug!("executor command not sent: {e}");
                     }
                 }
                 Err(e) => {
@@ -217,11 +241,7 @@ pub async fn run(
     let mut status_timer =
         tokio::time::interval(Duration::from_secs_f64(1.0 / config.status_rate_hz));
     status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let session_id = node::new_session_id();
-    let mut operator_gate = SequenceGate::default();
-    let mut executor_seq: u64 = 0;
     let mut status_seq: u64 = 0;
-    let mut last_operator: Option<Instant> = None;
     tracing::info!(
         "planner for robot {robot_id} up: scene {} layout {} ({} tasks), condition {}, convention {}",
         scene.name,
@@ -235,33 +255,6 @@ pub async fn run(
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-            Some(command) = rx.recv() => {
-                let now_ns = wire::now_ns();
-                if wire::age_s(command.header.stamp_ns, now_ns).abs() > stale.as_secs_f64() {
-                    shared.count(|c| c.dropped_stale += 1);
-                    continue;
-                }
-                if !operator_gate.accept(&command.header) {
-                    shared.count(|c| c.dropped_out_of_order += 1);
-                    continue;
-                }
-                shared.count(|c| c.operator_commands += 1);
-                let now = Instant::now();
-                let dt = last_operator.map(|t| now.duration_since(t).as_secs_f64()).unwrap_or(0.01).clamp(0.001, 0.1);
-                last_operator = Some(now);
-                let (velocity, engaged) = tick(&shared, &command, dt, stale);
-                executor_seq += 1;
-                let out = ExecutorCommand {
-                    header: Header { session: session_id, seq: executor_seq, stamp_ns: wire::now_ns() },
-                    velocity: arr(velocity),
-                    operator_seq: command.header.seq,
-                    operator_stamp_ns: command.header.stamp_ns,
-                    engaged,
-                };
-                if let Err(e) = executor.put(out.encode()).await {
-                    tracing::debug!("executor command not sent: {e}");
-                }
-            }
             _ = status_timer.tick() => {
                 status_seq += 1;
                 let status = build_status(&shared, &robot_id, status_seq, peers.peers());
@@ -303,22 +296,62 @@ pub async fn run(
         }
     }
     // Tell the executor to rest before leaving.
-    executor_seq += 1;
-    let rest = ExecutorCommand {
-        header: Header {
-            session: session_id,
-            seq: executor_seq,
-            stamp_ns: wire::now_ns(),
-        },
-        velocity: [0.0; 3],
-        operator_seq: 0,
-        operator_stamp_ns: 0,
-        engaged: false,
-    };
-    let _ = executor.put(rest.encode()).await;
+    let rest = shared.command_path.lock().ok().map(|mut path| {
+        path.executor_seq += 1;
+        ExecutorCommand {
+            header: Header {
+                session: path.session_id,
+                seq: path.executor_seq,
+                stamp_ns: wire::now_ns(),
+            },
+            velocity: [0.0; 3],
+            operator_seq: 0,
+            operator_stamp_ns: 0,
+            engaged: false,
+        }
+    });
+    if let Some(rest) = rest {
+        let _ = executor.put(rest.encode()).await;
+    }
     tracing::info!("planner stopped");
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
+}
+
+/// Checks one operator command (fresh, in order) and answers it with an executor
+/// command, or with nothing if it must not be acted on.
+fn handle_operator_command(shared: &Shared, command: &OperatorCommand) -> Option<ExecutorCommand> {
+    let now_ns = wire::now_ns();
+    if wire::age_s(command.header.stamp_ns, now_ns).abs() > shared.stale.as_secs_f64() {
+        shared.count(|c| c.dropped_stale += 1);
+        return None;
+    }
+    let mut path = shared.command_path.lock().ok()?;
+    if !path.operator_gate.accept(&command.header) {
+        shared.count(|c| c.dropped_out_of_order += 1);
+        return None;
+    }
+    shared.count(|c| c.operator_commands += 1);
+    let now = Instant::now();
+    let dt = path
+        .last_operator
+        .map(|t| now.duration_since(t).as_secs_f64())
+        .unwrap_or(0.01)
+        .clamp(0.001, 0.1);
+    path.last_operator = Some(now);
+    let (velocity, engaged) = tick(shared, command, dt, shared.stale);
+    path.executor_seq += 1;
+    Some(ExecutorCommand {
+        header: Header {
+            session: path.session_id,
+            seq: path.executor_seq,
+            stamp_ns: wire::now_ns(),
+        },
+        velocity: arr(velocity),
+        operator_seq: command.header.seq,
+        operator_stamp_ns: command.header.stamp_ns,
+        engaged,
+    })
 }
 
 /// One tick for one operator command: the velocity to send and whether the executor
