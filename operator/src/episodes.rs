@@ -70,7 +70,7 @@ pub fn run(
         let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i));
         let started = Instant::now();
         let mut inputs = 0u64;
-        let mut next = Instant::now();
+        let mut pacer = node::Pacer::new(period);
         let mut settled_since: Option<Instant> = None;
         while started.elapsed().as_secs_f64() < timeout && !stop.load(Ordering::Relaxed) {
             let position = station.robot_position();
@@ -95,13 +95,7 @@ pub fn run(
                     }
                 }
             }
-            next += period;
-            let now = Instant::now();
-            if next > now {
-                std::thread::sleep(next - now);
-            } else {
-                next = now;
-            }
+            pacer.wait();
         }
         station.publish(Vector::zeros(3), false);
         let seconds = started.elapsed().as_secs_f64();

@@ -66,14 +66,10 @@ fn main() -> std::process::ExitCode {
             summary,
         } => episodes::run(node, timeout, summary),
     };
-    match result {
-        Ok(code) => code,
-        Err(e) => {
-            let _ = crossterm::terminal::disable_raw_mode();
-            eprintln!("convey-operator: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
+    if result.is_err() {
+        let _ = crossterm::terminal::disable_raw_mode();
     }
+    node::exit_with("convey-operator", result)
 }
 
 pub fn load(node: &NodeArgs) -> Result<Option<OperatorConfig>> {
@@ -147,9 +143,8 @@ fn run(node: NodeArgs, input: &str, goal: Option<String>) -> Result<std::process
     };
     let stop = stop_flag()?;
     let interactive = source.interactive();
-    let period = Duration::from_secs_f64(1.0 / config.rate_hz);
+    let mut pacer = node::Pacer::new(Duration::from_secs_f64(1.0 / config.rate_hz));
     let started = Instant::now();
-    let mut next = Instant::now();
     let mut last_panel = Instant::now() - Duration::from_secs(1);
     tracing::info!(
         "operator for robot {} up: input {}, {} Hz",
@@ -186,13 +181,7 @@ fn run(node: NodeArgs, input: &str, goal: Option<String>) -> Result<std::process
             }
             last_panel = Instant::now();
         }
-        next += period;
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else {
-            next = now;
-        }
+        pacer.wait();
     }
     // Leave the robot at rest.
     station.publish(Vector::zeros(3), false);

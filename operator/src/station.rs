@@ -10,7 +10,6 @@ use convey_common::wire::{self, Header, OperatorCommand, RobotState};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-use zenoh::qos::{CongestionControl, Priority};
 
 pub struct Station {
     pub session: zenoh::Session,
@@ -37,11 +36,7 @@ impl Station {
             .declare_token(keys.alive(Node::Operator))
             .wait()
             .map_err(err)?;
-        let publisher = session
-            .declare_publisher(keys.operator_command())
-            .congestion_control(CongestionControl::Drop)
-            .priority(Priority::RealTime)
-            .express(true)
+        let publisher = node::control_publisher(&session, keys.operator_command())
             .wait()
             .map_err(err)?;
         let robot = Arc::new(Mutex::new(None));

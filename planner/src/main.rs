@@ -51,13 +51,7 @@ fn main() -> ExitCode {
         } => run(node, scene, layout),
         Command::Solve { scenario } => solve(&scenario),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("convey-planner: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    convey_common::node::exit_with("convey-planner", result.map(|()| ExitCode::SUCCESS))
 }
 
 fn run(

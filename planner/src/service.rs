@@ -25,7 +25,6 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-use zenoh::qos::{CongestionControl, Priority};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -162,11 +161,7 @@ pub async fn run(
     let keys = Keys::new(&robot_id);
     let session = zenoh.open().await?;
     let peers = PeerWatch::start(&session, &keys, Node::Planner).await?;
-    let executor = session
-        .declare_publisher(keys.executor_command())
-        .congestion_control(CongestionControl::Drop)
-        .priority(Priority::RealTime)
-        .express(true)
+    let executor = node::control_publisher(&session, keys.executor_command())
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
 

@@ -6,6 +6,7 @@ use crate::backend::ArmBackend;
 use crate::command_gate::{CommandGate, Target};
 use crate::limits::CartesianLimits;
 use convey_common::Vector;
+use convey_common::node::Pacer;
 use convey_common::wire::{self, Header, RobotState, flags};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -31,10 +32,9 @@ impl Executor {
     /// Runs until `requests.shutdown`, calling `publish` with each robot state.
     pub fn run(mut self, requests: &Requests, mut publish: impl FnMut(&RobotState)) {
         let dt = 1.0 / self.rate_hz;
-        let period = Duration::from_secs_f64(dt);
+        let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
         let publish_every = (self.rate_hz / self.state_rate_hz).round().max(1.0) as u64;
         let mut velocity = Vector::zeros(3);
-        let mut next = Instant::now();
         let mut tick: u64 = 0;
         let mut seq: u64 = 0;
         loop {
@@ -90,14 +90,7 @@ impl Executor {
                 return;
             }
             tick += 1;
-            next += period;
-            let now = Instant::now();
-            if next > now {
-                std::thread::sleep(next - now);
-            } else if now - next > 10 * period {
-                // Far behind (the machine stalled): do not try to catch up in a burst.
-                next = now;
-            }
+            pacer.wait();
         }
     }
 }

@@ -22,7 +22,6 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-use zenoh::qos::{CongestionControl, Priority};
 
 #[derive(Parser)]
 #[command(
@@ -62,13 +61,10 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Run { node, backend } => run(node, backend),
     };
-    match result {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("convey-robot: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    node::exit_with(
+        "convey-robot",
+        result.map(|()| std::process::ExitCode::SUCCESS),
+    )
 }
 
 fn run(args: NodeArgs, backend: BackendKind) -> Result<()> {
@@ -106,11 +102,7 @@ async fn serve(args: NodeArgs, backend: BackendKind, config: RobotConfig) -> Res
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
 
-    let state_publisher = session
-        .declare_publisher(keys.robot_state())
-        .congestion_control(CongestionControl::Drop)
-        .priority(Priority::RealTime)
-        .express(true)
+    let state_publisher = node::control_publisher(&session, keys.robot_state())
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
 

@@ -101,18 +101,11 @@ impl NodeProcess {
     /// SIGTERM, then wait up to `grace` for a clean exit (SIGKILL after that).
     pub fn terminate(&mut self, grace: Duration) -> Option<std::process::ExitStatus> {
         self.signal(libc::SIGTERM);
-        let deadline = Instant::now() + grace;
-        while Instant::now() < deadline {
-            if let Some(child) = self.child.as_mut()
-                && let Ok(Some(status)) = child.try_wait()
-            {
-                self.child = None;
-                return Some(status);
-            }
-            std::thread::sleep(Duration::from_millis(10));
+        let status = self.wait(grace);
+        if status.is_none() {
+            self.kill();
         }
-        self.kill();
-        None
+        status
     }
 
     /// SIGKILL: the node dies without any chance to clean up.

@@ -4,11 +4,13 @@
 
 mod args;
 mod config_file;
+mod pacing;
 mod peers;
 mod report;
 
 pub use args::{NodeArgs, ZenohArgs};
 pub use config_file::{load_config, show_default_config};
+pub use pacing::Pacer;
 pub use peers::PeerWatch;
 pub use report::RateLimitedWarning;
 
@@ -21,6 +23,34 @@ pub fn init_logging() {
         .with_writer(std::io::stderr)
         .with_target(false)
         .try_init();
+}
+
+/// The process exit for a binary's result: errors as one line, `program: cause: …`.
+pub fn exit_with(
+    program: &str,
+    result: anyhow::Result<std::process::ExitCode>,
+) -> std::process::ExitCode {
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("{program}: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// A publisher for control traffic (operator and executor commands, robot state):
+/// express, real-time priority, dropped rather than queued on congestion. Finish it
+/// with `.await` or `.wait()`.
+pub fn control_publisher<'a>(
+    session: &'a zenoh::Session,
+    key: String,
+) -> zenoh::pubsub::PublisherBuilder<'a, 'static> {
+    session
+        .declare_publisher(key)
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
+        .priority(zenoh::qos::Priority::RealTime)
+        .express(true)
 }
 
 /// Resolves when SIGINT or SIGTERM arrives.

@@ -12,7 +12,6 @@ use convey_tests::{NodeProcess, Topology, endpoint};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-use zenoh::qos::{CongestionControl, Priority};
 
 #[derive(Parser)]
 #[command(name = "convey-latency")]
@@ -112,11 +111,7 @@ fn relay(robot_id: &RobotId, listen: &str) -> Result<()> {
         .insert_json5("listen/endpoints", &serde_json::to_string(&[listen])?)
         .map_err(err)?;
     let session = zenoh::open(config).wait().map_err(err)?;
-    let publisher = session
-        .declare_publisher(keys.executor_command())
-        .congestion_control(CongestionControl::Drop)
-        .priority(Priority::RealTime)
-        .express(true)
+    let publisher = convey_common::node::control_publisher(&session, keys.executor_command())
         .wait()
         .map_err(err)?;
     let _sub = session
@@ -168,11 +163,7 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
         })
         .wait()
         .map_err(err)?;
-    let operator = session
-        .declare_publisher(keys.operator_command())
-        .congestion_control(CongestionControl::Drop)
-        .priority(Priority::RealTime)
-        .express(true)
+    let operator = convey_common::node::control_publisher(&session, keys.operator_command())
         .wait()
         .map_err(err)?;
     let state = session

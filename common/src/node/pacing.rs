@@ -1,0 +1,30 @@
+//! Fixed-rate loops: sleep to absolute deadlines so the rate does not drift, and skip
+//! ahead instead of bursting when the machine stalled.
+
+use std::time::{Duration, Instant};
+
+pub struct Pacer {
+    period: Duration,
+    next: Instant,
+}
+
+impl Pacer {
+    pub fn new(period: Duration) -> Self {
+        Pacer {
+            period,
+            next: Instant::now(),
+        }
+    }
+
+    /// Sleeps until the next deadline. After a stall of more than ten periods the
+    /// schedule restarts from now rather than running the missed ticks back to back.
+    pub fn wait(&mut self) {
+        self.next += self.period;
+        let now = Instant::now();
+        if self.next > now {
+            std::thread::sleep(self.next - now);
+        } else if now - self.next > 10 * self.period {
+            self.next = now;
+        }
+    }
+}
