@@ -292,6 +292,46 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
             .all(|s| s.velocity == [0.0; 3] && s.position == rest.position),
         "the arm moved without commands"
     );
+
+    // The executor notices the planner is gone (liveliness, after the 1 s lease)...
+    observer.wait_for(
+        "the robot to report the planner gone",
+        Duration::from_secs(10),
+        |o| {
+            o.robot_status
+                .lock()
+                .unwrap()
+                .clone()
+                .filter(|v| v["peers"]["planner"] == false)
+        },
+    );
+    // ...and a restarted planner is picked up without restarting anything else: the
+    // still-running operator's fresh commands move the arm again.
+    let _restarted = NodeProcess::spawn(
+        "planner",
+        "convey-planner",
+        &topology.planner_args(&["--layout", "middle"]),
+        false,
+    )
+    .unwrap();
+    observer.wait_for(
+        "the robot to see the planner again",
+        Duration::from_secs(20),
+        |o| {
+            o.robot_status
+                .lock()
+                .unwrap()
+                .clone()
+                .filter(|v| v["peers"]["planner"] == true)
+        },
+    );
+    let resumed_from = observer.states.lock().unwrap().len();
+    observer.wait_for("motion to resume", Duration::from_secs(20), |o| {
+        o.states.lock().unwrap()[resumed_from..]
+            .iter()
+            .find(|s| s.last_command_seq > 0 && s.velocity.iter().any(|v| v.abs() > 1e-3))
+            .copied()
+    });
 }
 
 #[test]
