@@ -1,6 +1,8 @@
-//! Math shared by the convey programs: tasks and their value functions, conventions
-//! (models of how a human conveys a task through joystick inputs), the Bayesian belief
-//! over tasks, the ε schedule and blending.
+//! What two or more convey programs share: the math (tasks and their value functions,
+//! conventions — models of how a human conveys a task through joystick inputs — the
+//! Bayesian belief over tasks, the ε schedule and blending), the wire types and key
+//! expressions, and (feature `node`) the command-line, config and zenoh plumbing of the
+//! three node programs.
 //!
 //! Notation follows Jonnavittula & Losey, "Communicating Robot Conventions through
 //! Shared Autonomy": state `s` (end-effector position, metres), action `a` (commanded
