@@ -5,7 +5,7 @@
 use convey_common::keys::{Keys, RobotId};
 use convey_common::status::PlannerStatus;
 use convey_common::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
-use convey_tests::{NodeProcess, Topology};
+use convey_tests::{NodeProcess, Topology, wait_for_listener};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -125,8 +125,16 @@ fn start_planner_and_robot(topology: &Topology) -> (NodeProcess, NodeProcess) {
         false,
     )
     .unwrap();
+    assert!(
+        wait_for_listener(topology.planner_port, Duration::from_secs(20)),
+        "planner not listening"
+    );
     let robot =
         NodeProcess::spawn("robot", "convey-robot", &topology.robot_args(&[]), false).unwrap();
+    assert!(
+        wait_for_listener(topology.robot_port, Duration::from_secs(20)),
+        "robot not listening"
+    );
     (planner, robot)
 }
 

@@ -7,7 +7,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use convey_tests::{NodeProcess, Topology, workspace_root};
+use convey_tests::{NodeProcess, Topology, wait_for_listener, workspace_root};
 use std::time::Duration;
 
 #[derive(Parser)]
@@ -61,7 +61,13 @@ fn run() -> Result<bool> {
         &topology.planner_args(&["--config", &config_arg]),
         false,
     )?;
+    if !wait_for_listener(topology.planner_port, Duration::from_secs(20)) {
+        anyhow::bail!("the planner did not start listening within 20 s");
+    }
     let mut robot = NodeProcess::spawn("robot", "convey-robot", &topology.robot_args(&[]), false)?;
+    if !wait_for_listener(topology.robot_port, Duration::from_secs(20)) {
+        anyhow::bail!("the robot executor did not start listening within 20 s");
+    }
     let summary = runs.join("demo-summary.json");
     let summary_arg = summary.display().to_string();
     let timeout = args.timeout.to_string();
