@@ -22,10 +22,6 @@ impl InputHistory {
         }
     }
 
-    pub fn capacity(&self) -> usize {
-        self.capacity
-    }
-
     pub fn len(&self) -> usize {
         self.len
     }

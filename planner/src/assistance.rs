@@ -190,10 +190,6 @@ impl SharedAutonomy {
         &self.belief
     }
 
-    pub fn convention(&self) -> &dyn Convention {
-        self.convention.as_ref()
-    }
-
     /// Convex sub-problems solved so far, and how many needed a fresh clarabel solver.
     pub fn solver_counters(&self) -> (u64, u64) {
         self.optimizer.solver_counters()

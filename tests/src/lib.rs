@@ -98,10 +98,6 @@ impl NodeProcess {
         })
     }
 
-    pub fn pid(&self) -> i32 {
-        self.child.as_ref().map(|c| c.id() as i32).unwrap_or(0)
-    }
-
     fn signal(&self, signal: i32) {
         if let Some(child) = &self.child {
             // SAFETY: kill(2) on our own child's pid; no memory is involved.

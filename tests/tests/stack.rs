@@ -34,6 +34,24 @@ struct Observer {
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
+/// Subscribes `key`, keeping what `decode` accepts.
+fn subscribe<T>(
+    session: &zenoh::Session,
+    key: String,
+    decode: impl Fn(&[u8]) -> Option<T> + Send + Sync + 'static,
+    store: impl Fn(T) + Send + Sync + 'static,
+) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
+    session
+        .declare_subscriber(key)
+        .callback(move |sample| {
+            if let Some(value) = decode(&sample.payload().to_bytes()) {
+                store(value);
+            }
+        })
+        .wait()
+        .map_err(err)
+}
+
 impl Observer {
     fn new(topology: &Topology) -> anyhow::Result<Self> {
         let session = zenoh::open(topology.client_config()?).wait().map_err(err)?;
@@ -43,36 +61,24 @@ impl Observer {
         let robot_status = Arc::new(Mutex::new(None));
         let (a, b, c) = (statuses.clone(), states.clone(), robot_status.clone());
         let subs = vec![
-            session
-                .declare_subscriber(keys.planner_status())
-                .callback(move |s| {
-                    if let Ok(st) = serde_json::from_slice::<PlannerStatus>(&s.payload().to_bytes())
-                    {
-                        a.lock().unwrap().push(st);
-                    }
-                })
-                .wait()
-                .map_err(err)?,
-            session
-                .declare_subscriber(keys.robot_state())
-                .callback(move |s| {
-                    if let Ok(st) = RobotState::decode(&s.payload().to_bytes()) {
-                        b.lock().unwrap().push(st);
-                    }
-                })
-                .wait()
-                .map_err(err)?,
-            session
-                .declare_subscriber(keys.robot_status())
-                .callback(move |s| {
-                    if let Ok(v) =
-                        serde_json::from_slice::<serde_json::Value>(&s.payload().to_bytes())
-                    {
-                        *c.lock().unwrap() = Some(v);
-                    }
-                })
-                .wait()
-                .map_err(err)?,
+            subscribe(
+                &session,
+                keys.planner_status(),
+                |p| serde_json::from_slice::<PlannerStatus>(p).ok(),
+                move |st| a.lock().unwrap().push(st),
+            )?,
+            subscribe(
+                &session,
+                keys.robot_state(),
+                |p| RobotState::decode(p).ok(),
+                move |st| b.lock().unwrap().push(st),
+            )?,
+            subscribe(
+                &session,
+                keys.robot_status(),
+                |p| serde_json::from_slice::<serde_json::Value>(p).ok(),
+                move |v| *c.lock().unwrap() = Some(v),
+            )?,
         ];
         Ok(Observer {
             session,
