@@ -1,27 +1,60 @@
-//! The arm behind one small trait, so the executor drives a kinematic simulation, a
-//! real UR controller or a controller simulator the same way.
+//! The arm behind one small trait, so the executor drives the kinematic UR10, a real
+//! UR controller over RTDE, or the controller simulator the same way: read the
+//! measured joints, command joint velocities.
 
-use convey_common::Vector;
+use crate::kinematics::Joints;
+use thiserror::Error;
 
-/// What a backend reports each control tick.
+/// Why the controller will not move the arm now.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Refusal {
+    ProtectiveStop,
+    EmergencyStop,
+    SafeguardStop,
+    /// Safety violation or fault.
+    SafetyFault,
+    /// The robot is not powered on / running.
+    NotRunning,
+    /// Our control program is not running on the controller.
+    ProgramStopped,
+    /// No connection to the controller.
+    Disconnected,
+}
+
+impl Refusal {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Refusal::ProtectiveStop => "protective stop",
+            Refusal::EmergencyStop => "emergency stop",
+            Refusal::SafeguardStop => "safeguard stop",
+            Refusal::SafetyFault => "safety fault",
+            Refusal::NotRunning => "robot not running",
+            Refusal::ProgramStopped => "control program not running",
+            Refusal::Disconnected => "controller disconnected",
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ArmState {
-    /// End-effector position in the robot base frame (m).
-    pub position: Vector,
-    /// End-effector translation velocity (m/s).
-    pub velocity: Vector,
-    /// Joint positions (rad); zeros where the backend has no joints.
-    pub joints: [f64; 6],
-    /// The controller refuses motion (protective stop, e-stop, fault).
-    pub motion_refused: bool,
+pub struct Measured {
+    pub q: Joints,
+    pub qd: Joints,
+    /// `Some` while the controller refuses motion.
+    pub refused: Option<Refusal>,
+}
+
+#[derive(Debug, Error)]
+pub enum BackendError {
+    #[error("controller connection: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("controller protocol: {0}")]
+    Protocol(String),
 }
 
 pub trait ArmBackend: Send {
     fn name(&self) -> &'static str;
-    /// Applies the (already limited) end-effector velocity for `dt` seconds and
-    /// returns the new state.
-    fn step(&mut self, velocity: Vector, dt: f64) -> ArmState;
-    fn state(&self) -> ArmState;
-    /// Returns to the start pose, if the backend can do that by itself.
-    fn home(&mut self) -> Result<(), String>;
+    /// The latest measured joint state.
+    fn read(&mut self) -> Measured;
+    /// Commands joint velocities (already limited) until the next tick, `dt` from now.
+    fn command(&mut self, qd: &Joints, dt: f64) -> Result<(), BackendError>;
 }

@@ -1,21 +1,21 @@
-//! The control loop: at a fixed rate, take the gate's target (or rest), apply the
-//! Cartesian limits, step the backend, publish the robot state. On shutdown it brings
-//! the arm to rest before returning.
+//! The control loop: at a fixed rate, read the arm, take the gate's target (or rest,
+//! or homing), run the control tick, command the backend, publish the robot state.
+//! On shutdown it brings the arm to rest before returning.
 
-use crate::backend::ArmBackend;
+use crate::arm_control::{ArmController, Goal};
+use crate::backend::{ArmBackend, Refusal};
 use crate::command_gate::{CommandGate, Target};
-use crate::limits::CartesianLimits;
-use convey_common::Vector;
 use convey_common::node::Pacer;
 use convey_common::wire::{self, Header, RobotState, flags};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 pub struct Executor {
     pub backend: Box<dyn ArmBackend>,
+    pub controller: ArmController,
     pub gate: Arc<CommandGate>,
-    pub limits: CartesianLimits,
     pub rate_hz: f64,
     pub state_rate_hz: f64,
     pub session: u32,
@@ -28,51 +28,90 @@ pub struct Requests {
     pub home: AtomicBool,
 }
 
+/// What the loop reports to the status publisher.
+#[derive(Default)]
+pub struct LoopReport {
+    pub ticks: AtomicU64,
+    pub deadline_misses: AtomicU64,
+    pub backend_errors: AtomicU64,
+    pub refusal: Mutex<Option<Refusal>>,
+    pub manipulability: Mutex<f64>,
+}
+
 impl Executor {
     /// Runs until `requests.shutdown`, calling `publish` with each robot state.
-    pub fn run(mut self, requests: &Requests, mut publish: impl FnMut(&RobotState)) {
+    pub fn run(
+        mut self,
+        requests: &Requests,
+        report: &LoopReport,
+        mut publish: impl FnMut(&RobotState),
+    ) {
         let dt = 1.0 / self.rate_hz;
         let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
         let publish_every = (self.rate_hz / self.state_rate_hz).round().max(1.0) as u64;
-        let mut velocity = Vector::zeros(3);
         let mut tick: u64 = 0;
         let mut seq: u64 = 0;
+        let mut last_refusal = None;
         loop {
             let now = Instant::now();
             let shutting_down = requests.shutdown.load(Ordering::Relaxed);
-            let state = self.backend.state();
-            let (target, watchdog, last_seq) = match self.gate.target(now) {
-                _ if shutting_down || state.motion_refused => (Vector::zeros(3), false, 0),
-                Target::Follow { velocity, seq } => (velocity, false, seq),
-                Target::Rest { watchdog, last_seq } => (Vector::zeros(3), watchdog, last_seq),
+            let measured = self.backend.read();
+            let homing = requests.home.load(Ordering::Relaxed);
+            let (goal, watchdog, last_seq) = match self.gate.target(now) {
+                _ if shutting_down || measured.refused.is_some() => (Goal::Rest, false, 0),
+                Target::Rest { watchdog, last_seq } if homing => (Goal::Home, watchdog, last_seq),
+                Target::Follow { seq, .. } if homing => (Goal::Home, false, seq),
+                Target::Follow { velocity, seq } => (Goal::Follow(velocity), false, seq),
+                Target::Rest { watchdog, last_seq } => (Goal::Rest, watchdog, last_seq),
             };
-            let stopping = target.norm() == 0.0;
-            let (applied, limited) =
-                self.limits
-                    .apply(target, velocity, state.position, dt, stopping);
-            velocity = applied;
-            let state = self.backend.step(velocity, dt);
-            if requests.home.load(Ordering::Relaxed) && velocity.norm() == 0.0 {
-                match self.backend.home() {
-                    Ok(()) => tracing::info!("{} arm homed", self.backend.name()),
-                    Err(e) => tracing::warn!("home refused: {e}"),
+            if measured.refused != last_refusal {
+                match measured.refused {
+                    Some(r) => tracing::warn!(
+                        "{}: the controller refuses motion ({})",
+                        self.backend.name(),
+                        r.as_str()
+                    ),
+                    None => tracing::info!(
+                        "{}: the controller accepts motion again",
+                        self.backend.name()
+                    ),
                 }
+                if let Ok(mut slot) = report.refusal.lock() {
+                    *slot = measured.refused;
+                }
+                last_refusal = measured.refused;
+            }
+            let step = if measured.refused.is_some() {
+                self.controller.reset_to(&measured);
+                let mut step = self.controller.step(&measured, Goal::Rest, dt);
+                step.qd = [0.0; 6];
+                step
+            } else {
+                self.controller.step(&measured, goal, dt)
+            };
+            if let Err(e) = self.backend.command(&step.qd, dt) {
+                report.backend_errors.fetch_add(1, Ordering::Relaxed);
+                tracing::debug!("{}: command not sent: {e}", self.backend.name());
+            }
+            if homing && step.at_home {
+                tracing::info!("{} arm homed", self.backend.name());
                 requests.home.store(false, Ordering::Relaxed);
             }
-            if tick.is_multiple_of(publish_every) || (shutting_down && velocity.norm() == 0.0) {
+            let at_rest = step.qd.iter().all(|v| *v == 0.0);
+            if tick.is_multiple_of(publish_every) || (shutting_down && at_rest) {
                 seq += 1;
                 let mut f = 0;
                 if watchdog {
                     f |= flags::WATCHDOG;
                 }
-                if state.motion_refused {
+                if measured.refused.is_some() {
                     f |= flags::MOTION_REFUSED;
                 }
-                if limited {
+                if step.limited {
                     f |= flags::LIMITED;
                 }
-                let p = state.position;
-                let v = state.velocity;
+                let p = step.position;
+                let v = step.velocity;
                 publish(&RobotState {
                     header: Header {
                         session: self.session,
@@ -81,16 +120,22 @@ impl Executor {
                     },
                     position: [p.get(0), p.get(1), p.get(2)],
                     velocity: [v.get(0), v.get(1), v.get(2)],
-                    joints: state.joints,
+                    joints: measured.q,
                     flags: f,
                     last_command_seq: last_seq,
                 });
+                if let Ok(mut m) = report.manipulability.try_lock() {
+                    *m = step.manipulability;
+                }
             }
-            if shutting_down && velocity.norm() == 0.0 {
+            if shutting_down && at_rest {
                 return;
             }
             tick += 1;
-            pacer.wait();
+            report.ticks.store(tick, Ordering::Relaxed);
+            if pacer.wait() > Duration::ZERO {
+                report.deadline_misses.fetch_add(1, Ordering::Relaxed);
+            }
         }
     }
 }

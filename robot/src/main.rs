@@ -2,22 +2,17 @@
 //! from the planner, enforces the watchdog and the Cartesian limits, drives the
 //! backend and publishes the robot state.
 
-mod backend;
-mod command_gate;
-mod config;
-mod executor;
-mod limits;
-mod sim;
-
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
-use command_gate::CommandGate;
-use config::RobotConfig;
+use convey_common::keys::RobotId;
 use convey_common::keys::{Keys, Node};
 use convey_common::node::{self, NodeArgs, PeerWatch, RateLimitedWarning};
 use convey_common::wire;
-use convey_common::{Vector, keys::RobotId};
-use executor::{Executor, Requests};
+use convey_robot::backend::ArmBackend;
+use convey_robot::command_gate::CommandGate;
+use convey_robot::config::RobotConfig;
+use convey_robot::executor::{Executor, LoopReport, Requests};
+use convey_robot::sim;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
@@ -51,6 +46,8 @@ enum BackendKind {
     /// Kinematic end-effector simulation.
     Sim,
 }
+
+const HOMING_TIMEOUT: Duration = Duration::from_secs(30);
 
 static BAD_COMMANDS: RateLimitedWarning =
     RateLimitedWarning::new("executor command refused", Duration::from_secs(2));
@@ -106,10 +103,12 @@ async fn serve(args: NodeArgs, backend: BackendKind, config: RobotConfig) -> Res
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
 
-    let start = Vector::new3(config.start[0], config.start[1], config.start[2]);
-    let arm: Box<dyn backend::ArmBackend> = match backend {
-        BackendKind::Sim => Box::new(sim::SimArm::new(start)),
+    let chain = config.chain()?;
+    let home = config.home_joints(&chain)?;
+    let arm: Box<dyn ArmBackend> = match backend {
+        BackendKind::Sim => Box::new(sim::SimArm::new(&chain, home)),
     };
+    let backend_name = arm.name();
     tracing::info!(
         "robot {} up: backend {}, {} Hz control, {} Hz state, watchdog {} ms",
         args.robot_id,
@@ -120,24 +119,20 @@ async fn serve(args: NodeArgs, backend: BackendKind, config: RobotConfig) -> Res
     );
     let executor = Executor {
         backend: arm,
+        controller: config.controller(chain, home),
         gate: gate.clone(),
-        limits: limits::CartesianLimits {
-            max_speed: config.max_speed,
-            max_acceleration: config.max_acceleration,
-            stop_deceleration: config.stop_deceleration,
-            workspace_min: config.workspace_min,
-            workspace_max: config.workspace_max,
-        },
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
         session: node::new_session_id(),
     };
     let requests = Arc::new(Requests::default());
+    let report = Arc::new(LoopReport::default());
     let loop_requests = requests.clone();
+    let loop_report = report.clone();
     let control = std::thread::Builder::new()
         .name("control".into())
         .spawn(move || {
-            executor.run(&loop_requests, |state| {
+            executor.run(&loop_requests, &loop_report, |state| {
                 if let Err(e) = state_publisher.put(state.encode()).wait() {
                     tracing::debug!("robot state not sent: {e}");
                 }
@@ -151,22 +146,22 @@ async fn serve(args: NodeArgs, backend: BackendKind, config: RobotConfig) -> Res
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let status_key = keys.robot_status();
     let robot_id = args.robot_id.clone();
-    let mut report = tokio::time::interval(Duration::from_millis(200));
+    let mut status_timer = tokio::time::interval(Duration::from_millis(200));
     let shutdown = node::shutdown_signal();
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-            _ = report.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers).await,
+            _ = status_timer.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers, &report, backend_name).await,
             query = home.recv_async() => {
                 let Ok(query) = query else { break };
                 requests.home.store(true, Ordering::Relaxed);
-                let deadline = Instant::now() + Duration::from_secs(2);
+                let deadline = Instant::now() + HOMING_TIMEOUT;
                 while requests.home.load(Ordering::Relaxed) && Instant::now() < deadline {
                     tokio::time::sleep(Duration::from_millis(2)).await;
                 }
                 let reply = if requests.home.load(Ordering::Relaxed) {
-                    query.reply_err("the arm did not come to rest within 2 s").await
+                    query.reply_err(format!("the arm did not reach home within {} s", HOMING_TIMEOUT.as_secs())).await
                 } else {
                     query.reply(keys.robot_home(), r#"{"homed":true}"#).await
                 };
@@ -200,10 +195,25 @@ async fn publish_status(
     robot: &RobotId,
     gate: &CommandGate,
     peers: &PeerWatch,
+    report: &LoopReport,
+    backend: &str,
 ) {
+    let refusal = report
+        .refusal
+        .lock()
+        .ok()
+        .and_then(|r| *r)
+        .map(|r| r.as_str());
+    let manipulability = report.manipulability.lock().map(|m| *m).unwrap_or(f64::NAN);
     let status = serde_json::json!({
         "robot_id": robot.as_str(),
         "stamp_ns": wire::now_ns(),
+        "backend": backend,
+        "motion_refused": refusal,
+        "manipulability": manipulability.is_finite().then_some(manipulability),
+        "control_ticks": report.ticks.load(Ordering::Relaxed),
+        "deadline_misses": report.deadline_misses.load(Ordering::Relaxed),
+        "backend_errors": report.backend_errors.load(Ordering::Relaxed),
         "counters": gate.counters(),
         "peers": peers.peers(),
     });

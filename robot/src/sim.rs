@@ -1,25 +1,32 @@
-//! Kinematic simulation of the end effector: integrates the commanded velocity.
-//! Limits are applied by the executor before it gets here.
+//! The kinematic arm: integrates joint velocities at the control rate and never
+//! lets a joint past its URDF limit or speed.
 
-use crate::backend::{ArmBackend, ArmState};
-use convey_common::Vector;
+use crate::backend::{ArmBackend, BackendError, Measured};
+use crate::kinematics::{Chain, DOF, Joints};
 
 pub struct SimArm {
-    start: Vector,
-    state: ArmState,
+    q: Joints,
+    qd: Joints,
+    lower: Joints,
+    upper: Joints,
+    max_speed: Joints,
 }
 
 impl SimArm {
-    pub fn new(start: Vector) -> Self {
-        SimArm {
-            start,
-            state: ArmState {
-                position: start,
-                velocity: Vector::zeros(3),
-                joints: [0.0; 6],
-                motion_refused: false,
-            },
+    pub fn new(chain: &Chain, start: Joints) -> Self {
+        let mut arm = SimArm {
+            q: start,
+            qd: [0.0; DOF],
+            lower: [0.0; DOF],
+            upper: [0.0; DOF],
+            max_speed: [0.0; DOF],
+        };
+        for (i, spec) in chain.joints.iter().enumerate() {
+            arm.lower[i] = spec.lower;
+            arm.upper[i] = spec.upper;
+            arm.max_speed[i] = spec.max_speed;
         }
+        arm
     }
 }
 
@@ -28,19 +35,24 @@ impl ArmBackend for SimArm {
         "sim"
     }
 
-    fn step(&mut self, velocity: Vector, dt: f64) -> ArmState {
-        self.state.velocity = velocity;
-        self.state.position += velocity * dt;
-        self.state
+    fn read(&mut self) -> Measured {
+        Measured {
+            q: self.q,
+            qd: self.qd,
+            refused: None,
+        }
     }
 
-    fn state(&self) -> ArmState {
-        self.state
-    }
-
-    fn home(&mut self) -> Result<(), String> {
-        self.state.position = self.start;
-        self.state.velocity = Vector::zeros(3);
+    fn command(&mut self, qd: &Joints, dt: f64) -> Result<(), BackendError> {
+        for i in 0..DOF {
+            let v = if qd[i].is_finite() {
+                qd[i].clamp(-self.max_speed[i], self.max_speed[i])
+            } else {
+                0.0
+            };
+            self.q[i] = (self.q[i] + v * dt).clamp(self.lower[i], self.upper[i]);
+            self.qd[i] = v;
+        }
         Ok(())
     }
 }

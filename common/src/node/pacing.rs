@@ -16,15 +16,25 @@ impl Pacer {
         }
     }
 
-    /// Sleeps until the next deadline. After a stall of more than ten periods the
+    /// Sleeps until the next deadline and returns how late the caller already was
+    /// for it (zero when on time). After a stall of more than ten periods the
     /// schedule restarts from now rather than running the missed ticks back to back.
-    pub fn wait(&mut self) {
+    pub fn wait(&mut self) -> Duration {
         self.next += self.period;
         let now = Instant::now();
         if self.next > now {
             std::thread::sleep(self.next - now);
-        } else if now - self.next > 10 * self.period {
-            self.next = now;
+            Duration::ZERO
+        } else {
+            let late = now - self.next;
+            if late > 10 * self.period {
+                self.next = now;
+            }
+            late
         }
+    }
+
+    pub fn period(&self) -> Duration {
+        self.period
     }
 }

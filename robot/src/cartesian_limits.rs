@@ -4,6 +4,10 @@
 
 use convey_common::Vector;
 
+/// The box's braking profile plans with this share of the deceleration, so that the
+/// joints (whose own acceleration limits have precedence) can always follow it.
+const BOX_BRAKING_SHARE: f64 = 0.5;
+
 #[derive(Clone, Copy, Debug)]
 pub struct CartesianLimits {
     pub max_speed: f64,
@@ -40,7 +44,7 @@ impl CartesianLimits {
             } else {
                 position.get(i) - self.workspace_min[i]
             };
-            let allowed = (2.0 * rate * room.max(0.0)).sqrt();
+            let allowed = (2.0 * BOX_BRAKING_SHARE * rate * room.max(0.0)).sqrt();
             if c.abs() > allowed {
                 *c = c.signum() * allowed;
                 limited = true;
@@ -55,8 +59,33 @@ impl CartesianLimits {
         } else {
             wanted
         };
-        (applied, limited)
+        // Position before acceleration: a turn that used up the acceleration budget
+        // must not cost the braking toward a face. The discrete braking speed falls
+        // by at most rate·dt per tick, so this never asks more than that of an axis.
+        let mut coords = [applied.get(0), applied.get(1), applied.get(2)];
+        for (i, c) in coords.iter_mut().enumerate() {
+            let room = if *c > 0.0 {
+                self.workspace_max[i] - position.get(i)
+            } else {
+                position.get(i) - self.workspace_min[i]
+            };
+            let bound = braking_speed(rate, room, dt);
+            if c.abs() > bound {
+                *c = c.signum() * bound;
+                limited = true;
+            }
+        }
+        (Vector::new3(coords[0], coords[1], coords[2]), limited)
     }
+}
+
+/// The fastest speed toward a face `room` away that still stops before it at
+/// deceleration `a` on a `dt` grid: v·dt + v²/2a ≤ room.
+fn braking_speed(a: f64, room: f64, dt: f64) -> f64 {
+    if room <= 0.0 {
+        return 0.0;
+    }
+    a * (-dt + (dt * dt + 2.0 * room / a).sqrt())
 }
 
 #[cfg(test)]
@@ -75,8 +104,8 @@ mod tests {
     }
 
     proptest! {
-        /// Under arbitrary commands the end effector never exceeds the speed or
-        /// acceleration limits and never leaves the workspace.
+        /// Under arbitrary commands the end effector never exceeds the speed limit or
+        /// the acceleration limit on any axis, and never leaves the workspace.
         #[test]
         fn limits_are_never_exceeded(commands in prop::collection::vec((-5.0f64..5.0, -5.0f64..5.0, -5.0f64..5.0), 1..400)) {
             let l = limits();
@@ -86,12 +115,14 @@ mod tests {
             for (x, y, z) in commands {
                 let (next, _) = l.apply(Vector::new3(x, y, z), v, p, dt, false);
                 prop_assert!(next.norm() <= l.max_speed + 1e-12);
-                prop_assert!((next - v).norm() <= l.max_acceleration * dt + 1e-12);
+                for i in 0..3 {
+                    prop_assert!((next.get(i) - v.get(i)).abs() <= l.max_acceleration * dt + 1e-12);
+                }
                 v = next;
                 p += v * dt;
                 for i in 0..3 {
-                    prop_assert!(p.get(i) <= l.workspace_max[i] + l.max_speed * dt);
-                    prop_assert!(p.get(i) >= l.workspace_min[i] - l.max_speed * dt);
+                    prop_assert!(p.get(i) <= l.workspace_max[i] + 1e-12);
+                    prop_assert!(p.get(i) >= l.workspace_min[i] - 1e-12);
                 }
             }
         }
