@@ -57,4 +57,6 @@ pub trait ArmBackend: Send {
     fn read(&mut self) -> Measured;
     /// Commands joint velocities (already limited) until the next tick, `dt` from now.
     fn command(&mut self, qd: &Joints, dt: f64) -> Result<(), BackendError>;
+    /// Called once the arm is at rest on shutdown.
+    fn finish(&mut self) {}
 }

@@ -51,7 +51,11 @@ impl Executor {
         let publish_every = (self.rate_hz / self.state_rate_hz).round().max(1.0) as u64;
         let mut tick: u64 = 0;
         let mut seq: u64 = 0;
-        let mut last_refusal = None;
+        // The state at start-up (e.g. not yet connected) is not news; changes are.
+        let mut last_refusal = self.backend.read().refused;
+        if let Ok(mut slot) = report.refusal.lock() {
+            *slot = last_refusal;
+        }
         loop {
             let now = Instant::now();
             let shutting_down = requests.shutdown.load(Ordering::Relaxed);
@@ -129,6 +133,7 @@ impl Executor {
                 }
             }
             if shutting_down && at_rest {
+                self.backend.finish();
                 return;
             }
             tick += 1;

@@ -8,4 +8,6 @@ pub mod command_gate;
 pub mod config;
 pub mod executor;
 pub mod kinematics;
+pub mod rtde;
 pub mod sim;
+pub mod ursim;

@@ -12,6 +12,7 @@ use convey_robot::backend::ArmBackend;
 use convey_robot::command_gate::CommandGate;
 use convey_robot::config::RobotConfig;
 use convey_robot::executor::{Executor, LoopReport, Requests};
+use convey_robot::rtde::arm::RtdeArm;
 use convey_robot::sim;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -38,13 +39,21 @@ enum Command {
         /// Which arm to drive.
         #[arg(long, value_enum, default_value = "sim")]
         backend: BackendKind,
+        /// The UR controller's address for `--backend rtde` (overrides `rtde.host`).
+        #[arg(long)]
+        controller: Option<String>,
     },
+    /// Simulate a UR controller on its standard ports (RTDE, dashboard, scripts).
+    Ursim(convey_robot::ursim::UrSimArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum BackendKind {
-    /// Kinematic end-effector simulation.
+    /// Kinematic UR10 / UR10e (joint integration at the control rate).
     Sim,
+    /// A UR controller over RTDE (a real one, or `convey-robot ursim`); see the
+    /// `[rtde]` config section.
+    Rtde,
 }
 
 const HOMING_TIMEOUT: Duration = Duration::from_secs(30);
@@ -56,7 +65,12 @@ fn main() -> std::process::ExitCode {
     node::init_logging();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { node, backend } => run(node, backend),
+        Command::Run {
+            node,
+            backend,
+            controller,
+        } => run(node, backend, controller),
+        Command::Ursim(args) => convey_robot::ursim::run(args),
     };
     node::exit_with(
         "convey-robot",
@@ -64,11 +78,14 @@ fn main() -> std::process::ExitCode {
     )
 }
 
-fn run(args: NodeArgs, backend: BackendKind) -> Result<()> {
+fn run(args: NodeArgs, backend: BackendKind, controller: Option<String>) -> Result<()> {
     if args.show_default_config {
         return node::show_default_config::<RobotConfig>();
     }
-    let config: RobotConfig = node::load_config(args.config.as_deref())?;
+    let mut config: RobotConfig = node::load_config(args.config.as_deref())?;
+    if let Some(host) = controller {
+        config.rtde.host = host;
+    }
     config.validate().context("invalid robot config")?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -107,6 +124,7 @@ async fn serve(args: NodeArgs, backend: BackendKind, config: RobotConfig) -> Res
     let home = config.home_joints(&chain)?;
     let arm: Box<dyn ArmBackend> = match backend {
         BackendKind::Sim => Box::new(sim::SimArm::new(&chain, home)),
+        BackendKind::Rtde => Box::new(RtdeArm::start(&config.rtde)?),
     };
     let backend_name = arm.name();
     tracing::info!(

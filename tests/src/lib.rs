@@ -64,6 +64,64 @@ pub fn wait_for_listener(port: u16, limit: Duration) -> bool {
     false
 }
 
+/// Waits until something accepts TCP connections on `addr`, for at most `limit`.
+pub fn wait_for_address(addr: std::net::SocketAddr, limit: Duration) -> bool {
+    let deadline = Instant::now() + limit;
+    while Instant::now() < deadline {
+        if std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+/// A loopback address of its own (127.x.y.z, never 127.0.0.1) whose UR controller
+/// ports are free, so simulators in parallel tests and demos do not collide.
+pub fn private_loopback() -> Result<std::net::IpAddr> {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    let pid = std::process::id();
+    for _ in 0..64 {
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let ip = std::net::Ipv4Addr::new(
+            127,
+            1 + (pid % 200) as u8,
+            ((pid / 200) % 250) as u8,
+            2 + (n % 250) as u8,
+        );
+        let free = [30001, 30002, 30003, 30004, 29999]
+            .iter()
+            .all(|p| std::net::TcpListener::bind((ip, *p)).is_ok());
+        if free {
+            return Ok(ip.into());
+        }
+    }
+    anyhow::bail!("no free loopback address for a UR controller simulator")
+}
+
+/// `convey-robot ursim` on a private loopback address, once it accepts RTDE clients.
+pub fn spawn_ursim(arm: &str) -> Result<(NodeProcess, std::net::IpAddr)> {
+    let host = private_loopback()?;
+    let process = NodeProcess::spawn(
+        "ursim",
+        "convey-robot",
+        &[
+            "ursim".into(),
+            "--arm".into(),
+            arm.into(),
+            "--host".into(),
+            host.to_string(),
+        ],
+        false,
+    )?;
+    let rtde = std::net::SocketAddr::new(host, 30004);
+    if !wait_for_address(rtde, Duration::from_secs(20)) {
+        anyhow::bail!("ursim did not start listening on {rtde} within 20 s");
+    }
+    Ok((process, host))
+}
+
 pub fn endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
 }

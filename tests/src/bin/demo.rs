@@ -7,7 +7,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use convey_tests::{NodeProcess, Topology, wait_for_listener, workspace_root};
+use convey_tests::{NodeProcess, Topology, spawn_ursim, wait_for_listener, workspace_root};
 use std::time::Duration;
 
 #[derive(Parser)]
@@ -25,6 +25,13 @@ struct Args {
     /// Seconds allowed per reach.
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
+    /// The arm: `sim` (kinematic UR10 in the executor) or `ursim` (the executor's
+    /// RTDE backend driving the UR controller simulator over its real protocols).
+    #[arg(long, default_value = "sim", value_parser = ["sim", "ursim"])]
+    backend: String,
+    /// Controller simulated with `--backend ursim`: ur10 (CB3) or ur10e.
+    #[arg(long, default_value = "ur10", value_parser = ["ur10", "ur10e"])]
+    arm: String,
 }
 
 fn main() -> std::process::ExitCode {
@@ -51,8 +58,8 @@ fn run() -> Result<bool> {
     );
     std::fs::write(&config, planner_config)?;
     println!(
-        "convey demo: planner, robot (sim) and simulated operator as three processes; robot id {}, layout {}, condition {}",
-        topology.robot_id, args.layout, args.condition
+        "convey demo: planner, robot ({}) and simulated operator as separate processes; robot id {}, layout {}, condition {}",
+        args.backend, topology.robot_id, args.layout, args.condition
     );
     let config_arg = config.display().to_string();
     let mut planner = NodeProcess::spawn(
@@ -64,7 +71,27 @@ fn run() -> Result<bool> {
     if !wait_for_listener(topology.planner_port, Duration::from_secs(20)) {
         anyhow::bail!("the planner did not start listening within 20 s");
     }
-    let mut robot = NodeProcess::spawn("robot", "convey-robot", &topology.robot_args(&[]), false)?;
+    let mut ursim = None;
+    let robot_config = runs.join("demo-robot.toml");
+    let robot_args = if args.backend == "ursim" {
+        let (process, host) = spawn_ursim(&args.arm)?;
+        println!("UR controller simulator ({}) on {host}", args.arm);
+        ursim = Some(process);
+        std::fs::write(&robot_config, format!("arm = \"{}\"\n", args.arm))?;
+        let host = host.to_string();
+        let config_arg = robot_config.display().to_string();
+        topology.robot_args(&[
+            "--backend",
+            "rtde",
+            "--controller",
+            &host,
+            "--config",
+            &config_arg,
+        ])
+    } else {
+        topology.robot_args(&[])
+    };
+    let mut robot = NodeProcess::spawn("robot", "convey-robot", &robot_args, false)?;
     if !wait_for_listener(topology.robot_port, Duration::from_secs(20)) {
         anyhow::bail!("the robot executor did not start listening within 20 s");
     }
@@ -83,6 +110,9 @@ fn run() -> Result<bool> {
     let status = operator.wait(Duration::from_secs_f64(args.timeout * 4.0 + 30.0));
     let planner_exit = planner.terminate(Duration::from_secs(5));
     let robot_exit = robot.terminate(Duration::from_secs(5));
+    if let Some(mut ursim) = ursim {
+        ursim.terminate(Duration::from_secs(5));
+    }
     let ok = status.is_some_and(|s| s.success());
     println!(
         "summary written to {}; planner {}, robot {} on SIGTERM",

@@ -1,0 +1,8 @@
+//! Talking to a UR controller: the RTDE protocol and variable table, a client, the
+//! control program and the `rtde` backend built from them.
+
+pub mod arm;
+pub mod client;
+pub mod control_program;
+pub mod protocol;
+pub mod variables;
