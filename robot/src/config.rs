@@ -137,7 +137,11 @@ impl RobotConfig {
         positive("rtde.program_timeout_ms", self.rtde.program_timeout_ms)?;
         positive("rtde.speedj_acceleration", self.rtde.speedj_acceleration)?;
         positive("rtde.connect_timeout_ms", self.rtde.connect_timeout_ms)?;
-        if !(self.singularity_slow_below > self.singularity_stop_below) {
+        if self
+            .singularity_slow_below
+            .partial_cmp(&self.singularity_stop_below)
+            != Some(std::cmp::Ordering::Greater)
+        {
             anyhow::bail!("singularity_slow_below must be above singularity_stop_below");
         }
         if !(self.joint_limit_margin.is_finite() && (0.0..0.5).contains(&self.joint_limit_margin)) {

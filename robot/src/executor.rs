@@ -33,6 +33,8 @@ pub struct Requests {
 pub struct LoopReport {
     pub ticks: AtomicU64,
     pub deadline_misses: AtomicU64,
+    /// Worst lateness of a tick past its deadline (µs).
+    pub worst_lateness_us: AtomicU64,
     pub backend_errors: AtomicU64,
     pub refusal: Mutex<Option<Refusal>>,
     pub manipulability: Mutex<f64>,
@@ -138,8 +140,12 @@ impl Executor {
             }
             tick += 1;
             report.ticks.store(tick, Ordering::Relaxed);
-            if pacer.wait() > Duration::ZERO {
+            let late = pacer.wait();
+            if late > Duration::ZERO {
                 report.deadline_misses.fetch_add(1, Ordering::Relaxed);
+                report
+                    .worst_lateness_us
+                    .fetch_max(late.as_micros() as u64, Ordering::Relaxed);
             }
         }
     }

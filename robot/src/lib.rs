@@ -8,6 +8,7 @@ pub mod command_gate;
 pub mod config;
 pub mod executor;
 pub mod kinematics;
+pub mod loop_bench;
 pub mod rtde;
 pub mod sim;
 pub mod ursim;

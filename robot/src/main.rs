@@ -45,6 +45,9 @@ enum Command {
     },
     /// Simulate a UR controller on its standard ports (RTDE, dashboard, scripts).
     Ursim(convey_robot::ursim::UrSimArgs),
+    /// Run the control loop for a while with an in-process command stream and count
+    /// deadline misses (sim backend, or a UR controller with --controller).
+    LoopBench(convey_robot::loop_bench::LoopBenchArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -71,6 +74,7 @@ fn main() -> std::process::ExitCode {
             controller,
         } => run(node, backend, controller),
         Command::Ursim(args) => convey_robot::ursim::run(args),
+        Command::LoopBench(args) => convey_robot::loop_bench::run(args),
     };
     node::exit_with(
         "convey-robot",

@@ -44,9 +44,9 @@ impl ArmBackend for SimArm {
     }
 
     fn command(&mut self, qd: &Joints, dt: f64) -> Result<(), BackendError> {
-        for i in 0..DOF {
-            let v = if qd[i].is_finite() {
-                qd[i].clamp(-self.max_speed[i], self.max_speed[i])
+        for (i, wanted) in qd.iter().enumerate() {
+            let v = if wanted.is_finite() {
+                wanted.clamp(-self.max_speed[i], self.max_speed[i])
             } else {
                 0.0
             };

@@ -179,10 +179,10 @@ impl Chain {
         qd: &Joints,
     ) -> Vector3<f64> {
         let mut v = Vector3::zeros();
-        for i in 0..=link.min(DOF - 1) {
+        for (i, rate) in qd.iter().enumerate().take(link.min(DOF - 1) + 1) {
             let z = frames.joint[i].rotation * self.joints[i].axis.into_inner();
             let p = frames.joint[i].translation.vector;
-            v += z.cross(&(point.coords - p)) * qd[i];
+            v += z.cross(&(point.coords - p)) * *rate;
         }
         v
     }

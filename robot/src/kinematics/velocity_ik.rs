@@ -133,8 +133,8 @@ mod tests {
                 let before = frames.tip.translation.vector;
                 let step = ik().solve(&chain, &q, &frames, v, &down);
                 assert_eq!(step.singularity_scale, 1.0);
-                for i in 0..DOF {
-                    q[i] += step.qd[i] * dt;
+                for (qi, v) in q.iter_mut().zip(step.qd) {
+                    *qi += v * dt;
                 }
                 let after = chain.forward(&q);
                 let moved = (after.tip.translation.vector - before) / dt;
@@ -160,8 +160,8 @@ mod tests {
             let frames = chain.forward(&q);
             let step = ik().solve(&chain, &q, &frames, outward, &down);
             last_w = step.manipulability;
-            for i in 0..DOF {
-                q[i] += step.qd[i] * 0.002;
+            for (qi, v) in q.iter_mut().zip(step.qd) {
+                *qi += v * 0.002;
             }
         }
         assert!(

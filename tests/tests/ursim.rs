@@ -1,0 +1,458 @@
+//! The executor's RTDE backend against `convey-robot ursim`, and the simulator
+//! against the independent ur-rtde client: the same bytes a real UR controller sees.
+//! Timing claims are checked on the simulated controller's own clock (its RTDE
+//! `timestamp`), not on the shared machine's wall clock.
+
+use convey_common::keys::{Keys, RobotId};
+use convey_common::wire::{self, ExecutorCommand, Header, RobotState, flags};
+use convey_robot::rtde::client::RtdeClient;
+use convey_robot::rtde::protocol::{Reader, Value};
+use convey_tests::{NodeProcess, Topology, spawn_ursim, wait_for_listener, workspace_root};
+use std::io::{BufRead, BufReader, Write};
+use std::net::{IpAddr, SocketAddr, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// One sample of the simulated controller, as an RTDE client sees it.
+#[derive(Clone, Copy, Debug)]
+struct Sample {
+    timestamp: f64,
+    q: [f64; 6],
+    qd: [f64; 6],
+    heartbeat: i32,
+    program_state: i32,
+    runtime_state: u32,
+}
+
+/// Watches the simulator over RTDE from the test process.
+struct ControllerWatch {
+    samples: Arc<Mutex<Vec<Sample>>>,
+}
+
+impl ControllerWatch {
+    fn start(host: IpAddr) -> ControllerWatch {
+        let mut client =
+            RtdeClient::connect(SocketAddr::new(host, 30004), Duration::from_secs(5)).unwrap();
+        client.negotiate_protocol_version().unwrap();
+        let frequency = client.controller_version().unwrap().max_frequency();
+        let names = [
+            "timestamp",
+            "actual_q",
+            "actual_qd",
+            "input_int_register_24",
+            "output_int_register_24",
+            "runtime_state",
+        ];
+        let recipe = client.setup_outputs(frequency, &names).unwrap();
+        client.start().unwrap();
+        let samples = Arc::new(Mutex::new(Vec::new()));
+        let store = samples.clone();
+        std::thread::spawn(move || {
+            while let Ok((id, payload)) = client.receive() {
+                if id != recipe.id {
+                    continue;
+                }
+                let mut r = Reader::new(b'U', payload);
+                let mut values = recipe
+                    .types
+                    .iter()
+                    .map(|t| Value::decode(*t, &mut r).unwrap());
+                let (
+                    Some(Value::Double(timestamp)),
+                    Some(Value::Vector6d(q)),
+                    Some(Value::Vector6d(qd)),
+                ) = (values.next(), values.next(), values.next())
+                else {
+                    panic!("unexpected recipe types")
+                };
+                let (
+                    Some(Value::Int32(heartbeat)),
+                    Some(Value::Int32(program_state)),
+                    Some(Value::Uint32(runtime_state)),
+                ) = (values.next(), values.next(), values.next())
+                else {
+                    panic!("unexpected recipe types")
+                };
+                store.lock().unwrap().push(Sample {
+                    timestamp,
+                    q,
+                    qd,
+                    heartbeat,
+                    program_state,
+                    runtime_state,
+                });
+            }
+        });
+        ControllerWatch { samples }
+    }
+
+    fn last(&self) -> Option<Sample> {
+        self.samples.lock().unwrap().last().copied()
+    }
+
+    fn wait_for(&self, what: &str, limit: Duration, f: impl Fn(&Sample) -> bool) -> Sample {
+        let deadline = Instant::now() + limit;
+        loop {
+            if let Some(s) = self.last().filter(|s| f(s)) {
+                return s;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "timed out waiting for {what}; last {:?}",
+                self.last()
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+fn speed(s: &Sample) -> f64 {
+    s.qd.iter().map(|v| v.abs()).fold(0.0, f64::max)
+}
+
+fn dashboard(host: IpAddr, command: &str) -> String {
+    let stream = TcpStream::connect((host, 29999)).unwrap();
+    let mut reader = BufReader::new(stream.try_clone().unwrap());
+    let mut line = String::new();
+    reader.read_line(&mut line).unwrap();
+    assert!(
+        line.starts_with("Connected: Universal Robots Dashboard Server"),
+        "{line}"
+    );
+    (&stream)
+        .write_all(format!("{command}\n").as_bytes())
+        .unwrap();
+    line.clear();
+    reader.read_line(&mut line).unwrap();
+    line.trim().to_string()
+}
+
+/// Planner + executor (rtde backend) against a fresh simulator, and a zenoh client
+/// that plays the planner's command stream.
+struct Stack {
+    // Fields drop in order: the executor goes before the controller it talks to.
+    robot: NodeProcess,
+    _planner: NodeProcess,
+    _ursim: NodeProcess,
+    host: IpAddr,
+    session: zenoh::Session,
+    keys: Keys,
+    states: Arc<Mutex<Vec<RobotState>>>,
+    robot_status: Arc<Mutex<Option<serde_json::Value>>>,
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+    seq: u64,
+}
+
+impl Stack {
+    fn start(name: &str, arm: &str) -> Stack {
+        let (ursim, host) = spawn_ursim(arm).unwrap();
+        let topology = Topology::new(&format!("{name}-{}", std::process::id())).unwrap();
+        let planner = NodeProcess::spawn(
+            "planner",
+            "convey-planner",
+            &topology.planner_args(&[]),
+            false,
+        )
+        .unwrap();
+        assert!(wait_for_listener(
+            topology.planner_port,
+            Duration::from_secs(20)
+        ));
+        let config =
+            std::env::temp_dir().join(format!("convey-{name}-{}.toml", std::process::id()));
+        std::fs::write(&config, format!("arm = \"{arm}\"\n")).unwrap();
+        let robot = NodeProcess::spawn(
+            "robot",
+            "convey-robot",
+            &topology.robot_args(&[
+                "--backend",
+                "rtde",
+                "--controller",
+                &host.to_string(),
+                "--config",
+                &config.display().to_string(),
+            ]),
+            false,
+        )
+        .unwrap();
+        assert!(wait_for_listener(
+            topology.robot_port,
+            Duration::from_secs(20)
+        ));
+        let session = zenoh::open(topology.client_config().unwrap())
+            .wait()
+            .unwrap();
+        let keys = Keys::new(&RobotId::new(topology.robot_id.clone()).unwrap());
+        let states = Arc::new(Mutex::new(Vec::new()));
+        let robot_status = Arc::new(Mutex::new(None));
+        let (a, b) = (states.clone(), robot_status.clone());
+        let subs = vec![
+            session
+                .declare_subscriber(keys.robot_state())
+                .callback(move |s| {
+                    if let Ok(st) = RobotState::decode(&s.payload().to_bytes()) {
+                        a.lock().unwrap().push(st);
+                    }
+                })
+                .wait()
+                .unwrap(),
+            session
+                .declare_subscriber(keys.robot_status())
+                .callback(move |s| {
+                    if let Ok(v) = serde_json::from_slice(&s.payload().to_bytes()) {
+                        *b.lock().unwrap() = Some(v);
+                    }
+                })
+                .wait()
+                .unwrap(),
+        ];
+        Stack {
+            _ursim: ursim,
+            _planner: planner,
+            robot,
+            host,
+            session,
+            keys,
+            states,
+            robot_status,
+            _subs: subs,
+            seq: 0,
+        }
+    }
+
+    fn command(&mut self, velocity: [f64; 3]) {
+        self.seq += 1;
+        let c = ExecutorCommand {
+            header: Header {
+                session: 4242,
+                seq: self.seq,
+                stamp_ns: wire::now_ns(),
+            },
+            velocity,
+            operator_seq: self.seq,
+            operator_stamp_ns: wire::now_ns(),
+            engaged: true,
+        };
+        self.session
+            .put(self.keys.executor_command(), c.encode().to_vec())
+            .wait()
+            .unwrap();
+    }
+
+    /// Sends commands at 100 Hz for `duration`.
+    fn drive(&mut self, velocity: [f64; 3], duration: Duration) {
+        let end = Instant::now() + duration;
+        while Instant::now() < end {
+            self.command(velocity);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    fn status(&self) -> Option<serde_json::Value> {
+        self.robot_status.lock().unwrap().clone()
+    }
+
+    fn wait_status(&self, what: &str, f: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            if let Some(s) = self.status().filter(|s| f(s)) {
+                return s;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "timed out waiting for {what}; last {:?}",
+                self.status()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+/// The arm moves through executor → RTDE → simulator; then the executor is
+/// SIGKILLed mid-motion and the control program's own read timeout stops the arm.
+#[test]
+fn killing_the_executor_mid_motion_the_program_timeout_stops_the_arm() {
+    let _serial = serial();
+    let mut stack = Stack::start("ursim-kill", "ur10");
+    let watch = ControllerWatch::start(stack.host);
+    stack.wait_status("the controller to accept motion", |s| {
+        s["motion_refused"].is_null()
+    });
+    stack.drive([0.0, 0.15, 0.0], Duration::from_millis(800));
+    let moving = watch.wait_for("motion", Duration::from_secs(5), |s| speed(s) > 0.05);
+    assert_eq!(moving.program_state, 1);
+    stack.robot.kill();
+    // Commands keep flowing on the network; nobody relays them any more.
+    stack.drive([0.0, 0.15, 0.0], Duration::from_millis(400));
+    let rest = watch.wait_for("the arm at rest", Duration::from_secs(5), |s| {
+        speed(s) == 0.0 && s.runtime_state == 1
+    });
+    assert_eq!(
+        rest.program_state, 2,
+        "the program should have stopped on its timeout"
+    );
+    let samples = watch.samples.lock().unwrap().clone();
+    let last_beat = samples.last().unwrap().heartbeat;
+    let beat_time = samples
+        .iter()
+        .find(|s| s.heartbeat == last_beat)
+        .unwrap()
+        .timestamp;
+    let peak = samples
+        .iter()
+        .filter(|s| s.timestamp >= beat_time)
+        .map(speed)
+        .fold(0.0, f64::max);
+    let stopped = samples
+        .iter()
+        .find(|s| s.timestamp > beat_time && speed(s) == 0.0)
+        .unwrap()
+        .timestamp;
+    // 100 ms program timeout, then stopj at 15 rad/s², on the controller's clock
+    // (plus one 8 ms CB3 step for where in the step the last heartbeat landed).
+    let allowed = 0.100 + peak / 15.0 + 2.0 * 0.008;
+    eprintln!(
+        "arm at rest {:.1} ms after the last heartbeat (peak joint speed {peak:.3} rad/s)",
+        (stopped - beat_time) * 1e3
+    );
+    assert!(
+        stopped - beat_time <= allowed,
+        "stopped {:.3} s after the last heartbeat",
+        stopped - beat_time
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let later = watch.last().unwrap();
+    assert_eq!(later.q, rest.q, "the arm moved after it stopped");
+}
+
+/// A protective stop on the controller is reported in the robot state and status,
+/// motion is refused while it lasts, and after it is unlocked the executor restarts
+/// its program and follows fresh commands again.
+#[test]
+fn protective_stop_is_reported_and_motion_refused_until_it_clears() {
+    let _serial = serial();
+    let mut stack = Stack::start("ursim-pstop", "ur10e");
+    let watch = ControllerWatch::start(stack.host);
+    stack.wait_status("the controller to accept motion", |s| {
+        s["motion_refused"].is_null()
+    });
+    assert_eq!(
+        dashboard(stack.host, "simulate protective stop"),
+        "Protective stop triggered (ursim)"
+    );
+    stack.wait_status("the protective stop", |s| {
+        s["motion_refused"] == "protective stop"
+    });
+    let start = watch.last().unwrap();
+    stack.drive([0.1, 0.0, 0.0], Duration::from_millis(500));
+    let state = *stack.states.lock().unwrap().last().unwrap();
+    assert!(state.flags & flags::MOTION_REFUSED != 0);
+    assert_eq!(
+        watch.last().unwrap().q,
+        start.q,
+        "the arm moved during a protective stop"
+    );
+    assert_eq!(
+        dashboard(stack.host, "safetystatus"),
+        "Safetystatus: PROTECTIVE_STOP"
+    );
+    assert_eq!(
+        dashboard(stack.host, "unlock protective stop"),
+        "Protective stop releasing"
+    );
+    stack.wait_status("motion to be accepted again", |s| {
+        s["motion_refused"].is_null()
+    });
+    stack.drive([0.1, 0.0, 0.0], Duration::from_millis(600));
+    watch.wait_for(
+        "motion after the stop cleared",
+        Duration::from_secs(5),
+        |s| speed(s) > 0.01,
+    );
+}
+
+/// The one-command demo through the simulator: operator → planner → executor (rtde
+/// backend) → ursim, every goal of the shipped scene reached.
+#[test]
+fn demo_reaches_every_goal_through_the_controller_simulator() {
+    let _serial = serial();
+    let status = Command::new(convey_tests::binary("convey-demo").unwrap())
+        .args(["--backend", "ursim", "--arm", "ur10e", "--timeout", "30"])
+        .status()
+        .unwrap();
+    assert!(status.success(), "convey-demo --backend ursim failed");
+}
+
+/// The virtual environment with ur-rtde 1.6.5, made once under target/.
+fn ur_rtde_venv() -> Result<PathBuf, String> {
+    let venv = workspace_root().join("target/venv-ur-rtde");
+    let python = venv.join("bin/python");
+    let ready = venv.join(".ur-rtde-1.6.5");
+    if ready.exists() {
+        return Ok(python);
+    }
+    let made = Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(&venv)
+        .status();
+    assert!(
+        matches!(made, Ok(s) if s.success()),
+        "python3 -m venv failed: install python3 and python3-venv (.ci/run does)"
+    );
+    let pip = Command::new(venv.join("bin/pip"))
+        .args([
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "ur-rtde==1.6.5",
+        ])
+        .status();
+    match pip {
+        Ok(s) if s.success() => {
+            std::fs::write(&ready, "").map_err(|e| e.to_string())?;
+            Ok(python)
+        }
+        other => Err(format!("pip could not install ur-rtde==1.6.5 ({other:?})")),
+    }
+}
+
+#[test]
+fn the_ur_rtde_client_reads_and_moves_the_simulated_arm() {
+    let _serial = serial();
+    let python = match ur_rtde_venv() {
+        Ok(p) => p,
+        Err(why) => {
+            eprintln!("SKIPPED: {why}; the ur-rtde check did not run");
+            return;
+        }
+    };
+    let script = workspace_root().join("tests/python/ur_rtde_check.py");
+    for arm in ["ur10", "ur10e"] {
+        let (_ursim, host) = spawn_ursim(arm).unwrap();
+        let output = run_python(&python, &script, host);
+        assert!(
+            output.status.success(),
+            "{arm}: ur-rtde check failed:\n{}\n{}",
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        );
+        eprintln!("{arm}: {}", String::from_utf8_lossy(&output.stdout).trim());
+    }
+}
+
+fn run_python(python: &Path, script: &Path, host: IpAddr) -> std::process::Output {
+    Command::new(python)
+        .arg(script)
+        .arg(host.to_string())
+        .output()
+        .unwrap()
+}
