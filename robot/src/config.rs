@@ -18,6 +18,9 @@ pub struct RobotConfig {
     pub urdf: Option<PathBuf>,
     /// Control loop rate (Hz).
     pub rate_hz: f64,
+    /// SCHED_FIFO priority (1–99) for the control thread; needs CAP_SYS_NICE or an
+    /// rtprio limit (systemd `LimitRTPRIO=`). Unset: normal scheduling.
+    pub control_thread_priority: Option<i32>,
     /// Robot state publish rate (Hz, 100–500).
     pub state_rate_hz: f64,
     /// A command older than this, or no command for this long, stops the arm (ms).
@@ -93,6 +96,7 @@ impl Default for RobotConfig {
             arm: ArmModel::Ur10,
             urdf: None,
             rate_hz: 500.0,
+            control_thread_priority: None,
             state_rate_hz: 250.0,
             watchdog_timeout_ms: 100.0,
             max_speed: 0.5,
@@ -163,6 +167,11 @@ impl RobotConfig {
                 "state_rate_hz must be between 100 and 500, got {}",
                 self.state_rate_hz
             );
+        }
+        if let Some(p) = self.control_thread_priority
+            && !(1..=99).contains(&p)
+        {
+            anyhow::bail!("control_thread_priority must be between 1 and 99, got {p}");
         }
         if self.rate_hz > 2000.0 {
             anyhow::bail!("rate_hz must be at most 2000, got {}", self.rate_hz);
@@ -241,6 +250,16 @@ pub fn tool_down() -> UnitQuaternion<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shipped_ur10e_config_is_valid() {
+        let config: RobotConfig =
+            toml::from_str(include_str!("../../deploy/robot/ur10e-rtde.toml")).unwrap();
+        config.validate().unwrap();
+        assert_eq!(config.arm, ArmModel::Ur10e);
+        let chain = config.chain().unwrap();
+        config.home_joints(&chain).unwrap();
+    }
 
     #[test]
     fn default_round_trips_through_toml_and_unknown_keys_are_rejected() {

@@ -19,6 +19,23 @@ pub struct Executor {
     pub rate_hz: f64,
     pub state_rate_hz: f64,
     pub session: u32,
+    /// SCHED_FIFO priority for the control thread, if any.
+    pub priority: Option<i32>,
+}
+
+/// Gives the calling thread SCHED_FIFO `priority`.
+pub fn set_realtime_priority(priority: i32) -> std::io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: sched_setscheduler(2) on the calling thread (pid 0) with a valid,
+    // initialised parameter struct; no memory is shared with the kernel afterwards.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
 }
 
 /// Requests from other threads to the control loop.
@@ -48,6 +65,15 @@ impl Executor {
         report: &LoopReport,
         mut publish: impl FnMut(&RobotState),
     ) {
+        if let Some(priority) = self.priority {
+            match set_realtime_priority(priority) {
+                Ok(()) => tracing::info!("control thread at SCHED_FIFO priority {priority}"),
+                Err(e) => tracing::warn!(
+                    "control thread keeps normal scheduling: SCHED_FIFO {priority} refused ({e}); \
+                     grant CAP_SYS_NICE or an rtprio limit (systemd LimitRTPRIO=)"
+                ),
+            }
+        }
         let dt = 1.0 / self.rate_hz;
         let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
         let publish_every = (self.rate_hz / self.state_rate_hz).round().max(1.0) as u64;

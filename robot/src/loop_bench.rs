@@ -26,6 +26,9 @@ pub struct LoopBenchArgs {
     /// Arm model (for the sim backend and the URDF).
     #[arg(long, value_enum, default_value = "ur10")]
     pub arm: crate::kinematics::ArmModel,
+    /// Run the control thread at this SCHED_FIFO priority (1–99).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub priority: Option<i32>,
 }
 
 pub fn run(args: LoopBenchArgs) -> Result<()> {
@@ -56,6 +59,7 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
         session: 1,
+        priority: args.priority,
     };
     let requests = Arc::new(Requests::default());
     let report = Arc::new(LoopReport::default());
@@ -74,10 +78,16 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
     }
     let ticks_before = report.ticks.load(Ordering::Relaxed);
     let misses_before = report.deadline_misses.load(Ordering::Relaxed);
+    let errors_before = report.backend_errors.load(Ordering::Relaxed);
     report.worst_lateness_us.store(0, Ordering::Relaxed);
     eprintln!(
-        "loop-bench: {name} backend, {} Hz, {} s ...",
-        config.rate_hz, args.seconds
+        "loop-bench: {name} backend, {} Hz, {} s, {} ...",
+        config.rate_hz,
+        args.seconds,
+        args.priority
+            .map_or("normal scheduling".to_string(), |p| format!(
+                "SCHED_FIFO {p}"
+            ))
     );
     let start = Instant::now();
     let mut seq = 0;
@@ -103,11 +113,13 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
     let ticks = report.ticks.load(Ordering::Relaxed) - ticks_before;
     let misses = report.deadline_misses.load(Ordering::Relaxed) - misses_before;
     let worst = report.worst_lateness_us.load(Ordering::Relaxed);
-    let errors = report.backend_errors.load(Ordering::Relaxed);
+    let errors = report.backend_errors.load(Ordering::Relaxed) - errors_before;
     requests.shutdown.store(true, Ordering::Relaxed);
     let _ = control.join();
     println!(
-        "{name}: {ticks} ticks in {:.1} s ({:.1} Hz), deadline misses {misses} ({:.3} %), worst lateness {:.2} ms, backend errors {errors}",
+        "{name} ({}): {ticks} ticks in {:.1} s ({:.1} Hz), deadline misses {misses} ({:.3} %), worst lateness {:.2} ms, backend errors {errors}",
+        args.priority
+            .map_or("normal".to_string(), |p| format!("fifo {p}")),
         args.seconds,
         ticks as f64 / args.seconds,
         100.0 * misses as f64 / ticks.max(1) as f64,

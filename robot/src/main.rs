@@ -146,6 +146,7 @@ async fn serve(args: NodeArgs, backend: BackendKind, config: RobotConfig) -> Res
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
         session: node::new_session_id(),
+        priority: config.control_thread_priority,
     };
     let requests = Arc::new(Requests::default());
     let report = Arc::new(LoopReport::default());

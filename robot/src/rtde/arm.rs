@@ -113,6 +113,7 @@ impl RtdeArm {
         let link = Link {
             rtde: resolve(config.rtde_port)?,
             script: resolve(config.script_port)?,
+            dashboard: resolve(config.dashboard_port)?,
             program: ControlProgram {
                 timeout_s: config.program_timeout_ms / 1000.0,
                 acceleration: config.speedj_acceleration,
@@ -197,6 +198,7 @@ impl ArmBackend for RtdeArm {
 struct Link {
     rtde: SocketAddr,
     script: SocketAddr,
+    dashboard: SocketAddr,
     program: ControlProgram,
     timeout: Duration,
 }
@@ -238,6 +240,7 @@ impl Link {
         );
         let input_names: Vec<&str> = inputs.iter().map(String::as_str).collect();
         let input_recipe = client.setup_inputs(&input_names)?;
+        super::dashboard::report(self.dashboard, self.timeout);
         client.start()?;
         tracing::info!(
             "UR controller {} (URControl {version}) streaming at {frequency} Hz",

@@ -4,5 +4,6 @@
 pub mod arm;
 pub mod client;
 pub mod control_program;
+pub mod dashboard;
 pub mod protocol;
 pub mod variables;
