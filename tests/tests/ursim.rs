@@ -142,7 +142,7 @@ struct Stack {
     // Fields drop in order: the executor goes before the controller it talks to.
     robot: NodeProcess,
     _planner: NodeProcess,
-    _ursim: NodeProcess,
+    ursim: NodeProcess,
     host: IpAddr,
     session: zenoh::Session,
     keys: Keys,
@@ -216,7 +216,7 @@ impl Stack {
                 .unwrap(),
         ];
         Stack {
-            _ursim: ursim,
+            ursim,
             _planner: planner,
             robot,
             host,
@@ -378,6 +378,60 @@ fn protective_stop_is_reported_and_motion_refused_until_it_clears() {
         Duration::from_secs(5),
         |s| speed(s) > 0.01,
     );
+}
+
+/// The controller going away is reported as "controller disconnected" and refuses
+/// motion; when a controller is back on the same address the executor reconnects,
+/// re-sends its program and follows fresh commands again. Garbage on every
+/// controller port in between neither crashes the simulator nor disturbs it.
+#[test]
+fn controller_loss_is_reported_and_the_executor_reconnects() {
+    let _serial = serial();
+    let mut stack = Stack::start("ursim-reconnect", "ur10");
+    stack.wait_status("the controller to accept motion", |s| {
+        s["motion_refused"].is_null()
+    });
+    stack.ursim.kill();
+    stack.wait_status("the controller loss", |s| {
+        s["motion_refused"] == "controller disconnected"
+    });
+    let state = *stack.states.lock().unwrap().last().unwrap();
+    assert!(state.flags & flags::MOTION_REFUSED != 0);
+    let restarted = NodeProcess::spawn(
+        "ursim",
+        "convey-robot",
+        &["ursim".into(), "--host".into(), stack.host.to_string()],
+        false,
+    )
+    .unwrap();
+    assert!(convey_tests::wait_for_address(
+        SocketAddr::new(stack.host, 30004),
+        Duration::from_secs(20)
+    ));
+    stack.ursim = restarted;
+    for port in [30004, 29999, 30001, 30002, 30003] {
+        for garbage in [
+            &b"\x00\x01"[..],
+            &[0xff; 4096][..],
+            b"\x00\x03V",
+            b"def x():\nmovej([1,2])\nend\n",
+        ] {
+            if let Ok(mut s) = TcpStream::connect((stack.host, port)) {
+                let _ = s.write_all(garbage);
+            }
+        }
+    }
+    // An unknown program replaces ours, as on a controller; the executor re-sends it.
+    std::thread::sleep(Duration::from_millis(500));
+    stack.wait_status("the reconnection", |s| s["motion_refused"].is_null());
+    let watch = ControllerWatch::start(stack.host);
+    stack.drive([0.0, 0.1, 0.0], Duration::from_millis(600));
+    watch.wait_for(
+        "motion after the reconnection",
+        Duration::from_secs(5),
+        |s| speed(s) > 0.01,
+    );
+    assert_eq!(dashboard(stack.host, "robotmode"), "Robotmode: RUNNING");
 }
 
 /// The one-command demo through the simulator: operator → planner → executor (rtde

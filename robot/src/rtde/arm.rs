@@ -207,10 +207,15 @@ impl Link {
     fn run(&self, shared: &Shared) {
         let mut warned = false;
         while !shared.stop.load(Ordering::Relaxed) {
-            match self.session(shared) {
+            let mut streamed = false;
+            match self.session(shared, &mut streamed) {
                 Ok(()) => {}
                 Err(e) if shared.stop.load(Ordering::Relaxed) => {
                     tracing::debug!("rtde session ended: {e}")
+                }
+                Err(e) if streamed => {
+                    tracing::warn!("lost the UR controller at {}: {e}; reconnecting", self.rtde);
+                    warned = false;
                 }
                 Err(e) if !warned => {
                     tracing::warn!("UR controller at {}: {e}; retrying every second", self.rtde);
@@ -225,7 +230,7 @@ impl Link {
         }
     }
 
-    fn session(&self, shared: &Shared) -> Result<(), ProtocolError> {
+    fn session(&self, shared: &Shared, streamed: &mut bool) -> Result<(), ProtocolError> {
         let mut client = RtdeClient::connect(self.rtde, self.timeout)?;
         client.negotiate_protocol_version()?;
         let version: ControllerVersion = client.controller_version()?;
@@ -242,6 +247,7 @@ impl Link {
         let input_recipe = client.setup_inputs(&input_names)?;
         super::dashboard::report(self.dashboard, self.timeout);
         client.start()?;
+        *streamed = true;
         tracing::info!(
             "UR controller {} (URControl {version}) streaming at {frequency} Hz",
             self.rtde

@@ -172,9 +172,17 @@ impl Controller {
             self.out_int[0] = ur_rtde::READY;
             return "running ur-rtde's rtde_control".into();
         }
+        // A controller would stop the running program and run this one; we cannot
+        // run it, so the arm is left at rest with no program.
         let first = script.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
+        let replaced = self.program.take().is_some();
         format!(
-            "program not simulated (only convey_control and ur-rtde's rtde_control are): {first:?}"
+            "program not simulated (only convey_control and ur-rtde's rtde_control are): {first:?}{}",
+            if replaced {
+                "; the running program was stopped, as a controller replaces it"
+            } else {
+                ""
+            }
         )
     }
 
