@@ -46,7 +46,7 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
     let home = config.home_joints(&chain)?;
     let backend: Box<dyn ArmBackend> = match &args.controller {
         None => Box::new(SimArm::new(&chain, home)),
-        Some(_) => Box::new(RtdeArm::start(&config.rtde)?),
+        Some(_) => Box::new(RtdeArm::start(&config.rtde, &chain)?),
     };
     let name = backend.name();
     let gate = Arc::new(CommandGate::new(Duration::from_secs_f64(

@@ -128,7 +128,7 @@ async fn serve(args: NodeArgs, backend: BackendKind, config: RobotConfig) -> Res
     let home = config.home_joints(&chain)?;
     let arm: Box<dyn ArmBackend> = match backend {
         BackendKind::Sim => Box::new(sim::SimArm::new(&chain, home)),
-        BackendKind::Rtde => Box::new(RtdeArm::start(&config.rtde)?),
+        BackendKind::Rtde => Box::new(RtdeArm::start(&config.rtde, &chain)?),
     };
     let backend_name = arm.name();
     tracing::info!(

@@ -64,6 +64,20 @@ pub fn wait_for_listener(port: u16, limit: Duration) -> bool {
     false
 }
 
+/// Polls `f` every 5 ms until it gives a value, for at most `limit` (`None` then).
+pub fn poll_until<T>(limit: Duration, mut f: impl FnMut() -> Option<T>) -> Option<T> {
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(v) = f() {
+            return Some(v);
+        }
+        if Instant::now() >= deadline {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
 /// Waits until something accepts TCP connections on `addr`, for at most `limit`.
 pub fn wait_for_address(addr: std::net::SocketAddr, limit: Duration) -> bool {
     let deadline = Instant::now() + limit;

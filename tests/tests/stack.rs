@@ -5,9 +5,9 @@
 use convey_common::keys::{Keys, RobotId};
 use convey_common::status::PlannerStatus;
 use convey_common::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
-use convey_tests::{NodeProcess, Topology, wait_for_listener};
+use convey_tests::{NodeProcess, Topology, poll_until, wait_for_listener};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use zenoh::Wait;
 
 /// The stack tests run one at a time: each starts several processes with 500 Hz loops,
@@ -91,14 +91,7 @@ impl Observer {
     }
 
     fn wait_for<T>(&self, what: &str, limit: Duration, mut f: impl FnMut(&Self) -> Option<T>) -> T {
-        let deadline = Instant::now() + limit;
-        loop {
-            if let Some(v) = f(self) {
-                return v;
-            }
-            assert!(Instant::now() < deadline, "timed out waiting for {what}");
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        poll_until(limit, || f(self)).unwrap_or_else(|| panic!("timed out waiting for {what}"))
     }
 
     fn last_status(&self) -> Option<PlannerStatus> {

@@ -7,7 +7,9 @@ use convey_common::keys::{Keys, RobotId};
 use convey_common::wire::{self, ExecutorCommand, Header, RobotState, flags};
 use convey_robot::rtde::client::RtdeClient;
 use convey_robot::rtde::protocol::{Reader, Value};
-use convey_tests::{NodeProcess, Topology, spawn_ursim, wait_for_listener, workspace_root};
+use convey_tests::{
+    NodeProcess, Topology, poll_until, spawn_ursim, wait_for_listener, workspace_root,
+};
 use std::io::{BufRead, BufReader, Write};
 use std::net::{IpAddr, SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
@@ -100,18 +102,8 @@ impl ControllerWatch {
     }
 
     fn wait_for(&self, what: &str, limit: Duration, f: impl Fn(&Sample) -> bool) -> Sample {
-        let deadline = Instant::now() + limit;
-        loop {
-            if let Some(s) = self.last().filter(|s| f(s)) {
-                return s;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "timed out waiting for {what}; last {:?}",
-                self.last()
-            );
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        poll_until(limit, || self.last().filter(|s| f(s)))
+            .unwrap_or_else(|| panic!("timed out waiting for {what}; last {:?}", self.last()))
     }
 }
 
@@ -262,18 +254,8 @@ impl Stack {
     }
 
     fn wait_status(&self, what: &str, f: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
-        let deadline = Instant::now() + Duration::from_secs(20);
-        loop {
-            if let Some(s) = self.status().filter(|s| f(s)) {
-                return s;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "timed out waiting for {what}; last {:?}",
-                self.status()
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        poll_until(Duration::from_secs(20), || self.status().filter(|s| f(s)))
+            .unwrap_or_else(|| panic!("timed out waiting for {what}; last {:?}", self.status()))
     }
 }
 

@@ -8,7 +8,7 @@ use super::control_program::{self as program, ControlProgram};
 use super::protocol::{self, DATA_PACKAGE, ProtocolError, Reader, Value};
 use crate::backend::{ArmBackend, BackendError, Measured, Refusal};
 use crate::config::RtdeConfig;
-use crate::kinematics::{DOF, Joints};
+use crate::kinematics::{Chain, DOF, Joints};
 use std::io::Write;
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -39,6 +39,8 @@ struct ControllerState {
     runtime_state: u32,
     status_bits: u32,
     program_state: i32,
+    /// The controller's own TCP position (m), to cross-check our kinematics.
+    tcp: [f64; 3],
     received: Option<Instant>,
 }
 
@@ -76,7 +78,10 @@ impl ControllerState {
     }
 
     fn program_running(&self) -> bool {
-        self.runtime_state == RUNTIME_PLAYING && self.program_state == program::STATE_RUNNING
+        const PROGRAM_RUNNING_BIT: u32 = 1 << 1;
+        self.runtime_state == RUNTIME_PLAYING
+            && self.status_bits & PROGRAM_RUNNING_BIT != 0
+            && self.program_state == program::STATE_RUNNING
     }
 
     fn safe_to_start(&self) -> bool {
@@ -103,7 +108,7 @@ pub struct RtdeArm {
 impl RtdeArm {
     /// Connects (and keeps reconnecting) in the background. Fails only if the
     /// controller address does not resolve.
-    pub fn start(config: &RtdeConfig) -> anyhow::Result<RtdeArm> {
+    pub fn start(config: &RtdeConfig, chain: &Chain) -> anyhow::Result<RtdeArm> {
         let resolve = |port: u16| -> anyhow::Result<SocketAddr> {
             (config.host.as_str(), port)
                 .to_socket_addrs()?
@@ -111,6 +116,7 @@ impl RtdeArm {
                 .ok_or_else(|| anyhow::anyhow!("{} does not resolve", config.host))
         };
         let link = Link {
+            chain: chain.clone(),
             rtde: resolve(config.rtde_port)?,
             script: resolve(config.script_port)?,
             dashboard: resolve(config.dashboard_port)?,
@@ -196,6 +202,8 @@ impl ArmBackend for RtdeArm {
 }
 
 struct Link {
+    /// Our model of the arm, checked against the controller's TCP at connect.
+    chain: Chain,
     rtde: SocketAddr,
     script: SocketAddr,
     dashboard: SocketAddr,
@@ -237,8 +245,8 @@ impl Link {
         let frequency = version.max_frequency();
         let outputs = client.setup_outputs(frequency, &OUTPUTS)?;
         let mut inputs = vec![
-            "input_int_register_24".to_string(),
-            "input_int_register_25".to_string(),
+            format!("input_int_register_{}", program::HEARTBEAT_REGISTER),
+            format!("input_int_register_{}", program::MODE_REGISTER),
         ];
         inputs.extend(
             (0..DOF).map(|i| format!("input_double_register_{}", program::VELOCITY_REGISTERS + i)),
@@ -256,12 +264,17 @@ impl Link {
             *w = Some((client.stream().try_clone()?, input_recipe.id));
         }
         let mut last_upload: Option<Instant> = None;
+        let mut model_checked = false;
         while !shared.stop.load(Ordering::Relaxed) {
             let (id, payload) = client.receive()?;
             if id != outputs.id {
                 continue;
             }
             let state = decode_state(&outputs, payload)?;
+            if !model_checked {
+                model_checked = true;
+                self.check_model(&state);
+            }
             if let Ok(mut s) = shared.state.lock() {
                 *s = state;
             }
@@ -279,6 +292,21 @@ impl Link {
             }
         }
         Ok(())
+    }
+
+    /// Warns when our forward kinematics disagree with the controller's TCP: the
+    /// wrong arm model, or a TCP offset set on the pendant (convey commands the flange).
+    fn check_model(&self, state: &ControllerState) {
+        let flange = self.chain.forward(&state.q).tip.translation.vector;
+        let tcp = nalgebra::Vector3::from(state.tcp);
+        let error = (flange - tcp).norm();
+        if error > 0.005 {
+            tracing::warn!(
+                "the controller's TCP is {:.1} mm from our model's flange: check `arm` in the config \
+                 and that the pendant's TCP offset is zero",
+                error * 1e3
+            );
+        }
     }
 
     fn upload(&self) -> std::io::Result<()> {
@@ -306,6 +334,7 @@ fn decode_state(recipe: &Recipe, payload: &[u8]) -> Result<ControllerState, Prot
             ("runtime_state", Value::Uint32(v)) => s.runtime_state = v,
             ("robot_status_bits", Value::Uint32(v)) => s.status_bits = v,
             ("output_int_register_24", Value::Int32(v)) => s.program_state = v,
+            ("actual_TCP_pose", Value::Vector6d(v)) => s.tcp = [v[0], v[1], v[2]],
             _ => {}
         }
     }

@@ -56,10 +56,8 @@ fn answer(c: &mut Controller, command: &str) -> String {
             ArmModel::Ur10e => "URSoftware 5.12.2.1101534 (Jul 01 2022)".into(),
         },
         "get serial number" => "20185500001".into(),
-        "get robot model" => match c.arm {
-            ArmModel::Ur10 => "UR10".into(),
-            ArmModel::Ur10e => "UR10".into(),
-        },
+        // Both answer "UR10": the dashboard names the model family, not the series.
+        "get robot model" => "UR10".into(),
         "robotmode" => "Robotmode: RUNNING".into(),
         "safetymode" => format!("Safetymode: {}", safety_name(c)),
         "safetystatus" => format!("Safetystatus: {}", safety_name(c)),
