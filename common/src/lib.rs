@@ -2,13 +2,15 @@
 //! conventions — models of how a human conveys a task through joystick inputs — the
 //! Bayesian belief over tasks, the ε schedule and blending), the wire types and key
 //! expressions, and (feature `node`) the command-line, config and zenoh plumbing of the
-//! three node programs.
+//! three node programs, and (feature `arm`) the arms' URDFs and kinematic chain.
 //!
 //! Notation follows Jonnavittula & Losey, "Communicating Robot Conventions through
 //! Shared Autonomy": state `s` (end-effector position, metres), action `a` (commanded
 //! translation velocity, m/s) applied for one step `dt`, tasks Θ, convention π_H(a | s, θ).
 
 pub mod action_set;
+#[cfg(feature = "arm")]
+pub mod arm;
 pub mod belief;
 pub mod blend;
 pub mod convention;

@@ -7,6 +7,7 @@ use convey_common::keys::{Keys, Node};
 use convey_common::node::{self, NodeArgs};
 use convey_common::status::PlannerStatus;
 use convey_common::wire::{self, Header, OperatorCommand, RobotState};
+use convey_viz::{Event, Recorder};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -19,6 +20,8 @@ pub struct Station {
     status: Arc<Mutex<Option<PlannerStatus>>>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     _alive: zenoh::liveliness::LivelinessToken,
+    /// The rerun recording of what the station sees, if `--rerun` asked for one.
+    recorder: Arc<Mutex<Option<Recorder>>>,
     session_id: u32,
     seq: u64,
 }
@@ -41,27 +44,44 @@ impl Station {
             .map_err(err)?;
         let robot = Arc::new(Mutex::new(None));
         let status = Arc::new(Mutex::new(None));
+        let recorder = Arc::new(Mutex::new(Recorder::start(
+            &args.rerun,
+            "operator",
+            &args.recording_id(),
+            args.rerun_arm,
+        )?));
+        let record = |recorder: &Arc<Mutex<Option<Recorder>>>, event: Event| {
+            if let Ok(slot) = recorder.lock()
+                && let Some(r) = slot.as_ref()
+            {
+                r.send(event);
+            }
+        };
         let robot_slot = robot.clone();
+        let robot_recorder = recorder.clone();
         let robot_sub = session
             .declare_subscriber(keys.robot_state())
             .callback(move |sample| {
-                if let Ok(state) = RobotState::decode(&sample.payload().to_bytes())
-                    && let Ok(mut r) = robot_slot.lock()
-                {
-                    *r = Some((state, Instant::now()));
+                if let Ok(state) = RobotState::decode(&sample.payload().to_bytes()) {
+                    record(&robot_recorder, Event::Robot(state));
+                    if let Ok(mut r) = robot_slot.lock() {
+                        *r = Some((state, Instant::now()));
+                    }
                 }
             })
             .wait()
             .map_err(err)?;
         let status_slot = status.clone();
+        let status_recorder = recorder.clone();
         let status_sub = session
             .declare_subscriber(keys.planner_status())
             .callback(move |sample| {
                 let bytes = sample.payload().to_bytes();
-                if let Ok(s) = serde_json::from_slice::<PlannerStatus>(&bytes)
-                    && let Ok(mut slot) = status_slot.lock()
-                {
-                    *slot = Some(s);
+                if let Ok(s) = serde_json::from_slice::<PlannerStatus>(&bytes) {
+                    record(&status_recorder, Event::Status(Box::new(s.clone())));
+                    if let Ok(mut slot) = status_slot.lock() {
+                        *slot = Some(s);
+                    }
                 }
             })
             .wait()
@@ -74,6 +94,7 @@ impl Station {
             status,
             _subscribers: vec![robot_sub, status_sub],
             _alive: alive,
+            recorder,
             session_id: node::new_session_id(),
             seq: 0,
         })
@@ -114,11 +135,16 @@ impl Station {
             publisher,
             _subscribers,
             _alive,
+            recorder,
             ..
         } = self;
         let _ = publisher.undeclare().wait();
         for s in _subscribers {
             let _ = s.undeclare().wait();
+        }
+        let taken = recorder.lock().ok().and_then(|mut r| r.take());
+        if let Some(mut r) = taken {
+            r.finish();
         }
         let _ = _alive.undeclare().wait();
         let _ = session.close().wait();

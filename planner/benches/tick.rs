@@ -128,6 +128,95 @@ fn percentiles() {
     }
 }
 
+/// The tick with the service's rerun recorder busy in the background (a planner
+/// status every 4th tick as at 25 Hz of 100 Hz commands, a robot state every tick),
+/// against the same driver without it, measured back to back in blocks. The recorder
+/// writes to a memory sink; the events are queued outside the timed region, as the
+/// service queues them outside the command path.
+fn recorder_overhead() {
+    use convey_common::status::PlannerStatus;
+    use convey_common::wire::{Header, RobotState};
+    use convey_viz::{Event, Recorder};
+    let rec = rerun::RecordingStreamBuilder::new("bench")
+        .buffered()
+        .expect("a buffered recording");
+    let recorder =
+        Recorder::with_stream(rec, "bench", convey_common::arm::ArmModel::Ur10).expect("recorder");
+    let mut plain = Driver::new(8, ConventionSpec::Boltzmann { beta: 100.0 });
+    let mut logged = Driver::new(8, ConventionSpec::Boltzmann { beta: 100.0 });
+    let (mut a, mut b) = (Vec::with_capacity(40_000), Vec::with_capacity(40_000));
+    let tasks: Vec<String> = logged
+        .planner
+        .tasks()
+        .iter()
+        .map(|t| t.name.clone())
+        .collect();
+    for block in 0..40 {
+        for _ in 0..1000 {
+            let start = Instant::now();
+            plain.step();
+            if block > 0 {
+                a.push(start.elapsed().as_nanos() as u64);
+            }
+        }
+        for _ in 0..1000 {
+            let start = Instant::now();
+            logged.step();
+            if block > 0 {
+                b.push(start.elapsed().as_nanos() as u64);
+            }
+            let p = logged.state;
+            let position = [p.get(0), p.get(1), p.get(2)];
+            recorder.send(Event::Robot(RobotState {
+                header: Header {
+                    session: 1,
+                    seq: logged.tick as u64,
+                    stamp_ns: logged.tick as u64 * 10_000_000,
+                },
+                position,
+                velocity: [0.0; 3],
+                joints: [2.8, -1.46, 1.9, 1.13, 1.57, 1.24],
+                flags: 0,
+                last_command_seq: logged.tick as u64,
+            }));
+            if logged.tick.is_multiple_of(4) {
+                let belief = tasks
+                    .iter()
+                    .cloned()
+                    .zip(logged.planner.belief().probabilities())
+                    .collect();
+                recorder.send(Event::Status(Box::new(PlannerStatus {
+                    seq: logged.tick as u64,
+                    stamp_ns: logged.tick as u64 * 10_000_000,
+                    tasks: tasks.clone(),
+                    belief,
+                    robot_position: Some(position),
+                    ..Default::default()
+                })));
+            }
+        }
+    }
+    a.sort_unstable();
+    b.sort_unstable();
+    println!("\nrerun recorder overhead on the tick (µs), 8 tasks, boltzmann, 39 000 ticks each:");
+    println!("{:<22} {:>9} {:>9} {:>9}", "", "p50", "p90", "p99");
+    for (name, r) in [("without recorder", &a), ("with recorder", &b)] {
+        println!(
+            "{:<22} {:>9.1} {:>9.1} {:>9.1}",
+            name,
+            percentile(r, 0.5),
+            percentile(r, 0.9),
+            percentile(r, 0.99)
+        );
+    }
+    println!(
+        "overhead: p50 {:+.1} %, p99 {:+.1} %; events dropped {}",
+        100.0 * (percentile(&b, 0.5) / percentile(&a, 0.5) - 1.0),
+        100.0 * (percentile(&b, 0.99) / percentile(&a, 0.99) - 1.0),
+        recorder.dropped()
+    );
+}
+
 fn main() {
     let only_percentiles = std::env::args().any(|a| a == "--percentiles");
     if !only_percentiles {
@@ -136,4 +225,5 @@ fn main() {
         c.final_summary();
     }
     percentiles();
+    recorder_overhead();
 }

@@ -19,6 +19,8 @@ struct Cli {
     command: Command,
 }
 
+// Parsed once at start-up, so the size difference between variants costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Run the planner service.
@@ -69,9 +71,20 @@ fn run(
         .enable_all()
         .build()
         .context("starting the async runtime")?;
+    let recorder =
+        convey_viz::Recorder::start(&node.rerun, "planner", &node.recording_id(), node.rerun_arm)
+            .context("starting the rerun recording")?;
+    if let convey_common::node::RerunTarget::Save(path) = &node.rerun {
+        tracing::info!(
+            "rerun recording to {} (open it with: rerun {})",
+            path.display(),
+            path.display()
+        );
+    }
     runtime.block_on(convey_planner::service::run(
         node.robot_id.clone(),
         &node.zenoh,
+        recorder,
         config,
         scene,
         layout,

@@ -20,6 +20,7 @@ use convey_common::wire::{
     self, ExecutorCommand, Header, OperatorCommand, RobotState, SequenceGate, flags,
 };
 use convey_common::{Task, Vector};
+use convey_viz::{Event, Goal, Recorder};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -63,6 +64,9 @@ struct LatestState {
 
 struct Shared {
     planner: Mutex<SharedAutonomy>,
+    /// The rerun recording, if `--rerun` asked for one (off the command path: events
+    /// are queued without blocking).
+    recorder: Mutex<Option<Recorder>>,
     last_tick: Mutex<Option<TickOutput>>,
     robot: Mutex<Option<LatestState>>,
     robot_gate: Mutex<SequenceGate>,
@@ -84,6 +88,18 @@ struct CommandPath {
 }
 
 impl Shared {
+    fn record(&self, event: impl FnOnce() -> Event) {
+        if let Ok(slot) = self.recorder.lock()
+            && let Some(r) = slot.as_ref()
+        {
+            r.send(event());
+        }
+    }
+
+    fn record_goals(&self, planner: &SharedAutonomy) {
+        self.record(|| Event::Goals(planner.tasks().iter().map(goal_of).collect()));
+    }
+
     fn count(&self, f: impl FnOnce(&mut PlannerCounters)) {
         if let Ok(mut c) = self.counters.lock() {
             f(&mut c);
@@ -104,6 +120,18 @@ impl Shared {
     }
 }
 
+/// The point drawn for a task: its goal, or the handle of an axis skill.
+fn goal_of(task: &convey_common::Task) -> Goal {
+    let p = match &task.kind {
+        convey_common::TaskKind::Reach { goal } => *goal,
+        convey_common::TaskKind::Axis { handle, .. } => *handle,
+    };
+    Goal {
+        name: task.name.clone(),
+        position: arr(p),
+    }
+}
+
 fn vec3(v: [f64; 3]) -> Vector {
     Vector::new3(v[0], v[1], v[2])
 }
@@ -115,6 +143,7 @@ fn arr(v: Vector) -> [f64; 3] {
 pub async fn run(
     robot_id: RobotId,
     zenoh: &node::ZenohArgs,
+    recorder: Option<Recorder>,
     config: PlannerServiceConfig,
     scene_override: Option<PathBuf>,
     layout_override: Option<String>,
@@ -139,6 +168,7 @@ pub async fn run(
     .map_err(|e| anyhow::anyhow!("invalid planner config: {e}"))?;
     let shared = Arc::new(Shared {
         planner: Mutex::new(planner),
+        recorder: Mutex::new(recorder),
         last_tick: Mutex::new(None),
         robot: Mutex::new(None),
         robot_gate: Mutex::new(SequenceGate::default()),
@@ -156,6 +186,7 @@ pub async fn run(
     });
     if let Ok(p) = shared.planner.lock() {
         shared.refresh_hint(&p);
+        shared.record_goals(&p);
     }
 
     let keys = Keys::new(&robot_id);
@@ -182,6 +213,7 @@ pub async fn run(
                         return;
                     }
                     state_shared.count(|c| c.robot_states += 1);
+                    state_shared.record(|| Event::Robot(state));
                     if let Ok(mut r) = state_shared.robot.lock() {
                         *r = Some(LatestState {
                             state,
@@ -253,6 +285,7 @@ pub async fn run(
             _ = status_timer.tick() => {
                 status_seq += 1;
                 let status = build_status(&shared, &robot_id, status_seq, peers.peers());
+                shared.record(|| Event::Status(Box::new(status.clone())));
                 match serde_json::to_string(&status) {
                     Ok(json) => {
                         if let Err(e) = session.put(&status_key, json).await {
@@ -269,6 +302,7 @@ pub async fn run(
                     Ok(json) => query.reply(keys.planner_config(), json).await,
                     Err(reason) => {
                         tracing::warn!("config request refused: {reason}");
+                        shared.record(|| Event::Message { warning: true, text: format!("config request refused: {reason}") });
                         query.reply_err(reason).await
                     }
                 };
@@ -284,6 +318,7 @@ pub async fn run(
                     *t = None;
                 }
                 tracing::info!("new interaction: belief reset");
+                shared.record(|| Event::Message { warning: false, text: "new interaction: belief reset".into() });
                 if let Err(e) = query.reply(keys.planner_reset(), r#"{"reset":true}"#).await {
                     tracing::warn!("reset reply failed: {e}");
                 }
@@ -309,6 +344,16 @@ pub async fn run(
         let _ = executor.put(rest.encode()).await;
     }
     tracing::info!("planner stopped");
+    let recorder = shared.recorder.lock().ok().and_then(|mut r| r.take());
+    if let Some(mut recorder) = recorder {
+        recorder.finish();
+        if recorder.dropped() > 0 {
+            tracing::warn!(
+                "rerun: {} events dropped (the recording fell behind)",
+                recorder.dropped()
+            );
+        }
+    }
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
 }
@@ -416,6 +461,16 @@ fn configure(shared: &Shared, payload: &[u8]) -> Result<String, String> {
             }
             shared.count(|c| c.config_changes += 1);
             shared.refresh_hint(&planner);
+            shared.record_goals(&planner);
+            shared.record(|| Event::Message {
+                warning: false,
+                text: format!(
+                    "config changed: condition {}, convention {}, ε {} m/s",
+                    planner.config().condition.name(),
+                    planner.config().convention.name(),
+                    planner.config().epsilon.start
+                ),
+            });
             tracing::info!(
                 "config changed: condition {}, convention {}, ε {} m/s",
                 planner.config().condition.name(),

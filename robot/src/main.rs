@@ -152,10 +152,17 @@ async fn serve(args: NodeArgs, backend: BackendKind, config: RobotConfig) -> Res
     let report = Arc::new(LoopReport::default());
     let loop_requests = requests.clone();
     let loop_report = report.clone();
+    let recorder =
+        convey_viz::Recorder::start(&args.rerun, "robot", &args.recording_id(), config.arm)
+            .context("starting the rerun recording")?;
     let control = std::thread::Builder::new()
         .name("control".into())
         .spawn(move || {
+            // The recorder's queue never blocks; it is flushed when this thread ends.
             executor.run(&loop_requests, &loop_report, |state| {
+                if let Some(r) = &recorder {
+                    r.send(convey_viz::Event::Robot(*state));
+                }
                 if let Err(e) = state_publisher.put(state.encode()).wait() {
                     tracing::debug!("robot state not sent: {e}");
                 }

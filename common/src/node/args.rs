@@ -98,4 +98,19 @@ pub struct NodeArgs {
     /// Print the default configuration as TOML and exit.
     #[arg(long)]
     pub show_default_config: bool,
+    /// rerun recording: off, save:PATH (an .rrd file), spawn (a viewer) or
+    /// connect[:URL] (a running viewer, default rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, default_value = "off", value_name = "TARGET")]
+    pub rerun: super::RerunTarget,
+    /// The arm drawn in the rerun view.
+    #[arg(long, value_enum, default_value = "ur10")]
+    pub rerun_arm: crate::arm::ArmModel,
+}
+
+impl NodeArgs {
+    /// The rerun recording id: the nodes of one robot streaming to one viewer share
+    /// `convey-<robot_id>`, so they land in one recording.
+    pub fn recording_id(&self) -> String {
+        format!("convey-{}", self.robot_id)
+    }
 }

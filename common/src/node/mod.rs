@@ -7,12 +7,14 @@ mod config_file;
 mod pacing;
 mod peers;
 mod report;
+mod rerun_target;
 
 pub use args::{NodeArgs, ZenohArgs};
 pub use config_file::{load_config, show_default_config};
 pub use pacing::Pacer;
 pub use peers::PeerWatch;
 pub use report::RateLimitedWarning;
+pub use rerun_target::RerunTarget;
 
 /// Initialises `tracing` to stderr, filtered by `RUST_LOG` (default `info`).
 pub fn init_logging() {

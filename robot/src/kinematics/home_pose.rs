@@ -2,7 +2,7 @@
 //! squares), from a seed that picks the branch (elbow up, wrist down). Used off the
 //! control path: to find the joints of the configured start pose.
 
-use super::chain::{Chain, DOF, Joints};
+use convey_common::arm::{Chain, DOF, Joints};
 use nalgebra::{Matrix6, Point3, UnitQuaternion, Vector6};
 use thiserror::Error;
 

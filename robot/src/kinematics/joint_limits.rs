@@ -2,7 +2,7 @@
 //! a margin (braking distance included), per-joint speed limits, and acceleration
 //! (or the stronger stop deceleration when coming to rest).
 
-use super::chain::{Chain, DOF, Joints};
+use convey_common::arm::{Chain, DOF, Joints};
 
 #[derive(Clone, Copy, Debug)]
 pub struct JointLimits {

@@ -3,7 +3,7 @@
 //! below the stop threshold, motion that would bring the arm closer to the
 //! singularity is refused (motion away from it is still allowed).
 
-use super::chain::{Chain, DOF, Frames, Joints};
+use convey_common::arm::{Chain, DOF, Frames, Joints};
 use nalgebra::{Matrix6, UnitQuaternion, Vector3, Vector6};
 
 /// |det J| of the 6×6 geometric Jacobian (m³): zero exactly at a singularity. For a

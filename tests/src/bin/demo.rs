@@ -7,7 +7,9 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use convey_tests::{NodeProcess, Topology, spawn_ursim, wait_for_listener, workspace_root};
+use convey_tests::{
+    NodeProcess, Topology, spawn_ursim, utc_stamp, wait_for_listener, workspace_root,
+};
 use std::time::Duration;
 
 #[derive(Parser)]
@@ -32,6 +34,10 @@ struct Args {
     /// Controller simulated with `--backend ursim`: ur10 (CB3) or ur10e.
     #[arg(long, default_value = "ur10", value_parser = ["ur10", "ur10e"])]
     arm: String,
+    /// The planner's rerun recording: off, save:PATH, spawn or connect[:URL]
+    /// (default: save:runs/<UTC timestamp>.rrd).
+    #[arg(long)]
+    rerun: Option<String>,
 }
 
 fn main() -> std::process::ExitCode {
@@ -62,10 +68,23 @@ fn run() -> Result<bool> {
         args.backend, topology.robot_id, args.layout, args.condition
     );
     let config_arg = config.display().to_string();
+    let rerun = args.rerun.clone().unwrap_or_else(|| {
+        format!(
+            "save:{}",
+            runs.join(format!("{}.rrd", utc_stamp())).display()
+        )
+    });
     let mut planner = NodeProcess::spawn(
         "planner",
         "convey-planner",
-        &topology.planner_args(&["--config", &config_arg]),
+        &topology.planner_args(&[
+            "--config",
+            &config_arg,
+            "--rerun",
+            &rerun,
+            "--rerun-arm",
+            &args.arm,
+        ]),
         false,
     )?;
     if !wait_for_listener(topology.planner_port, Duration::from_secs(20)) {
@@ -120,6 +139,9 @@ fn run() -> Result<bool> {
         describe(planner_exit),
         describe(robot_exit)
     );
+    if let Some(path) = rerun.strip_prefix("save:") {
+        println!("rerun recording: {path} (open it with: rerun {path})");
+    }
     println!(
         "{}",
         if ok {

@@ -200,7 +200,7 @@ fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::ArmModel;
+    use crate::arm::ArmModel;
     use nalgebra::Matrix4;
     use proptest::prelude::*;
 

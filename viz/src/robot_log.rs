@@ -1,0 +1,101 @@
+//! `RobotState` → rerun: the end-effector trajectory as a growing line strip, the
+//! arm's link poses, and watchdog / refused-motion changes in the text log. Robot
+//! states arrive at up to 500 Hz; the strip is re-logged at 10 Hz and the arm at
+//! 50 Hz, which is what a viewer can show.
+
+use crate::arm_log::ArmViz;
+use crate::entities;
+use convey_common::wire::{RobotState, flags};
+use rerun::RecordingStream;
+
+const STRIP_PERIOD_NS: u64 = 100_000_000;
+const ARM_PERIOD_NS: u64 = 20_000_000;
+/// A new trajectory point once the end effector moved this far (m).
+const POINT_SPACING: f32 = 0.002;
+const MAX_POINTS: usize = 100_000;
+
+pub struct RobotLog {
+    arm: ArmViz,
+    trajectory: Vec<[f32; 3]>,
+    strip_logged_ns: u64,
+    arm_logged_ns: u64,
+    dirty: bool,
+    flags: u8,
+}
+
+impl RobotLog {
+    pub fn new(arm: ArmViz) -> Self {
+        RobotLog {
+            arm,
+            trajectory: Vec::new(),
+            strip_logged_ns: 0,
+            arm_logged_ns: 0,
+            dirty: false,
+            flags: 0,
+        }
+    }
+
+    pub fn log(
+        &mut self,
+        rec: &RecordingStream,
+        s: &RobotState,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let p = s.position.map(|c| c as f32);
+        let moved = self.trajectory.last().is_none_or(|last| {
+            let d: f32 = (0..3).map(|i| (p[i] - last[i]).powi(2)).sum();
+            d.sqrt() >= POINT_SPACING
+        });
+        if moved && self.trajectory.len() < MAX_POINTS {
+            self.trajectory.push(p);
+            self.dirty = true;
+        }
+        let now = s.header.stamp_ns;
+        if self.dirty && now.saturating_sub(self.strip_logged_ns) >= STRIP_PERIOD_NS {
+            self.log_strip(rec)?;
+            self.strip_logged_ns = now;
+        }
+        if now.saturating_sub(self.arm_logged_ns) >= ARM_PERIOD_NS {
+            self.arm.log_pose(rec, &s.joints)?;
+            self.arm_logged_ns = now;
+        }
+        for (flag, on, off) in [
+            (
+                flags::WATCHDOG,
+                "executor watchdog: no fresh command, arm coming to rest",
+                "executor following commands again",
+            ),
+            (
+                flags::MOTION_REFUSED,
+                "the controller refuses motion",
+                "the controller accepts motion again",
+            ),
+        ] {
+            if (s.flags & flag) != (self.flags & flag) {
+                let (text, level) = if s.flags & flag != 0 {
+                    (on, rerun::TextLogLevel::WARN)
+                } else {
+                    (off, rerun::TextLogLevel::INFO)
+                };
+                rec.log(entities::LOG, &rerun::TextLog::new(text).with_level(level))?;
+            }
+        }
+        self.flags = s.flags;
+        Ok(())
+    }
+
+    fn log_strip(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+        self.dirty = false;
+        rec.log(
+            entities::TRAJECTORY,
+            &rerun::LineStrips3D::new([self.trajectory.clone()])
+                .with_colors([rerun::Color::from_rgb(200, 200, 200)]),
+        )
+    }
+
+    pub fn finish(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+        if self.dirty {
+            self.log_strip(rec)?;
+        }
+        Ok(())
+    }
+}
