@@ -20,6 +20,7 @@ pub mod history;
 pub mod keys;
 #[cfg(feature = "node")]
 pub mod node;
+pub mod operator_model;
 pub mod quadrature;
 pub mod status;
 pub mod task;

@@ -1,7 +1,10 @@
-//! One reach per task with the simulated operator, as the paper's interactions: home
-//! the arm, reset the planner's belief, drive until the goal is reached (or time runs
-//! out), then record time, operator inputs and the final belief.
+//! One reach per task (or `rounds` of them) with a simulated operator, as the paper's
+//! interactions: home the arm, reset the planner's belief, drive until the goal is
+//! reached (or time runs out), then record time, operator inputs and the final belief.
+//! The operator is the plain simulated one, or a study model that learns from reach
+//! to reach (`--model`).
 
+use crate::input::model::ModelOperator;
 use crate::input::simulated::Simulated;
 use crate::input::{InputSource, Reading, View};
 use crate::station::Station;
@@ -17,6 +20,7 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Serialize)]
 pub struct Episode {
     pub task: String,
+    pub round: usize,
     pub reached: bool,
     pub seconds: f64,
     pub inputs: u64,
@@ -29,8 +33,13 @@ pub fn run(
     node: NodeArgs,
     timeout: f64,
     summary: Option<PathBuf>,
+    model: Option<&str>,
+    rounds: usize,
 ) -> Result<std::process::ExitCode> {
     node::init_logging();
+    let model: Option<convey_common::operator_model::ModelKind> =
+        model.map(str::parse).transpose()?;
+    anyhow::ensure!((1..=1000).contains(&rounds), "--rounds: between 1 and 1000");
     let Some(config) = load(&node)? else {
         return Ok(std::process::ExitCode::SUCCESS);
     };
@@ -52,8 +61,17 @@ pub fn run(
     };
     let period = Duration::from_secs_f64(1.0 / config.rate_hz);
     let tolerance = config.simulated.tolerance;
+    let mut operator = model.map(|kind| {
+        ModelOperator::new(
+            kind,
+            goals.iter().map(|(n, _)| n.clone()).collect(),
+            config.mapping.max_speed,
+            config.simulated.seed,
+        )
+    });
     let mut results = Vec::new();
-    for (i, (task, goal)) in goals.iter().enumerate() {
+    let reaches = (0..rounds).flat_map(|round| goals.iter().map(move |g| (round, g)));
+    for (i, (round, (task, goal))) in reaches.enumerate() {
         if stop.load(Ordering::Relaxed) {
             break;
         }
@@ -68,6 +86,9 @@ pub fn run(
             std::thread::sleep(period);
         }
         let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i));
+        if let Some(op) = operator.as_mut() {
+            op.begin(task, *goal);
+        }
         let started = Instant::now();
         let mut inputs = 0u64;
         let mut pacer = node::Pacer::new(period);
@@ -78,7 +99,11 @@ pub fn run(
                 elapsed: started.elapsed().as_secs_f64(),
                 robot_position: position,
             };
-            match simulated.read(&view) {
+            let reading = match operator.as_mut() {
+                Some(op) => op.read_with(position, station.status().as_ref()),
+                None => simulated.read(&view),
+            };
+            match reading {
                 Reading::Velocity { velocity, deadman } => {
                     settled_since = None;
                     if velocity.norm() > 0.0 {
@@ -98,6 +123,9 @@ pub fn run(
             pacer.wait();
         }
         station.publish(Vector::zeros(3), false);
+        if let Some(op) = operator.as_mut() {
+            op.end();
+        }
         let seconds = started.elapsed().as_secs_f64();
         std::thread::sleep(Duration::from_millis(100));
         let position = station.robot_position();
@@ -113,6 +141,7 @@ pub fn run(
             .unwrap_or_default();
         let episode = Episode {
             task: task.clone(),
+            round,
             reached: final_distance <= 2.0 * tolerance,
             seconds,
             inputs,
@@ -142,8 +171,8 @@ pub fn run(
         std::fs::write(&path, serde_json::to_string_pretty(&results)?)?;
     }
     station.close();
-    let ok =
-        results.len() == goals.len() && results.iter().all(|e| e.reached && e.theta_star == e.task);
+    let ok = results.len() == goals.len() * rounds
+        && results.iter().all(|e| e.reached && e.theta_star == e.task);
     Ok(if ok {
         std::process::ExitCode::SUCCESS
     } else {

@@ -35,7 +35,9 @@ enum Command {
     Run {
         #[command(flatten)]
         node: NodeArgs,
-        /// `gamepad`, `keyboard`, `script:PATH` or `simulated`.
+        /// `gamepad`, `keyboard`, `script:PATH`, `simulated`, or `model:KIND` — a study
+        /// operator model: direct, explorer-epsilon-greedy, explorer-ucb,
+        /// explorer-thompson, mimic, reader, canceller.
         #[arg(long, default_value = "gamepad")]
         input: String,
         /// The simulated operator's goal (a task name of the running scene).
@@ -53,6 +55,13 @@ enum Command {
         /// Write the summary as JSON here as well.
         #[arg(long)]
         summary: Option<PathBuf>,
+        /// Drive with a study operator model (e.g. `mimic`) that learns from reach to
+        /// reach, instead of the plain simulated operator.
+        #[arg(long)]
+        model: Option<String>,
+        /// Reaches per task (the model learns across them).
+        #[arg(long, default_value_t = 1)]
+        rounds: usize,
     },
 }
 
@@ -64,7 +73,9 @@ fn main() -> std::process::ExitCode {
             node,
             timeout,
             summary,
-        } => episodes::run(node, timeout, summary),
+            model,
+            rounds,
+        } => episodes::run(node, timeout, summary, model.as_deref(), rounds),
     };
     if result.is_err() {
         let _ = crossterm::terminal::disable_raw_mode();
@@ -111,6 +122,15 @@ pub fn task_goals(station: &Station) -> Result<Vec<(String, Vector)>> {
         .collect())
 }
 
+/// The goal of the task `name` among the planner's tasks.
+fn goal_named(goals: &[(String, Vector)], name: &str) -> Result<Vector> {
+    goals
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, g)| *g)
+        .with_context(|| format!("no task {name:?} in the planner's scene"))
+}
+
 fn run(node: NodeArgs, input: &str, goal: Option<String>) -> Result<std::process::ExitCode> {
     node::init_logging();
     let Some(config) = load(&node)? else {
@@ -125,21 +145,37 @@ fn run(node: NodeArgs, input: &str, goal: Option<String>) -> Result<std::process
         "simulated" => {
             let name = goal.context("--input simulated needs --goal TASK")?;
             let goals = task_goals(&station)?;
-            let (_, position) = goals
-                .iter()
-                .find(|(n, _)| *n == name)
-                .with_context(|| format!("no task {name:?} in the planner's scene"))?;
             Box::new(input::simulated::Simulated::new(
-                *position,
+                goal_named(&goals, &name)?,
                 config.simulated.clone(),
             ))
         }
-        other => match other.strip_prefix("script:") {
-            Some(path) => Box::new(input::script::Script::load(std::path::Path::new(path))?),
-            None => anyhow::bail!(
-                "unknown --input {other:?} (gamepad, keyboard, script:PATH, simulated)"
-            ),
-        },
+        other => {
+            if let Some(path) = other.strip_prefix("script:") {
+                Box::new(input::script::Script::load(std::path::Path::new(path))?)
+            } else if let Some(kind) = other.strip_prefix("model:") {
+                let kind: convey_common::operator_model::ModelKind = kind.parse()?;
+                let name = goal.context("--input model:KIND needs --goal TASK")?;
+                let goals = task_goals(&station)?;
+                let position = goal_named(&goals, &name)?;
+                let names = goals.iter().map(|(n, _)| n.clone()).collect();
+                let mut operator = input::model::ModelOperator::new(
+                    kind,
+                    names,
+                    config.mapping.max_speed,
+                    config.simulated.seed,
+                );
+                operator.begin(&name, position);
+                Box::new(input::model::ModelInput {
+                    operator,
+                    status: None,
+                })
+            } else {
+                anyhow::bail!(
+                    "unknown --input {other:?} (gamepad, keyboard, script:PATH, simulated, model:KIND)"
+                )
+            }
+        }
     };
     let stop = stop_flag()?;
     let interactive = source.interactive();
@@ -158,6 +194,7 @@ fn run(node: NodeArgs, input: &str, goal: Option<String>) -> Result<std::process
             elapsed: started.elapsed().as_secs_f64(),
             robot_position: station.robot_position(),
         };
+        source.observe_planner(status.as_ref());
         let (velocity, deadman) = match source.read(&view) {
             Reading::Axes { axes, deadman } => (mapping::map_axes(&config.mapping, axes), deadman),
             Reading::Velocity { velocity, deadman } => {

@@ -40,6 +40,51 @@ impl Condition {
     }
 }
 
+/// Which velocities the robot may command and the convention normalises over.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ActionSpace {
+    /// Every velocity with `‖a‖ ≤ v_max`.
+    #[default]
+    Ball,
+    /// `count` evenly spaced directions at full speed, in the plane (2-D tasks only):
+    /// a joystick with discrete directions. Eq. (opt) is then solved by enumeration.
+    Directions { count: usize },
+}
+
+/// Most directions a listed action space may have.
+pub const MAX_DIRECTIONS: usize = 720;
+
+impl ActionSpace {
+    pub fn build(&self, dim: usize, v_max: f64) -> Result<ActionSet, MathError> {
+        match *self {
+            ActionSpace::Ball => Ok(ActionSet::Ball { v_max }),
+            ActionSpace::Directions { count } => {
+                if dim != 2 {
+                    return Err(MathError::invalid(
+                        "actions",
+                        format!("directions need 2-D tasks, these are {dim}-D"),
+                    ));
+                }
+                if !(3..=MAX_DIRECTIONS).contains(&count) {
+                    return Err(MathError::invalid(
+                        "actions.count",
+                        format!("must be between 3 and {MAX_DIRECTIONS}"),
+                    ));
+                }
+                Ok(ActionSet::Discrete(
+                    (0..count)
+                        .map(|k| {
+                            let angle = std::f64::consts::TAU * k as f64 / count as f64;
+                            Vector::new2(angle.cos() * v_max, angle.sin() * v_max)
+                        })
+                        .collect(),
+                ))
+            }
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AssistanceConfig {
@@ -51,6 +96,9 @@ pub struct AssistanceConfig {
     pub weighting: Weighting,
     /// Speed limit of the commanded end-effector velocity (m/s).
     pub v_max: f64,
+    /// The robot's action set: the speed ball, or a listed set of directions.
+    #[serde(default)]
+    pub actions: ActionSpace,
     /// Lower bound on any task's probability (keeps tasks recoverable).
     #[serde(default = "default_belief_floor")]
     pub belief_floor: f64,
@@ -91,6 +139,7 @@ impl AssistanceConfig {
             },
             weighting: Weighting::Uniform,
             v_max: 0.25,
+            actions: ActionSpace::Ball,
             belief_floor: default_belief_floor(),
             rescore_window: default_rescore_window(),
         }
@@ -98,6 +147,8 @@ impl AssistanceConfig {
 
     pub fn validate(&self, tasks: &[Task]) -> Result<(), MathError> {
         positive("v_max", self.v_max)?;
+        self.actions
+            .build(tasks.first().map(Task::dim).unwrap_or(0), self.v_max)?;
         self.epsilon.validate()?;
         self.blend.validate()?;
         self.convention.build(tasks)?;
@@ -140,6 +191,7 @@ pub struct SharedAutonomy {
     tasks: Vec<Task>,
     config: AssistanceConfig,
     convention: Box<dyn Convention>,
+    actions: ActionSet,
     belief: Belief,
     history: InputHistory,
     recent: Vec<Observation>,
@@ -161,8 +213,10 @@ impl SharedAutonomy {
         validate_tasks(&tasks, dim)?;
         config.validate(&tasks)?;
         let convention = config.convention.build(&tasks)?;
+        let actions = config.actions.build(dim, config.v_max)?;
         let n = tasks.len();
         Ok(SharedAutonomy {
+            actions,
             belief: Belief::uniform(n).with_floor(config.belief_floor),
             history: InputHistory::with_capacity(convention_history(&config.convention)),
             recent: Vec::with_capacity(config.rescore_window),
@@ -218,6 +272,7 @@ impl SharedAutonomy {
         config.validate(&self.tasks)?;
         let convention_changed = config.convention != self.config.convention;
         self.convention = config.convention.build(&self.tasks)?;
+        self.actions = config.actions.build(self.dim(), config.v_max)?;
         self.config = config;
         if convention_changed {
             self.rescore();
@@ -242,6 +297,7 @@ impl SharedAutonomy {
         }
         config.validate(&tasks)?;
         self.convention = config.convention.build(&tasks)?;
+        self.actions = config.actions.build(dim, config.v_max)?;
         self.log_normalizers = vec![0.0; tasks.len()];
         self.log_likelihoods = vec![0.0; tasks.len()];
         self.tasks = tasks;
@@ -261,7 +317,9 @@ impl SharedAutonomy {
         positive("dt", dt)?;
         let v_max = self.config.v_max;
         let human = human.clamp_norm(v_max);
-        let actions = ActionSet::Ball { v_max };
+        // Taken out for the tick so `observe` can borrow `self` mutably; moving it
+        // back and forth does not allocate.
+        let actions = std::mem::replace(&mut self.actions, ActionSet::Ball { v_max });
 
         // An idle joystick says nothing about the task.
         let observed = human.norm() > 0.0;
@@ -299,6 +357,7 @@ impl SharedAutonomy {
             warm_start: self.last_robot_action,
             log_normalizers: reuse_normalizers.then_some(&self.log_normalizers[..]),
         });
+        self.actions = actions;
         self.last_robot_action = Some(revealed.action);
         let (blended, beta) = match self.config.condition {
             Condition::Teleop => (human, 1.0),
@@ -372,13 +431,17 @@ impl SharedAutonomy {
         };
         self.belief = Belief::uniform(self.tasks.len()).with_floor(self.config.belief_floor);
         self.history = InputHistory::with_capacity(convention_history(&self.config.convention));
-        let actions = ActionSet::Ball {
-            v_max: self.config.v_max,
-        };
+        let actions = std::mem::replace(
+            &mut self.actions,
+            ActionSet::Ball {
+                v_max: self.config.v_max,
+            },
+        );
         for o in &window {
             self.observe(o.state, o.human, o.dt, &actions);
             self.history.push(o.human);
         }
+        self.actions = actions;
         self.recent.clear();
         self.recent_next = 0;
         for o in window

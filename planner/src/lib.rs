@@ -11,3 +11,4 @@ pub mod reveal;
 pub mod scenario;
 pub mod scene;
 pub mod service;
+pub mod study;

@@ -40,6 +40,9 @@ enum Command {
         /// Scenario JSON file, or `-` for standard input.
         scenario: PathBuf,
     },
+    /// Re-run the paper's user study with simulated operators, in-process and
+    /// deterministic from a seed; writes results.json, tables and plots.
+    Study(convey_planner::study::command::StudyArgs),
 }
 
 fn main() -> ExitCode {
@@ -52,6 +55,7 @@ fn main() -> ExitCode {
             layout,
         } => run(node, scene, layout),
         Command::Solve { scenario } => solve(&scenario),
+        Command::Study(args) => convey_planner::study::command::run(args),
     };
     convey_common::node::exit_with("convey-planner", result.map(|()| ExitCode::SUCCESS))
 }

@@ -145,25 +145,36 @@ fn unique(name: &str) -> String {
     )
 }
 
+/// Runs `convey-operator episodes` (30 s per reach) with `extra` arguments; returns
+/// its exit status and the episode summary.
+fn run_episodes(
+    topology: &Topology,
+    extra: &[&str],
+    limit: Duration,
+) -> (std::process::ExitStatus, Vec<serde_json::Value>) {
+    let summary = std::env::temp_dir().join(format!("{}.json", topology.robot_id));
+    let summary_arg = summary.display().to_string();
+    let mut args = vec!["--timeout", "30", "--summary", &summary_arg];
+    args.extend_from_slice(extra);
+    let mut operator = NodeProcess::spawn(
+        "operator",
+        "convey-operator",
+        &topology.operator_args("episodes", &args),
+        false,
+    )
+    .unwrap();
+    let exit = operator.wait(limit).expect("operator finished");
+    let results = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let _ = std::fs::remove_file(&summary);
+    (exit, results)
+}
+
 #[test]
 fn simulated_operator_reaches_every_goal_and_the_planner_infers_it() {
     let _serial = serial();
     let topology = Topology::new(&unique("episodes")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
-    let summary = std::env::temp_dir().join(format!("{}.json", topology.robot_id));
-    let summary_arg = summary.display().to_string();
-    let mut operator = NodeProcess::spawn(
-        "operator",
-        "convey-operator",
-        &topology.operator_args("episodes", &["--timeout", "30", "--summary", &summary_arg]),
-        false,
-    )
-    .unwrap();
-    let exit = operator
-        .wait(Duration::from_secs(150))
-        .expect("operator finished");
-    let results: Vec<serde_json::Value> =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let (exit, results) = run_episodes(&topology, &[], Duration::from_secs(150));
     assert_eq!(results.len(), 2, "{results:?}");
     for r in &results {
         assert_eq!(r["reached"], true, "{r}");
@@ -171,6 +182,26 @@ fn simulated_operator_reaches_every_goal_and_the_planner_infers_it() {
         assert!(r["belief_in_task"].as_f64().unwrap() > 0.5, "{r}");
         assert!(r["inputs"].as_u64().unwrap() > 0);
     }
+    assert!(exit.success());
+}
+
+/// A study operator model drives the real stack and learns across reaches.
+#[test]
+fn a_mimic_operator_model_drives_the_stack_reach_after_reach() {
+    let _serial = serial();
+    let topology = Topology::new(&unique("mimic")).unwrap();
+    let (_planner, _robot) = start_planner_and_robot(&topology);
+    let (exit, results) = run_episodes(
+        &topology,
+        &["--model", "mimic", "--rounds", "2"],
+        Duration::from_secs(300),
+    );
+    assert_eq!(results.len(), 4, "{results:?}");
+    for r in &results {
+        assert_eq!(r["reached"], true, "{r}");
+        assert_eq!(r["theta_star"], r["task"], "{r}");
+    }
+    assert_eq!(results[3]["round"], 1);
     assert!(exit.success());
 }
 
@@ -393,9 +424,15 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         nan_exec,
         nan_op,
     ];
+    // Blocking puts: under load a dropped sample would look like a missed count.
     for key in [k.operator_command(), k.executor_command(), k.robot_state()] {
         for p in &payloads {
-            observer.session.put(&key, p.clone()).wait().unwrap();
+            observer
+                .session
+                .put(&key, p.clone())
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .wait()
+                .unwrap();
         }
     }
     // A valid-looking executor command from the past (stale) must not move the arm either.
@@ -418,12 +455,12 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     for bad in ["{", "[1, 2]", r#"{"epsilon": NaN}"#, "\u{0}\u{1}"] {
         assert!(observer.query(&k.planner_config(), Some(bad)).is_err());
     }
-    let planner = observer.wait_for("planner counters", Duration::from_secs(5), |o| {
+    let planner = observer.wait_for("planner counters", Duration::from_secs(15), |o| {
         o.last_status()
             .filter(|s| s.counters.bad_payloads >= 2 * payloads.len() as u64)
     });
     assert_eq!(planner.counters.operator_commands, 0);
-    let robot = observer.wait_for("robot counters", Duration::from_secs(5), |o| {
+    let robot = observer.wait_for("robot counters", Duration::from_secs(15), |o| {
         o.robot_status.lock().unwrap().clone().filter(|v| {
             v["counters"]["bad_payloads"].as_u64().unwrap_or(0) >= payloads.len() as u64 - 1
         })

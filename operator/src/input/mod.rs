@@ -1,8 +1,9 @@
 //! Input sources behind one trait: a gamepad, the keyboard, a script of timed inputs,
-//! and simulated operators.
+//! and simulated operators (the plain one, and the study's models).
 
 pub mod gamepad;
 pub mod keyboard;
+pub mod model;
 pub mod script;
 pub mod simulated;
 
@@ -29,6 +30,9 @@ pub struct View {
 pub trait InputSource {
     fn name(&self) -> &'static str;
     fn read(&mut self, view: &View) -> Reading;
+    /// The planner's latest status, given before every `read` (simulated operators
+    /// watch what the robot does).
+    fn observe_planner(&mut self, _status: Option<&convey_common::status::PlannerStatus>) {}
     /// Interactive sources own the terminal (raw mode) and want the panel.
     fn interactive(&self) -> bool {
         false

@@ -38,6 +38,13 @@ struct Args {
     /// (default: save:runs/<UTC timestamp>.rrd).
     #[arg(long)]
     rerun: Option<String>,
+    /// Drive with a study operator model (e.g. `mimic`) instead of the plain simulated
+    /// operator; it learns from reach to reach.
+    #[arg(long)]
+    model: Option<String>,
+    /// Reaches per task.
+    #[arg(long, default_value_t = 1)]
+    rounds: usize,
 }
 
 fn main() -> std::process::ExitCode {
@@ -117,16 +124,26 @@ fn run() -> Result<bool> {
     let summary = runs.join("demo-summary.json");
     let summary_arg = summary.display().to_string();
     let timeout = args.timeout.to_string();
+    let rounds = args.rounds.to_string();
+    let mut operator_args = vec![
+        "--timeout",
+        &timeout,
+        "--summary",
+        &summary_arg,
+        "--rounds",
+        &rounds,
+    ];
+    if let Some(model) = &args.model {
+        operator_args.extend(["--model", model]);
+    }
     let mut operator = NodeProcess::spawn(
         "operator",
         "convey-operator",
-        &topology.operator_args(
-            "episodes",
-            &["--timeout", &timeout, "--summary", &summary_arg],
-        ),
+        &topology.operator_args("episodes", &operator_args),
         false,
     )?;
-    let status = operator.wait(Duration::from_secs_f64(args.timeout * 4.0 + 30.0));
+    let reaches = 2.0 * args.rounds as f64;
+    let status = operator.wait(Duration::from_secs_f64(args.timeout * 2.0 * reaches + 30.0));
     let planner_exit = planner.terminate(Duration::from_secs(5));
     let robot_exit = robot.terminate(Duration::from_secs(5));
     if let Some(mut ursim) = ursim {
