@@ -123,7 +123,8 @@ pub fn success_svg(path: &Path, summary: &Summary) -> Result<()> {
         .margin(16)
         .x_label_area_size(40)
         .y_label_area_size(56)
-        .build_cartesian_2d(0f64..n, 0f64..100f64)
+        // Head-room above 100 % for the legend.
+        .build_cartesian_2d(0f64..n, 0f64..125f64)
         .map_err(plot_error)?;
     chart
         .configure_mesh()
