@@ -105,6 +105,7 @@ fn a_demo_run_records_the_whole_dashboard() {
         );
     }
     verify_with_the_rerun_cli(&rrd);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `rerun rrd verify` from the PyPI wheel, in a venv under target/ (skipped with a

@@ -422,7 +422,16 @@ fn controller_loss_is_reported_and_the_executor_reconnects() {
 fn demo_reaches_every_goal_through_the_controller_simulator() {
     let _serial = serial();
     let status = Command::new(convey_tests::binary("convey-demo").unwrap())
-        .args(["--backend", "ursim", "--arm", "ur10e", "--timeout", "30"])
+        .args([
+            "--backend",
+            "ursim",
+            "--arm",
+            "ur10e",
+            "--timeout",
+            "30",
+            "--rerun",
+            "off",
+        ])
         .status()
         .unwrap();
     assert!(status.success(), "convey-demo --backend ursim failed");
