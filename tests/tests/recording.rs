@@ -3,7 +3,7 @@
 //! the table and every link of the arm, with as many rows as the run implies. When
 //! Python can install `rerun-sdk==0.36.3`, its CLI verifies the file as well.
 
-use convey_tests::workspace_root;
+use convey_tests::{VenvError, python_venv};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -111,34 +111,17 @@ fn a_demo_run_records_the_whole_dashboard() {
 /// `rerun rrd verify` from the PyPI wheel, in a venv under target/ (skipped with a
 /// message when pip cannot install it).
 fn verify_with_the_rerun_cli(rrd: &Path) {
-    let venv = workspace_root().join("target/venv-rerun");
-    let cli: PathBuf = venv.join("bin/rerun");
-    let ready = venv.join(".rerun-sdk-0.36.3");
-    if !ready.exists() {
-        let made = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .status();
-        assert!(
-            matches!(made, Ok(s) if s.success()),
-            "python3 -m venv failed: install python3-venv (.ci/run does)"
-        );
-        let pip = Command::new(venv.join("bin/pip"))
-            .args([
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-                "rerun-sdk==0.36.3",
-            ])
-            .status();
-        if !matches!(pip, Ok(s) if s.success()) {
-            eprintln!(
-                "SKIPPED: pip could not install rerun-sdk==0.36.3; `rerun rrd verify` did not run"
-            );
+    let venv = match python_venv("rerun", "rerun-sdk==0.36.3") {
+        Ok(venv) => venv,
+        Err(VenvError::NoVenv) => {
+            panic!("python3 -m venv failed: install python3-venv (.ci/run does)")
+        }
+        Err(VenvError::Pip(why)) => {
+            eprintln!("SKIPPED: {why}; `rerun rrd verify` did not run");
             return;
         }
-        std::fs::write(&ready, "").unwrap();
-    }
+    };
+    let cli: PathBuf = venv.join("bin/rerun");
     // Without CI=1 the CLI may try to reach the network and hang offline.
     let out = Command::new(&cli)
         .env("CI", "1")

@@ -439,34 +439,12 @@ fn demo_reaches_every_goal_through_the_controller_simulator() {
 
 /// The virtual environment with ur-rtde 1.6.5, made once under target/.
 fn ur_rtde_venv() -> Result<PathBuf, String> {
-    let venv = workspace_root().join("target/venv-ur-rtde");
-    let python = venv.join("bin/python");
-    let ready = venv.join(".ur-rtde-1.6.5");
-    if ready.exists() {
-        return Ok(python);
-    }
-    let made = Command::new("python3")
-        .args(["-m", "venv"])
-        .arg(&venv)
-        .status();
-    assert!(
-        matches!(made, Ok(s) if s.success()),
-        "python3 -m venv failed: install python3 and python3-venv (.ci/run does)"
-    );
-    let pip = Command::new(venv.join("bin/pip"))
-        .args([
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-            "ur-rtde==1.6.5",
-        ])
-        .status();
-    match pip {
-        Ok(s) if s.success() => {
-            std::fs::write(&ready, "").map_err(|e| e.to_string())?;
-            Ok(python)
+    match convey_tests::python_venv("ur-rtde", "ur-rtde==1.6.5") {
+        Ok(venv) => Ok(venv.join("bin/python")),
+        Err(convey_tests::VenvError::NoVenv) => {
+            panic!("python3 -m venv failed: install python3 and python3-venv (.ci/run does)")
         }
-        other => Err(format!("pip could not install ur-rtde==1.6.5 ({other:?})")),
+        Err(convey_tests::VenvError::Pip(why)) => Err(why),
     }
 }
 

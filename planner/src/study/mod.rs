@@ -74,6 +74,7 @@ pub fn run(request: StudyRequest, progress: &(dyn Fn() + Sync)) -> Result<StudyR
         "interactions: 1 to {MAX_INTERACTIONS}"
     );
     let population = request.config.population()?;
+    let stages = protocol::Stages::new(&request.config)?;
     let draws = population.draw(
         request.participants,
         &mut SimRng::seed_from_u64(request.seed),
@@ -97,6 +98,7 @@ pub fn run(request: StudyRequest, progress: &(dyn Fn() + Sync)) -> Result<StudyR
                     let mut rng = participant_rng(request.seed, participant);
                     let record = protocol::run_participant(
                         &request.config,
+                        &stages,
                         condition,
                         &draws[participant],
                         request.interactions,

@@ -107,51 +107,73 @@ struct Stage<'a> {
     correct: Vec<usize>,
 }
 
+/// Every stage of the protocol, worked out once for all participants.
+pub struct Stages<'a> {
+    part1: Vec<Stage<'a>>,
+    part2: Stage<'a>,
+    part3: Stage<'a>,
+    regret: Stage<'a>,
+}
+
+impl<'a> Stages<'a> {
+    pub fn new(config: &'a StudyConfig) -> Result<Stages<'a>> {
+        let part1 = config
+            .part1
+            .layouts
+            .iter()
+            .map(|l| {
+                stage(
+                    config,
+                    l,
+                    &config.part1.convention,
+                    config.part1.epsilon,
+                    &config.part1.arms,
+                )
+            })
+            .collect::<Result<_>>()?;
+        Ok(Stages {
+            part1,
+            part2: stage(
+                config,
+                &config.part2.layout,
+                &config.part1.convention,
+                config.part1.epsilon,
+                &config.part1.arms,
+            )?,
+            part3: stage(
+                config,
+                &config.part3.layout,
+                &config.part3.convention,
+                config.part3.epsilon,
+                &config.part3.arms,
+            )?,
+            regret: stage(
+                config,
+                config.regret_layout()?,
+                &config.part1.convention,
+                config.regret.epsilon,
+                &config.part1.arms,
+            )?,
+        })
+    }
+}
+
 /// Runs the whole protocol for one participant. `rng` should be the participant's own
 /// stream, so results do not depend on the order participants are simulated in.
 pub fn run_participant(
     config: &StudyConfig,
+    stages: &Stages,
     condition: StudyCondition,
     draw: &ParticipantDraw,
     interactions: usize,
     rng: &mut SimRng,
 ) -> Result<ParticipantRecord> {
-    let part1: Vec<Stage> = config
-        .part1
-        .layouts
-        .iter()
-        .map(|l| {
-            stage(
-                config,
-                l,
-                &config.part1.convention,
-                config.part1.epsilon,
-                &config.part1.arms,
-            )
-        })
-        .collect::<Result<_>>()?;
-    let part2 = stage(
-        config,
-        &config.part2.layout,
-        &config.part1.convention,
-        config.part1.epsilon,
-        &config.part1.arms,
-    )?;
-    let part3 = stage(
-        config,
-        &config.part3.layout,
-        &config.part3.convention,
-        config.part3.epsilon,
-        &config.part3.arms,
-    )?;
-    let regret = stage(
-        config,
-        config.regret_layout()?,
-        &config.part1.convention,
-        config.regret.epsilon,
-        &config.part1.arms,
-    )?;
-
+    let Stages {
+        part1,
+        part2,
+        part3,
+        regret,
+    } = stages;
     let mut run = Runner {
         config,
         draw,
@@ -166,7 +188,7 @@ pub fn run_participant(
         count: config.part2.interactions,
     };
     let mut model = build_model(draw, 2, &config.part1.arms);
-    let part2_before = run.block(&part2, &observed, &mut *model)?;
+    let part2_before = run.block(part2, &observed, &mut *model)?;
     let part1_block = Block {
         condition: assisted,
         reads,
@@ -176,7 +198,7 @@ pub fn run_participant(
         .iter()
         .map(|stage| run.block(stage, &part1_block, &mut *model))
         .collect::<Result<Vec<_>>>()?;
-    let part2_after = run.block(&part2, &observed, &mut *model)?;
+    let part2_after = run.block(part2, &observed, &mut *model)?;
 
     let mut model = build_model(draw, 2, &config.part3.arms);
     let part3_block = Block {
@@ -184,7 +206,7 @@ pub fn run_participant(
         reads,
         count: config.part3.interactions,
     };
-    let part3_records = run.block(&part3, &part3_block, &mut *model)?;
+    let part3_records = run.block(part3, &part3_block, &mut *model)?;
 
     let mut model = build_model(draw, 2, &config.part1.arms);
     let regret_block = Block {
@@ -192,7 +214,7 @@ pub fn run_participant(
         reads,
         count: interactions,
     };
-    let regret_run = run.block(&regret, &regret_block, &mut *model)?;
+    let regret_run = run.block(regret, &regret_block, &mut *model)?;
     let ticks = run.ticks;
     Ok(ParticipantRecord {
         part1: part1_records,
