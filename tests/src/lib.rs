@@ -8,6 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+pub mod netns;
+pub mod observer;
+
 /// Directory holding the workspace binaries (next to the running executable, or its
 /// parent for test executables under `deps/`).
 pub fn bin_dir() -> PathBuf {
@@ -154,7 +157,48 @@ impl NodeProcess {
         quiet: bool,
     ) -> Result<NodeProcess> {
         let mut command = Command::new(binary(binary_name)?);
-        command.args(args).stdin(Stdio::null());
+        command.args(args);
+        Self::start(name, binary_name, command, quiet)
+    }
+
+    /// Like [`NodeProcess::spawn`], inside the network namespace `netns` (`ip netns
+    /// exec` replaces itself with the binary, so signals reach the node).
+    pub fn spawn_in(
+        netns: &str,
+        name: &str,
+        binary_name: &str,
+        args: &[String],
+        quiet: bool,
+    ) -> Result<NodeProcess> {
+        let mut command = Command::new("ip");
+        command
+            .args(["netns", "exec", netns])
+            .arg(binary(binary_name)?)
+            .args(args);
+        Self::start(name, binary_name, command, quiet)
+    }
+
+    /// Starts `command` with its stdout piped; returns the process and its stdout.
+    pub fn spawn_piped(
+        name: &str,
+        mut command: Command,
+    ) -> Result<(NodeProcess, std::process::ChildStdout)> {
+        command.stdout(Stdio::piped()).stdin(Stdio::null());
+        let mut child = command
+            .spawn()
+            .with_context(|| format!("starting {name}"))?;
+        let stdout = child.stdout.take().context("no stdout")?;
+        Ok((
+            NodeProcess {
+                name: name.into(),
+                child: Some(child),
+            },
+            stdout,
+        ))
+    }
+
+    fn start(name: &str, binary_name: &str, mut command: Command, quiet: bool) -> Result<Self> {
+        command.stdin(Stdio::null());
         if quiet {
             command.stdout(Stdio::null()).stderr(Stdio::null());
         }
@@ -170,7 +214,7 @@ impl NodeProcess {
         })
     }
 
-    fn signal(&self, signal: i32) {
+    pub fn signal(&self, signal: i32) {
         if let Some(child) = &self.child {
             // SAFETY: kill(2) on our own child's pid; no memory is involved.
             unsafe {

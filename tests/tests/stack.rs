@@ -2,11 +2,10 @@
 //! Tests wait with bounded timeouts but assert on behaviour, not on speed: where the
 //! issue states a deadline it is checked on the executor's own state stamps.
 
-use convey_common::keys::{Keys, RobotId};
-use convey_common::status::PlannerStatus;
 use convey_common::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
-use convey_tests::{NodeProcess, Topology, poll_until, wait_for_listener};
-use std::sync::{Arc, Mutex};
+use convey_tests::observer::Observer;
+use convey_tests::{NodeProcess, Topology, wait_for_listener};
+use std::sync::Mutex;
 use std::time::Duration;
 use zenoh::Wait;
 
@@ -20,100 +19,8 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
         .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
-fn err(e: impl std::fmt::Display) -> anyhow::Error {
-    anyhow::anyhow!("{e}")
-}
-
-/// An in-process observer of one robot's public keys.
-struct Observer {
-    session: zenoh::Session,
-    keys: Keys,
-    statuses: Arc<Mutex<Vec<PlannerStatus>>>,
-    states: Arc<Mutex<Vec<RobotState>>>,
-    robot_status: Arc<Mutex<Option<serde_json::Value>>>,
-    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
-}
-
-/// Subscribes `key`, keeping what `decode` accepts.
-fn subscribe<T>(
-    session: &zenoh::Session,
-    key: String,
-    decode: impl Fn(&[u8]) -> Option<T> + Send + Sync + 'static,
-    store: impl Fn(T) + Send + Sync + 'static,
-) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
-    session
-        .declare_subscriber(key)
-        .callback(move |sample| {
-            if let Some(value) = decode(&sample.payload().to_bytes()) {
-                store(value);
-            }
-        })
-        .wait()
-        .map_err(err)
-}
-
-impl Observer {
-    fn new(topology: &Topology) -> anyhow::Result<Self> {
-        let session = zenoh::open(topology.client_config()?).wait().map_err(err)?;
-        let keys = Keys::new(&RobotId::new(topology.robot_id.clone())?);
-        let statuses = Arc::new(Mutex::new(Vec::new()));
-        let states = Arc::new(Mutex::new(Vec::new()));
-        let robot_status = Arc::new(Mutex::new(None));
-        let (a, b, c) = (statuses.clone(), states.clone(), robot_status.clone());
-        let subs = vec![
-            subscribe(
-                &session,
-                keys.planner_status(),
-                |p| serde_json::from_slice::<PlannerStatus>(p).ok(),
-                move |st| a.lock().unwrap().push(st),
-            )?,
-            subscribe(
-                &session,
-                keys.robot_state(),
-                |p| RobotState::decode(p).ok(),
-                move |st| b.lock().unwrap().push(st),
-            )?,
-            subscribe(
-                &session,
-                keys.robot_status(),
-                |p| serde_json::from_slice::<serde_json::Value>(p).ok(),
-                move |v| *c.lock().unwrap() = Some(v),
-            )?,
-        ];
-        Ok(Observer {
-            session,
-            keys,
-            statuses,
-            states,
-            robot_status,
-            _subs: subs,
-        })
-    }
-
-    fn wait_for<T>(&self, what: &str, limit: Duration, mut f: impl FnMut(&Self) -> Option<T>) -> T {
-        poll_until(limit, || f(self)).unwrap_or_else(|| panic!("timed out waiting for {what}"))
-    }
-
-    fn last_status(&self) -> Option<PlannerStatus> {
-        self.statuses.lock().unwrap().last().cloned()
-    }
-
-    fn last_state(&self) -> Option<RobotState> {
-        self.states.lock().unwrap().last().copied()
-    }
-
-    fn query(&self, key: &str, payload: Option<&str>) -> Result<String, String> {
-        let mut get = self.session.get(key).timeout(Duration::from_secs(5));
-        if let Some(p) = payload {
-            get = get.payload(p.to_string());
-        }
-        let replies = get.wait().map_err(|e| e.to_string())?;
-        let reply = replies.recv().map_err(|_| "no reply".to_string())?;
-        match reply.result() {
-            Ok(s) => Ok(s.payload().try_to_string().unwrap().into_owned()),
-            Err(e) => Err(e.payload().try_to_string().unwrap().into_owned()),
-        }
-    }
+fn observer(topology: &Topology) -> Observer {
+    Observer::new(topology.client_config().unwrap(), &topology.robot_id).unwrap()
 }
 
 fn start_planner_and_robot(topology: &Topology) -> (NodeProcess, NodeProcess) {
@@ -210,7 +117,7 @@ fn live_swap_through_the_config_queryable() {
     let _serial = serial();
     let topology = Topology::new(&unique("swap")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
-    let observer = Observer::new(&topology).unwrap();
+    let observer = observer(&topology);
     observer.wait_for("planner status", Duration::from_secs(20), |o| {
         o.last_status()
     });
@@ -275,7 +182,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
     let _serial = serial();
     let topology = Topology::new(&unique("kill")).unwrap();
     let (mut planner, _robot) = start_planner_and_robot(&topology);
-    let observer = Observer::new(&topology).unwrap();
+    let observer = observer(&topology);
     observer.wait_for("planner status", Duration::from_secs(20), |o| {
         o.last_status()
     });
@@ -335,13 +242,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
     observer.wait_for(
         "the robot to report the planner gone",
         Duration::from_secs(10),
-        |o| {
-            o.robot_status
-                .lock()
-                .unwrap()
-                .clone()
-                .filter(|v| v["peers"]["planner"] == false)
-        },
+        |o| o.robot_status().filter(|v| v["peers"]["planner"] == false),
     );
     // ...and a restarted planner is picked up without restarting anything else: the
     // still-running operator's fresh commands move the arm again.
@@ -355,13 +256,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
     observer.wait_for(
         "the robot to see the planner again",
         Duration::from_secs(20),
-        |o| {
-            o.robot_status
-                .lock()
-                .unwrap()
-                .clone()
-                .filter(|v| v["peers"]["planner"] == true)
-        },
+        |o| o.robot_status().filter(|v| v["peers"]["planner"] == true),
     );
     let resumed_from = observer.states.lock().unwrap().len();
     observer.wait_for("motion to resume", Duration::from_secs(20), |o| {
@@ -377,7 +272,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     let _serial = serial();
     let topology = Topology::new(&unique("garbage")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
-    let observer = Observer::new(&topology).unwrap();
+    let observer = observer(&topology);
     observer.wait_for("planner status", Duration::from_secs(20), |o| {
         o.last_status()
     });
@@ -461,7 +356,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     });
     assert_eq!(planner.counters.operator_commands, 0);
     let robot = observer.wait_for("robot counters", Duration::from_secs(15), |o| {
-        o.robot_status.lock().unwrap().clone().filter(|v| {
+        o.robot_status().filter(|v| {
             v["counters"]["bad_payloads"].as_u64().unwrap_or(0) >= payloads.len() as u64 - 1
         })
     });

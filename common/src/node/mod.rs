@@ -9,7 +9,7 @@ mod peers;
 mod report;
 mod rerun_target;
 
-pub use args::{NodeArgs, ZenohArgs};
+pub use args::{Mode, NodeArgs, ZenohArgs};
 pub use config_file::{load_config, show_default_config};
 pub use pacing::Pacer;
 pub use peers::PeerWatch;

@@ -1,0 +1,137 @@
+//! An in-process watcher of one robot's public keys for the cross-process tests: the
+//! planner's status, the robot's state and status, and the executor commands on the
+//! wire, each kept with the local time it arrived; plus queries to the queryables.
+
+use anyhow::Result;
+use convey_common::keys::{Keys, RobotId};
+use convey_common::status::PlannerStatus;
+use convey_common::wire::{ExecutorCommand, RobotState};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// Locks `m`, carrying on with the data if a panicking callback poisoned it.
+pub fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+type Log<T> = Arc<Mutex<Vec<T>>>;
+
+pub struct Observer {
+    pub session: zenoh::Session,
+    pub keys: Keys,
+    pub statuses: Log<PlannerStatus>,
+    pub states: Log<RobotState>,
+    pub commands: Log<ExecutorCommand>,
+    /// Every robot status (JSON) with the time it arrived here.
+    pub robot_statuses: Log<(Instant, serde_json::Value)>,
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+/// Subscribes `key`, keeping what `decode` accepts.
+fn subscribe<T: Send + 'static>(
+    session: &zenoh::Session,
+    key: String,
+    decode: impl Fn(&[u8]) -> Option<T> + Send + Sync + 'static,
+    log: Log<T>,
+) -> Result<zenoh::pubsub::Subscriber<()>> {
+    session
+        .declare_subscriber(key)
+        .callback(move |sample| {
+            if let Some(value) = decode(&sample.payload().to_bytes()) {
+                lock(&log).push(value);
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+impl Observer {
+    pub fn new(config: zenoh::Config, robot_id: &str) -> Result<Self> {
+        let session = zenoh::open(config)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let keys = Keys::new(&RobotId::new(robot_id)?);
+        let statuses: Log<PlannerStatus> = Arc::default();
+        let states: Log<RobotState> = Arc::default();
+        let commands: Log<ExecutorCommand> = Arc::default();
+        let robot_statuses: Log<(Instant, serde_json::Value)> = Arc::default();
+        let subs = vec![
+            subscribe(
+                &session,
+                keys.planner_status(),
+                |p| serde_json::from_slice::<PlannerStatus>(p).ok(),
+                statuses.clone(),
+            )?,
+            subscribe(
+                &session,
+                keys.robot_state(),
+                |p| RobotState::decode(p).ok(),
+                states.clone(),
+            )?,
+            subscribe(
+                &session,
+                keys.executor_command(),
+                |p| ExecutorCommand::decode(p).ok(),
+                commands.clone(),
+            )?,
+            subscribe(
+                &session,
+                keys.robot_status(),
+                |p| {
+                    serde_json::from_slice::<serde_json::Value>(p)
+                        .ok()
+                        .map(|v| (Instant::now(), v))
+                },
+                robot_statuses.clone(),
+            )?,
+        ];
+        Ok(Observer {
+            session,
+            keys,
+            statuses,
+            states,
+            commands,
+            robot_statuses,
+            _subs: subs,
+        })
+    }
+
+    /// Polls `f` until it gives a value; panics with `what` after `limit`.
+    pub fn wait_for<T>(
+        &self,
+        what: &str,
+        limit: Duration,
+        mut f: impl FnMut(&Self) -> Option<T>,
+    ) -> T {
+        crate::poll_until(limit, || f(self))
+            .unwrap_or_else(|| panic!("timed out waiting for {what}"))
+    }
+
+    pub fn last_status(&self) -> Option<PlannerStatus> {
+        lock(&self.statuses).last().cloned()
+    }
+
+    pub fn last_state(&self) -> Option<RobotState> {
+        lock(&self.states).last().copied()
+    }
+
+    pub fn robot_status(&self) -> Option<serde_json::Value> {
+        lock(&self.robot_statuses).last().map(|(_, v)| v.clone())
+    }
+
+    /// Asks the queryable `key` (with `payload`); the reply's text, or the error's.
+    pub fn query(&self, key: &str, payload: Option<&str>) -> std::result::Result<String, String> {
+        let mut get = self.session.get(key).timeout(Duration::from_secs(5));
+        if let Some(p) = payload {
+            get = get.payload(p.to_string());
+        }
+        let replies = get.wait().map_err(|e| e.to_string())?;
+        let reply = replies.recv().map_err(|_| "no reply".to_string())?;
+        let text = |b: &zenoh::bytes::ZBytes| String::from_utf8_lossy(&b.to_bytes()).into_owned();
+        match reply.result() {
+            Ok(s) => Ok(text(s.payload())),
+            Err(e) => Err(text(e.payload())),
+        }
+    }
+}
