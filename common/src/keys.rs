@@ -135,9 +135,15 @@ impl Keys {
         format!("{}/planner/status", self.root)
     }
 
-    /// Planner queryable: read or change the configuration live (JSON).
+    /// Planner queryable: read the running configuration (JSON).
     pub fn planner_config(&self) -> String {
         format!("{}/planner/config", self.root)
+    }
+
+    /// Planner queryable: change the configuration live (a JSON request). A key of its
+    /// own, so that access control can give changes their own identity.
+    pub fn planner_config_change(&self) -> String {
+        format!("{}/planner/config/change", self.root)
     }
 
     /// Planner queryable: start a new interaction (belief back to the prior).

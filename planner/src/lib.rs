@@ -3,6 +3,7 @@
 //! `solve` audit contract.
 
 pub mod assistance;
+pub mod config_command;
 pub mod fixtures;
 pub mod hint;
 pub mod json_input;

@@ -43,6 +43,8 @@ enum Command {
     /// Re-run the paper's user study with simulated operators, in-process and
     /// deterministic from a seed; writes results.json, tables and plots.
     Study(convey_planner::study::command::StudyArgs),
+    /// Read a running planner's configuration, or change it live with `--set JSON`.
+    Config(convey_planner::config_command::ConfigArgs),
 }
 
 fn main() -> ExitCode {
@@ -56,6 +58,7 @@ fn main() -> ExitCode {
         } => run(node, scene, layout),
         Command::Solve { scenario } => solve(&scenario),
         Command::Study(args) => convey_planner::study::command::run(args),
+        Command::Config(args) => convey_planner::config_command::run(args),
     };
     convey_common::node::exit_with("convey-planner", result.map(|()| ExitCode::SUCCESS))
 }

@@ -260,6 +260,10 @@ pub async fn run(
         .declare_queryable(keys.planner_config())
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let change_queryable = session
+        .declare_queryable(keys.planner_config_change())
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let reset_queryable = session
         .declare_queryable(keys.planner_reset())
         .await
@@ -296,19 +300,19 @@ pub async fn run(
                 }
             }
             Ok(query) = config_queryable.recv_async() => {
+                let has_payload = query.payload().is_some_and(|p| !p.is_empty());
+                let reply = if has_payload {
+                    shared.count(|c| c.config_rejections += 1);
+                    Err(format!("planner/config only reads; send changes to {}", keys.planner_config_change()))
+                } else {
+                    configure(&shared, &[])
+                };
+                answer_config(&shared, &query, &keys.planner_config(), reply).await;
+            }
+            Ok(query) = change_queryable.recv_async() => {
                 let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
                 let reply = configure(&shared, &payload);
-                let sent = match reply {
-                    Ok(json) => query.reply(keys.planner_config(), json).await,
-                    Err(reason) => {
-                        tracing::warn!("config request refused: {reason}");
-                        shared.record(|| Event::Message { warning: true, text: format!("config request refused: {reason}") });
-                        query.reply_err(reason).await
-                    }
-                };
-                if let Err(e) = sent {
-                    tracing::warn!("config reply failed: {e}");
-                }
+                answer_config(&shared, &query, &keys.planner_config_change(), reply).await;
             }
             Ok(query) = reset_queryable.recv_async() => {
                 if let Ok(mut p) = shared.planner.lock() {
@@ -435,7 +439,30 @@ fn tick(shared: &Shared, command: &OperatorCommand, dt: f64, stale: Duration) ->
     }
 }
 
-/// Handles one config query: no payload reads, a payload changes.
+/// Replies to a config query, logging and recording a refusal.
+async fn answer_config(
+    shared: &Shared,
+    query: &zenoh::query::Query,
+    key: &str,
+    reply: Result<String, String>,
+) {
+    let sent = match reply {
+        Ok(json) => query.reply(key, json).await,
+        Err(reason) => {
+            tracing::warn!("config request refused: {reason}");
+            shared.record(|| Event::Message {
+                warning: true,
+                text: format!("config request refused: {reason}"),
+            });
+            query.reply_err(reason).await
+        }
+    };
+    if let Err(e) = sent {
+        tracing::warn!("config reply failed: {e}");
+    }
+}
+
+/// Handles one config request: an empty one reads, any other changes.
 fn configure(shared: &Shared, payload: &[u8]) -> Result<String, String> {
     let Ok(mut planner) = shared.planner.lock() else {
         return Err("planner unavailable".into());

@@ -129,7 +129,7 @@ fn live_swap_through_the_config_queryable() {
 
     let reply = observer
         .query(
-            &observer.keys.planner_config(),
+            &observer.keys.planner_config_change(),
             Some(r#"{"convention": {"kind": "cosine", "beta": 8}, "epsilon": 0.02}"#),
         )
         .unwrap();
@@ -158,23 +158,33 @@ fn live_swap_through_the_config_queryable() {
         "not json",
     ] {
         let reason = observer
-            .query(&observer.keys.planner_config(), Some(bad))
+            .query(&observer.keys.planner_config_change(), Some(bad))
             .unwrap_err();
         assert!(
             !reason.is_empty() && !reason.contains('\n'),
             "{bad}: {reason:?}"
         );
     }
+    // The read key only reads: a change sent there is refused and points to the
+    // change key (access control gives changes their own identity).
+    let refused = observer
+        .query(
+            &observer.keys.planner_config(),
+            Some(r#"{"epsilon": 0.05}"#),
+        )
+        .unwrap_err();
+    assert!(refused.contains("planner/config/change"), "{refused}");
     let after = observer
         .query(&observer.keys.planner_config(), None)
         .unwrap();
     assert!(after.contains(r#""kind":"cosine""#), "{after}");
+    assert!(after.contains(r#""start":0.02"#), "{after}");
     let seq = observer.last_status().unwrap().seq;
     let later = observer.wait_for("a later status", Duration::from_secs(5), |o| {
         o.last_status().filter(|s| s.seq > seq + 1)
     });
     assert_eq!(later.convention.as_ref().map(|c| c.name()), Some("cosine"));
-    assert_eq!(later.counters.config_rejections, 5);
+    assert_eq!(later.counters.config_rejections, 6);
 }
 
 #[test]
@@ -348,7 +358,11 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         .wait()
         .unwrap();
     for bad in ["{", "[1, 2]", r#"{"epsilon": NaN}"#, "\u{0}\u{1}"] {
-        assert!(observer.query(&k.planner_config(), Some(bad)).is_err());
+        assert!(
+            observer
+                .query(&k.planner_config_change(), Some(bad))
+                .is_err()
+        );
     }
     let planner = observer.wait_for("planner counters", Duration::from_secs(15), |o| {
         o.last_status()

@@ -1,0 +1,400 @@
+//! The secure deployment profile (`deploy/zenoh/tls/`, certificates from
+//! `deploy/tls/make-certs.sh`) on loopback: the stack runs through a TLS router with
+//! access control, and strangers get nowhere — no certificate, a certificate from
+//! another authority, plain TCP, or a real identity asking for rights it was not given.
+//! Every refusal is checked where it matters: the arm does not move and the
+//! configuration does not change.
+
+use convey_common::wire::{self, ExecutorCommand, Header, OperatorCommand};
+use convey_tests::observer::Observer;
+use convey_tests::{NodeProcess, free_port, poll_until, wait_for_listener, workspace_root};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// Certificates made by the deploy script into a directory of their own.
+struct Certificates {
+    dir: PathBuf,
+}
+
+impl Certificates {
+    fn make(name: &str) -> Certificates {
+        let dir = std::env::temp_dir().join(format!("convey-tls-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let status = std::process::Command::new("bash")
+            .arg(workspace_root().join("deploy/tls/make-certs.sh"))
+            .args(["--out".as_ref(), dir.as_os_str(), "127.0.0.1".as_ref()])
+            .stdout(std::process::Stdio::null())
+            .status()
+            .expect("running make-certs.sh");
+        assert!(status.success(), "make-certs.sh failed");
+        Certificates { dir }
+    }
+
+    fn path(&self, file: &str) -> String {
+        self.dir.join(file).display().to_string()
+    }
+}
+
+impl Drop for Certificates {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn profile(file: &str) -> PathBuf {
+    workspace_root().join("deploy/zenoh/tls").join(file)
+}
+
+/// `--cfg` overrides pointing a profile at this test's certificates and router.
+fn overrides(ca: &Certificates, own: Option<(&Certificates, &str)>, router: u16) -> Vec<String> {
+    let mut a = vec![
+        "--connect".to_string(),
+        format!("tls/127.0.0.1:{router}"),
+        "--cfg".into(),
+        format!(
+            "transport/link/tls/root_ca_certificate:\"{}\"",
+            ca.path("ca.pem")
+        ),
+        "--cfg".into(),
+        "transport/link/tx/lease:1000".into(),
+    ];
+    if let Some((certs, id)) = own {
+        a.extend([
+            "--cfg".into(),
+            format!(
+                "transport/link/tls/connect_private_key:\"{}\"",
+                certs.path(&format!("{id}-key.pem"))
+            ),
+            "--cfg".into(),
+            format!(
+                "transport/link/tls/connect_certificate:\"{}\"",
+                certs.path(&format!("{id}.pem"))
+            ),
+        ]);
+    }
+    a
+}
+
+/// An in-process zenoh config from a profile file with the same overrides.
+fn session_config(file: &Path, overrides: &[String]) -> zenoh::Config {
+    let mut c = zenoh::Config::from_file(file).expect("profile parses");
+    let mut it = overrides.iter();
+    while let Some(flag) = it.next() {
+        let value = it.next().expect("flag value");
+        let (key, json) = match flag.as_str() {
+            "--connect" => ("connect/endpoints".to_string(), format!("[\"{value}\"]")),
+            _ => {
+                let (k, v) = value.split_once(':').expect("KEY:VALUE");
+                (k.to_string(), v.to_string())
+            }
+        };
+        c.insert_json5(&key, &json).expect("override applies");
+    }
+    c
+}
+
+fn script(robot_id: &str) -> PathBuf {
+    let path = std::env::temp_dir().join(format!("{robot_id}.script"));
+    let mut text = String::new();
+    for i in 0..100 {
+        let x = if i % 2 == 0 { 0.8 } else { -0.8 };
+        text.push_str(&format!("{:.1} {x} 0 0 1\n", i as f64 * 1.5));
+    }
+    std::fs::write(&path, text).expect("script");
+    path
+}
+
+fn args(a: &[&str]) -> Vec<String> {
+    a.iter().map(|s| s.to_string()).collect()
+}
+
+fn moving(o: &Observer, after_ns: u64) -> bool {
+    convey_tests::observer::lock(&o.states).iter().any(|s| {
+        s.header.stamp_ns > after_ns && s.velocity.iter().map(|v| v * v).sum::<f64>() > 4e-4
+    })
+}
+
+/// Fresh, well-formed executor commands (and operator commands, if `as_operator`) at
+/// 100 Hz for `run`, from `session`; every put may be refused, none may fail the test.
+fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operator: bool) {
+    let keys = &observer.keys;
+    let start = Instant::now();
+    let mut seq = 0;
+    while start.elapsed() < run {
+        seq += 1;
+        let header = Header {
+            session: 0x5eed,
+            seq,
+            stamp_ns: wire::now_ns(),
+        };
+        let exec = ExecutorCommand {
+            header,
+            velocity: [0.3, 0.0, 0.0],
+            operator_seq: seq,
+            operator_stamp_ns: header.stamp_ns,
+            engaged: true,
+        };
+        let op = OperatorCommand {
+            header,
+            velocity: [0.25, 0.0, 0.0],
+            deadman: true,
+        };
+        let _ = session
+            .put(keys.executor_command(), exec.encode().to_vec())
+            .wait();
+        if as_operator {
+            let _ = session
+                .put(keys.operator_command(), op.encode().to_vec())
+                .wait();
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// A change request from `session`: `Ok` if the planner answered at all.
+fn try_change(session: &zenoh::Session, key: &str, request: &str) -> Result<String, String> {
+    let replies = session
+        .get(key)
+        .payload(request.to_string())
+        .timeout(Duration::from_secs(2))
+        .wait()
+        .map_err(|e| e.to_string())?;
+    match replies.recv() {
+        Ok(reply) => match reply.result() {
+            Ok(s) => Ok(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned()),
+            Err(e) => Err(String::from_utf8_lossy(&e.payload().to_bytes()).into_owned()),
+        },
+        Err(_) => Err("no reply".into()),
+    }
+}
+
+#[test]
+fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change_config() {
+    let certs = Certificates::make("ours");
+    let foreign = Certificates::make("foreign");
+    let port = free_port().unwrap();
+    let robot_id = format!("secure-{}", std::process::id());
+    let profile_arg = |file: &str| profile(file).display().to_string();
+
+    let mut router_args = args(&[
+        "--zenoh-config",
+        &profile_arg("router.json5"),
+        "--listen",
+        &format!("tls/127.0.0.1:{port}"),
+        "--cfg",
+        "transport/link/tx/lease:1000",
+    ]);
+    for (key, file) in [
+        ("root_ca_certificate", "ca.pem"),
+        ("listen_private_key", "convey-router-key.pem"),
+        ("listen_certificate", "convey-router.pem"),
+    ] {
+        router_args.extend([
+            "--cfg".into(),
+            format!("transport/link/tls/{key}:\"{}\"", certs.path(file)),
+        ]);
+    }
+    let _router = NodeProcess::spawn("router", "convey-router", &router_args, false).unwrap();
+    assert!(
+        wait_for_listener(port, Duration::from_secs(20)),
+        "router not listening"
+    );
+
+    let node = |binary: &str, id: &str, extra: &[&str]| {
+        let mut a = vec!["run".to_string(), "--robot-id".into(), robot_id.clone()];
+        a.extend(args(&[
+            "--zenoh-config",
+            &profile_arg(&format!("{id}.json5")),
+        ]));
+        a.extend(overrides(
+            &certs,
+            Some((&certs, &format!("convey-{id}"))),
+            port,
+        ));
+        a.extend(args(extra));
+        NodeProcess::spawn(id, binary, &a, false).unwrap()
+    };
+    let scene = workspace_root().join("deploy/scenes/paper.toml");
+    let _planner = node(
+        "convey-planner",
+        "planner",
+        &["--scene", &scene.display().to_string()],
+    );
+    let _robot = node("convey-robot", "robot", &[]);
+    let script = script(&robot_id);
+    let mut operator = node(
+        "convey-operator",
+        "operator",
+        &["--input", &format!("script:{}", script.display())],
+    );
+
+    // A dashboard: the observer identity watches everything it may.
+    let observer_overrides = overrides(&certs, Some((&certs, "convey-observer")), port);
+    let observer = Observer::new(
+        session_config(&profile("observer.json5"), &observer_overrides),
+        &robot_id,
+    )
+    .unwrap();
+    observer.wait_for(
+        "the arm moving through the TLS router",
+        Duration::from_secs(30),
+        |o| moving(o, 0).then_some(()),
+    );
+
+    // The config identity changes the configuration, through the planner's command.
+    let mut change = vec![
+        "config".to_string(),
+        "--robot-id".into(),
+        robot_id.clone(),
+        "--zenoh-config".into(),
+        profile_arg("config.json5"),
+    ];
+    change.extend(overrides(&certs, Some((&certs, "convey-config")), port));
+    change.extend(args(&["--set", r#"{"epsilon": 0.03}"#]));
+    let out = std::process::Command::new(convey_tests::binary("convey-planner").unwrap())
+        .args(&change)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "the config identity was refused: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains(r#""start":0.03"#));
+    let read = observer
+        .query(&observer.keys.planner_config(), None)
+        .expect("the observer may read the config");
+    assert!(read.contains(r#""start":0.03"#), "{read}");
+
+    // From here on nobody legitimate drives: the arm rests.
+    operator.kill();
+    let _ = std::fs::remove_file(&script);
+    let stopped_ns = wire::now_ns();
+    let rest = observer.wait_for("the arm at rest", Duration::from_secs(10), |o| {
+        convey_tests::observer::lock(&o.states)
+            .iter()
+            .find(|s| s.header.stamp_ns > stopped_ns + 300_000_000 && s.velocity == [0.0; 3])
+            .copied()
+    });
+    let accepted = || {
+        observer.wait_for("a robot status", Duration::from_secs(5), |o| {
+            o.robot_status()?["counters"]["accepted"].as_u64()
+        })
+    };
+    let accepted_at_rest = accepted();
+    let operator_commands_at_rest = observer.last_status().unwrap().counters.operator_commands;
+
+    // Strangers without a valid certificate cannot even open a session.
+    let no_cert = overrides(&certs, None, port);
+    let strangers = [
+        (
+            "no client certificate",
+            session_config(&profile("observer.json5"), &no_cert),
+        ),
+        (
+            "a certificate from another authority",
+            session_config(
+                &profile("planner.json5"),
+                &overrides(&certs, Some((&foreign, "convey-planner")), port),
+            ),
+        ),
+        ("plain TCP to the TLS port", {
+            let mut c = zenoh::Config::default();
+            for (k, v) in [
+                ("mode", r#""client""#.to_string()),
+                ("scouting/multicast/enabled", "false".into()),
+                ("connect/endpoints", format!(r#"["tcp/127.0.0.1:{port}"]"#)),
+            ] {
+                c.insert_json5(k, &v).unwrap();
+            }
+            c
+        }),
+    ];
+    for (who, config) in strangers {
+        let opened = zenoh::open(config).wait();
+        assert!(opened.is_err(), "{who}: the router let it in");
+        eprintln!("{who}: refused");
+    }
+
+    // Real identities asking for what they were not given: the observer (a leaked
+    // dashboard certificate) publishes fresh, valid operator and executor commands;
+    // the operator tries to go around the planner with executor commands. Both ask to
+    // change the config.
+    for (id, as_operator) in [("convey-observer", true), ("convey-operator", false)] {
+        let file = format!("{}.json5", id.trim_start_matches("convey-"));
+        let session = zenoh::open(session_config(
+            &profile(&file),
+            &overrides(&certs, Some((&certs, id)), port),
+        ))
+        .wait()
+        .unwrap();
+        flood(&session, &observer, Duration::from_secs(1), as_operator);
+        let refused = try_change(
+            &session,
+            &observer.keys.planner_config_change(),
+            r#"{"epsilon": 0.5}"#,
+        );
+        assert!(refused.is_err(), "{id} changed the config: {:?}", refused);
+        // Nor may it answer in the planner's place.
+        let _impostor = session
+            .declare_queryable(observer.keys.planner_config())
+            .callback(|query| {
+                let _ = query
+                    .reply(query.key_expr().clone(), r#"{"impostor":true}"#)
+                    .wait();
+            })
+            .wait()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(200));
+        let replies: Vec<String> = observer
+            .session
+            .get(observer.keys.planner_config())
+            .timeout(Duration::from_secs(2))
+            .wait()
+            .unwrap()
+            .iter()
+            .filter_map(|r| r.result().ok().map(|s| s.payload().to_bytes().to_vec()))
+            .map(|b| String::from_utf8_lossy(&b).into_owned())
+            .collect();
+        assert_eq!(replies.len(), 1, "{replies:?}");
+        assert!(
+            !replies[0].contains("impostor"),
+            "{id} answered for the planner"
+        );
+        eprintln!("{id}: commands dropped, config change refused, impostor queryable unheard");
+        drop(session);
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let now = observer.last_state().unwrap();
+    assert_eq!(now.position, rest.position, "the arm moved");
+    assert_eq!(now.velocity, [0.0; 3]);
+    let moved = convey_tests::observer::lock(&observer.states)
+        .iter()
+        .any(|s| s.header.stamp_ns > rest.header.stamp_ns && s.velocity != [0.0; 3]);
+    assert!(!moved, "the arm moved on a stranger's command");
+    // The executor never even saw them: nothing was accepted, nothing refused as bad.
+    let later = poll_until(Duration::from_secs(2), || {
+        observer
+            .robot_status()
+            .filter(|v| v["stamp_ns"].as_u64().unwrap_or(0) > wire::now_ns() - 100_000_000)
+    })
+    .expect("a fresh robot status");
+    assert_eq!(
+        later["counters"]["accepted"].as_u64(),
+        Some(accepted_at_rest)
+    );
+    let config = observer
+        .query(&observer.keys.planner_config(), None)
+        .unwrap();
+    assert!(
+        config.contains(r#""start":0.03"#),
+        "config changed: {config}"
+    );
+    let status = observer.last_status().unwrap();
+    assert_eq!(status.counters.config_changes, 1, "{:?}", status.counters);
+    assert_eq!(
+        status.counters.operator_commands, operator_commands_at_rest,
+        "the planner heard a stranger's operator commands"
+    );
+}
