@@ -224,5 +224,6 @@ fn run(node: NodeArgs, input: &str, goal: Option<String>) -> Result<std::process
     station.publish(Vector::zeros(3), false);
     drop(source);
     station.close();
+    tracing::info!("operator stopped: deadman released, recording closed");
     Ok(std::process::ExitCode::SUCCESS)
 }

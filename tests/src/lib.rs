@@ -178,6 +178,25 @@ impl NodeProcess {
         Self::start(name, binary_name, command, quiet)
     }
 
+    /// Like [`NodeProcess::spawn`], with its log (stderr, at `info`) and stdout written
+    /// to `log`, so a test can read what the node said last.
+    pub fn spawn_logged(
+        name: &str,
+        binary_name: &str,
+        args: &[String],
+        log: &Path,
+    ) -> Result<NodeProcess> {
+        let file = std::fs::File::create(log)
+            .with_context(|| format!("creating the log {}", log.display()))?;
+        let mut command = Command::new(binary(binary_name)?);
+        command
+            .args(args)
+            .env("RUST_LOG", "info,zenoh=warn")
+            .stdout(file.try_clone()?)
+            .stderr(file);
+        Self::start(name, binary_name, command, false)
+    }
+
     /// Starts `command` with its stdout piped; returns the process and its stdout.
     pub fn spawn_piped(
         name: &str,
@@ -202,7 +221,8 @@ impl NodeProcess {
         if quiet {
             command.stdout(Stdio::null()).stderr(Stdio::null());
         }
-        if std::env::var_os("RUST_LOG").is_none() {
+        let log_level_set = command.get_envs().any(|(k, _)| k == "RUST_LOG");
+        if std::env::var_os("RUST_LOG").is_none() && !log_level_set {
             command.env("RUST_LOG", "warn");
         }
         let child = command
