@@ -25,6 +25,10 @@ const TIMEOUT_S: f64 = 0.100;
 /// tick (`state_rate_hz = 500`), so every command it executes shows in its states.
 const TICK_S: f64 = 0.002;
 const STATE_PERIOD_S: f64 = TICK_S;
+/// Bounds below add this for the scheduler: the executor's loop runs on a shared,
+/// non-real-time kernel, and a state can be stamped a few ms after the tick it reports.
+/// A replayed command would be hundreds of ms old, far beyond it.
+const SCHEDULING_SLACK_S: f64 = 0.010;
 /// The executor's joint stop deceleration (its default config), rad/s².
 const JOINT_STOP_DECELERATION: f64 = 20.0;
 /// The link lease of every node and the router: a silent link is dropped after it.
@@ -333,7 +337,7 @@ fn cut_and_check(site: &Site, probe: &Mutex<Vec<RobotState>>, cut: Duration) -> 
     // Timeout + one control tick, plus the state stream's granularity at both ends
     // (the first state showing the command, the first showing the stop).
     assert!(
-        watchdog_after <= TIMEOUT_S + TICK_S + 2.0 * STATE_PERIOD_S,
+        watchdog_after <= TIMEOUT_S + TICK_S + 2.0 * STATE_PERIOD_S + SCHEDULING_SLACK_S,
         "the watchdog stopped the arm {watchdog_after:.3} s after the last command"
     );
     // Then braking: each joint at the joint stop deceleration from the speed it had
@@ -348,7 +352,8 @@ fn cut_and_check(site: &Site, probe: &Mutex<Vec<RobotState>>, cut: Duration) -> 
     let joint_speed = (0..6)
         .map(|i| (before.joints[i] - prev.joints[i]).abs() / dt)
         .fold(0.0, f64::max);
-    let allowed = joint_speed / JOINT_STOP_DECELERATION + TICK_S + 2.0 * STATE_PERIOD_S;
+    let allowed =
+        joint_speed / JOINT_STOP_DECELERATION + TICK_S + 2.0 * STATE_PERIOD_S + SCHEDULING_SLACK_S;
     assert!(
         braking <= allowed,
         "braking took {braking:.3} s (allowed {allowed:.3} s from {joint_speed:.2} rad/s)"
@@ -425,7 +430,7 @@ fn a_cut_link_stops_the_arm_and_only_fresh_commands_move_it_again() {
         worst * 1e3
     );
     assert!(
-        worst <= TIMEOUT_S + TICK_S + STATE_PERIOD_S,
+        worst <= TIMEOUT_S + TICK_S + STATE_PERIOD_S + SCHEDULING_SLACK_S,
         "a command {worst:.3} s old was executed"
     );
     let planner_saw_gone = lock(&observer.statuses).iter().any(|s| !s.peers.robot);
@@ -487,7 +492,7 @@ fn a_lossy_late_link_never_executes_an_old_command() {
     );
     assert!(!taken.is_empty(), "no command got through at all");
     assert!(
-        worst <= TIMEOUT_S + TICK_S + STATE_PERIOD_S,
+        worst <= TIMEOUT_S + TICK_S + STATE_PERIOD_S + SCHEDULING_SLACK_S,
         "a command {worst:.3} s old was executed"
     );
     // And the arm never ran on a command past its watchdog: while it moved, the
@@ -506,7 +511,7 @@ fn a_lossy_late_link_never_executes_an_old_command() {
         if s.velocity != [0.0; 3] && s.flags & flags::WATCHDOG == 0 && taken_at > 0 {
             let held = wire::age_s(taken_at, s.header.stamp_ns);
             assert!(
-                held <= TIMEOUT_S + 2.0 * STATE_PERIOD_S,
+                held <= TIMEOUT_S + 2.0 * STATE_PERIOD_S + SCHEDULING_SLACK_S,
                 "the arm followed a command {held:.3} s after taking it"
             );
         }

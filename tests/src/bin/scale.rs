@@ -9,7 +9,7 @@
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use convey_common::keys::{Keys, RobotId};
-use convey_common::wire::{self, ExecutorCommand, Header, OperatorCommand};
+use convey_common::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
 use convey_tests::observer::lock;
 use convey_tests::{NodeProcess, free_port, wait_for_listener, workspace_root};
 use std::collections::HashMap;
@@ -33,6 +33,10 @@ struct Args {
     /// Operator command rate per cell (Hz).
     #[arg(long, default_value_t = 100.0)]
     rate: f64,
+    /// A config file for every executor (e.g. a lower `state_rate_hz`); default: the
+    /// executor's defaults.
+    #[arg(long, value_name = "FILE")]
+    robot_config: Option<std::path::PathBuf>,
 }
 
 fn err(e: impl std::fmt::Display) -> anyhow::Error {
@@ -66,33 +70,35 @@ fn run(args: Args) -> Result<()> {
         args.rate, args.seconds
     );
     println!(
-        "{:>5} {:>9} {:>9} {:>9} {:>9} {:>8} {:>22} {:>22}",
-        "cells",
-        "p50",
-        "p99",
-        "max",
-        "mean",
-        "lost",
-        "robot status (min Hz)",
-        "planner status (min Hz)"
+        "{:>5}  {:<26} {:>8} {:>8} {:>8} {:>8} {:>7} {:>16} {:>16}",
+        "cells", "cells are", "p50", "p99", "max", "mean", "lost", "robot status", "planner status"
     );
     for &n in &args.cells {
-        let r = measure(n, &args).with_context(|| format!("{n} cells"))?;
-        println!(
-            "{:>5} {:>9.0} {:>9.0} {:>9.0} {:>9.0} {:>7.2}% {:>14}/{:<3} {:>4.1} {:>14}/{:<3} {:>4.1}",
-            n,
-            r.p50,
-            r.p99,
-            r.max,
-            r.mean,
-            r.lost * 100.0,
-            r.robots_seen,
-            n,
-            r.robot_status_hz,
-            r.planners_seen,
-            n,
-            r.planner_status_hz
-        );
+        for (kind, name) in [
+            (Cells::Relays, "relays, in-process (floor)"),
+            (Cells::Nodes, "planner + robot processes"),
+        ] {
+            let r = measure(n, kind, &args).with_context(|| format!("{n} cells"))?;
+            let status = |seen: usize, hz: f64| {
+                if kind == Cells::Relays {
+                    "—".to_string()
+                } else {
+                    format!("{seen}/{n} ≥{hz:.1} Hz")
+                }
+            };
+            println!(
+                "{:>5}  {:<26} {:>8.0} {:>8.0} {:>8.0} {:>8.0} {:>6.2}% {:>16} {:>16}",
+                n,
+                name,
+                r.p50,
+                r.p99,
+                r.max,
+                r.mean,
+                r.lost * 100.0,
+                status(r.robots_seen, r.robot_status_hz),
+                status(r.planners_seen, r.planner_status_hz)
+            );
+        }
     }
     Ok(())
 }
@@ -145,7 +151,131 @@ fn count_status(
         .map_err(err)
 }
 
-fn measure(n: usize, args: &Args) -> Result<Row> {
+/// What a cell is made of.
+#[derive(Clone, Copy, PartialEq)]
+enum Cells {
+    /// The real programs: a `convey-planner` and a `convey-robot` process per cell.
+    Nodes,
+    /// The baseline: the same message streams with no work behind them, every cell in
+    /// this process (see [`RelayCells`]).
+    Relays,
+}
+
+/// Per cell, one session in the planner's place that answers each operator command at
+/// once with an executor command, and one in the executor's place that subscribes to
+/// those and publishes a robot state at 250 Hz, which the first subscribes to. All in
+/// this process, so what is left is the router and zenoh's own cost per message.
+struct RelayCells {
+    _sessions: Vec<zenoh::Session>,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    stop: Arc<AtomicBool>,
+    states: Option<std::thread::JoinHandle<()>>,
+}
+
+impl RelayCells {
+    fn start(ids: &[String], port: u16) -> Result<RelayCells> {
+        let mut sessions = Vec::new();
+        let mut subscribers = Vec::new();
+        let mut state_publishers = Vec::new();
+        for id in ids {
+            let keys = Keys::new(&RobotId::new(id.clone())?);
+            let planner = zenoh::open(client_config(port)?).wait().map_err(err)?;
+            let executor = zenoh::open(client_config(port)?).wait().map_err(err)?;
+            let publisher =
+                convey_common::node::control_publisher(&planner, keys.executor_command())
+                    .wait()
+                    .map_err(err)?;
+            let session_id = convey_common::node::new_session_id();
+            subscribers.push(
+                planner
+                    .declare_subscriber(keys.operator_command())
+                    .callback(move |sample| {
+                        let Ok(op) = OperatorCommand::decode(&sample.payload().to_bytes()) else {
+                            return;
+                        };
+                        let command = ExecutorCommand {
+                            header: Header {
+                                session: session_id,
+                                seq: op.header.seq,
+                                stamp_ns: wire::now_ns(),
+                            },
+                            velocity: op.velocity,
+                            operator_seq: op.header.seq,
+                            operator_stamp_ns: op.header.stamp_ns,
+                            engaged: op.deadman,
+                        };
+                        let _ = publisher.put(command.encode()).wait();
+                    })
+                    .wait()
+                    .map_err(err)?,
+            );
+            subscribers.push(
+                planner
+                    .declare_subscriber(keys.robot_state())
+                    .callback(|_| {})
+                    .wait()
+                    .map_err(err)?,
+            );
+            subscribers.push(
+                executor
+                    .declare_subscriber(keys.executor_command())
+                    .callback(|_| {})
+                    .wait()
+                    .map_err(err)?,
+            );
+            state_publishers.push(
+                convey_common::node::control_publisher(&executor, keys.robot_state())
+                    .wait()
+                    .map_err(err)?,
+            );
+            sessions.push(planner);
+            sessions.push(executor);
+        }
+        let stop = Arc::new(AtomicBool::new(false));
+        let stopping = stop.clone();
+        let states = std::thread::spawn(move || {
+            let mut pacer = convey_common::node::Pacer::new(Duration::from_millis(4));
+            let session_id = convey_common::node::new_session_id();
+            let mut seq = 0;
+            while !stopping.load(Ordering::Relaxed) {
+                seq += 1;
+                for publisher in &state_publishers {
+                    let state = RobotState {
+                        header: Header {
+                            session: session_id,
+                            seq,
+                            stamp_ns: wire::now_ns(),
+                        },
+                        position: [0.5, 0.0, 0.4],
+                        velocity: [0.0; 3],
+                        joints: [0.0; 6],
+                        flags: 0,
+                        last_command_seq: seq,
+                    };
+                    let _ = publisher.put(state.encode()).wait();
+                }
+                pacer.wait();
+            }
+        });
+        Ok(RelayCells {
+            _sessions: sessions,
+            _subscribers: subscribers,
+            stop,
+            states: Some(states),
+        })
+    }
+}
+
+impl Drop for RelayCells {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.states.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     let port = free_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let common = |id: &str| -> Vec<String> {
@@ -180,21 +310,26 @@ fn measure(n: usize, args: &Args) -> Result<Row> {
         .display()
         .to_string();
     let mut nodes = Vec::new();
-    for id in &ids {
-        let mut planner = common(id);
-        planner.extend(["--scene".into(), scene.clone()]);
-        nodes.push(NodeProcess::spawn(
-            "planner",
-            "convey-planner",
-            &planner,
-            true,
-        )?);
-        nodes.push(NodeProcess::spawn(
-            "robot",
-            "convey-robot",
-            &common(id),
-            true,
-        )?);
+    let mut relays = None;
+    match kind {
+        Cells::Nodes => {
+            for id in &ids {
+                let mut planner = common(id);
+                planner.extend(["--scene".into(), scene.clone()]);
+                nodes.push(NodeProcess::spawn(
+                    "planner",
+                    "convey-planner",
+                    &planner,
+                    true,
+                )?);
+                let mut robot = common(id);
+                if let Some(file) = &args.robot_config {
+                    robot.extend(["--config".into(), file.display().to_string()]);
+                }
+                nodes.push(NodeProcess::spawn("robot", "convey-robot", &robot, true)?);
+            }
+        }
+        Cells::Relays => relays = Some(RelayCells::start(&ids, port)?),
     }
 
     let watcher = zenoh::open(client_config(port)?).wait().map_err(err)?;
@@ -328,6 +463,7 @@ fn measure(n: usize, args: &Args) -> Result<Row> {
         planners_seen,
         planner_status_hz,
     };
+    drop(relays);
     for node in &nodes {
         node.signal(libc::SIGTERM);
     }
