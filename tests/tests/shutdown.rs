@@ -72,7 +72,6 @@ fn script(dir: &Path) -> PathBuf {
 }
 
 struct Stack {
-    topology: Topology,
     dir: PathBuf,
     planner: NodeProcess,
     robot: NodeProcess,
@@ -134,7 +133,6 @@ impl Stack {
         // A few seconds of driving, so there is a recording worth losing.
         std::thread::sleep(Duration::from_secs(3));
         Stack {
-            topology,
             dir,
             planner,
             robot,
@@ -149,6 +147,19 @@ impl Stack {
 
     fn recording(&self, node: &str) -> Recording {
         read_recording(&self.dir.join(format!("{node}.rrd")))
+    }
+
+    /// After a clean exit: the node's log ends with `last_words` and its recording
+    /// reads to the end.
+    fn assert_wrote_everything(&self, node: &str, last_words: &str) {
+        let log = self.log(node);
+        assert!(log.contains(last_words), "{node} log: {log}");
+        let recording = self.recording(node);
+        assert!(
+            recording.complete && recording.messages > 10,
+            "{node} recording cut short ({} messages)",
+            recording.messages
+        );
     }
 }
 
@@ -193,9 +204,8 @@ fn sigint_or_sigterm_to_any_node_leaves_the_arm_at_rest_and_everything_written()
     assert_clean_exit(&mut stack.planner, libc::SIGTERM);
     let last_published = stack.observer.last_status().expect("planner status");
     assert_arm_at_rest(&stack.observer, t);
-    assert!(stack.log("planner").contains("planner stopped"));
+    stack.assert_wrote_everything("planner", "planner stopped");
     let planner = stack.recording("planner");
-    assert!(planner.complete, "planner recording cut short");
     assert!(
         planner.max_tick >= Some(last_published.counters.ticks as i64),
         "the recording stops at tick {:?}, the planner published tick {}",
@@ -205,34 +215,13 @@ fn sigint_or_sigterm_to_any_node_leaves_the_arm_at_rest_and_everything_written()
 
     // The operator, by SIGINT (Ctrl-C at the station): it releases the deadman.
     assert_clean_exit(&mut stack.operator, libc::SIGINT);
-    assert!(
-        stack.log("operator").contains("operator stopped"),
-        "operator log: {}",
-        stack.log("operator")
-    );
-    let operator = stack.recording("operator");
-    assert!(
-        operator.complete && operator.messages > 10,
-        "operator recording cut short"
-    );
+    stack.assert_wrote_everything("operator", "operator stopped");
 
     // The executor, by SIGTERM: it brings the arm to rest before it exits and says so.
-    let t = convey_common::wire::now_ns();
     assert_clean_exit(&mut stack.robot, libc::SIGTERM);
     let last = stack.observer.last_state().expect("robot state");
-    assert!(last.header.stamp_ns > t || last.velocity == [0.0; 3]);
     assert_eq!(last.velocity, [0.0; 3], "the executor left the arm moving");
-    assert!(
-        stack.log("robot").contains("arm at rest"),
-        "robot log: {}",
-        stack.log("robot")
-    );
-    let robot = stack.recording("robot");
-    assert!(
-        robot.complete && robot.messages > 10,
-        "robot recording cut short"
-    );
-    let _ = &stack.topology;
+    stack.assert_wrote_everything("robot", "arm at rest");
 }
 
 #[test]
