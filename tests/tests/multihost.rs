@@ -69,47 +69,51 @@ struct Site {
     robot_id: String,
     script: std::path::PathBuf,
     robot_config: std::path::PathBuf,
-    _router: NodeProcess,
+    router: NodeProcess,
+}
+
+/// The router on the router host, once it accepts connections.
+fn start_router(lab: &Lab) -> NodeProcess {
+    let router = NodeProcess::spawn_in(
+        &lab.router_netns,
+        "router",
+        "convey-router",
+        &args(&[
+            "--listen",
+            &format!("tcp/0.0.0.0:{}", netns::ROUTER_PORT),
+            "--no-multicast",
+            "--cfg",
+            &format!("transport/link/tx/lease:{LEASE_MS}"),
+        ]),
+        false,
+    )
+    .expect("starting the router");
+    let monitor = lab.host("monitor").router_endpoint();
+    let addr: std::net::SocketAddr = monitor
+        .trim_start_matches("tcp/")
+        .parse()
+        .expect("router address");
+    assert!(
+        convey_tests::wait_for_address(addr, Duration::from_secs(20)),
+        "the router did not start listening"
+    );
+    router
 }
 
 impl Site {
     fn new(lab: Lab, name: &str) -> Site {
         let robot_id = format!("{name}-{}", std::process::id());
-        let lease = format!("transport/link/tx/lease:{LEASE_MS}");
-        let router = NodeProcess::spawn_in(
-            &lab.router_netns,
-            "router",
-            "convey-router",
-            &args(&[
-                "--listen",
-                &format!("tcp/0.0.0.0:{}", netns::ROUTER_PORT),
-                "--no-multicast",
-                "--cfg",
-                &lease,
-            ]),
-            false,
-        )
-        .expect("starting the router");
+        let router = start_router(&lab);
         let script = write_script(&robot_id);
         let robot_config = std::env::temp_dir().join(format!("{robot_id}-robot.toml"));
         std::fs::write(&robot_config, "state_rate_hz = 500.0\n").expect("robot config");
-        let site = Site {
+        Site {
             lab,
             robot_id,
             script,
             robot_config,
-            _router: router,
-        };
-        let monitor = site.lab.host("monitor").router_endpoint();
-        let addr: std::net::SocketAddr = monitor
-            .trim_start_matches("tcp/")
-            .parse()
-            .expect("router address");
-        assert!(
-            convey_tests::wait_for_address(addr, Duration::from_secs(20)),
-            "the router did not start listening"
-        );
-        site
+            router,
+        }
     }
 
     fn common(&self, host: &str) -> Vec<String> {
@@ -586,7 +590,7 @@ fn each_node_killed_and_restarted_is_seen_gone_and_the_others_recover() {
     let Some(lab) = lab_or_skip("restarts", &[]) else {
         return;
     };
-    let site = Site::new(lab, "restart");
+    let mut site = Site::new(lab, "restart");
     let observer = site.observer();
     let mut nodes = [
         ("planner", site.start("planner")),
@@ -646,4 +650,49 @@ fn each_node_killed_and_restarted_is_seen_gone_and_the_others_recover() {
         );
         eprintln!("{name} restarted: the stack moves again");
     }
+
+    // The router itself: every link goes, the arm rests (seen by the executor host's
+    // own monitor), and when it is back everyone reconnects by themselves.
+    let (_probe_process, probe) = site.probe();
+    wait_moving(
+        &probe,
+        0,
+        Duration::from_secs(30),
+        "the monitor seeing motion",
+    );
+    site.router.kill();
+    let killed_ns = wire::now_ns();
+    let rest = poll_until(Duration::from_secs(5), || {
+        lock(&probe)
+            .iter()
+            .find(|s| s.header.stamp_ns > killed_ns && s.velocity == [0.0; 3])
+            .copied()
+    })
+    .expect("the arm at rest without the router");
+    std::thread::sleep(Duration::from_secs(2));
+    let moved = lock(&probe)
+        .iter()
+        .any(|s| s.header.stamp_ns > rest.header.stamp_ns && s.velocity != [0.0; 3]);
+    assert!(!moved, "the arm moved while the router was down");
+    site.router = start_router(&site.lab);
+    let restarted = Instant::now();
+    let restarted_ns = wire::now_ns();
+    observer.wait_for(
+        "the planner to see operator and robot through the new router",
+        Duration::from_secs(30),
+        |o| {
+            o.last_status()
+                .filter(|s| s.stamp_ns > restarted_ns && s.peers.operator && s.peers.robot)
+        },
+    );
+    wait_moving(
+        &probe,
+        restarted_ns,
+        Duration::from_secs(30),
+        "motion after restarting the router",
+    );
+    eprintln!(
+        "router restarted: everyone reconnected and the arm moves again after {:.1} s",
+        restarted.elapsed().as_secs_f64()
+    );
 }
