@@ -1,4 +1,5 @@
-//! The live configuration behind the `convey/<robot_id>/planner/config` queryable.
+//! The live configuration behind the `planner/config` (read) and
+//! `planner/config/change` queryables.
 //!
 //! A request is a JSON object with any of `convention`, `epsilon` (a number: the start
 //! rate in m/s, or a schedule object), `beta` (constant blending share), `blend`,

@@ -143,6 +143,18 @@ pub fn endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
 }
 
+/// A zenoh client of the router at `endpoint`, no scouting, built by the nodes' own
+/// options.
+pub fn client_config_for(endpoint: &str) -> Result<zenoh::Config> {
+    convey_common::node::ZenohArgs {
+        mode: Some(convey_common::node::Mode::Client),
+        connect: vec![endpoint.to_string()],
+        no_multicast: true,
+        ..Default::default()
+    }
+    .to_config()
+}
+
 /// A child process that is killed and reaped when dropped.
 pub struct NodeProcess {
     pub name: String,

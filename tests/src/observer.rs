@@ -122,16 +122,27 @@ impl Observer {
 
     /// Asks the queryable `key` (with `payload`); the reply's text, or the error's.
     pub fn query(&self, key: &str, payload: Option<&str>) -> std::result::Result<String, String> {
-        let mut get = self.session.get(key).timeout(Duration::from_secs(5));
-        if let Some(p) = payload {
-            get = get.payload(p.to_string());
-        }
-        let replies = get.wait().map_err(|e| e.to_string())?;
-        let reply = replies.recv().map_err(|_| "no reply".to_string())?;
-        let text = |b: &zenoh::bytes::ZBytes| String::from_utf8_lossy(&b.to_bytes()).into_owned();
-        match reply.result() {
-            Ok(s) => Ok(text(s.payload())),
-            Err(e) => Err(text(e.payload())),
-        }
+        query(&self.session, key, payload, Duration::from_secs(5))
+    }
+}
+
+/// A get on `key` from `session` (with `payload`): the first reply's text, the error
+/// reply's text, or "no reply" when nobody answered within `timeout`.
+pub fn query(
+    session: &zenoh::Session,
+    key: &str,
+    payload: Option<&str>,
+    timeout: Duration,
+) -> std::result::Result<String, String> {
+    let mut get = session.get(key).timeout(timeout);
+    if let Some(p) = payload {
+        get = get.payload(p.to_string());
+    }
+    let replies = get.wait().map_err(|e| e.to_string())?;
+    let reply = replies.recv().map_err(|_| "no reply".to_string())?;
+    let text = |b: &zenoh::bytes::ZBytes| String::from_utf8_lossy(&b.to_bytes()).into_owned();
+    match reply.result() {
+        Ok(s) => Ok(text(s.payload())),
+        Err(e) => Err(text(e.payload())),
     }
 }

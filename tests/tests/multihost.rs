@@ -180,18 +180,9 @@ impl Site {
 
     /// The monitoring host's view, through the router.
     fn observer(&self) -> Observer {
-        let mut c = zenoh::Config::default();
-        for (k, v) in [
-            ("mode", r#""client""#.to_string()),
-            ("scouting/multicast/enabled", "false".into()),
-            (
-                "connect/endpoints",
-                format!(r#"["{}"]"#, self.lab.host("monitor").router_endpoint()),
-            ),
-        ] {
-            c.insert_json5(k, &v).expect("observer config");
-        }
-        Observer::new(c, &self.robot_id).expect("the observer session")
+        let config = convey_tests::client_config_for(&self.lab.host("monitor").router_endpoint())
+            .expect("observer config");
+        Observer::new(config, &self.robot_id).expect("the observer session")
     }
 
     /// The robot host's local monitor: every state the executor publishes, even while

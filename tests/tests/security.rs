@@ -76,22 +76,25 @@ fn overrides(ca: &Certificates, own: Option<(&Certificates, &str)>, router: u16)
     a
 }
 
-/// An in-process zenoh config from a profile file with the same overrides.
+/// An in-process zenoh config from a profile file with the same overrides, read by the
+/// nodes' own options (`ZenohArgs`), so it means exactly what it means to them.
 fn session_config(file: &Path, overrides: &[String]) -> zenoh::Config {
-    let mut c = zenoh::Config::from_file(file).expect("profile parses");
-    let mut it = overrides.iter();
-    while let Some(flag) = it.next() {
-        let value = it.next().expect("flag value");
-        let (key, json) = match flag.as_str() {
-            "--connect" => ("connect/endpoints".to_string(), format!("[\"{value}\"]")),
-            _ => {
-                let (k, v) = value.split_once(':').expect("KEY:VALUE");
-                (k.to_string(), v.to_string())
-            }
-        };
-        c.insert_json5(&key, &json).expect("override applies");
+    #[derive(clap::Parser)]
+    struct Flags {
+        #[command(flatten)]
+        zenoh: convey_common::node::ZenohArgs,
     }
-    c
+    let mut argv = vec![
+        "session".to_string(),
+        "--zenoh-config".into(),
+        file.display().to_string(),
+    ];
+    argv.extend_from_slice(overrides);
+    let flags = <Flags as clap::Parser>::try_parse_from(argv).expect("overrides parse");
+    flags
+        .zenoh
+        .to_config()
+        .expect("profile and overrides apply")
 }
 
 fn script(robot_id: &str) -> PathBuf {
@@ -149,23 +152,6 @@ fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operat
                 .wait();
         }
         std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// A change request from `session`: `Ok` if the planner answered at all.
-fn try_change(session: &zenoh::Session, key: &str, request: &str) -> Result<String, String> {
-    let replies = session
-        .get(key)
-        .payload(request.to_string())
-        .timeout(Duration::from_secs(2))
-        .wait()
-        .map_err(|e| e.to_string())?;
-    match replies.recv() {
-        Ok(reply) => match reply.result() {
-            Ok(s) => Ok(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned()),
-            Err(e) => Err(String::from_utf8_lossy(&e.payload().to_bytes()).into_owned()),
-        },
-        Err(_) => Err("no reply".into()),
     }
 }
 
@@ -299,17 +285,10 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
                 &overrides(&certs, Some((&foreign, "convey-planner")), port),
             ),
         ),
-        ("plain TCP to the TLS port", {
-            let mut c = zenoh::Config::default();
-            for (k, v) in [
-                ("mode", r#""client""#.to_string()),
-                ("scouting/multicast/enabled", "false".into()),
-                ("connect/endpoints", format!(r#"["tcp/127.0.0.1:{port}"]"#)),
-            ] {
-                c.insert_json5(k, &v).unwrap();
-            }
-            c
-        }),
+        (
+            "plain TCP to the TLS port",
+            convey_tests::client_config_for(&format!("tcp/127.0.0.1:{port}")).unwrap(),
+        ),
     ];
     for (who, config) in strangers {
         let opened = zenoh::open(config).wait();
@@ -330,10 +309,11 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
         .wait()
         .unwrap();
         flood(&session, &observer, Duration::from_secs(1), as_operator);
-        let refused = try_change(
+        let refused = convey_tests::observer::query(
             &session,
             &observer.keys.planner_config_change(),
-            r#"{"epsilon": 0.5}"#,
+            Some(r#"{"epsilon": 0.5}"#),
+            Duration::from_secs(2),
         );
         assert!(refused.is_err(), "{id} changed the config: {:?}", refused);
         // Nor may it answer in the planner's place.

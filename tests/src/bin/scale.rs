@@ -116,15 +116,7 @@ struct Row {
 }
 
 fn client_config(port: u16) -> Result<zenoh::Config> {
-    let mut c = zenoh::Config::default();
-    for (k, v) in [
-        ("mode", r#""client""#.to_string()),
-        ("scouting/multicast/enabled", "false".into()),
-        ("connect/endpoints", format!(r#"["tcp/127.0.0.1:{port}"]"#)),
-    ] {
-        c.insert_json5(k, &v).map_err(err)?;
-    }
-    Ok(c)
+    convey_tests::client_config_for(&format!("tcp/127.0.0.1:{port}"))
 }
 
 /// Per robot id, how many status messages arrived while `counting`.
