@@ -66,6 +66,7 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    node::prefer_lean_runtime(1);
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run { node, input, goal } => run(node, &input, goal),

@@ -48,6 +48,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    convey_common::node::prefer_lean_runtime(1);
     convey_common::node::init_logging();
     let cli = Cli::parse();
     let result = match cli.command {

@@ -65,6 +65,7 @@ static BAD_COMMANDS: RateLimitedWarning =
     RateLimitedWarning::new("executor command refused", Duration::from_secs(2));
 
 fn main() -> std::process::ExitCode {
+    node::prefer_lean_runtime(1);
     node::init_logging();
     let cli = Cli::parse();
     let result = match cli.command {

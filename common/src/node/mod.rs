@@ -1,6 +1,7 @@
 //! What the three node programs share beyond the math: one set of zenoh options for
 //! every binary, TOML configuration files that reject unknown keys, logging, signals,
-//! liveliness of the peers, and rate-limited reporting of bad payloads.
+//! liveliness of the peers, rate-limited reporting of bad payloads, and zenoh's thread
+//! count.
 
 mod args;
 mod config_file;
@@ -8,6 +9,7 @@ mod pacing;
 mod peers;
 mod report;
 mod rerun_target;
+mod zenoh_runtime;
 
 pub use args::{Mode, NodeArgs, ZenohArgs};
 pub use config_file::{load_config, show_default_config};
@@ -15,6 +17,7 @@ pub use pacing::Pacer;
 pub use peers::PeerWatch;
 pub use report::RateLimitedWarning;
 pub use rerun_target::RerunTarget;
+pub use zenoh_runtime::{ZENOH_RUNTIME_VAR, lean_runtime, prefer_lean_runtime};
 
 /// Initialises `tracing` to stderr, filtered by `RUST_LOG` (default `info`).
 pub fn init_logging() {

@@ -19,6 +19,8 @@ struct Args {
 }
 
 fn main() -> std::process::ExitCode {
+    // A router forwards every cell's traffic: two workers, one per core here.
+    node::prefer_lean_runtime(2);
     node::init_logging();
     let args = Args::parse();
     node::exit_with(

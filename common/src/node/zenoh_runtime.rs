@@ -1,0 +1,44 @@
+//! How many threads zenoh runs in a convey process. Zenoh's default is five tokio
+//! runtimes (six threads: rx ×2, tx, app, acceptor, net), sized for a busy router; a
+//! convey node moves a few hundred small messages a second, and every hop between
+//! those threads is a kernel context switch. In `convey-scale`, handing them all to one
+//! runtime cut the planner's CPU by about a quarter and the router's by 30–40 %, and
+//! 16 cells' p99 latency from 9–17 ms to 1.6–3.3 ms (the README's scale section).
+//! `ZENOH_RUNTIME`, when set, still wins.
+
+/// Zenoh's runtime parameters variable (zenoh-runtime reads it once, lazily).
+pub const ZENOH_RUNTIME_VAR: &str = "ZENOH_RUNTIME";
+
+/// Every zenoh runtime handed over to `app`, with `workers` threads.
+pub fn lean_runtime(workers: usize) -> String {
+    format!(
+        "(rx: (handover: app), acc: (handover: app), net: (handover: app), \
+         tx: (handover: app), app: (worker_threads: {workers}))"
+    )
+}
+
+/// Sets `ZENOH_RUNTIME` to [`lean_runtime`] unless the user set it (an empty value
+/// counts as unset: zenoh would fail on it). Call it first thing in `main`, before any
+/// thread starts: the environment is process-wide and not synchronised.
+pub fn prefer_lean_runtime(workers: usize) {
+    let user_set = std::env::var_os(ZENOH_RUNTIME_VAR).is_some_and(|v| !v.is_empty());
+    if !user_set {
+        // SAFETY: called at the top of `main`, while the process has one thread, so no
+        // other thread can be reading the environment.
+        unsafe { std::env::set_var(ZENOH_RUNTIME_VAR, lean_runtime(workers)) };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_every_runtime_and_the_worker_count() {
+        let text = lean_runtime(2);
+        for name in ["rx", "acc", "net", "tx"] {
+            assert!(text.contains(&format!("{name}: (handover: app)")), "{text}");
+        }
+        assert!(text.contains("app: (worker_threads: 2)"), "{text}");
+    }
+}
