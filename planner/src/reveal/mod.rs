@@ -44,7 +44,8 @@ pub struct OptimizerSettings {
     /// Trust-region iterations (convex sub-problems) per descent.
     pub max_iterations: usize,
     /// Extra starts at the feasible set's extreme points along ±each axis and along
-    /// the objective's steepest ascent from the assistive action.
+    /// the objective's steepest ascent from the assistive action (and, when ε allows
+    /// standing still, at the feasible ends of the rays in those directions).
     pub extreme_starts: bool,
     /// Descend from every start (else only from the best one).
     pub descend_from_every_start: bool,
@@ -126,7 +127,7 @@ pub struct RevealingOptimizer {
 /// Trust-region steps of a cold real-time tick.
 const COLD_ITERATIONS: usize = 6;
 
-const MAX_STARTS: usize = 2 + 2 * convey_common::MAX_DIM + 1;
+const MAX_STARTS: usize = 2 + 2 * (2 * convey_common::MAX_DIM + 1);
 
 impl RevealingOptimizer {
     pub fn new(settings: OptimizerSettings) -> Self {
@@ -286,6 +287,21 @@ impl RevealingOptimizer {
                         }
                     }
                 }
+                // When ε allows standing still, every direction is feasible close
+                // enough to 0, and a convention that scores only an input's direction
+                // (cosine, directional) can be best along a ray whose far end is not
+                // an extreme point: start at the ray's feasible end too.
+                if feasibility.feasible(&Vector::zeros(s.state.dim())) {
+                    let rays = g
+                        .normalized()
+                        .into_iter()
+                        .chain((0..s.state.dim()).flat_map(|axis| {
+                            [1.0, -1.0].map(|sign| Vector::unit(s.state.dim(), axis) * sign)
+                        }));
+                    for dir in rays {
+                        add_start(feasibility.ray_end(dir), &mut starts);
+                    }
+                }
             }
             let mut best_cost = self.cost(request, &best);
             if self.settings.descend_from_every_start {
@@ -434,6 +450,24 @@ impl Feasibility<'_> {
 
     fn feasible(&self, a: &Vector) -> bool {
         a.norm() <= self.v_max && self.slack(a) >= 0.0
+    }
+
+    /// The feasible point furthest along the ray `t·direction` (unit), given that 0 is
+    /// feasible: the set is convex, so the feasible part of the ray is one interval.
+    fn ray_end(&self, direction: Vector) -> Vector {
+        if self.feasible(&(direction * self.v_max)) {
+            return direction * self.v_max;
+        }
+        let (mut inside, mut outside) = (0.0, self.v_max);
+        for _ in 0..60 {
+            let mid = 0.5 * (inside + outside);
+            if self.feasible(&(direction * mid)) {
+                inside = mid;
+            } else {
+                outside = mid;
+            }
+        }
+        direction * inside
     }
 
     /// Returns `a` if feasible, else the feasible point nearest to it on the segment
