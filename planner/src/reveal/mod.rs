@@ -45,7 +45,7 @@ pub struct OptimizerSettings {
     pub max_iterations: usize,
     /// Extra starts at the feasible set's extreme points along ±each axis and along
     /// the objective's steepest ascent from the assistive action (and, when ε allows
-    /// standing still, at the feasible ends of the rays in those directions).
+    /// standing still, on the ray of the best direction with θ*'s region lifted).
     pub extreme_starts: bool,
     /// Descend from every start (else only from the best one).
     pub descend_from_every_start: bool,
@@ -127,7 +127,7 @@ pub struct RevealingOptimizer {
 /// Trust-region steps of a cold real-time tick.
 const COLD_ITERATIONS: usize = 6;
 
-const MAX_STARTS: usize = 2 + 2 * (2 * convey_common::MAX_DIM + 1);
+const MAX_STARTS: usize = 2 + 2 * convey_common::MAX_DIM + 2;
 
 impl RevealingOptimizer {
     pub fn new(settings: OptimizerSettings) -> Self {
@@ -231,6 +231,7 @@ impl RevealingOptimizer {
             request,
             v_max,
             value: tv.value,
+            epsilon: request.epsilon,
             assistive: tv.assistive_action,
         };
         let solves_before = self.program.solves;
@@ -287,18 +288,28 @@ impl RevealingOptimizer {
                         }
                     }
                 }
-                // When ε allows standing still, every direction is feasible close
-                // enough to 0, and a convention that scores only an input's direction
-                // (cosine, directional) can be best along a ray whose far end is not
-                // an extreme point: start at the ray's feasible end too.
-                if feasibility.feasible(&Vector::zeros(s.state.dim())) {
-                    let rays = g
-                        .normalized()
-                        .into_iter()
-                        .chain((0..s.state.dim()).flat_map(|axis| {
-                            [1.0, -1.0].map(|sign| Vector::unit(s.state.dim(), axis) * sign)
-                        }));
-                    for dir in rays {
+                // When ε allows standing still (ε > V), every direction is feasible
+                // close enough to 0, so a convention that scores only an input's
+                // direction (cosine, directional) peaks wherever its best direction
+                // over the whole sphere points. Find that direction with θ*'s region
+                // lifted, then take the feasible end of its ray.
+                if feasibility.slack(&Vector::zeros(s.state.dim())) > 0.0 {
+                    let free = Feasibility {
+                        epsilon: f64::INFINITY,
+                        ..feasibility
+                    };
+                    let start = g.normalized().map_or(tv.assistive_action, |d| d * v_max);
+                    let carried = self.carried_radius.take();
+                    let (a, _) = self.descend(
+                        request,
+                        &TaskRegion::Inactive,
+                        v_max,
+                        &free,
+                        start,
+                        iterations,
+                    );
+                    self.carried_radius = carried;
+                    if let Some(dir) = a.normalized() {
                         add_start(feasibility.ray_end(dir), &mut starts);
                     }
                 }
@@ -438,6 +449,7 @@ struct Feasibility<'a> {
     request: &'a RevealRequest<'a>,
     v_max: f64,
     value: f64,
+    epsilon: f64,
     assistive: Vector,
 }
 
@@ -445,7 +457,7 @@ impl Feasibility<'_> {
     fn slack(&self, a: &Vector) -> f64 {
         let s = &self.request.situation;
         let q = s.tasks[self.request.target].q_value(&s.state, a, s.dt);
-        self.request.epsilon - (self.value - q)
+        self.epsilon - (self.value - q)
     }
 
     fn feasible(&self, a: &Vector) -> bool {
