@@ -66,7 +66,9 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
-    node::prefer_lean_runtime(1);
+    if let Err(e) = node::prefer_lean_runtime(1) {
+        return node::exit_with("convey-operator", Err(e.into()));
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run { node, input, goal } => run(node, &input, goal),

@@ -48,7 +48,9 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    convey_common::node::prefer_lean_runtime(1);
+    if let Err(e) = convey_common::node::prefer_lean_runtime(1) {
+        return convey_common::node::exit_with("convey-planner", Err(e.into()));
+    }
     convey_common::node::init_logging();
     let cli = Cli::parse();
     let result = match cli.command {

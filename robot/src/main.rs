@@ -65,7 +65,9 @@ static BAD_COMMANDS: RateLimitedWarning =
     RateLimitedWarning::new("executor command refused", Duration::from_secs(2));
 
 fn main() -> std::process::ExitCode {
-    node::prefer_lean_runtime(1);
+    if let Err(e) = node::prefer_lean_runtime(1) {
+        return node::exit_with("convey-robot", Err(e.into()));
+    }
     node::init_logging();
     let cli = Cli::parse();
     let result = match cli.command {

@@ -17,16 +17,51 @@ pub fn lean_runtime(workers: usize) -> String {
     )
 }
 
+/// `ZENOH_RUNTIME` holds something zenoh cannot parse.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{ZENOH_RUNTIME_VAR} is not a zenoh runtime configuration ({reason}); unset it, or give \
+     one such as {example}",
+    example = lean_runtime(1)
+)]
+pub struct BadRuntimeVariable {
+    pub reason: String,
+}
+
 /// Sets `ZENOH_RUNTIME` to [`lean_runtime`] unless the user set it (an empty value
-/// counts as unset: zenoh would fail on it). Call it first thing in `main`, before any
-/// thread starts: the environment is process-wide and not synchronised.
-pub fn prefer_lean_runtime(workers: usize) {
+/// counts as unset: zenoh would fail on it), then has zenoh parse it now, so that a bad
+/// value is an error here rather than a panic at the first zenoh call. Call it first
+/// thing in `main`, before any thread starts: the environment is process-wide and not
+/// synchronised.
+pub fn prefer_lean_runtime(workers: usize) -> Result<(), BadRuntimeVariable> {
     let user_set = std::env::var_os(ZENOH_RUNTIME_VAR).is_some_and(|v| !v.is_empty());
     if !user_set {
         // SAFETY: called at the top of `main`, while the process has one thread, so no
         // other thread can be reading the environment.
         unsafe { std::env::set_var(ZENOH_RUNTIME_VAR, lean_runtime(workers)) };
     }
+    // zenoh-runtime parses the variable lazily and unwraps the result; force that here,
+    // with the panic caught and its report silenced.
+    let report = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let parsed = std::panic::catch_unwind(|| {
+        let _ = &*zenoh_runtime::ZRUNTIME_PARAM;
+    });
+    std::panic::set_hook(report);
+    parsed.map_err(|payload| {
+        let message = if let Some(text) = payload.downcast_ref::<String>() {
+            text.as_str()
+        } else if let Some(text) = payload.downcast_ref::<&str>() {
+            text
+        } else {
+            "unparseable"
+        };
+        // zenoh's message is "called `Result::…` on an `Err` value: <the parse error>".
+        let reason = message.split_once("value: ").map_or(message, |(_, e)| e);
+        BadRuntimeVariable {
+            reason: reason.to_string(),
+        }
+    })
 }
 
 #[cfg(test)]

@@ -20,7 +20,9 @@ struct Args {
 
 fn main() -> std::process::ExitCode {
     // A router forwards every cell's traffic: two workers, one per core here.
-    node::prefer_lean_runtime(2);
+    if let Err(e) = node::prefer_lean_runtime(2) {
+        return node::exit_with("convey-router", Err(e.into()));
+    }
     node::init_logging();
     let args = Args::parse();
     node::exit_with(
