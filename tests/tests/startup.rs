@@ -28,7 +28,10 @@ fn a_bad_zenoh_runtime_variable_is_refused_with_a_clear_error() {
                 stderr.contains("ZENOH_RUNTIME is not a zenoh runtime configuration"),
                 "{name} with {bad:?}: {stderr}"
             );
-            assert!(!stderr.contains("panicked"), "{name} with {bad:?}: {stderr}");
+            assert!(
+                !stderr.contains("panicked"),
+                "{name} with {bad:?}: {stderr}"
+            );
             assert_eq!(stderr.trim().lines().count(), 1, "{name}: {stderr}");
         }
     }
