@@ -17,7 +17,7 @@ pub use pacing::Pacer;
 pub use peers::PeerWatch;
 pub use report::RateLimitedWarning;
 pub use rerun_target::RerunTarget;
-pub use zenoh_runtime::{BadRuntimeVariable, ZENOH_RUNTIME_VAR, lean_runtime, prefer_lean_runtime};
+pub use zenoh_runtime::{BadRuntimeVariable, prefer_lean_runtime};
 
 /// Initialises `tracing` to stderr, filtered by `RUST_LOG` (default `info`).
 pub fn init_logging() {

@@ -6,11 +6,10 @@
 //! 16 cells' p99 latency from 9–17 ms to 1.6–3.3 ms (the README's scale section).
 //! `ZENOH_RUNTIME`, when set, still wins.
 
-/// Zenoh's runtime parameters variable (zenoh-runtime reads it once, lazily).
-pub const ZENOH_RUNTIME_VAR: &str = "ZENOH_RUNTIME";
+use zenoh_runtime::ZENOH_RUNTIME_ENV;
 
 /// Every zenoh runtime handed over to `app`, with `workers` threads.
-pub fn lean_runtime(workers: usize) -> String {
+fn lean_runtime(workers: usize) -> String {
     format!(
         "(rx: (handover: app), acc: (handover: app), net: (handover: app), \
          tx: (handover: app), app: (worker_threads: {workers}))"
@@ -20,7 +19,7 @@ pub fn lean_runtime(workers: usize) -> String {
 /// `ZENOH_RUNTIME` holds something zenoh cannot parse.
 #[derive(Debug, thiserror::Error)]
 #[error(
-    "{ZENOH_RUNTIME_VAR} is not a zenoh runtime configuration ({reason}); unset it, or give \
+    "{ZENOH_RUNTIME_ENV} is not a zenoh runtime configuration ({reason}); unset it, or give \
      one such as {example}",
     example = lean_runtime(1)
 )]
@@ -34,11 +33,11 @@ pub struct BadRuntimeVariable {
 /// thing in `main`, before any thread starts: the environment is process-wide and not
 /// synchronised.
 pub fn prefer_lean_runtime(workers: usize) -> Result<(), BadRuntimeVariable> {
-    let user_set = std::env::var_os(ZENOH_RUNTIME_VAR).is_some_and(|v| !v.is_empty());
+    let user_set = std::env::var_os(ZENOH_RUNTIME_ENV).is_some_and(|v| !v.is_empty());
     if !user_set {
         // SAFETY: called at the top of `main`, while the process has one thread, so no
         // other thread can be reading the environment.
-        unsafe { std::env::set_var(ZENOH_RUNTIME_VAR, lean_runtime(workers)) };
+        unsafe { std::env::set_var(ZENOH_RUNTIME_ENV, lean_runtime(workers)) };
     }
     // zenoh-runtime parses the variable lazily and unwraps the result; force that here,
     // with the panic caught and its report silenced.
