@@ -15,6 +15,7 @@ use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 pub const ROUTER_PORT: u16 = 7447;
 
 /// Whether this process may create network namespaces (root with `ip` available).
+#[allow(unsafe_code)] // geteuid(2)
 pub fn available() -> Result<(), String> {
     // SAFETY: geteuid(2) has no preconditions.
     if unsafe { libc::geteuid() } != 0 {

@@ -3,9 +3,9 @@
 //! wire, each kept with the local time it arrived; plus queries to the queryables.
 
 use anyhow::Result;
-use convey_common::keys::{Keys, RobotId};
-use convey_common::status::PlannerStatus;
-use convey_common::wire::{ExecutorCommand, RobotState};
+use convey_protocol::keys::{Keys, RobotId};
+use convey_protocol::status::PlannerStatus;
+use convey_protocol::wire::{ExecutorCommand, RobotState};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -60,7 +60,7 @@ impl Observer {
             subscribe(
                 &session,
                 keys.planner_status(),
-                |p| serde_json::from_slice::<PlannerStatus>(p).ok(),
+                |p| PlannerStatus::decode(p).ok(),
                 statuses.clone(),
             )?,
             subscribe(
@@ -126,23 +126,17 @@ impl Observer {
     }
 }
 
-/// A get on `key` from `session` (with `payload`): the first reply's text, the error
-/// reply's text, or "no reply" when nobody answered within `timeout`.
+/// A get on `key` from `session` (with `payload`): the first reply's text, or the
+/// error reply's text, or what went wrong when nobody answered within `timeout`.
 pub fn query(
     session: &zenoh::Session,
     key: &str,
     payload: Option<&str>,
     timeout: Duration,
 ) -> std::result::Result<String, String> {
-    let mut get = session.get(key).timeout(timeout);
-    if let Some(p) = payload {
-        get = get.payload(p.to_string());
-    }
-    let replies = get.wait().map_err(|e| e.to_string())?;
-    let reply = replies.recv().map_err(|_| "no reply".to_string())?;
-    let text = |b: &zenoh::bytes::ZBytes| String::from_utf8_lossy(&b.to_bytes()).into_owned();
-    match reply.result() {
-        Ok(s) => Ok(text(s.payload())),
-        Err(e) => Err(text(e.payload())),
+    match convey_node::query::query_text(session, key, payload, timeout) {
+        Ok(text) => Ok(text),
+        Err(convey_node::query::QueryError::Refused { reason, .. }) => Err(reason),
+        Err(e) => Err(e.to_string()),
     }
 }

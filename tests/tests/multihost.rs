@@ -11,7 +11,7 @@
 //! Deadlines are checked on the executor's own state stamps, never on the test's
 //! sleeps.
 
-use convey_common::wire::{self, RobotState, flags};
+use convey_protocol::wire::{self, RobotState, flags};
 use convey_tests::netns::{self, Lab};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, poll_until, workspace_root};
@@ -548,7 +548,7 @@ fn a_lossy_late_link_never_executes_an_old_command() {
             s.belief
         );
     }
-    let ticks = |s: &convey_common::status::PlannerStatus| s.counters.ticks;
+    let ticks = |s: &convey_protocol::status::PlannerStatus| s.counters.ticks;
     let during: Vec<u64> = statuses
         .iter()
         .filter(|s| s.stamp_ns > start_ns && s.stamp_ns < end_ns)

@@ -5,7 +5,7 @@
 //! Every refusal is checked where it matters: the arm does not move and the
 //! configuration does not change.
 
-use convey_common::wire::{self, ExecutorCommand, Header, OperatorCommand};
+use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, free_port, poll_until, wait_for_listener, workspace_root};
 use std::path::{Path, PathBuf};
@@ -76,13 +76,27 @@ fn overrides(ca: &Certificates, own: Option<(&Certificates, &str)>, router: u16)
     a
 }
 
+/// A TLS client of `router` that trusts our CA and presents no certificate.
+fn no_certificate(ca: &Certificates, router: u16) -> Vec<String> {
+    let mut a = overrides(ca, None, router);
+    a.extend(args(&[
+        "--cfg",
+        "transport/link/tls/enable_mtls:false",
+        "--cfg",
+        "transport/link/tls/connect_private_key:null",
+        "--cfg",
+        "transport/link/tls/connect_certificate:null",
+    ]));
+    a
+}
+
 /// An in-process zenoh config from a profile file with the same overrides, read by the
 /// nodes' own options (`ZenohArgs`), so it means exactly what it means to them.
 fn session_config(file: &Path, overrides: &[String]) -> zenoh::Config {
     #[derive(clap::Parser)]
     struct Flags {
         #[command(flatten)]
-        zenoh: convey_common::node::ZenohArgs,
+        zenoh: convey_node::ZenohArgs,
     }
     let mut argv = vec![
         "session".to_string(),
@@ -271,8 +285,39 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
     let accepted_at_rest = accepted();
     let operator_commands_at_rest = observer.last_status().unwrap().counters.operator_commands;
 
-    // Strangers without a valid certificate cannot even open a session.
-    let no_cert = overrides(&certs, None, port);
+    // Strangers without a valid certificate cannot even open a session. The client
+    // without a certificate is a working TLS client: the control below shows it opens
+    // a session with a TLS router that does not ask for client certificates.
+    let no_cert = no_certificate(&certs, port);
+    let control_port = free_port().unwrap();
+    let mut control_args = router_args.clone();
+    let listen = control_args.iter().position(|a| a == "--listen").unwrap();
+    control_args[listen + 1] = format!("tls/127.0.0.1:{control_port}");
+    control_args.extend(args(&[
+        "--cfg",
+        "transport/link/tls/enable_mtls:false",
+        "--cfg",
+        "access_control/enabled:false",
+    ]));
+    let mut control_router =
+        NodeProcess::spawn("control router", "convey-router", &control_args, false).unwrap();
+    assert!(
+        wait_for_listener(control_port, Duration::from_secs(20)),
+        "control router not listening"
+    );
+    let control = zenoh::open(session_config(
+        &profile("observer.json5"),
+        &no_certificate(&certs, control_port),
+    ))
+    .wait();
+    assert!(
+        control.is_ok(),
+        "the client without a certificate cannot reach even a router without client authentication: {:?}",
+        control.err()
+    );
+    drop(control);
+    control_router.terminate(Duration::from_secs(5));
+    eprintln!("no client certificate: accepted by a TLS router without client authentication");
     let strangers = [
         (
             "no client certificate",

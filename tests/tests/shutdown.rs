@@ -1,7 +1,8 @@
 //! Stopping nodes. SIGINT or SIGTERM to any node: it exits cleanly, the arm is at
 //! rest, its rerun recording is complete (readable to the end, every status in it) and
 //! its log ends with its last words. SIGKILL to the planner: its recording loses no
-//! more than the last second before the kill.
+//! more than the last second before the kill. A planner streaming to a viewer that is
+//! not there warns at start and still exits promptly.
 
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, wait_for_listener};
@@ -81,6 +82,11 @@ struct Stack {
 
 impl Stack {
     fn start(name: &str) -> Stack {
+        Self::start_with(name, None)
+    }
+
+    /// A stack whose planner records to `planner_rerun` instead of a file.
+    fn start_with(name: &str, planner_rerun: Option<&str>) -> Stack {
         let topology = Topology::new(&format!("{name}-{}", std::process::id())).unwrap();
         let dir = std::env::temp_dir().join(&topology.robot_id);
         let _ = std::fs::remove_dir_all(&dir);
@@ -89,7 +95,12 @@ impl Stack {
         let planner = NodeProcess::spawn_logged(
             "planner",
             "convey-planner",
-            &topology.planner_args(&["--layout", "middle", "--rerun", &save("planner")]),
+            &topology.planner_args(&[
+                "--layout",
+                "middle",
+                "--rerun",
+                planner_rerun.unwrap_or(&save("planner")),
+            ]),
             &dir.join("planner.log"),
         )
         .unwrap();
@@ -200,7 +211,7 @@ fn sigint_or_sigterm_to_any_node_leaves_the_arm_at_rest_and_everything_written()
     // The planner first, by SIGTERM (systemd stop), while the operator still drives:
     // it tells the executor to rest, and its recording holds every status it
     // published, up to the last tick.
-    let t = convey_common::wire::now_ns();
+    let t = convey_protocol::wire::now_ns();
     assert_clean_exit(&mut stack.planner, libc::SIGTERM);
     let last_published = stack.observer.last_status().expect("planner status");
     assert_arm_at_rest(&stack.observer, t);
@@ -250,4 +261,25 @@ fn a_killed_planner_loses_at_most_the_last_second_of_its_recording() {
     );
     assert!(lost <= 1.0, "the crash lost {lost:.2} s of the recording");
     assert!(planner.messages > 10);
+}
+
+#[test]
+fn a_planner_streaming_to_an_absent_viewer_warns_and_still_exits_promptly() {
+    let _serial = lock(&SERIAL);
+    // Nothing listens on this port: the recording can never be delivered.
+    let port = convey_tests::free_port().unwrap();
+    let url = format!("connect:rerun+http://127.0.0.1:{port}/proxy");
+    let mut stack = Stack::start_with("absent-viewer", Some(&url));
+    let log = stack.log("planner");
+    assert!(
+        log.contains("no rerun viewer is listening"),
+        "no warning at start: {log}"
+    );
+    let t = convey_protocol::wire::now_ns();
+    // A bounded shutdown (the recorder gives up after 2 s); before, the planner never
+    // exited.
+    assert_clean_exit(&mut stack.planner, libc::SIGTERM);
+    assert_arm_at_rest(&stack.observer, t);
+    let log = stack.log("planner");
+    assert!(log.contains("planner stopped"), "{log}");
 }

@@ -2,7 +2,7 @@
 //! Tests wait with bounded timeouts but assert on behaviour, not on speed: where the
 //! issue states a deadline it is checked on the executor's own state stamps.
 
-use convey_common::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
+use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, Topology, wait_for_listener};
 use std::sync::Mutex;

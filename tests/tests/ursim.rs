@@ -1,15 +1,15 @@
-//! The executor's RTDE backend against `convey-robot ursim`, and the simulator
+//! The executor's RTDE backend against `convey-ursim`, and the simulator
 //! against the independent ur-rtde client: the same bytes a real UR controller sees.
 //! Timing claims are checked on the simulated controller's own clock (its RTDE
 //! `timestamp`), not on the shared machine's wall clock.
 
-use convey_common::keys::{Keys, RobotId};
-use convey_common::wire::{self, ExecutorCommand, Header, RobotState, flags};
-use convey_robot::rtde::client::RtdeClient;
-use convey_robot::rtde::protocol::{Reader, Value};
+use convey_protocol::keys::{Keys, RobotId};
+use convey_protocol::wire::{self, ExecutorCommand, Header, RobotState, flags};
 use convey_tests::{
     NodeProcess, Topology, poll_until, spawn_ursim, wait_for_listener, workspace_root,
 };
+use convey_ur_protocol::client::RtdeClient;
+use convey_ur_protocol::protocol::{Reader, Value};
 use std::io::{BufRead, BufReader, Write};
 use std::net::{IpAddr, SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
@@ -381,8 +381,8 @@ fn controller_loss_is_reported_and_the_executor_reconnects() {
     assert!(state.flags & flags::MOTION_REFUSED != 0);
     let restarted = NodeProcess::spawn(
         "ursim",
-        "convey-robot",
-        &["ursim".into(), "--host".into(), stack.host.to_string()],
+        "convey-ursim",
+        &["--host".into(), stack.host.to_string()],
         false,
     )
     .unwrap();

@@ -2,7 +2,7 @@
 //! joints (`Transform3D`), and its geometry once, from the URDF's visual shapes.
 
 use crate::entities;
-use convey_common::arm::{ArmModel, Chain, DOF, Joints};
+use convey_arm::{ArmModel, Chain, DOF, Joints};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use rerun::RecordingStream;
 

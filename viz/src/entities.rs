@@ -2,7 +2,7 @@
 //! `/` in a name cannot split a path.
 //!
 //! - `belief/<task>`: belief per task (one series each, one colour per task)
-//! - `planner/{confidence,epsilon,beta}`: scalars; `planner/theta_star`,
+//! - `planner/{confidence,epsilon,human_share}`: scalars; `planner/theta_star`,
 //!   `planner/convention`: text on change; `log`: swaps and warnings
 //! - `world/table`, `world/goals`: the scene; `world/trajectory`: the end effector
 //! - `world/arrows/{human,robot,blended}`: a_H, a_R and the blended command at the
@@ -12,7 +12,7 @@
 pub const BELIEF: &str = "belief";
 pub const CONFIDENCE: &str = "planner/confidence";
 pub const EPSILON: &str = "planner/epsilon";
-pub const BETA: &str = "planner/beta";
+pub const HUMAN_SHARE: &str = "planner/human_share";
 pub const THETA_STAR: &str = "planner/theta_star";
 pub const CONVENTION: &str = "planner/convention";
 pub const LOG: &str = "log";

@@ -6,10 +6,14 @@
 
 mod arm_log;
 pub mod entities;
+mod event;
 mod layout;
 mod recorder;
+mod rerun_target;
 mod robot_log;
 mod scene_log;
 mod status_log;
 
-pub use recorder::{Event, Goal, Recorder, VizError};
+pub use event::{Event, GoalMarker};
+pub use recorder::{FINISH_DEADLINE, Finished, Recorder, RecorderHandle, VizError};
+pub use rerun_target::{DrawnArmArgs, RecordingArgs, RerunTarget, recording_id};

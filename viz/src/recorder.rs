@@ -2,18 +2,18 @@
 //! loop: a bounded queue and `try_send`, so a slow viewer or disk never blocks the
 //! caller — a full queue drops the event and counts it.
 
+use crate::RerunTarget;
 use crate::arm_log::ArmViz;
+use crate::event::Event;
 use crate::robot_log::RobotLog;
 use crate::status_log::StatusLog;
 use crate::{entities, scene_log};
-use convey_common::arm::ArmModel;
-use convey_common::node::RerunTarget;
-use convey_common::status::PlannerStatus;
-use convey_common::wire::RobotState;
+use convey_arm::ArmModel;
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::time::{Duration, Instant};
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -26,31 +26,40 @@ pub enum VizError {
     Thread(#[from] std::io::Error),
 }
 
-/// A goal of the current task set, drawn as a labelled point.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Goal {
-    pub name: String,
-    pub position: [f64; 3],
-}
-
-#[derive(Clone, Debug)]
-pub enum Event {
-    Status(Box<PlannerStatus>),
-    Robot(RobotState),
-    Goals(Vec<Goal>),
-    /// A swap, warning or other notable event for the text log.
-    Message {
-        warning: bool,
-        text: String,
-    },
-}
-
 const QUEUE: usize = 4096;
 
+/// How long [`Recorder::finish`] waits for the recording to be written out. A sink
+/// that cannot take it (a viewer that is not there) must not keep a node from exiting.
+pub const FINISH_DEADLINE: Duration = Duration::from_secs(2);
+
+enum Message {
+    Event(Event),
+    /// Write out what is queued and close the recording.
+    Finish,
+}
+
+/// The recording: its thread, and the handles nodes send events through.
 pub struct Recorder {
-    tx: Option<SyncSender<Event>>,
+    handle: RecorderHandle,
     thread: Option<std::thread::JoinHandle<()>>,
+    done: Receiver<()>,
+}
+
+/// Where events go: cloneable, shareable across threads, never blocks.
+#[derive(Clone)]
+pub struct RecorderHandle {
+    tx: SyncSender<Message>,
     dropped: Arc<AtomicU64>,
+}
+
+/// How [`Recorder::finish`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Finished {
+    /// Everything queued was handed to the sink.
+    Complete,
+    /// The sink did not take it within [`FINISH_DEADLINE`]; the recording thread is
+    /// left behind (it ends with the process).
+    TimedOut,
 }
 
 impl Recorder {
@@ -72,8 +81,17 @@ impl Recorder {
                 builder.save(path)?
             }
             RerunTarget::Spawn => builder.spawn()?,
-            RerunTarget::Connect(None) => builder.connect_grpc()?,
-            RerunTarget::Connect(Some(url)) => builder.connect_grpc_opts(url.clone())?,
+            RerunTarget::Connect(url) => {
+                let url = url
+                    .clone()
+                    .unwrap_or_else(|| DEFAULT_VIEWER_URL.to_string());
+                if !viewer_listening(&url) {
+                    tracing::warn!(
+                        "no rerun viewer is listening at {url}: the recording waits in memory until one does (start one with `rerun`, or use --rerun save:FILE)"
+                    );
+                }
+                builder.connect_grpc_opts(url)?
+            }
         };
         Self::with_stream(stream, node, arm).map(Some)
     }
@@ -86,38 +104,71 @@ impl Recorder {
     ) -> Result<Recorder, VizError> {
         let arm = ArmViz::new(arm).map_err(VizError::Arm)?;
         let (tx, rx) = sync_channel(QUEUE);
+        let (done_tx, done) = sync_channel(1);
         let node = node.to_string();
         let thread = std::thread::Builder::new()
             .name("rerun".into())
-            .spawn(move || record(stream, &node, arm, rx))?;
+            .spawn(move || {
+                record(stream, &node, arm, rx);
+                let _ = done_tx.send(());
+            })?;
         Ok(Recorder {
-            tx: Some(tx),
+            handle: RecorderHandle {
+                tx,
+                dropped: Arc::new(AtomicU64::new(0)),
+            },
             thread: Some(thread),
-            dropped: Arc::new(AtomicU64::new(0)),
+            done,
         })
+    }
+
+    /// A handle to send events through, from any thread.
+    pub fn handle(&self) -> RecorderHandle {
+        self.handle.clone()
     }
 
     /// Queues an event; never blocks.
     pub fn send(&self, event: Event) {
-        if let Some(tx) = &self.tx
-            && let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = tx.try_send(event)
-        {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
-        }
+        self.handle.send(event);
     }
 
     /// Events dropped because the recording thread fell behind.
     pub fn dropped(&self) -> u64 {
-        self.dropped.load(Ordering::Relaxed)
+        self.handle.dropped()
     }
 
-    /// Writes out what is queued and closes the recording.
-    pub fn finish(&mut self) {
-        self.tx = None;
-        if let Some(thread) = self.thread.take()
-            && thread.join().is_err()
-        {
-            tracing::warn!("the rerun recording thread panicked; the recording may be incomplete");
+    /// Writes out what is queued and closes the recording, within
+    /// [`FINISH_DEADLINE`] whatever the sink does.
+    pub fn finish(&mut self) -> Finished {
+        let Some(thread) = self.thread.take() else {
+            return Finished::Complete;
+        };
+        let deadline = Instant::now() + FINISH_DEADLINE;
+        // The queue may be full behind a stuck sink: keep offering until the deadline.
+        let mut asked = false;
+        while !asked && Instant::now() < deadline {
+            match self.handle.tx.try_send(Message::Finish) {
+                Ok(()) | Err(TrySendError::Disconnected(_)) => asked = true,
+                Err(TrySendError::Full(_)) => std::thread::sleep(Duration::from_millis(5)),
+            }
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        match self.done.recv_timeout(left) {
+            Ok(()) | Err(RecvTimeoutError::Disconnected) => {
+                if thread.join().is_err() {
+                    tracing::warn!(
+                        "the rerun recording thread panicked; the recording may be incomplete"
+                    );
+                }
+                Finished::Complete
+            }
+            Err(RecvTimeoutError::Timeout) => {
+                tracing::warn!(
+                    "the rerun recording was not written out within {} s (is the viewer gone?); leaving it",
+                    FINISH_DEADLINE.as_secs()
+                );
+                Finished::TimedOut
+            }
         }
     }
 }
@@ -128,7 +179,40 @@ impl Drop for Recorder {
     }
 }
 
-fn record(rec: RecordingStream, node: &str, arm: ArmViz, rx: Receiver<Event>) {
+impl RecorderHandle {
+    /// Queues an event; never blocks.
+    pub fn send(&self, event: Event) {
+        if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) =
+            self.tx.try_send(Message::Event(event))
+        {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Events dropped because the recording thread fell behind.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+/// rerun's default gRPC address of a local viewer.
+const DEFAULT_VIEWER_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
+
+/// Whether something accepts TCP connections at the URL's host and port.
+fn viewer_listening(url: &str) -> bool {
+    let authority = url
+        .split_once("://")
+        .map_or(url, |(_, rest)| rest)
+        .split('/')
+        .next()
+        .unwrap_or_default();
+    let Ok(mut addrs) = std::net::ToSocketAddrs::to_socket_addrs(authority) else {
+        return false;
+    };
+    addrs.any(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_millis(300)).is_ok())
+}
+
+fn record(rec: RecordingStream, node: &str, arm: ArmViz, rx: Receiver<Message>) {
     let result = (|| -> Result<(), rerun::RecordingStreamError> {
         crate::layout::send(&rec)?;
         scene_log::log_table(&rec)?;
@@ -140,7 +224,7 @@ fn record(rec: RecordingStream, node: &str, arm: ArmViz, rx: Receiver<Event>) {
         let mut status = StatusLog::default();
         let mut robot = RobotLog::new(arm);
         let mut clock = Clock::default();
-        while let Ok(event) = rx.recv() {
+        while let Ok(Message::Event(event)) = rx.recv() {
             match event {
                 Event::Status(s) => {
                     clock.set(&rec, s.stamp_ns, Some(s.counters.ticks));
@@ -167,7 +251,7 @@ fn record(rec: RecordingStream, node: &str, arm: ArmViz, rx: Receiver<Event>) {
     if let Err(e) = result {
         tracing::warn!("rerun recording stopped: {e}");
     }
-    if let Err(e) = rec.flush_blocking() {
+    if let Err(e) = rec.flush_with_timeout(FINISH_DEADLINE) {
         tracing::warn!("rerun recording not flushed: {e}");
     }
 }

@@ -5,7 +5,7 @@
 
 use crate::arm_log::ArmViz;
 use crate::entities;
-use convey_common::wire::{RobotState, flags};
+use convey_protocol::wire::{RobotState, flags};
 use rerun::RecordingStream;
 
 const STRIP_PERIOD_NS: u64 = 100_000_000;

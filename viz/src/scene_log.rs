@@ -1,7 +1,7 @@
 //! The scene: the table top (static) and the goals of the current task set.
 
 use crate::entities;
-use crate::recorder::Goal;
+use crate::event::GoalMarker;
 use rerun::RecordingStream;
 
 pub fn log_table(rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
@@ -13,7 +13,10 @@ pub fn log_table(rec: &RecordingStream) -> Result<(), rerun::RecordingStreamErro
     )
 }
 
-pub fn log_goals(rec: &RecordingStream, goals: &[Goal]) -> Result<(), rerun::RecordingStreamError> {
+pub fn log_goals(
+    rec: &RecordingStream,
+    goals: &[GoalMarker],
+) -> Result<(), rerun::RecordingStreamError> {
     let positions: Vec<[f32; 3]> = goals.iter().map(|g| g.position.map(|c| c as f32)).collect();
     let colors: Vec<rerun::Color> = (0..goals.len())
         .map(crate::status_log::task_color)

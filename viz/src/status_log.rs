@@ -3,7 +3,7 @@
 //! blended actions as arrows at the end effector.
 
 use crate::entities;
-use convey_common::status::PlannerStatus;
+use convey_protocol::status::PlannerStatus;
 use rerun::RecordingStream;
 
 /// One colour per task index, the same in every plot and in the 3-D view.
@@ -57,7 +57,10 @@ impl StatusLog {
         }
         rec.log(entities::CONFIDENCE, &rerun::Scalars::single(s.confidence))?;
         rec.log(entities::EPSILON, &rerun::Scalars::single(s.epsilon))?;
-        rec.log(entities::BETA, &rerun::Scalars::single(s.beta))?;
+        rec.log(
+            entities::HUMAN_SHARE,
+            &rerun::Scalars::single(s.human_share),
+        )?;
         if self.theta_star.as_deref() != Some(s.theta_star.as_str()) {
             rec.log(
                 entities::THETA_STAR,

@@ -1,0 +1,156 @@
+//! Conventions selectable by name with parameters, e.g. `{"kind": "cosine", "beta": 8}`.
+
+use super::{Amplitude, Boltzmann, Convention, Cosine, Directional};
+use crate::error::{MathError, non_negative, positive};
+use crate::task::Task;
+use crate::vector::Vector;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, strum::IntoStaticStr)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[strum(serialize_all = "snake_case")]
+pub enum ConventionSpec {
+    /// `π ∝ exp(−β·c_θ(s + dt·a))`; β in 1/m.
+    Boltzmann { beta: f64 },
+    /// `π ∝ exp(β·cos∠(a, optimal direction of θ))`; β dimensionless.
+    Cosine { beta: f64 },
+    /// `π ∝ exp(β·cos∠(a, d_θ))` with one direction per task, in task order.
+    Directional { beta: f64, directions: Vec<Vector> },
+    /// `π ∝ exp(−β·|rms lateral input − A_θ|)` over the last `window` inputs; β in
+    /// 1/(m/s), amplitudes per task in m/s, `axis` the lateral direction.
+    Amplitude {
+        beta: f64,
+        axis: Vector,
+        amplitudes: Vec<f64>,
+        window: usize,
+    },
+}
+
+/// Longest input window the amplitude convention may ask for.
+pub const MAX_WINDOW: usize = 1024;
+
+impl ConventionSpec {
+    /// The `kind` in configs (serde's).
+    pub fn name(&self) -> &'static str {
+        self.into()
+    }
+
+    /// Inputs of history the convention reads (0 for memoryless ones).
+    pub fn window(&self) -> usize {
+        match self {
+            ConventionSpec::Amplitude { window, .. } => *window,
+            _ => 0,
+        }
+    }
+
+    /// Validates the parameters against the task set and builds the convention.
+    pub fn build(&self, tasks: &[Task]) -> Result<Box<dyn Convention>, MathError> {
+        let dim = tasks.first().map(Task::dim).unwrap_or(1);
+        let per_task = |field: &str, len: usize| -> Result<(), MathError> {
+            if len == tasks.len() {
+                Ok(())
+            } else {
+                Err(MathError::invalid(
+                    format!("convention.{field}"),
+                    format!("expected one entry per task ({}), got {len}", tasks.len()),
+                ))
+            }
+        };
+        let beta = |b: f64| non_negative("convention.beta", b);
+        Ok(match self {
+            ConventionSpec::Boltzmann { beta: b } => Box::new(Boltzmann { beta: beta(*b)? }),
+            ConventionSpec::Cosine { beta: b } => Box::new(Cosine { beta: beta(*b)? }),
+            ConventionSpec::Directional {
+                beta: b,
+                directions,
+            } => {
+                per_task("directions", directions.len())?;
+                let mut units = Vec::with_capacity(directions.len());
+                for (i, d) in directions.iter().enumerate() {
+                    let field = format!("convention.directions[{i}]");
+                    d.expect_dim(&field, dim)?;
+                    d.expect_finite(&field)?;
+                    units.push(
+                        d.normalized()
+                            .ok_or_else(|| MathError::invalid(&field, "must not be zero"))?,
+                    );
+                }
+                Box::new(Directional {
+                    beta: beta(*b)?,
+                    directions: units,
+                })
+            }
+            ConventionSpec::Amplitude {
+                beta: b,
+                axis,
+                amplitudes,
+                window,
+            } => {
+                per_task("amplitudes", amplitudes.len())?;
+                axis.expect_dim("convention.axis", dim)?;
+                axis.expect_finite("convention.axis")?;
+                for (i, a) in amplitudes.iter().enumerate() {
+                    positive(&format!("convention.amplitudes[{i}]"), *a)?;
+                }
+                if *window == 0 || *window > MAX_WINDOW {
+                    return Err(MathError::invalid(
+                        "convention.window",
+                        format!("must be between 1 and {MAX_WINDOW} inputs, got {window}"),
+                    ));
+                }
+                Box::new(Amplitude {
+                    beta: beta(*b)?,
+                    axis: axis
+                        .normalized()
+                        .ok_or_else(|| MathError::invalid("convention.axis", "must not be zero"))?,
+                    amplitudes: amplitudes.clone(),
+                    window: *window,
+                })
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_by_name_and_rejects_unknown_fields() {
+        let spec: ConventionSpec = serde_json::from_str(r#"{"kind":"cosine","beta":8}"#).unwrap();
+        assert_eq!(spec, ConventionSpec::Cosine { beta: 8.0 });
+        assert!(
+            serde_json::from_str::<ConventionSpec>(r#"{"kind":"cosine","beta":8,"x":1}"#).is_err()
+        );
+        assert!(serde_json::from_str::<ConventionSpec>(r#"{"kind":"nope","beta":8}"#).is_err());
+    }
+
+    #[test]
+    fn build_checks_parameters_against_tasks() {
+        let tasks = vec![
+            Task::reach("a", Vector::new2(1.0, 0.0)),
+            Task::reach("b", Vector::new2(0.0, 1.0)),
+        ];
+        let bad = ConventionSpec::Directional {
+            beta: 1.0,
+            directions: vec![Vector::new2(1.0, 0.0)],
+        };
+        let err = bad.build(&tasks).unwrap_err().to_string();
+        assert!(err.contains("convention.directions"), "{err}");
+        let zero = ConventionSpec::Directional {
+            beta: 1.0,
+            directions: vec![Vector::new2(1.0, 0.0), Vector::new2(0.0, 0.0)],
+        };
+        assert!(
+            zero.build(&tasks)
+                .unwrap_err()
+                .to_string()
+                .contains("directions[1]")
+        );
+        assert!(
+            ConventionSpec::Boltzmann { beta: f64::NAN }
+                .build(&tasks)
+                .is_err()
+        );
+    }
+}

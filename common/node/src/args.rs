@@ -1,0 +1,96 @@
+//! Command-line options shared by every convey binary (as in zenoh's own examples):
+//! a zenoh config file, `--cfg KEY:VALUE` overrides, mode, connect and listen
+//! endpoints, multicast scouting; plus the robot id and the node's TOML config file.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use convey_protocol::keys::RobotId;
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Mode {
+    Peer,
+    Client,
+    Router,
+}
+
+#[derive(Clone, Debug, Default, Args)]
+pub struct ZenohArgs {
+    /// A zenoh configuration file (JSON5), e.g. deploy/zenoh/*.json5.
+    #[arg(long = "zenoh-config", value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Override one zenoh configuration key, e.g. `--cfg transport/link/tx/lease:2000`.
+    #[arg(long = "cfg", value_name = "KEY:VALUE")]
+    pub cfg: Vec<String>,
+    /// Zenoh mode (default: peer, or what the config file says).
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// Endpoints to connect to, e.g. tcp/192.168.1.10:7447.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Endpoints to listen on, e.g. tcp/0.0.0.0:7447.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Disable multicast scouting (peers then need --connect or --listen).
+    #[arg(long)]
+    pub no_multicast: bool,
+}
+
+impl ZenohArgs {
+    pub fn to_config(&self) -> Result<zenoh::Config> {
+        let mut config = match &self.zenoh_config {
+            Some(path) => zenoh::Config::from_file(path)
+                .map_err(|e| anyhow::anyhow!("{e}"))
+                .with_context(|| format!("reading zenoh config {}", path.display()))?,
+            None => zenoh::Config::default(),
+        };
+        let mut set = |key: &str, value: String| -> Result<()> {
+            config
+                .insert_json5(key, &value)
+                .map_err(|e| anyhow::anyhow!("{e}"))
+                .with_context(|| format!("zenoh config {key} = {value}"))
+        };
+        if let Some(mode) = self.mode.and_then(|m| m.to_possible_value()) {
+            set("mode", format!("\"{}\"", mode.get_name()))?;
+        }
+        if !self.connect.is_empty() {
+            set("connect/endpoints", serde_json::to_string(&self.connect)?)?;
+        }
+        if !self.listen.is_empty() {
+            set("listen/endpoints", serde_json::to_string(&self.listen)?)?;
+        }
+        if self.no_multicast {
+            set("scouting/multicast/enabled", "false".into())?;
+        }
+        for kv in &self.cfg {
+            let Some((key, value)) = kv.split_once(':') else {
+                bail!("--cfg expects KEY:VALUE, got {kv:?}");
+            };
+            set(key, value.to_string())?;
+        }
+        Ok(config)
+    }
+
+    pub async fn open(&self) -> Result<zenoh::Session> {
+        let config = self.to_config()?;
+        zenoh::open(config)
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))
+            .context("opening the zenoh session")
+    }
+}
+
+#[derive(Clone, Debug, Args)]
+pub struct NodeArgs {
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    /// Robot id: namespaces every key (`convey/<robot_id>/...`).
+    #[arg(long, default_value = "ur10", value_parser = clap::value_parser!(RobotId))]
+    pub robot_id: RobotId,
+    /// The node's TOML configuration file (unknown keys are rejected).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Print the default configuration as TOML and exit.
+    #[arg(long)]
+    pub show_default_config: bool,
+}

@@ -1,0 +1,83 @@
+//! What convey's programs share beyond the math: one set of zenoh options for
+//! every binary, TOML configuration files that reject unknown keys, logging, signals,
+//! liveliness of the peers, rate-limited reporting of bad payloads, and zenoh's thread
+//! count.
+
+mod args;
+mod config_file;
+mod pacing;
+mod peers;
+pub mod query;
+mod report;
+mod zenoh_runtime;
+
+pub use args::{Mode, NodeArgs, ZenohArgs};
+pub use config_file::{load_config, show_default_config};
+pub use pacing::Pacer;
+pub use peers::PeerWatch;
+pub use report::RateLimitedWarning;
+pub use zenoh_runtime::{BadRuntimeVariable, prefer_lean_runtime};
+
+/// Initialises `tracing` to stderr, filtered by `RUST_LOG` (default `info`).
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+}
+
+/// The process exit for a binary's result: errors as one line, `program: cause: …`.
+pub fn exit_with(
+    program: &str,
+    result: anyhow::Result<std::process::ExitCode>,
+) -> std::process::ExitCode {
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("{program}: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// A publisher for control traffic (operator and executor commands, robot state):
+/// express, real-time priority, dropped rather than queued on congestion. Finish it
+/// with `.await` or `.wait()`.
+pub fn control_publisher<'a>(
+    session: &'a zenoh::Session,
+    key: String,
+) -> zenoh::pubsub::PublisherBuilder<'a, 'static> {
+    session
+        .declare_publisher(key)
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
+        .priority(zenoh::qos::Priority::RealTime)
+        .express(true)
+}
+
+/// Resolves when SIGINT or SIGTERM arrives.
+pub async fn shutdown_signal() {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut term = match signal(SignalKind::terminate()) {
+        Ok(s) => s,
+        Err(_) => {
+            let _ = tokio::signal::ctrl_c().await;
+            return;
+        }
+    };
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+}
+
+/// A random session id for this process's message streams.
+pub fn new_session_id() -> u32 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(convey_protocol::wire::now_ns());
+    h.write_u32(std::process::id());
+    h.finish() as u32
+}

@@ -1,0 +1,109 @@
+//! Asking another node: wait until its liveliness token is up (discovery may still be
+//! under way when a program starts), then a zenoh get whose first reply is the answer
+//! — its text, or the node's refusal. One error per outcome, each a line a person
+//! understands.
+
+use convey_protocol::keys::{Keys, Node};
+use std::time::{Duration, Instant};
+use thiserror::Error;
+use zenoh::Wait;
+
+#[derive(Debug, Error)]
+pub enum QueryError {
+    #[error("no {node} of robot {robot} is up (waited {waited:.1} s for it)")]
+    NoPeer {
+        node: &'static str,
+        robot: String,
+        waited: f64,
+    },
+    #[error("{key}: refused: {reason}")]
+    Refused { key: String, reason: String },
+    #[error(
+        "{key}: no reply within {waited:.1} s (is the node running, and may this identity ask it?)"
+    )]
+    NoReply { key: String, waited: f64 },
+    #[error("{key}: {reason}")]
+    Zenoh { key: String, reason: String },
+}
+
+/// Waits up to `timeout` for `node`'s liveliness token on `keys`' robot.
+pub fn wait_for_peer(
+    session: &zenoh::Session,
+    keys: &Keys,
+    node: Node,
+    timeout: Duration,
+) -> Result<(), QueryError> {
+    let started = Instant::now();
+    let token = keys.alive(node);
+    loop {
+        let left = timeout.saturating_sub(started.elapsed());
+        let probe = left.clamp(Duration::from_millis(1), Duration::from_millis(500));
+        let present = session
+            .liveliness()
+            .get(&token)
+            .timeout(probe)
+            .wait()
+            .map(|replies| replies.recv().is_ok_and(|r| r.result().is_ok()))
+            .unwrap_or(false);
+        if present {
+            return Ok(());
+        }
+        if started.elapsed() >= timeout {
+            return Err(QueryError::NoPeer {
+                node: node.name(),
+                robot: keys.robot_id().to_string(),
+                waited: started.elapsed().as_secs_f64(),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(50).min(left));
+    }
+}
+
+/// A get on `key` (with `payload`): the first reply's text or the refusal, within
+/// `timeout`.
+pub fn query_text(
+    session: &zenoh::Session,
+    key: &str,
+    payload: Option<&str>,
+    timeout: Duration,
+) -> Result<String, QueryError> {
+    let mut get = session.get(key).timeout(timeout);
+    if let Some(p) = payload {
+        get = get.payload(p.to_string());
+    }
+    let replies = get.wait().map_err(|e| QueryError::Zenoh {
+        key: key.to_string(),
+        reason: e.to_string(),
+    })?;
+    let text = |b: &zenoh::bytes::ZBytes| String::from_utf8_lossy(&b.to_bytes()).into_owned();
+    match replies.recv() {
+        Ok(reply) => match reply.result() {
+            Ok(sample) => Ok(text(sample.payload())),
+            Err(e) => Err(QueryError::Refused {
+                key: key.to_string(),
+                reason: text(e.payload()),
+            }),
+        },
+        Err(_) => Err(QueryError::NoReply {
+            key: key.to_string(),
+            waited: timeout.as_secs_f64(),
+        }),
+    }
+}
+
+/// Asks `node`: waits for it to be up, then queries, all within `timeout`.
+pub fn ask(
+    session: &zenoh::Session,
+    keys: &Keys,
+    node: Node,
+    key: &str,
+    payload: Option<&str>,
+    timeout: Duration,
+) -> Result<String, QueryError> {
+    let started = Instant::now();
+    wait_for_peer(session, keys, node, timeout)?;
+    let left = timeout
+        .saturating_sub(started.elapsed())
+        .max(Duration::from_millis(500));
+    query_text(session, key, payload, left)
+}

@@ -1,0 +1,203 @@
+//! Every zenoh key expression convey uses, built in one place and namespaced by robot
+//! id: `convey/<robot_id>/...`. Robot ids are validated so that no id can split a key
+//! (`/`) or act as a wildcard (`*`, `$`, `?`, `#`).
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use strum::{EnumString, IntoStaticStr};
+use thiserror::Error;
+
+#[derive(Debug, Error, PartialEq)]
+#[error("invalid robot id {id:?}: {reason}")]
+pub struct RobotIdError {
+    pub id: String,
+    pub reason: &'static str,
+}
+
+/// A robot id: 1–64 characters from `A–Z a–z 0–9 _ - .`, not starting with `.`.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct RobotId(String);
+
+impl RobotId {
+    pub fn new(id: impl Into<String>) -> Result<Self, RobotIdError> {
+        let id = id.into();
+        let reason = if id.is_empty() {
+            Some("must not be empty")
+        } else if id.len() > 64 {
+            Some("at most 64 characters")
+        } else if id.starts_with('.') {
+            Some("must not start with '.'")
+        } else if !id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+        {
+            Some("only letters, digits, '_', '-' and '.' are allowed (no '/', wildcards or spaces)")
+        } else {
+            None
+        };
+        match reason {
+            Some(reason) => Err(RobotIdError { id, reason }),
+            None => Ok(RobotId(id)),
+        }
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl TryFrom<String> for RobotId {
+    type Error = RobotIdError;
+    fn try_from(s: String) -> Result<Self, Self::Error> {
+        RobotId::new(s)
+    }
+}
+
+impl From<RobotId> for String {
+    fn from(id: RobotId) -> String {
+        id.0
+    }
+}
+
+impl std::str::FromStr for RobotId {
+    type Err = RobotIdError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        RobotId::new(s)
+    }
+}
+
+impl fmt::Display for RobotId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// The three kinds of node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, IntoStaticStr, EnumString)]
+#[strum(serialize_all = "lowercase")]
+pub enum Node {
+    Operator,
+    Planner,
+    Robot,
+}
+
+impl Node {
+    /// The name in keys (`alive/<name>`) and logs.
+    pub fn name(&self) -> &'static str {
+        self.into()
+    }
+}
+
+/// The key expressions of one robot.
+#[derive(Clone, Debug)]
+pub struct Keys {
+    robot: RobotId,
+    root: String,
+}
+
+impl Keys {
+    pub fn new(robot: &RobotId) -> Self {
+        Keys {
+            robot: robot.clone(),
+            root: format!("convey/{}", robot.as_str()),
+        }
+    }
+
+    pub fn robot_id(&self) -> &RobotId {
+        &self.robot
+    }
+
+    /// Operator → planner: binary [`crate::wire::OperatorCommand`].
+    pub fn operator_command(&self) -> String {
+        format!("{}/operator/command", self.root)
+    }
+
+    /// Planner → executor: binary [`crate::wire::ExecutorCommand`].
+    pub fn executor_command(&self) -> String {
+        format!("{}/executor/command", self.root)
+    }
+
+    /// Executor → everyone: binary [`crate::wire::RobotState`].
+    pub fn robot_state(&self) -> String {
+        format!("{}/robot/state", self.root)
+    }
+
+    /// Executor → everyone: JSON counters (accepted / bad / stale commands), 5 Hz.
+    pub fn robot_status(&self) -> String {
+        format!("{}/robot/status", self.root)
+    }
+
+    /// Executor queryable: move the (simulated) arm back to its start pose.
+    pub fn robot_home(&self) -> String {
+        format!("{}/robot/home", self.root)
+    }
+
+    /// Planner → everyone: JSON [`crate::status::PlannerStatus`].
+    pub fn planner_status(&self) -> String {
+        format!("{}/planner/status", self.root)
+    }
+
+    /// Planner queryable: read the running configuration (JSON).
+    pub fn planner_config(&self) -> String {
+        format!("{}/planner/config", self.root)
+    }
+
+    /// Planner queryable: change the configuration live (a JSON request). A key of its
+    /// own, so that access control can give changes their own identity.
+    pub fn planner_config_change(&self) -> String {
+        format!("{}/planner/config/change", self.root)
+    }
+
+    /// Planner queryable: start a new interaction (belief back to the prior).
+    pub fn planner_reset(&self) -> String {
+        format!("{}/planner/reset", self.root)
+    }
+
+    /// Liveliness token of one node.
+    pub fn alive(&self, node: Node) -> String {
+        format!("{}/alive/{}", self.root, node.name())
+    }
+
+    /// All liveliness tokens of this robot.
+    pub fn alive_any(&self) -> String {
+        format!("{}/alive/*", self.root)
+    }
+
+    /// Which node a liveliness key belongs to.
+    pub fn node_of_alive_key(&self, key: &str) -> Option<Node> {
+        let rest = key.strip_prefix(&self.root)?.strip_prefix("/alive/")?;
+        rest.parse().ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_cannot_split_or_widen_a_key() {
+        for bad in [
+            "",
+            "a/b",
+            "*",
+            "ur10 left",
+            "a$b",
+            "x?",
+            "#",
+            ".hidden",
+            &"x".repeat(65),
+        ] {
+            assert!(RobotId::new(bad).is_err(), "{bad:?} accepted");
+        }
+        let id = RobotId::new("ur10-left.1").unwrap();
+        let keys = Keys::new(&id);
+        assert_eq!(keys.planner_status(), "convey/ur10-left.1/planner/status");
+        assert_eq!(
+            keys.node_of_alive_key(&keys.alive(Node::Robot)),
+            Some(Node::Robot)
+        );
+        assert_eq!(keys.node_of_alive_key("convey/other/alive/robot"), None);
+        assert!(serde_json::from_str::<RobotId>(r#""a/b""#).is_err());
+    }
+}

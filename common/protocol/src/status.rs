@@ -1,0 +1,208 @@
+//! The status messages, published as JSON: the planner's on
+//! `convey/<robot_id>/planner/status` (25 Hz) and the executor's on
+//! `convey/<robot_id>/robot/status` (5 Hz). One encode/decode entry per message.
+//! Readers tolerate fields they do not know and fill the ones a sender left out with
+//! their defaults, so a newer node's status does not blind an older station.
+
+use convey_math::convention::ConventionSpec;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+/// A status payload that is not a status of its kind.
+#[derive(Debug, Error)]
+#[error("undecodable {what}: {reason}")]
+pub struct StatusDecodeError {
+    what: &'static str,
+    reason: String,
+}
+
+fn decode<T: serde::de::DeserializeOwned>(
+    what: &'static str,
+    bytes: &[u8],
+) -> Result<T, StatusDecodeError> {
+    serde_json::from_slice(bytes).map_err(|e| StatusDecodeError {
+        what,
+        reason: e.to_string(),
+    })
+}
+
+fn encode<T: Serialize>(status: &T) -> String {
+    // Plain structs of numbers, strings and maps with string keys always serialise.
+    serde_json::to_string(status).unwrap_or_default()
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PlannerStatus {
+    pub robot_id: String,
+    pub seq: u64,
+    /// Wall clock of the planner host (ns since the Unix epoch).
+    pub stamp_ns: u64,
+    /// `ours`, `no-assist`, `written` or `teleop`.
+    pub condition: String,
+    /// Task names in scene order.
+    pub tasks: Vec<String>,
+    /// b(θ) per task name.
+    pub belief: BTreeMap<String, f64>,
+    pub theta_star: String,
+    pub confidence: f64,
+    pub convention: Option<ConventionSpec>,
+    /// ε in force (m/s of forgone progress).
+    pub epsilon: f64,
+    /// The human's share of the last blended command (read from `beta` too, the key
+    /// before 0.2).
+    #[serde(alias = "beta")]
+    pub human_share: f64,
+    /// Last operator command, revealing action and blended command (m/s, base frame).
+    pub human_action: [f64; 3],
+    pub robot_action: [f64; 3],
+    pub blended: [f64; 3],
+    /// The plain-language hint (always computed; shown to the operator in `written`).
+    pub hint: String,
+    /// Last end-effector position reported by the executor.
+    pub robot_position: Option<[f64; 3]>,
+    /// The executor reports that it refuses motion (stop, fault).
+    pub robot_motion_refused: bool,
+    pub counters: PlannerCounters,
+    pub peers: Peers,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PlannerCounters {
+    pub ticks: u64,
+    /// Ticks that failed (the executor was told to rest instead).
+    pub failed_ticks: u64,
+    pub operator_commands: u64,
+    pub robot_states: u64,
+    /// Payloads that did not decode (garbage, truncated, NaN, oversized).
+    pub bad_payloads: u64,
+    /// Commands older than the staleness limit, or replayed / out of order.
+    pub dropped_stale: u64,
+    pub dropped_out_of_order: u64,
+    pub refused_updates: u64,
+    pub config_changes: u64,
+    pub config_rejections: u64,
+}
+
+/// Which other nodes' liveliness tokens are present.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Peers {
+    pub operator: bool,
+    pub planner: bool,
+    pub robot: bool,
+}
+
+impl PlannerStatus {
+    pub fn encode(&self) -> String {
+        encode(self)
+    }
+
+    pub fn decode(bytes: &[u8]) -> Result<Self, StatusDecodeError> {
+        decode("planner status", bytes)
+    }
+}
+
+/// The executor's status.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RobotStatus {
+    pub robot_id: String,
+    /// Wall clock of the executor host (ns since the Unix epoch).
+    pub stamp_ns: u64,
+    /// `sim` or `rtde`.
+    pub backend: String,
+    /// Why the arm refuses motion ("protective stop", "controller disconnected", …),
+    /// or `None` while it may move.
+    pub motion_refused: Option<String>,
+    /// |det J| of the arm's Jacobian (m³); `None` before the first tick.
+    pub manipulability: Option<f64>,
+    pub control_ticks: u64,
+    pub deadline_misses: u64,
+    pub backend_errors: u64,
+    /// Robot states the publisher could not take in time (dropped, never queued).
+    pub states_dropped: u64,
+    pub counters: CommandCounters,
+    pub peers: Peers,
+}
+
+/// What the executor did with the executor commands it received.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CommandCounters {
+    pub accepted: u64,
+    /// Payloads that did not decode.
+    pub bad_payloads: u64,
+    /// Older than the watchdog timeout (or from the future) when they arrived.
+    pub dropped_stale: u64,
+    /// Replayed or out of order within their sender's session.
+    pub dropped_out_of_order: u64,
+}
+
+impl RobotStatus {
+    pub fn encode(&self) -> String {
+        encode(self)
+    }
+
+    pub fn decode(bytes: &[u8]) -> Result<Self, StatusDecodeError> {
+        decode("robot status", bytes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn statuses_round_trip() {
+        let planner = PlannerStatus {
+            robot_id: "ur10".into(),
+            theta_star: "soup_can".into(),
+            belief: [("soup_can".to_string(), 0.75)].into(),
+            ..Default::default()
+        };
+        assert_eq!(
+            PlannerStatus::decode(planner.encode().as_bytes()).unwrap(),
+            planner
+        );
+        let robot = RobotStatus {
+            backend: "sim".into(),
+            motion_refused: Some("protective stop".into()),
+            counters: CommandCounters {
+                accepted: 3,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        assert_eq!(
+            RobotStatus::decode(robot.encode().as_bytes()).unwrap(),
+            robot
+        );
+    }
+
+    #[test]
+    fn a_newer_senders_extra_fields_are_ignored_and_missing_ones_default() {
+        let newer =
+            br#"{"robot_id":"ur10","seq":7,"theta_star":"notepad","adaptive_epsilon":{"ratio":0.4},
+            "counters":{"ticks":5,"new_counter":1},"peers":{"robot":true,"dashboard":true}}"#;
+        let status = PlannerStatus::decode(newer).unwrap();
+        assert_eq!((status.seq, status.theta_star.as_str()), (7, "notepad"));
+        assert_eq!(status.counters.ticks, 5);
+        assert!(status.peers.robot);
+        let robot =
+            RobotStatus::decode(br#"{"backend":"rtde","motion_refused":null,"gripper":{}}"#)
+                .unwrap();
+        assert_eq!(robot.backend, "rtde");
+    }
+
+    #[test]
+    fn what_is_not_a_status_is_an_error_naming_the_message() {
+        for bad in [&b""[..], b"[1,2]", b"{\"seq\":-1}", b"\xff\xfe"] {
+            let e = PlannerStatus::decode(bad).unwrap_err().to_string();
+            assert!(e.starts_with("undecodable planner status"), "{e}");
+        }
+        assert!(RobotStatus::decode(b"{\"control_ticks\":\"many\"}").is_err());
+    }
+}

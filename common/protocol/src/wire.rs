@@ -1,0 +1,449 @@
+//! The compact binary encoding of the high-rate messages: operator command, executor
+//! command, robot state. Little-endian, fixed size per kind:
+//!
+//! ```text
+//! header (28 bytes): magic "CV" | version u8 | kind u8 | session u32 | seq u64 | stamp_ns u64 | len u32
+//! body:              kind-specific, `len` bytes
+//! ```
+//!
+//! `session` is random per sending process, so a restarted sender's sequence numbers
+//! are not mistaken for replays; `stamp_ns` is the sender's wall clock (ns since the
+//! Unix epoch). Decoding checks every field and never panics; non-finite numbers are
+//! refused.
+
+use thiserror::Error;
+
+/// The first two bytes of every message.
+pub const MAGIC: [u8; 2] = *b"CV";
+/// The wire version this build speaks; any other is refused.
+pub const VERSION: u8 = 1;
+/// Bytes of the header in front of every body.
+pub const HEADER_LEN: usize = 28;
+
+/// Which message a payload is (the header's kind byte).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Kind {
+    OperatorCommand = 1,
+    ExecutorCommand = 2,
+    RobotState = 3,
+}
+
+/// What every message starts with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Header {
+    /// Random per sending process, so a restarted sender is not taken for a replay.
+    pub session: u32,
+    /// Increases by one per message within a session.
+    pub seq: u64,
+    /// The sender's wall clock when it sent (ns since the Unix epoch).
+    pub stamp_ns: u64,
+}
+
+/// Why a payload is not a message of the expected kind.
+#[derive(Debug, Error, PartialEq, Eq, Clone, Copy)]
+pub enum DecodeError {
+    #[error("payload of {got} bytes, expected {expected}")]
+    Length { expected: usize, got: usize },
+    #[error("not a convey message (bad magic)")]
+    Magic,
+    #[error("unsupported wire version {0} (this build speaks {VERSION})")]
+    Version(u8),
+    #[error("message kind {got}, expected {expected}")]
+    Kind { expected: u8, got: u8 },
+    #[error("non-finite number in field {0}")]
+    NonFinite(&'static str),
+    #[error("invalid value in field {0}")]
+    Invalid(&'static str),
+}
+
+/// Operator → planner, at the operator's publish rate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OperatorCommand {
+    /// Sender, sequence and stamp.
+    pub header: Header,
+    /// Desired end-effector translation velocity in the robot base frame (m/s).
+    pub velocity: [f64; 3],
+    /// The enable (deadman) button is held.
+    pub deadman: bool,
+}
+
+/// Planner → executor, one per operator command.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExecutorCommand {
+    /// Sender, sequence and stamp.
+    pub header: Header,
+    /// Blended end-effector velocity to execute (m/s, base frame).
+    pub velocity: [f64; 3],
+    /// Sequence number and stamp of the operator command this answers.
+    pub operator_seq: u64,
+    /// The answered operator command's stamp (ns since the Unix epoch).
+    pub operator_stamp_ns: u64,
+    /// False when the operator's deadman is released: the executor must stop.
+    pub engaged: bool,
+}
+
+/// Executor state flags.
+pub mod flags {
+    /// The watchdog is holding the arm at rest (no fresh command).
+    pub const WATCHDOG: u8 = 1;
+    /// Motion is refused (protective stop, e-stop, fault).
+    pub const MOTION_REFUSED: u8 = 2;
+    /// A limit (speed, acceleration, workspace, joint) clipped the command.
+    pub const LIMITED: u8 = 4;
+}
+
+/// Executor → everyone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotState {
+    /// Sender, sequence and stamp.
+    pub header: Header,
+    /// End-effector position in the base frame (m).
+    pub position: [f64; 3],
+    /// End-effector translation velocity (m/s).
+    pub velocity: [f64; 3],
+    /// Joint positions (rad); zeros for a point-mass simulation.
+    pub joints: [f64; 6],
+    /// Bit set of [`flags`].
+    pub flags: u8,
+    /// Sequence number of the last executor command applied (0 = none).
+    pub last_command_seq: u64,
+}
+
+const OPERATOR_BODY: usize = 3 * 8 + 1;
+const EXECUTOR_BODY: usize = 3 * 8 + 8 + 8 + 1;
+const STATE_BODY: usize = 3 * 8 + 3 * 8 + 6 * 8 + 1 + 8;
+
+/// Bytes of an encoded [`OperatorCommand`].
+pub const OPERATOR_COMMAND_LEN: usize = HEADER_LEN + OPERATOR_BODY;
+/// Bytes of an encoded [`ExecutorCommand`].
+pub const EXECUTOR_COMMAND_LEN: usize = HEADER_LEN + EXECUTOR_BODY;
+/// Bytes of an encoded [`RobotState`].
+pub const ROBOT_STATE_LEN: usize = HEADER_LEN + STATE_BODY;
+
+struct Writer<const N: usize> {
+    buf: [u8; N],
+    at: usize,
+}
+
+impl<const N: usize> Writer<N> {
+    fn new(kind: Kind, header: &Header) -> Self {
+        let mut w = Writer { buf: [0; N], at: 0 };
+        w.bytes(&MAGIC);
+        w.bytes(&[VERSION, kind as u8]);
+        w.bytes(&header.session.to_le_bytes());
+        w.bytes(&header.seq.to_le_bytes());
+        w.bytes(&header.stamp_ns.to_le_bytes());
+        w.bytes(&((N - HEADER_LEN) as u32).to_le_bytes());
+        w
+    }
+    fn bytes(&mut self, b: &[u8]) {
+        self.buf[self.at..self.at + b.len()].copy_from_slice(b);
+        self.at += b.len();
+    }
+    fn f64s(&mut self, v: &[f64]) {
+        for x in v {
+            self.bytes(&x.to_le_bytes());
+        }
+    }
+}
+
+struct Reader<'a> {
+    buf: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    /// Checks length, magic, version, kind and body length; returns the header.
+    fn open(buf: &'a [u8], kind: Kind, len: usize) -> Result<(Self, Header), DecodeError> {
+        if buf.len() != len {
+            return Err(DecodeError::Length {
+                expected: len,
+                got: buf.len(),
+            });
+        }
+        let mut r = Reader { buf, at: 0 };
+        if r.take::<2>() != MAGIC {
+            return Err(DecodeError::Magic);
+        }
+        let [version, got_kind] = r.take::<2>();
+        if version != VERSION {
+            return Err(DecodeError::Version(version));
+        }
+        if got_kind != kind as u8 {
+            return Err(DecodeError::Kind {
+                expected: kind as u8,
+                got: got_kind,
+            });
+        }
+        let header = Header {
+            session: u32::from_le_bytes(r.take()),
+            seq: u64::from_le_bytes(r.take()),
+            stamp_ns: u64::from_le_bytes(r.take()),
+        };
+        let body = u32::from_le_bytes(r.take()) as usize;
+        if body != len - HEADER_LEN {
+            return Err(DecodeError::Invalid("len"));
+        }
+        Ok((r, header))
+    }
+
+    /// Reads `N` bytes; the caller has checked the total length, and a short read
+    /// yields zeros rather than a panic.
+    fn take<const N: usize>(&mut self) -> [u8; N] {
+        let mut out = [0; N];
+        if let Some(src) = self.buf.get(self.at..self.at + N) {
+            out.copy_from_slice(src);
+        }
+        self.at += N;
+        out
+    }
+
+    fn f64(&mut self, field: &'static str) -> Result<f64, DecodeError> {
+        let v = f64::from_le_bytes(self.take());
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(DecodeError::NonFinite(field))
+        }
+    }
+
+    fn vec<const N: usize>(&mut self, field: &'static str) -> Result<[f64; N], DecodeError> {
+        let mut out = [0.0; N];
+        for x in &mut out {
+            *x = self.f64(field)?;
+        }
+        Ok(out)
+    }
+
+    fn bool(&mut self, field: &'static str) -> Result<bool, DecodeError> {
+        match self.take::<1>()[0] {
+            0 => Ok(false),
+            1 => Ok(true),
+            _ => Err(DecodeError::Invalid(field)),
+        }
+    }
+}
+
+impl OperatorCommand {
+    /// The message's bytes.
+    pub fn encode(&self) -> [u8; OPERATOR_COMMAND_LEN] {
+        let mut w = Writer::<OPERATOR_COMMAND_LEN>::new(Kind::OperatorCommand, &self.header);
+        w.f64s(&self.velocity);
+        w.bytes(&[self.deadman as u8]);
+        w.buf
+    }
+
+    /// Reads a message, checking every field; never panics.
+    pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
+        let (mut r, header) = Reader::open(buf, Kind::OperatorCommand, OPERATOR_COMMAND_LEN)?;
+        Ok(OperatorCommand {
+            header,
+            velocity: r.vec("velocity")?,
+            deadman: r.bool("deadman")?,
+        })
+    }
+}
+
+impl ExecutorCommand {
+    /// The message's bytes.
+    pub fn encode(&self) -> [u8; EXECUTOR_COMMAND_LEN] {
+        let mut w = Writer::<EXECUTOR_COMMAND_LEN>::new(Kind::ExecutorCommand, &self.header);
+        w.f64s(&self.velocity);
+        w.bytes(&self.operator_seq.to_le_bytes());
+        w.bytes(&self.operator_stamp_ns.to_le_bytes());
+        w.bytes(&[self.engaged as u8]);
+        w.buf
+    }
+
+    /// Reads a message, checking every field; never panics.
+    pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
+        let (mut r, header) = Reader::open(buf, Kind::ExecutorCommand, EXECUTOR_COMMAND_LEN)?;
+        Ok(ExecutorCommand {
+            header,
+            velocity: r.vec("velocity")?,
+            operator_seq: u64::from_le_bytes(r.take()),
+            operator_stamp_ns: u64::from_le_bytes(r.take()),
+            engaged: r.bool("engaged")?,
+        })
+    }
+}
+
+impl RobotState {
+    /// The message's bytes.
+    pub fn encode(&self) -> [u8; ROBOT_STATE_LEN] {
+        let mut w = Writer::<ROBOT_STATE_LEN>::new(Kind::RobotState, &self.header);
+        w.f64s(&self.position);
+        w.f64s(&self.velocity);
+        w.f64s(&self.joints);
+        w.bytes(&[self.flags]);
+        w.bytes(&self.last_command_seq.to_le_bytes());
+        w.buf
+    }
+
+    /// Reads a message, checking every field (flags included); never panics.
+    pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
+        let (mut r, header) = Reader::open(buf, Kind::RobotState, ROBOT_STATE_LEN)?;
+        let position = r.vec("position")?;
+        let velocity = r.vec("velocity")?;
+        let joints = r.vec("joints")?;
+        let flags = r.take::<1>()[0];
+        if flags & !(flags::WATCHDOG | flags::MOTION_REFUSED | flags::LIMITED) != 0 {
+            return Err(DecodeError::Invalid("flags"));
+        }
+        Ok(RobotState {
+            header,
+            position,
+            velocity,
+            joints,
+            flags,
+            last_command_seq: u64::from_le_bytes(r.take()),
+        })
+    }
+}
+
+/// Nanoseconds since the Unix epoch on this host's clock.
+pub fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+/// Age of a stamp in seconds (negative if it is from the future: clock skew).
+pub fn age_s(stamp_ns: u64, now_ns: u64) -> f64 {
+    (now_ns as i128 - stamp_ns as i128) as f64 * 1e-9
+}
+
+/// Tracks one stream's `(session, seq)` and rejects replays and reordering. A new
+/// session (a restarted sender) is accepted and starts a fresh sequence.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SequenceGate {
+    last: Option<(u32, u64)>,
+}
+
+impl SequenceGate {
+    /// True if `header` is newer than everything accepted so far; records it.
+    pub fn accept(&mut self, header: &Header) -> bool {
+        match self.last {
+            Some((session, seq)) if session == header.session && header.seq <= seq => false,
+            _ => {
+                self.last = Some((header.session, header.seq));
+                true
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn header() -> Header {
+        Header {
+            session: 7,
+            seq: 42,
+            stamp_ns: 1_700_000_000_000_000_000,
+        }
+    }
+
+    #[test]
+    fn round_trips() {
+        let op = OperatorCommand {
+            header: header(),
+            velocity: [0.1, -0.2, 0.3],
+            deadman: true,
+        };
+        assert_eq!(OperatorCommand::decode(&op.encode()), Ok(op));
+        let ex = ExecutorCommand {
+            header: header(),
+            velocity: [0.0, 1.0, -1.0],
+            operator_seq: 9,
+            operator_stamp_ns: 5,
+            engaged: false,
+        };
+        assert_eq!(ExecutorCommand::decode(&ex.encode()), Ok(ex));
+        let st = RobotState {
+            header: header(),
+            position: [1.0, 2.0, 3.0],
+            velocity: [0.0; 3],
+            joints: [0.5; 6],
+            flags: flags::WATCHDOG,
+            last_command_seq: 3,
+        };
+        assert_eq!(RobotState::decode(&st.encode()), Ok(st));
+    }
+
+    #[test]
+    fn refuses_non_finite_wrong_kind_truncated_and_oversized() {
+        let mut op = OperatorCommand {
+            header: header(),
+            velocity: [0.1, 0.0, 0.0],
+            deadman: true,
+        };
+        op.velocity[1] = f64::NAN;
+        assert_eq!(
+            OperatorCommand::decode(&op.encode()),
+            Err(DecodeError::NonFinite("velocity"))
+        );
+        op.velocity[1] = 0.0;
+        let bytes = op.encode();
+        assert!(matches!(
+            ExecutorCommand::decode(&bytes),
+            Err(DecodeError::Length { .. })
+        ));
+        assert!(matches!(
+            OperatorCommand::decode(&bytes[..10]),
+            Err(DecodeError::Length { .. })
+        ));
+        let mut big = bytes.to_vec();
+        big.push(0);
+        assert!(OperatorCommand::decode(&big).is_err());
+        let mut bad = bytes;
+        bad[2] = 9;
+        assert_eq!(OperatorCommand::decode(&bad), Err(DecodeError::Version(9)));
+        let mut bad = bytes;
+        bad[OPERATOR_COMMAND_LEN - 1] = 2;
+        assert_eq!(
+            OperatorCommand::decode(&bad),
+            Err(DecodeError::Invalid("deadman"))
+        );
+    }
+
+    #[test]
+    fn sequence_gate_drops_replays_but_accepts_a_restarted_sender() {
+        let mut gate = SequenceGate::default();
+        let h = |session, seq| Header {
+            session,
+            seq,
+            stamp_ns: 0,
+        };
+        assert!(gate.accept(&h(1, 5)));
+        assert!(!gate.accept(&h(1, 5)));
+        assert!(!gate.accept(&h(1, 3)));
+        assert!(gate.accept(&h(1, 6)));
+        assert!(gate.accept(&h(2, 0)));
+    }
+
+    proptest! {
+        #[test]
+        fn decoding_arbitrary_bytes_never_panics(bytes in prop::collection::vec(any::<u8>(), 0..200)) {
+            let _ = OperatorCommand::decode(&bytes);
+            let _ = ExecutorCommand::decode(&bytes);
+            let _ = RobotState::decode(&bytes);
+        }
+
+        #[test]
+        fn decoding_mutated_messages_never_panics_and_finite_results_stay_finite(
+            position in 0usize..ROBOT_STATE_LEN, value in any::<u8>()
+        ) {
+            let st = RobotState { header: header(), position: [1.0, 2.0, 3.0], velocity: [0.0; 3], joints: [0.5; 6], flags: 0, last_command_seq: 3 };
+            let mut bytes = st.encode();
+            bytes[position] = value;
+            if let Ok(decoded) = RobotState::decode(&bytes) {
+                prop_assert!(decoded.position.iter().chain(&decoded.velocity).chain(&decoded.joints).all(|x| x.is_finite()));
+            }
+        }
+    }
+}

@@ -1,0 +1,308 @@
+//! A population of simulated participants: a mix of models by weight, with each
+//! participant's parameters drawn from documented ranges. Composition is allocated in
+//! proportion to the weights (largest remainder), so 27 participants at
+//! `mimic=0.45` give 12 mimics, not a random number of them; the order is shuffled
+//! from the seed.
+
+use super::SimRng;
+use rand::Rng;
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+use strum::{IntoStaticStr, VariantArray};
+
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    IntoStaticStr,
+    VariantArray,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum ModelKind {
+    Direct,
+    ExplorerEpsilonGreedy,
+    ExplorerUcb,
+    ExplorerThompson,
+    Mimic,
+    Reader,
+    Canceller,
+}
+
+impl ModelKind {
+    pub const ALL: &'static [ModelKind] = <ModelKind as VariantArray>::VARIANTS;
+
+    /// The name on the command line and in configs (serde's).
+    pub fn name(&self) -> &'static str {
+        self.into()
+    }
+}
+
+impl fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ModelKind {
+    type Err = PopulationError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        ModelKind::ALL
+            .iter()
+            .copied()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| PopulationError::UnknownModel {
+                name: s.to_string(),
+                known: ModelKind::ALL
+                    .iter()
+                    .map(ModelKind::name)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum PopulationError {
+    #[error("unknown operator model {name:?} (known: {known})")]
+    UnknownModel { name: String, known: String },
+    #[error("population entry {0:?} is not MODEL=WEIGHT")]
+    Malformed(String),
+    #[error("population weight of {0} must be a finite number ≥ 0")]
+    BadWeight(String),
+    #[error("population: {0} is listed twice")]
+    Duplicate(String),
+    #[error("population: the weights must not all be zero")]
+    Empty,
+}
+
+/// Models with weights, e.g. `mimic=0.45,explorer-ucb=0.1,canceller=0.1`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Population {
+    pub members: Vec<(ModelKind, f64)>,
+}
+
+impl Default for Population {
+    /// Chosen before any study was run, not fitted to its results, from the paper's
+    /// discussion: most people copy what the robot shows them (8 of 9 adapted at
+    /// once), about one in nine pushes against it; trial-and-error learners stand for
+    /// those who find a convention by outcomes alone. Reading a written hint is not a
+    /// kind of person but what every participant of a Written condition does first
+    /// (`reader`, who only ever holds what they read, is there for custom mixes).
+    fn default() -> Self {
+        Population {
+            members: vec![
+                (ModelKind::Mimic, 0.6),
+                (ModelKind::ExplorerEpsilonGreedy, 0.1),
+                (ModelKind::ExplorerUcb, 0.1),
+                (ModelKind::ExplorerThompson, 0.1),
+                (ModelKind::Canceller, 0.1),
+            ],
+        }
+    }
+}
+
+impl fmt::Display for Population {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let parts: Vec<String> = self
+            .members
+            .iter()
+            .map(|(k, w)| format!("{k}={w}"))
+            .collect();
+        f.write_str(&parts.join(","))
+    }
+}
+
+impl FromStr for Population {
+    type Err = PopulationError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let mut members: Vec<(ModelKind, f64)> = Vec::new();
+        for entry in s.split(',').map(str::trim).filter(|e| !e.is_empty()) {
+            let (name, weight) = entry
+                .split_once('=')
+                .ok_or_else(|| PopulationError::Malformed(entry.to_string()))?;
+            let kind: ModelKind = name.trim().parse()?;
+            let weight: f64 = weight
+                .trim()
+                .parse()
+                .map_err(|_| PopulationError::BadWeight(kind.to_string()))?;
+            if !weight.is_finite() || weight < 0.0 {
+                return Err(PopulationError::BadWeight(kind.to_string()));
+            }
+            if members.iter().any(|(k, _)| *k == kind) {
+                return Err(PopulationError::Duplicate(kind.to_string()));
+            }
+            members.push((kind, weight));
+        }
+        let population = Population { members };
+        population.validate()?;
+        Ok(population)
+    }
+}
+
+/// One participant: their model and parameters. Every parameter is drawn for every
+/// participant (models ignore the ones they do not use), so that changing the mix
+/// does not shift the other participants' draws.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ParticipantDraw {
+    pub kind: ModelKind,
+    /// Stick deflection while pushing, as a fraction of full tilt: U(0.7, 1.0).
+    pub speed: f64,
+    /// Motor noise: the pushed direction wanders by N(0, σ) per input, σ ~ U(3°, 10°).
+    pub motor_noise_deg: f64,
+    /// Lets go of the stick while the robot's share of the motion toward their goal is
+    /// at least this: U(0.5, 0.65).
+    pub release_share: f64,
+    /// Mimic: learning rate α ~ U(0.3, 0.7).
+    pub learning_rate: f64,
+    /// Mimic: initial probability mass off the own convention ~ U(0.05, 0.2).
+    pub initial_spread: f64,
+    /// Mimic: how far a written hint moves them ~ U(0.4, 0.9).
+    pub trust: f64,
+    /// Explorer: ε for ε-greedy ~ U(0.05, 0.2); `c` for UCB ~ U(0.2, 0.6).
+    pub exploration: f64,
+    /// Reading noise: the direction read from a hint is off by N(0, σ), σ ~ U(10°, 25°);
+    /// an amplitude by a factor exp(N(0, σ/60°)).
+    pub reading_noise_deg: f64,
+}
+
+impl Population {
+    pub fn validate(&self) -> Result<(), PopulationError> {
+        if self.members.iter().map(|(_, w)| w).sum::<f64>() <= 0.0 {
+            return Err(PopulationError::Empty);
+        }
+        Ok(())
+    }
+
+    /// How many of `n` participants each model gets (largest remainder).
+    pub fn allocate(&self, n: usize) -> Vec<(ModelKind, usize)> {
+        let total: f64 = self.members.iter().map(|(_, w)| w).sum();
+        let quotas: Vec<f64> = self
+            .members
+            .iter()
+            .map(|(_, w)| w / total * n as f64)
+            .collect();
+        let mut counts: Vec<usize> = quotas.iter().map(|q| q.floor() as usize).collect();
+        let mut order: Vec<usize> = (0..quotas.len()).collect();
+        order.sort_by(|&a, &b| {
+            let ra = quotas[a] - quotas[a].floor();
+            let rb = quotas[b] - quotas[b].floor();
+            rb.total_cmp(&ra).then(a.cmp(&b))
+        });
+        let mut left = n - counts.iter().sum::<usize>();
+        for k in order {
+            if left == 0 {
+                break;
+            }
+            counts[k] += 1;
+            left -= 1;
+        }
+        self.members
+            .iter()
+            .zip(counts)
+            .map(|((kind, _), c)| (*kind, c))
+            .collect()
+    }
+
+    /// `n` participants, deterministically from `rng`.
+    pub fn draw(&self, n: usize, rng: &mut SimRng) -> Vec<ParticipantDraw> {
+        let mut kinds: Vec<ModelKind> = self
+            .allocate(n)
+            .into_iter()
+            .flat_map(|(kind, count)| std::iter::repeat_n(kind, count))
+            .collect();
+        kinds.shuffle(rng);
+        kinds
+            .into_iter()
+            .map(|kind| {
+                let speed = rng.random_range(0.7..1.0);
+                let motor_noise_deg = rng.random_range(3.0..10.0);
+                let release_share = rng.random_range(0.5..0.65);
+                let learning_rate = rng.random_range(0.3..0.7);
+                let initial_spread = rng.random_range(0.05..0.2);
+                let trust = rng.random_range(0.4..0.9);
+                let epsilon = rng.random_range(0.05..0.2);
+                let ucb_c = rng.random_range(0.2..0.6);
+                let reading_noise_deg = rng.random_range(10.0..25.0);
+                ParticipantDraw {
+                    kind,
+                    speed,
+                    motor_noise_deg,
+                    release_share,
+                    learning_rate,
+                    initial_spread,
+                    trust,
+                    exploration: if kind == ModelKind::ExplorerUcb {
+                        ucb_c
+                    } else {
+                        epsilon
+                    },
+                    reading_noise_deg,
+                }
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn parses_allocates_and_draws_deterministically() {
+        let p: Population = "mimic=0.45, canceller=0.1,explorer-ucb=0.45"
+            .parse()
+            .unwrap();
+        let counts = p.allocate(27);
+        assert_eq!(counts.iter().map(|c| c.1).sum::<usize>(), 27);
+        assert_eq!(counts[0], (ModelKind::Mimic, 12));
+        assert_eq!(counts[1], (ModelKind::Canceller, 3));
+        let a = p.draw(27, &mut SimRng::seed_from_u64(3));
+        let b = p.draw(27, &mut SimRng::seed_from_u64(3));
+        assert_eq!(a, b);
+        assert_eq!(a.iter().filter(|d| d.kind == ModelKind::Mimic).count(), 12);
+        assert_eq!(
+            Population::default()
+                .allocate(9)
+                .iter()
+                .map(|c| c.1)
+                .sum::<usize>(),
+            9
+        );
+        assert_eq!(p.to_string().parse::<Population>().unwrap(), p);
+    }
+
+    #[test]
+    fn bad_populations_are_refused() {
+        for (text, error) in [
+            (
+                "wizard=1",
+                PopulationError::UnknownModel {
+                    name: "wizard".into(),
+                    known: "direct, explorer-epsilon-greedy, explorer-ucb, explorer-thompson, mimic, reader, canceller".into(),
+                },
+            ),
+            ("mimic", PopulationError::Malformed("mimic".into())),
+            ("mimic=-1", PopulationError::BadWeight("mimic".into())),
+            ("mimic=NaN", PopulationError::BadWeight("mimic".into())),
+            (
+                "mimic=1,mimic=2",
+                PopulationError::Duplicate("mimic".into()),
+            ),
+            ("mimic=0", PopulationError::Empty),
+            ("", PopulationError::Empty),
+        ] {
+            assert_eq!(text.parse::<Population>().unwrap_err(), error, "{text}");
+        }
+    }
+}

@@ -1,0 +1,232 @@
+//! The inputs a simulated operator chooses between: the styles of the paper's bandit
+//! ("Driving Adaptation to Robot Conventions"). An style is a way of pushing the stick
+//! that the operator holds for one interaction, described relative to the straight
+//! line to their goal so that it means the same thing wherever the style starts.
+
+use convey_math::error::MathError;
+use convey_math::vector::Vector;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum StyleSpace {
+    /// Push at a fixed angle from the straight line to the goal. Style k turns the
+    /// input `offsets_deg[k]` degrees counter-clockwise (negative: clockwise).
+    Rotation { offsets_deg: Vec<f64> },
+    /// Push toward the goal while wiggling the stick left and right: style k's lateral
+    /// amplitude is `amplitudes[k]` of full tilt, its sign flipping every
+    /// `half_period` inputs (a square wave, so the RMS lateral input is the amplitude).
+    Wiggle {
+        amplitudes: Vec<f64>,
+        half_period: u32,
+    },
+}
+
+/// Most styles an style space may have.
+pub const MAX_ARMS: usize = 64;
+
+impl StyleSpace {
+    /// `count` rotations evenly spaced over `[-span_deg, span_deg]`.
+    pub fn rotation_grid(count: usize, span_deg: f64) -> StyleSpace {
+        let step = if count > 1 {
+            2.0 * span_deg / (count - 1) as f64
+        } else {
+            0.0
+        };
+        StyleSpace::Rotation {
+            offsets_deg: (0..count).map(|k| -span_deg + step * k as f64).collect(),
+        }
+    }
+
+    /// `count` wiggle amplitudes evenly spaced over `[0, max]`.
+    pub fn wiggle_grid(count: usize, max: f64, half_period: u32) -> StyleSpace {
+        let step = if count > 1 {
+            max / (count - 1) as f64
+        } else {
+            0.0
+        };
+        StyleSpace::Wiggle {
+            amplitudes: (0..count).map(|k| step * k as f64).collect(),
+            half_period,
+        }
+    }
+
+    fn values(&self) -> &[f64] {
+        match self {
+            StyleSpace::Rotation { offsets_deg } => offsets_deg,
+            StyleSpace::Wiggle { amplitudes, .. } => amplitudes,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.values().len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.values().is_empty()
+    }
+
+    pub fn validate(&self) -> Result<(), MathError> {
+        let values = self.values();
+        if values.is_empty() || values.len() > MAX_ARMS {
+            return Err(MathError::invalid(
+                "styles",
+                format!("must list between 1 and {MAX_ARMS} styles"),
+            ));
+        }
+        let range = match self {
+            StyleSpace::Rotation { .. } => -180.0..=180.0,
+            StyleSpace::Wiggle { half_period, .. } => {
+                if *half_period == 0 {
+                    return Err(MathError::invalid(
+                        "styles.half_period",
+                        "must be at least 1",
+                    ));
+                }
+                0.0..=1.0
+            }
+        };
+        if let Some(bad) = values.iter().find(|v| !range.contains(*v)) {
+            return Err(MathError::invalid(
+                "styles",
+                format!("{bad} is outside {range:?}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The style's offset (degrees) or amplitude (fraction of full tilt).
+    pub fn value(&self, style: usize) -> f64 {
+        self.values()[style]
+    }
+
+    /// The style whose value is nearest to `value` (the first of equals).
+    pub fn nearest(&self, value: f64) -> usize {
+        let mut best = 0;
+        for (k, v) in self.values().iter().enumerate() {
+            if (v - value).abs() < (self.values()[best] - value).abs() {
+                best = k;
+            }
+        }
+        best
+    }
+
+    /// The operator's own convention: straight at the goal, no wiggle.
+    pub fn own_style(&self) -> usize {
+        self.nearest(0.0)
+    }
+
+    /// The stick deflection (norm ≤ 1) for `style` at the operator's `step`-th input of
+    /// the interaction. `toward` is the unit direction of the goal, `lateral` the unit
+    /// left-right axis of the stick; both planar.
+    pub fn input(&self, style: usize, toward: Vector, lateral: Vector, step: u64) -> Vector {
+        match self {
+            StyleSpace::Rotation { offsets_deg } => rotate(toward, offsets_deg[style].to_radians()),
+            StyleSpace::Wiggle {
+                amplitudes,
+                half_period,
+            } => {
+                let amplitude = amplitudes[style];
+                let sign = if (step / u64::from(*half_period)).is_multiple_of(2) {
+                    1.0
+                } else {
+                    -1.0
+                };
+                let along = (1.0 - amplitude * amplitude).max(0.0).sqrt();
+                toward * along + lateral * (sign * amplitude)
+            }
+        }
+    }
+
+    /// Reads a velocity in this space's terms: its angle from `toward` (degrees) for a
+    /// rotation, the size of its lateral component as a fraction of `full_speed` for a
+    /// wiggle. `None` for a zero velocity.
+    pub fn measure(
+        &self,
+        velocity: &Vector,
+        toward: &Vector,
+        lateral: &Vector,
+        full_speed: f64,
+    ) -> Option<f64> {
+        if velocity.norm() <= 0.0 || !velocity.is_finite() {
+            return None;
+        }
+        match self {
+            StyleSpace::Rotation { .. } => Some(signed_angle(toward, velocity).to_degrees()),
+            StyleSpace::Wiggle { .. } => Some((velocity.dot(lateral).abs() / full_speed).min(1.0)),
+        }
+    }
+}
+
+/// Rotates a planar vector counter-clockwise by `angle` radians.
+pub fn rotate(v: Vector, angle: f64) -> Vector {
+    let (s, c) = angle.sin_cos();
+    Vector::new2(c * v.get(0) - s * v.get(1), s * v.get(0) + c * v.get(1))
+}
+
+/// The counter-clockwise angle from `from` to `to` in (−π, π] (planar).
+pub fn signed_angle(from: &Vector, to: &Vector) -> f64 {
+    let cross = from.get(0) * to.get(1) - from.get(1) * to.get(0);
+    cross.atan2(from.dot(to))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotation_styles_turn_the_goal_direction_and_measure_back() {
+        let styles = StyleSpace::rotation_grid(13, 90.0);
+        styles.validate().unwrap();
+        assert_eq!(styles.own_style(), 6);
+        let toward = Vector::new2(1.0, 1.0).normalized().unwrap();
+        let lateral = Vector::new2(0.0, 1.0);
+        for style in 0..styles.len() {
+            let input = styles.input(style, toward, lateral, 0);
+            assert!((input.norm() - 1.0).abs() < 1e-12);
+            let read = styles.measure(&input, &toward, &lateral, 1.0).unwrap();
+            assert!((read - styles.value(style)).abs() < 1e-9);
+            assert_eq!(styles.nearest(read), style);
+        }
+        assert_eq!(styles.nearest(34.0), styles.nearest(30.0));
+    }
+
+    #[test]
+    fn wiggle_styles_alternate_with_the_amplitude_as_rms() {
+        let styles = StyleSpace::wiggle_grid(6, 0.5, 3);
+        styles.validate().unwrap();
+        assert_eq!(styles.own_style(), 0);
+        let toward = Vector::new2(1.0, 0.0);
+        let lateral = Vector::new2(0.0, 1.0);
+        let laterals: Vec<f64> = (0..12)
+            .map(|k| styles.input(5, toward, lateral, k).get(1))
+            .collect();
+        assert_eq!(&laterals[..4], &[0.5, 0.5, 0.5, -0.5]);
+        let rms = (laterals.iter().map(|l| l * l).sum::<f64>() / 12.0).sqrt();
+        assert!((rms - 0.5).abs() < 1e-12);
+        let read = styles
+            .measure(&Vector::new2(0.2, -0.06), &toward, &lateral, 0.25)
+            .unwrap();
+        assert_eq!(styles.nearest(read), 2);
+    }
+
+    #[test]
+    fn bad_style_spaces_are_refused() {
+        assert!(
+            StyleSpace::Rotation {
+                offsets_deg: vec![]
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            StyleSpace::Rotation {
+                offsets_deg: vec![0.0, 200.0]
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(StyleSpace::wiggle_grid(3, 1.5, 2).validate().is_err());
+        assert!(StyleSpace::wiggle_grid(3, 0.5, 0).validate().is_err());
+    }
+}

@@ -1,0 +1,40 @@
+//! Input sources behind one trait: a gamepad, the keyboard, a script of timed inputs,
+//! and simulated operators (the plain one, and the study's models).
+
+pub mod gamepad;
+pub mod keyboard;
+pub mod model;
+pub mod script;
+pub mod simulated;
+
+use convey_math::Vector;
+
+/// What a source says this tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Reading {
+    /// Raw device axes in [−1, 1], mapped by the configured [`crate::config::Mapping`].
+    Axes { axes: [f64; 3], deadman: bool },
+    /// A velocity already in the robot base frame (m/s): simulated operators.
+    Velocity { velocity: Vector, deadman: bool },
+    /// The source is finished (end of script, simulated goal reached, `q` pressed).
+    Done,
+}
+
+/// What the station knows when it asks a source.
+pub struct View {
+    /// Seconds since the source started.
+    pub elapsed: f64,
+    pub robot_position: Option<Vector>,
+}
+
+pub trait InputSource {
+    fn name(&self) -> &'static str;
+    fn read(&mut self, view: &View) -> Reading;
+    /// The planner's latest status, given before every `read` (simulated operators
+    /// watch what the robot does).
+    fn observe_planner(&mut self, _status: Option<&convey_protocol::status::PlannerStatus>) {}
+    /// Interactive sources own the terminal (raw mode) and want the panel.
+    fn interactive(&self) -> bool {
+        false
+    }
+}

@@ -1,0 +1,272 @@
+//! A simulated operator from the study's models (`--input model:KIND`, and
+//! `episodes --model KIND`): it holds one style per reach — a way of pushing relative
+//! to the straight line to its goal on the table plane — lets go of the stick while
+//! the planner's status shows the robot carrying it toward its goal, and between
+//! reaches learns from what the robot showed (the planner's revealing action while
+//! θ* was its goal) and from how much of the way it was carried.
+
+use super::{InputSource, Reading, View};
+use convey_math::Vector;
+use convey_operator_models::styles::rotate;
+use convey_operator_models::{
+    ModelKind, OperatorModel, ParticipantDraw, Perception, Population, RobotView, SimRng,
+    StyleSpace, build_model,
+};
+use convey_protocol::status::PlannerStatus;
+use rand::{Rng, SeedableRng};
+use rand_distr::StandardNormal;
+
+/// Stops pushing within this distance of the goal (m).
+const TOLERANCE: f64 = 0.02;
+
+pub struct ModelOperator {
+    model: Box<dyn OperatorModel>,
+    draw: ParticipantDraw,
+    styles: StyleSpace,
+    rng: SimRng,
+    /// Scene task names, for the model's per-task state.
+    tasks: Vec<String>,
+    /// The operator's left in the base frame (planar).
+    left: Vector,
+    max_speed: f64,
+    /// The running blend's largest robot share (from the planner's config).
+    max_robot_share: f64,
+    reach: Option<Reach>,
+}
+
+/// The reach in progress.
+struct Reach {
+    task: usize,
+    name: String,
+    goal: Vector,
+    style: usize,
+    inputs: u64,
+    perception: Perception,
+}
+
+impl ModelOperator {
+    /// One participant of `kind` with parameters drawn from `seed`, driving a planner
+    /// whose blend gives the robot at most `max_robot_share` of the command.
+    pub fn new(
+        kind: ModelKind,
+        tasks: Vec<String>,
+        max_speed: f64,
+        max_robot_share: f64,
+        seed: u64,
+    ) -> Self {
+        let population = Population {
+            members: vec![(kind, 1.0)],
+        };
+        let mut rng = SimRng::seed_from_u64(seed);
+        let draw = population
+            .draw(1, &mut rng)
+            .pop()
+            .unwrap_or_else(|| fallback_draw(kind));
+        let styles = StyleSpace::rotation_grid(13, 90.0);
+        ModelOperator {
+            model: build_model(&draw, tasks.len().max(1), &styles),
+            draw,
+            styles,
+            rng,
+            tasks,
+            left: Vector::new2(0.0, 1.0),
+            max_speed,
+            max_robot_share,
+            reach: None,
+        }
+    }
+
+    pub fn kind(&self) -> ModelKind {
+        self.draw.kind
+    }
+
+    /// Starts a reach for the task `name` at `goal`; the model picks its style.
+    pub fn begin(&mut self, name: &str, goal: Vector) {
+        let task = self.tasks.iter().position(|t| t == name).unwrap_or(0);
+        let style = self.model.choose(task, &mut self.rng);
+        tracing::info!(
+            "{} operator: reaching for {name} with style {:+.0}°",
+            self.draw.kind,
+            self.styles.value(style)
+        );
+        self.reach = Some(Reach {
+            task,
+            name: name.to_string(),
+            goal,
+            style,
+            inputs: 0,
+            perception: Perception::new(self.max_robot_share, self.draw.release_share),
+        });
+    }
+
+    /// Ends the reach and learns from it; returns the stick inputs it made.
+    pub fn end(&mut self) -> u64 {
+        let Some(reach) = self.reach.take() else {
+            return 0;
+        };
+        let feedback = reach.perception.feedback(&self.styles);
+        self.model.learn(reach.task, reach.style, &feedback);
+        reach.inputs
+    }
+
+    /// The stick this tick, from the style's position and the planner's status.
+    pub fn read_with(
+        &mut self,
+        position: Option<Vector>,
+        status: Option<&PlannerStatus>,
+    ) -> Reading {
+        let Some(reach) = self.reach.as_mut() else {
+            return Reading::Done;
+        };
+        let Some(position) = position else {
+            return Reading::Velocity {
+                velocity: Vector::zeros(3),
+                deadman: true,
+            };
+        };
+        let to_goal = reach.goal - position;
+        if to_goal.norm() <= TOLERANCE {
+            return Reading::Done;
+        }
+        let planar = Vector::new2(to_goal.get(0), to_goal.get(1));
+        let Some(toward) = planar.normalized() else {
+            // Straight above or below the goal: only the height is left.
+            return Reading::Velocity {
+                velocity: Vector::new3(0.0, 0.0, to_goal.get(2).signum() * 0.5 * self.max_speed),
+                deadman: true,
+            };
+        };
+        let stick = self.draw.speed * self.max_speed;
+        let shown = status.map(|s| Vector::new2(s.robot_action[0], s.robot_action[1]));
+        let robot = status.zip(shown.as_ref()).map(|(s, shown)| RobotView {
+            robot_share: 1.0 - s.human_share,
+            helping_me: s.theta_star == reach.name,
+            robot_action: shown,
+        });
+        let carried = reach
+            .perception
+            .observe(&self.styles, robot, &toward, &self.left, stick);
+        if carried {
+            return Reading::Velocity {
+                velocity: Vector::zeros(3),
+                deadman: true,
+            };
+        }
+        let noise: f64 = self.rng.sample(StandardNormal);
+        let planar = rotate(
+            self.styles
+                .input(reach.style, toward, self.left, reach.inputs),
+            noise * self.draw.motor_noise_deg.to_radians(),
+        ) * stick;
+        reach.inputs += 1;
+        // The height follows the goal in proportion, so the planar style stays the signal.
+        let climb = to_goal.get(2) / planar_distance(&to_goal).max(1e-6) * stick;
+        Reading::Velocity {
+            velocity: Vector::new3(planar.get(0), planar.get(1), climb).clamp_norm(self.max_speed),
+            deadman: true,
+        }
+    }
+}
+
+fn planar_distance(v: &Vector) -> f64 {
+    (v.get(0).powi(2) + v.get(1).powi(2)).sqrt()
+}
+
+/// A fallback participant (a population of one never draws none).
+fn fallback_draw(kind: ModelKind) -> ParticipantDraw {
+    ParticipantDraw {
+        kind,
+        speed: 0.85,
+        motor_noise_deg: 5.0,
+        release_share: 0.6,
+        learning_rate: 0.5,
+        initial_spread: 0.1,
+        trust: 0.6,
+        exploration: 0.1,
+        reading_noise_deg: 15.0,
+    }
+}
+
+/// `--input model:KIND` for one reach in `run`.
+pub struct ModelInput {
+    pub operator: ModelOperator,
+    pub status: Option<PlannerStatus>,
+}
+
+impl InputSource for ModelInput {
+    fn name(&self) -> &'static str {
+        self.operator.kind().name()
+    }
+
+    fn observe_planner(&mut self, status: Option<&PlannerStatus>) {
+        self.status = status.cloned();
+    }
+
+    fn read(&mut self, view: &View) -> Reading {
+        self.operator
+            .read_with(view.robot_position, self.status.as_ref())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn status(theta_star: &str, human_share: f64, robot_action: [f64; 3]) -> PlannerStatus {
+        PlannerStatus {
+            theta_star: theta_star.into(),
+            human_share,
+            robot_action,
+            ..PlannerStatus::default()
+        }
+    }
+
+    #[test]
+    fn pushes_its_style_lets_go_when_carried_and_learns_the_demonstration() {
+        let tasks = vec!["soup_can".to_string(), "notepad".to_string()];
+        let mut op = ModelOperator::new(ModelKind::Mimic, tasks, 0.25, 0.7, 4);
+        let goal = Vector::new3(0.75, 0.35, 0.4);
+        let start = Vector::new3(0.5, 0.0, 0.4);
+        // Teach it: the robot keeps showing +30° while carrying it to the soup can.
+        let shown = rotate(
+            Vector::new2(0.25, 0.35).normalized().unwrap(),
+            30f64.to_radians(),
+        ) * 0.25;
+        for _ in 0..8 {
+            op.begin("soup_can", goal);
+            for _ in 0..5 {
+                let s = status("soup_can", 0.9, [shown.get(0), shown.get(1), 0.0]);
+                assert!(matches!(
+                    op.read_with(Some(start), Some(&s)),
+                    Reading::Velocity { deadman: true, .. }
+                ));
+            }
+            op.end();
+        }
+        op.begin("soup_can", goal);
+        let Reading::Velocity { velocity, .. } = op.read_with(Some(start), None) else {
+            panic!("no input");
+        };
+        let toward = Vector::new2(0.25, 0.35).normalized().unwrap();
+        let angle = convey_operator_models::styles::signed_angle(
+            &toward,
+            &Vector::new2(velocity.get(0), velocity.get(1)),
+        )
+        .to_degrees();
+        assert!(
+            (angle - 30.0).abs() < 20.0,
+            "pushes at {angle:.1}° after the lessons"
+        );
+        // Carried: lets go but keeps the deadman.
+        let carried = status("soup_can", 0.3, [0.0; 3]);
+        assert_eq!(
+            op.read_with(Some(start), Some(&carried)),
+            Reading::Velocity {
+                velocity: Vector::zeros(3),
+                deadman: true
+            }
+        );
+        // At the goal: done.
+        assert_eq!(op.read_with(Some(goal), None), Reading::Done);
+    }
+}

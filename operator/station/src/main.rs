@@ -1,0 +1,294 @@
+//! `convey-operator`: the operator station. Reads a gamepad, the keyboard, a script
+//! or a simulated operator, maps it to an end-effector velocity with a deadman, and
+//! publishes it at a fixed rate; shows the robot's belief and, in the Written
+//! condition, the plain-language hint.
+
+mod config;
+mod episodes;
+mod input;
+mod mapping;
+mod panel;
+mod station;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use config::OperatorConfig;
+use convey_math::Vector;
+use convey_node::{self as node, NodeArgs};
+use convey_protocol::keys::Node;
+use input::{InputSource, Reading, View};
+use station::{Station, StationArgs};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+#[command(name = "convey-operator", version, about = "convey operator station")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Drive the robot from an input source.
+    Run {
+        #[command(flatten)]
+        node: StationArgs,
+        /// `gamepad`, `keyboard`, `script:PATH`, `simulated`, or `model:KIND` — a study
+        /// operator model: direct, explorer-epsilon-greedy, explorer-ucb,
+        /// explorer-thompson, mimic, reader, canceller.
+        #[arg(long, default_value = "gamepad", value_name = "SOURCE")]
+        input: InputChoice,
+        /// The simulated operator's goal (a task name of the running scene).
+        #[arg(long)]
+        goal: Option<String>,
+    },
+    /// Run one reach per task with the simulated operator, resetting between reaches,
+    /// and print a summary (the one-command demo runs this).
+    Episodes {
+        #[command(flatten)]
+        node: StationArgs,
+        /// Give up on a reach after this many seconds.
+        #[arg(long, default_value_t = 30.0)]
+        timeout: f64,
+        /// Write the summary as JSON here as well.
+        #[arg(long)]
+        summary: Option<PathBuf>,
+        /// Drive with a study operator model (e.g. `mimic`) that learns from reach to
+        /// reach, instead of the plain simulated operator.
+        #[arg(long)]
+        model: Option<String>,
+        /// Reaches per task (the model learns across them).
+        #[arg(long, default_value_t = 1)]
+        rounds: usize,
+    },
+}
+
+/// `--input`: where the station's commands come from.
+#[derive(Clone, Debug, PartialEq)]
+enum InputChoice {
+    Gamepad,
+    Keyboard,
+    Simulated,
+    Script(PathBuf),
+    Model(convey_operator_models::ModelKind),
+}
+
+impl std::str::FromStr for InputChoice {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "gamepad" => Ok(InputChoice::Gamepad),
+            "keyboard" => Ok(InputChoice::Keyboard),
+            "simulated" => Ok(InputChoice::Simulated),
+            _ => {
+                if let Some(path) = s.strip_prefix("script:") {
+                    if path.is_empty() {
+                        return Err("script: needs a file, e.g. script:drive.txt".into());
+                    }
+                    Ok(InputChoice::Script(PathBuf::from(path)))
+                } else if let Some(kind) = s.strip_prefix("model:") {
+                    kind.parse()
+                        .map(InputChoice::Model)
+                        .map_err(|e| format!("{e}"))
+                } else {
+                    Err(format!(
+                        "expected gamepad, keyboard, script:PATH, simulated or model:KIND, got {s:?}"
+                    ))
+                }
+            }
+        }
+    }
+}
+
+fn main() -> std::process::ExitCode {
+    if let Err(e) = node::prefer_lean_runtime(1) {
+        return node::exit_with("convey-operator", Err(e.into()));
+    }
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run { node, input, goal } => run(node, input, goal),
+        Command::Episodes {
+            node,
+            timeout,
+            summary,
+            model,
+            rounds,
+        } => episodes::run(node, timeout, summary, model.as_deref(), rounds),
+    };
+    if result.is_err() {
+        let _ = crossterm::terminal::disable_raw_mode();
+    }
+    node::exit_with("convey-operator", result)
+}
+
+pub fn load(node: &NodeArgs) -> Result<Option<OperatorConfig>> {
+    if node.show_default_config {
+        node::show_default_config::<OperatorConfig>()?;
+        return Ok(None);
+    }
+    let config: OperatorConfig = node::load_config(node.config.as_deref())?;
+    config.validate().context("invalid operator config")?;
+    Ok(Some(config))
+}
+
+/// SIGINT/SIGTERM set the returned flag.
+pub fn stop_flag() -> Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let set = flag.clone();
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            runtime.block_on(node::shutdown_signal());
+            set.store(true, Ordering::Relaxed);
+        })?;
+    Ok(flag)
+}
+
+/// What the simulated operators need of the planner's live configuration.
+pub struct PlannerSetup {
+    /// Each task's name and final point.
+    pub goals: Vec<(String, Vector)>,
+    /// The robot's largest share of the blended command.
+    pub max_robot_share: f64,
+}
+
+/// Reads the planner's live configuration.
+pub fn planner_setup(station: &Station) -> Result<PlannerSetup> {
+    let text = station.ask(
+        Node::Planner,
+        &station.keys.planner_config(),
+        None,
+        Duration::from_secs(5),
+    )?;
+    let value: serde_json::Value = serde_json::from_str(&text).context("planner config reply")?;
+    let tasks: Vec<convey_math::Task> =
+        serde_json::from_value(value.get("tasks").cloned().unwrap_or_default())
+            .context("planner config tasks")?;
+    let blend: convey_math::Blend =
+        serde_json::from_value(value.get("blend").cloned().unwrap_or_default())
+            .context("planner config blend")?;
+    Ok(PlannerSetup {
+        goals: tasks
+            .into_iter()
+            .map(|t| (t.name.clone(), t.final_point()))
+            .collect(),
+        max_robot_share: blend.max_robot_share(),
+    })
+}
+
+/// The goal of the task `name` among the planner's tasks.
+fn goal_named(goals: &[(String, Vector)], name: &str) -> Result<Vector> {
+    goals
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, g)| *g)
+        .with_context(|| format!("no task {name:?} in the planner's scene"))
+}
+
+fn run(
+    args: StationArgs,
+    input: InputChoice,
+    goal: Option<String>,
+) -> Result<std::process::ExitCode> {
+    node::init_logging();
+    let node = &args.node;
+    let Some(config) = load(node)? else {
+        return Ok(std::process::ExitCode::SUCCESS);
+    };
+    let mut station = Station::connect(&args)?;
+    let mut source: Box<dyn InputSource> = match input {
+        InputChoice::Gamepad => Box::new(input::gamepad::Gamepad::open(
+            input::gamepad::parse_button(&config.gamepad.deadman_button)?,
+        )?),
+        InputChoice::Keyboard => Box::new(input::keyboard::Keyboard::open()?),
+        InputChoice::Simulated => {
+            let name = goal.context("--input simulated needs --goal TASK")?;
+            let goals = planner_setup(&station)?.goals;
+            Box::new(input::simulated::Simulated::new(
+                goal_named(&goals, &name)?,
+                config.simulated.clone(),
+            ))
+        }
+        InputChoice::Script(path) => Box::new(input::script::Script::load(&path)?),
+        InputChoice::Model(kind) => {
+            let name = goal.context("--input model:KIND needs --goal TASK")?;
+            let setup = planner_setup(&station)?;
+            let position = goal_named(&setup.goals, &name)?;
+            let names = setup.goals.iter().map(|(n, _)| n.clone()).collect();
+            let mut operator = input::model::ModelOperator::new(
+                kind,
+                names,
+                config.mapping.max_speed,
+                setup.max_robot_share,
+                config.simulated.seed,
+            );
+            operator.begin(&name, position);
+            Box::new(input::model::ModelInput {
+                operator,
+                status: None,
+            })
+        }
+    };
+    let stop = stop_flag()?;
+    let interactive = source.interactive();
+    let mut pacer = node::Pacer::new(Duration::from_secs_f64(1.0 / config.rate_hz));
+    let started = Instant::now();
+    let mut last_panel = Instant::now() - Duration::from_secs(1);
+    tracing::info!(
+        "operator for robot {} up: input {}, {} Hz",
+        node.robot_id,
+        source.name(),
+        config.rate_hz
+    );
+    while !stop.load(Ordering::Relaxed) {
+        let status = station.status();
+        let view = View {
+            elapsed: started.elapsed().as_secs_f64(),
+            robot_position: station.robot_position(),
+        };
+        source.observe_planner(status.as_ref());
+        let (velocity, deadman) = match source.read(&view) {
+            Reading::Axes { axes, deadman } => (mapping::map_axes(&config.mapping, axes), deadman),
+            Reading::Velocity { velocity, deadman } => {
+                (velocity.clamp_norm(config.mapping.max_speed), deadman)
+            }
+            Reading::Done => break,
+        };
+        // No deadman, no motion.
+        station.publish(if deadman { velocity } else { Vector::zeros(3) }, deadman);
+        let panel_period = if interactive {
+            Duration::from_millis(100)
+        } else {
+            Duration::from_secs(1)
+        };
+        if last_panel.elapsed() >= panel_period {
+            let mut lines = panel::render(status.as_ref(), source.name(), deadman);
+            let bad = station.bad_statuses();
+            if bad > 0 {
+                lines.push(format!(
+                    "{bad} planner statuses did not decode (see the log)"
+                ));
+            }
+            if interactive {
+                panel::draw(&lines);
+            } else {
+                tracing::info!("{}", lines.join(" | "));
+            }
+            last_panel = Instant::now();
+        }
+        pacer.wait();
+    }
+    // Leave the robot at rest.
+    station.publish(Vector::zeros(3), false);
+    drop(source);
+    station.close();
+    tracing::info!("operator stopped: deadman released, recording closed");
+    Ok(std::process::ExitCode::SUCCESS)
+}

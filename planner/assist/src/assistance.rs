@@ -1,0 +1,552 @@
+//! Algorithm 1, one tick at a time: observe `(s, a_H)`, update the belief under the
+//! convention, pick θ*, solve eq. (opt) for `a_R`, blend `f = β·a_H + (1 − β)·a_R`.
+//!
+//! Conditions: `ours` (revealing, ε from the schedule), `no-assist` (assistance toward
+//! θ* with ε = 0), `written` (no-assist; the operator also gets a written hint) and
+//! `teleop` (direct control, β = 1).
+//!
+//! A live convention swap re-scores the stored window of recent inputs under the new
+//! convention, starting from the prior, so the belief reflects what the operator has
+//! been doing as the new convention reads it instead of jumping back to uniform.
+
+use crate::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weighting};
+use convey_math::convention::{log_likelihoods_into, log_normalizers_into};
+use convey_math::error::positive;
+use convey_math::task::validate_tasks;
+use convey_math::{
+    ActionSet, Belief, Blend, Convention, ConventionSpec, EpsilonSchedule, InputHistory, MathError,
+    Ring, Situation, Task, Vector,
+};
+use serde::{Deserialize, Serialize};
+
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, strum::IntoStaticStr,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum Condition {
+    #[default]
+    Ours,
+    NoAssist,
+    Written,
+    Teleop,
+}
+
+impl Condition {
+    /// The name in configs and status (serde's).
+    pub fn name(&self) -> &'static str {
+        self.into()
+    }
+}
+
+/// Which velocities the robot may command and the convention normalises over.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ActionSpace {
+    /// Every velocity with `‖a‖ ≤ v_max`.
+    #[default]
+    Ball,
+    /// `count` evenly spaced directions at full speed, in the plane (2-D tasks only):
+    /// a joystick with discrete directions. Eq. (opt) is then solved by enumeration.
+    Directions { count: usize },
+}
+
+/// Most directions a listed action space may have.
+pub const MAX_DIRECTIONS: usize = 720;
+
+impl ActionSpace {
+    pub fn build(&self, dim: usize, v_max: f64) -> Result<ActionSet, MathError> {
+        match *self {
+            ActionSpace::Ball => Ok(ActionSet::Ball { v_max }),
+            ActionSpace::Directions { count } => {
+                if dim != 2 {
+                    return Err(MathError::invalid(
+                        "actions",
+                        format!("directions need 2-D tasks, these are {dim}-D"),
+                    ));
+                }
+                if !(3..=MAX_DIRECTIONS).contains(&count) {
+                    return Err(MathError::invalid(
+                        "actions.count",
+                        format!("must be between 3 and {MAX_DIRECTIONS}"),
+                    ));
+                }
+                Ok(ActionSet::Discrete(
+                    (0..count)
+                        .map(|k| {
+                            let angle = std::f64::consts::TAU * k as f64 / count as f64;
+                            Vector::new2(angle.cos() * v_max, angle.sin() * v_max)
+                        })
+                        .collect(),
+                ))
+            }
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AssistanceConfig {
+    pub condition: Condition,
+    pub convention: ConventionSpec,
+    pub epsilon: EpsilonSchedule,
+    pub blend: Blend,
+    #[serde(default)]
+    pub weighting: Weighting,
+    /// Speed limit of the commanded end-effector velocity (m/s).
+    pub v_max: f64,
+    /// The robot's action set: the speed ball, or a listed set of directions.
+    #[serde(default)]
+    pub actions: ActionSpace,
+    /// Lower bound on any task's probability (keeps tasks recoverable).
+    #[serde(default = "default_belief_floor")]
+    pub belief_floor: f64,
+    /// Inputs kept for re-scoring on a convention swap.
+    #[serde(default = "default_rescore_window")]
+    pub rescore_window: usize,
+}
+
+fn default_belief_floor() -> f64 {
+    1e-4
+}
+
+fn default_rescore_window() -> usize {
+    200
+}
+
+impl Default for AssistanceConfig {
+    fn default() -> Self {
+        Self::paper_defaults()
+    }
+}
+
+impl AssistanceConfig {
+    /// The paper's part-1 set-up at the service's scale: Boltzmann, ε = 0.04 m/s
+    /// decaying over the last 0.15 m, confidence-arbitrated blending.
+    pub fn paper_defaults() -> Self {
+        AssistanceConfig {
+            condition: Condition::Ours,
+            convention: ConventionSpec::Boltzmann { beta: 100.0 },
+            epsilon: EpsilonSchedule {
+                start: 0.04,
+                decay_distance: 0.15,
+            },
+            blend: Blend::Arbitrated {
+                low_confidence: 0.4,
+                high_confidence: 0.9,
+                min_human_share: 0.3,
+            },
+            weighting: Weighting::Uniform,
+            v_max: 0.25,
+            actions: ActionSpace::Ball,
+            belief_floor: default_belief_floor(),
+            rescore_window: default_rescore_window(),
+        }
+    }
+
+    pub fn validate(&self, tasks: &[Task]) -> Result<(), MathError> {
+        positive("v_max", self.v_max)?;
+        self.actions
+            .build(tasks.first().map(Task::dim).unwrap_or(0), self.v_max)?;
+        self.epsilon.validate()?;
+        self.blend.validate()?;
+        self.convention.build(tasks)?;
+        if !(0.0..0.5).contains(&self.belief_floor) {
+            return Err(MathError::invalid("belief_floor", "must be in [0, 0.5)"));
+        }
+        if self.rescore_window > 10_000 {
+            return Err(MathError::invalid("rescore_window", "at most 10000 inputs"));
+        }
+        Ok(())
+    }
+}
+
+/// What one tick decided.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TickOutput {
+    pub theta_star: usize,
+    /// b(θ*) after the update.
+    pub confidence: f64,
+    /// ε in force (m/s).
+    pub epsilon: f64,
+    pub human_action: Vector,
+    pub robot_action: Vector,
+    pub blended: Vector,
+    /// Human share of the blended command.
+    pub human_share: f64,
+    /// The paper's objective at `robot_action`.
+    pub objective: f64,
+    pub belief_updated: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Observation {
+    state: Vector,
+    human: Vector,
+    dt: f64,
+}
+
+pub struct SharedAutonomy {
+    tasks: Vec<Task>,
+    config: AssistanceConfig,
+    convention: Box<dyn Convention>,
+    actions: ActionSet,
+    belief: Belief,
+    history: InputHistory,
+    recent: Ring<Observation>,
+    optimizer: RevealingOptimizer,
+    last_robot_action: Option<Vector>,
+    log_normalizers: Vec<f64>,
+    log_likelihoods: Vec<f64>,
+    refused_updates: u64,
+}
+
+impl SharedAutonomy {
+    pub fn new(
+        tasks: Vec<Task>,
+        config: AssistanceConfig,
+        settings: OptimizerSettings,
+    ) -> Result<Self, MathError> {
+        let dim = tasks.first().map(Task::dim).unwrap_or(0);
+        validate_tasks(&tasks, dim)?;
+        config.validate(&tasks)?;
+        let convention = config.convention.build(&tasks)?;
+        let actions = config.actions.build(dim, config.v_max)?;
+        let n = tasks.len();
+        Ok(SharedAutonomy {
+            actions,
+            belief: Belief::uniform(n).with_floor(config.belief_floor),
+            history: InputHistory::with_capacity(convention_history(&config.convention)),
+            recent: Ring::with_capacity(config.rescore_window),
+            optimizer: RevealingOptimizer::new(settings),
+            last_robot_action: None,
+            log_normalizers: vec![0.0; n],
+            log_likelihoods: vec![0.0; n],
+            refused_updates: 0,
+            convention,
+            tasks,
+            config,
+        })
+    }
+
+    pub fn tasks(&self) -> &[Task] {
+        &self.tasks
+    }
+
+    pub fn config(&self) -> &AssistanceConfig {
+        &self.config
+    }
+
+    pub fn belief(&self) -> &Belief {
+        &self.belief
+    }
+
+    /// Convex sub-problems solved so far, and how many needed a fresh clarabel solver.
+    pub fn solver_counters(&self) -> (u64, u64) {
+        self.optimizer.solver_counters()
+    }
+
+    pub fn refused_updates(&self) -> u64 {
+        self.refused_updates
+    }
+
+    pub fn dim(&self) -> usize {
+        self.tasks[0].dim()
+    }
+
+    /// Starts a new interaction: uniform belief, empty history.
+    pub fn reset(&mut self) {
+        self.belief = Belief::uniform(self.tasks.len()).with_floor(self.config.belief_floor);
+        self.history.clear();
+        self.recent.clear();
+        self.last_robot_action = None;
+    }
+
+    /// Applies a new configuration. The convention is re-scored over the stored input
+    /// window; everything else takes effect on the next tick.
+    pub fn set_config(&mut self, config: AssistanceConfig) -> Result<(), MathError> {
+        config.validate(&self.tasks)?;
+        let convention_changed = config.convention != self.config.convention;
+        self.convention = config.convention.build(&self.tasks)?;
+        self.actions = config.actions.build(self.dim(), config.v_max)?;
+        if config.rescore_window != self.recent.capacity() {
+            // Keep the newest inputs that fit the new window.
+            let mut recent = Ring::with_capacity(config.rescore_window);
+            for o in self.recent.oldest_first() {
+                recent.push(*o);
+            }
+            self.recent = recent;
+        }
+        self.config = config;
+        if convention_changed {
+            self.rescore();
+        }
+        Ok(())
+    }
+
+    /// Replaces the task set (and the configuration, whose convention may depend on the
+    /// task order). The belief starts again from uniform.
+    pub fn set_tasks(
+        &mut self,
+        tasks: Vec<Task>,
+        config: AssistanceConfig,
+    ) -> Result<(), MathError> {
+        let dim = tasks.first().map(Task::dim).unwrap_or(0);
+        validate_tasks(&tasks, dim)?;
+        if dim != self.dim() {
+            return Err(MathError::invalid(
+                "tasks",
+                format!("expected {}-D tasks, got {dim}-D", self.dim()),
+            ));
+        }
+        config.validate(&tasks)?;
+        self.convention = config.convention.build(&tasks)?;
+        self.actions = config.actions.build(dim, config.v_max)?;
+        self.log_normalizers = vec![0.0; tasks.len()];
+        self.log_likelihoods = vec![0.0; tasks.len()];
+        self.tasks = tasks;
+        self.config = config;
+        self.reset();
+        Ok(())
+    }
+
+    /// One tick of Algorithm 1. Bad input (wrong dimension, non-finite numbers,
+    /// non-positive dt) is refused and changes nothing.
+    pub fn tick(&mut self, state: Vector, human: Vector, dt: f64) -> Result<TickOutput, MathError> {
+        let dim = self.dim();
+        state.expect_dim("state", dim)?;
+        state.expect_finite("state")?;
+        human.expect_dim("human_action", dim)?;
+        human.expect_finite("human_action")?;
+        positive("dt", dt)?;
+        let v_max = self.config.v_max;
+        let human = human.clamp_norm(v_max);
+        // Taken out for the tick so `observe` can borrow `self` mutably; moving it
+        // back and forth does not allocate.
+        let actions = std::mem::replace(&mut self.actions, ActionSet::Ball { v_max });
+
+        // An idle joystick says nothing about the task.
+        let observed = human.norm() > 0.0;
+        let mut belief_updated = false;
+        let memoryless = !self.convention.uses_history();
+        if observed {
+            belief_updated = self.observe(state, human, dt, &actions);
+            self.remember(Observation { state, human, dt });
+            self.history.push(human);
+        }
+        // Memoryless conventions' normalisers depend only on the state: reuse them.
+        let reuse_normalizers = observed && memoryless;
+
+        let target = self.belief.most_likely();
+        let confidence = self.belief.probability(target);
+        let distance = self.tasks[target].cost_to_go(&state);
+        let epsilon = match self.config.condition {
+            Condition::Ours => self.config.epsilon.rate(distance),
+            Condition::NoAssist | Condition::Written | Condition::Teleop => 0.0,
+        };
+        let situation = Situation {
+            state,
+            dt,
+            tasks: &self.tasks,
+            history: &self.history,
+        };
+        let revealed = self.optimizer.solve(&RevealRequest {
+            convention: self.convention.as_ref(),
+            situation,
+            actions: &actions,
+            target,
+            epsilon: epsilon * dt,
+            weighting: self.config.weighting,
+            belief: Some(&self.belief),
+            warm_start: self.last_robot_action,
+            log_normalizers: reuse_normalizers.then_some(&self.log_normalizers[..]),
+        });
+        self.actions = actions;
+        self.last_robot_action = Some(revealed.action);
+        let (blended, human_share) = match self.config.condition {
+            Condition::Teleop => (human, 1.0),
+            _ => self
+                .config
+                .blend
+                .apply(&human, &revealed.action, confidence),
+        };
+        Ok(TickOutput {
+            theta_star: target,
+            confidence,
+            epsilon,
+            human_action: human,
+            robot_action: revealed.action,
+            blended: blended.clamp_norm(v_max),
+            human_share,
+            objective: revealed.objective,
+            belief_updated,
+        })
+    }
+
+    fn observe(&mut self, state: Vector, human: Vector, dt: f64, actions: &ActionSet) -> bool {
+        let situation = Situation {
+            state,
+            dt,
+            tasks: &self.tasks,
+            history: &self.history,
+        };
+        log_normalizers_into(
+            self.convention.as_ref(),
+            &situation,
+            actions,
+            &mut self.log_normalizers,
+        );
+        log_likelihoods_into(
+            self.convention.as_ref(),
+            &situation,
+            &human,
+            &self.log_normalizers,
+            &mut self.log_likelihoods,
+        );
+        match self.belief.update(&self.log_likelihoods) {
+            Ok(()) => true,
+            Err(_) => {
+                self.refused_updates += 1;
+                false
+            }
+        }
+    }
+
+    fn remember(&mut self, observation: Observation) {
+        if self.config.rescore_window == 0 {
+            return;
+        }
+        self.recent.push(observation);
+    }
+
+    /// Re-runs the belief over the stored window (oldest first) under the current
+    /// convention, from the uniform prior.
+    fn rescore(&mut self) {
+        let window: Vec<Observation> = self.recent.oldest_first().copied().collect();
+        self.belief = Belief::uniform(self.tasks.len()).with_floor(self.config.belief_floor);
+        self.history = InputHistory::with_capacity(convention_history(&self.config.convention));
+        let actions = std::mem::replace(
+            &mut self.actions,
+            ActionSet::Ball {
+                v_max: self.config.v_max,
+            },
+        );
+        for o in &window {
+            self.observe(o.state, o.human, o.dt, &actions);
+            self.history.push(o.human);
+        }
+        self.actions = actions;
+        self.recent.clear();
+        for o in window {
+            self.remember(o);
+        }
+    }
+}
+
+fn convention_history(spec: &ConventionSpec) -> usize {
+    spec.window().max(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene() -> Vec<Task> {
+        vec![
+            Task::reach("soup", Vector::new2(0.7, 0.3)),
+            Task::reach("notepad", Vector::new2(0.7, -0.3)),
+        ]
+    }
+
+    #[test]
+    fn infers_the_goal_the_human_points_at() {
+        let mut sa = SharedAutonomy::new(
+            scene(),
+            AssistanceConfig::paper_defaults(),
+            OptimizerSettings::REAL_TIME,
+        )
+        .unwrap();
+        let mut s = Vector::new2(-0.8, 0.0);
+        let dt = 0.01;
+        for _ in 0..200 {
+            let toward = (Vector::new2(0.7, -0.3) - s).normalized().unwrap() * 0.2;
+            let out = sa.tick(s, toward, dt).unwrap();
+            s += out.blended * dt;
+        }
+        assert_eq!(sa.belief().most_likely(), 1);
+        assert!(sa.belief().probability(1) > 0.9);
+    }
+
+    #[test]
+    fn bad_input_changes_nothing() {
+        let mut sa = SharedAutonomy::new(
+            scene(),
+            AssistanceConfig::paper_defaults(),
+            OptimizerSettings::REAL_TIME,
+        )
+        .unwrap();
+        let before = sa.belief().clone();
+        assert!(
+            sa.tick(Vector::new2(f64::NAN, 0.0), Vector::new2(0.1, 0.0), 0.01)
+                .is_err()
+        );
+        assert!(
+            sa.tick(Vector::new2(0.0, 0.0), Vector::new3(0.1, 0.0, 0.0), 0.01)
+                .is_err()
+        );
+        assert!(
+            sa.tick(Vector::new2(0.0, 0.0), Vector::new2(0.1, 0.0), 0.0)
+                .is_err()
+        );
+        assert_eq!(sa.belief(), &before);
+    }
+
+    #[test]
+    fn no_assist_is_pure_assistance_and_teleop_is_direct() {
+        let mut config = AssistanceConfig::paper_defaults();
+        config.condition = Condition::NoAssist;
+        let mut sa =
+            SharedAutonomy::new(scene(), config.clone(), OptimizerSettings::REAL_TIME).unwrap();
+        let s = Vector::new2(-0.8, 0.0);
+        let out = sa.tick(s, Vector::new2(0.1, 0.05), 0.01).unwrap();
+        let goal = sa.tasks()[out.theta_star].final_point();
+        let toward = (goal - s).normalized().unwrap() * config.v_max;
+        assert!((out.robot_action - toward).norm() < 1e-9);
+        config.condition = Condition::Teleop;
+        sa.set_config(config).unwrap();
+        let out = sa.tick(s, Vector::new2(0.1, 0.05), 0.01).unwrap();
+        assert_eq!(out.blended, Vector::new2(0.1, 0.05));
+        assert_eq!(out.human_share, 1.0);
+    }
+
+    #[test]
+    fn convention_swap_rescores_instead_of_resetting() {
+        let mut sa = SharedAutonomy::new(
+            scene(),
+            AssistanceConfig::paper_defaults(),
+            OptimizerSettings::REAL_TIME,
+        )
+        .unwrap();
+        let s = Vector::new2(-0.8, 0.0);
+        for _ in 0..30 {
+            sa.tick(s, Vector::new2(0.2, 0.1), 0.01).unwrap();
+        }
+        assert_eq!(sa.belief().most_likely(), 0);
+        let mut config = sa.config().clone();
+        config.convention = ConventionSpec::Cosine { beta: 8.0 };
+        sa.set_config(config.clone()).unwrap();
+        // Under cosine the same inputs still point at the soup can: no jump to uniform.
+        assert!(
+            sa.belief().probability(0) > 0.9,
+            "{}",
+            sa.belief().probability(0)
+        );
+        // Under a directional convention where "up" means notepad they read the other way.
+        config.convention = ConventionSpec::Directional {
+            beta: 4.0,
+            directions: vec![Vector::new2(0.0, -1.0), Vector::new2(0.0, 1.0)],
+        };
+        sa.set_config(config).unwrap();
+        assert_eq!(sa.belief().most_likely(), 1);
+    }
+}

@@ -1,0 +1,157 @@
+//! The live configuration behind the `planner/config` (read) and
+//! `planner/config/change` queryables.
+//!
+//! A request is a JSON object with any of `convention`, `epsilon` (a number: the start
+//! rate in m/s, or a schedule object), `human_share` (a constant human share of the blend; `beta` is read too), `blend`,
+//! `condition`, `weighting` and `tasks`. It is applied atomically: validated as a
+//! whole against the running configuration, and on any error nothing changes.
+
+use crate::assistance::{AssistanceConfig, Condition, SharedAutonomy};
+use crate::reveal::Weighting;
+use convey_math::{Blend, ConventionSpec, EpsilonSchedule, Task};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigRequest {
+    pub convention: Option<ConventionSpec>,
+    pub epsilon: Option<EpsilonRequest>,
+    #[serde(alias = "beta")]
+    pub human_share: Option<f64>,
+    pub blend: Option<Blend>,
+    pub condition: Option<Condition>,
+    pub weighting: Option<Weighting>,
+    pub tasks: Option<Vec<Task>>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum EpsilonRequest {
+    Rate(f64),
+    Schedule(EpsilonSchedule),
+}
+
+/// What a get returns: the full running configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LiveConfig {
+    #[serde(flatten)]
+    pub assistance: AssistanceConfig,
+    pub tasks: Vec<Task>,
+}
+
+impl ConfigRequest {
+    pub fn is_empty(&self) -> bool {
+        self.convention.is_none()
+            && self.epsilon.is_none()
+            && self.human_share.is_none()
+            && self.blend.is_none()
+            && self.condition.is_none()
+            && self.weighting.is_none()
+            && self.tasks.is_none()
+    }
+
+    /// Applies the request to the planner, or changes nothing and says why.
+    pub fn apply(self, planner: &mut SharedAutonomy) -> Result<(), String> {
+        if self.human_share.is_some() && self.blend.is_some() {
+            return Err("give either `human_share` or `blend`, not both".into());
+        }
+        let mut config = planner.config().clone();
+        if let Some(convention) = self.convention {
+            config.convention = convention;
+        }
+        match self.epsilon {
+            Some(EpsilonRequest::Rate(rate)) => config.epsilon.start = rate,
+            Some(EpsilonRequest::Schedule(schedule)) => config.epsilon = schedule,
+            None => {}
+        }
+        if let Some(human_share) = self.human_share {
+            config.blend = Blend::Constant { human_share };
+        }
+        if let Some(blend) = self.blend {
+            config.blend = blend;
+        }
+        if let Some(condition) = self.condition {
+            config.condition = condition;
+        }
+        if let Some(weighting) = self.weighting {
+            config.weighting = weighting;
+        }
+        let result = match self.tasks {
+            Some(tasks) => planner.set_tasks(tasks, config),
+            None => planner.set_config(config),
+        };
+        result.map_err(|e| e.to_string())
+    }
+}
+
+pub fn live_config(planner: &SharedAutonomy) -> LiveConfig {
+    LiveConfig {
+        assistance: planner.config().clone(),
+        tasks: planner.tasks().to_vec(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reveal::OptimizerSettings;
+    use convey_math::Vector;
+
+    fn planner() -> SharedAutonomy {
+        let tasks = vec![
+            Task::reach("soup_can", Vector::new3(0.75, 0.2, 0.1)),
+            Task::reach("notepad", Vector::new3(0.75, -0.2, 0.1)),
+        ];
+        SharedAutonomy::new(
+            tasks,
+            AssistanceConfig::paper_defaults(),
+            OptimizerSettings::REAL_TIME,
+        )
+        .unwrap()
+    }
+
+    fn request(json: &str) -> Result<ConfigRequest, crate::json_input::InputError> {
+        crate::json_input::parse(json)
+    }
+
+    #[test]
+    fn applies_valid_requests_and_refuses_invalid_ones_whole() {
+        let mut p = planner();
+        request(r#"{"convention": {"kind": "cosine", "beta": 8}, "epsilon": 0.02}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap();
+        assert_eq!(p.config().convention, ConventionSpec::Cosine { beta: 8.0 });
+        assert_eq!(p.config().epsilon.start, 0.02);
+        let before = live_config(&p);
+        // One bad field spoils the whole request.
+        let err = request(r#"{"convention": {"kind": "boltzmann", "beta": 5}, "epsilon": -1}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap_err();
+        assert!(err.contains("epsilon"), "{err}");
+        let err = request(
+            r#"{"convention": {"kind": "directional", "beta": 1, "directions": [[0,0,1]]}}"#,
+        )
+        .unwrap()
+        .apply(&mut p)
+        .unwrap_err();
+        assert!(err.contains("directions"), "{err}");
+        assert_eq!(live_config(&p), before);
+        assert!(request(r#"{"colour": 1}"#).is_err());
+        assert!(request(r#"{"beta": NaN}"#).is_err());
+        request(r#"{"beta": 0.5}"#).unwrap().apply(&mut p).unwrap();
+        assert_eq!(p.config().blend, Blend::Constant { human_share: 0.5 });
+        request(r#"{"tasks": [{"name": "a", "goal": [0.5, 0, 0.1]}, {"name": "b", "goal": [0.5, 0.3, 0.1]}, {"name": "c", "goal": [0.6, 0.3, 0.1]}]}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap();
+        assert_eq!(p.tasks().len(), 3);
+        assert!(
+            request(r#"{"tasks": [{"name": "a", "goal": [0.5, 0]}]}"#)
+                .unwrap()
+                .apply(&mut p)
+                .is_err()
+        );
+    }
+}

@@ -1,0 +1,134 @@
+//! Scenes: task sets in the robot base frame, read from TOML (`deploy/scenes/`). A
+//! scene has a start (home) position, the operator's frame (which base-frame
+//! directions the operator calls forward, left and up — used for written hints) and
+//! one or more layouts of tasks.
+
+use anyhow::{Context, Result, bail};
+use convey_math::task::validate_tasks;
+use convey_math::{Task, Vector};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub name: String,
+    /// Home position of the end effector (m, base frame).
+    pub start: [f64; 3],
+    #[serde(default)]
+    pub operator_frame: OperatorFrame,
+    pub layouts: Vec<Layout>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorFrame {
+    pub forward: [f64; 3],
+    pub left: [f64; 3],
+    pub up: [f64; 3],
+}
+
+impl Default for OperatorFrame {
+    fn default() -> Self {
+        OperatorFrame {
+            forward: [1.0, 0.0, 0.0],
+            left: [0.0, 1.0, 0.0],
+            up: [0.0, 0.0, 1.0],
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Layout {
+    pub name: String,
+    pub tasks: Vec<Task>,
+}
+
+impl Scene {
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading scene {}", path.display()))?;
+        Scene::parse(&text).with_context(|| format!("invalid scene {}", path.display()))
+    }
+
+    pub fn parse(text: &str) -> Result<Scene> {
+        let scene: Scene = toml::from_str(text)?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        if !self.start.iter().all(|c| c.is_finite()) {
+            bail!("start: coordinates must be finite");
+        }
+        if self.layouts.is_empty() {
+            bail!("layouts: at least one layout is required");
+        }
+        for (i, layout) in self.layouts.iter().enumerate() {
+            validate_tasks(&layout.tasks, 3)
+                .map_err(|e| anyhow::anyhow!("layouts[{i}] ({}): {e}", layout.name))?;
+            if self.layouts[..i].iter().any(|l| l.name == layout.name) {
+                bail!("layouts[{i}]: duplicate layout name {:?}", layout.name);
+            }
+        }
+        for (name, v) in [
+            ("forward", self.operator_frame.forward),
+            ("left", self.operator_frame.left),
+            ("up", self.operator_frame.up),
+        ] {
+            let v = Vector::from(v);
+            if !v.is_finite() || v.normalized().is_none() {
+                bail!("operator_frame.{name}: must be a non-zero finite vector");
+            }
+        }
+        Ok(())
+    }
+
+    pub fn layout(&self, name: &str) -> Result<&Layout> {
+        self.layouts
+            .iter()
+            .find(|l| l.name == name)
+            .with_context(|| {
+                let names: Vec<&str> = self.layouts.iter().map(|l| l.name.as_str()).collect();
+                format!(
+                    "scene {:?} has no layout {name:?} (it has: {})",
+                    self.name,
+                    names.join(", ")
+                )
+            })
+    }
+
+    pub fn start(&self) -> Vector {
+        Vector::from(self.start)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_scene_parses_and_unknown_keys_are_rejected() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../deploy/scenes/paper.toml"
+        );
+        let scene = Scene::load(Path::new(path)).unwrap();
+        assert_eq!(scene.layouts.len(), 3);
+        assert!(scene.layout("near").is_ok());
+        assert!(
+            scene
+                .layout("nowhere")
+                .unwrap_err()
+                .to_string()
+                .contains("far")
+        );
+        let text = std::fs::read_to_string(path).unwrap();
+        assert!(
+            Scene::parse(&text.replacen("name = \"paper\"", "name = \"paper\"\ncolour = 1", 1))
+                .is_err()
+        );
+        assert!(Scene::parse(&text.replacen("goal = [", "goal = [9, ", 1)).is_err());
+    }
+}

@@ -1,0 +1,77 @@
+//! A steady-state planner tick (belief update, eq. (opt) with clarabel, blend) does not
+//! touch the heap — except inside clarabel: its `solve()` always profiles itself, and
+//! resetting its timer tree frees and re-creates one nested map, one small allocation
+//! per solve that no setting turns off. The test allows exactly that and nothing of
+//! ours. Counted with a global allocator; this file holds one test so no other test
+//! thread allocates meanwhile.
+#![allow(unsafe_code)] // a counting global allocator
+
+use convey_assist::assistance::{AssistanceConfig, SharedAutonomy};
+use convey_assist::reveal::OptimizerSettings;
+use convey_math::{ConventionSpec, Task, Vector};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn steady_state_ticks_do_not_allocate() {
+    for convention in [
+        ConventionSpec::Boltzmann { beta: 100.0 },
+        ConventionSpec::Cosine { beta: 8.0 },
+    ] {
+        let tasks = vec![
+            Task::reach("soup_can", Vector::new3(0.7, 0.2, 0.1)),
+            Task::reach("notepad", Vector::new3(0.7, -0.2, 0.1)),
+            Task::reach("marker", Vector::new3(0.6, -0.25, 0.1)),
+        ];
+        let mut config = AssistanceConfig::paper_defaults();
+        config.convention = convention.clone();
+        let mut planner = SharedAutonomy::new(tasks, config, OptimizerSettings::REAL_TIME).unwrap();
+        let goal = Vector::new3(0.7, -0.2, 0.1);
+        let mut s = Vector::new3(0.3, 0.0, 0.4);
+        let run = |planner: &mut SharedAutonomy, ticks: usize, s: &mut Vector| {
+            for _ in 0..ticks {
+                let human = (goal - *s).normalized().unwrap() * 0.2;
+                let out = planner.tick(*s, human, 0.01).unwrap();
+                *s += out.blended * 0.01;
+            }
+        };
+        run(&mut planner, 50, &mut s);
+        let (solves_before, rebuilds_before) = planner.solver_counters();
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        run(&mut planner, 100, &mut s);
+        let during = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let (solves_after, rebuilds) = planner.solver_counters();
+        let clarabel_solves = (solves_after - solves_before) as usize;
+        assert!(clarabel_solves > 0);
+        assert_eq!(
+            rebuilds, rebuilds_before,
+            "the clarabel solver must be reused, not rebuilt"
+        );
+        assert!(
+            during <= clarabel_solves,
+            "{}: {during} allocations in 100 ticks with {clarabel_solves} clarabel solves",
+            convention.name()
+        );
+    }
+}

@@ -1,0 +1,129 @@
+//! `convey-planner`: the planner service and its tools.
+
+mod config_command;
+mod service;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use convey_assist::json_input;
+use convey_assist::scenario::Scenario;
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "convey-planner",
+    version,
+    about = "convey planner: infers the operator's task and reveals the robot's convention"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+// Parsed once at start-up, so the size difference between variants costs nothing.
+#[allow(clippy::large_enum_variant)]
+#[derive(Subcommand)]
+enum Command {
+    /// Run the planner service.
+    Run {
+        #[command(flatten)]
+        node: convey_node::NodeArgs,
+        #[command(flatten)]
+        recording: convey_viz::RecordingArgs,
+        #[command(flatten)]
+        drawn_arm: convey_viz::DrawnArmArgs,
+        /// Scene file (overrides the config's `scene`).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Layout of the scene (overrides the config's `layout`).
+        #[arg(long)]
+        layout: Option<String>,
+    },
+    /// Solve one scenario of eq. (opt) and print the result as one JSON object
+    /// (the audit contract; see planner/examples/).
+    Solve {
+        /// Scenario JSON file, or `-` for standard input.
+        scenario: PathBuf,
+    },
+    /// Read a running planner's configuration, or change it live with `--set JSON`.
+    Config(config_command::ConfigArgs),
+}
+
+fn main() -> ExitCode {
+    if let Err(e) = convey_node::prefer_lean_runtime(1) {
+        return convey_node::exit_with("convey-planner", Err(e.into()));
+    }
+    convey_node::init_logging();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run {
+            node,
+            recording,
+            drawn_arm,
+            scene,
+            layout,
+        } => run(node, recording, drawn_arm, scene, layout),
+        Command::Solve { scenario } => solve(&scenario),
+        Command::Config(args) => config_command::run(args),
+    };
+    convey_node::exit_with("convey-planner", result.map(|()| ExitCode::SUCCESS))
+}
+
+fn run(
+    node: convey_node::NodeArgs,
+    recording: convey_viz::RecordingArgs,
+    drawn_arm: convey_viz::DrawnArmArgs,
+    scene: Option<PathBuf>,
+    layout: Option<String>,
+) -> Result<()> {
+    use service::PlannerServiceConfig;
+    if node.show_default_config {
+        return convey_node::show_default_config::<PlannerServiceConfig>();
+    }
+    let config: PlannerServiceConfig = convey_node::load_config(node.config.as_deref())?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    let recorder = convey_viz::Recorder::start(
+        &recording.rerun,
+        "planner",
+        &convey_viz::recording_id(&node.robot_id),
+        drawn_arm.rerun_arm,
+    )
+    .context("starting the rerun recording")?;
+    if let convey_viz::RerunTarget::Save(path) = &recording.rerun {
+        tracing::info!(
+            "rerun recording to {} (open it with: rerun {})",
+            path.display(),
+            path.display()
+        );
+    }
+    runtime.block_on(service::run(
+        node.robot_id.clone(),
+        &node.zenoh,
+        recorder,
+        config,
+        scene,
+        layout,
+    ))
+}
+
+fn solve(path: &PathBuf) -> Result<()> {
+    let text = if path.as_os_str() == "-" {
+        let mut text = String::new();
+        std::io::stdin()
+            .read_to_string(&mut text)
+            .context("reading the scenario from stdin")?;
+        text
+    } else {
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?
+    };
+    let scenario: Scenario = json_input::parse(&text).context("invalid scenario")?;
+    let solution = scenario.solve().context("invalid scenario")?;
+    println!("{}", serde_json::to_string(&solution)?);
+    Ok(())
+}

@@ -1,0 +1,651 @@
+//! The planner service: Algorithm 1 over zenoh. Each operator command runs one tick
+//! (belief update, θ*, eq. (opt), blend) against the latest robot state and is
+//! answered at once by an executor command, inside zenoh's subscriber callback;
+//! status is published at a fixed rate; the configuration is read and changed live
+//! through queryables.
+//!
+//! What the planner decides from lives behind one lock ([`Decisions`]); counters are
+//! atomics and the recorder a non-blocking handle, so nothing else is shared. Nothing
+//! is acted on that is malformed, stale, replayed or out of order: such payloads are
+//! counted and logged (rate-limited). Without a fresh robot state, with the
+//! operator's deadman released, or when a tick fails, the executor is told to rest.
+
+use anyhow::Result;
+use convey_assist::assistance::{AssistanceConfig, Condition, SharedAutonomy, TickOutput};
+use convey_assist::hint::written_hint;
+use convey_assist::live_config::{ConfigRequest, live_config};
+use convey_assist::reveal::OptimizerSettings;
+use convey_assist::scene::{OperatorFrame, Scene};
+use convey_math::{Task, Vector};
+use convey_node::{self as node, PeerWatch, RateLimitedWarning};
+use convey_protocol::keys::{Keys, Node, RobotId};
+use convey_protocol::status::{Peers, PlannerCounters, PlannerStatus};
+use convey_protocol::wire::{
+    self, ExecutorCommand, Header, OperatorCommand, RobotState, SequenceGate, flags,
+};
+use convey_viz::{Event, GoalMarker, Recorder, RecorderHandle};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerServiceConfig {
+    /// Scene file (TOML) and the layout to use.
+    pub scene: PathBuf,
+    pub layout: String,
+    /// Status publish rate (Hz, at least 20).
+    pub status_rate_hz: f64,
+    /// Operator commands and robot states older than this are not acted on (ms).
+    pub stale_after_ms: f64,
+    pub assistance: AssistanceConfig,
+}
+
+impl Default for PlannerServiceConfig {
+    fn default() -> Self {
+        PlannerServiceConfig {
+            scene: PathBuf::from("deploy/scenes/paper.toml"),
+            layout: "far".into(),
+            status_rate_hz: 25.0,
+            stale_after_ms: 100.0,
+            assistance: AssistanceConfig::paper_defaults(),
+        }
+    }
+}
+
+static BAD_OPERATOR: RateLimitedWarning =
+    RateLimitedWarning::new("operator command refused", Duration::from_secs(2));
+static BAD_STATE: RateLimitedWarning =
+    RateLimitedWarning::new("robot state refused", Duration::from_secs(2));
+static FAILED_TICK: RateLimitedWarning =
+    RateLimitedWarning::new("planner tick failed; the arm rests", Duration::from_secs(2));
+
+/// Everything the planner decides from, behind the service's one lock.
+struct Decisions {
+    planner: SharedAutonomy,
+    last_tick: Option<TickOutput>,
+    robot: Option<LatestState>,
+    robot_gate: SequenceGate,
+    operator_gate: SequenceGate,
+    /// When the previous operator command arrived (for the tick's dt).
+    last_operator: Option<Instant>,
+    hint: String,
+}
+
+struct LatestState {
+    state: RobotState,
+    received: Instant,
+}
+
+/// The counters of `planner/status`, updated without a lock.
+#[derive(Default)]
+struct Counters {
+    ticks: AtomicU64,
+    failed_ticks: AtomicU64,
+    operator_commands: AtomicU64,
+    robot_states: AtomicU64,
+    bad_payloads: AtomicU64,
+    dropped_stale: AtomicU64,
+    dropped_out_of_order: AtomicU64,
+    refused_updates: AtomicU64,
+    config_changes: AtomicU64,
+    config_rejections: AtomicU64,
+}
+
+impl Counters {
+    fn bump(counter: &AtomicU64) {
+        counter.fetch_add(1, Ordering::Relaxed);
+    }
+
+    fn snapshot(&self) -> PlannerCounters {
+        let get = |c: &AtomicU64| c.load(Ordering::Relaxed);
+        PlannerCounters {
+            ticks: get(&self.ticks),
+            failed_ticks: get(&self.failed_ticks),
+            operator_commands: get(&self.operator_commands),
+            robot_states: get(&self.robot_states),
+            bad_payloads: get(&self.bad_payloads),
+            dropped_stale: get(&self.dropped_stale),
+            dropped_out_of_order: get(&self.dropped_out_of_order),
+            refused_updates: get(&self.refused_updates),
+            config_changes: get(&self.config_changes),
+            config_rejections: get(&self.config_rejections),
+        }
+    }
+}
+
+/// What the zenoh callbacks and the service loop share.
+struct Service {
+    decisions: Mutex<Decisions>,
+    counters: Counters,
+    recorder: Option<RecorderHandle>,
+    /// This planner's executor command stream: its session and last sequence number
+    /// (outside the lock, so that a rest can always be sent).
+    session_id: u32,
+    executor_seq: AtomicU64,
+    start: Vector,
+    frame: OperatorFrame,
+    stale: Duration,
+}
+
+impl Service {
+    /// The decisions, or `None` if a tick panicked while holding them: the planner's
+    /// state is then unknown, so every later command is answered with rest, counted
+    /// and logged.
+    fn decisions(&self) -> Option<MutexGuard<'_, Decisions>> {
+        match self.decisions.lock() {
+            Ok(guard) => Some(guard),
+            Err(_) => {
+                Counters::bump(&self.counters.failed_ticks);
+                FAILED_TICK.warn(&"the planner's state was lost in an earlier failure");
+                None
+            }
+        }
+    }
+
+    fn record(&self, event: impl FnOnce() -> Event) {
+        if let Some(r) = &self.recorder {
+            r.send(event());
+        }
+    }
+
+    fn record_goals(&self, planner: &SharedAutonomy) {
+        self.record(|| Event::Goals(planner.tasks().iter().map(goal_of).collect()));
+    }
+
+    fn hint_for(&self, planner: &SharedAutonomy) -> String {
+        written_hint(
+            &planner.config().convention,
+            planner.tasks(),
+            self.start,
+            planner.config().v_max,
+            &self.frame,
+        )
+    }
+
+    /// The next executor command of this planner's stream.
+    fn executor_command(
+        &self,
+        velocity: Vector,
+        engaged: bool,
+        answers: Option<&Header>,
+    ) -> ExecutorCommand {
+        ExecutorCommand {
+            header: Header {
+                session: self.session_id,
+                seq: self.executor_seq.fetch_add(1, Ordering::Relaxed) + 1,
+                stamp_ns: wire::now_ns(),
+            },
+            velocity: velocity.to_array3(),
+            operator_seq: answers.map_or(0, |h| h.seq),
+            operator_stamp_ns: answers.map_or(0, |h| h.stamp_ns),
+            engaged,
+        }
+    }
+}
+
+/// The point drawn for a task: its goal, or the handle of an axis skill.
+fn goal_of(task: &Task) -> GoalMarker {
+    let p = match &task.kind {
+        convey_math::TaskKind::Reach { goal } => *goal,
+        convey_math::TaskKind::Axis { handle, .. } => *handle,
+    };
+    GoalMarker {
+        name: task.name.clone(),
+        position: p.to_array3(),
+    }
+}
+
+/// The zenoh entities the service answers on; dropping them undeclares them.
+struct Declared {
+    session: zenoh::Session,
+    keys: Keys,
+    peers: PeerWatch,
+    executor: Arc<zenoh::pubsub::Publisher<'static>>,
+    _states: zenoh::pubsub::Subscriber<()>,
+    _operator: zenoh::pubsub::Subscriber<()>,
+    config: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+    change: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+    reset: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+}
+
+pub async fn run(
+    robot_id: RobotId,
+    zenoh: &node::ZenohArgs,
+    recorder: Option<Recorder>,
+    config: PlannerServiceConfig,
+    scene_override: Option<PathBuf>,
+    layout_override: Option<String>,
+) -> Result<()> {
+    let scene_path = scene_override.unwrap_or(config.scene.clone());
+    let scene = Scene::load(&scene_path)?;
+    let layout = scene
+        .layout(layout_override.as_deref().unwrap_or(&config.layout))?
+        .clone();
+    if !(config.status_rate_hz >= 20.0 && config.status_rate_hz <= 1000.0) {
+        anyhow::bail!(
+            "status_rate_hz must be between 20 and 1000, got {}",
+            config.status_rate_hz
+        );
+    }
+    let planner = SharedAutonomy::new(
+        layout.tasks.clone(),
+        config.assistance.clone(),
+        OptimizerSettings::REAL_TIME,
+    )
+    .map_err(|e| anyhow::anyhow!("invalid planner config: {e}"))?;
+    let service = Service {
+        decisions: Mutex::new(Decisions {
+            planner,
+            last_tick: None,
+            robot: None,
+            robot_gate: SequenceGate::default(),
+            operator_gate: SequenceGate::default(),
+            last_operator: None,
+            hint: String::new(),
+        }),
+        counters: Counters::default(),
+        recorder: recorder.as_ref().map(Recorder::handle),
+        session_id: node::new_session_id(),
+        executor_seq: AtomicU64::new(0),
+        start: scene.start(),
+        frame: scene.operator_frame.clone(),
+        stale: Duration::from_secs_f64(config.stale_after_ms.max(1.0) / 1000.0),
+    };
+    if let Ok(mut d) = service.decisions.lock() {
+        d.hint = service.hint_for(&d.planner);
+        service.record_goals(&d.planner);
+    }
+    let service = Arc::new(service);
+    let declared = declare(&service, &robot_id, zenoh).await?;
+    tracing::info!(
+        "planner for robot {robot_id} up: scene {} layout {} ({} tasks), condition {}, convention {}",
+        scene.name,
+        layout.name,
+        layout.tasks.len(),
+        config.assistance.condition.name(),
+        config.assistance.convention.name()
+    );
+    serve(&service, &declared, &robot_id, config.status_rate_hz).await;
+    shut_down(&service, declared, recorder).await
+}
+
+/// Opens the session and declares the liveliness token, the subscribers (robot
+/// states; operator commands, answered in the callback) and the queryables.
+async fn declare(
+    service: &Arc<Service>,
+    robot_id: &RobotId,
+    zenoh: &node::ZenohArgs,
+) -> Result<Declared> {
+    let err = |e: zenoh::Error| anyhow::anyhow!("{e}");
+    let keys = Keys::new(robot_id);
+    let session = zenoh.open().await?;
+    let peers = PeerWatch::start(&session, &keys, Node::Planner).await?;
+    let executor = Arc::new(
+        node::control_publisher(&session, keys.executor_command())
+            .await
+            .map_err(err)?,
+    );
+    let on_state = service.clone();
+    let states = session
+        .declare_subscriber(keys.robot_state())
+        .callback(move |sample| on_robot_state(&on_state, &sample.payload().to_bytes()))
+        .await
+        .map_err(err)?;
+    // The command path runs in the subscriber callback itself: decode, check, tick,
+    // publish — no hand-over to another thread between joystick and executor.
+    let on_command = service.clone();
+    let command_publisher = executor.clone();
+    let operator = session
+        .declare_subscriber(keys.operator_command())
+        .callback(move |sample| {
+            if let Some(out) = on_operator_command(&on_command, &sample.payload().to_bytes())
+                && let Err(e) = command_publisher.put(out.encode()).wait()
+            {
+                tracing::debug!("executor command not sent: {e}");
+            }
+        })
+        .await
+        .map_err(err)?;
+    let config = session
+        .declare_queryable(keys.planner_config())
+        .await
+        .map_err(err)?;
+    let change = session
+        .declare_queryable(keys.planner_config_change())
+        .await
+        .map_err(err)?;
+    let reset = session
+        .declare_queryable(keys.planner_reset())
+        .await
+        .map_err(err)?;
+    Ok(Declared {
+        session,
+        keys,
+        peers,
+        executor,
+        _states: states,
+        _operator: operator,
+        config,
+        change,
+        reset,
+    })
+}
+
+/// Publishes the status and answers the queryables until SIGINT or SIGTERM.
+async fn serve(service: &Service, declared: &Declared, robot_id: &RobotId, status_rate_hz: f64) {
+    let keys = &declared.keys;
+    let status_key = keys.planner_status();
+    let mut status_timer = tokio::time::interval(Duration::from_secs_f64(1.0 / status_rate_hz));
+    status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut status_seq: u64 = 0;
+    let shutdown = node::shutdown_signal();
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = status_timer.tick() => {
+                status_seq += 1;
+                let status = build_status(service, robot_id, status_seq, declared.peers.peers());
+                let json = status.encode();
+                service.record(|| Event::Status(Box::new(status)));
+                if let Err(e) = declared.session.put(&status_key, json).await {
+                    tracing::debug!("status not sent: {e}");
+                }
+            }
+            Ok(query) = declared.config.recv_async() => {
+                let has_payload = query.payload().is_some_and(|p| !p.is_empty());
+                let reply = if has_payload {
+                    Counters::bump(&service.counters.config_rejections);
+                    Err(format!("planner/config only reads; send changes to {}", keys.planner_config_change()))
+                } else {
+                    configure(service, &[])
+                };
+                answer_config(service, &query, &keys.planner_config(), reply).await;
+            }
+            Ok(query) = declared.change.recv_async() => {
+                let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+                let reply = configure(service, &payload);
+                answer_config(service, &query, &keys.planner_config_change(), reply).await;
+            }
+            Ok(query) = declared.reset.recv_async() => {
+                if let Some(mut d) = service.decisions() {
+                    d.planner.reset();
+                    d.last_tick = None;
+                }
+                tracing::info!("new interaction: belief reset");
+                service.record(|| Event::Message { warning: false, text: "new interaction: belief reset".into() });
+                if let Err(e) = query.reply(keys.planner_reset(), r#"{"reset":true}"#).await {
+                    tracing::warn!("reset reply failed: {e}");
+                }
+            }
+        }
+    }
+}
+
+/// Tells the executor to rest, writes out the recording (bounded in time whatever
+/// its sink does) and closes the session.
+async fn shut_down(
+    service: &Service,
+    declared: Declared,
+    recorder: Option<Recorder>,
+) -> Result<()> {
+    let rest = service.executor_command(Vector::zeros(3), false, None);
+    if let Err(e) = declared.executor.put(rest.encode()).await {
+        tracing::warn!("the final rest was not sent: {e}");
+    }
+    tracing::info!("planner stopped");
+    if let Some(mut recorder) = recorder {
+        recorder.finish();
+        if recorder.dropped() > 0 {
+            tracing::warn!(
+                "rerun: {} events dropped (the recording fell behind)",
+                recorder.dropped()
+            );
+        }
+    }
+    let session = declared.session.clone();
+    drop(declared);
+    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+fn on_robot_state(service: &Service, payload: &[u8]) {
+    let counters = &service.counters;
+    let state = match RobotState::decode(payload) {
+        Ok(state) => state,
+        Err(e) => {
+            Counters::bump(&counters.bad_payloads);
+            BAD_STATE.warn(&e);
+            return;
+        }
+    };
+    let Some(mut d) = service.decisions() else {
+        return;
+    };
+    if !d.robot_gate.accept(&state.header) {
+        Counters::bump(&counters.dropped_out_of_order);
+        return;
+    }
+    d.robot = Some(LatestState {
+        state,
+        received: Instant::now(),
+    });
+    drop(d);
+    Counters::bump(&counters.robot_states);
+    service.record(|| Event::Robot(state));
+}
+
+/// Checks one operator command (well formed, fresh, in order) and answers it with an
+/// executor command, or with nothing if it must not be acted on.
+fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorCommand> {
+    let counters = &service.counters;
+    let command = match OperatorCommand::decode(payload) {
+        Ok(command) => command,
+        Err(e) => {
+            Counters::bump(&counters.bad_payloads);
+            BAD_OPERATOR.warn(&e);
+            return None;
+        }
+    };
+    if wire::age_s(command.header.stamp_ns, wire::now_ns()).abs() > service.stale.as_secs_f64() {
+        Counters::bump(&counters.dropped_stale);
+        return None;
+    }
+    let Some(mut d) = service.decisions() else {
+        return Some(service.executor_command(Vector::zeros(3), false, Some(&command.header)));
+    };
+    if !d.operator_gate.accept(&command.header) {
+        Counters::bump(&counters.dropped_out_of_order);
+        return None;
+    }
+    Counters::bump(&counters.operator_commands);
+    let now = Instant::now();
+    let dt = d
+        .last_operator
+        .map_or(0.01, |t| now.duration_since(t).as_secs_f64())
+        .clamp(0.001, 0.1);
+    d.last_operator = Some(now);
+    let (velocity, engaged) = tick(service, &mut d, &command, dt);
+    drop(d);
+    Some(service.executor_command(velocity, engaged, Some(&command.header)))
+}
+
+/// One tick for one operator command: the velocity to send and whether the executor
+/// may move.
+fn tick(
+    service: &Service,
+    d: &mut Decisions,
+    command: &OperatorCommand,
+    dt: f64,
+) -> (Vector, bool) {
+    let position = d.robot.as_ref().and_then(|l| {
+        (l.received.elapsed() <= service.stale && l.state.flags & flags::MOTION_REFUSED == 0)
+            .then(|| Vector::from(l.state.position))
+    });
+    let Some(position) = position else {
+        return (Vector::zeros(3), false);
+    };
+    let human = if command.deadman {
+        Vector::from(command.velocity)
+    } else {
+        Vector::zeros(3)
+    };
+    match d.planner.tick(position, human, dt) {
+        Ok(out) => {
+            Counters::bump(&service.counters.ticks);
+            service
+                .counters
+                .refused_updates
+                .store(d.planner.refused_updates(), Ordering::Relaxed);
+            d.last_tick = Some(out);
+            if command.deadman {
+                (out.blended, true)
+            } else {
+                (Vector::zeros(3), false)
+            }
+        }
+        Err(e) => {
+            Counters::bump(&service.counters.failed_ticks);
+            FAILED_TICK.warn(&e);
+            (Vector::zeros(3), false)
+        }
+    }
+}
+
+/// Replies to a config query, logging and recording a refusal.
+async fn answer_config(
+    service: &Service,
+    query: &zenoh::query::Query,
+    key: &str,
+    reply: Result<String, String>,
+) {
+    let sent = match reply {
+        Ok(json) => query.reply(key, json).await,
+        Err(reason) => {
+            tracing::warn!("config request refused: {reason}");
+            service.record(|| Event::Message {
+                warning: true,
+                text: format!("config request refused: {reason}"),
+            });
+            query.reply_err(reason).await
+        }
+    };
+    if let Err(e) = sent {
+        tracing::warn!("config reply failed: {e}");
+    }
+}
+
+/// Handles one config request: an empty one reads, any other changes.
+fn configure(service: &Service, payload: &[u8]) -> Result<String, String> {
+    let refuse = |reason: String| {
+        Counters::bump(&service.counters.config_rejections);
+        Err(reason)
+    };
+    let Some(mut d) = service.decisions() else {
+        return Err("the planner's state was lost in an earlier failure".into());
+    };
+    if !payload.iter().all(|b| b.is_ascii_whitespace()) {
+        let Ok(text) = std::str::from_utf8(payload) else {
+            return refuse("request is not UTF-8 text".into());
+        };
+        if text.len() > 1 << 20 {
+            return refuse("request larger than 1 MiB".into());
+        }
+        let request: ConfigRequest = match convey_assist::json_input::parse(text) {
+            Ok(r) => r,
+            Err(e) => return refuse(one_line(&e.to_string())),
+        };
+        if !request.is_empty() {
+            if let Err(e) = request.apply(&mut d.planner) {
+                return refuse(one_line(&e));
+            }
+            Counters::bump(&service.counters.config_changes);
+            d.hint = service.hint_for(&d.planner);
+            service.record_goals(&d.planner);
+            let config = d.planner.config();
+            let text = format!(
+                "config changed: condition {}, convention {}, ε {} m/s",
+                config.condition.name(),
+                config.convention.name(),
+                config.epsilon.start
+            );
+            tracing::info!("{text}");
+            service.record(|| Event::Message {
+                warning: false,
+                text,
+            });
+        }
+    }
+    serde_json::to_string(&live_config(&d.planner)).map_err(|e| e.to_string())
+}
+
+fn one_line(s: &str) -> String {
+    s.lines().next().unwrap_or("").to_string()
+}
+
+fn build_status(service: &Service, robot_id: &RobotId, seq: u64, peers: Peers) -> PlannerStatus {
+    let mut status = PlannerStatus {
+        robot_id: robot_id.to_string(),
+        seq,
+        stamp_ns: wire::now_ns(),
+        peers,
+        counters: service.counters.snapshot(),
+        ..PlannerStatus::default()
+    };
+    let Some(d) = service.decisions() else {
+        return status;
+    };
+    let planner = &d.planner;
+    let tasks: &[Task] = planner.tasks();
+    status.tasks = tasks.iter().map(|t| t.name.clone()).collect();
+    for (t, p) in tasks.iter().zip(planner.belief().probabilities()) {
+        status.belief.insert(t.name.clone(), p);
+    }
+    let star = planner.belief().most_likely();
+    status.theta_star = tasks[star].name.clone();
+    status.confidence = planner.belief().probability(star);
+    status.condition = planner.config().condition.name().into();
+    status.convention = Some(planner.config().convention.clone());
+    status.epsilon = match planner.config().condition {
+        Condition::Ours => planner.config().epsilon.start,
+        _ => 0.0,
+    };
+    if let Some(out) = &d.last_tick {
+        status.epsilon = out.epsilon;
+        status.human_share = out.human_share;
+        status.human_action = out.human_action.to_array3();
+        status.robot_action = out.robot_action.to_array3();
+        status.blended = out.blended.to_array3();
+    }
+    if let Some(l) = &d.robot {
+        status.robot_position = Some(l.state.position);
+        status.robot_motion_refused = l.state.flags & flags::MOTION_REFUSED != 0;
+    }
+    status.hint = d.hint.clone();
+    status
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_round_trips_through_toml_and_unknown_keys_are_rejected() {
+        let text = toml::to_string_pretty(&PlannerServiceConfig::default()).unwrap();
+        let back: PlannerServiceConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, PlannerServiceConfig::default());
+        assert!(
+            toml::from_str::<PlannerServiceConfig>("layout = \"far\"\nlayuot = \"near\"").is_err()
+        );
+        assert!(
+            toml::from_str::<PlannerServiceConfig>(
+                "[assistance]\ncondition = \"ours\"\nsparkle = 1"
+            )
+            .is_err()
+        );
+    }
+}

@@ -1,0 +1,335 @@
+//! The study's set-up: geometry, conventions, ε, the operators' styles and the
+//! population. The defaults are the paper's protocol in the table plane of the
+//! service's scene (`deploy/scenes/paper.toml`, x forward, y left, metres); a TOML
+//! file can replace any of it (`--config`, unknown keys are refused).
+
+use anyhow::{Result, bail, ensure};
+use convey_assist::assistance::ActionSpace;
+use convey_math::task::validate_tasks;
+use convey_math::{Blend, ConventionSpec, EpsilonSchedule, Task, Vector};
+use convey_operator_models::{Population, StyleSpace};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyConfig {
+    /// Control period of the simulated teleoperation (s).
+    pub dt: f64,
+    /// Speed limit and full stick tilt (m/s).
+    pub v_max: f64,
+    /// The robot's actions: `count` joystick directions at full speed (exact
+    /// enumeration of eq. (opt)), or the ball.
+    pub actions: ActionSpace,
+    /// Where every interaction starts (m).
+    pub start: Vector,
+    /// An interaction is complete within this distance of the end of the task (m).
+    pub goal_tolerance: f64,
+    /// An interaction that is not complete after this long has failed (s).
+    pub max_seconds: f64,
+    pub blend: Blend,
+    /// Models and weights, e.g. `"mimic=0.45,explorer-ucb=0.1,canceller=0.1"`.
+    pub population: String,
+    pub part1: Part1,
+    pub part2: Part2,
+    pub part3: Part3,
+    pub regret: RegretRun,
+}
+
+/// Reaching the soup can or the notepad under Boltzmann, layouts moving closer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Part1 {
+    pub convention: ConventionSpec,
+    pub epsilon: EpsilonSchedule,
+    #[serde(alias = "arms")]
+    pub styles: StyleSpace,
+    pub interactions_per_layout: usize,
+    pub layouts: Vec<StudyLayout>,
+}
+
+/// A new layout without assistance, before and after part 1: Belief Change.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Part2 {
+    /// Interactions before part 1, and again after it.
+    pub interactions: usize,
+    pub layout: StudyLayout,
+}
+
+/// The amplitude ("sinusoidal") convention: drawer vs soup can.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Part3 {
+    pub convention: ConventionSpec,
+    pub epsilon: EpsilonSchedule,
+    #[serde(alias = "arms")]
+    pub styles: StyleSpace,
+    pub interactions: usize,
+    pub layout: StudyLayout,
+}
+
+/// The long run behind REG(k): K interactions on one part-1 layout from a fresh start.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegretRun {
+    /// Name of a part-1 layout.
+    pub layout: String,
+    /// ε for the whole reach. Constant, so that the convention's most informative input
+    /// for a task is one style over the whole reach: the stationary bandit of the paper's
+    /// regret argument (a decaying ε would make the revealed style change along the way).
+    pub epsilon: EpsilonSchedule,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyLayout {
+    pub name: String,
+    pub tasks: Vec<Task>,
+}
+
+fn reach(name: &str, x: f64, y: f64) -> Task {
+    Task::reach(name, Vector::new2(x, y))
+}
+
+fn paper_layout(name: &str, y: f64) -> StudyLayout {
+    StudyLayout {
+        name: name.into(),
+        tasks: vec![reach("soup_can", 0.75, y), reach("notepad", 0.75, -y)],
+    }
+}
+
+impl Default for StudyConfig {
+    fn default() -> Self {
+        let paper_epsilon = EpsilonSchedule {
+            start: 0.04,
+            decay_distance: 0.15,
+        };
+        StudyConfig {
+            dt: 0.02,
+            v_max: 0.25,
+            actions: ActionSpace::Directions { count: 72 },
+            start: Vector::new2(0.5, 0.0),
+            goal_tolerance: 0.02,
+            max_seconds: 15.0,
+            blend: Blend::Arbitrated {
+                low_confidence: 0.4,
+                high_confidence: 0.9,
+                min_human_share: 0.3,
+            },
+            population: Population::default().to_string(),
+            part1: Part1 {
+                convention: ConventionSpec::Boltzmann { beta: 100.0 },
+                epsilon: paper_epsilon,
+                styles: StyleSpace::rotation_grid(13, 90.0),
+                interactions_per_layout: 3,
+                layouts: vec![
+                    paper_layout("far", 0.35),
+                    paper_layout("middle", 0.20),
+                    paper_layout("near", 0.10),
+                ],
+            },
+            part2: Part2 {
+                interactions: 2,
+                layout: StudyLayout {
+                    name: "transfer".into(),
+                    tasks: vec![reach("soup_can", 0.65, 0.25), reach("notepad", 0.65, -0.25)],
+                },
+            },
+            part3: Part3 {
+                // Each input's own left-right size (a window of one input): over a
+                // longer window the likelihood of one input given the others carries
+                // almost no evidence once the RMS has built up, and while it builds up it
+                // reads as the small amplitude, so a steady wiggle at the soup can's
+                // amplitude is never read as the soup can.
+                convention: ConventionSpec::Amplitude {
+                    beta: 10.0,
+                    axis: Vector::new2(0.0, 1.0),
+                    amplitudes: vec![0.04, 0.12],
+                    window: 1,
+                },
+                epsilon: paper_epsilon,
+                styles: StyleSpace::wiggle_grid(7, 0.6, 12),
+                interactions: 3,
+                // Both objects nearly straight ahead, so that the approach itself adds
+                // little left-right input: the convention reads only the left-right RMS.
+                layout: StudyLayout {
+                    name: "drawer".into(),
+                    tasks: vec![
+                        Task {
+                            name: "drawer".into(),
+                            kind: convey_math::TaskKind::Axis {
+                                handle: Vector::new2(0.90, 0.04),
+                                axis: Vector::new2(-1.0, 0.0),
+                                stroke: 0.10,
+                                capture_radius: 0.03,
+                            },
+                        },
+                        reach("soup_can", 0.90, -0.04),
+                    ],
+                },
+            },
+            regret: RegretRun {
+                layout: "far".into(),
+                epsilon: EpsilonSchedule {
+                    start: 0.04,
+                    decay_distance: 0.0,
+                },
+            },
+        }
+    }
+}
+
+impl StudyConfig {
+    pub fn population(&self) -> Result<Population> {
+        Ok(self.population.parse()?)
+    }
+
+    pub fn max_ticks(&self) -> u32 {
+        (self.max_seconds / self.dt).ceil() as u32
+    }
+
+    pub fn regret_layout(&self) -> Result<&StudyLayout> {
+        self.part1
+            .layouts
+            .iter()
+            .find(|l| l.name == self.regret.layout)
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "regret.layout: {:?} is not a part-1 layout",
+                    self.regret.layout
+                )
+            })
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        ensure!(
+            self.dt.is_finite() && self.dt > 0.0 && self.dt <= 1.0,
+            "dt: must be in (0, 1] s"
+        );
+        ensure!(
+            self.v_max.is_finite() && self.v_max > 0.0,
+            "v_max: must be positive"
+        );
+        ensure!(
+            self.goal_tolerance.is_finite() && self.goal_tolerance > 0.0,
+            "goal_tolerance: must be positive"
+        );
+        ensure!(
+            self.max_seconds.is_finite() && self.max_seconds > 0.0 && self.max_seconds <= 600.0,
+            "max_seconds: must be in (0, 600]"
+        );
+        ensure!(
+            self.start.dim() == 2 && self.start.is_finite(),
+            "start: must be a finite [x, y]"
+        );
+        self.blend.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+        self.population()?;
+        self.actions
+            .build(2, self.v_max)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        ensure!(
+            !self.part1.layouts.is_empty(),
+            "part1.layouts: at least one layout"
+        );
+        ensure!(
+            (1..=100).contains(&self.part1.interactions_per_layout),
+            "part1.interactions_per_layout: 1 to 100"
+        );
+        ensure!(
+            (1..=100).contains(&self.part2.interactions),
+            "part2.interactions: 1 to 100"
+        );
+        ensure!(
+            (1..=100).contains(&self.part3.interactions),
+            "part3.interactions: 1 to 100"
+        );
+        for (part, styles) in [("part1", &self.part1.styles), ("part3", &self.part3.styles)] {
+            styles
+                .validate()
+                .map_err(|e| anyhow::anyhow!("{part}.{e}"))?;
+        }
+        for (part, epsilon) in [
+            ("part1", &self.part1.epsilon),
+            ("part3", &self.part3.epsilon),
+            ("regret", &self.regret.epsilon),
+        ] {
+            epsilon
+                .validate()
+                .map_err(|e| anyhow::anyhow!("{part}.{e}"))?;
+        }
+        let mut layouts: Vec<(&str, &StudyLayout, &ConventionSpec)> = self
+            .part1
+            .layouts
+            .iter()
+            .map(|l| ("part1", l, &self.part1.convention))
+            .collect();
+        layouts.push(("part2", &self.part2.layout, &self.part1.convention));
+        layouts.push(("part3", &self.part3.layout, &self.part3.convention));
+        for (part, layout, convention) in layouts {
+            validate_tasks(&layout.tasks, 2)
+                .map_err(|e| anyhow::anyhow!("{part} layout {:?}: {e}", layout.name))?;
+            if layout.tasks.len() < 2 {
+                bail!(
+                    "{part} layout {:?}: needs at least two tasks to tell apart",
+                    layout.name
+                );
+            }
+            convention
+                .build(&layout.tasks)
+                .map_err(|e| anyhow::anyhow!("{part} layout {:?}: {e}", layout.name))?;
+            if let Some(task) = layout
+                .tasks
+                .iter()
+                .find(|t| t.cost_to_go(&self.start) <= self.goal_tolerance)
+            {
+                bail!(
+                    "{part} layout {:?}: task {:?} is already complete at the start",
+                    layout.name,
+                    task.name
+                );
+            }
+        }
+        self.regret_layout()?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_round_trip_through_toml() {
+        let config = StudyConfig::default();
+        config.validate().unwrap();
+        let text = toml::to_string(&config).unwrap();
+        let back: StudyConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, config);
+        assert!(toml::from_str::<StudyConfig>(&format!("{text}\ncolour = 1")).is_err());
+    }
+
+    #[test]
+    fn bad_configs_name_the_field() {
+        let mut c = StudyConfig::default();
+        c.regret.layout = "nowhere".into();
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("regret.layout")
+        );
+        let c = StudyConfig {
+            population: "wizard=1".into(),
+            ..StudyConfig::default()
+        };
+        assert!(c.validate().unwrap_err().to_string().contains("wizard"));
+        let c = StudyConfig {
+            dt: f64::NAN,
+            ..StudyConfig::default()
+        };
+        assert!(c.validate().unwrap_err().to_string().contains("dt"));
+        let mut c = StudyConfig::default();
+        c.part1.layouts[0].tasks.truncate(1);
+        assert!(c.validate().unwrap_err().to_string().contains("two tasks"));
+    }
+}

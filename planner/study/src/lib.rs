@@ -1,0 +1,158 @@
+//! The study simulator (`convey-study`): the paper's user study re-run with
+//! simulated operators, in-process and in lockstep with the service's tick (no
+//! network), deterministically from a seed.
+//!
+//! Every condition sees the same participants (model and parameters), each with their
+//! own random stream, so the conditions differ only by what the robot does — and
+//! results do not depend on how many threads simulate them.
+
+pub mod command;
+pub mod config;
+pub mod interaction;
+pub mod metrics;
+pub mod outputs;
+pub mod plots;
+pub mod protocol;
+pub mod report;
+pub mod stats;
+
+pub use config::StudyConfig;
+pub use protocol::{ParticipantRecord, StudyCondition};
+
+use anyhow::{Context, Result};
+use convey_operator_models::{ParticipantDraw, SimRng};
+use rand::SeedableRng;
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+/// What `study` was asked for.
+#[derive(Clone, Debug)]
+pub struct StudyRequest {
+    pub config: StudyConfig,
+    /// Participants per condition.
+    pub participants: usize,
+    /// K: interactions of the REG(k) run.
+    pub interactions: usize,
+    pub seed: u64,
+    /// Worker threads (≥ 1).
+    pub threads: usize,
+}
+
+/// Most participants per condition and interactions of the REG run.
+pub const MAX_PARTICIPANTS: usize = 10_000;
+pub const MAX_INTERACTIONS: usize = 100_000;
+
+pub struct StudyRun {
+    pub request: StudyRequest,
+    pub draws: Vec<ParticipantDraw>,
+    /// Per condition (in [`StudyCondition::ALL`] order), per participant.
+    pub records: Vec<(StudyCondition, Vec<ParticipantRecord>)>,
+    pub ticks: u64,
+    pub elapsed: Duration,
+}
+
+/// The participant's own random stream: the same in every condition.
+fn participant_rng(seed: u64, participant: usize) -> SimRng {
+    let mut rng = SimRng::seed_from_u64(seed);
+    rng.set_stream(1 + participant as u64);
+    rng
+}
+
+/// Runs every condition for every participant. `progress` is called once per
+/// finished (condition, participant), from the worker threads.
+pub fn run(request: StudyRequest, progress: &(dyn Fn() + Sync)) -> Result<StudyRun> {
+    request
+        .config
+        .validate()
+        .context("invalid study configuration")?;
+    anyhow::ensure!(
+        (1..=MAX_PARTICIPANTS).contains(&request.participants),
+        "participants: 1 to {MAX_PARTICIPANTS}"
+    );
+    anyhow::ensure!(
+        (1..=MAX_INTERACTIONS).contains(&request.interactions),
+        "interactions: 1 to {MAX_INTERACTIONS}"
+    );
+    let population = request.config.population()?;
+    let stages = protocol::Stages::new(&request.config)?;
+    let draws = population.draw(
+        request.participants,
+        &mut SimRng::seed_from_u64(request.seed),
+    );
+    let jobs: Vec<(StudyCondition, usize)> = StudyCondition::ALL
+        .iter()
+        .flat_map(|c| (0..request.participants).map(move |p| (*c, p)))
+        .collect();
+    let started = Instant::now();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(request.threads.clamp(1, jobs.len()))
+        .build()
+        .context("starting the simulation threads")?;
+    // An indexed parallel iterator collects in job order, whatever thread ran a job.
+    let results: Vec<Result<ParticipantRecord>> = pool.install(|| {
+        jobs.par_iter()
+            .map(|&(condition, participant)| {
+                let mut rng = participant_rng(request.seed, participant);
+                let record = protocol::run_participant(
+                    &request.config,
+                    &stages,
+                    condition,
+                    &draws[participant],
+                    request.interactions,
+                    &mut rng,
+                )
+                .with_context(|| format!("participant {participant} under {}", condition.label()));
+                progress();
+                record
+            })
+            .collect()
+    });
+    let elapsed = started.elapsed();
+    let mut records: Vec<(StudyCondition, Vec<ParticipantRecord>)> = StudyCondition::ALL
+        .iter()
+        .map(|c| (*c, Vec::with_capacity(request.participants)))
+        .collect();
+    let mut ticks = 0;
+    for (job, record) in jobs.iter().zip(results) {
+        let record = record?;
+        ticks += record.ticks;
+        let index = StudyCondition::ALL
+            .iter()
+            .position(|c| *c == job.0)
+            .context("unknown condition")?;
+        records[index].1.push(record);
+    }
+    Ok(StudyRun {
+        request,
+        draws,
+        records,
+        ticks,
+        elapsed,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small(threads: usize) -> StudyRequest {
+        StudyRequest {
+            config: StudyConfig::default(),
+            participants: 4,
+            interactions: 6,
+            seed: 11,
+            threads,
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_study_on_any_number_of_threads() {
+        let one = run(small(1), &|| {}).unwrap();
+        let two = run(small(2), &|| {}).unwrap();
+        assert_eq!(one.records, two.records);
+        assert_eq!(one.draws, two.draws);
+        let mut other = small(2);
+        other.seed = 12;
+        assert_ne!(run(other, &|| {}).unwrap().records, one.records);
+    }
+}

@@ -1,0 +1,176 @@
+//! `convey-study`: the documented outputs, determinism from the seed, clear
+//! refusals of bad input, and the paper's regret claim for the operators it assumes.
+
+use convey_operator_models::ModelKind;
+use convey_study::report::{GrowthClass, Summary, growth};
+use convey_study::{StudyCondition, StudyConfig, StudyRequest, run};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn out_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("convey-study-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn study(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_convey-study"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn writes_the_documented_outputs_and_the_same_seed_gives_the_same_files() {
+    let a = out_dir("a");
+    let b = out_dir("b");
+    let args = |dir: &Path| {
+        vec![
+            "--participants".to_string(),
+            "3".into(),
+            "--interactions".into(),
+            "8".into(),
+            "--seed".into(),
+            "5".into(),
+            "--out".into(),
+            dir.display().to_string(),
+        ]
+    };
+    for (dir, threads) in [(&a, "1"), (&b, "2")] {
+        let mut args = args(dir);
+        args.extend(["--threads".into(), threads.into()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (ok, stdout, stderr) = study(&args);
+        assert!(ok, "{stdout}\n{stderr}");
+        assert!(stdout.contains("ticks/s"), "{stdout}");
+    }
+    let results = read_json(&a.join("results.json"));
+    assert_eq!(results, read_json(&b.join("results.json")));
+    assert_eq!(results["seed"], 5);
+    let conditions = results["conditions"].as_object().unwrap();
+    let names: Vec<&str> = conditions.keys().map(String::as_str).collect();
+    for name in ["no_assist", "written", "ours", "ours_written"] {
+        assert!(names.contains(&name), "{names:?}");
+        let c = &conditions[name];
+        let regret = c["regret"].as_array().unwrap();
+        assert_eq!(regret.len(), 8);
+        let regret: Vec<f64> = regret.iter().map(|v| v.as_f64().unwrap()).collect();
+        assert!(
+            regret.windows(2).all(|w| w[1] >= w[0]),
+            "REG never falls: {regret:?}"
+        );
+        assert!(regret.iter().enumerate().all(|(k, r)| *r <= (k + 1) as f64));
+        let part1 = c["success_rate"]["part1"].as_array().unwrap();
+        assert_eq!(part1.len(), 3);
+        for rate in part1.iter().chain([&c["success_rate"]["part3"]]) {
+            assert!((0.0..=1.0).contains(&rate.as_f64().unwrap()), "{rate}");
+        }
+        assert!(c["belief_change"].as_f64().unwrap().abs() <= 1.0);
+        assert!(c["inputs_mean"].as_f64().unwrap() > 0.0);
+        assert_eq!(
+            c.as_object().unwrap().len(),
+            4,
+            "exactly the documented keys"
+        );
+    }
+    let summary = std::fs::read_to_string(a.join("summary.md")).unwrap();
+    for section in [
+        "Part 1",
+        "Part 2",
+        "Part 3",
+        "REG(k)",
+        "Mann–Whitney",
+        "Checks",
+    ] {
+        assert!(summary.contains(section), "summary.md lacks {section}");
+    }
+    for plot in ["regret.svg", "success.svg"] {
+        let svg = std::fs::read_to_string(a.join(plot)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("Ours"), "{plot}");
+    }
+    let details = read_json(&a.join("details.json"));
+    assert_eq!(details["draws"].as_array().unwrap().len(), 3);
+    assert_eq!(details["participants_per_condition"], 3);
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
+
+#[test]
+fn bad_input_is_refused_with_a_clear_message_and_writes_nothing() {
+    let dir = out_dir("bad");
+    let out = dir.display().to_string();
+    for (args, expected) in [
+        (vec!["--population", "wizard=1"], "wizard"),
+        (vec!["--population", "mimic=-1"], "mimic"),
+        (vec!["--participants", "0"], "participants"),
+        (vec!["--interactions", "0"], "interactions"),
+        (vec!["--threads", "0"], "threads"),
+        (
+            vec!["--config", "/nonexistent/study.toml"],
+            "/nonexistent/study.toml",
+        ),
+    ] {
+        let mut all = args.clone();
+        all.extend(["--out", &out]);
+        let (ok, _, stderr) = study(&all);
+        assert!(!ok, "{args:?} was accepted");
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        assert!(!dir.join("results.json").exists(), "{args:?} wrote results");
+    }
+    let (ok, _, stderr) = study(&[]);
+    assert!(!ok && stderr.contains("--out"), "{stderr}");
+
+    let (ok, default, _) = study(&["--show-default-config"]);
+    assert!(ok);
+    let parsed: StudyConfig = toml::from_str(&default).unwrap();
+    assert_eq!(parsed, StudyConfig::default());
+    let config = std::env::temp_dir().join(format!("convey-study-{}.toml", std::process::id()));
+    std::fs::write(&config, format!("{default}\nspeed_of_light = 1\n")).unwrap();
+    let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
+    assert!(!ok && stderr.contains("speed_of_light"), "{stderr}");
+    std::fs::write(&config, default.replace("dt = 0.02", "dt = -1.0")).unwrap();
+    let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
+    assert!(!ok && stderr.contains("dt"), "{stderr}");
+    assert!(!dir.join("results.json").exists());
+    let _ = std::fs::remove_file(&config);
+}
+
+/// The paper's assumption — every input has a non-zero initial probability and the
+/// operator moves toward what the robot shows — gives a REG(k) that levels off under
+/// Ours, while under No Assist the same operators never find the informative input.
+#[test]
+fn mimics_stop_making_uninformative_inputs_only_when_the_robot_reveals() {
+    let config = StudyConfig {
+        population: "mimic=1".into(),
+        ..StudyConfig::default()
+    };
+    let result = run(
+        StudyRequest {
+            config,
+            participants: 6,
+            interactions: 60,
+            seed: 3,
+            threads: 2,
+        },
+        &|| {},
+    )
+    .unwrap();
+    assert!(result.draws.iter().all(|d| d.kind == ModelKind::Mimic));
+    let summary = Summary::of(&result);
+    let regret = |c| summary.condition(c).unwrap().regret.clone();
+    let ours = regret(StudyCondition::Ours);
+    let none = regret(StudyCondition::NoAssist);
+    let g = growth(&ours).unwrap();
+    assert_eq!(g.class, GrowthClass::LevelsOff, "Ours {g:?}: {ours:?}");
+    assert!(ours[59] < 10.0, "{ours:?}");
+    assert!(none[59] > 50.0, "{none:?}");
+}

@@ -1,0 +1,157 @@
+//! The executor's per-tick kinematics on the UR10: velocity IK alone (FK, Jacobian and
+//! 6×6 damped least squares) and the whole control tick (Cartesian limits, IK,
+//! table plane, joint limits). Criterion measures the medians; a second pass times
+//! single calls along a reach to report p50/p99/max, which criterion does not. The
+//! baseline in the same run is bare forward kinematics.
+//!
+//! `cargo bench -p convey-robot --bench ik_step` (`-- --percentiles` for the table only)
+
+use convey_arm::tool_down;
+use convey_arm::{DOF, Joints};
+use convey_math::Vector;
+use convey_robot::arm_control::{ArmController, Motion};
+use convey_robot::backend::Measured;
+use convey_robot::config::RobotConfig;
+use criterion::Criterion;
+use nalgebra::Vector3;
+use std::hint::black_box;
+use std::time::Instant;
+
+const DT: f64 = 0.002;
+
+/// A kinematic UR10 sweeping back and forth across the scene, so every measured
+/// call sees a fresh joint state.
+struct Sweep {
+    controller: ArmController,
+    q: Joints,
+    qd: Joints,
+    tick: u64,
+}
+
+impl Sweep {
+    fn new() -> Sweep {
+        let config = RobotConfig::default();
+        let chain = config.chain().expect("built-in URDF");
+        let home = config.home_joints(&chain).expect("reachable home");
+        Sweep {
+            controller: config.controller(chain, home),
+            q: home,
+            qd: [0.0; DOF],
+            tick: 0,
+        }
+    }
+
+    fn command(&self) -> Vector {
+        let phase = (self.tick as f64 * DT * 0.5).sin();
+        Vector::new3(0.05, 0.25 * phase, -0.05 * phase)
+    }
+
+    fn step(&mut self) {
+        let measured = Measured {
+            q: self.q,
+            qd: self.qd,
+            refused: None,
+        };
+        let step = self
+            .controller
+            .step(&measured, Motion::Follow(self.command()), DT);
+        self.qd = step.qd;
+        for i in 0..DOF {
+            self.q[i] += self.qd[i] * DT;
+        }
+        self.tick += 1;
+    }
+
+    fn ik(&self) -> f64 {
+        let c = &self.controller;
+        let frames = c.chain.forward(&self.q);
+        let v = self.command();
+        let step = c.ik.solve(
+            &c.chain,
+            &self.q,
+            &frames,
+            Vector3::new(v.get(0), v.get(1), v.get(2)),
+            &tool_down(),
+        );
+        step.qd[0]
+    }
+
+    fn fk(&self) -> f64 {
+        self.controller
+            .chain
+            .forward(&self.q)
+            .tip
+            .translation
+            .vector
+            .x
+    }
+}
+
+fn criterion_benches(c: &mut Criterion) {
+    let mut sweep = Sweep::new();
+    c.bench_function("forward kinematics (baseline)", |b| {
+        b.iter(|| {
+            sweep.step();
+            black_box(sweep.fk())
+        })
+    });
+    c.bench_function("velocity IK (DLS, 6-DoF)", |b| {
+        b.iter(|| {
+            sweep.step();
+            black_box(sweep.ik())
+        })
+    });
+    c.bench_function("control tick", |b| b.iter(|| sweep.step()));
+}
+
+fn percentile(sorted: &[u64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted.get(i).copied().unwrap_or(0) as f64 / 1000.0
+}
+
+fn percentiles() {
+    println!("\nsingle-call latency along a sweep (µs), UR10, 20 000 calls each:");
+    println!(
+        "{:<28} {:>8} {:>8} {:>8} {:>8}",
+        "what", "p50", "p90", "p99", "max"
+    );
+    type Call = fn(&mut Sweep) -> f64;
+    let calls: [(&str, Call); 3] = [
+        ("forward kinematics", |s| s.fk()),
+        ("velocity IK (DLS, 6-DoF)", |s| s.ik()),
+        ("control tick", |s| {
+            s.step();
+            0.0
+        }),
+    ];
+    for (name, call) in calls {
+        let mut sweep = Sweep::new();
+        let mut record = Vec::with_capacity(20_000);
+        for k in 0..21_000 {
+            sweep.step();
+            let start = Instant::now();
+            black_box(call(&mut sweep));
+            if k >= 1000 {
+                record.push(start.elapsed().as_nanos() as u64);
+            }
+        }
+        record.sort_unstable();
+        println!(
+            "{:<28} {:>8.2} {:>8.2} {:>8.2} {:>8.2}",
+            name,
+            percentile(&record, 0.5),
+            percentile(&record, 0.9),
+            percentile(&record, 0.99),
+            *record.last().unwrap_or(&0) as f64 / 1000.0
+        );
+    }
+}
+
+fn main() {
+    if !std::env::args().any(|a| a == "--percentiles") {
+        let mut c = Criterion::default().configure_from_args();
+        criterion_benches(&mut c);
+        c.final_summary();
+    }
+    percentiles();
+}

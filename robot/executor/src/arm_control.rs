@@ -1,0 +1,310 @@
+//! One control tick from the wanted motion to joint velocities: Cartesian limits on the end
+//! effector, velocity IK with the tool orientation held, the table plane for the
+//! elbow and wrists, then the joint limits. Homing is a joint-space move through the
+//! same joint limits. Fixed-size throughout: nothing allocates per tick.
+
+use crate::backend::Measured;
+use crate::cartesian_limits::CartesianLimits;
+use convey_arm::{Chain, DOF, Frames, JointLimits, Joints, VelocityIk};
+use convey_math::Vector;
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// What the arm should do this tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Motion {
+    /// Move the end effector at this velocity (base frame, m/s).
+    Follow(Vector),
+    /// Come to rest.
+    Rest,
+    /// Move the joints back to the home pose.
+    Home,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlStep {
+    pub qd: Joints,
+    /// Measured end-effector position and velocity.
+    pub position: Vector,
+    pub velocity: Vector,
+    /// A Cartesian or joint limit, the table or a singularity changed the command.
+    pub limited: bool,
+    pub manipulability: f64,
+    pub singularity_scale: f64,
+    /// At the home pose and at rest (only meaningful for `Motion::Home`).
+    pub at_home: bool,
+}
+
+pub struct ArmController {
+    pub chain: Chain,
+    pub ik: VelocityIk,
+    pub joint_limits: JointLimits,
+    pub cartesian: CartesianLimits,
+    /// Joint-frame origins (elbow, wrists) are kept above this plane (m).
+    pub table_z: f64,
+    pub home: Joints,
+    /// Cap on joint speed while homing (rad/s).
+    pub homing_speed: f64,
+    hold: UnitQuaternion<f64>,
+    cartesian_velocity: Vector,
+    qd: Joints,
+}
+
+/// Links whose frame origins must stay above the table: elbow and the three wrists.
+const GUARDED_LINKS: [usize; 4] = [2, 3, 4, 5];
+
+impl ArmController {
+    pub fn new(
+        chain: Chain,
+        ik: VelocityIk,
+        joint_limits: JointLimits,
+        cartesian: CartesianLimits,
+        table_z: f64,
+        home: Joints,
+        homing_speed: f64,
+    ) -> Self {
+        let hold = chain.forward(&home).tip.rotation;
+        ArmController {
+            chain,
+            ik,
+            joint_limits,
+            cartesian,
+            table_z,
+            home,
+            homing_speed,
+            hold,
+            cartesian_velocity: Vector::zeros(3),
+            qd: [0.0; DOF],
+        }
+    }
+
+    /// The tool orientation being held.
+    pub fn hold(&self) -> UnitQuaternion<f64> {
+        self.hold
+    }
+
+    /// Forgets the commanded motion (after the controller refused motion, the arm is
+    /// wherever the controller stopped it).
+    pub fn reset_to(&mut self, measured: &Measured) {
+        self.qd = measured.qd;
+        let frames = self.chain.forward(&measured.q);
+        self.cartesian_velocity = linear_velocity(&self.chain, &frames, &measured.qd);
+    }
+
+    pub fn step(&mut self, measured: &Measured, motion: Motion, dt: f64) -> ControlStep {
+        let q = &measured.q;
+        let frames = self.chain.forward(q);
+        let tip = frames.tip.translation.vector;
+        let position = Vector::new3(tip.x, tip.y, tip.z);
+        let velocity = linear_velocity(&self.chain, &frames, &measured.qd);
+        let stopping = !matches!(motion, Motion::Follow(v) if v.norm() > 0.0);
+        let mut manipulability = f64::NAN;
+        let mut singularity_scale = 1.0;
+        let (wanted, mut limited) = match motion {
+            Motion::Home => (self.homing_velocity(q), false),
+            Motion::Rest | Motion::Follow(_) => {
+                let target = match motion {
+                    Motion::Follow(v) => v,
+                    _ => Vector::zeros(3),
+                };
+                let (cartesian, limited) =
+                    self.cartesian
+                        .apply(target, self.cartesian_velocity, position, dt, stopping);
+                let linear = Vector3::new(cartesian.get(0), cartesian.get(1), cartesian.get(2));
+                let ik = self.ik.solve(&self.chain, q, &frames, linear, &self.hold);
+                manipulability = ik.manipulability;
+                singularity_scale = ik.singularity_scale;
+                let mut wanted = ik.qd;
+                // At rest the IK still turns the tool back toward the held
+                // orientation; a stopped arm should simply stop.
+                if stopping && cartesian.norm() == 0.0 {
+                    wanted = [0.0; DOF];
+                }
+                let table = self.table_scale(&frames, &wanted);
+                for v in &mut wanted {
+                    *v *= table;
+                }
+                (wanted, limited || singularity_scale < 1.0 || table < 1.0)
+            }
+        };
+        let (qd, joint_limited) =
+            self.joint_limits
+                .apply(q, &wanted, &self.qd, dt, stopping && motion != Motion::Home);
+        limited |= joint_limited;
+        self.qd = qd;
+        self.cartesian_velocity = linear_velocity(&self.chain, &frames, &qd);
+        let at_home = motion == Motion::Home
+            && (0..DOF).all(|i| (self.home[i] - q[i]).abs() < 2e-3)
+            && qd.iter().chain(measured.qd.iter()).all(|v| v.abs() < 1e-2);
+        ControlStep {
+            qd,
+            position,
+            velocity,
+            limited,
+            manipulability,
+            singularity_scale,
+            at_home,
+        }
+    }
+
+    /// Proportional joint move home, braked to arrive at rest.
+    fn homing_velocity(&self, q: &Joints) -> Joints {
+        let mut qd = [0.0; DOF];
+        let a = self.joint_limits.max_acceleration;
+        for i in 0..DOF {
+            let error = self.home[i] - q[i];
+            // Slow enough to stop in the remaining distance, and at most homing_speed.
+            let speed = (2.0 * 0.5 * a * error.abs())
+                .sqrt()
+                .min(self.homing_speed)
+                .min(4.0 * error.abs());
+            qd[i] = error.signum() * speed;
+        }
+        qd
+    }
+
+    /// The factor that keeps every guarded joint origin above the table: downward
+    /// speed at most what the Cartesian stop deceleration can brake before the plane.
+    fn table_scale(&self, frames: &Frames, qd: &Joints) -> f64 {
+        let mut scale: f64 = 1.0;
+        for link in GUARDED_LINKS {
+            let origin = frames.joint[link].translation.vector.into();
+            let vz = self.chain.point_velocity(frames, link, &origin, qd).z;
+            if vz < 0.0 {
+                let room = (frames.joint[link].translation.vector.z - self.table_z).max(0.0);
+                let allowed = (2.0 * self.cartesian.max_acceleration * room).sqrt();
+                if -vz > allowed {
+                    scale = scale.min(allowed / -vz);
+                }
+            }
+        }
+        scale
+    }
+}
+
+fn linear_velocity(chain: &Chain, frames: &Frames, qd: &Joints) -> Vector {
+    let tip = frames.tip.translation.vector.into();
+    let v = chain.point_velocity(frames, DOF - 1, &tip, qd);
+    Vector::new3(v.x, v.y, v.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::RobotConfig;
+    use proptest::prelude::*;
+
+    fn controller() -> (ArmController, Joints) {
+        let config = RobotConfig::default();
+        let chain = config.chain().unwrap();
+        let home = config.home_joints(&chain).unwrap();
+        (config.controller(chain, home), home)
+    }
+
+    fn measured(q: Joints, qd: Joints) -> Measured {
+        Measured {
+            q,
+            qd,
+            refused: None,
+        }
+    }
+
+    /// From home, a proportional Cartesian command reaches every goal of the shipped
+    /// scene with the tool still pointing down, then homing brings the joints back.
+    #[test]
+    fn reaches_the_scene_goals_and_homes() {
+        let goals = [
+            [0.75, 0.35, 0.10],
+            [0.75, -0.35, 0.10],
+            [0.75, 0.10, 0.10],
+            [0.75, -0.10, 0.10],
+        ];
+        let dt = 0.002;
+        for goal in goals {
+            let (mut c, home) = controller();
+            let (mut q, mut qd) = (home, [0.0; DOF]);
+            let goal = Vector::from(goal);
+            let mut min_w = f64::INFINITY;
+            for _ in 0..5000 {
+                let p = c.chain.forward(&q).tip.translation.vector;
+                let error = goal - Vector::new3(p.x, p.y, p.z);
+                let step = c.step(
+                    &measured(q, qd),
+                    Motion::Follow((error * 3.0).clamp_norm(0.25)),
+                    dt,
+                );
+                min_w = min_w.min(step.manipulability);
+                qd = step.qd;
+                for i in 0..DOF {
+                    q[i] += qd[i] * dt;
+                }
+            }
+            let tip = c.chain.forward(&q).tip;
+            let p = tip.translation.vector;
+            assert!(
+                (Vector::new3(p.x, p.y, p.z) - goal).norm() < 2e-3,
+                "{goal:?}: ended at {p}"
+            );
+            assert!(tip.rotation.angle_to(&c.hold()) < 1e-2);
+            assert!(min_w > c.ik.slow_below, "came near a singularity: {min_w}");
+            let mut homed = false;
+            for _ in 0..10_000 {
+                let step = c.step(&measured(q, qd), Motion::Home, dt);
+                qd = step.qd;
+                for i in 0..DOF {
+                    q[i] += qd[i] * dt;
+                }
+                if step.at_home {
+                    homed = true;
+                    break;
+                }
+            }
+            assert!(homed, "did not home from {goal:?}: {q:?}");
+        }
+    }
+
+    /// How far the end effector may lag the box face: the joints follow the braking
+    /// Cartesian command within their acceleration limits, and near a singularity the
+    /// damped IK tracks it less exactly (2.1 mm seen once in CI; 5 mm held over 5000 cases).
+    const BOX_OVERSHOOT: f64 = 0.005;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(128))]
+        /// Under random Cartesian commands (including absurd ones) the arm keeps every
+        /// joint limit (position, speed, acceleration), the speed limit and the box.
+        #[test]
+        fn random_commands_never_break_a_limit(
+            commands in prop::collection::vec((prop::array::uniform3(-3.0f64..3.0), 1usize..400), 1..10),
+        ) {
+            let (mut c, home) = controller();
+            let (mut q, mut qd) = (home, [0.0; DOF]);
+            let dt = 0.002;
+            let jl = c.joint_limits;
+            for (v, ticks) in commands {
+                let motion = Motion::Follow(Vector::from(v));
+                // A zero command is a stop, which may use the stronger deceleration.
+                let rate = if v == [0.0; 3] { jl.stop_deceleration } else { jl.max_acceleration };
+                for _ in 0..ticks {
+                    let step = c.step(&measured(q, qd), motion, dt);
+                    for i in 0..DOF {
+                        prop_assert!(step.qd[i].abs() <= jl.max_speed[i] + 1e-12);
+                        prop_assert!((step.qd[i] - qd[i]).abs() <= rate * dt + 1e-9);
+                        q[i] += step.qd[i] * dt;
+                        prop_assert!(q[i] >= jl.lower[i] - 1e-9 && q[i] <= jl.upper[i] + 1e-9);
+                    }
+                    qd = step.qd;
+                    let frames = c.chain.forward(&q);
+                    let tip = frames.tip.translation.vector;
+                    let v = linear_velocity(&c.chain, &frames, &qd);
+                    prop_assert!(v.norm() <= c.cartesian.max_speed * 1.05 + 1e-9, "speed {}", v.norm());
+                    // The box is enforced on the Cartesian command; see BOX_OVERSHOOT.
+                    for k in 0..3 {
+                        prop_assert!(tip[k] >= c.cartesian.workspace_min[k] - BOX_OVERSHOOT && tip[k] <= c.cartesian.workspace_max[k] + BOX_OVERSHOOT, "tip {tip} cart {:?} w {} s {}", step.velocity, step.manipulability, step.singularity_scale);
+                    }
+                    for link in GUARDED_LINKS {
+                        prop_assert!(frames.joint[link].translation.vector.z >= c.table_z - 0.01);
+                    }
+                }
+            }
+        }
+    }
+}

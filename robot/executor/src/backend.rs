@@ -1,0 +1,105 @@
+//! The arm behind one small trait, so the executor drives the kinematic UR10, a real
+//! UR controller over RTDE, or the controller simulator the same way: read the
+//! measured joints, command joint velocities.
+
+use convey_arm::Joints;
+use thiserror::Error;
+
+/// Why the controller will not move the arm now.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Refusal {
+    ProtectiveStop,
+    EmergencyStop,
+    SafeguardStop,
+    /// Safety violation or fault.
+    SafetyFault,
+    /// The robot is not powered on / running.
+    NotRunning,
+    /// Our control program is not running on the controller.
+    ProgramStopped,
+    /// No connection to the controller.
+    Disconnected,
+}
+
+impl Refusal {
+    const ALL: [Refusal; 7] = [
+        Refusal::ProtectiveStop,
+        Refusal::EmergencyStop,
+        Refusal::SafeguardStop,
+        Refusal::SafetyFault,
+        Refusal::NotRunning,
+        Refusal::ProgramStopped,
+        Refusal::Disconnected,
+    ];
+
+    /// A one-byte code for an atomic: 0 for none, 1 + the position in `ALL`.
+    pub fn code(refusal: Option<Refusal>) -> u8 {
+        refusal.map_or(0, |r| {
+            Self::ALL
+                .iter()
+                .position(|x| *x == r)
+                .map_or(0, |i| i as u8 + 1)
+        })
+    }
+
+    pub fn from_code(code: u8) -> Option<Refusal> {
+        code.checked_sub(1)
+            .and_then(|i| Self::ALL.get(usize::from(i)).copied())
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Refusal::ProtectiveStop => "protective stop",
+            Refusal::EmergencyStop => "emergency stop",
+            Refusal::SafeguardStop => "safeguard stop",
+            Refusal::SafetyFault => "safety fault",
+            Refusal::NotRunning => "robot not running",
+            Refusal::ProgramStopped => "control program not running",
+            Refusal::Disconnected => "controller disconnected",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measured {
+    pub q: Joints,
+    pub qd: Joints,
+    /// `Some` while the controller refuses motion.
+    pub refused: Option<Refusal>,
+}
+
+/// Why a command did not reach the controller. Built every tick while the
+/// controller is gone, so it allocates nothing.
+#[derive(Debug, Error)]
+pub enum BackendError {
+    #[error("controller connection: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("not connected to the controller")]
+    NotConnected,
+    #[error("the connection's writer failed earlier")]
+    WriterLost,
+}
+
+pub trait ArmBackend: Send {
+    fn name(&self) -> &'static str;
+    /// The latest measured joint state.
+    fn read(&mut self) -> Measured;
+    /// Commands joint velocities (already limited) until the next tick, `dt` from now.
+    fn command(&mut self, qd: &Joints, dt: f64) -> Result<(), BackendError>;
+    /// Called once the arm is at rest on shutdown.
+    fn finish(&mut self) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refusal_codes_round_trip() {
+        assert_eq!(Refusal::from_code(Refusal::code(None)), None);
+        for r in Refusal::ALL {
+            assert_eq!(Refusal::from_code(Refusal::code(Some(r))), Some(r));
+        }
+        assert_eq!(Refusal::from_code(200), None);
+    }
+}

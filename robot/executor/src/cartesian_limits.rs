@@ -1,0 +1,143 @@
+//! Cartesian safety limits applied to every command before the backend sees it:
+//! speed, acceleration (or the stronger stop deceleration when coming to rest), and a
+//! workspace box the end effector may not leave.
+
+use convey_math::Vector;
+
+/// The box's braking profile plans with this share of the deceleration, so that the
+/// joints (whose own acceleration limits have precedence) can always follow it.
+const BOX_BRAKING_SHARE: f64 = 0.5;
+
+#[derive(Clone, Copy, Debug)]
+pub struct CartesianLimits {
+    pub max_speed: f64,
+    pub max_acceleration: f64,
+    pub stop_deceleration: f64,
+    pub workspace_min: [f64; 3],
+    pub workspace_max: [f64; 3],
+}
+
+impl CartesianLimits {
+    /// The velocity to apply this tick, moving from `current` toward `target`, and
+    /// whether a limit changed it. `stopping` selects the stop deceleration.
+    pub fn apply(
+        &self,
+        target: Vector,
+        current: Vector,
+        position: Vector,
+        dt: f64,
+        stopping: bool,
+    ) -> (Vector, bool) {
+        let mut wanted = target.clamp_norm(self.max_speed);
+        let mut limited = wanted != target;
+        let rate = if stopping {
+            self.stop_deceleration
+        } else {
+            self.max_acceleration
+        };
+        // Toward each face of the workspace, never faster than what can still be
+        // braked to rest at `rate` before the face: v ≤ √(2·rate·distance).
+        let mut coords = wanted.to_array3();
+        for (i, c) in coords.iter_mut().enumerate() {
+            let room = if *c > 0.0 {
+                self.workspace_max[i] - position.get(i)
+            } else {
+                position.get(i) - self.workspace_min[i]
+            };
+            let allowed = (2.0 * BOX_BRAKING_SHARE * rate * room.max(0.0)).sqrt();
+            if c.abs() > allowed {
+                *c = c.signum() * allowed;
+                limited = true;
+            }
+        }
+        wanted = Vector::from(coords);
+        let change = wanted - current;
+        let max_change = rate * dt;
+        let applied = if change.norm() > max_change {
+            limited |= !stopping;
+            current + change.clamp_norm(max_change)
+        } else {
+            wanted
+        };
+        // Position before acceleration: a turn that used up the acceleration budget
+        // must not cost the braking toward a face. The discrete braking speed falls
+        // by at most rate·dt per tick, so this never asks more than that of an axis.
+        let mut coords = applied.to_array3();
+        for (i, c) in coords.iter_mut().enumerate() {
+            let room = if *c > 0.0 {
+                self.workspace_max[i] - position.get(i)
+            } else {
+                position.get(i) - self.workspace_min[i]
+            };
+            let bound = braking_speed(rate, room, dt);
+            if c.abs() > bound {
+                *c = c.signum() * bound;
+                limited = true;
+            }
+        }
+        (Vector::from(coords), limited)
+    }
+}
+
+/// The fastest speed toward a face `room` away that still stops before it at
+/// deceleration `a` on a `dt` grid: v·dt + v²/2a ≤ room.
+fn braking_speed(a: f64, room: f64, dt: f64) -> f64 {
+    if room <= 0.0 {
+        return 0.0;
+    }
+    a * (-dt + (dt * dt + 2.0 * room / a).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn limits() -> CartesianLimits {
+        CartesianLimits {
+            max_speed: 0.5,
+            max_acceleration: 2.0,
+            stop_deceleration: 25.0,
+            workspace_min: [-1.0, -1.0, 0.0],
+            workspace_max: [1.0, 1.0, 1.0],
+        }
+    }
+
+    proptest! {
+        /// Under arbitrary commands the end effector never exceeds the speed limit or
+        /// the acceleration limit on any axis, and never leaves the workspace.
+        #[test]
+        fn limits_are_never_exceeded(commands in prop::collection::vec((-5.0f64..5.0, -5.0f64..5.0, -5.0f64..5.0), 1..400)) {
+            let l = limits();
+            let dt = 0.002;
+            let mut p = Vector::new3(0.0, 0.0, 0.5);
+            let mut v = Vector::zeros(3);
+            for (x, y, z) in commands {
+                let (next, _) = l.apply(Vector::new3(x, y, z), v, p, dt, false);
+                prop_assert!(next.norm() <= l.max_speed + 1e-12);
+                for i in 0..3 {
+                    prop_assert!((next.get(i) - v.get(i)).abs() <= l.max_acceleration * dt + 1e-12);
+                }
+                v = next;
+                p += v * dt;
+                for i in 0..3 {
+                    prop_assert!(p.get(i) <= l.workspace_max[i] + 1e-12);
+                    prop_assert!(p.get(i) >= l.workspace_min[i] - 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn stopping_uses_the_stop_deceleration() {
+        let l = limits();
+        let (v, _) = l.apply(
+            Vector::zeros(3),
+            Vector::new3(0.25, 0.0, 0.0),
+            Vector::zeros(3),
+            0.002,
+            true,
+        );
+        assert!((v.get(0) - (0.25 - 0.05)).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,226 @@
+//! Between the network and the control loop. The network side ([`CommandGate`],
+//! called from zenoh's subscriber) decodes executor commands, drops bad, stale
+//! (sender stamp older than the timeout, or from the future by more than that) and
+//! replayed / out-of-order ones, counts what it did, and hands the latest good
+//! command over a wait-free triple buffer. The real-time side ([`Watchdog`], owned by
+//! the control thread) reads it without a lock and follows it only while it is fresh:
+//! a gap in the stream longer than the timeout means rest.
+
+use convey_math::Vector;
+use convey_protocol::status::CommandCounters;
+use convey_protocol::wire::{self, ExecutorCommand, SequenceGate};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(Debug)]
+pub enum Rejection {
+    Malformed(wire::DecodeError),
+    Stale { age_s: f64 },
+    OutOfOrder,
+}
+
+impl std::fmt::Display for Rejection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Rejection::Malformed(e) => write!(f, "malformed executor command: {e}"),
+            Rejection::Stale { age_s } => {
+                write!(f, "stale executor command ({:.0} ms old)", age_s * 1e3)
+            }
+            Rejection::OutOfOrder => write!(f, "replayed or out-of-order executor command"),
+        }
+    }
+}
+
+/// The latest accepted command, as the control thread sees it.
+#[derive(Clone, Copy, Debug)]
+struct Latest {
+    velocity: Vector,
+    engaged: bool,
+    seq: u64,
+    received: Instant,
+}
+
+#[derive(Default)]
+struct Counters {
+    accepted: AtomicU64,
+    bad_payloads: AtomicU64,
+    dropped_stale: AtomicU64,
+    dropped_out_of_order: AtomicU64,
+}
+
+/// The network side: what zenoh's callback offers payloads to.
+pub struct CommandGate {
+    timeout: Duration,
+    /// The sequence check and the writing end of the mailbox; only network threads
+    /// take this lock, never the control thread.
+    inbox: Mutex<Inbox>,
+    counters: Counters,
+}
+
+struct Inbox {
+    sequence: SequenceGate,
+    mailbox: triple_buffer::Input<Option<Latest>>,
+}
+
+/// The real-time side: the reading end of the mailbox and the watchdog's timeout.
+pub struct Watchdog {
+    timeout: Duration,
+    mailbox: triple_buffer::Output<Option<Latest>>,
+}
+
+/// What the control loop should do now.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Target {
+    /// Follow this velocity (command `seq`).
+    Follow { velocity: Vector, seq: u64 },
+    /// Come to rest: no fresh command (watchdog) or the operator is not engaged.
+    Rest { watchdog: bool, last_seq: u64 },
+}
+
+impl CommandGate {
+    /// The two ends: the gate for the network, the watchdog for the control thread.
+    pub fn new(timeout: Duration) -> (CommandGate, Watchdog) {
+        let (input, output) = triple_buffer::triple_buffer(&None);
+        (
+            CommandGate {
+                timeout,
+                inbox: Mutex::new(Inbox {
+                    sequence: SequenceGate::default(),
+                    mailbox: input,
+                }),
+                counters: Counters::default(),
+            },
+            Watchdog {
+                timeout,
+                mailbox: output,
+            },
+        )
+    }
+
+    /// Offers a payload from the network.
+    pub fn offer(&self, payload: &[u8], now_ns: u64, now: Instant) -> Result<(), Rejection> {
+        let bump = |c: &AtomicU64| c.fetch_add(1, Ordering::Relaxed);
+        let command = match ExecutorCommand::decode(payload) {
+            Ok(c) => c,
+            Err(e) => {
+                bump(&self.counters.bad_payloads);
+                return Err(Rejection::Malformed(e));
+            }
+        };
+        let age = wire::age_s(command.header.stamp_ns, now_ns);
+        if age.abs() > self.timeout.as_secs_f64() {
+            bump(&self.counters.dropped_stale);
+            return Err(Rejection::Stale { age_s: age });
+        }
+        // A poisoned inbox (a panic while offering) still holds a consistent gate.
+        let mut inbox = self.inbox.lock().unwrap_or_else(|p| p.into_inner());
+        if !inbox.sequence.accept(&command.header) {
+            bump(&self.counters.dropped_out_of_order);
+            return Err(Rejection::OutOfOrder);
+        }
+        inbox.mailbox.write(Some(Latest {
+            velocity: Vector::from(command.velocity),
+            engaged: command.engaged,
+            seq: command.header.seq,
+            received: now,
+        }));
+        bump(&self.counters.accepted);
+        Ok(())
+    }
+
+    pub fn counters(&self) -> CommandCounters {
+        let get = |c: &AtomicU64| c.load(Ordering::Relaxed);
+        CommandCounters {
+            accepted: get(&self.counters.accepted),
+            bad_payloads: get(&self.counters.bad_payloads),
+            dropped_stale: get(&self.counters.dropped_stale),
+            dropped_out_of_order: get(&self.counters.dropped_out_of_order),
+        }
+    }
+}
+
+impl Watchdog {
+    /// What to do at `now`: wait-free, no allocation.
+    pub fn target(&mut self, now: Instant) -> Target {
+        match *self.mailbox.read() {
+            None => Target::Rest {
+                watchdog: true,
+                last_seq: 0,
+            },
+            Some(l) if now.saturating_duration_since(l.received) > self.timeout => Target::Rest {
+                watchdog: true,
+                last_seq: l.seq,
+            },
+            Some(l) if !l.engaged => Target::Rest {
+                watchdog: false,
+                last_seq: l.seq,
+            },
+            Some(l) => Target::Follow {
+                velocity: l.velocity,
+                seq: l.seq,
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use convey_protocol::wire::Header;
+
+    fn command(seq: u64, stamp_ns: u64) -> Vec<u8> {
+        ExecutorCommand {
+            header: Header {
+                session: 1,
+                seq,
+                stamp_ns,
+            },
+            velocity: [0.1, 0.0, 0.0],
+            operator_seq: seq,
+            operator_stamp_ns: stamp_ns,
+            engaged: true,
+        }
+        .encode()
+        .to_vec()
+    }
+
+    #[test]
+    fn watchdog_stale_and_replay() {
+        let (gate, mut watchdog) = CommandGate::new(Duration::from_millis(100));
+        let t0 = Instant::now();
+        let now_ns = 10_000_000_000;
+        assert!(matches!(
+            watchdog.target(t0),
+            Target::Rest { watchdog: true, .. }
+        ));
+        gate.offer(&command(1, now_ns), now_ns, t0).unwrap();
+        assert!(matches!(watchdog.target(t0), Target::Follow { seq: 1, .. }));
+        // Replay and reordering are dropped.
+        assert!(gate.offer(&command(1, now_ns), now_ns, t0).is_err());
+        // A command stamped 200 ms ago is stale.
+        assert!(
+            gate.offer(&command(2, now_ns - 200_000_000), now_ns, t0)
+                .is_err()
+        );
+        // No fresh command for longer than the timeout: rest.
+        assert!(matches!(
+            watchdog.target(t0 + Duration::from_millis(101)),
+            Target::Rest {
+                watchdog: true,
+                last_seq: 1
+            }
+        ));
+        assert!(gate.offer(b"garbage", now_ns, t0).is_err());
+        let c = gate.counters();
+        assert_eq!(
+            (
+                c.accepted,
+                c.bad_payloads,
+                c.dropped_stale,
+                c.dropped_out_of_order
+            ),
+            (1, 1, 1, 1)
+        );
+    }
+}

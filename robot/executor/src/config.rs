@@ -1,0 +1,274 @@
+//! The executor's configuration (TOML; `convey-robot run --show-default-config`).
+
+use crate::arm_control::ArmController;
+use crate::cartesian_limits::CartesianLimits;
+use anyhow::Context;
+use convey_arm::{ArmModel, Chain, JointLimits, Joints, VelocityIk};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotConfig {
+    /// Which arm: "ur10" (CB3) or "ur10e".
+    pub arm: ArmModel,
+    /// A URDF to read the chain from instead of the built-in one for `arm`; its tip
+    /// link must be `tool0`.
+    pub urdf: Option<PathBuf>,
+    /// Control loop rate (Hz).
+    pub rate_hz: f64,
+    /// SCHED_FIFO priority (1–99) for the control thread; needs CAP_SYS_NICE or an
+    /// rtprio limit (systemd `LimitRTPRIO=`). Unset: normal scheduling.
+    pub control_thread_priority: Option<i32>,
+    /// Robot state publish rate (Hz, 100–500).
+    pub state_rate_hz: f64,
+    /// A command older than this, or no command for this long, stops the arm (ms).
+    pub watchdog_timeout_ms: f64,
+    /// Cartesian speed limit of the end effector (m/s).
+    pub max_speed: f64,
+    /// Acceleration limit while following commands (m/s²).
+    pub max_acceleration: f64,
+    /// Deceleration used to bring the arm to rest when the watchdog trips or on
+    /// shutdown (m/s²).
+    pub stop_deceleration: f64,
+    /// The end effector is kept inside this box (robot base frame, m).
+    pub workspace_min: [f64; 3],
+    pub workspace_max: [f64; 3],
+    /// Home position of the flange (m, base frame), tool pointing down. The home
+    /// joints are solved from it by IK, starting from `home_seed`.
+    pub start: [f64; 3],
+    /// Joint configuration that selects the IK branch of the home pose (rad).
+    pub home_seed: Joints,
+    /// The elbow and wrist joint origins are kept above this plane (m).
+    pub table_z: f64,
+    /// Joint position limits are pulled in by this margin (rad).
+    pub joint_limit_margin: f64,
+    /// Joint acceleration limit while following commands (rad/s²).
+    pub joint_max_acceleration: f64,
+    /// Joint deceleration when stopping (rad/s²).
+    pub joint_stop_deceleration: f64,
+    /// Joint speed cap while homing (rad/s).
+    pub homing_speed: f64,
+    /// Below this manipulability |det J| (m³) the arm slows down.
+    pub singularity_slow_below: f64,
+    /// At this manipulability motion toward the singularity stops.
+    pub singularity_stop_below: f64,
+    /// The real or simulated UR controller (`--backend rtde`).
+    pub rtde: RtdeConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RtdeConfig {
+    /// Controller address.
+    pub host: String,
+    pub rtde_port: u16,
+    /// Where the control program is sent (secondary interface).
+    pub script_port: u16,
+    pub dashboard_port: u16,
+    /// The control program stops the arm (stopj) and halts when no fresh command
+    /// arrives for this long (ms).
+    pub program_timeout_ms: f64,
+    /// Acceleration the program passes to speedj (rad/s²).
+    pub speedj_acceleration: f64,
+    /// How long to wait for the controller when connecting (ms).
+    pub connect_timeout_ms: f64,
+}
+
+impl Default for RtdeConfig {
+    fn default() -> Self {
+        RtdeConfig {
+            host: "127.0.0.1".into(),
+            rtde_port: 30004,
+            script_port: 30002,
+            dashboard_port: 29999,
+            program_timeout_ms: 100.0,
+            speedj_acceleration: 15.0,
+            connect_timeout_ms: 3000.0,
+        }
+    }
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        RobotConfig {
+            arm: ArmModel::Ur10,
+            urdf: None,
+            rate_hz: 500.0,
+            control_thread_priority: None,
+            state_rate_hz: 250.0,
+            watchdog_timeout_ms: 100.0,
+            max_speed: 0.5,
+            max_acceleration: 2.0,
+            stop_deceleration: 25.0,
+            workspace_min: [-1.2, -1.2, -0.05],
+            workspace_max: [1.2, 1.2, 1.2],
+            start: convey_arm::DEFAULT_HOME_POSITION,
+            home_seed: convey_arm::DEFAULT_HOME_SEED,
+            table_z: 0.02,
+            joint_limit_margin: 0.05,
+            joint_max_acceleration: 8.0,
+            joint_stop_deceleration: 20.0,
+            homing_speed: 1.0,
+            singularity_slow_below: 0.02,
+            singularity_stop_below: 0.004,
+            rtde: RtdeConfig::default(),
+        }
+    }
+}
+
+impl RobotConfig {
+    pub fn validate(&self) -> anyhow::Result<()> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(anyhow::anyhow!(
+                    "{name} must be a finite number > 0, got {v}"
+                ))
+            }
+        };
+        positive("rate_hz", self.rate_hz)?;
+        positive("watchdog_timeout_ms", self.watchdog_timeout_ms)?;
+        positive("max_speed", self.max_speed)?;
+        positive("max_acceleration", self.max_acceleration)?;
+        positive("stop_deceleration", self.stop_deceleration)?;
+        positive("joint_max_acceleration", self.joint_max_acceleration)?;
+        positive("joint_stop_deceleration", self.joint_stop_deceleration)?;
+        positive("homing_speed", self.homing_speed)?;
+        positive("singularity_stop_below", self.singularity_stop_below)?;
+        positive("rtde.program_timeout_ms", self.rtde.program_timeout_ms)?;
+        positive("rtde.speedj_acceleration", self.rtde.speedj_acceleration)?;
+        positive("rtde.connect_timeout_ms", self.rtde.connect_timeout_ms)?;
+        if self
+            .singularity_slow_below
+            .partial_cmp(&self.singularity_stop_below)
+            != Some(std::cmp::Ordering::Greater)
+        {
+            anyhow::bail!("singularity_slow_below must be above singularity_stop_below");
+        }
+        if !(self.joint_limit_margin.is_finite() && (0.0..0.5).contains(&self.joint_limit_margin)) {
+            anyhow::bail!(
+                "joint_limit_margin must be in [0, 0.5) rad, got {}",
+                self.joint_limit_margin
+            );
+        }
+        if !self
+            .home_seed
+            .iter()
+            .chain(&[self.table_z])
+            .all(|v| v.is_finite())
+        {
+            anyhow::bail!("home_seed and table_z must be finite");
+        }
+        if !(100.0..=500.0).contains(&self.state_rate_hz) {
+            anyhow::bail!(
+                "state_rate_hz must be between 100 and 500, got {}",
+                self.state_rate_hz
+            );
+        }
+        if let Some(p) = self.control_thread_priority
+            && !(1..=99).contains(&p)
+        {
+            anyhow::bail!("control_thread_priority must be between 1 and 99, got {p}");
+        }
+        if self.rate_hz > 2000.0 {
+            anyhow::bail!("rate_hz must be at most 2000, got {}", self.rate_hz);
+        }
+        for i in 0..3 {
+            let (lo, hi) = (self.workspace_min[i], self.workspace_max[i]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                anyhow::bail!("workspace_min[{i}] must be below workspace_max[{i}]");
+            }
+            if !(self.workspace_min[i]..=self.workspace_max[i]).contains(&self.start[i]) {
+                anyhow::bail!("start[{i}] = {} is outside the workspace", self.start[i]);
+            }
+        }
+        Ok(())
+    }
+}
+
+impl RobotConfig {
+    /// The kinematic chain: the configured URDF file, or the built-in one for `arm`.
+    pub fn chain(&self) -> anyhow::Result<Chain> {
+        match &self.urdf {
+            None => Ok(self.arm.chain()?),
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading the URDF {}", path.display()))?;
+                Chain::from_urdf(&text, "tool0").with_context(|| format!("in {}", path.display()))
+            }
+        }
+    }
+
+    /// The home joints: the IK solution of `start` with the tool pointing down.
+    pub fn home_joints(&self, chain: &Chain) -> anyhow::Result<Joints> {
+        convey_arm::home_joints(chain, &self.home_seed, self.start)
+            .context("the configured start pose cannot be reached")
+    }
+
+    pub fn controller(&self, chain: Chain, home: Joints) -> ArmController {
+        let joint_limits = JointLimits::from_chain(
+            &chain,
+            self.joint_limit_margin,
+            self.joint_max_acceleration,
+            self.joint_stop_deceleration,
+        );
+        let ik = VelocityIk {
+            orientation_gain: 4.0,
+            max_angular_speed: 0.5,
+            damping: 0.05,
+            slow_below: self.singularity_slow_below,
+            stop_below: self.singularity_stop_below,
+        };
+        let cartesian = CartesianLimits {
+            max_speed: self.max_speed,
+            max_acceleration: self.max_acceleration,
+            stop_deceleration: self.stop_deceleration,
+            workspace_min: self.workspace_min,
+            workspace_max: self.workspace_max,
+        };
+        ArmController::new(
+            chain,
+            ik,
+            joint_limits,
+            cartesian,
+            self.table_z,
+            home,
+            self.homing_speed,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_ur10e_config_is_valid() {
+        let config: RobotConfig =
+            toml::from_str(include_str!("../../../deploy/robot/ur10e-rtde.toml")).unwrap();
+        config.validate().unwrap();
+        assert_eq!(config.arm, ArmModel::Ur10e);
+        let chain = config.chain().unwrap();
+        config.home_joints(&chain).unwrap();
+    }
+
+    #[test]
+    fn default_round_trips_through_toml_and_unknown_keys_are_rejected() {
+        let text = toml::to_string_pretty(&RobotConfig::default()).unwrap();
+        let back: RobotConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, RobotConfig::default());
+        assert!(toml::from_str::<RobotConfig>("rate_hz = 500.0\nspeed_limit = 3.0").is_err());
+        let bad = RobotConfig {
+            state_rate_hz: 1000.0,
+            ..Default::default()
+        };
+        assert!(bad.validate().is_err());
+        let bad = RobotConfig {
+            start: [5.0, 0.0, 0.0],
+            ..Default::default()
+        };
+        assert!(bad.validate().is_err());
+    }
+}

@@ -1,0 +1,257 @@
+//! The control loop: at a fixed rate, read the arm, take the watchdog's target (or
+//! rest, or homing), run the control tick, command the backend, hand the robot state
+//! on. It shares no lock with the network (commands arrive through the watchdog's
+//! wait-free mailbox, reports leave as atomics), allocates nothing per tick and logs
+//! only changes. On shutdown it brings the arm to rest before returning.
+
+use crate::arm_control::{ArmController, Motion};
+use crate::backend::{ArmBackend, Refusal};
+use crate::command_gate::{Target, Watchdog};
+use convey_node::Pacer;
+use convey_protocol::wire::{self, Header, RobotState, flags};
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+pub struct Executor {
+    pub backend: Box<dyn ArmBackend>,
+    pub controller: ArmController,
+    pub rate_hz: f64,
+    pub state_rate_hz: f64,
+    pub session: u32,
+    /// SCHED_FIFO priority for the control thread, if any.
+    pub priority: Option<i32>,
+}
+
+/// Gives the calling thread SCHED_FIFO `priority`.
+#[allow(unsafe_code)] // sched_setscheduler(2): see the SAFETY note
+pub fn set_realtime_priority(priority: i32) -> std::io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: sched_setscheduler(2) on the calling thread (pid 0) with a valid,
+    // initialised parameter struct; no memory is shared with the kernel afterwards.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Requests from other threads to the control loop.
+#[derive(Default)]
+pub struct Requests {
+    pub shutdown: AtomicBool,
+    pub home: AtomicBool,
+}
+
+/// What the loop reports to the status publisher: atomics only, so the control
+/// thread never waits for a reader.
+#[derive(Default)]
+pub struct LoopReport {
+    pub ticks: AtomicU64,
+    pub deadline_misses: AtomicU64,
+    /// Worst lateness of a tick past its deadline (µs).
+    pub worst_lateness_us: AtomicU64,
+    pub backend_errors: AtomicU64,
+    /// Robot states the publisher could not take in time (dropped, not queued).
+    pub states_dropped: AtomicU64,
+    refusal: AtomicU8,
+    manipulability_bits: AtomicU64,
+}
+
+impl LoopReport {
+    /// Why the controller refuses motion, if it does.
+    pub fn refusal(&self) -> Option<Refusal> {
+        Refusal::from_code(self.refusal.load(Ordering::Relaxed))
+    }
+
+    /// |det J| at the last published state (NaN before the first).
+    pub fn manipulability(&self) -> f64 {
+        match self.manipulability_bits.load(Ordering::Relaxed) {
+            0 => f64::NAN,
+            bits => f64::from_bits(bits),
+        }
+    }
+
+    fn set_refusal(&self, refusal: Option<Refusal>) {
+        self.refusal
+            .store(Refusal::code(refusal), Ordering::Relaxed);
+    }
+}
+
+/// Whether the loop goes on after a tick.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Tick {
+    Continue,
+    /// Shutting down and the arm is at rest.
+    Done,
+}
+
+/// The loop's own state between ticks.
+pub struct LoopState {
+    dt: f64,
+    publish_every: u64,
+    tick: u64,
+    seq: u64,
+    last_refusal: Option<Refusal>,
+    backend_failing: bool,
+}
+
+impl Executor {
+    /// Runs until `requests.shutdown` and the arm is at rest, calling `publish` with
+    /// each robot state (it must not block: hand the state to another thread).
+    pub fn run(
+        mut self,
+        mut watchdog: Watchdog,
+        requests: &Requests,
+        report: &LoopReport,
+        mut publish: impl FnMut(&RobotState),
+    ) {
+        if let Some(priority) = self.priority {
+            match set_realtime_priority(priority) {
+                Ok(()) => tracing::info!("control thread at SCHED_FIFO priority {priority}"),
+                Err(e) => tracing::warn!(
+                    "control thread keeps normal scheduling: SCHED_FIFO {priority} refused ({e}); \
+                     grant CAP_SYS_NICE or an rtprio limit (systemd LimitRTPRIO=)"
+                ),
+            }
+        }
+        let mut state = self.start(report);
+        let mut pacer = Pacer::new(Duration::from_secs_f64(state.dt));
+        while self.tick(&mut state, &mut watchdog, requests, report, &mut publish) == Tick::Continue
+        {
+            let late = pacer.wait();
+            if late > Duration::ZERO {
+                report.deadline_misses.fetch_add(1, Ordering::Relaxed);
+                report
+                    .worst_lateness_us
+                    .fetch_max(late.as_micros() as u64, Ordering::Relaxed);
+            }
+        }
+        self.backend.finish();
+    }
+
+    /// The loop's state before the first tick.
+    pub fn start(&mut self, report: &LoopReport) -> LoopState {
+        // The state at start-up (e.g. not yet connected) is not news; changes are.
+        let last_refusal = self.backend.read().refused;
+        report.set_refusal(last_refusal);
+        LoopState {
+            dt: 1.0 / self.rate_hz,
+            publish_every: (self.rate_hz / self.state_rate_hz).round().max(1.0) as u64,
+            tick: 0,
+            seq: 0,
+            last_refusal,
+            backend_failing: false,
+        }
+    }
+
+    /// One control tick: read the arm, take the watchdog's target (or rest, or
+    /// homing), run the control step, command the backend, publish the state every
+    /// `publish_every` ticks. Allocates nothing and logs only on changes; the
+    /// caller paces it.
+    pub fn tick(
+        &mut self,
+        state: &mut LoopState,
+        watchdog: &mut Watchdog,
+        requests: &Requests,
+        report: &LoopReport,
+        publish: &mut impl FnMut(&RobotState),
+    ) -> Tick {
+        let dt = state.dt;
+        let now = Instant::now();
+        let shutting_down = requests.shutdown.load(Ordering::Relaxed);
+        let measured = self.backend.read();
+        let homing = requests.home.load(Ordering::Relaxed);
+        let (motion, watchdog_fired, last_seq) = match watchdog.target(now) {
+            _ if shutting_down || measured.refused.is_some() => (Motion::Rest, false, 0),
+            Target::Rest { watchdog, last_seq } if homing => (Motion::Home, watchdog, last_seq),
+            Target::Follow { seq, .. } if homing => (Motion::Home, false, seq),
+            Target::Follow { velocity, seq } => (Motion::Follow(velocity), false, seq),
+            Target::Rest { watchdog, last_seq } => (Motion::Rest, watchdog, last_seq),
+        };
+        if measured.refused != state.last_refusal {
+            match measured.refused {
+                Some(r) => tracing::warn!(
+                    "{}: the controller refuses motion ({})",
+                    self.backend.name(),
+                    r.as_str()
+                ),
+                None => tracing::info!(
+                    "{}: the controller accepts motion again",
+                    self.backend.name()
+                ),
+            }
+            report.set_refusal(measured.refused);
+            state.last_refusal = measured.refused;
+        }
+        let step = if measured.refused.is_some() {
+            self.controller.reset_to(&measured);
+            let mut step = self.controller.step(&measured, Motion::Rest, dt);
+            step.qd = [0.0; 6];
+            step
+        } else {
+            self.controller.step(&measured, motion, dt)
+        };
+        match self.backend.command(&step.qd, dt) {
+            Ok(()) if state.backend_failing => {
+                tracing::info!(
+                    "{}: commands reach the controller again",
+                    self.backend.name()
+                );
+                state.backend_failing = false;
+            }
+            Ok(()) => {}
+            Err(e) => {
+                report.backend_errors.fetch_add(1, Ordering::Relaxed);
+                if !state.backend_failing {
+                    tracing::warn!(
+                        "{}: commands do not reach the controller ({e}); counting them in robot/status",
+                        self.backend.name()
+                    );
+                    state.backend_failing = true;
+                }
+            }
+        }
+        if homing && step.at_home {
+            tracing::info!("{} arm homed", self.backend.name());
+            requests.home.store(false, Ordering::Relaxed);
+        }
+        let at_rest = step.qd.iter().all(|v| *v == 0.0);
+        if state.tick.is_multiple_of(state.publish_every) || (shutting_down && at_rest) {
+            state.seq += 1;
+            let mut f = 0;
+            if watchdog_fired {
+                f |= flags::WATCHDOG;
+            }
+            if measured.refused.is_some() {
+                f |= flags::MOTION_REFUSED;
+            }
+            if step.limited {
+                f |= flags::LIMITED;
+            }
+            publish(&RobotState {
+                header: Header {
+                    session: self.session,
+                    seq: state.seq,
+                    stamp_ns: wire::now_ns(),
+                },
+                position: step.position.to_array3(),
+                velocity: step.velocity.to_array3(),
+                joints: measured.q,
+                flags: f,
+                last_command_seq: last_seq,
+            });
+            report
+                .manipulability_bits
+                .store(step.manipulability.to_bits(), Ordering::Relaxed);
+        }
+        if shutting_down && at_rest {
+            return Tick::Done;
+        }
+        state.tick += 1;
+        report.ticks.store(state.tick, Ordering::Relaxed);
+        Tick::Continue
+    }
+}

@@ -1,0 +1,127 @@
+//! `convey-robot loop-bench`: the executor's control loop for a fixed time with an
+//! in-process command stream (100 Hz, a sweep across the scene, as the planner would
+//! send), counting ticks that missed their deadline. No network between planner and
+//! executor, so what is measured is the loop and its backend.
+
+use crate::backend::ArmBackend;
+use crate::command_gate::CommandGate;
+use crate::config::RobotConfig;
+use crate::executor::{Executor, LoopReport, Requests};
+use crate::rtde_backend::RtdeArm;
+use crate::sim::SimArm;
+use anyhow::Result;
+use convey_protocol::wire::{self, ExecutorCommand, Header};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Debug, clap::Args)]
+pub struct LoopBenchArgs {
+    /// How long to run (s).
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
+    /// Drive the UR controller at this address over RTDE instead of the sim backend.
+    #[arg(long)]
+    pub controller: Option<String>,
+    /// Arm model (for the sim backend and the URDF).
+    #[arg(long, value_enum, default_value = "ur10")]
+    pub arm: convey_arm::ArmModel,
+    /// Run the control thread at this SCHED_FIFO priority (1–99).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub priority: Option<i32>,
+}
+
+pub fn run(args: LoopBenchArgs) -> Result<()> {
+    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+        anyhow::bail!("--seconds must be > 0");
+    }
+    let mut config = RobotConfig {
+        arm: args.arm,
+        ..Default::default()
+    };
+    if let Some(host) = &args.controller {
+        config.rtde.host = host.clone();
+    }
+    let chain = config.chain()?;
+    let home = config.home_joints(&chain)?;
+    let backend: Box<dyn ArmBackend> = match &args.controller {
+        None => Box::new(SimArm::new(&chain, home)),
+        Some(_) => Box::new(RtdeArm::start(&config.rtde, &chain)?),
+    };
+    let name = backend.name();
+    let (gate, watchdog) =
+        CommandGate::new(Duration::from_secs_f64(config.watchdog_timeout_ms / 1000.0));
+    let executor = Executor {
+        backend,
+        controller: config.controller(chain, home),
+        rate_hz: config.rate_hz,
+        state_rate_hz: config.state_rate_hz,
+        session: 1,
+        priority: args.priority,
+    };
+    let requests = Arc::new(Requests::default());
+    let report = Arc::new(LoopReport::default());
+    let (r, p) = (requests.clone(), report.clone());
+    let control = std::thread::Builder::new()
+        .name("control".into())
+        .spawn(move || executor.run(watchdog, &r, &p, |_| {}))?;
+    // Wait for the backend to accept motion (the RTDE backend connects first).
+    let ready = Instant::now();
+    while report.refusal().is_some() {
+        if ready.elapsed() > Duration::from_secs(10) {
+            requests.shutdown.store(true, Ordering::Relaxed);
+            anyhow::bail!("the {name} backend did not accept motion within 10 s");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let ticks_before = report.ticks.load(Ordering::Relaxed);
+    let misses_before = report.deadline_misses.load(Ordering::Relaxed);
+    let errors_before = report.backend_errors.load(Ordering::Relaxed);
+    report.worst_lateness_us.store(0, Ordering::Relaxed);
+    eprintln!(
+        "loop-bench: {name} backend, {} Hz, {} s, {} ...",
+        config.rate_hz,
+        args.seconds,
+        args.priority
+            .map_or("normal scheduling".to_string(), |p| format!(
+                "SCHED_FIFO {p}"
+            ))
+    );
+    let start = Instant::now();
+    let mut seq = 0;
+    while start.elapsed().as_secs_f64() < args.seconds {
+        seq += 1;
+        let t = start.elapsed().as_secs_f64();
+        let command = ExecutorCommand {
+            header: Header {
+                session: 7,
+                seq,
+                stamp_ns: wire::now_ns(),
+            },
+            velocity: [0.0, 0.15 * (t * 0.8).sin(), 0.05 * (t * 0.5).cos()],
+            operator_seq: seq,
+            operator_stamp_ns: wire::now_ns(),
+            engaged: true,
+        };
+        if let Err(e) = gate.offer(&command.encode(), wire::now_ns(), Instant::now()) {
+            tracing::warn!("bench command refused: {e}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let ticks = report.ticks.load(Ordering::Relaxed) - ticks_before;
+    let misses = report.deadline_misses.load(Ordering::Relaxed) - misses_before;
+    let worst = report.worst_lateness_us.load(Ordering::Relaxed);
+    let errors = report.backend_errors.load(Ordering::Relaxed) - errors_before;
+    requests.shutdown.store(true, Ordering::Relaxed);
+    let _ = control.join();
+    println!(
+        "{name} ({}): {ticks} ticks in {:.1} s ({:.1} Hz), deadline misses {misses} ({:.3} %), worst lateness {:.2} ms, backend errors {errors}",
+        args.priority
+            .map_or("normal".to_string(), |p| format!("fifo {p}")),
+        args.seconds,
+        ticks as f64 / args.seconds,
+        100.0 * misses as f64 / ticks.max(1) as f64,
+        worst as f64 / 1000.0
+    );
+    Ok(())
+}

@@ -1,0 +1,314 @@
+//! `convey-robot`: the executor next to the arm. Receives blended velocity commands
+//! from the planner, enforces the watchdog and the Cartesian limits, drives the
+//! backend and publishes the robot state.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use convey_node::{self as node, NodeArgs, PeerWatch, RateLimitedWarning};
+use convey_protocol::keys::RobotId;
+use convey_protocol::keys::{Keys, Node};
+use convey_protocol::status::RobotStatus;
+use convey_protocol::wire;
+use convey_robot::backend::ArmBackend;
+use convey_robot::command_gate::CommandGate;
+use convey_robot::config::RobotConfig;
+use convey_robot::executor::{Executor, LoopReport, Requests};
+use convey_robot::rtde_backend::RtdeArm;
+use convey_robot::sim;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+#[derive(Parser)]
+#[command(
+    name = "convey-robot",
+    version,
+    about = "convey executor: drives the arm from the planner's commands, safely"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the executor.
+    Run {
+        #[command(flatten)]
+        node: NodeArgs,
+        #[command(flatten)]
+        recording: convey_viz::RecordingArgs,
+        /// Which arm to drive (default: sim, or rtde when --controller is given).
+        #[arg(long, value_enum)]
+        backend: Option<BackendKind>,
+        /// The UR controller's address (overrides `rtde.host`); implies `--backend rtde`.
+        #[arg(long)]
+        controller: Option<String>,
+    },
+    /// Run the control loop for a while with an in-process command stream and count
+    /// deadline misses (sim backend, or a UR controller with --controller).
+    LoopBench(convey_robot::loop_bench::LoopBenchArgs),
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum BackendKind {
+    /// Kinematic UR10 / UR10e (joint integration at the control rate).
+    Sim,
+    /// A UR controller over RTDE (a real one, or `convey-ursim`); see the
+    /// `[rtde]` config section.
+    Rtde,
+}
+
+const HOMING_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Robot states waiting for the publisher thread (at 250 Hz, about a quarter second).
+const STATE_QUEUE: usize = 64;
+
+static BAD_COMMANDS: RateLimitedWarning =
+    RateLimitedWarning::new("executor command refused", Duration::from_secs(2));
+static UNSENT_STATES: RateLimitedWarning =
+    RateLimitedWarning::new("robot state not sent", Duration::from_secs(2));
+
+fn main() -> std::process::ExitCode {
+    if let Err(e) = node::prefer_lean_runtime(1) {
+        return node::exit_with("convey-robot", Err(e.into()));
+    }
+    node::init_logging();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run {
+            node,
+            recording,
+            backend,
+            controller,
+        } => run(node, recording, backend, controller),
+        Command::LoopBench(args) => convey_robot::loop_bench::run(args),
+    };
+    node::exit_with(
+        "convey-robot",
+        result.map(|()| std::process::ExitCode::SUCCESS),
+    )
+}
+
+fn run(
+    args: NodeArgs,
+    recording: convey_viz::RecordingArgs,
+    backend: Option<BackendKind>,
+    controller: Option<String>,
+) -> Result<()> {
+    if args.show_default_config {
+        return node::show_default_config::<RobotConfig>();
+    }
+    let backend = backend_for(backend, controller.as_deref())?;
+    let mut config: RobotConfig = node::load_config(args.config.as_deref())?;
+    if let Some(host) = controller {
+        config.rtde.host = host;
+    }
+    config.validate().context("invalid robot config")?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    runtime.block_on(serve(args, recording, backend, config))
+}
+
+/// The backend to run: a controller address means the real arm (or a simulator of
+/// its controller), never the in-process sim a user might mistake for it.
+fn backend_for(backend: Option<BackendKind>, controller: Option<&str>) -> Result<BackendKind> {
+    match (backend, controller) {
+        (Some(BackendKind::Sim), Some(host)) => anyhow::bail!(
+            "--controller {host} drives a UR controller, but --backend sim simulates the arm in this process: drop --backend sim (or use --backend rtde)"
+        ),
+        (Some(kind), _) => Ok(kind),
+        (None, Some(_)) => Ok(BackendKind::Rtde),
+        (None, None) => Ok(BackendKind::Sim),
+    }
+}
+
+async fn serve(
+    args: NodeArgs,
+    recording: convey_viz::RecordingArgs,
+    backend: BackendKind,
+    config: RobotConfig,
+) -> Result<()> {
+    let keys = Keys::new(&args.robot_id);
+    let session = args.zenoh.open().await?;
+    let peers = PeerWatch::start(&session, &keys, Node::Robot).await?;
+    let (gate, watchdog) =
+        CommandGate::new(Duration::from_secs_f64(config.watchdog_timeout_ms / 1000.0));
+    let gate = Arc::new(gate);
+
+    let subscriber_gate = gate.clone();
+    let _commands = session
+        .declare_subscriber(keys.executor_command())
+        .callback(move |sample| {
+            let payload = sample.payload().to_bytes();
+            if let Err(rejection) = subscriber_gate.offer(&payload, wire::now_ns(), Instant::now())
+            {
+                BAD_COMMANDS.warn(&rejection);
+            }
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+
+    let state_publisher = node::control_publisher(&session, keys.robot_state())
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+
+    let chain = config.chain()?;
+    let home = config.home_joints(&chain)?;
+    let arm: Box<dyn ArmBackend> = match backend {
+        BackendKind::Sim => Box::new(sim::SimArm::new(&chain, home)),
+        BackendKind::Rtde => Box::new(RtdeArm::start(&config.rtde, &chain)?),
+    };
+    let backend_name = arm.name();
+    tracing::info!(
+        "robot {} up: backend {}, {} Hz control, {} Hz state, watchdog {} ms",
+        args.robot_id,
+        arm.name(),
+        config.rate_hz,
+        config.state_rate_hz,
+        config.watchdog_timeout_ms
+    );
+    let executor = Executor {
+        backend: arm,
+        controller: config.controller(chain, home),
+        rate_hz: config.rate_hz,
+        state_rate_hz: config.state_rate_hz,
+        session: node::new_session_id(),
+        priority: config.control_thread_priority,
+    };
+    let requests = Arc::new(Requests::default());
+    let report = Arc::new(LoopReport::default());
+    let recorder = convey_viz::Recorder::start(
+        &recording.rerun,
+        "robot",
+        &convey_viz::recording_id(&args.robot_id),
+        config.arm,
+    )
+    .context("starting the rerun recording")?;
+
+    // The control thread hands each state to the publisher thread through a bounded
+    // queue (try_send: a slow network drops a state, it never delays a tick).
+    let (states_tx, states_rx) = std::sync::mpsc::sync_channel::<wire::RobotState>(STATE_QUEUE);
+    let recorder_handle = recorder.as_ref().map(convey_viz::Recorder::handle);
+    let publisher = std::thread::Builder::new()
+        .name("state-publisher".into())
+        .spawn(move || {
+            while let Ok(state) = states_rx.recv() {
+                if let Some(r) = &recorder_handle {
+                    r.send(convey_viz::Event::Robot(state));
+                }
+                if let Err(e) = state_publisher.put(state.encode()).wait() {
+                    UNSENT_STATES.warn(&e);
+                }
+            }
+        })
+        .context("starting the state publisher")?;
+    let (loop_requests, loop_report) = (requests.clone(), report.clone());
+    let control = std::thread::Builder::new()
+        .name("control".into())
+        .spawn(move || {
+            executor.run(watchdog, &loop_requests, &loop_report, |state| {
+                if states_tx.try_send(*state).is_err() {
+                    loop_report.states_dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            });
+        })
+        .context("starting the control thread")?;
+
+    let home = session
+        .declare_queryable(keys.robot_home())
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let status_key = keys.robot_status();
+    let robot_id = args.robot_id.clone();
+    let mut status_timer = tokio::time::interval(Duration::from_millis(200));
+    let shutdown = node::shutdown_signal();
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = status_timer.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers, &report, backend_name).await,
+            query = home.recv_async() => {
+                let Ok(query) = query else { break };
+                // Answered by its own task: the loop keeps publishing status and
+                // hearing signals while the arm travels home.
+                requests.home.store(true, Ordering::Relaxed);
+                tokio::spawn(answer_home(query, requests.clone(), keys.robot_home()));
+            }
+        }
+    }
+    tracing::info!("stopping the arm");
+    requests.shutdown.store(true, Ordering::Relaxed);
+    let joined = tokio::task::spawn_blocking(move || (control.join(), publisher.join())).await;
+    if !matches!(joined, Ok((Ok(()), Ok(())))) {
+        tracing::error!("the control thread ended abnormally");
+    }
+    if let Some(mut recorder) = recorder {
+        recorder.finish();
+    }
+    let c = gate.counters();
+    tracing::info!(
+        "arm at rest; commands accepted {}, bad {}, stale {}, out of order {}",
+        c.accepted,
+        c.bad_payloads,
+        c.dropped_stale,
+        c.dropped_out_of_order
+    );
+    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Replies to a `robot/home` query once the control loop reports the arm home, or
+/// with an error after [`HOMING_TIMEOUT`].
+async fn answer_home(query: zenoh::query::Query, requests: Arc<Requests>, key: String) {
+    let deadline = Instant::now() + HOMING_TIMEOUT;
+    while requests.home.load(Ordering::Relaxed) && Instant::now() < deadline {
+        tokio::time::sleep(Duration::from_millis(2)).await;
+    }
+    let reply = if requests.home.load(Ordering::Relaxed) {
+        query
+            .reply_err(format!(
+                "the arm did not reach home within {} s",
+                HOMING_TIMEOUT.as_secs()
+            ))
+            .await
+    } else {
+        query.reply(key, r#"{"homed":true}"#).await
+    };
+    if let Err(e) = reply {
+        tracing::warn!("home reply failed: {e}");
+    }
+}
+
+async fn publish_status(
+    session: &zenoh::Session,
+    key: &str,
+    robot: &RobotId,
+    gate: &CommandGate,
+    peers: &PeerWatch,
+    report: &LoopReport,
+    backend: &str,
+) {
+    let refusal = report.refusal().map(|r| r.as_str());
+    let manipulability = report.manipulability();
+    let status = RobotStatus {
+        robot_id: robot.to_string(),
+        stamp_ns: wire::now_ns(),
+        backend: backend.to_string(),
+        motion_refused: refusal.map(str::to_string),
+        manipulability: manipulability.is_finite().then_some(manipulability),
+        control_ticks: report.ticks.load(Ordering::Relaxed),
+        deadline_misses: report.deadline_misses.load(Ordering::Relaxed),
+        backend_errors: report.backend_errors.load(Ordering::Relaxed),
+        states_dropped: report.states_dropped.load(Ordering::Relaxed),
+        counters: gate.counters(),
+        peers: peers.peers(),
+    };
+    if let Err(e) = session.put(key, status.encode()).await {
+        tracing::debug!("robot status not sent: {e}");
+    }
+}

@@ -1,0 +1,58 @@
+//! The kinematic arm: integrates joint velocities at the control rate and never
+//! lets a joint past its URDF limit or speed.
+
+use crate::backend::{ArmBackend, BackendError, Measured};
+use convey_arm::{Chain, DOF, Joints};
+
+pub struct SimArm {
+    q: Joints,
+    qd: Joints,
+    lower: Joints,
+    upper: Joints,
+    max_speed: Joints,
+}
+
+impl SimArm {
+    pub fn new(chain: &Chain, start: Joints) -> Self {
+        let mut arm = SimArm {
+            q: start,
+            qd: [0.0; DOF],
+            lower: [0.0; DOF],
+            upper: [0.0; DOF],
+            max_speed: [0.0; DOF],
+        };
+        for (i, spec) in chain.joints.iter().enumerate() {
+            arm.lower[i] = spec.lower;
+            arm.upper[i] = spec.upper;
+            arm.max_speed[i] = spec.max_speed;
+        }
+        arm
+    }
+}
+
+impl ArmBackend for SimArm {
+    fn name(&self) -> &'static str {
+        "sim"
+    }
+
+    fn read(&mut self) -> Measured {
+        Measured {
+            q: self.q,
+            qd: self.qd,
+            refused: None,
+        }
+    }
+
+    fn command(&mut self, qd: &Joints, dt: f64) -> Result<(), BackendError> {
+        for (i, wanted) in qd.iter().enumerate() {
+            let v = if wanted.is_finite() {
+                wanted.clamp(-self.max_speed[i], self.max_speed[i])
+            } else {
+                0.0
+            };
+            self.q[i] = (self.q[i] + v * dt).clamp(self.lower[i], self.upper[i]);
+            self.qd[i] = v;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,135 @@
+//! The executor's control tick touches neither the heap nor a lock shared with the
+//! network: following fresh commands on the kinematic arm, resting on the watchdog,
+//! and every tick while the controller is gone (each command fails). Counted with a
+//! global allocator; this file holds one test so no other test thread allocates
+//! meanwhile.
+#![allow(unsafe_code, clippy::unwrap_used, clippy::expect_used)]
+
+use convey_arm::Joints;
+use convey_protocol::wire::{EXECUTOR_COMMAND_LEN, ExecutorCommand, Header};
+use convey_robot::backend::{ArmBackend, BackendError, Measured, Refusal};
+use convey_robot::command_gate::CommandGate;
+use convey_robot::config::RobotConfig;
+use convey_robot::executor::{Executor, LoopReport, Requests, Tick};
+use convey_robot::sim::SimArm;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// A UR controller that has gone away: it refuses motion and every command fails.
+struct GoneController {
+    q: Joints,
+}
+
+impl ArmBackend for GoneController {
+    fn name(&self) -> &'static str {
+        "gone"
+    }
+    fn read(&mut self) -> Measured {
+        Measured {
+            q: self.q,
+            qd: [0.0; 6],
+            refused: Some(Refusal::Disconnected),
+        }
+    }
+    fn command(&mut self, _qd: &Joints, _dt: f64) -> Result<(), BackendError> {
+        Err(BackendError::NotConnected)
+    }
+}
+
+fn executor(backend: Box<dyn ArmBackend>, config: &RobotConfig, home: Joints) -> Executor {
+    Executor {
+        backend,
+        controller: config.controller(config.chain().unwrap(), home),
+        rate_hz: config.rate_hz,
+        state_rate_hz: config.state_rate_hz,
+        session: 7,
+        priority: None,
+    }
+}
+
+fn command(seq: u64, stamp_ns: u64, engaged: bool) -> [u8; EXECUTOR_COMMAND_LEN] {
+    ExecutorCommand {
+        header: Header {
+            session: 3,
+            seq,
+            stamp_ns,
+        },
+        velocity: [0.05, 0.02, -0.01],
+        operator_seq: seq,
+        operator_stamp_ns: stamp_ns,
+        engaged,
+    }
+    .encode()
+}
+
+#[test]
+fn control_ticks_do_not_allocate() {
+    let config = RobotConfig::default();
+    let chain = config.chain().unwrap();
+    let home = config.home_joints(&chain).unwrap();
+    for (name, backend) in [
+        (
+            "sim, following",
+            Box::new(SimArm::new(&chain, home)) as Box<dyn ArmBackend>,
+        ),
+        ("controller gone", Box::new(GoneController { q: home })),
+    ] {
+        let mut executor = executor(backend, &config, home);
+        let (gate, mut watchdog) = CommandGate::new(Duration::from_millis(100));
+        let (requests, report) = (Requests::default(), LoopReport::default());
+        let mut published = 0u64;
+        let mut publish = |_: &convey_protocol::wire::RobotState| published += 1;
+        let mut state = executor.start(&report);
+        let base_ns: u64 = 1_000_000_000_000;
+        let mut run = |from: u64, ticks: u64, state: &mut _, executor: &mut Executor| {
+            for i in from..from + ticks {
+                // Commands for the first half, then silence: the watchdog fires.
+                if i < from + ticks / 2 {
+                    let stamp = base_ns + i * 2_000_000;
+                    let bytes = command(i + 1, stamp, true);
+                    gate.offer(&bytes, stamp, Instant::now()).unwrap();
+                }
+                let tick = executor.tick(state, &mut watchdog, &requests, &report, &mut publish);
+                assert_eq!(tick, Tick::Continue);
+            }
+        };
+        run(0, 200, &mut state, &mut executor);
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        run(200, 1000, &mut state, &mut executor);
+        let during = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        assert_eq!(
+            during, 0,
+            "{name}: {during} allocations in 1000 control ticks"
+        );
+        assert!(report.ticks.load(Ordering::Relaxed) >= 1200, "{name}");
+        if name == "controller gone" {
+            assert_eq!(report.backend_errors.load(Ordering::Relaxed), 1200);
+            assert_eq!(report.refusal(), Some(Refusal::Disconnected));
+        }
+        drop(publish);
+        assert!(published > 0, "{name}: no state published");
+    }
+}

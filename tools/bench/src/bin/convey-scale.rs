@@ -1,0 +1,472 @@
+//! Scale benchmark: N cells — a planner and an executor each, with their own robot
+//! ids — through one router on this machine, every cell driven at 100 Hz by its own
+//! operator stream. Measures joystick publish → blended command delivered through the
+//! router (the executor's path), p50/p99 per N; and one watcher session subscribed to
+//! every robot's and planner's status, as an operator station watching a fleet.
+//!
+//! `cargo build --release --workspace --bins && ./target/release/convey-scale`
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use convey_launch::{NodeProcess, free_port, wait_for_listener, workspace_root};
+use convey_protocol::keys::{Keys, RobotId};
+use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+#[derive(Parser)]
+#[command(
+    name = "convey-scale",
+    about = "N planner+executor cells through one router"
+)]
+struct Args {
+    /// Cell counts to measure, in order.
+    #[arg(long, value_delimiter = ',', default_value = "1,8,32")]
+    cells: Vec<usize>,
+    /// Measured seconds per cell count (after 3 s of warm-up).
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// Operator command rate per cell (Hz).
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+    /// A config file for every executor (e.g. a lower `state_rate_hz`); default: the
+    /// executor's defaults.
+    #[arg(long, value_name = "FILE")]
+    robot_config: Option<std::path::PathBuf>,
+}
+
+fn err(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("{e}")
+}
+
+fn main() -> std::process::ExitCode {
+    convey_node::init_logging();
+    match run(Args::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("convey-scale: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    if args.cells.iter().any(|&n| n == 0 || n > 64) {
+        bail!("--cells must be between 1 and 64");
+    }
+    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+        bail!("--seconds must be positive");
+    }
+    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 1000.0) {
+        bail!("--rate must be in (0, 1000] Hz");
+    }
+    println!(
+        "{} Hz per cell, {:.0} s measured per row; latency = operator publish → blended command \
+         delivered through the router (µs)",
+        args.rate, args.seconds
+    );
+    println!(
+        "{:>5}  {:<26} {:>8} {:>8} {:>8} {:>8} {:>7} {:>16} {:>16}",
+        "cells", "cells are", "p50", "p99", "max", "mean", "lost", "robot status", "planner status"
+    );
+    for &n in &args.cells {
+        for (kind, name) in [
+            (Cells::Relays, "relays, in-process (floor)"),
+            (Cells::Nodes, "planner + robot processes"),
+        ] {
+            let r = measure(n, kind, &args).with_context(|| format!("{n} cells"))?;
+            let status = |seen: usize, hz: f64| {
+                if kind == Cells::Relays {
+                    "—".to_string()
+                } else {
+                    format!("{seen}/{n} ≥{hz:.1} Hz")
+                }
+            };
+            println!(
+                "{:>5}  {:<26} {:>8.0} {:>8.0} {:>8.0} {:>8.0} {:>6.2}% {:>16} {:>16}",
+                n,
+                name,
+                r.p50,
+                r.p99,
+                r.max,
+                r.mean,
+                r.lost * 100.0,
+                status(r.robots_seen, r.robot_status_hz),
+                status(r.planners_seen, r.planner_status_hz)
+            );
+        }
+    }
+    Ok(())
+}
+
+struct Row {
+    p50: f64,
+    p99: f64,
+    max: f64,
+    mean: f64,
+    lost: f64,
+    robots_seen: usize,
+    robot_status_hz: f64,
+    planners_seen: usize,
+    planner_status_hz: f64,
+}
+
+fn client_config(port: u16) -> Result<zenoh::Config> {
+    convey_launch::client_config_for(&format!("tcp/127.0.0.1:{port}"))
+}
+
+/// Per robot id, how many status messages arrived while `counting`.
+type Tally = Arc<Mutex<HashMap<String, u64>>>;
+
+fn count_status(
+    session: &zenoh::Session,
+    key: &str,
+    tally: Tally,
+    counting: Arc<AtomicBool>,
+) -> Result<zenoh::pubsub::Subscriber<()>> {
+    session
+        .declare_subscriber(key)
+        .callback(move |sample| {
+            if !counting.load(Ordering::Relaxed) {
+                return;
+            }
+            // convey/<robot_id>/...
+            if let Some(id) = sample.key_expr().as_str().split('/').nth(1) {
+                *lock(&tally).entry(id.to_string()).or_default() += 1;
+            }
+        })
+        .wait()
+        .map_err(err)
+}
+
+/// What a cell is made of.
+#[derive(Clone, Copy, PartialEq)]
+enum Cells {
+    /// The real programs: a `convey-planner` and a `convey-robot` process per cell.
+    Nodes,
+    /// The baseline: the same message streams with no work behind them, every cell in
+    /// this process (see [`RelayCells`]).
+    Relays,
+}
+
+/// Per cell, one session in the planner's place that answers each operator command at
+/// once with an executor command, and one in the executor's place that subscribes to
+/// those and publishes a robot state at 250 Hz, which the first subscribes to. All in
+/// this process, so what is left is the router and zenoh's own cost per message.
+struct RelayCells {
+    _sessions: Vec<zenoh::Session>,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    stop: Arc<AtomicBool>,
+    states: Option<std::thread::JoinHandle<()>>,
+}
+
+impl RelayCells {
+    fn start(ids: &[String], port: u16) -> Result<RelayCells> {
+        let mut sessions = Vec::new();
+        let mut subscribers = Vec::new();
+        let mut state_publishers = Vec::new();
+        for id in ids {
+            let keys = Keys::new(&RobotId::new(id.clone())?);
+            let planner = zenoh::open(client_config(port)?).wait().map_err(err)?;
+            let executor = zenoh::open(client_config(port)?).wait().map_err(err)?;
+            let publisher = convey_node::control_publisher(&planner, keys.executor_command())
+                .wait()
+                .map_err(err)?;
+            let session_id = convey_node::new_session_id();
+            subscribers.push(
+                planner
+                    .declare_subscriber(keys.operator_command())
+                    .callback(move |sample| {
+                        let Ok(op) = OperatorCommand::decode(&sample.payload().to_bytes()) else {
+                            return;
+                        };
+                        let command = ExecutorCommand {
+                            header: Header {
+                                session: session_id,
+                                seq: op.header.seq,
+                                stamp_ns: wire::now_ns(),
+                            },
+                            velocity: op.velocity,
+                            operator_seq: op.header.seq,
+                            operator_stamp_ns: op.header.stamp_ns,
+                            engaged: op.deadman,
+                        };
+                        let _ = publisher.put(command.encode()).wait();
+                    })
+                    .wait()
+                    .map_err(err)?,
+            );
+            subscribers.push(
+                planner
+                    .declare_subscriber(keys.robot_state())
+                    .callback(|_| {})
+                    .wait()
+                    .map_err(err)?,
+            );
+            subscribers.push(
+                executor
+                    .declare_subscriber(keys.executor_command())
+                    .callback(|_| {})
+                    .wait()
+                    .map_err(err)?,
+            );
+            state_publishers.push(
+                convey_node::control_publisher(&executor, keys.robot_state())
+                    .wait()
+                    .map_err(err)?,
+            );
+            sessions.push(planner);
+            sessions.push(executor);
+        }
+        let stop = Arc::new(AtomicBool::new(false));
+        let stopping = stop.clone();
+        let states = std::thread::spawn(move || {
+            let mut pacer = convey_node::Pacer::new(Duration::from_millis(4));
+            let session_id = convey_node::new_session_id();
+            let mut seq = 0;
+            while !stopping.load(Ordering::Relaxed) {
+                seq += 1;
+                for publisher in &state_publishers {
+                    let state = RobotState {
+                        header: Header {
+                            session: session_id,
+                            seq,
+                            stamp_ns: wire::now_ns(),
+                        },
+                        position: [0.5, 0.0, 0.4],
+                        velocity: [0.0; 3],
+                        joints: [0.0; 6],
+                        flags: 0,
+                        last_command_seq: seq,
+                    };
+                    let _ = publisher.put(state.encode()).wait();
+                }
+                pacer.wait();
+            }
+        });
+        Ok(RelayCells {
+            _sessions: sessions,
+            _subscribers: subscribers,
+            stop,
+            states: Some(states),
+        })
+    }
+}
+
+impl Drop for RelayCells {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.states.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
+    let port = free_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let common = |id: &str| -> Vec<String> {
+        [
+            "run",
+            "--robot-id",
+            id,
+            "--mode",
+            "client",
+            "--connect",
+            &endpoint,
+            "--no-multicast",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let _router = NodeProcess::spawn(
+        "router",
+        "convey-router",
+        &["--listen".into(), endpoint.clone(), "--no-multicast".into()],
+        true,
+    )?;
+    if !wait_for_listener(port, Duration::from_secs(20)) {
+        bail!("the router did not start");
+    }
+    let ids: Vec<String> = (0..n)
+        .map(|i| format!("scale-{}-{i}", std::process::id()))
+        .collect();
+    let scene = workspace_root()
+        .join("deploy/scenes/paper.toml")
+        .display()
+        .to_string();
+    let mut nodes = Vec::new();
+    let mut relays = None;
+    match kind {
+        Cells::Nodes => {
+            for id in &ids {
+                let mut planner = common(id);
+                planner.extend(["--scene".into(), scene.clone()]);
+                nodes.push(NodeProcess::spawn(
+                    "planner",
+                    "convey-planner",
+                    &planner,
+                    true,
+                )?);
+                let mut robot = common(id);
+                if let Some(file) = &args.robot_config {
+                    robot.extend(["--config".into(), file.display().to_string()]);
+                }
+                nodes.push(NodeProcess::spawn("robot", "convey-robot", &robot, true)?);
+            }
+        }
+        Cells::Relays => relays = Some(RelayCells::start(&ids, port)?),
+    }
+
+    let watcher = zenoh::open(client_config(port)?).wait().map_err(err)?;
+    let counting = Arc::new(AtomicBool::new(false));
+    let robot_tally: Tally = Arc::default();
+    let planner_tally: Tally = Arc::default();
+    let _robot_status = count_status(
+        &watcher,
+        "convey/*/robot/status",
+        robot_tally.clone(),
+        counting.clone(),
+    )?;
+    let _planner_status = count_status(
+        &watcher,
+        "convey/*/planner/status",
+        planner_tally.clone(),
+        counting.clone(),
+    )?;
+
+    let driver = zenoh::open(client_config(port)?).wait().map_err(err)?;
+    let latencies = Arc::new(Mutex::new(Vec::<f64>::new()));
+    let received = Arc::new(Mutex::new(0u64));
+    let measuring = Arc::new(AtomicBool::new(false));
+    let (sink, got, on) = (latencies.clone(), received.clone(), measuring.clone());
+    let _commands = driver
+        .declare_subscriber("convey/*/executor/command")
+        .callback(move |sample| {
+            let now = wire::now_ns();
+            if !on.load(Ordering::Relaxed) {
+                return;
+            }
+            if let Ok(c) = ExecutorCommand::decode(&sample.payload().to_bytes())
+                && c.operator_stamp_ns > 0
+            {
+                lock(&sink).push(now.saturating_sub(c.operator_stamp_ns) as f64 / 1000.0);
+                *lock(&got) += 1;
+            }
+        })
+        .wait()
+        .map_err(err)?;
+    let mut publishers = Vec::new();
+    for id in &ids {
+        let keys = Keys::new(&RobotId::new(id.clone())?);
+        publishers.push(
+            convey_node::control_publisher(&driver, keys.operator_command())
+                .wait()
+                .map_err(err)?,
+        );
+    }
+
+    // Every cell's operator stream, spread evenly over the period as independent
+    // operators would be; pushes back and forth along x so no arm hits its limits.
+    let period = Duration::from_secs_f64(1.0 / args.rate);
+    let slot = period / n as u32;
+    let session_id = convey_node::new_session_id();
+    let warmup = Duration::from_secs(3);
+    let total = warmup + Duration::from_secs_f64(args.seconds);
+    let start = Instant::now();
+    let mut next = start;
+    let mut seq = 0u64;
+    let mut sent_measured = 0u64;
+    let mut measured_from = None;
+    while start.elapsed() < total {
+        seq += 1;
+        let t = start.elapsed().as_secs_f64();
+        let x = if ((t / 1.5) as u64).is_multiple_of(2) {
+            0.15
+        } else {
+            -0.15
+        };
+        if measured_from.is_none() && start.elapsed() >= warmup {
+            measured_from = Some(Instant::now());
+            measuring.store(true, Ordering::Relaxed);
+            counting.store(true, Ordering::Relaxed);
+        }
+        for publisher in &publishers {
+            let command = OperatorCommand {
+                header: Header {
+                    session: session_id,
+                    seq,
+                    stamp_ns: wire::now_ns(),
+                },
+                velocity: [x, 0.0, 0.0],
+                deadman: true,
+            };
+            publisher.put(command.encode()).wait().map_err(err)?;
+            if measured_from.is_some() {
+                sent_measured += 1;
+            }
+            next += slot;
+            let now = Instant::now();
+            if next > now {
+                std::thread::sleep(next - now);
+            }
+        }
+    }
+    measuring.store(false, Ordering::Relaxed);
+    counting.store(false, Ordering::Relaxed);
+    let window = measured_from
+        .map(|t| t.elapsed().as_secs_f64())
+        .unwrap_or(args.seconds);
+    std::thread::sleep(Duration::from_millis(200));
+
+    let mut l = lock(&latencies).clone();
+    l.sort_by(|a, b| a.total_cmp(b));
+    let pick = |p: f64| {
+        l.get(((l.len().max(1) - 1) as f64 * p).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let per_cell_hz = |tally: &Tally| {
+        let t = lock(tally);
+        let seen = ids.iter().filter(|id| t.contains_key(*id)).count();
+        let min = ids
+            .iter()
+            .map(|id| t.get(id).copied().unwrap_or(0) as f64 / window)
+            .fold(f64::INFINITY, f64::min);
+        (seen, min)
+    };
+    let (robots_seen, robot_status_hz) = per_cell_hz(&robot_tally);
+    let (planners_seen, planner_status_hz) = per_cell_hz(&planner_tally);
+    let received = *lock(&received);
+    let row = Row {
+        p50: pick(0.5),
+        p99: pick(0.99),
+        max: l.last().copied().unwrap_or(f64::NAN),
+        mean: l.iter().sum::<f64>() / l.len().max(1) as f64,
+        lost: 1.0 - received as f64 / sent_measured.max(1) as f64,
+        robots_seen,
+        robot_status_hz,
+        planners_seen,
+        planner_status_hz,
+    };
+    drop(relays);
+    for node in &nodes {
+        node.signal(libc::SIGTERM);
+    }
+    for node in &mut nodes {
+        if node.wait(Duration::from_secs(5)).is_none() {
+            node.kill();
+        }
+    }
+    Ok(row)
+}
+
+/// The value behind `m`, even if a thread panicked while holding it (the benchmark
+/// only reads counters).
+fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}

@@ -1,0 +1,417 @@
+//! Start convey's programs as child processes — for the demo, the benchmarks and the
+//! cross-process tests: find the binaries, start nodes on loopback with explicit
+//! endpoints (multicast scouting off), and stop them — SIGTERM for a clean shutdown,
+//! SIGKILL for a crash — always reaping them.
+
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Directory holding the workspace binaries (next to the running executable, or its
+/// parent for test executables under `deps/`).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_default();
+    let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
+    if dir.ends_with("deps") {
+        dir.parent().map(Path::to_path_buf).unwrap_or(dir)
+    } else {
+        dir
+    }
+}
+
+pub fn binary(name: &str) -> Result<PathBuf> {
+    let path = bin_dir().join(name);
+    if path.exists() {
+        Ok(path)
+    } else {
+        anyhow::bail!(
+            "{} not found: build the binaries first (`cargo build --workspace --bins`)",
+            path.display()
+        )
+    }
+}
+
+/// The workspace root (for `deploy/`), from the current directory or the binaries'.
+pub fn workspace_root() -> PathBuf {
+    let candidates = [
+        std::env::current_dir().unwrap_or_default(),
+        bin_dir().join("../.."),
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."),
+    ];
+    candidates
+        .into_iter()
+        .find(|p| p.join("deploy/scenes/paper.toml").exists())
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// A free TCP port on 127.0.0.1.
+pub fn free_port() -> Result<u16> {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
+    Ok(listener.local_addr()?.port())
+}
+
+/// Waits until something accepts TCP connections on 127.0.0.1:`port` (a node that
+/// has started listening), for at most `limit`.
+pub fn wait_for_listener(port: u16, limit: Duration) -> bool {
+    let deadline = Instant::now() + limit;
+    while Instant::now() < deadline {
+        if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+/// Polls `f` every 5 ms until it gives a value, for at most `limit` (`None` then).
+pub fn poll_until<T>(limit: Duration, mut f: impl FnMut() -> Option<T>) -> Option<T> {
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(v) = f() {
+            return Some(v);
+        }
+        if Instant::now() >= deadline {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Waits until something accepts TCP connections on `addr`, for at most `limit`.
+pub fn wait_for_address(addr: std::net::SocketAddr, limit: Duration) -> bool {
+    let deadline = Instant::now() + limit;
+    while Instant::now() < deadline {
+        if std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+/// A loopback address of its own (127.x.y.z, never 127.0.0.1) whose UR controller
+/// ports are free, so simulators in parallel tests and demos do not collide.
+pub fn private_loopback() -> Result<std::net::IpAddr> {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    let pid = std::process::id();
+    for _ in 0..64 {
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let ip = std::net::Ipv4Addr::new(
+            127,
+            1 + (pid % 200) as u8,
+            ((pid / 200) % 250) as u8,
+            2 + (n % 250) as u8,
+        );
+        let free = [30001, 30002, 30003, 30004, 29999]
+            .iter()
+            .all(|p| std::net::TcpListener::bind((ip, *p)).is_ok());
+        if free {
+            return Ok(ip.into());
+        }
+    }
+    anyhow::bail!("no free loopback address for a UR controller simulator")
+}
+
+/// `convey-ursim` on a private loopback address, once it accepts RTDE clients.
+pub fn spawn_ursim(arm: &str) -> Result<(NodeProcess, std::net::IpAddr)> {
+    let host = private_loopback()?;
+    let process = NodeProcess::spawn(
+        "ursim",
+        "convey-ursim",
+        &[
+            "--arm".into(),
+            arm.into(),
+            "--host".into(),
+            host.to_string(),
+        ],
+        false,
+    )?;
+    let rtde = std::net::SocketAddr::new(host, 30004);
+    if !wait_for_address(rtde, Duration::from_secs(20)) {
+        anyhow::bail!("ursim did not start listening on {rtde} within 20 s");
+    }
+    Ok((process, host))
+}
+
+pub fn endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// A zenoh client of the router at `endpoint`, no scouting, built by the nodes' own
+/// options.
+pub fn client_config_for(endpoint: &str) -> Result<zenoh::Config> {
+    convey_node::ZenohArgs {
+        mode: Some(convey_node::Mode::Client),
+        connect: vec![endpoint.to_string()],
+        no_multicast: true,
+        ..Default::default()
+    }
+    .to_config()
+}
+
+/// A child process that is killed and reaped when dropped.
+pub struct NodeProcess {
+    pub name: String,
+    child: Option<Child>,
+}
+
+impl NodeProcess {
+    pub fn spawn(
+        name: &str,
+        binary_name: &str,
+        args: &[String],
+        quiet: bool,
+    ) -> Result<NodeProcess> {
+        let mut command = Command::new(binary(binary_name)?);
+        command.args(args);
+        Self::start(name, binary_name, command, quiet)
+    }
+
+    /// Like [`NodeProcess::spawn`], inside the network namespace `netns` (`ip netns
+    /// exec` replaces itself with the binary, so signals reach the node).
+    pub fn spawn_in(
+        netns: &str,
+        name: &str,
+        binary_name: &str,
+        args: &[String],
+        quiet: bool,
+    ) -> Result<NodeProcess> {
+        let mut command = Command::new("ip");
+        command
+            .args(["netns", "exec", netns])
+            .arg(binary(binary_name)?)
+            .args(args);
+        Self::start(name, binary_name, command, quiet)
+    }
+
+    /// Like [`NodeProcess::spawn`], with its log (stderr, at `info`) and stdout written
+    /// to `log`, so a test can read what the node said last.
+    pub fn spawn_logged(
+        name: &str,
+        binary_name: &str,
+        args: &[String],
+        log: &Path,
+    ) -> Result<NodeProcess> {
+        let file = std::fs::File::create(log)
+            .with_context(|| format!("creating the log {}", log.display()))?;
+        let mut command = Command::new(binary(binary_name)?);
+        command
+            .args(args)
+            .env("RUST_LOG", "info,zenoh=warn")
+            .stdout(file.try_clone()?)
+            .stderr(file);
+        Self::start(name, binary_name, command, false)
+    }
+
+    /// Starts `command` with its stdout piped; returns the process and its stdout.
+    pub fn spawn_piped(
+        name: &str,
+        mut command: Command,
+    ) -> Result<(NodeProcess, std::process::ChildStdout)> {
+        command.stdout(Stdio::piped()).stdin(Stdio::null());
+        let mut child = command
+            .spawn()
+            .with_context(|| format!("starting {name}"))?;
+        let stdout = child.stdout.take().context("no stdout")?;
+        Ok((
+            NodeProcess {
+                name: name.into(),
+                child: Some(child),
+            },
+            stdout,
+        ))
+    }
+
+    fn start(name: &str, binary_name: &str, mut command: Command, quiet: bool) -> Result<Self> {
+        command.stdin(Stdio::null());
+        if quiet {
+            command.stdout(Stdio::null()).stderr(Stdio::null());
+        }
+        let log_level_set = command.get_envs().any(|(k, _)| k == "RUST_LOG");
+        if std::env::var_os("RUST_LOG").is_none() && !log_level_set {
+            command.env("RUST_LOG", "warn");
+        }
+        let child = command
+            .spawn()
+            .with_context(|| format!("starting {binary_name}"))?;
+        Ok(NodeProcess {
+            name: name.into(),
+            child: Some(child),
+        })
+    }
+
+    #[allow(unsafe_code)] // kill(2): see the SAFETY note
+    pub fn signal(&self, signal: i32) {
+        if let Some(child) = &self.child {
+            // SAFETY: kill(2) on our own child's pid; no memory is involved.
+            unsafe {
+                libc::kill(child.id() as i32, signal);
+            }
+        }
+    }
+
+    /// SIGTERM, then wait up to `grace` for a clean exit (SIGKILL after that).
+    pub fn terminate(&mut self, grace: Duration) -> Option<std::process::ExitStatus> {
+        self.signal(libc::SIGTERM);
+        let status = self.wait(grace);
+        if status.is_none() {
+            self.kill();
+        }
+        status
+    }
+
+    /// SIGKILL: the node dies without any chance to clean up.
+    pub fn kill(&mut self) {
+        self.signal(libc::SIGKILL);
+        if let Some(mut child) = self.child.take() {
+            let _ = child.wait();
+        }
+    }
+
+    pub fn wait(&mut self, limit: Duration) -> Option<std::process::ExitStatus> {
+        let deadline = Instant::now() + limit;
+        while Instant::now() < deadline {
+            if let Some(child) = self.child.as_mut()
+                && let Ok(Some(status)) = child.try_wait()
+            {
+                self.child = None;
+                return Some(status);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+}
+
+impl Drop for NodeProcess {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Endpoints and robot id of a stack on this machine: the planner and the robot
+/// listen on their own ports, everyone connects to everyone explicitly.
+#[derive(Clone, Debug)]
+pub struct Topology {
+    pub robot_id: String,
+    pub planner_port: u16,
+    pub robot_port: u16,
+}
+
+impl Topology {
+    pub fn new(robot_id: &str) -> Result<Self> {
+        Ok(Topology {
+            robot_id: robot_id.into(),
+            planner_port: free_port()?,
+            robot_port: free_port()?,
+        })
+    }
+
+    fn common(&self) -> Vec<String> {
+        vec![
+            "--robot-id".into(),
+            self.robot_id.clone(),
+            "--no-multicast".into(),
+            "--cfg".into(),
+            "transport/link/tx/lease:1000".into(),
+        ]
+    }
+
+    pub fn planner_args(&self, extra: &[&str]) -> Vec<String> {
+        let mut a = vec!["run".to_string()];
+        a.extend(self.common());
+        a.extend(["--listen".into(), endpoint(self.planner_port)]);
+        a.extend([
+            "--scene".into(),
+            workspace_root()
+                .join("deploy/scenes/paper.toml")
+                .display()
+                .to_string(),
+        ]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    }
+
+    pub fn robot_args(&self, extra: &[&str]) -> Vec<String> {
+        let mut a = vec!["run".to_string()];
+        a.extend(self.common());
+        a.extend([
+            "--listen".into(),
+            endpoint(self.robot_port),
+            "--connect".into(),
+            endpoint(self.planner_port),
+        ]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    }
+
+    /// Arguments for an operator subcommand (`run`, `episodes`).
+    pub fn operator_args(&self, subcommand: &str, extra: &[&str]) -> Vec<String> {
+        let mut a = vec![subcommand.to_string()];
+        a.extend(self.common());
+        a.extend([
+            "--connect".into(),
+            endpoint(self.planner_port),
+            "--connect".into(),
+            endpoint(self.robot_port),
+        ]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    }
+
+    /// A zenoh config for an in-process client of this stack (tests, benchmarks).
+    pub fn client_config(&self) -> Result<zenoh::Config> {
+        let mut c = zenoh::Config::default();
+        let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+            c.insert_json5(k, v)
+                .map_err(|e| anyhow::anyhow!("{k}: {e}"))
+        };
+        set(&mut c, "mode", r#""peer""#)?;
+        set(&mut c, "scouting/multicast/enabled", "false")?;
+        set(
+            &mut c,
+            "connect/endpoints",
+            &serde_json::to_string(&[endpoint(self.planner_port), endpoint(self.robot_port)])?,
+        )?;
+        set(&mut c, "listen/endpoints", "[]")?;
+        Ok(c)
+    }
+}
+
+/// The current UTC time as `YYYYmmdd-HHMMSS`, for file names.
+pub fn utc_stamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn stamps_look_like_dates() {
+        let s = super::utc_stamp();
+        assert_eq!(s.len(), 15, "{s}");
+        assert!(s.starts_with("20"), "{s}");
+        assert_eq!(&s[8..9], "-");
+    }
+}
