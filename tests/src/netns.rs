@@ -50,13 +50,17 @@ fn run(program: &str, args: &[&str]) -> Result<()> {
 /// router host.
 #[derive(Clone, Debug)]
 pub struct Host {
+    /// Its name (the namespace is named after it).
     pub name: String,
     /// The namespace; `None` for the monitoring host (the test's own namespace).
     pub netns: Option<String>,
     /// This host's end of its link, and the router's end (in the router namespace).
     pub veth: String,
+    /// The router's end of its link.
     pub router_veth: String,
+    /// Its address on its link.
     pub addr: Ipv4Addr,
+    /// The router host's address on that link.
     pub router_addr: Ipv4Addr,
 }
 
@@ -112,7 +116,9 @@ impl Emulator {
 
 /// A router host and the hosts linked to it; everything is removed on drop.
 pub struct Lab {
+    /// The router host's namespace.
     pub router_netns: String,
+    /// The other hosts.
     pub hosts: Vec<Host>,
     emulators: Vec<Emulator>,
 }
@@ -215,6 +221,7 @@ impl Lab {
         Ok(lab)
     }
 
+    /// The host `name` (a test's own name: it must exist).
     pub fn host(&self, name: &str) -> &Host {
         self.hosts
             .iter()

@@ -17,11 +17,17 @@ pub fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 
 type Log<T> = Arc<Mutex<Vec<T>>>;
 
+/// A zenoh session that records what one robot's nodes publish.
 pub struct Observer {
+    /// Its session.
     pub session: zenoh::Session,
+    /// The robot's keys.
     pub keys: Keys,
+    /// Every planner status.
     pub statuses: Log<PlannerStatus>,
+    /// Every robot state.
     pub states: Log<RobotState>,
+    /// Every executor command.
     pub commands: Log<ExecutorCommand>,
     /// Every robot status (JSON) with the time it arrived here.
     pub robot_statuses: Log<(Instant, serde_json::Value)>,
@@ -47,6 +53,7 @@ fn subscribe<T: Send + 'static>(
 }
 
 impl Observer {
+    /// Opens a session with `config` and subscribes to `robot_id`'s keys.
     pub fn new(config: zenoh::Config, robot_id: &str) -> Result<Self> {
         let session = zenoh::open(config)
             .wait()
@@ -108,14 +115,17 @@ impl Observer {
             .unwrap_or_else(|| panic!("timed out waiting for {what}"))
     }
 
+    /// The latest planner status.
     pub fn last_status(&self) -> Option<PlannerStatus> {
         lock(&self.statuses).last().cloned()
     }
 
+    /// The latest robot state.
     pub fn last_state(&self) -> Option<RobotState> {
         lock(&self.states).last().copied()
     }
 
+    /// The latest robot status, as JSON (tests index it by field).
     pub fn robot_status(&self) -> Option<serde_json::Value> {
         lock(&self.robot_statuses).last().map(|(_, v)| v.clone())
     }

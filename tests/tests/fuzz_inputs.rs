@@ -6,6 +6,7 @@
 //!
 //! CI runs `CONVEY_FUZZ_CASES` (default 2000) cases per target. A long run:
 //! `CONVEY_FUZZ_CASES=1000000 cargo test --release -p convey-planner --test fuzz_inputs`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::assistance::{AssistanceConfig, SharedAutonomy};
 use convey_assist::live_config::{ConfigRequest, live_config};

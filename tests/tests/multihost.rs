@@ -10,6 +10,7 @@
 //! local monitor (`convey-probe`) watches the arm while the host's uplink is down.
 //! Deadlines are checked on the executor's own state stamps, never on the test's
 //! sleeps.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_protocol::wire::{self, RobotState, flags};
 use convey_tests::netns::{self, Lab};

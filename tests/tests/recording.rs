@@ -2,6 +2,7 @@
 //! all there: a belief series per task, the trajectory, the three arrows, the goals,
 //! the table and every link of the arm, with as many rows as the run implies. When
 //! Python can install `rerun-sdk==0.36.3`, its CLI verifies the file as well.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_tests::{VenvError, python_venv};
 use std::collections::BTreeMap;

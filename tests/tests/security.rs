@@ -4,6 +4,7 @@
 //! another authority, plain TCP, or a real identity asking for rights it was not given.
 //! Every refusal is checked where it matters: the arm does not move and the
 //! configuration does not change.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand};
 use convey_tests::observer::Observer;

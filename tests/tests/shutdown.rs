@@ -3,6 +3,7 @@
 //! its log ends with its last words. SIGKILL to the planner: its recording loses no
 //! more than the last second before the kill. A planner streaming to a viewer that is
 //! not there warns at start and still exits promptly.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, wait_for_listener};

@@ -1,6 +1,7 @@
 //! The three programs as separate processes on loopback (multicast scouting off).
 //! Tests wait with bounded timeouts but assert on behaviour, not on speed: where the
 //! issue states a deadline it is checked on the executor's own state stamps.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
 use convey_tests::observer::Observer;

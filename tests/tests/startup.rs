@@ -1,6 +1,7 @@
 //! What every node does with a bad environment before it touches the network: a
 //! `ZENOH_RUNTIME` zenoh cannot parse is refused with one clear line and exit code 1,
 //! not zenoh's panic at the first call.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_tests::binary;
 use std::process::{Command, Stdio};

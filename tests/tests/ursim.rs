@@ -2,6 +2,7 @@
 //! against the independent ur-rtde client: the same bytes a real UR controller sees.
 //! Timing claims are checked on the simulated controller's own clock (its RTDE
 //! `timestamp`), not on the shared machine's wall clock.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::wire::{self, ExecutorCommand, Header, RobotState, flags};

@@ -9,33 +9,51 @@
 //!   end effector
 //! - `world/arm/<link>`: each link's pose; `world/arm/<link>/visual_<i>`: its geometry
 
+/// Parent of the belief series.
 pub const BELIEF: &str = "belief";
+/// b(θ*).
 pub const CONFIDENCE: &str = "planner/confidence";
+/// ε in force.
 pub const EPSILON: &str = "planner/epsilon";
+/// The human's share of the blend.
 pub const HUMAN_SHARE: &str = "planner/human_share";
+/// θ*, on change.
 pub const THETA_STAR: &str = "planner/theta_star";
+/// The convention, on change.
 pub const CONVENTION: &str = "planner/convention";
+/// Swaps, changes, refusals, hints, warnings.
 pub const LOG: &str = "log";
+/// The table top.
 pub const TABLE: &str = "world/table";
+/// The goals as labelled points.
 pub const GOALS: &str = "world/goals";
+/// The end effector's path.
 pub const TRAJECTORY: &str = "world/trajectory";
+/// a_H at the end effector.
 pub const ARROW_HUMAN: &str = "world/arrows/human";
+/// a_R at the end effector.
 pub const ARROW_ROBOT: &str = "world/arrows/robot";
+/// The blended command at the end effector.
 pub const ARROW_BLENDED: &str = "world/arrows/blended";
+/// Parent of the arm links.
 pub const ARM: &str = "world/arm";
 
-/// Timelines: the planner's tick count and the time since the recording started.
+/// Timeline: the planner's tick count.
 pub const TICK_TIMELINE: &str = "tick";
+/// Timeline: time since the recording started (from the senders' stamps).
 pub const TIME_TIMELINE: &str = "robot_time";
 
+/// One task's belief series.
 pub fn belief(task: &str) -> String {
     format!("{BELIEF}/{}", escape(task))
 }
 
+/// One arm link's pose.
 pub fn arm_link(link: &str) -> String {
     format!("{ARM}/{}", escape(link))
 }
 
+/// One of a link's URDF visual shapes.
 pub fn arm_visual(link: &str, index: usize) -> String {
     format!("{}/visual_{index}", arm_link(link))
 }

@@ -7,18 +7,26 @@ use convey_protocol::wire::RobotState;
 /// A goal of the current task set, drawn as a labelled point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GoalMarker {
+    /// The task's name.
     pub name: String,
+    /// Its goal (or handle) in the base frame (m).
     pub position: [f64; 3],
 }
 
+/// Something to record.
 #[derive(Clone, Debug)]
 pub enum Event {
+    /// A planner status.
     Status(Box<PlannerStatus>),
+    /// A robot state.
     Robot(RobotState),
+    /// The goals of a (new) task set.
     Goals(Vec<GoalMarker>),
     /// A swap, warning or other notable event for the text log.
     Message {
+        /// Logged as a warning.
         warning: bool,
+        /// What to say.
         text: String,
     },
 }

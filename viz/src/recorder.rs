@@ -16,12 +16,16 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
+/// Why a recording could not start.
 #[derive(Debug, Error)]
 pub enum VizError {
+    /// rerun refused the target.
     #[error("rerun: {0}")]
     Rerun(#[from] rerun::RecordingStreamError),
+    /// The arm's URDF did not load.
     #[error("the arm's URDF: {0}")]
     Arm(String),
+    /// The recording thread did not start.
     #[error("starting the recording thread: {0}")]
     Thread(#[from] std::io::Error),
 }

@@ -29,8 +29,10 @@ pub fn recording_id(robot_id: &RobotId) -> String {
     format!("convey-{robot_id}")
 }
 
+/// Where a node's recording goes.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub enum RerunTarget {
+    /// No recording.
     #[default]
     Off,
     /// Write an `.rrd` file.

@@ -7,20 +7,28 @@ use thiserror::Error;
 
 /// Joints of the arms we drive (UR10, UR10e).
 pub const DOF: usize = 6;
+/// Joint positions or velocities, base to wrist 3 (rad, rad/s).
 pub type Joints = [f64; DOF];
 
+/// Why a URDF does not give a chain convey can drive.
 #[derive(Debug, Error)]
+#[allow(missing_docs)] // the fields are named in each variant's message
 pub enum ChainError {
+    /// The text is not a URDF.
     #[error("URDF does not parse: {0}")]
     Parse(String),
+    /// The tip link is not in the URDF.
     #[error("URDF has no link named {0:?}")]
     MissingLink(String),
     #[error(
         "URDF chain from the root to {tip:?} has {found} movable joints; a {DOF}-DoF arm is needed"
     )]
+    /// The chain to the tip does not have six movable joints.
     WrongDof { tip: String, found: usize },
+    /// A joint on the chain is neither revolute nor fixed.
     #[error("URDF joint {joint:?} is {kind}; only revolute and fixed joints are supported")]
     UnsupportedJoint { joint: String, kind: String },
+    /// A joint's axis or limits are unusable.
     #[error("URDF joint {joint:?}: {problem}")]
     BadJoint { joint: String, problem: String },
 }
@@ -29,17 +37,24 @@ pub enum ChainError {
 /// limits as the URDF states them.
 #[derive(Clone, Debug)]
 pub struct JointSpec {
+    /// The URDF joint name.
     pub name: String,
+    /// Its pose on the parent link's frame.
     pub origin: Isometry3<f64>,
+    /// The axis it turns about, in its own frame.
     pub axis: Unit<Vector3<f64>>,
+    /// Lower position limit (rad).
     pub lower: f64,
+    /// Upper position limit (rad).
     pub upper: f64,
     /// Maximum speed (rad/s).
     pub max_speed: f64,
 }
 
+/// A six-joint serial chain from the base link to the flange.
 #[derive(Clone, Debug)]
 pub struct Chain {
+    /// The movable joints, base first.
     pub joints: [JointSpec; DOF],
     /// Fixed transform from the last joint frame to the tip link (the flange).
     pub tip: Isometry3<f64>,
@@ -51,7 +66,9 @@ pub struct Chain {
 /// base frame.
 #[derive(Clone, Copy, Debug)]
 pub struct Frames {
+    /// Each joint's frame after its rotation.
     pub joint: [Isometry3<f64>; DOF],
+    /// The tip (flange) frame.
     pub tip: Isometry3<f64>,
 }
 
@@ -141,6 +158,7 @@ impl Chain {
         })
     }
 
+    /// Forward kinematics: every joint frame and the tip for joints `q`.
     pub fn forward(&self, q: &Joints) -> Frames {
         let mut current = Isometry3::identity();
         let mut joint = [Isometry3::identity(); DOF];

@@ -6,10 +6,14 @@ use crate::{Chain, DOF, Joints};
 use nalgebra::{Matrix6, Point3, UnitQuaternion, Vector6};
 use thiserror::Error;
 
+/// Why a pose has no joint solution.
 #[derive(Debug, Error, PartialEq)]
+#[allow(missing_docs)] // the fields are named in each variant's message
 pub enum HomePoseError {
+    /// Newton's steps did not reach the position from the seed.
     #[error("no joint solution reaches {target:?} from the seed (position error {residual:.4} m)")]
     Unreachable { target: [f64; 3], residual: f64 },
+    /// The solution puts a joint outside its limits.
     #[error("the solution for {target:?} puts joint {joint} at {value:.3} rad, outside its limits")]
     OutsideLimits {
         target: [f64; 3],
@@ -41,6 +45,8 @@ pub fn home_joints(
     solve_pose(chain, seed, &Point3::new(x, y, z), &tool_down())
 }
 
+/// The joints that put the flange at `position` with `orientation`, from `seed`
+/// (which picks the branch), within the joint limits.
 pub fn solve_pose(
     chain: &Chain,
     seed: &Joints,

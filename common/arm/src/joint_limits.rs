@@ -4,10 +4,14 @@
 
 use crate::{Chain, DOF, Joints};
 
+/// The limits every joint velocity command is held to.
 #[derive(Clone, Copy, Debug)]
 pub struct JointLimits {
+    /// Lower position limits, margin included (rad).
     pub lower: Joints,
+    /// Upper position limits, margin included (rad).
     pub upper: Joints,
+    /// Speed limits (rad/s).
     pub max_speed: Joints,
     /// While following commands (rad/s²).
     pub max_acceleration: f64,

@@ -32,15 +32,22 @@ pub enum ArmModel {
 /// Standard DH lengths (m); `alpha` is the same for both arms.
 #[derive(Clone, Copy, Debug)]
 pub struct DhLengths {
+    /// shoulder height (m)
     pub d1: f64,
+    /// upper arm length (m)
     pub a2: f64,
+    /// forearm length (m)
     pub a3: f64,
+    /// wrist 1 offset (m)
     pub d4: f64,
+    /// wrist 2 offset (m)
     pub d5: f64,
+    /// wrist 3 to flange (m)
     pub d6: f64,
 }
 
 impl ArmModel {
+    /// The arm's URDF text (shipped in `common/arm/urdf/`).
     pub fn urdf(self) -> &'static str {
         match self {
             ArmModel::Ur10 => include_str!("../urdf/ur10.urdf"),
@@ -53,6 +60,7 @@ impl ArmModel {
         Chain::from_urdf(self.urdf(), "tool0")
     }
 
+    /// The published DH lengths.
     pub fn dh(self) -> DhLengths {
         match self {
             ArmModel::Ur10 => DhLengths {

@@ -12,6 +12,8 @@ pub fn manipulability(j: &Matrix6<f64>) -> f64 {
     j.determinant().abs()
 }
 
+/// Cartesian translation velocity → joint velocities by damped least squares, with
+/// the tool orientation held.
 #[derive(Clone, Copy, Debug)]
 pub struct VelocityIk {
     /// Orientation error → angular velocity (1/s).
@@ -26,9 +28,12 @@ pub struct VelocityIk {
     pub stop_below: f64,
 }
 
+/// One velocity IK solution.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IkStep {
+    /// Joint velocities (rad/s).
     pub qd: Joints,
+    /// |det J| at the current joints (m³).
     pub manipulability: f64,
     /// 1 away from singularities, down to 0 at `stop_below`.
     pub singularity_scale: f64,

@@ -4,10 +4,14 @@ use crate::error::{MathError, positive};
 use crate::task::Task;
 use crate::vector::Vector;
 
+/// The velocities the robot may command (and a convention normalises over).
 #[derive(Clone, Debug, PartialEq)]
 pub enum ActionSet {
     /// Every velocity with `‖a‖ ≤ v_max` (m/s).
-    Ball { v_max: f64 },
+    Ball {
+        /// The largest speed (m/s).
+        v_max: f64,
+    },
     /// A listed set of velocities (m/s). Repeated entries count as often as listed.
     Discrete(Vec<Vector>),
 }
@@ -22,6 +26,7 @@ pub struct TaskValue {
 }
 
 impl ActionSet {
+    /// Checks the set against the tasks' dimension.
     pub fn validate(&self, dim: usize) -> Result<(), MathError> {
         match self {
             ActionSet::Ball { v_max } => positive("v_max", *v_max).map(|_| ()),

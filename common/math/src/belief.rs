@@ -6,6 +6,7 @@
 use crate::error::MathError;
 use crate::quadrature::log_sum_exp;
 
+/// The belief over tasks, kept in log space.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Belief {
     log_p: Vec<f64>,
@@ -14,6 +15,7 @@ pub struct Belief {
 }
 
 impl Belief {
+    /// Every one of `tasks` tasks equally likely (at least one task).
     pub fn uniform(tasks: usize) -> Self {
         let n = tasks.max(1);
         Belief {
@@ -56,22 +58,27 @@ impl Belief {
         self
     }
 
+    /// The number of tasks.
     pub fn len(&self) -> usize {
         self.log_p.len()
     }
 
+    /// Never true: a belief has at least one task.
     pub fn is_empty(&self) -> bool {
         self.log_p.is_empty()
     }
 
+    /// `log b(θ)` per task.
     pub fn log_probabilities(&self) -> &[f64] {
         &self.log_p
     }
 
+    /// `b(θ)` of one task (0 for an index past the end).
     pub fn probability(&self, task: usize) -> f64 {
         self.log_p[task].exp()
     }
 
+    /// `b(θ)` per task, in task order.
     pub fn probabilities(&self) -> impl Iterator<Item = f64> + '_ {
         self.log_p.iter().map(|l| l.exp())
     }

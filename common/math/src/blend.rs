@@ -8,17 +8,22 @@ use crate::error::{MathError, non_negative};
 use crate::vector::Vector;
 use serde::{Deserialize, Serialize};
 
+/// How the human's and the robot's actions are blended.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Blend {
     /// The human's share is always `human_share` (the key was `beta` before 0.2; it
     /// is still read).
     Constant {
+        /// The human's share, in [0, 1].
         #[serde(alias = "beta")]
         human_share: f64,
     },
+    /// The human's share falls linearly with the robot's confidence.
     Arbitrated {
+        /// Below this confidence b(θ*) the human drives alone.
         low_confidence: f64,
+        /// From this confidence on the human's share is `min_human_share`.
         high_confidence: f64,
         /// The human's share at high confidence (read from `min_beta` too).
         #[serde(alias = "min_beta")]
@@ -27,6 +32,7 @@ pub enum Blend {
 }
 
 impl Blend {
+    /// Checks that every share and confidence is in [0, 1] and the band is not empty.
     pub fn validate(&self) -> Result<(), MathError> {
         let unit = |field: &str, v: f64| -> Result<(), MathError> {
             non_negative(field, v)?;

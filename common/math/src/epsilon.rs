@@ -8,6 +8,7 @@
 use crate::error::{MathError, non_negative};
 use serde::{Deserialize, Serialize};
 
+/// ε over a reach: constant, then decaying to 0 near θ*'s goal.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EpsilonSchedule {
@@ -19,6 +20,7 @@ pub struct EpsilonSchedule {
 }
 
 impl EpsilonSchedule {
+    /// ε fixed at `rate` (m/s).
     pub fn constant(rate: f64) -> Self {
         EpsilonSchedule {
             start: rate,
@@ -26,6 +28,7 @@ impl EpsilonSchedule {
         }
     }
 
+    /// Checks that both numbers are finite and not negative.
     pub fn validate(&self) -> Result<(), MathError> {
         non_negative("epsilon.start", self.start)?;
         non_negative("epsilon.decay_distance", self.decay_distance)?;

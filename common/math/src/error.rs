@@ -2,19 +2,24 @@
 
 use thiserror::Error;
 
+/// A value the math refuses, naming its field.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[allow(missing_docs)] // the fields are named in each variant's message
 pub enum MathError {
+    /// A vector with the wrong number of coordinates.
     #[error("{field}: expected {expected} coordinates, got {got}")]
     Dimension {
         field: String,
         expected: usize,
         got: usize,
     },
+    /// Any other invalid value.
     #[error("{field}: {reason}")]
     Invalid { field: String, reason: String },
 }
 
 impl MathError {
+    /// An invalid value of `field`, and why.
     pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
         MathError::Invalid {
             field: field.into(),

@@ -9,7 +9,9 @@ use std::sync::OnceLock;
 
 /// Nodes and weights of an `N`-point Gauss–Legendre rule on [−1, 1].
 pub struct GaussLegendre<const N: usize> {
+    /// The nodes on [−1, 1].
     pub nodes: [f64; N],
+    /// The weights of the nodes.
     pub weights: [f64; N],
 }
 
@@ -85,6 +87,7 @@ impl LogSumExp {
         }
     }
 
+    /// `log Σ exp(x)` of everything added (−∞ for nothing).
     pub fn value(&self) -> f64 {
         if self.sum > 0.0 {
             self.max + self.sum.ln()

@@ -4,6 +4,7 @@
 
 use crate::vector::Vector;
 
+/// A ring of at most `capacity` values.
 #[derive(Clone, Debug)]
 pub struct Ring<T> {
     buffer: Vec<T>,
@@ -25,18 +26,22 @@ impl<T: Copy> Ring<T> {
         }
     }
 
+    /// The most values it keeps.
     pub fn capacity(&self) -> usize {
         self.capacity
     }
 
+    /// The values it holds now.
     pub fn len(&self) -> usize {
         self.buffer.len()
     }
 
+    /// Whether it holds nothing.
     pub fn is_empty(&self) -> bool {
         self.buffer.is_empty()
     }
 
+    /// Forgets every value.
     pub fn clear(&mut self) {
         self.buffer.clear();
         self.next = 0;

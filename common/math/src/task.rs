@@ -15,21 +15,31 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "TaskSpec", into = "TaskSpec")]
 pub struct Task {
+    /// Its name in configs, status and the scene.
     pub name: String,
+    /// What doing it means.
     pub kind: TaskKind,
 }
 
+/// What a task asks of the end effector.
 #[derive(Clone, Debug, PartialEq)]
 pub enum TaskKind {
     /// Reach a goal point: `c(x) = ‖x − goal‖`.
-    Reach { goal: Vector },
+    Reach {
+        /// The point to reach.
+        goal: Vector,
+    },
     /// A skill that follows an axis from a handle, e.g. open a drawer: reach the handle,
     /// then pull `stroke` metres along the unit `axis`. Inside the capture tube around
     /// the rail the task is in its pull phase.
     Axis {
+        /// Where the handle is.
         handle: Vector,
+        /// The unit direction of the pull.
         axis: Vector,
+        /// How far to pull (m).
         stroke: f64,
+        /// Radius of the tube around the rail in which the pull phase holds (m).
         capture_radius: f64,
     },
 }
@@ -38,13 +48,16 @@ pub enum TaskKind {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum CostShape {
     /// `c(x) = ‖x − target‖ + offset`.
+    #[allow(missing_docs)] // named in the formula
     Euclidean { target: Vector, offset: f64 },
     /// `c(x) = ‖P(x − end)‖ + |u·(x − end)|` with `P = I − u uᵀ`: lateral error to the
     /// rail plus the distance still to pull along it.
+    #[allow(missing_docs)] // named in the formula (u is the axis)
     Rail { end: Vector, axis: Vector },
 }
 
 impl CostShape {
+    /// The cost-to-go at `x` (m).
     pub fn cost(&self, x: &Vector) -> f64 {
         match *self {
             CostShape::Euclidean { target, offset } => x.distance(&target) + offset,
@@ -115,6 +128,7 @@ fn rail_split(d: Vector, axis: Vector) -> (Vector, f64) {
 }
 
 impl Task {
+    /// A reach of `goal`.
     pub fn reach(name: impl Into<String>, goal: Vector) -> Self {
         Task {
             name: name.into(),
@@ -122,6 +136,7 @@ impl Task {
         }
     }
 
+    /// The dimension of the task's points.
     pub fn dim(&self) -> usize {
         match &self.kind {
             TaskKind::Reach { goal } => goal.dim(),
@@ -227,26 +242,36 @@ impl Task {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSpec {
+    /// The task's name.
     pub name: String,
+    /// `reach` (the default) or `axis`.
     #[serde(default, skip_serializing_if = "is_reach")]
     pub kind: TaskSpecKind,
+    /// A reach's goal.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal: Option<Vector>,
+    /// An axis skill's handle.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub handle: Option<Vector>,
+    /// An axis skill's unit axis.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axis: Option<Vector>,
+    /// An axis skill's stroke (m).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stroke: Option<f64>,
+    /// An axis skill's capture radius (m; default [`DEFAULT_CAPTURE_RADIUS`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub capture_radius: Option<f64>,
 }
 
+/// The kinds a task file names.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TaskSpecKind {
+    /// A reach.
     #[default]
     Reach,
+    /// An axis skill.
     Axis,
 }
 

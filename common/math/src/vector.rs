@@ -8,6 +8,7 @@ use std::ops::{Add, AddAssign, Mul, Neg, Sub};
 /// Largest supported dimension (end-effector translation).
 pub const MAX_DIM: usize = 3;
 
+/// A position or velocity of 1 to 3 coordinates.
 #[derive(Clone, Copy, PartialEq, Debug, Serialize, Deserialize)]
 #[serde(into = "Vec<f64>", try_from = "Vec<f64>")]
 pub struct Vector {
@@ -16,6 +17,7 @@ pub struct Vector {
 }
 
 impl Vector {
+    /// The zero vector of `dim` (1 to 3) coordinates.
     pub fn zeros(dim: usize) -> Self {
         debug_assert!((1..=MAX_DIM).contains(&dim));
         Vector {
@@ -40,6 +42,7 @@ impl Vector {
         })
     }
 
+    /// A 2-D vector.
     pub const fn new2(x: f64, y: f64) -> Self {
         Vector {
             coords: [x, y, 0.0],
@@ -47,6 +50,7 @@ impl Vector {
         }
     }
 
+    /// A 3-D vector.
     pub const fn new3(x: f64, y: f64, z: f64) -> Self {
         Vector {
             coords: [x, y, z],
@@ -67,18 +71,22 @@ impl Vector {
         v
     }
 
+    /// The number of coordinates.
     pub fn dim(&self) -> usize {
         self.dim as usize
     }
 
+    /// The coordinates.
     pub fn as_slice(&self) -> &[f64] {
         &self.coords[..self.dim()]
     }
 
+    /// Coordinate `i` (0 past the dimension).
     pub fn get(&self, i: usize) -> f64 {
         self.coords[i]
     }
 
+    /// The dot product.
     pub fn dot(&self, other: &Vector) -> f64 {
         self.as_slice()
             .iter()
@@ -87,10 +95,12 @@ impl Vector {
             .sum()
     }
 
+    /// The squared Euclidean norm.
     pub fn norm_squared(&self) -> f64 {
         self.dot(self)
     }
 
+    /// The Euclidean norm.
     pub fn norm(&self) -> f64 {
         self.norm_squared().sqrt()
     }
@@ -101,6 +111,7 @@ impl Vector {
         (n > 1e-300 && n.is_finite()).then(|| *self * (1.0 / n))
     }
 
+    /// Whether every coordinate is finite.
     pub fn is_finite(&self) -> bool {
         self.as_slice().iter().all(|c| c.is_finite())
     }
@@ -115,6 +126,7 @@ impl Vector {
         }
     }
 
+    /// The Euclidean distance to `other`.
     pub fn distance(&self, other: &Vector) -> f64 {
         (*self - *other).norm()
     }

@@ -7,13 +7,18 @@ use clap::{Args, ValueEnum};
 use convey_protocol::keys::RobotId;
 use std::path::PathBuf;
 
+/// Zenoh's session mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Mode {
+    /// Talks to its peers directly (one machine, scouting).
     Peer,
+    /// Talks through a router.
     Client,
+    /// Routes for others.
     Router,
 }
 
+/// The zenoh options of every convey program.
 #[derive(Clone, Debug, Default, Args)]
 pub struct ZenohArgs {
     /// A zenoh configuration file (JSON5), e.g. deploy/zenoh/*.json5.
@@ -37,6 +42,7 @@ pub struct ZenohArgs {
 }
 
 impl ZenohArgs {
+    /// The zenoh configuration: the file (or zenoh's defaults), then each option on top.
     pub fn to_config(&self) -> Result<zenoh::Config> {
         let mut config = match &self.zenoh_config {
             Some(path) => zenoh::Config::from_file(path)
@@ -71,6 +77,7 @@ impl ZenohArgs {
         Ok(config)
     }
 
+    /// Opens a zenoh session with [`ZenohArgs::to_config`].
     pub async fn open(&self) -> Result<zenoh::Session> {
         let config = self.to_config()?;
         zenoh::open(config)
@@ -80,8 +87,10 @@ impl ZenohArgs {
     }
 }
 
+/// The options of every node program: zenoh, the robot id, the config file.
 #[derive(Clone, Debug, Args)]
 pub struct NodeArgs {
+    /// Where and how to talk.
     #[command(flatten)]
     pub zenoh: ZenohArgs,
     /// Robot id: namespaces every key (`convey/<robot_id>/...`).

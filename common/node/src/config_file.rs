@@ -6,6 +6,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::path::Path;
 
+/// Reads a node's TOML config (the defaults without a file); unknown keys are errors.
 pub fn load_config<T: DeserializeOwned + Default>(path: Option<&Path>) -> Result<T> {
     let Some(path) = path else {
         return Ok(T::default());
@@ -15,6 +16,7 @@ pub fn load_config<T: DeserializeOwned + Default>(path: Option<&Path>) -> Result
     toml::from_str(&text).with_context(|| format!("invalid config {}", path.display()))
 }
 
+/// Prints the default config as TOML (`--show-default-config`).
 pub fn show_default_config<T: Serialize + Default>() -> Result<()> {
     print!(
         "{}",

@@ -3,12 +3,14 @@
 
 use std::time::{Duration, Instant};
 
+/// A fixed-rate schedule.
 pub struct Pacer {
     period: Duration,
     next: Instant,
 }
 
 impl Pacer {
+    /// A schedule with one deadline every `period`, from now.
     pub fn new(period: Duration) -> Self {
         Pacer {
             period,
@@ -34,6 +36,7 @@ impl Pacer {
         }
     }
 
+    /// The time between deadlines.
     pub fn period(&self) -> Duration {
         self.period
     }

@@ -6,6 +6,7 @@ use convey_protocol::status::Peers;
 use std::sync::{Arc, Mutex};
 use zenoh::sample::SampleKind;
 
+/// This node's liveliness token and what it sees of the others'.
 pub struct PeerWatch {
     peers: Arc<Mutex<Peers>>,
     _token: zenoh::liveliness::LivelinessToken,
@@ -13,6 +14,7 @@ pub struct PeerWatch {
 }
 
 impl PeerWatch {
+    /// Declares this node (`me`) alive and starts watching the others.
     pub async fn start(session: &zenoh::Session, keys: &Keys, me: Node) -> anyhow::Result<Self> {
         let token = session
             .liveliness()
@@ -57,6 +59,7 @@ impl PeerWatch {
         })
     }
 
+    /// Which nodes' tokens are present now.
     pub fn peers(&self) -> Peers {
         self.peers.lock().map(|p| *p).unwrap_or_default()
     }

@@ -8,20 +8,26 @@ use std::time::{Duration, Instant};
 use thiserror::Error;
 use zenoh::Wait;
 
+/// Why an answer did not come.
+#[allow(missing_docs)] // the fields are named in each variant's message
 #[derive(Debug, Error)]
 pub enum QueryError {
+    /// The node never showed up.
     #[error("no {node} of robot {robot} is up (waited {waited:.1} s for it)")]
     NoPeer {
         node: &'static str,
         robot: String,
         waited: f64,
     },
+    /// The node answered with a refusal.
     #[error("{key}: refused: {reason}")]
     Refused { key: String, reason: String },
     #[error(
         "{key}: no reply within {waited:.1} s (is the node running, and may this identity ask it?)"
     )]
+    /// The node is up but did not answer in time.
     NoReply { key: String, waited: f64 },
+    /// Zenoh could not send the query.
     #[error("{key}: {reason}")]
     Zenoh { key: String, reason: String },
 }

@@ -4,6 +4,7 @@
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+/// A warning logged at most once per interval, counting what it held back.
 pub struct RateLimitedWarning {
     what: &'static str,
     interval: Duration,
@@ -11,6 +12,7 @@ pub struct RateLimitedWarning {
 }
 
 impl RateLimitedWarning {
+    /// A warning about `what`, at most once per `interval`.
     pub const fn new(what: &'static str, interval: Duration) -> Self {
         RateLimitedWarning {
             what,
@@ -19,6 +21,7 @@ impl RateLimitedWarning {
         }
     }
 
+    /// Logs `what: detail` if the interval has passed, else counts it.
     pub fn warn(&self, detail: &dyn std::fmt::Display) {
         let Ok(mut state) = self.state.lock() else {
             return;

@@ -24,6 +24,7 @@ fn lean_runtime(workers: usize) -> String {
     example = lean_runtime(1)
 )]
 pub struct BadRuntimeVariable {
+    /// What zenoh's parser said.
     pub reason: String,
 }
 

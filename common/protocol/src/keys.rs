@@ -7,10 +7,13 @@ use std::fmt;
 use strum::{EnumString, IntoStaticStr};
 use thiserror::Error;
 
+/// A robot id that cannot namespace keys.
 #[derive(Debug, Error, PartialEq)]
 #[error("invalid robot id {id:?}: {reason}")]
 pub struct RobotIdError {
+    /// The id given.
     pub id: String,
+    /// What is wrong with it.
     pub reason: &'static str,
 }
 
@@ -20,6 +23,7 @@ pub struct RobotIdError {
 pub struct RobotId(String);
 
 impl RobotId {
+    /// Checks `id`: 1–64 characters of `A–Z a–z 0–9 _ - .`.
     pub fn new(id: impl Into<String>) -> Result<Self, RobotIdError> {
         let id = id.into();
         let reason = if id.is_empty() {
@@ -42,6 +46,7 @@ impl RobotId {
         }
     }
 
+    /// The id.
     pub fn as_str(&self) -> &str {
         &self.0
     }
@@ -77,8 +82,11 @@ impl fmt::Display for RobotId {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, IntoStaticStr, EnumString)]
 #[strum(serialize_all = "lowercase")]
 pub enum Node {
+    /// The operator station.
     Operator,
+    /// The planner service.
     Planner,
+    /// The executor next to the arm.
     Robot,
 }
 
@@ -97,6 +105,7 @@ pub struct Keys {
 }
 
 impl Keys {
+    /// The keys of `robot`.
     pub fn new(robot: &RobotId) -> Self {
         Keys {
             robot: robot.clone(),
@@ -104,6 +113,7 @@ impl Keys {
         }
     }
 
+    /// The robot whose keys these are.
     pub fn robot_id(&self) -> &RobotId {
         &self.robot
     }

@@ -32,10 +32,13 @@ fn encode<T: Serialize>(status: &T) -> String {
     serde_json::to_string(status).unwrap_or_default()
 }
 
+/// The planner's status.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct PlannerStatus {
+    /// The robot the planner serves.
     pub robot_id: String,
+    /// Increases by one per status.
     pub seq: u64,
     /// Wall clock of the planner host (ns since the Unix epoch).
     pub stamp_ns: u64,
@@ -45,8 +48,11 @@ pub struct PlannerStatus {
     pub tasks: Vec<String>,
     /// b(θ) per task name.
     pub belief: BTreeMap<String, f64>,
+    /// θ*: the most likely task's name.
     pub theta_star: String,
+    /// b(θ*).
     pub confidence: f64,
+    /// The running convention.
     pub convention: Option<ConventionSpec>,
     /// ε in force (m/s of forgone progress).
     pub epsilon: f64,
@@ -56,7 +62,9 @@ pub struct PlannerStatus {
     pub human_share: f64,
     /// Last operator command, revealing action and blended command (m/s, base frame).
     pub human_action: [f64; 3],
+    /// The revealing + assistive action a_R (m/s).
     pub robot_action: [f64; 3],
+    /// The blended command sent to the executor (m/s).
     pub blended: [f64; 3],
     /// The plain-language hint (always computed; shown to the operator in `written`).
     pub hint: String,
@@ -64,25 +72,35 @@ pub struct PlannerStatus {
     pub robot_position: Option<[f64; 3]>,
     /// The executor reports that it refuses motion (stop, fault).
     pub robot_motion_refused: bool,
+    /// What the planner did with what it received.
     pub counters: PlannerCounters,
+    /// The nodes it sees.
     pub peers: Peers,
 }
 
+/// The planner's counters since it started.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct PlannerCounters {
+    /// Operator commands answered by a tick.
     pub ticks: u64,
     /// Ticks that failed (the executor was told to rest instead).
     pub failed_ticks: u64,
+    /// Operator commands accepted (fresh, in order).
     pub operator_commands: u64,
+    /// Robot states accepted.
     pub robot_states: u64,
     /// Payloads that did not decode (garbage, truncated, NaN, oversized).
     pub bad_payloads: u64,
     /// Commands older than the staleness limit, or replayed / out of order.
     pub dropped_stale: u64,
+    /// Replayed or out-of-order messages.
     pub dropped_out_of_order: u64,
+    /// Belief updates refused (a likelihood that rules out every task, or NaN).
     pub refused_updates: u64,
+    /// Live config changes applied.
     pub config_changes: u64,
+    /// Config requests refused.
     pub config_rejections: u64,
 }
 
@@ -90,16 +108,21 @@ pub struct PlannerCounters {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Peers {
+    /// An operator station is up.
     pub operator: bool,
+    /// A planner is up.
     pub planner: bool,
+    /// An executor is up.
     pub robot: bool,
 }
 
 impl PlannerStatus {
+    /// The status as JSON.
     pub fn encode(&self) -> String {
         encode(self)
     }
 
+    /// Reads a status, tolerating unknown fields and filling missing ones.
     pub fn decode(bytes: &[u8]) -> Result<Self, StatusDecodeError> {
         decode("planner status", bytes)
     }
@@ -109,6 +132,7 @@ impl PlannerStatus {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RobotStatus {
+    /// The robot.
     pub robot_id: String,
     /// Wall clock of the executor host (ns since the Unix epoch).
     pub stamp_ns: u64,
@@ -119,12 +143,17 @@ pub struct RobotStatus {
     pub motion_refused: Option<String>,
     /// |det J| of the arm's Jacobian (m³); `None` before the first tick.
     pub manipulability: Option<f64>,
+    /// Control loop ticks since start.
     pub control_ticks: u64,
+    /// Ticks that finished after the next one was due.
     pub deadline_misses: u64,
+    /// Commands that did not reach the controller.
     pub backend_errors: u64,
     /// Robot states the publisher could not take in time (dropped, never queued).
     pub states_dropped: u64,
+    /// What the executor did with the commands it received.
     pub counters: CommandCounters,
+    /// The nodes it sees.
     pub peers: Peers,
 }
 
@@ -132,6 +161,7 @@ pub struct RobotStatus {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct CommandCounters {
+    /// Fresh, in-order commands taken up.
     pub accepted: u64,
     /// Payloads that did not decode.
     pub bad_payloads: u64,
@@ -142,10 +172,12 @@ pub struct CommandCounters {
 }
 
 impl RobotStatus {
+    /// The status as JSON.
     pub fn encode(&self) -> String {
         encode(self)
     }
 
+    /// Reads a status, tolerating unknown fields and filling missing ones.
     pub fn decode(bytes: &[u8]) -> Result<Self, StatusDecodeError> {
         decode("robot status", bytes)
     }

@@ -24,8 +24,11 @@ pub const HEADER_LEN: usize = 28;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Kind {
+    /// [`OperatorCommand`].
     OperatorCommand = 1,
+    /// [`ExecutorCommand`].
     ExecutorCommand = 2,
+    /// [`RobotState`].
     RobotState = 3,
 }
 
@@ -41,18 +44,25 @@ pub struct Header {
 }
 
 /// Why a payload is not a message of the expected kind.
+#[allow(missing_docs)] // the fields are named in each variant's message
 #[derive(Debug, Error, PartialEq, Eq, Clone, Copy)]
 pub enum DecodeError {
+    /// The payload is not the kind's size.
     #[error("payload of {got} bytes, expected {expected}")]
     Length { expected: usize, got: usize },
+    /// The payload does not start with [`MAGIC`].
     #[error("not a convey message (bad magic)")]
     Magic,
+    /// Another wire version.
     #[error("unsupported wire version {0} (this build speaks {VERSION})")]
     Version(u8),
+    /// Another kind of message.
     #[error("message kind {got}, expected {expected}")]
     Kind { expected: u8, got: u8 },
+    /// A NaN or infinite number.
     #[error("non-finite number in field {0}")]
     NonFinite(&'static str),
+    /// A value outside its range.
     #[error("invalid value in field {0}")]
     Invalid(&'static str),
 }

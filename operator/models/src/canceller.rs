@@ -7,6 +7,7 @@
 
 use super::{Feedback, ModelKind, OperatorModel, SimRng, StyleSpace};
 
+/// Pushes straight at the goal and cancels any guidance it did not expect.
 pub struct Canceller {
     styles: StyleSpace,
     expected: Vec<usize>,
@@ -14,6 +15,7 @@ pub struct Canceller {
 }
 
 impl Canceller {
+    /// A canceller over `tasks` tasks that reads the robot's motion in `styles`.
     pub fn new(tasks: usize, styles: StyleSpace) -> Self {
         let own = styles.own_style();
         Canceller {

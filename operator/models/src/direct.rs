@@ -3,11 +3,13 @@
 
 use super::{Feedback, ModelKind, OperatorModel, SimRng};
 
+/// Always holds its own style (the straight push); never learns.
 pub struct Direct {
     own: usize,
 }
 
 impl Direct {
+    /// A direct operator holding style `own`.
     pub fn new(own: usize) -> Self {
         Direct { own }
     }

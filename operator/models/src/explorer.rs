@@ -13,10 +13,16 @@ use super::{Feedback, ModelKind, OperatorModel, SimRng};
 use rand::Rng;
 use rand_distr::{Beta, Distribution};
 
+/// How an explorer picks the style to try next.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ExplorerStrategy {
+    #[allow(missing_docs)] // epsilon: the chance of a random style
+    /// The best style so far, a random one with probability `epsilon`.
     EpsilonGreedy { epsilon: f64 },
+    #[allow(missing_docs)] // c: the exploration weight
+    /// UCB1 with exploration weight `c`.
     Ucb { c: f64 },
+    /// Thompson sampling from Beta posteriors of the reward.
     Thompson,
 }
 
@@ -28,6 +34,7 @@ struct StyleStats {
     failures: f64,
 }
 
+/// A bandit learner over styles, rewarded by how far the robot carried it.
 pub struct Explorer {
     strategy: ExplorerStrategy,
     /// Per task, per style.
@@ -36,6 +43,7 @@ pub struct Explorer {
 }
 
 impl Explorer {
+    /// An explorer over `styles` styles per task, starting from its own style `own`.
     pub fn new(strategy: ExplorerStrategy, tasks: usize, styles: usize, own: usize) -> Self {
         let fresh = StyleStats {
             pulls: 0.0,

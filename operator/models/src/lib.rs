@@ -44,6 +44,7 @@ pub struct Feedback {
 
 /// A simulated operator.
 pub trait OperatorModel: Send {
+    /// Which model this is.
     fn kind(&self) -> ModelKind;
     /// The style to hold for the next interaction on `task`.
     fn choose(&mut self, task: usize, rng: &mut SimRng) -> usize;

@@ -6,6 +6,7 @@
 
 use super::{Feedback, ModelKind, OperatorModel, SimRng, sample_index};
 
+/// Copies the style the robot demonstrated, at its learning rate.
 pub struct Mimic {
     /// Per task, a probability per style.
     probabilities: Vec<Vec<f64>>,
@@ -14,6 +15,7 @@ pub struct Mimic {
 }
 
 impl Mimic {
+    /// A mimic over `tasks` tasks and `styles` styles.
     pub fn new(
         tasks: usize,
         styles: usize,

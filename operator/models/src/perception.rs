@@ -21,6 +21,7 @@ pub struct RobotView<'a> {
     pub robot_action: &'a Vector,
 }
 
+/// What one operator perceived of the robot so far in one interaction.
 #[derive(Clone, Debug)]
 pub struct Perception {
     /// The robot share that counts as carrying the operator all the way.

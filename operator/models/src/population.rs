@@ -26,19 +26,28 @@ use strum::{IntoStaticStr, VariantArray};
     IntoStaticStr,
     VariantArray,
 )]
+/// The operator models.
 #[serde(rename_all = "kebab-case")]
 #[strum(serialize_all = "kebab-case")]
 pub enum ModelKind {
+    /// Holds the straight push.
     Direct,
+    /// A bandit explorer, ε-greedy.
     ExplorerEpsilonGreedy,
+    /// A bandit explorer, UCB1.
     ExplorerUcb,
+    /// A bandit explorer, Thompson sampling.
     ExplorerThompson,
+    /// Copies what the robot demonstrated.
     Mimic,
+    /// Holds what the written hint said.
     Reader,
+    /// Pushes the mirror of any guidance it did not expect.
     Canceller,
 }
 
 impl ModelKind {
+    /// Every model, in declaration order.
     pub const ALL: &'static [ModelKind] = <ModelKind as VariantArray>::VARIANTS;
 
     /// The name on the command line and in configs (serde's).
@@ -71,16 +80,23 @@ impl FromStr for ModelKind {
     }
 }
 
+/// Why a population text is refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum PopulationError {
+    #[allow(missing_docs)] // named in the message
+    /// A name that is no model.
     #[error("unknown operator model {name:?} (known: {known})")]
     UnknownModel { name: String, known: String },
+    /// An entry that is not `MODEL=WEIGHT`.
     #[error("population entry {0:?} is not MODEL=WEIGHT")]
     Malformed(String),
+    /// A weight that is negative or not a number.
     #[error("population weight of {0} must be a finite number ≥ 0")]
     BadWeight(String),
+    /// A model listed twice.
     #[error("population: {0} is listed twice")]
     Duplicate(String),
+    /// Nothing to draw from.
     #[error("population: the weights must not all be zero")]
     Empty,
 }
@@ -88,6 +104,7 @@ pub enum PopulationError {
 /// Models with weights, e.g. `mimic=0.45,explorer-ucb=0.1,canceller=0.1`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Population {
+    /// Each model and its (relative) weight.
     pub members: Vec<(ModelKind, f64)>,
 }
 
@@ -154,6 +171,7 @@ impl FromStr for Population {
 /// does not shift the other participants' draws.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ParticipantDraw {
+    /// The participant's model.
     pub kind: ModelKind,
     /// Stick deflection while pushing, as a fraction of full tilt: U(0.7, 1.0).
     pub speed: f64,
@@ -176,6 +194,7 @@ pub struct ParticipantDraw {
 }
 
 impl Population {
+    /// Checks the weights: finite, not negative, not all zero, no model twice.
     pub fn validate(&self) -> Result<(), PopulationError> {
         if self.members.iter().map(|(_, w)| w).sum::<f64>() <= 0.0 {
             return Err(PopulationError::Empty);

@@ -11,8 +11,10 @@ use super::{Feedback, ModelKind, OperatorModel, SimRng};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ReadHint {
     /// A direction: components along the operator's forward, left and up (not unit).
+    #[allow(missing_docs)] // the components named above
     Direction { forward: f64, left: f64, up: f64 },
     /// A left-right wiggle of this fraction of full tilt.
+    #[allow(missing_docs)] // the fraction named above
     Wiggle { amplitude: f64 },
 }
 

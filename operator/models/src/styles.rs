@@ -7,17 +7,21 @@ use convey_math::error::MathError;
 use convey_math::vector::Vector;
 use serde::{Deserialize, Serialize};
 
+/// The input styles an operator chooses among (the bandit's arms).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum StyleSpace {
     /// Push at a fixed angle from the straight line to the goal. Style k turns the
     /// input `offsets_deg[k]` degrees counter-clockwise (negative: clockwise).
+    #[allow(missing_docs)] // offsets_deg is described above
     Rotation { offsets_deg: Vec<f64> },
     /// Push toward the goal while wiggling the stick left and right: style k's lateral
     /// amplitude is `amplitudes[k]` of full tilt, its sign flipping every
     /// `half_period` inputs (a square wave, so the RMS lateral input is the amplitude).
     Wiggle {
+        /// Lateral amplitude per style, as a fraction of full tilt.
         amplitudes: Vec<f64>,
+        /// Inputs between sign flips.
         half_period: u32,
     },
 }
@@ -58,14 +62,17 @@ impl StyleSpace {
         }
     }
 
+    /// The number of styles.
     pub fn len(&self) -> usize {
         self.values().len()
     }
 
+    /// Whether there are none.
     pub fn is_empty(&self) -> bool {
         self.values().is_empty()
     }
 
+    /// Checks that there are styles and that their values are finite and in range.
     pub fn validate(&self) -> Result<(), MathError> {
         let values = self.values();
         if values.is_empty() || values.len() > MAX_ARMS {

@@ -125,6 +125,7 @@ fn main() -> std::process::ExitCode {
     node::exit_with("convey-operator", result)
 }
 
+/// The station's config, or `None` after printing the default one.
 pub fn load(node: &NodeArgs) -> Result<Option<OperatorConfig>> {
     if node.show_default_config {
         node::show_default_config::<OperatorConfig>()?;

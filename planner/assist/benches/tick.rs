@@ -3,6 +3,7 @@
 //! single ticks along a reach to report p50/p99/max, which criterion does not.
 //!
 //! `cargo bench -p convey-planner --bench tick`
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::assistance::{AssistanceConfig, SharedAutonomy};
 use convey_assist::fixtures::shelf;

@@ -22,13 +22,18 @@ use serde::{Deserialize, Serialize};
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, strum::IntoStaticStr,
 )]
+/// The study's conditions, as the planner runs them.
 #[serde(rename_all = "kebab-case")]
 #[strum(serialize_all = "kebab-case")]
 pub enum Condition {
+    /// Revealing and assistive: eq. (opt) with ε > 0.
     #[default]
     Ours,
+    /// Assistance toward θ* with ε = 0 (the usual shared autonomy).
     NoAssist,
+    /// No-assist plus the written hint on the station.
     Written,
+    /// The human alone (human share 1).
     Teleop,
 }
 
@@ -48,6 +53,7 @@ pub enum ActionSpace {
     Ball,
     /// `count` evenly spaced directions at full speed, in the plane (2-D tasks only):
     /// a joystick with discrete directions. Eq. (opt) is then solved by enumeration.
+    #[allow(missing_docs)] // count: described above
     Directions { count: usize },
 }
 
@@ -55,6 +61,7 @@ pub enum ActionSpace {
 pub const MAX_DIRECTIONS: usize = 720;
 
 impl ActionSpace {
+    /// The action set for `dim`-D tasks at speed `v_max`.
     pub fn build(&self, dim: usize, v_max: f64) -> Result<ActionSet, MathError> {
         match *self {
             ActionSpace::Ball => Ok(ActionSet::Ball { v_max }),
@@ -84,13 +91,19 @@ impl ActionSpace {
     }
 }
 
+/// Everything the planner's tick is configured with.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AssistanceConfig {
+    /// What the robot does.
     pub condition: Condition,
+    /// How the robot reads inputs.
     pub convention: ConventionSpec,
+    /// How much progress it may give up to reveal (m/s).
     pub epsilon: EpsilonSchedule,
+    /// How its action and the human's are blended.
     pub blend: Blend,
+    /// Whether eq. (opt) weighs tasks by the belief.
     #[serde(default)]
     pub weighting: Weighting,
     /// Speed limit of the commanded end-effector velocity (m/s).
@@ -144,6 +157,7 @@ impl AssistanceConfig {
         }
     }
 
+    /// Checks the whole configuration against the task set.
     pub fn validate(&self, tasks: &[Task]) -> Result<(), MathError> {
         positive("v_max", self.v_max)?;
         self.actions
@@ -164,18 +178,23 @@ impl AssistanceConfig {
 /// What one tick decided.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TickOutput {
+    /// θ*: the most likely task after the update.
     pub theta_star: usize,
     /// b(θ*) after the update.
     pub confidence: f64,
     /// ε in force (m/s).
     pub epsilon: f64,
+    /// a_H, as the planner used it (m/s).
     pub human_action: Vector,
+    /// a_R: the revealing + assistive action (m/s).
     pub robot_action: Vector,
+    /// The blended command, within the speed limit (m/s).
     pub blended: Vector,
     /// Human share of the blended command.
     pub human_share: f64,
     /// The paper's objective at `robot_action`.
     pub objective: f64,
+    /// Whether a_H updated the belief (a refused update leaves it as it was).
     pub belief_updated: bool,
 }
 
@@ -186,6 +205,7 @@ struct Observation {
     dt: f64,
 }
 
+/// Algorithm 1's tick: belief update, θ*, eq. (opt), blend. Allocation-free in steady state.
 pub struct SharedAutonomy {
     tasks: Vec<Task>,
     config: AssistanceConfig,
@@ -202,6 +222,7 @@ pub struct SharedAutonomy {
 }
 
 impl SharedAutonomy {
+    /// A planner for `tasks` configured by `config`, solving eq. (opt) with `settings`.
     pub fn new(
         tasks: Vec<Task>,
         config: AssistanceConfig,
@@ -229,14 +250,17 @@ impl SharedAutonomy {
         })
     }
 
+    /// The task set Θ.
     pub fn tasks(&self) -> &[Task] {
         &self.tasks
     }
 
+    /// The running configuration.
     pub fn config(&self) -> &AssistanceConfig {
         &self.config
     }
 
+    /// The belief over the tasks.
     pub fn belief(&self) -> &Belief {
         &self.belief
     }
@@ -246,10 +270,12 @@ impl SharedAutonomy {
         self.optimizer.solver_counters()
     }
 
+    /// Belief updates refused so far.
     pub fn refused_updates(&self) -> u64 {
         self.refused_updates
     }
 
+    /// The tasks' dimension.
     pub fn dim(&self) -> usize {
         self.tasks[0].dim()
     }

@@ -8,12 +8,17 @@ use serde::de::DeserializeOwned;
 use serde_json::Value;
 use thiserror::Error;
 
+/// Why a JSON document is refused.
 #[derive(Debug, Error)]
 pub enum InputError {
+    /// Not JSON.
     #[error("not valid JSON: {0}")]
     Syntax(serde_json::Error),
+    #[allow(missing_docs)] // named in the message
+    /// A NaN or infinite literal.
     #[error("{path}: must be a finite number, got {literal}")]
     NonFinite { path: String, literal: String },
+    /// JSON of the wrong shape (a field missing, unknown or mistyped).
     #[error("{0}")]
     Shape(String),
 }

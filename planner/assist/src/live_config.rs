@@ -11,35 +11,49 @@ use crate::reveal::Weighting;
 use convey_math::{Blend, ConventionSpec, EpsilonSchedule, Task};
 use serde::{Deserialize, Serialize};
 
+/// A live change request (`planner/config/change`): any subset of the fields.
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ConfigRequest {
+    /// A new convention (the belief is re-scored under it).
     pub convention: Option<ConventionSpec>,
+    /// A new ε: a start rate or a whole schedule.
     pub epsilon: Option<EpsilonRequest>,
+    /// A constant human share of the blend.
     #[serde(alias = "beta")]
     pub human_share: Option<f64>,
+    /// A new blend.
     pub blend: Option<Blend>,
+    /// A new condition.
     pub condition: Option<Condition>,
+    /// A new weighting of eq. (opt).
     pub weighting: Option<Weighting>,
+    /// A new task set (the belief starts again).
     pub tasks: Option<Vec<Task>>,
 }
 
+/// ε as a request gives it.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(untagged)]
 pub enum EpsilonRequest {
+    /// The start rate (m/s); the decay stays.
     Rate(f64),
+    /// A whole schedule.
     Schedule(EpsilonSchedule),
 }
 
 /// What a get returns: the full running configuration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LiveConfig {
+    /// The tick's configuration.
     #[serde(flatten)]
     pub assistance: AssistanceConfig,
+    /// The task set.
     pub tasks: Vec<Task>,
 }
 
 impl ConfigRequest {
+    /// Whether the request asks for nothing (it then reads the config).
     pub fn is_empty(&self) -> bool {
         self.convention.is_none()
             && self.epsilon.is_none()
@@ -84,6 +98,7 @@ impl ConfigRequest {
     }
 }
 
+/// The running configuration of `planner`.
 pub fn live_config(planner: &SharedAutonomy) -> LiveConfig {
     LiveConfig {
         assistance: planner.config().clone(),

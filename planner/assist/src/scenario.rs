@@ -19,31 +19,48 @@ use convey_math::{
 };
 use serde::{Deserialize, Serialize};
 
+/// One `solve` scenario (the contract's input).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
+    /// The step (s).
     pub dt: f64,
+    /// The speed limit (m/s).
     pub v_max: f64,
+    /// The state s.
     pub state: Vec<f64>,
+    /// The task set.
     pub tasks: Vec<Task>,
+    /// The belief before `human_action` (uniform without it).
     #[serde(default)]
     pub prior: Option<Vec<f64>>,
+    /// The per-step bound on V − Q (m).
     pub epsilon: f64,
+    /// The convention.
     pub convention: ConventionSpec,
+    /// A listed action set (the speed ball without it).
     #[serde(default)]
     pub actions: Option<Vec<Vec<f64>>>,
+    /// A human input that updates the belief before θ* is chosen.
     #[serde(default)]
     pub human_action: Option<Vec<f64>>,
+    /// How tasks are weighed.
     #[serde(default)]
     pub weighting: Weighting,
 }
 
+/// The contract's output.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Solution {
+    /// The belief after `human_action`.
     pub belief: Vec<f64>,
+    /// θ*'s name.
     pub theta_star: String,
+    /// a_R.
     pub robot_action: Vec<f64>,
+    /// The objective at a_R.
     pub objective: f64,
+    /// ε − (V − Q(a_R)): how much of ε is left (≥ 0).
     pub slack: f64,
 }
 
@@ -55,6 +72,7 @@ fn vector(field: &str, values: &[f64], dim: usize) -> Result<Vector, MathError> 
 }
 
 impl Scenario {
+    /// Validates the scenario and solves it thoroughly.
     pub fn solve(&self) -> Result<Solution, MathError> {
         positive("dt", self.dt)?;
         positive("v_max", self.v_max)?;

@@ -9,22 +9,30 @@ use convey_math::{Task, Vector};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// A scene file: the start, the operator's frame, and named layouts of tasks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
+    /// The scene's name.
     pub name: String,
     /// Home position of the end effector (m, base frame).
     pub start: [f64; 3],
+    /// How the operator's forward, left and up lie in the base frame.
     #[serde(default)]
     pub operator_frame: OperatorFrame,
+    /// The layouts.
     pub layouts: Vec<Layout>,
 }
 
+/// The operator's axes in the robot's base frame (unit vectors).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OperatorFrame {
+    /// The operator's forward.
     pub forward: [f64; 3],
+    /// The operator's left.
     pub left: [f64; 3],
+    /// The operator's up.
     pub up: [f64; 3],
 }
 
@@ -38,26 +46,32 @@ impl Default for OperatorFrame {
     }
 }
 
+/// A named task set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Layout {
+    /// Its name (`far`, `middle`, `near`).
     pub name: String,
+    /// Its tasks.
     pub tasks: Vec<Task>,
 }
 
 impl Scene {
+    /// Reads and validates a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading scene {}", path.display()))?;
         Scene::parse(&text).with_context(|| format!("invalid scene {}", path.display()))
     }
 
+    /// Parses and validates scene TOML.
     pub fn parse(text: &str) -> Result<Scene> {
         let scene: Scene = toml::from_str(text)?;
         scene.validate()?;
         Ok(scene)
     }
 
+    /// Checks names, dimensions, the frame's axes and every task.
     pub fn validate(&self) -> Result<()> {
         if !self.start.iter().all(|c| c.is_finite()) {
             bail!("start: coordinates must be finite");
@@ -85,6 +99,7 @@ impl Scene {
         Ok(())
     }
 
+    /// The layout `name`, or an error naming the ones there are.
     pub fn layout(&self, name: &str) -> Result<&Layout> {
         self.layouts
             .iter()
@@ -99,6 +114,7 @@ impl Scene {
             })
     }
 
+    /// The start as a vector.
     pub fn start(&self) -> Vector {
         Vector::from(self.start)
     }

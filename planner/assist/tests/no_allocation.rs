@@ -5,6 +5,7 @@
 //! ours. Counted with a global allocator; this file holds one test so no other test
 //! thread allocates meanwhile.
 #![allow(unsafe_code)] // a counting global allocator
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::assistance::{AssistanceConfig, SharedAutonomy};
 use convey_assist::reveal::OptimizerSettings;

@@ -1,4 +1,5 @@
 //! The revealing optimiser against the paper's numbers and a dense brute-force search.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::reveal::{
     OptimizerSettings, RevealRequest, Revealed, RevealingOptimizer, Weighting,

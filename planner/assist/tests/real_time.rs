@@ -1,5 +1,6 @@
 //! The service's real-time iteration (two trust-region steps per tick, warm-started)
 //! must track the thorough multi-start optimum along a reach.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::assistance::{AssistanceConfig, SharedAutonomy};
 use convey_assist::fixtures::shelf;

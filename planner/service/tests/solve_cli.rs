@@ -1,4 +1,5 @@
 //! `convey-planner solve`: output shape and one-line errors naming the field.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use std::io::Write;
 use std::process::{Command, Stdio};

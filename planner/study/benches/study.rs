@@ -3,6 +3,7 @@
 //! and the default study's wall time on every core.
 //!
 //! `cargo bench -p convey-planner --bench study`
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::assistance::{ActionSpace, AssistanceConfig, Condition, SharedAutonomy};
 use convey_assist::reveal::OptimizerSettings;

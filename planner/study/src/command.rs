@@ -7,6 +7,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
+/// The study's command line.
 #[derive(Args, Debug)]
 pub struct StudyArgs {
     /// Participants per condition (every condition sees the same participants).
@@ -35,6 +36,7 @@ pub struct StudyArgs {
     pub show_default_config: bool,
 }
 
+/// Runs the study with a progress bar, writes its outputs and prints the checks.
 pub fn run(args: StudyArgs) -> Result<()> {
     if args.show_default_config {
         print!("{}", toml::to_string(&StudyConfig::default())?);

@@ -10,6 +10,7 @@ use convey_math::{Blend, ConventionSpec, EpsilonSchedule, Task, Vector};
 use convey_operator_models::{Population, StyleSpace};
 use serde::{Deserialize, Serialize};
 
+/// The study's set-up (`--config`, `--show-default-config`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyConfig {
@@ -26,12 +27,17 @@ pub struct StudyConfig {
     pub goal_tolerance: f64,
     /// An interaction that is not complete after this long has failed (s).
     pub max_seconds: f64,
+    /// How the robot's action and the operator's are blended.
     pub blend: Blend,
     /// Models and weights, e.g. `"mimic=0.45,explorer-ucb=0.1,canceller=0.1"`.
     pub population: String,
+    /// Part 1: reaching under Boltzmann.
     pub part1: Part1,
+    /// Part 2: Belief Change.
     pub part2: Part2,
+    /// Part 3: the amplitude convention.
     pub part3: Part3,
+    /// The REG(k) run.
     pub regret: RegretRun,
 }
 
@@ -39,11 +45,16 @@ pub struct StudyConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Part1 {
+    /// The robot's convention.
     pub convention: ConventionSpec,
+    /// ε over a reach.
     pub epsilon: EpsilonSchedule,
+    /// The operators' input styles.
     #[serde(alias = "arms")]
     pub styles: StyleSpace,
+    /// Interactions per layout and task.
     pub interactions_per_layout: usize,
+    /// The layouts, in the order they are run.
     pub layouts: Vec<StudyLayout>,
 }
 
@@ -53,6 +64,7 @@ pub struct Part1 {
 pub struct Part2 {
     /// Interactions before part 1, and again after it.
     pub interactions: usize,
+    /// The new layout.
     pub layout: StudyLayout,
 }
 
@@ -60,11 +72,16 @@ pub struct Part2 {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Part3 {
+    /// The robot's convention.
     pub convention: ConventionSpec,
+    /// ε over a reach.
     pub epsilon: EpsilonSchedule,
+    /// The operators' input styles.
     #[serde(alias = "arms")]
     pub styles: StyleSpace,
+    /// Interactions per task.
     pub interactions: usize,
+    /// The objects.
     pub layout: StudyLayout,
 }
 
@@ -80,10 +97,13 @@ pub struct RegretRun {
     pub epsilon: EpsilonSchedule,
 }
 
+/// A named set of tasks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyLayout {
+    /// Its name.
     pub name: String,
+    /// Its tasks.
     pub tasks: Vec<Task>,
 }
 
@@ -180,14 +200,17 @@ impl Default for StudyConfig {
 }
 
 impl StudyConfig {
+    /// The parsed population.
     pub fn population(&self) -> Result<Population> {
         Ok(self.population.parse()?)
     }
 
+    /// Ticks after which an interaction has failed.
     pub fn max_ticks(&self) -> u32 {
         (self.max_seconds / self.dt).ceil() as u32
     }
 
+    /// The part-1 layout the REG run uses.
     pub fn regret_layout(&self) -> Result<&StudyLayout> {
         self.part1
             .layouts
@@ -201,6 +224,7 @@ impl StudyConfig {
             })
     }
 
+    /// Checks every number, layout and convention of the set-up.
     pub fn validate(&self) -> Result<()> {
         ensure!(
             self.dt.is_finite() && self.dt > 0.0 && self.dt <= 1.0,

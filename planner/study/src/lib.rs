@@ -8,13 +8,13 @@
 
 pub mod command;
 pub mod config;
-pub mod interaction;
-pub mod metrics;
-pub mod outputs;
-pub mod plots;
-pub mod protocol;
+mod interaction;
+mod metrics;
+mod outputs;
+mod plots;
+mod protocol;
 pub mod report;
-pub mod stats;
+mod stats;
 
 pub use config::StudyConfig;
 pub use protocol::{ParticipantRecord, StudyCondition};
@@ -28,11 +28,13 @@ use std::time::{Duration, Instant};
 /// What `study` was asked for.
 #[derive(Clone, Debug)]
 pub struct StudyRequest {
+    /// The set-up.
     pub config: StudyConfig,
     /// Participants per condition.
     pub participants: usize,
     /// K: interactions of the REG(k) run.
     pub interactions: usize,
+    /// The seed of everything random.
     pub seed: u64,
     /// Worker threads (≥ 1).
     pub threads: usize,
@@ -40,14 +42,20 @@ pub struct StudyRequest {
 
 /// Most participants per condition and interactions of the REG run.
 pub const MAX_PARTICIPANTS: usize = 10_000;
+/// Most interactions of the REG run.
 pub const MAX_INTERACTIONS: usize = 100_000;
 
+/// What a study produced.
 pub struct StudyRun {
+    /// What was asked for.
     pub request: StudyRequest,
+    /// Each participant's model and parameters.
     pub draws: Vec<ParticipantDraw>,
     /// Per condition (in [`StudyCondition::ALL`] order), per participant.
     pub records: Vec<(StudyCondition, Vec<ParticipantRecord>)>,
+    /// Planner ticks simulated in all.
     pub ticks: u64,
+    /// Wall time of the simulation.
     pub elapsed: Duration,
 }
 

@@ -5,6 +5,7 @@ use super::StudyCondition;
 use super::metrics;
 use super::report::Summary;
 use anyhow::{Result, anyhow};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -21,12 +22,9 @@ fn plot_error(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow!("drawing the plot: {e}")
 }
 
-type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
-
-/// Draws the legend at `position` and writes the file.
-fn finish(
-    chart: &mut Chart<'_, '_>,
-    root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+/// Draws the legend at `position`.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     position: SeriesLabelPosition,
 ) -> Result<()> {
     chart
@@ -35,8 +33,7 @@ fn finish(
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()
-        .map_err(plot_error)?;
-    root.present().map_err(plot_error)
+        .map_err(plot_error)
 }
 
 pub fn regret_svg(path: &Path, summary: &Summary, interactions: usize) -> Result<()> {
@@ -97,7 +94,8 @@ pub fn regret_svg(path: &Path, summary: &Summary, interactions: usize) -> Result
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
         }
     }
-    finish(&mut chart, &root, SeriesLabelPosition::UpperLeft)
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+    root.present().map_err(plot_error)
 }
 
 pub fn success_svg(path: &Path, summary: &Summary) -> Result<()> {
@@ -170,5 +168,6 @@ pub fn success_svg(path: &Path, summary: &Summary) -> Result<()> {
             }
         }
     }
-    finish(&mut chart, &root, SeriesLabelPosition::UpperRight)
+    legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    root.present().map_err(plot_error)
 }

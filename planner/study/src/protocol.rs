@@ -31,13 +31,18 @@ use strum::{IntoStaticStr, VariantArray};
 #[serde(rename_all = "snake_case")]
 #[strum(serialize_all = "snake_case")]
 pub enum StudyCondition {
+    /// Assistance toward θ*, no hint.
     NoAssist,
+    /// Assistance toward θ* and the written hint.
     Written,
+    /// Revealing assistance.
     Ours,
+    /// Revealing assistance and the written hint.
     OursWritten,
 }
 
 impl StudyCondition {
+    /// Every condition, in report order.
     pub const ALL: &'static [StudyCondition] = <StudyCondition as VariantArray>::VARIANTS;
 
     /// The key in results.json (serde's).
@@ -45,6 +50,7 @@ impl StudyCondition {
         self.into()
     }
 
+    /// The name in tables and plots.
     pub fn label(&self) -> &'static str {
         match self {
             StudyCondition::NoAssist => "No Assist",
@@ -84,9 +90,13 @@ pub struct InteractionRecord {
 pub struct ParticipantRecord {
     /// Part 1, per layout.
     pub part1: Vec<Vec<InteractionRecord>>,
+    /// Part 2 before part 1.
     pub part2_before: Vec<InteractionRecord>,
+    /// Part 2 after part 1.
     pub part2_after: Vec<InteractionRecord>,
+    /// Part 3.
     pub part3: Vec<InteractionRecord>,
+    /// The REG run.
     pub regret_run: Vec<InteractionRecord>,
     /// Planner ticks simulated.
     pub ticks: u64,

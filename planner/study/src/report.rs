@@ -16,14 +16,21 @@ use std::fmt::Write as _;
 type Measure<'a> = &'a dyn Fn(&ConditionSummary) -> Vec<f64>;
 type OwnedMeasure = Box<dyn Fn(&ConditionSummary) -> Vec<f64>>;
 
+/// The measures of one condition, per participant.
 pub struct ConditionSummary {
+    /// The condition.
     pub condition: StudyCondition,
     /// Per part-1 layout.
     pub success_part1: Vec<PerParticipant>,
+    /// Part-3 success.
     pub success_part3: PerParticipant,
+    /// Belief Change.
     pub belief_change: PerParticipant,
+    /// Inputs per part-1 reach.
     pub inputs: PerParticipant,
+    /// REG(k) for k = 1..K, per participant.
     pub regret_curves: Vec<Vec<f64>>,
+    /// Mean REG(k) over participants.
     pub regret: Vec<f64>,
 }
 
@@ -31,25 +38,32 @@ pub struct ConditionSummary {
 /// about 0 when it levels off, `L = ln 2 / ln(K/2)` for a logarithm, about 1 for a line.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Growth {
+    /// r (see above).
     pub ratio: f64,
+    /// L: r of a logarithm.
     pub log_ratio: f64,
+    /// What the curve looks like.
     pub class: GrowthClass,
 }
 
 /// What a REG(k) curve looks like.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, strum::Display)]
 pub enum GrowthClass {
+    /// r well below L.
     #[serde(rename = "levels off")]
     #[strum(to_string = "levels off")]
     LevelsOff,
+    /// r near L.
     #[serde(rename = "grows like log k")]
     #[strum(to_string = "grows like log k")]
     Logarithmic,
+    /// r near 1.
     #[serde(rename = "grows like k")]
     #[strum(to_string = "grows like k")]
     Linear,
 }
 
+/// How `curve` grows (`None` for fewer than four points).
 pub fn growth(curve: &[f64]) -> Option<Growth> {
     let k = curve.len();
     if k < 4 {
@@ -80,14 +94,20 @@ pub fn growth(curve: &[f64]) -> Option<Growth> {
     })
 }
 
+/// Every condition's measures, and the success bars.
 pub struct Summary {
+    /// The part-1 layouts.
     pub layouts: Vec<String>,
+    /// The success bar per part-1 layout (mean inputs of completed reaches).
     pub part1_thresholds: Vec<f64>,
+    /// The part-3 success bar.
     pub part3_threshold: f64,
+    /// Per condition.
     pub conditions: Vec<ConditionSummary>,
 }
 
 impl Summary {
+    /// Measures a run.
     pub fn of(run: &StudyRun) -> Summary {
         let layouts: Vec<String> = run
             .request
@@ -138,6 +158,7 @@ impl Summary {
         }
     }
 
+    /// One condition's measures.
     pub fn condition(&self, condition: StudyCondition) -> Option<&ConditionSummary> {
         self.conditions.iter().find(|c| c.condition == condition)
     }
@@ -190,10 +211,14 @@ impl Summary {
     }
 }
 
+/// One of the paper's claims, checked.
 #[derive(Clone, Debug, Serialize)]
 pub struct Check {
+    /// The claim.
     pub claim: String,
+    /// Whether the run supports it.
     pub holds: bool,
+    /// The numbers behind the verdict.
     pub evidence: String,
 }
 
@@ -317,6 +342,7 @@ fn explorer_fit(run: &StudyRun, summary: &Summary) -> Option<(LogFit, Growth)> {
     Some((metrics::log_fit(&mean)?, growth(&mean)?))
 }
 
+/// details.json: tests, fits, per-model breakdowns, every draw.
 pub fn details_json(run: &StudyRun, summary: &Summary) -> serde_json::Value {
     let tests = |measure: &dyn Fn(&ConditionSummary) -> Vec<f64>| -> serde_json::Value {
         tests_of(summary, measure)
@@ -446,6 +472,7 @@ fn table_with_tests(
     out.push('\n');
 }
 
+/// summary.md: the tables with p-values.
 pub fn summary_markdown(run: &StudyRun, summary: &Summary) -> String {
     let r = &run.request;
     let mut out = String::new();

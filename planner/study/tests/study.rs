@@ -1,5 +1,6 @@
 //! `convey-study`: the documented outputs, determinism from the seed, clear
 //! refusals of bad input, and the paper's regret claim for the operators it assumes.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_operator_models::ModelKind;
 use convey_study::report::{GrowthClass, Summary, growth};

@@ -5,6 +5,7 @@
 //! baseline in the same run is bare forward kinematics.
 //!
 //! `cargo bench -p convey-robot --bench ik_step` (`-- --percentiles` for the table only)
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_arm::tool_down;
 use convey_arm::{DOF, Joints};

@@ -20,27 +20,38 @@ pub enum Motion {
     Home,
 }
 
+/// What one control tick decided.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControlStep {
+    /// Joint velocities to command (rad/s).
     pub qd: Joints,
-    /// Measured end-effector position and velocity.
+    /// Measured end-effector position (m).
     pub position: Vector,
+    /// Measured end-effector velocity (m/s).
     pub velocity: Vector,
     /// A Cartesian or joint limit, the table or a singularity changed the command.
     pub limited: bool,
+    /// |det J| at the measured joints (m³).
     pub manipulability: f64,
+    /// 1 away from singularities, down to 0 where motion toward one stops.
     pub singularity_scale: f64,
     /// At the home pose and at rest (only meaningful for `Motion::Home`).
     pub at_home: bool,
 }
 
+/// One control tick from the wanted motion to joint velocities, with every limit.
 pub struct ArmController {
+    /// The arm's kinematic chain.
     pub chain: Chain,
+    /// Velocity IK.
     pub ik: VelocityIk,
+    /// Joint position, speed and acceleration limits.
     pub joint_limits: JointLimits,
+    /// End-effector speed, acceleration and workspace limits.
     pub cartesian: CartesianLimits,
     /// Joint-frame origins (elbow, wrists) are kept above this plane (m).
     pub table_z: f64,
+    /// The home joints.
     pub home: Joints,
     /// Cap on joint speed while homing (rad/s).
     pub homing_speed: f64,
@@ -53,6 +64,7 @@ pub struct ArmController {
 const GUARDED_LINKS: [usize; 4] = [2, 3, 4, 5];
 
 impl ArmController {
+    /// A controller starting at rest at the measured joints `q`.
     pub fn new(
         chain: Chain,
         ik: VelocityIk,
@@ -90,6 +102,7 @@ impl ArmController {
         self.cartesian_velocity = linear_velocity(&self.chain, &frames, &measured.qd);
     }
 
+    /// One tick of `dt` toward `motion` from `measured`.
     pub fn step(&mut self, measured: &Measured, motion: Motion, dt: f64) -> ControlStep {
         let q = &measured.q;
         let frames = self.chain.forward(q);

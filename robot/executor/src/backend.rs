@@ -8,8 +8,11 @@ use thiserror::Error;
 /// Why the controller will not move the arm now.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Refusal {
+    /// A protective stop (a collision or a limit tripped).
     ProtectiveStop,
+    /// An emergency stop.
     EmergencyStop,
+    /// A safeguard stop (a safety input).
     SafeguardStop,
     /// Safety violation or fault.
     SafetyFault,
@@ -42,11 +45,13 @@ impl Refusal {
         })
     }
 
+    /// The refusal of a [`Refusal::code`].
     pub fn from_code(code: u8) -> Option<Refusal> {
         code.checked_sub(1)
             .and_then(|i| Self::ALL.get(usize::from(i)).copied())
     }
 
+    /// How `robot/status.motion_refused` names it.
     pub fn as_str(self) -> &'static str {
         match self {
             Refusal::ProtectiveStop => "protective stop",
@@ -60,9 +65,12 @@ impl Refusal {
     }
 }
 
+/// What the controller reports.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Measured {
+    /// Joint positions (rad).
     pub q: Joints,
+    /// Joint velocities (rad/s).
     pub qd: Joints,
     /// `Some` while the controller refuses motion.
     pub refused: Option<Refusal>,
@@ -72,15 +80,20 @@ pub struct Measured {
 /// controller is gone, so it allocates nothing.
 #[derive(Debug, Error)]
 pub enum BackendError {
+    /// Writing to the controller failed.
     #[error("controller connection: {0}")]
     Io(#[from] std::io::Error),
+    /// No connection to the controller now.
     #[error("not connected to the controller")]
     NotConnected,
+    /// The connection's writer failed earlier and is gone.
     #[error("the connection's writer failed earlier")]
     WriterLost,
 }
 
+/// An arm the executor drives.
 pub trait ArmBackend: Send {
+    /// `sim` or `rtde`.
     fn name(&self) -> &'static str;
     /// The latest measured joint state.
     fn read(&mut self) -> Measured;

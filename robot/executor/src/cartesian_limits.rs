@@ -8,12 +8,18 @@ use convey_math::Vector;
 /// joints (whose own acceleration limits have precedence) can always follow it.
 const BOX_BRAKING_SHARE: f64 = 0.5;
 
+/// Limits on the end effector's velocity command.
 #[derive(Clone, Copy, Debug)]
 pub struct CartesianLimits {
+    /// Speed (m/s).
     pub max_speed: f64,
+    /// Acceleration while following (m/s²).
     pub max_acceleration: f64,
+    /// Deceleration when coming to rest (m/s²).
     pub stop_deceleration: f64,
+    /// The workspace box's lower corner (base frame, m).
     pub workspace_min: [f64; 3],
+    /// The workspace box's upper corner (base frame, m).
     pub workspace_max: [f64; 3],
 }
 

@@ -13,10 +13,15 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+/// Why an executor command was not taken up.
 #[derive(Debug)]
 pub enum Rejection {
+    /// It does not decode.
     Malformed(wire::DecodeError),
+    #[allow(missing_docs)] // age_s: the command's age (s)
+    /// It is older than the watchdog timeout (or from the future).
     Stale { age_s: f64 },
+    /// A replay, or older than one already taken.
     OutOfOrder,
 }
 
@@ -73,8 +78,10 @@ pub struct Watchdog {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Target {
     /// Follow this velocity (command `seq`).
+    #[allow(missing_docs)] // named above
     Follow { velocity: Vector, seq: u64 },
     /// Come to rest: no fresh command (watchdog) or the operator is not engaged.
+    #[allow(missing_docs)] // named above
     Rest { watchdog: bool, last_seq: u64 },
 }
 
@@ -129,6 +136,7 @@ impl CommandGate {
         Ok(())
     }
 
+    /// What the gate did so far.
     pub fn counters(&self) -> CommandCounters {
         let get = |c: &AtomicU64| c.load(Ordering::Relaxed);
         CommandCounters {

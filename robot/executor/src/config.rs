@@ -7,6 +7,7 @@ use convey_arm::{ArmModel, Chain, JointLimits, Joints, VelocityIk};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
+/// The executor's configuration (`--config`, `--show-default-config`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotConfig {
@@ -31,8 +32,10 @@ pub struct RobotConfig {
     /// Deceleration used to bring the arm to rest when the watchdog trips or on
     /// shutdown (m/s²).
     pub stop_deceleration: f64,
-    /// The end effector is kept inside this box (robot base frame, m).
+    /// The end effector is kept inside this box (robot base frame, m): its lower
+    /// corner …
     pub workspace_min: [f64; 3],
+    /// … and its upper corner.
     pub workspace_max: [f64; 3],
     /// Home position of the flange (m, base frame), tool pointing down. The home
     /// joints are solved from it by IK, starting from `home_seed`.
@@ -57,14 +60,17 @@ pub struct RobotConfig {
     pub rtde: RtdeConfig,
 }
 
+/// How to reach the UR controller.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RtdeConfig {
     /// Controller address.
     pub host: String,
+    /// RTDE port.
     pub rtde_port: u16,
     /// Where the control program is sent (secondary interface).
     pub script_port: u16,
+    /// Dashboard server port.
     pub dashboard_port: u16,
     /// The control program stops the arm (stopj) and halts when no fresh command
     /// arrives for this long (ms).
@@ -118,6 +124,7 @@ impl Default for RobotConfig {
 }
 
 impl RobotConfig {
+    /// Checks every number and that the start is inside the workspace.
     pub fn validate(&self) -> anyhow::Result<()> {
         let positive = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -207,6 +214,7 @@ impl RobotConfig {
             .context("the configured start pose cannot be reached")
     }
 
+    /// The control tick this configuration describes.
     pub fn controller(&self, chain: Chain, home: Joints) -> ArmController {
         let joint_limits = JointLimits::from_chain(
             &chain,

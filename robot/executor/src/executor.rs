@@ -12,11 +12,17 @@ use convey_protocol::wire::{self, Header, RobotState, flags};
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+/// The control loop and everything it drives.
 pub struct Executor {
+    /// The arm.
     pub backend: Box<dyn ArmBackend>,
+    /// The control tick.
     pub controller: ArmController,
+    /// Control rate (Hz).
     pub rate_hz: f64,
+    /// Robot state publish rate (Hz).
     pub state_rate_hz: f64,
+    /// This executor's session id in the robot states it publishes.
     pub session: u32,
     /// SCHED_FIFO priority for the control thread, if any.
     pub priority: Option<i32>,
@@ -41,7 +47,9 @@ pub fn set_realtime_priority(priority: i32) -> std::io::Result<()> {
 /// Requests from other threads to the control loop.
 #[derive(Default)]
 pub struct Requests {
+    /// Bring the arm to rest and stop.
     pub shutdown: AtomicBool,
+    /// Move the joints home; cleared by the loop when there.
     pub home: AtomicBool,
 }
 
@@ -49,10 +57,13 @@ pub struct Requests {
 /// thread never waits for a reader.
 #[derive(Default)]
 pub struct LoopReport {
+    /// Ticks run.
     pub ticks: AtomicU64,
+    /// Ticks that ended after the next was due.
     pub deadline_misses: AtomicU64,
     /// Worst lateness of a tick past its deadline (µs).
     pub worst_lateness_us: AtomicU64,
+    /// Commands that did not reach the controller.
     pub backend_errors: AtomicU64,
     /// Robot states the publisher could not take in time (dropped, not queued).
     pub states_dropped: AtomicU64,
@@ -83,6 +94,7 @@ impl LoopReport {
 /// Whether the loop goes on after a tick.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Tick {
+    /// Keep going.
     Continue,
     /// Shutting down and the arm is at rest.
     Done,

@@ -15,6 +15,7 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
+/// `convey-robot loop-bench`'s options.
 #[derive(Clone, Debug, clap::Args)]
 pub struct LoopBenchArgs {
     /// How long to run (s).
@@ -31,6 +32,7 @@ pub struct LoopBenchArgs {
     pub priority: Option<i32>,
 }
 
+/// Runs the loop with an in-process command stream and reports deadline misses.
 pub fn run(args: LoopBenchArgs) -> Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         anyhow::bail!("--seconds must be > 0");

@@ -96,6 +96,7 @@ struct Shared {
     stop: AtomicBool,
 }
 
+/// A UR controller over RTDE, with convey's control program on it.
 pub struct RtdeArm {
     shared: Arc<Shared>,
     freshness: Duration,

@@ -4,6 +4,7 @@
 use crate::backend::{ArmBackend, BackendError, Measured};
 use convey_arm::{Chain, DOF, Joints};
 
+/// A kinematic arm integrating joint velocities.
 pub struct SimArm {
     q: Joints,
     qd: Joints,
@@ -13,6 +14,7 @@ pub struct SimArm {
 }
 
 impl SimArm {
+    /// The arm of `chain`, at rest at `start`.
     pub fn new(chain: &Chain, start: Joints) -> Self {
         let mut arm = SimArm {
             q: start,

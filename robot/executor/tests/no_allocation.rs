@@ -3,7 +3,8 @@
 //! and every tick while the controller is gone (each command fails). Counted with a
 //! global allocator; this file holds one test so no other test thread allocates
 //! meanwhile.
-#![allow(unsafe_code, clippy::unwrap_used, clippy::expect_used)]
+#![allow(unsafe_code)] // a counting global allocator
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_arm::Joints;
 use convey_protocol::wire::{EXECUTOR_COMMAND_LEN, ExecutorCommand, Header};
@@ -129,7 +130,6 @@ fn control_ticks_do_not_allocate() {
             assert_eq!(report.backend_errors.load(Ordering::Relaxed), 1200);
             assert_eq!(report.refusal(), Some(Refusal::Disconnected));
         }
-        drop(publish);
         assert!(published > 0, "{name}: no state published");
     }
 }

@@ -8,11 +8,16 @@ use super::protocol::{
 use std::net::{SocketAddr, TcpStream};
 use std::time::Duration;
 
+/// The controller's software version (URControl).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ControllerVersion {
+    /// 3 on CB3, 5 on e-Series.
     pub major: u32,
+    /// Minor version.
     pub minor: u32,
+    /// Bug-fix version.
     pub bugfix: u32,
+    /// Build number.
     pub build: u32,
 }
 
@@ -33,25 +38,32 @@ impl std::fmt::Display for ControllerVersion {
     }
 }
 
+/// An output or input recipe the controller accepted.
 #[derive(Clone, Debug)]
 pub struct Recipe {
+    /// Its id in data packages.
     pub id: u8,
+    /// Its variables, in order.
     pub names: Vec<String>,
+    /// Each variable's type.
     pub types: Vec<DataType>,
 }
 
 impl Recipe {
+    /// Where `name` is in the recipe.
     pub fn position(&self, name: &str) -> Option<usize> {
         self.names.iter().position(|n| n == name)
     }
 }
 
+/// An RTDE connection to a controller (port 30004).
 pub struct RtdeClient {
     stream: TcpStream,
     buf: Vec<u8>,
 }
 
 impl RtdeClient {
+    /// Connects, with `timeout` for the connection and every read and write.
     pub fn connect(addr: SocketAddr, timeout: Duration) -> Result<RtdeClient, ProtocolError> {
         let stream = TcpStream::connect_timeout(&addr, timeout)?;
         stream.set_nodelay(true)?;
@@ -63,6 +75,7 @@ impl RtdeClient {
         })
     }
 
+    /// The TCP stream (to shut it down from another thread).
     pub fn stream(&self) -> &TcpStream {
         &self.stream
     }
@@ -86,6 +99,7 @@ impl RtdeClient {
         )))
     }
 
+    /// Asks for protocol version 2; refused by controllers that do not speak it.
     pub fn negotiate_protocol_version(&mut self) -> Result<(), ProtocolError> {
         let reply = self.request(REQUEST_PROTOCOL_VERSION, &2u16.to_be_bytes())?;
         match reply.first() {
@@ -96,6 +110,7 @@ impl RtdeClient {
         }
     }
 
+    /// The controller's version.
     pub fn controller_version(&mut self) -> Result<ControllerVersion, ProtocolError> {
         let reply = self.request(GET_URCONTROL_VERSION, &[])?;
         let mut r = Reader::new(GET_URCONTROL_VERSION, &reply);
@@ -107,6 +122,7 @@ impl RtdeClient {
         })
     }
 
+    /// Sets up an output recipe of `names` at `frequency` Hz.
     pub fn setup_outputs(
         &mut self,
         frequency: f64,
@@ -118,11 +134,13 @@ impl RtdeClient {
         recipe(&reply, names, "output")
     }
 
+    /// Sets up an input recipe of `names`.
     pub fn setup_inputs(&mut self, names: &[&str]) -> Result<Recipe, ProtocolError> {
         let reply = self.request(SETUP_INPUTS, names.join(",").as_bytes())?;
         recipe(&reply, names, "input")
     }
 
+    /// Starts the output stream.
     pub fn start(&mut self) -> Result<(), ProtocolError> {
         match self.request(START, &[])?.first() {
             Some(1) => Ok(()),

@@ -11,18 +11,29 @@
 //! - `output_int_register_24`: program state, 1 running, 2 stopped by its timeout,
 //!   3 stopped on request.
 
+/// The URScript program's name.
 pub const PROGRAM_NAME: &str = "convey_control";
+/// The input int register of the heartbeat.
 pub const HEARTBEAT_REGISTER: usize = 24;
+/// The input int register of the mode.
 pub const MODE_REGISTER: usize = 25;
+/// The first of six input double registers of the joint velocities.
 pub const VELOCITY_REGISTERS: usize = 24;
+/// The output int register of the program's state.
 pub const STATE_REGISTER: usize = 24;
 
+/// Mode: follow the joint velocities.
 pub const MODE_FOLLOW: i32 = 1;
+/// Mode: stop and end the program.
 pub const MODE_STOP: i32 = 2;
+/// State: running.
 pub const STATE_RUNNING: i32 = 1;
+/// State: stopped by its heartbeat timeout.
 pub const STATE_TIMED_OUT: i32 = 2;
+/// State: stopped on request.
 pub const STATE_STOPPED: i32 = 3;
 
+/// convey's control program with its parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControlProgram {
     /// Read timeout (s).
@@ -32,6 +43,7 @@ pub struct ControlProgram {
 }
 
 impl ControlProgram {
+    /// The URScript text sent to the secondary port.
     pub fn script(&self) -> String {
         let t = self.timeout_s;
         let a = self.acceleration;

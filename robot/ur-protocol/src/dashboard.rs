@@ -6,12 +6,14 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::time::Duration;
 
+/// A connection to the dashboard server.
 pub struct Dashboard {
     reader: BufReader<TcpStream>,
     writer: TcpStream,
 }
 
 impl Dashboard {
+    /// Connects and reads the greeting.
     pub fn connect(addr: SocketAddr, timeout: Duration) -> std::io::Result<Dashboard> {
         let stream = TcpStream::connect_timeout(&addr, timeout)?;
         stream.set_read_timeout(Some(timeout))?;
@@ -35,6 +37,7 @@ impl Dashboard {
         Ok(line.trim().to_string())
     }
 
+    /// Sends one command and returns the reply line.
     pub fn ask(&mut self, command: &str) -> std::io::Result<String> {
         self.writer.write_all(format!("{command}\n").as_bytes())?;
         self.line()

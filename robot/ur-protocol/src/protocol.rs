@@ -5,36 +5,56 @@
 use std::io::{self, Read, Write};
 use thiserror::Error;
 
+/// Package type: ask for a protocol version.
 pub const REQUEST_PROTOCOL_VERSION: u8 = b'V';
+/// Package type: ask for the controller's version.
 pub const GET_URCONTROL_VERSION: u8 = b'v';
+/// Package type: a text message (to or from the controller).
 pub const TEXT_MESSAGE: u8 = b'M';
+/// Package type: a data package of a recipe.
 pub const DATA_PACKAGE: u8 = b'U';
+/// Package type: set up an output recipe.
 pub const SETUP_OUTPUTS: u8 = b'O';
+/// Package type: set up an input recipe.
 pub const SETUP_INPUTS: u8 = b'I';
+/// Package type: start the output stream.
 pub const START: u8 = b'S';
+/// Package type: pause the output stream.
 pub const PAUSE: u8 = b'P';
 
 /// Largest package we accept; real ones are well below (a ~60-field recipe is < 2 kB).
 pub const MAX_PACKAGE: usize = 16 * 1024;
 
+/// What goes wrong talking RTDE.
 #[derive(Debug, Error)]
 pub enum ProtocolError {
+    /// The connection failed.
     #[error("connection: {0}")]
     Io(#[from] io::Error),
+    /// A size below the header's.
     #[error("package size {0} is below the 3-byte header")]
     ShortPackage(usize),
+    /// A size above [`MAX_PACKAGE`].
     #[error("package size {0} exceeds {MAX_PACKAGE} bytes")]
     OversizedPackage(usize),
+    /// A payload shorter than its contents.
     #[error("package {kind:?} payload ends early")]
-    Truncated { kind: char },
+    Truncated {
+        /// The package type.
+        kind: char,
+    },
+    /// A type name RTDE does not have.
     #[error("unknown variable type {0:?}")]
     UnknownType(String),
+    /// The other side refused (its words).
     #[error("{0}")]
     Refused(String),
 }
 
 /// RTDE variable types with their wire sizes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, strum::IntoStaticStr, strum::EnumString)]
+#[strum(serialize_all = "UPPERCASE")]
+#[allow(missing_docs)] // the variants are the controller's type names
 pub enum DataType {
     Bool,
     Uint8,
@@ -49,37 +69,18 @@ pub enum DataType {
 }
 
 impl DataType {
+    /// The type's name in recipes (`DOUBLE`, `VECTOR6D`, …).
     pub fn name(self) -> &'static str {
-        match self {
-            DataType::Bool => "BOOL",
-            DataType::Uint8 => "UINT8",
-            DataType::Uint32 => "UINT32",
-            DataType::Uint64 => "UINT64",
-            DataType::Int32 => "INT32",
-            DataType::Double => "DOUBLE",
-            DataType::Vector3d => "VECTOR3D",
-            DataType::Vector6d => "VECTOR6D",
-            DataType::Vector6Int32 => "VECTOR6INT32",
-            DataType::Vector6Uint32 => "VECTOR6UINT32",
-        }
+        self.into()
     }
 
+    /// The type a recipe names.
     pub fn parse(name: &str) -> Result<DataType, ProtocolError> {
-        Ok(match name {
-            "BOOL" => DataType::Bool,
-            "UINT8" => DataType::Uint8,
-            "UINT32" => DataType::Uint32,
-            "UINT64" => DataType::Uint64,
-            "INT32" => DataType::Int32,
-            "DOUBLE" => DataType::Double,
-            "VECTOR3D" => DataType::Vector3d,
-            "VECTOR6D" => DataType::Vector6d,
-            "VECTOR6INT32" => DataType::Vector6Int32,
-            "VECTOR6UINT32" => DataType::Vector6Uint32,
-            other => return Err(ProtocolError::UnknownType(other.to_string())),
-        })
+        name.parse()
+            .map_err(|_| ProtocolError::UnknownType(name.to_string()))
     }
 
+    /// Bytes of a value on the wire.
     pub fn size(self) -> usize {
         match self {
             DataType::Bool | DataType::Uint8 => 1,
@@ -93,6 +94,7 @@ impl DataType {
 
 /// One variable's value. Vectors are fixed arrays, so values never allocate.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(missing_docs)] // one variant per [`DataType`]
 pub enum Value {
     Bool(bool),
     Uint8(u8),
@@ -107,6 +109,7 @@ pub enum Value {
 }
 
 impl Value {
+    /// The zero of type `t`.
     pub fn zero(t: DataType) -> Value {
         match t {
             DataType::Bool => Value::Bool(false),
@@ -122,6 +125,7 @@ impl Value {
         }
     }
 
+    /// The value's type.
     pub fn data_type(&self) -> DataType {
         match self {
             Value::Bool(_) => DataType::Bool,
@@ -137,6 +141,7 @@ impl Value {
         }
     }
 
+    /// Appends the value's bytes (big-endian).
     pub fn encode(&self, out: &mut Vec<u8>) {
         match *self {
             Value::Bool(b) => out.push(b as u8),
@@ -160,6 +165,7 @@ impl Value {
         }
     }
 
+    /// Reads a value of type `t`.
     pub fn decode(t: DataType, r: &mut Reader<'_>) -> Result<Value, ProtocolError> {
         Ok(match t {
             DataType::Bool => Value::Bool(r.u8()? != 0),
@@ -195,12 +201,14 @@ impl Value {
 }
 
 /// A bounds-checked reader over one package's payload.
+/// Reads a package's payload field by field (big-endian).
 pub struct Reader<'a> {
     kind: u8,
     data: &'a [u8],
 }
 
 impl<'a> Reader<'a> {
+    /// A reader of `data`, the payload of a package of type `kind`.
     pub fn new(kind: u8, data: &'a [u8]) -> Self {
         Reader { kind, data }
     }
@@ -216,26 +224,31 @@ impl<'a> Reader<'a> {
         Ok(head)
     }
 
+    /// The next byte.
     pub fn u8(&mut self) -> Result<u8, ProtocolError> {
         Ok(self.take(1)?[0])
     }
 
+    /// The next u16.
     pub fn u16(&mut self) -> Result<u16, ProtocolError> {
         let b = self.take(2)?;
         Ok(u16::from_be_bytes([b[0], b[1]]))
     }
 
+    /// The next u32.
     pub fn u32(&mut self) -> Result<u32, ProtocolError> {
         let b = self.take(4)?;
         Ok(u32::from_be_bytes([b[0], b[1], b[2], b[3]]))
     }
 
+    /// The next u64.
     pub fn u64(&mut self) -> Result<u64, ProtocolError> {
         let mut a = [0u8; 8];
         a.copy_from_slice(self.take(8)?);
         Ok(u64::from_be_bytes(a))
     }
 
+    /// The next f64.
     pub fn f64(&mut self) -> Result<f64, ProtocolError> {
         Ok(f64::from_bits(self.u64()?))
     }
@@ -245,6 +258,7 @@ impl<'a> Reader<'a> {
         std::mem::take(&mut self.data)
     }
 
+    /// Whether everything was read.
     pub fn is_empty(&self) -> bool {
         self.data.is_empty()
     }

@@ -2,7 +2,7 @@
 //! protocols on its standard ports (30004 RTDE, 29999 dashboard, 30001–30003
 //! scripts), driving a kinematic UR10 / UR10e from the programs it recognises.
 
-pub mod controller;
+mod controller;
 mod dashboard;
 mod rtde_server;
 mod script_port;
@@ -15,6 +15,7 @@ use std::net::{IpAddr, SocketAddr, TcpListener};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+/// The simulator's command line.
 #[derive(Clone, Debug, clap::Args)]
 pub struct UrSimArgs {
     /// Which controller to simulate: ur10 (CB3, 125 Hz) or ur10e (e-Series, 500 Hz).
@@ -27,8 +28,10 @@ pub struct UrSimArgs {
     /// executor's default home pose.
     #[arg(long, value_delimiter = ',', num_args = 6)]
     pub joints: Option<Vec<f64>>,
+    /// RTDE port.
     #[arg(long, default_value_t = 30004)]
     pub rtde_port: u16,
+    /// Dashboard server port.
     #[arg(long, default_value_t = 29999)]
     pub dashboard_port: u16,
     /// Primary, secondary and realtime script ports.
@@ -36,6 +39,7 @@ pub struct UrSimArgs {
     pub script_ports: Vec<u16>,
 }
 
+/// Serves until SIGINT or SIGTERM.
 pub fn run(args: UrSimArgs) -> Result<()> {
     let chain = args.arm.chain()?;
     let joints: Joints = match &args.joints {

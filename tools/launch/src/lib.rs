@@ -20,6 +20,7 @@ pub fn bin_dir() -> PathBuf {
     }
 }
 
+/// The path of the workspace program `name`, or an error saying how to build it.
 pub fn binary(name: &str) -> Result<PathBuf> {
     let path = bin_dir().join(name);
     if path.exists() {
@@ -135,6 +136,7 @@ pub fn spawn_ursim(arm: &str) -> Result<(NodeProcess, std::net::IpAddr)> {
     Ok((process, host))
 }
 
+/// A TCP endpoint on 127.0.0.1.
 pub fn endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
 }
@@ -153,11 +155,13 @@ pub fn client_config_for(endpoint: &str) -> Result<zenoh::Config> {
 
 /// A child process that is killed and reaped when dropped.
 pub struct NodeProcess {
+    /// What the process is called in messages.
     pub name: String,
     child: Option<Child>,
 }
 
 impl NodeProcess {
+    /// Starts the program `binary_name` with `args` (`quiet`: its output discarded).
     pub fn spawn(
         name: &str,
         binary_name: &str,
@@ -242,6 +246,7 @@ impl NodeProcess {
         })
     }
 
+    /// Sends `signal` to the process.
     #[allow(unsafe_code)] // kill(2): see the SAFETY note
     pub fn signal(&self, signal: i32) {
         if let Some(child) = &self.child {
@@ -270,6 +275,7 @@ impl NodeProcess {
         }
     }
 
+    /// Waits up to `limit` for the process to exit.
     pub fn wait(&mut self, limit: Duration) -> Option<std::process::ExitStatus> {
         let deadline = Instant::now() + limit;
         while Instant::now() < deadline {
@@ -295,12 +301,16 @@ impl Drop for NodeProcess {
 /// listen on their own ports, everyone connects to everyone explicitly.
 #[derive(Clone, Debug)]
 pub struct Topology {
+    /// The robot id the nodes serve.
     pub robot_id: String,
+    /// The planner's listening port.
     pub planner_port: u16,
+    /// The executor's listening port.
     pub robot_port: u16,
 }
 
 impl Topology {
+    /// Free ports for the nodes of `robot_id`.
     pub fn new(robot_id: &str) -> Result<Self> {
         Ok(Topology {
             robot_id: robot_id.into(),
@@ -319,6 +329,7 @@ impl Topology {
         ]
     }
 
+    /// `convey-planner run` arguments for this topology, then `extra`.
     pub fn planner_args(&self, extra: &[&str]) -> Vec<String> {
         let mut a = vec!["run".to_string()];
         a.extend(self.common());
@@ -334,6 +345,7 @@ impl Topology {
         a
     }
 
+    /// `convey-robot run` arguments for this topology, then `extra`.
     pub fn robot_args(&self, extra: &[&str]) -> Vec<String> {
         let mut a = vec!["run".to_string()];
         a.extend(self.common());

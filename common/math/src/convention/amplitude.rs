@@ -10,8 +10,10 @@ use crate::quadrature::{LogSumExp, add_interval};
 use crate::vector::Vector;
 use std::f64::consts::PI;
 
+/// The amplitude convention (see the module).
 #[derive(Clone, Debug)]
 pub struct Amplitude {
+    /// Rationality β (1/(m/s)).
     pub beta: f64,
     /// Unit lateral axis (the operator's left-right).
     pub axis: Vector,

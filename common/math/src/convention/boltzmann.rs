@@ -6,8 +6,10 @@ use crate::quadrature::log_ball_integral_exp_neg_distance;
 use crate::task::CostShape;
 use crate::vector::Vector;
 
+/// The Boltzmann convention (see the module).
 #[derive(Clone, Debug)]
 pub struct Boltzmann {
+    /// Rationality β (1/m).
     pub beta: f64,
 }
 

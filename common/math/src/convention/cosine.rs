@@ -5,8 +5,10 @@ use super::{Convention, ConventionSpec, Situation, cosine, cosine_gradient};
 use crate::quadrature::log_sphere_integral_exp_cos;
 use crate::vector::Vector;
 
+/// The cosine convention (see the module).
 #[derive(Clone, Debug)]
 pub struct Cosine {
+    /// Rationality β (dimensionless).
     pub beta: f64,
 }
 

@@ -5,8 +5,10 @@ use super::cosine::ball_log_normalizer_of_cosine;
 use super::{Convention, ConventionSpec, Situation, cosine, cosine_gradient};
 use crate::vector::Vector;
 
+/// The directional convention (see the module).
 #[derive(Clone, Debug)]
 pub struct Directional {
+    /// Rationality β (dimensionless).
     pub beta: f64,
     /// One unit direction per task, in task order.
     pub directions: Vec<Vector>,

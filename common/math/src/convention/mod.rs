@@ -25,12 +25,17 @@ use crate::vector::Vector;
 /// task set and the recent human inputs (newest last pushed).
 #[derive(Clone, Copy, Debug)]
 pub struct Situation<'a> {
+    /// The state s: the end-effector position (m).
     pub state: Vector,
+    /// The step an action is applied for (s).
     pub dt: f64,
+    /// The task set Θ.
     pub tasks: &'a [Task],
+    /// The recent human inputs.
     pub history: &'a InputHistory,
 }
 
+/// A convention π_H(a | s, θ): the robot's model of how a person asks for a task.
 pub trait Convention: Send + Sync + std::fmt::Debug {
     /// The name and parameters, as they are configured.
     fn spec(&self) -> ConventionSpec;

@@ -6,22 +6,38 @@ use crate::task::Task;
 use crate::vector::Vector;
 use serde::{Deserialize, Serialize};
 
+/// A convention by name with its parameters, as configs and status carry it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, strum::IntoStaticStr)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 #[strum(serialize_all = "snake_case")]
 pub enum ConventionSpec {
     /// `π ∝ exp(−β·c_θ(s + dt·a))`; β in 1/m.
-    Boltzmann { beta: f64 },
+    Boltzmann {
+        /// Rationality β (1/m).
+        beta: f64,
+    },
     /// `π ∝ exp(β·cos∠(a, optimal direction of θ))`; β dimensionless.
-    Cosine { beta: f64 },
+    Cosine {
+        /// Rationality β.
+        beta: f64,
+    },
     /// `π ∝ exp(β·cos∠(a, d_θ))` with one direction per task, in task order.
-    Directional { beta: f64, directions: Vec<Vector> },
+    Directional {
+        /// Rationality β.
+        beta: f64,
+        /// The direction d_θ of each task, in task order.
+        directions: Vec<Vector>,
+    },
     /// `π ∝ exp(−β·|rms lateral input − A_θ|)` over the last `window` inputs; β in
     /// 1/(m/s), amplitudes per task in m/s, `axis` the lateral direction.
     Amplitude {
+        /// Rationality β (1/(m/s)).
         beta: f64,
+        /// The lateral direction whose input is measured.
         axis: Vector,
+        /// The RMS amplitude A_θ per task, in task order (m/s).
         amplitudes: Vec<f64>,
+        /// Inputs over which the RMS is taken.
         window: usize,
     },
 }

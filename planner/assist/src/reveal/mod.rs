@@ -20,14 +20,15 @@
 mod cone_program;
 mod objective;
 
-pub use cone_program::{ConeProgram, SubProblem, SubSolution, TaskRegion};
-pub use objective::Objective;
+use cone_program::{ConeProgram, SubProblem, SubSolution, TaskRegion};
+use objective::Objective;
 
 use convey_math::convention::log_normalizers_into;
 use convey_math::task::CostShape;
 use convey_math::{ActionSet, Belief, Convention, Situation, Vector};
 use serde::{Deserialize, Serialize};
 
+/// How eq. (opt) weighs the tasks.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Weighting {
@@ -38,6 +39,7 @@ pub enum Weighting {
     Posterior,
 }
 
+/// How hard the optimiser works per solve.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OptimizerSettings {
@@ -75,14 +77,19 @@ impl Default for OptimizerSettings {
     }
 }
 
+/// One instance of eq. (opt).
 pub struct RevealRequest<'a> {
+    /// The robot's convention.
     pub convention: &'a dyn Convention,
+    /// State, step, tasks and input history.
     pub situation: Situation<'a>,
+    /// The action set 𝒜.
     pub actions: &'a ActionSet,
     /// Index of θ*.
     pub target: usize,
     /// Bound on `V − Q` for this step (metres).
     pub epsilon: f64,
+    /// How tasks are weighed.
     pub weighting: Weighting,
     /// Needed for [`Weighting::Posterior`]; ignored otherwise.
     pub belief: Option<&'a Belief>,
@@ -93,8 +100,10 @@ pub struct RevealRequest<'a> {
     pub log_normalizers: Option<&'a [f64]>,
 }
 
+/// The solution of eq. (opt).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Revealed {
+    /// The revealing + assistive action a_R (m/s).
     pub action: Vector,
     /// The paper's objective `π(a|θ*) / Σ_θ π(a|θ)` at `action`.
     pub objective: f64,
@@ -110,6 +119,7 @@ pub struct Revealed {
     pub subproblems: u32,
 }
 
+/// Solves eq. (opt), reusing its solver across calls.
 pub struct RevealingOptimizer {
     settings: OptimizerSettings,
     program: ConeProgram,
@@ -130,6 +140,7 @@ const COLD_ITERATIONS: usize = 6;
 const MAX_STARTS: usize = 2 + 2 * convey_math::MAX_DIM + 2;
 
 impl RevealingOptimizer {
+    /// An optimiser working as `settings` say.
     pub fn new(settings: OptimizerSettings) -> Self {
         RevealingOptimizer {
             settings,
@@ -143,6 +154,7 @@ impl RevealingOptimizer {
         }
     }
 
+    /// How it works.
     pub fn settings(&self) -> OptimizerSettings {
         self.settings
     }
@@ -152,6 +164,7 @@ impl RevealingOptimizer {
         (self.program.solves, self.program.rebuilds)
     }
 
+    /// The best action within ε of the assistive one's progress toward θ*.
     pub fn solve(&mut self, request: &RevealRequest) -> Revealed {
         let tasks = request.situation.tasks.len();
         // Sizes only change when the task set does; steady state does not allocate.
