@@ -1,6 +1,8 @@
 //! What every node does with a bad environment before it touches the network: a
 //! `ZENOH_RUNTIME` zenoh cannot parse is refused with one clear line and exit code 1,
-//! not zenoh's panic at the first call.
+//! not zenoh's panic at the first call; a command line that would mislead (a controller
+//! address with the in-process sim, an empty change request, an unknown input) is refused
+//! before anything connects.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_tests::binary;
@@ -36,4 +38,55 @@ fn a_bad_zenoh_runtime_variable_is_refused_with_a_clear_error() {
             assert_eq!(stderr.trim().lines().count(), 1, "{name}: {stderr}");
         }
     }
+}
+
+/// Runs `name` with `args` and returns its exit code and standard error.
+fn run(name: &str, args: &[&str]) -> (Option<i32>, String) {
+    let out = Command::new(binary(name).expect("binaries built"))
+        .args(args)
+        .env("RUST_BACKTRACE", "0")
+        .stdin(Stdio::null())
+        .output()
+        .expect("program runs");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn command_lines_that_would_mislead_are_refused_before_anything_connects() {
+    // A controller address with the in-process sim: the user may think they drive
+    // the real arm.
+    let (code, stderr) = run(
+        "convey-robot",
+        &[
+            "run",
+            "--no-multicast",
+            "--backend",
+            "sim",
+            "--controller",
+            "127.0.0.9",
+        ],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("--backend sim"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    // An empty change request is not a read.
+    let (code, stderr) = run("convey-planner", &["config", "--no-multicast", "--set", ""]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("--set needs a JSON change request"),
+        "{stderr}"
+    );
+    // An input source the station does not have, named by clap's parser.
+    let (code, stderr) = run("convey-operator", &["run", "--input", "joystick"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("expected gamepad, keyboard"), "{stderr}");
+    let (code, stderr) = run("convey-operator", &["run", "--input", "model:wizard"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("unknown operator model \"wizard\""),
+        "{stderr}"
+    );
 }

@@ -34,6 +34,7 @@ pub enum TaskRegion {
 
 impl TaskRegion {
     /// Whether `a` lies in the region (with a relative tolerance for solver output).
+    #[cfg(test)]
     pub fn contains(&self, a: &Vector, tolerance: f64) -> bool {
         match *self {
             TaskRegion::Inactive => true,
@@ -104,8 +105,10 @@ impl Structure {
 /// Outcome of one sub-problem.
 #[derive(Clone, Copy, Debug)]
 pub enum SubSolution {
+    /// The optimum of the sub-problem.
     Solved(Vector),
-    Failed(SolverStatus),
+    /// The solver reached no usable solution; the caller skips the sub-problem.
+    Failed,
 }
 
 pub struct ConeProgram {
@@ -166,11 +169,11 @@ impl ConeProgram {
             let p = CscMatrix::zeros((n, n));
             match DefaultSolver::new(&p, &self.q, &a, &self.b, &cones, settings()) {
                 Ok(solver) => self.solver = Some((structure, solver)),
-                Err(_) => return SubSolution::Failed(SolverStatus::Unsolved),
+                Err(_) => return SubSolution::Failed,
             }
         }
         let Some((_, solver)) = self.solver.as_mut() else {
-            return SubSolution::Failed(SolverStatus::Unsolved);
+            return SubSolution::Failed;
         };
         solver.solve();
         match solver.solution.status {
@@ -178,10 +181,10 @@ impl ConeProgram {
                 let x = &solver.solution.x[..structure.dim];
                 match Vector::from_slice(x) {
                     Ok(a) if a.is_finite() => SubSolution::Solved(a),
-                    _ => SubSolution::Failed(SolverStatus::NumericalError),
+                    _ => SubSolution::Failed,
                 }
             }
-            status => SubSolution::Failed(status),
+            _ => SubSolution::Failed,
         }
     }
 

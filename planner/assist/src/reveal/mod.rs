@@ -395,7 +395,7 @@ impl RevealingOptimizer {
             trust_region: Some((Vector::zeros(direction.dim()), 2.0 * v_max)),
         }) {
             SubSolution::Solved(a) => Some(a),
-            SubSolution::Failed(_) => None,
+            SubSolution::Failed => None,
         }
     }
 
@@ -427,7 +427,7 @@ impl RevealingOptimizer {
                 trust_region: Some((a, radius)),
             }) {
                 SubSolution::Solved(z) => feasibility.repair(z),
-                SubSolution::Failed(_) => {
+                SubSolution::Failed => {
                     radius *= 0.25;
                     continue;
                 }
