@@ -133,17 +133,10 @@ struct Service {
 
 impl Service {
     /// The decisions, or `None` if a tick panicked while holding them: the planner's
-    /// state is then unknown, so every later command is answered with rest, counted
-    /// and logged.
+    /// state is then unknown, so every later command is answered with rest (counted
+    /// and logged by the command path).
     fn decisions(&self) -> Option<MutexGuard<'_, Decisions>> {
-        match self.decisions.lock() {
-            Ok(guard) => Some(guard),
-            Err(_) => {
-                Counters::bump(&self.counters.failed_ticks);
-                FAILED_TICK.warn(&"the planner's state was lost in an earlier failure");
-                None
-            }
-        }
+        self.decisions.lock().ok()
     }
 
     fn record(&self, event: impl FnOnce() -> Event) {
@@ -456,6 +449,8 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
         return None;
     }
     let Some(mut d) = service.decisions() else {
+        Counters::bump(&counters.failed_ticks);
+        FAILED_TICK.warn(&"the planner's state was lost in an earlier failure");
         return Some(service.executor_command(Vector::zeros(3), false, Some(&command.header)));
     };
     if !d.operator_gate.accept(&command.header) {

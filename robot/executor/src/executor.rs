@@ -55,7 +55,6 @@ pub struct Requests {
 
 /// What the loop reports to the status publisher: atomics only, so the control
 /// thread never waits for a reader.
-#[derive(Default)]
 pub struct LoopReport {
     /// Ticks run.
     pub ticks: AtomicU64,
@@ -71,6 +70,20 @@ pub struct LoopReport {
     manipulability_bits: AtomicU64,
 }
 
+impl Default for LoopReport {
+    fn default() -> Self {
+        LoopReport {
+            ticks: AtomicU64::new(0),
+            deadline_misses: AtomicU64::new(0),
+            worst_lateness_us: AtomicU64::new(0),
+            backend_errors: AtomicU64::new(0),
+            states_dropped: AtomicU64::new(0),
+            refusal: AtomicU8::new(0),
+            manipulability_bits: AtomicU64::new(f64::NAN.to_bits()),
+        }
+    }
+}
+
 impl LoopReport {
     /// Why the controller refuses motion, if it does.
     pub fn refusal(&self) -> Option<Refusal> {
@@ -79,10 +92,7 @@ impl LoopReport {
 
     /// |det J| at the last published state (NaN before the first).
     pub fn manipulability(&self) -> f64 {
-        match self.manipulability_bits.load(Ordering::Relaxed) {
-            0 => f64::NAN,
-            bits => f64::from_bits(bits),
-        }
+        f64::from_bits(self.manipulability_bits.load(Ordering::Relaxed))
     }
 
     fn set_refusal(&self, refusal: Option<Refusal>) {
