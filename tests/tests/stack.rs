@@ -5,7 +5,7 @@
 
 use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
 use convey_tests::observer::Observer;
-use convey_tests::{NodeProcess, Topology, wait_for_listener};
+use convey_tests::{NodeProcess, Topology};
 use std::sync::Mutex;
 use std::time::Duration;
 use zenoh::Wait;
@@ -25,24 +25,10 @@ fn observer(topology: &Topology) -> Observer {
 }
 
 fn start_planner_and_robot(topology: &Topology) -> (NodeProcess, NodeProcess) {
-    let planner = NodeProcess::spawn(
-        "planner",
-        "convey-planner",
-        &topology.planner_args(&["--layout", "middle"]),
-        false,
+    (
+        topology.start_planner(&["--layout", "middle"]).unwrap(),
+        topology.start_robot(&[]).unwrap(),
     )
-    .unwrap();
-    assert!(
-        wait_for_listener(topology.planner_port, Duration::from_secs(20)),
-        "planner not listening"
-    );
-    let robot =
-        NodeProcess::spawn("robot", "convey-robot", &topology.robot_args(&[]), false).unwrap();
-    assert!(
-        wait_for_listener(topology.robot_port, Duration::from_secs(20)),
-        "robot not listening"
-    );
-    (planner, robot)
 }
 
 fn unique(name: &str) -> String {
@@ -88,7 +74,10 @@ fn simulated_operator_reaches_every_goal_and_the_planner_infers_it() {
         assert_eq!(r["reached"], true, "{r}");
         assert_eq!(r["theta_star"], r["task"], "{r}");
         assert!(r["belief_in_task"].as_f64().unwrap() > 0.5, "{r}");
-        assert!(r["inputs"].as_u64().unwrap() > 0);
+        assert!(
+            r["pushed_commands"].as_u64().unwrap() > 0
+                && r["pushed_seconds"].as_f64().unwrap() > 0.0
+        );
     }
     assert!(exit.success());
 }

@@ -149,17 +149,7 @@ impl Stack {
     fn start(name: &str, arm: &str) -> Stack {
         let (ursim, host) = spawn_ursim(arm).unwrap();
         let topology = Topology::new(&format!("{name}-{}", std::process::id())).unwrap();
-        let planner = NodeProcess::spawn(
-            "planner",
-            "convey-planner",
-            &topology.planner_args(&[]),
-            false,
-        )
-        .unwrap();
-        assert!(wait_for_listener(
-            topology.planner_port,
-            Duration::from_secs(20)
-        ));
+        let planner = topology.start_planner(&[]).unwrap();
         let config =
             std::env::temp_dir().join(format!("convey-{name}-{}.toml", std::process::id()));
         std::fs::write(&config, format!("arm = \"{arm}\"\n")).unwrap();

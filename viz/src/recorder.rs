@@ -186,9 +186,9 @@ impl Drop for Recorder {
 impl RecorderHandle {
     /// Queues an event; never blocks.
     pub fn send(&self, event: Event) {
-        if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) =
-            self.tx.try_send(Message::Event(event))
-        {
+        // After `finish` the channel is closed: a late event is not one the recording
+        // fell behind on, so only a full queue counts as dropped.
+        if let Err(TrySendError::Full(_)) = self.tx.try_send(Message::Event(event)) {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }

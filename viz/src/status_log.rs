@@ -69,7 +69,7 @@ impl StatusLog {
             self.theta_star = Some(s.theta_star.clone());
         }
         let convention = match &s.convention {
-            Some(c) => format!("{c:?} (condition {})", s.condition),
+            Some(c) => format!("{c} (condition {})", s.condition),
             None => format!("none (condition {})", s.condition),
         };
         if self.convention.as_ref() != Some(&convention) {

@@ -51,10 +51,21 @@ impl ZenohArgs {
             None => zenoh::Config::default(),
         };
         let mut set = |key: &str, value: String| -> Result<()> {
-            config
-                .insert_json5(key, &value)
-                .map_err(|e| anyhow::anyhow!("{e}"))
-                .with_context(|| format!("zenoh config {key} = {value}"))
+            config.insert_json5(key, &value).map_err(|e| {
+                // zenoh's own error is a parser dump; say what is wrong instead.
+                let json = serde_json::from_str::<serde_json::Value>(&value).is_ok();
+                if json {
+                    anyhow::anyhow!(
+                        "zenoh refuses {value} for the key {key:?}: {}",
+                        parser_message(&e.to_string())
+                    )
+                } else {
+                    anyhow::anyhow!(
+                        "zenoh config {key:?}: {value:?} is not a JSON5 value (a string needs \
+                         quotes: --cfg '{key}:\"{value}\"')"
+                    )
+                }
+            })
         };
         if let Some(mode) = self.mode.and_then(|m| m.to_possible_value()) {
             set("mode", format!("\"{}\"", mode.get_name()))?;
@@ -87,6 +98,23 @@ impl ZenohArgs {
     }
 }
 
+/// The message inside zenoh's `Json5Err(Message { msg: "…", location: … }) at <source
+/// path>`, or the text's first line without the source location.
+fn parser_message(text: &str) -> String {
+    if let Some(rest) = text.split_once("msg: \"").map(|(_, r)| r)
+        && let Some((msg, _)) = rest.split_once("\", location")
+    {
+        return msg.replace("\\`", "`");
+    }
+    let first = text.lines().next().unwrap_or("");
+    first
+        .split(" at /")
+        .next()
+        .unwrap_or(first)
+        .trim()
+        .to_string()
+}
+
 /// The options of every node program: zenoh, the robot id, the config file.
 #[derive(Clone, Debug, Args)]
 pub struct NodeArgs {
@@ -102,4 +130,40 @@ pub struct NodeArgs {
     /// Print the default configuration as TOML and exit.
     #[arg(long)]
     pub show_default_config: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with_cfg(kv: &str) -> String {
+        let args = ZenohArgs {
+            cfg: vec![kv.into()],
+            ..ZenohArgs::default()
+        };
+        format!("{:#}", args.to_config().unwrap_err())
+    }
+
+    #[test]
+    fn a_bad_cfg_value_is_one_line_that_says_how_to_write_it() {
+        let e = with_cfg("mode:peer");
+        assert_eq!(
+            e,
+            r#"zenoh config "mode": "peer" is not a JSON5 value (a string needs quotes: --cfg 'mode:"peer"')"#
+        );
+        let e = with_cfg(r#"mode:"sideways""#);
+        assert_eq!(
+            e,
+            r#"zenoh refuses "sideways" for the key "mode": unknown variant `sideways`, expected one of `router`, `peer`, `client`"#
+        );
+        assert!(!e.contains('\n') && !e.contains(".cargo"), "{e}");
+        assert!(
+            ZenohArgs {
+                cfg: vec![r#"mode:"peer""#.into()],
+                ..ZenohArgs::default()
+            }
+            .to_config()
+            .is_ok()
+        );
+    }
 }

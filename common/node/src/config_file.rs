@@ -16,11 +16,47 @@ pub fn load_config<T: DeserializeOwned + Default>(path: Option<&Path>) -> Result
     toml::from_str(&text).with_context(|| format!("invalid config {}", path.display()))
 }
 
-/// Prints the default config as TOML (`--show-default-config`).
-pub fn show_default_config<T: Serialize + Default>() -> Result<()> {
-    print!(
-        "{}",
-        toml::to_string_pretty(&T::default()).context("serialising the default config")?
-    );
+/// Prints the default config (`--show-default-config`): `annotated`, the default as
+/// TOML with each key's meaning and unit in comments (tested to equal `T::default()`
+/// key for key with [`check_annotated_default`]).
+pub fn show_default_config(annotated: &str) -> Result<()> {
+    print!("{annotated}");
+    Ok(())
+}
+
+/// Why an annotated default is not the default.
+#[derive(Debug, thiserror::Error)]
+pub enum AnnotatedDefaultError {
+    /// It does not parse as the config.
+    #[error("the annotated default does not parse: {0}")]
+    Parse(String),
+    /// It parses, but to other values than `T::default()`.
+    #[error("the annotated default differs from the default: {0}")]
+    Differs(String),
+}
+
+/// Checks that `annotated` parses to exactly `T::default()`, with every key written
+/// out (none left to its default silently).
+pub fn check_annotated_default<T>(annotated: &str) -> Result<(), AnnotatedDefaultError>
+where
+    T: Serialize + DeserializeOwned + Default + PartialEq + std::fmt::Debug,
+{
+    let parsed: T =
+        toml::from_str(annotated).map_err(|e| AnnotatedDefaultError::Parse(e.to_string()))?;
+    if parsed != T::default() {
+        return Err(AnnotatedDefaultError::Differs(format!(
+            "{parsed:?} != {:?}",
+            T::default()
+        )));
+    }
+    let written: toml::Value =
+        toml::from_str(annotated).map_err(|e| AnnotatedDefaultError::Parse(e.to_string()))?;
+    let default = toml::Value::try_from(T::default())
+        .map_err(|e| AnnotatedDefaultError::Parse(e.to_string()))?;
+    if written != default {
+        return Err(AnnotatedDefaultError::Differs(format!(
+            "keys written {written} vs default {default}"
+        )));
+    }
     Ok(())
 }

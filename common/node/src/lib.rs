@@ -12,18 +12,28 @@ mod report;
 mod zenoh_runtime;
 
 pub use args::{Mode, NodeArgs, ZenohArgs};
-pub use config_file::{load_config, show_default_config};
+pub use config_file::{
+    AnnotatedDefaultError, check_annotated_default, load_config, show_default_config,
+};
 pub use pacing::Pacer;
-pub use peers::PeerWatch;
+pub use peers::{PeerError, PeerWatch};
 pub use report::RateLimitedWarning;
 pub use zenoh_runtime::{BadRuntimeVariable, prefer_lean_runtime};
 
 /// Initialises `tracing` to stderr, filtered by `RUST_LOG` (default `info`).
 pub fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn"));
+    use std::io::IsTerminal;
+    // zenoh's "scouting delay elapsed" is routine for a peer that starts first.
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new(
+            "info,zenoh=warn,zenoh::net::runtime::orchestrator=error",
+        )
+    });
+    // Colour only on a terminal (and not with NO_COLOR): redirected logs stay plain text.
+    let colour = std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none();
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(colour)
         .with_writer(std::io::stderr)
         .with_target(false)
         .try_init();

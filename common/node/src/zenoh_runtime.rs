@@ -60,9 +60,32 @@ pub fn prefer_lean_runtime(workers: usize) -> Result<(), BadRuntimeVariable> {
         // zenoh's message is "called `Result::…` on an `Err` value: <the parse error>".
         let reason = message.split_once("value: ").map_or(message, |(_, e)| e);
         BadRuntimeVariable {
-            reason: reason.to_string(),
+            reason: readable_parse_error(reason),
         }
     })
+}
+
+/// RON's `SpannedError { code: ExpectedStructLike, position: Position { line: 1, col:
+/// 1 } }` as `expected struct like at line 1, column 1`; anything else unchanged.
+fn readable_parse_error(debug: &str) -> String {
+    let field = |name: &str| {
+        let rest = debug.split_once(name)?.1;
+        let end = rest.find([',', ' ', '}', '(']).unwrap_or(rest.len());
+        Some(rest[..end].to_string())
+    };
+    match (field("code: "), field("line: "), field("col: ")) {
+        (Some(code), Some(line), Some(col)) => {
+            let mut words = String::new();
+            for c in code.chars() {
+                if c.is_uppercase() && !words.is_empty() {
+                    words.push(' ');
+                }
+                words.extend(c.to_lowercase());
+            }
+            format!("{words} at line {line}, column {col}")
+        }
+        _ => debug.to_string(),
+    }
 }
 
 #[cfg(test)]
@@ -76,5 +99,16 @@ mod tests {
             assert!(text.contains(&format!("{name}: (handover: app)")), "{text}");
         }
         assert!(text.contains("app: (worker_threads: 2)"), "{text}");
+    }
+
+    #[test]
+    fn rons_error_reads_as_words() {
+        let debug =
+            "SpannedError { code: ExpectedStructLike, position: Position { line: 1, col: 3 } }";
+        assert_eq!(
+            readable_parse_error(debug),
+            "expected struct like at line 1, column 3"
+        );
+        assert_eq!(readable_parse_error("something else"), "something else");
     }
 }

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
-use strum::{EnumString, IntoStaticStr};
+use strum::{EnumIter, EnumString, IntoStaticStr};
 use thiserror::Error;
 
 /// A robot id that cannot namespace keys.
@@ -79,7 +79,7 @@ impl fmt::Display for RobotId {
 }
 
 /// The three kinds of node.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, IntoStaticStr, EnumString)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, IntoStaticStr, EnumString, EnumIter)]
 #[strum(serialize_all = "lowercase")]
 pub enum Node {
     /// The operator station.
@@ -164,20 +164,31 @@ impl Keys {
         format!("{}/planner/reset", self.root)
     }
 
-    /// Liveliness token of one node.
+    /// Liveliness tokens of one kind of node: `alive/<kind>/<instance>`, matched here
+    /// whatever the instance.
     pub fn alive(&self, node: Node) -> String {
-        format!("{}/alive/{}", self.root, node.name())
+        format!("{}/alive/{}/*", self.root, node.name())
+    }
+
+    /// The liveliness token of one node: its kind and its instance (the zenoh session
+    /// id), so that two nodes of one kind on one robot id are told apart.
+    pub fn alive_instance(&self, node: Node, instance: &str) -> String {
+        format!("{}/alive/{}/{instance}", self.root, node.name())
     }
 
     /// All liveliness tokens of this robot.
     pub fn alive_any(&self) -> String {
-        format!("{}/alive/*", self.root)
+        format!("{}/alive/*/*", self.root)
     }
 
-    /// Which node a liveliness key belongs to.
-    pub fn node_of_alive_key(&self, key: &str) -> Option<Node> {
+    /// Which node (kind and instance) a liveliness key belongs to.
+    pub fn node_of_alive_key<'k>(&self, key: &'k str) -> Option<(Node, &'k str)> {
         let rest = key.strip_prefix(&self.root)?.strip_prefix("/alive/")?;
-        rest.parse().ok()
+        let (kind, instance) = rest.split_once('/')?;
+        (!instance.is_empty() && !instance.contains('/'))
+            .then_some(())
+            .and(kind.parse().ok())
+            .map(|node| (node, instance))
     }
 }
 
@@ -204,10 +215,21 @@ mod tests {
         let keys = Keys::new(&id);
         assert_eq!(keys.planner_status(), "convey/ur10-left.1/planner/status");
         assert_eq!(
-            keys.node_of_alive_key(&keys.alive(Node::Robot)),
-            Some(Node::Robot)
+            keys.node_of_alive_key(&keys.alive_instance(Node::Robot, "a1b2")),
+            Some((Node::Robot, "a1b2"))
         );
-        assert_eq!(keys.node_of_alive_key("convey/other/alive/robot"), None);
+        assert_eq!(
+            keys.node_of_alive_key("convey/other/alive/robot/a1b2"),
+            None
+        );
+        assert_eq!(
+            keys.node_of_alive_key("convey/ur10-left.1/alive/robot"),
+            None
+        );
+        assert_eq!(
+            keys.node_of_alive_key("convey/ur10-left.1/alive/arm/a1b2"),
+            None
+        );
         assert!(serde_json::from_str::<RobotId>(r#""a/b""#).is_err());
     }
 }

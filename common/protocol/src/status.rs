@@ -74,6 +74,15 @@ pub struct PlannerStatus {
     pub robot_motion_refused: bool,
     /// What the planner did with what it received.
     pub counters: PlannerCounters,
+    /// The session (8 hex digits) of this planner's executor commands; the executor's
+    /// `following_planner` names the planner whose commands it follows.
+    pub session: String,
+    /// The session (8 hex digits) of the operator station whose commands the planner
+    /// follows, or `None` while none is sending. Every other station's are ignored.
+    pub following_operator: Option<String>,
+    /// A conflict on this robot id, in words (two planners, two executors, or the arm
+    /// following another planner), or `None`.
+    pub conflict: Option<String>,
     /// The nodes it sees.
     pub peers: Peers,
 }
@@ -102,10 +111,14 @@ pub struct PlannerCounters {
     pub config_changes: u64,
     /// Config requests refused.
     pub config_rejections: u64,
+    /// Operator commands from a second station while the followed one was sending.
+    pub foreign_operator_commands: u64,
+    /// Robot states from a second executor while the followed one was sending.
+    pub foreign_robot_states: u64,
 }
 
-/// Which other nodes' liveliness tokens are present.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// Which nodes' liveliness tokens are present.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Peers {
     /// An operator station is up.
@@ -114,6 +127,14 @@ pub struct Peers {
     pub planner: bool,
     /// An executor is up.
     pub robot: bool,
+    /// Kinds of node (`operator`, `planner`, `robot`) with more than one instance up
+    /// on this robot id: a conflict (one arm has one planner and one executor).
+    pub duplicated: Vec<String>,
+}
+
+/// The session id of a wire stream as status messages write it (8 hex digits).
+pub fn session_text(session: u32) -> String {
+    format!("{session:08x}")
 }
 
 impl PlannerStatus {
@@ -153,6 +174,9 @@ pub struct RobotStatus {
     pub states_dropped: u64,
     /// What the executor did with the commands it received.
     pub counters: CommandCounters,
+    /// The session (8 hex digits) of the planner whose commands the arm follows, or
+    /// `None` while no planner commands it. Every other planner's commands are refused.
+    pub following_planner: Option<String>,
     /// The nodes it sees.
     pub peers: Peers,
 }
@@ -169,6 +193,8 @@ pub struct CommandCounters {
     pub dropped_stale: u64,
     /// Replayed or out of order within their sender's session.
     pub dropped_out_of_order: u64,
+    /// From a second planner while the followed one was commanding (refused).
+    pub refused_foreign: u64,
 }
 
 impl RobotStatus {

@@ -11,6 +11,7 @@
 //! Unix epoch). Decoding checks every field and never panics; non-finite numbers are
 //! refused.
 
+use std::time::{Duration, Instant};
 use thiserror::Error;
 
 /// The first two bytes of every message.
@@ -325,23 +326,63 @@ pub fn age_s(stamp_ns: u64, now_ns: u64) -> f64 {
     (now_ns as i128 - stamp_ns as i128) as f64 * 1e-9
 }
 
-/// Tracks one stream's `(session, seq)` and rejects replays and reordering. A new
-/// session (a restarted sender) is accepted and starts a fresh sequence.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct SequenceGate {
-    last: Option<(u32, u64)>,
+/// What a [`SenderGate`] did with a message.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Admission {
+    /// From the followed sender and newer than everything before it.
+    Accepted,
+    /// A replay, or older than one already accepted from the same sender.
+    OutOfOrder,
+    /// From another sender while the followed one is still heard (e.g. a second
+    /// planner on the same arm).
+    #[allow(missing_docs)] // following: the followed sender's session
+    Foreign { following: u32 },
 }
 
-impl SequenceGate {
-    /// True if `header` is newer than everything accepted so far; records it.
-    pub fn accept(&mut self, header: &Header) -> bool {
-        match self.last {
-            Some((session, seq)) if session == header.session && header.seq <= seq => false,
+/// One stream, one sender: follows the first sender session it hears and refuses every
+/// other one until the followed sender has been silent for `release_after`; within the
+/// followed session, rejects replays and reordering. A restarted sender (a new session)
+/// is taken up once the old one has fallen silent. No allocation.
+#[derive(Clone, Copy, Debug)]
+pub struct SenderGate {
+    release_after: Duration,
+    /// The followed session, its last accepted sequence number and when it was heard.
+    followed: Option<(u32, u64, Instant)>,
+}
+
+impl SenderGate {
+    /// A gate that hands the stream to another sender after `release_after` of silence.
+    pub fn new(release_after: Duration) -> Self {
+        SenderGate {
+            release_after,
+            followed: None,
+        }
+    }
+
+    /// Decides on `header`, received at `now`, and records it if accepted.
+    pub fn admit(&mut self, header: &Header, now: Instant) -> Admission {
+        match self.followed {
+            Some((session, seq, _)) if session == header.session && header.seq <= seq => {
+                Admission::OutOfOrder
+            }
+            Some((session, _, heard))
+                if session != header.session
+                    && now.saturating_duration_since(heard) <= self.release_after =>
+            {
+                Admission::Foreign { following: session }
+            }
             _ => {
-                self.last = Some((header.session, header.seq));
-                true
+                self.followed = Some((header.session, header.seq, now));
+                Admission::Accepted
             }
         }
+    }
+
+    /// The session followed now, if one was heard within `release_after` of `now`.
+    pub fn following(&self, now: Instant) -> Option<u32> {
+        self.followed
+            .filter(|(_, _, heard)| now.saturating_duration_since(*heard) <= self.release_after)
+            .map(|(session, _, _)| session)
     }
 }
 
@@ -422,18 +463,35 @@ mod tests {
     }
 
     #[test]
-    fn sequence_gate_drops_replays_but_accepts_a_restarted_sender() {
-        let mut gate = SequenceGate::default();
+    fn sender_gate_follows_one_sender_and_takes_up_another_after_silence() {
+        let mut gate = SenderGate::new(Duration::from_millis(500));
         let h = |session, seq| Header {
             session,
             seq,
             stamp_ns: 0,
         };
-        assert!(gate.accept(&h(1, 5)));
-        assert!(!gate.accept(&h(1, 5)));
-        assert!(!gate.accept(&h(1, 3)));
-        assert!(gate.accept(&h(1, 6)));
-        assert!(gate.accept(&h(2, 0)));
+        let t0 = Instant::now();
+        let at = |ms| t0 + Duration::from_millis(ms);
+        assert_eq!(gate.admit(&h(1, 5), at(0)), Admission::Accepted);
+        assert_eq!(gate.admit(&h(1, 5), at(1)), Admission::OutOfOrder);
+        assert_eq!(gate.admit(&h(1, 3), at(2)), Admission::OutOfOrder);
+        assert_eq!(gate.admit(&h(1, 6), at(10)), Admission::Accepted);
+        // A second sender is refused while the first is heard, however often it sends.
+        for t in 11..500 {
+            assert_eq!(
+                gate.admit(&h(2, t), at(t)),
+                Admission::Foreign { following: 1 }
+            );
+        }
+        assert_eq!(gate.following(at(500)), Some(1));
+        // Once the first has been silent for longer than the release time, the other
+        // (or the first, restarted) is taken up.
+        assert_eq!(gate.following(at(511)), None);
+        assert_eq!(gate.admit(&h(2, 0), at(511)), Admission::Accepted);
+        assert_eq!(
+            gate.admit(&h(1, 7), at(512)),
+            Admission::Foreign { following: 2 }
+        );
     }
 
     proptest! {

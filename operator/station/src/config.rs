@@ -2,6 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The default configuration with each key's meaning and unit (`--show-default-config`).
+pub const ANNOTATED_DEFAULT: &str = include_str!("../../../deploy/config/operator.toml");
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OperatorConfig {
@@ -142,6 +145,11 @@ impl OperatorConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_annotated_default_is_the_default() {
+        convey_node::check_annotated_default::<OperatorConfig>(ANNOTATED_DEFAULT).unwrap();
+    }
 
     #[test]
     fn default_round_trips_through_toml_and_unknown_keys_are_rejected() {

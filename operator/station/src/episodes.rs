@@ -25,7 +25,11 @@ pub struct Episode {
     pub round: usize,
     pub reached: bool,
     pub seconds: f64,
-    pub inputs: u64,
+    /// Commands sent with the stick pushed (at the station's rate, whatever the
+    /// operator: the plain simulated one or a study model).
+    pub pushed_commands: u64,
+    /// The same as time: seconds with the stick pushed.
+    pub pushed_seconds: f64,
     pub theta_star: String,
     pub belief_in_task: f64,
     pub final_distance: f64,
@@ -46,20 +50,8 @@ pub fn run(
     };
     let mut station = Station::connect(&args)?;
     let stop = stop_flag()?;
-    // The planner may still be starting: retry the config for a few seconds.
-    let setup = {
-        let deadline = Instant::now() + Duration::from_secs(20);
-        loop {
-            match planner_setup(&station) {
-                Ok(setup) => break setup,
-                Err(e) if Instant::now() < deadline => {
-                    tracing::info!("waiting for the planner: {e:#}");
-                    std::thread::sleep(Duration::from_millis(300));
-                }
-                Err(e) => return Err(e),
-            }
-        }
-    };
+    // The planner may still be starting: wait for it (once, reported once).
+    let setup = planner_setup(&station, Duration::from_secs(20))?;
     let period = Duration::from_secs_f64(1.0 / config.rate_hz);
     let tolerance = config.simulated.tolerance;
     let mut operator = model.map(|kind| {
@@ -103,7 +95,7 @@ pub fn run(
             op.begin(task, *goal);
         }
         let started = Instant::now();
-        let mut inputs = 0u64;
+        let mut pushed = 0u64;
         let mut pacer = node::Pacer::new(period);
         let mut settled_since: Option<Instant> = None;
         while started.elapsed().as_secs_f64() < timeout && !stop.load(Ordering::Relaxed) {
@@ -119,8 +111,8 @@ pub fn run(
             match reading {
                 Reading::Velocity { velocity, deadman } => {
                     settled_since = None;
-                    if velocity.norm() > 0.0 {
-                        inputs += 1;
+                    if deadman && velocity.norm() > 0.0 {
+                        pushed += 1;
                     }
                     station.publish(velocity.clamp_norm(config.mapping.max_speed), deadman);
                 }
@@ -157,7 +149,8 @@ pub fn run(
             round,
             reached: final_distance <= 2.0 * tolerance,
             seconds,
-            inputs,
+            pushed_commands: pushed,
+            pushed_seconds: pushed as f64 * period.as_secs_f64(),
             theta_star,
             belief_in_task,
             final_distance,
@@ -166,16 +159,16 @@ pub fn run(
         results.push(episode);
     }
     println!(
-        "{:<14} {:>8} {:>8} {:>7} {:>14} {:>10}",
-        "task", "reached", "time s", "inputs", "θ* (final)", "b(task)"
+        "{:<14} {:>8} {:>8} {:>9} {:>14} {:>10}",
+        "task", "reached", "time s", "pushed s", "θ* (final)", "b(task)"
     );
     for e in &results {
         println!(
-            "{:<14} {:>8} {:>8.2} {:>7} {:>14} {:>10.3}",
+            "{:<14} {:>8} {:>8.2} {:>9.2} {:>14} {:>10.3}",
             e.task,
             if e.reached { "yes" } else { "NO" },
             e.seconds,
-            e.inputs,
+            e.pushed_seconds,
             e.theta_star,
             e.belief_in_task
         );

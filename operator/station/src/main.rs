@@ -19,8 +19,8 @@ use convey_protocol::keys::Node;
 use input::{InputSource, Reading, View};
 use station::{Station, StationArgs};
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
@@ -128,7 +128,7 @@ fn main() -> std::process::ExitCode {
 /// The station's config, or `None` after printing the default one.
 pub fn load(node: &NodeArgs) -> Result<Option<OperatorConfig>> {
     if node.show_default_config {
-        node::show_default_config::<OperatorConfig>()?;
+        node::show_default_config(config::ANNOTATED_DEFAULT)?;
         return Ok(None);
     }
     let config: OperatorConfig = node::load_config(node.config.as_deref())?;
@@ -160,13 +160,24 @@ pub struct PlannerSetup {
     pub max_robot_share: f64,
 }
 
-/// Reads the planner's live configuration.
-pub fn planner_setup(station: &Station) -> Result<PlannerSetup> {
-    let text = station.ask(
+/// Reads the planner's live configuration, waiting up to `timeout` for a planner.
+pub fn planner_setup(station: &Station, timeout: Duration) -> Result<PlannerSetup> {
+    planner_setup_over(&station.session, &station.keys, timeout)
+}
+
+/// [`planner_setup`] on any session (e.g. from a helper thread).
+fn planner_setup_over(
+    session: &zenoh::Session,
+    keys: &convey_protocol::keys::Keys,
+    timeout: Duration,
+) -> Result<PlannerSetup> {
+    let text = node::query::ask(
+        session,
+        keys,
         Node::Planner,
-        &station.keys.planner_config(),
+        &keys.planner_config(),
         None,
-        Duration::from_secs(5),
+        timeout,
     )?;
     let value: serde_json::Value = serde_json::from_str(&text).context("planner config reply")?;
     let tasks: Vec<convey_math::Task> =
@@ -211,7 +222,7 @@ fn run(
         InputChoice::Keyboard => Box::new(input::keyboard::Keyboard::open()?),
         InputChoice::Simulated => {
             let name = goal.context("--input simulated needs --goal TASK")?;
-            let goals = planner_setup(&station)?.goals;
+            let goals = planner_setup(&station, SETUP_TIMEOUT)?.goals;
             Box::new(input::simulated::Simulated::new(
                 goal_named(&goals, &name)?,
                 config.simulated.clone(),
@@ -220,7 +231,7 @@ fn run(
         InputChoice::Script(path) => Box::new(input::script::Script::load(&path)?),
         InputChoice::Model(kind) => {
             let name = goal.context("--input model:KIND needs --goal TASK")?;
-            let setup = planner_setup(&station)?;
+            let setup = planner_setup(&station, SETUP_TIMEOUT)?;
             let position = goal_named(&setup.goals, &name)?;
             let names = setup.goals.iter().map(|(n, _)| n.clone()).collect();
             let mut operator = input::model::ModelOperator::new(
@@ -239,6 +250,7 @@ fn run(
     };
     let stop = stop_flag()?;
     let interactive = source.interactive();
+    let goals = watch_goals(&station, stop.clone());
     let mut pacer = node::Pacer::new(Duration::from_secs_f64(1.0 / config.rate_hz));
     let started = Instant::now();
     let mut last_panel = Instant::now() - Duration::from_secs(1);
@@ -264,18 +276,29 @@ fn run(
         };
         // No deadman, no motion.
         station.publish(if deadman { velocity } else { Vector::zeros(3) }, deadman);
+        if let Some(request) = source.take_request() {
+            send_request(&station, request);
+        }
         let panel_period = if interactive {
             Duration::from_millis(100)
         } else {
             Duration::from_secs(1)
         };
         if last_panel.elapsed() >= panel_period {
-            let mut lines = panel::render(status.as_ref(), source.name(), deadman);
+            let health = station.health();
+            let goals = goals.lock().map(|g| g.clone()).unwrap_or_default();
+            let mut lines = panel::render(&panel::PanelInput {
+                status: status.as_ref(),
+                health: &health,
+                source: source.name(),
+                deadman,
+                position: view.robot_position,
+                goals: &goals,
+                help: source.help(),
+            });
             let bad = station.bad_statuses();
             if bad > 0 {
-                lines.push(format!(
-                    "{bad} planner statuses did not decode (see the log)"
-                ));
+                lines.push(format!("{bad} statuses did not decode (see the log)"));
             }
             if interactive {
                 panel::draw(&lines);
@@ -292,4 +315,60 @@ fn run(
     station.close();
     tracing::info!("operator stopped: deadman released, recording closed");
     Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// How long the station waits for a planner's configuration it cannot drive without.
+const SETUP_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// The goals for the panel's distances, read from the planner in a helper thread (the
+/// control loop never waits on a query), again after each failure.
+fn watch_goals(station: &Station, stop: Arc<AtomicBool>) -> Arc<Mutex<Vec<(String, Vector)>>> {
+    let goals = Arc::new(Mutex::new(Vec::new()));
+    let (slot, session, keys) = (goals.clone(), station.session.clone(), station.keys.clone());
+    let spawned = std::thread::Builder::new()
+        .name("goals".into())
+        .spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                match planner_setup_over(&session, &keys, Duration::from_secs(5)) {
+                    Ok(setup) => {
+                        if let Ok(mut g) = slot.lock() {
+                            *g = setup.goals;
+                        }
+                        return;
+                    }
+                    Err(e) => tracing::debug!("goals for the panel not read yet: {e:#}"),
+                }
+                std::thread::sleep(Duration::from_secs(1));
+            }
+        });
+    if let Err(e) = spawned {
+        tracing::warn!("the panel shows no goal distances: {e}");
+    }
+    goals
+}
+
+/// Sends a home or new-interaction request from a helper thread (homing takes
+/// seconds; the loop keeps publishing meanwhile) and logs its outcome.
+fn send_request(station: &Station, request: input::Request) {
+    let (session, keys) = (station.session.clone(), station.keys.clone());
+    let (node, key, what) = match request {
+        input::Request::Home => (Node::Robot, keys.robot_home(), "homing the arm"),
+        input::Request::NewInteraction => (
+            Node::Planner,
+            keys.planner_reset(),
+            "new interaction (belief reset)",
+        ),
+    };
+    tracing::info!("{what}…");
+    let spawned = std::thread::Builder::new()
+        .name("request".into())
+        .spawn(move || {
+            match node::query::ask(&session, &keys, node, &key, None, Duration::from_secs(30)) {
+                Ok(_) => tracing::info!("{what}: done"),
+                Err(e) => tracing::warn!("{what}: {e}"),
+            }
+        });
+    if let Err(e) = spawned {
+        tracing::warn!("{what}: not sent: {e}");
+    }
 }

@@ -1,46 +1,139 @@
-//! What the operator sees: belief bars, θ*, the convention, ε and the human share, and in the
-//! Written condition the plain-language hint. Drawn in place on an interactive
-//! terminal, as a log line once a second otherwise.
+//! What the operator sees: belief bars, θ*, the convention, ε and the human share, the
+//! arm's position and its distance to each goal, in the Written condition the
+//! plain-language hint, and whatever is wrong — a stale status, a planner gone, a
+//! conflict on the robot id, commands not followed, the robot's own reason for
+//! refusing motion. Drawn in place on an interactive terminal, as a log line once a
+//! second otherwise.
 
+use crate::station::{Followed, Health};
+use convey_math::Vector;
 use convey_protocol::status::PlannerStatus;
 use std::io::Write;
+use std::time::Duration;
 
-pub fn render(status: Option<&PlannerStatus>, source: &str, deadman: bool) -> Vec<String> {
+/// A planner status older than this is shown as stale (it is published at 25 Hz).
+const STALE_AFTER: Duration = Duration::from_millis(500);
+
+/// What the panel draws from.
+pub struct PanelInput<'a> {
+    pub status: Option<&'a PlannerStatus>,
+    pub health: &'a Health,
+    pub source: &'a str,
+    pub deadman: bool,
+    /// The arm's end-effector position, if a fresh state arrived.
+    pub position: Option<Vector>,
+    /// Each task's name and goal, if known.
+    pub goals: &'a [(String, Vector)],
+    /// Key help, for the keyboard.
+    pub help: Option<&'a str>,
+}
+
+pub fn render(input: &PanelInput) -> Vec<String> {
+    let health = input.health;
     let mut lines = Vec::new();
-    let Some(s) = status else {
+    let problems = problems(input);
+    let Some(s) = input.status else {
         lines.push(format!(
-            "convey operator [{source}] — waiting for the planner's status…"
+            "convey operator [{}] — waiting for the planner's status…",
+            input.source
         ));
+        lines.extend(problems);
+        lines.extend(input.help.map(str::to_string));
         return lines;
     };
     let convention = s.convention.as_ref().map(|c| c.name()).unwrap_or("?");
     lines.push(format!(
-        "convey operator [{source}]  robot {}  condition {}  convention {}  ε {:.3} m/s  human share {:.2}  deadman {}",
+        "convey operator [{}]  robot {}  condition {}  convention {}  ε {:.3} m/s  human share {:.2}  deadman {}",
+        input.source,
         s.robot_id,
         s.condition,
         convention,
         s.epsilon,
         s.human_share,
-        if deadman { "held" } else { "released" }
+        if input.deadman { "held" } else { "released" }
     ));
+    let stale = health.status_age.is_some_and(|age| age > STALE_AFTER);
     for name in &s.tasks {
         let p = s.belief.get(name).copied().unwrap_or(0.0);
         let filled = (p.clamp(0.0, 1.0) * 30.0).round() as usize;
         let marker = if *name == s.theta_star { "◀ θ*" } else { "" };
+        let distance = input
+            .goals
+            .iter()
+            .find(|(n, _)| n == name)
+            .zip(input.position)
+            .map(|((_, goal), at)| format!("{:>6.1} cm", at.distance(goal) * 100.0))
+            .unwrap_or_default();
         lines.push(format!(
-            "  {name:<14} {:<30} {:>5.1}% {marker}",
+            "  {name:<14} {:<30} {:>5.1}% {distance} {marker}",
             "█".repeat(filled),
             p * 100.0
         ));
     }
-    if s.condition == "written" && !s.hint.is_empty() {
+    match input.position {
+        Some(p) => lines.push(format!(
+            "  end effector  x {:+.3}  y {:+.3}  z {:+.3} m",
+            p.get(0),
+            p.get(1),
+            p.get(2)
+        )),
+        None => lines.push("  end effector  — (no fresh robot state)".into()),
+    }
+    if s.condition == "written" && !s.hint.is_empty() && !stale {
         lines.push(format!("  hint: {}", s.hint));
     }
-    if !s.peers.robot {
+    lines.extend(problems);
+    lines.extend(input.help.map(str::to_string));
+    lines
+}
+
+/// Each thing that is wrong, one line each, worst first.
+fn problems(input: &PanelInput) -> Vec<String> {
+    let health = input.health;
+    let mut lines = Vec::new();
+    if let Some(conflict) = &health.conflict {
+        lines.push(format!("  CONFLICT: {conflict}"));
+    }
+    if let Some(conflict) = input.status.and_then(|s| s.conflict.as_ref()) {
+        lines.push(format!("  CONFLICT (planner): {conflict}"));
+    }
+    match health.status_age {
+        Some(age) if age > STALE_AFTER => {
+            let gone = if health.peers.planner {
+                "the planner is up but silent"
+            } else {
+                "PLANNER GONE"
+            };
+            lines.push(format!(
+                "  STALE: the last planner status is {:.1} s old — {gone}; the belief above is \
+                 the last one seen, and this station's commands are not being answered",
+                age.as_secs_f64()
+            ));
+        }
+        None if !health.peers.planner => {
+            lines.push("  no planner is up on this robot id".into());
+        }
+        _ => match &health.followed {
+            Some(Followed::Other(session)) => lines.push(format!(
+                "  the planner follows another station (session {session}): this station's \
+                 commands are ignored"
+            )),
+            Some(Followed::NoStation) => lines.push(
+                "  the planner receives no commands from this station (they are not being answered)"
+                    .into(),
+            ),
+            _ => {}
+        },
+    }
+    if !health.peers.robot {
         lines.push("  robot executor not seen".into());
     }
-    if s.robot_motion_refused {
-        lines.push("  the robot refuses motion (protective stop / fault)".into());
+    match (&health.motion_refused, input.status) {
+        (Some(reason), _) => lines.push(format!("  the robot refuses motion: {reason}")),
+        (None, Some(s)) if s.robot_motion_refused => {
+            lines.push("  the robot refuses motion (reason not yet known)".into());
+        }
+        _ => {}
     }
     lines
 }
@@ -58,4 +151,84 @@ pub fn draw(lines: &[String]) {
         let _ = write!(out, "{line}\r\n");
     }
     let _ = out.flush();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use convey_protocol::status::Peers;
+
+    fn health(age_ms: u64, planner_up: bool) -> Health {
+        Health {
+            status_age: Some(Duration::from_millis(age_ms)),
+            peers: Peers {
+                operator: true,
+                planner: planner_up,
+                robot: true,
+                duplicated: vec![],
+            },
+            conflict: None,
+            followed: Some(Followed::This),
+            motion_refused: None,
+        }
+    }
+
+    fn status() -> PlannerStatus {
+        PlannerStatus {
+            robot_id: "ur10".into(),
+            tasks: vec!["soup_can".into()],
+            belief: [("soup_can".to_string(), 1.0)].into(),
+            theta_star: "soup_can".into(),
+            robot_motion_refused: true,
+            ..Default::default()
+        }
+    }
+
+    fn text(status: &PlannerStatus, health: &Health) -> String {
+        render(&PanelInput {
+            status: Some(status),
+            health,
+            source: "keyboard",
+            deadman: true,
+            position: Some(Vector::new3(0.5, 0.0, 0.4)),
+            goals: &[("soup_can".into(), Vector::new3(0.5, 0.1, 0.4))],
+            help: Some("keys: …"),
+        })
+        .join("\n")
+    }
+
+    #[test]
+    fn a_stale_status_and_a_gone_planner_are_shown() {
+        let s = status();
+        let fresh = text(&s, &health(40, true));
+        assert!(!fresh.contains("STALE"), "{fresh}");
+        assert!(fresh.contains("10.0 cm"), "{fresh}");
+        let silent = text(&s, &health(3_000, true));
+        assert!(
+            silent.contains("STALE") && silent.contains("3.0 s old"),
+            "{silent}"
+        );
+        assert!(silent.contains("up but silent"), "{silent}");
+        let gone = text(&s, &health(3_000, false));
+        assert!(gone.contains("PLANNER GONE"), "{gone}");
+    }
+
+    #[test]
+    fn the_robots_own_reason_and_conflicts_are_shown() {
+        let s = status();
+        let mut h = health(40, true);
+        assert!(text(&s, &h).contains("reason not yet known"));
+        h.motion_refused = Some("controller disconnected".into());
+        let t = text(&s, &h);
+        assert!(t.contains("refuses motion: controller disconnected"), "{t}");
+        assert!(!t.contains("protective stop"), "{t}");
+        h.followed = Some(Followed::Other("0badf00d".into()));
+        h.conflict = Some("more than one planner on robot ur10".into());
+        let t = text(&s, &h);
+        assert!(
+            t.contains("follows another station (session 0badf00d)"),
+            "{t}"
+        );
+        assert!(t.contains("CONFLICT: more than one planner"), "{t}");
+    }
 }

@@ -1,28 +1,33 @@
 //! The station's link to the rest: publishes operator commands at a fixed rate and
-//! keeps the latest robot state and planner status. Synchronous (zenoh's `Wait`), so
+//! keeps the latest robot state, robot status and planner status with the time each
+//! arrived, and the liveliness of the other nodes. Synchronous (zenoh's `Wait`), so
 //! the loop stays on one thread with the input device.
 
 use convey_math::Vector;
-use convey_node::{self as node, NodeArgs};
+use convey_node::{self as node, NodeArgs, PeerWatch};
 use convey_protocol::keys::{Keys, Node};
-use convey_protocol::status::PlannerStatus;
+use convey_protocol::status::{self, PlannerStatus, RobotStatus};
 use convey_protocol::wire::{self, Header, OperatorCommand, RobotState};
-use convey_viz::{Event, Recorder};
+use convey_viz::{Event, Recorder, RecorderHandle};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
+/// A value and when it arrived.
+type Latest<T> = Arc<Mutex<Option<(T, Instant)>>>;
+
 pub struct Station {
     pub session: zenoh::Session,
     pub keys: Keys,
     publisher: zenoh::pubsub::Publisher<'static>,
-    robot: Arc<Mutex<Option<(RobotState, Instant)>>>,
-    status: Arc<Mutex<Option<PlannerStatus>>>,
+    robot: Latest<RobotState>,
+    robot_status: Latest<RobotStatus>,
+    status: Latest<PlannerStatus>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
-    _alive: zenoh::liveliness::LivelinessToken,
+    peers: PeerWatch,
     /// The rerun recording of what the station sees, if `--rerun` asked for one.
-    recorder: Arc<Mutex<Option<Recorder>>>,
+    recorder: Option<Recorder>,
     /// Planner statuses that did not decode.
     bad_statuses: Arc<AtomicU64>,
     session_id: u32,
@@ -30,7 +35,7 @@ pub struct Station {
 }
 
 static BAD_STATUS: node::RateLimitedWarning =
-    node::RateLimitedWarning::new("planner status ignored", Duration::from_secs(2));
+    node::RateLimitedWarning::new("status ignored", Duration::from_secs(2));
 
 fn err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("{e}")
@@ -47,69 +52,84 @@ pub struct StationArgs {
     pub drawn_arm: convey_viz::DrawnArmArgs,
 }
 
+/// Stores `value` as the latest, stamped now.
+fn store<T>(slot: &Latest<T>, value: T) {
+    if let Ok(mut s) = slot.lock() {
+        *s = Some((value, Instant::now()));
+    }
+}
+
+fn record(recorder: &Option<RecorderHandle>, event: impl FnOnce() -> Event) {
+    if let Some(r) = recorder {
+        r.send(event());
+    }
+}
+
 impl Station {
     pub fn connect(station_args: &StationArgs) -> anyhow::Result<Station> {
         let args = &station_args.node;
         let keys = Keys::new(&args.robot_id);
         let session = zenoh::open(args.zenoh.to_config()?).wait().map_err(err)?;
-        let alive = session
-            .liveliness()
-            .declare_token(keys.alive(Node::Operator))
-            .wait()
-            .map_err(err)?;
+        // A second station is not refused (the planner follows the first and ignores
+        // the other's commands); the panel shows the conflict.
+        let peers = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?
+            .block_on(PeerWatch::start(&session, &keys, Node::Operator, false))?;
         let publisher = node::control_publisher(&session, keys.operator_command())
             .wait()
             .map_err(err)?;
-        let robot = Arc::new(Mutex::new(None));
-        let status = Arc::new(Mutex::new(None));
-        let recorder = Arc::new(Mutex::new(Recorder::start(
+        let recorder = Recorder::start(
             &station_args.recording.rerun,
             "operator",
             &convey_viz::recording_id(&args.robot_id),
             station_args.drawn_arm.rerun_arm,
-        )?));
-        let record = |recorder: &Arc<Mutex<Option<Recorder>>>, event: Event| {
-            if let Ok(slot) = recorder.lock()
-                && let Some(r) = slot.as_ref()
-            {
-                r.send(event);
-            }
-        };
-        let robot_slot = robot.clone();
-        let robot_recorder = recorder.clone();
+        )?;
+        let handle = || recorder.as_ref().map(Recorder::handle);
+        let robot: Latest<RobotState> = Arc::default();
+        let (robot_slot, robot_recorder) = (robot.clone(), handle());
         let robot_sub = session
             .declare_subscriber(keys.robot_state())
             .callback(move |sample| {
                 if let Ok(state) = RobotState::decode(&sample.payload().to_bytes()) {
-                    record(&robot_recorder, Event::Robot(state));
-                    if let Ok(mut r) = robot_slot.lock() {
-                        *r = Some((state, Instant::now()));
-                    }
+                    record(&robot_recorder, || Event::Robot(state));
+                    store(&robot_slot, state);
                 }
             })
             .wait()
             .map_err(err)?;
-        let status_slot = status.clone();
         let bad_statuses = Arc::new(AtomicU64::new(0));
-        let bad_status_count = bad_statuses.clone();
-        let status_recorder = recorder.clone();
-        let status_sub = session
-            .declare_subscriber(keys.planner_status())
-            .callback(move |sample| {
-                let bytes = sample.payload().to_bytes();
-                match PlannerStatus::decode(&bytes) {
-                    Ok(s) => {
-                        record(&status_recorder, Event::Status(Box::new(s.clone())));
-                        if let Ok(mut slot) = status_slot.lock() {
-                            *slot = Some(s);
-                        }
-                    }
+        let robot_status: Latest<RobotStatus> = Arc::default();
+        let (robot_status_slot, bad) = (robot_status.clone(), bad_statuses.clone());
+        let robot_status_sub = session
+            .declare_subscriber(keys.robot_status())
+            .callback(
+                move |sample| match RobotStatus::decode(&sample.payload().to_bytes()) {
+                    Ok(s) => store(&robot_status_slot, s),
                     Err(e) => {
-                        bad_status_count.fetch_add(1, Ordering::Relaxed);
+                        bad.fetch_add(1, Ordering::Relaxed);
                         BAD_STATUS.warn(&e);
                     }
-                }
-            })
+                },
+            )
+            .wait()
+            .map_err(err)?;
+        let status: Latest<PlannerStatus> = Arc::default();
+        let (status_slot, bad, status_recorder) = (status.clone(), bad_statuses.clone(), handle());
+        let status_sub = session
+            .declare_subscriber(keys.planner_status())
+            .callback(
+                move |sample| match PlannerStatus::decode(&sample.payload().to_bytes()) {
+                    Ok(s) => {
+                        record(&status_recorder, || Event::Status(Box::new(s.clone())));
+                        store(&status_slot, s);
+                    }
+                    Err(e) => {
+                        bad.fetch_add(1, Ordering::Relaxed);
+                        BAD_STATUS.warn(&e);
+                    }
+                },
+            )
             .wait()
             .map_err(err)?;
         Ok(Station {
@@ -117,9 +137,10 @@ impl Station {
             keys,
             publisher,
             robot,
+            robot_status,
             status,
-            _subscribers: vec![robot_sub, status_sub],
-            _alive: alive,
+            _subscribers: vec![robot_sub, robot_status_sub, status_sub],
+            peers,
             recorder,
             bad_statuses,
             session_id: node::new_session_id(),
@@ -150,22 +171,49 @@ impl Station {
         (at.elapsed() < Duration::from_millis(200)).then(|| Vector::from(state.position))
     }
 
-    /// How many planner statuses did not decode so far.
+    /// How many statuses (planner's or robot's) did not decode so far.
     pub fn bad_statuses(&self) -> u64 {
         self.bad_statuses.load(Ordering::Relaxed)
     }
 
+    /// The latest planner status, however old.
     pub fn status(&self) -> Option<PlannerStatus> {
-        self.status.lock().ok()?.clone()
+        Some(self.status.lock().ok()?.as_ref()?.0.clone())
     }
 
-    /// Undeclares everything and closes the session (no in-flight data left behind).
+    /// What the panel needs beyond the planner's status: its age, who is up, whether
+    /// the planner follows this station, why the robot refuses motion.
+    pub fn health(&self) -> Health {
+        let now = Instant::now();
+        let status = self.status.lock().ok();
+        let planner = status.as_ref().and_then(|s| s.as_ref());
+        let robot_status = self.robot_status.lock().ok();
+        let robot = robot_status
+            .as_ref()
+            .and_then(|s| s.as_ref())
+            .filter(|(_, at)| now.duration_since(*at) < ROBOT_STATUS_FRESH);
+        let own = status::session_text(self.session_id);
+        Health {
+            status_age: planner.map(|(_, at)| now.duration_since(*at)),
+            peers: self.peers.peers(),
+            conflict: self.peers.conflict(),
+            followed: planner.map(|(s, _)| match &s.following_operator {
+                None => Followed::NoStation,
+                Some(session) if *session == own => Followed::This,
+                Some(session) => Followed::Other(session.clone()),
+            }),
+            motion_refused: robot.and_then(|(s, _)| s.motion_refused.clone()),
+        }
+    }
+
+    /// Undeclares everything, writes out the recording (bounded in time) and closes
+    /// the session (no in-flight data left behind).
     pub fn close(self) {
         let Station {
             session,
             publisher,
             _subscribers,
-            _alive,
+            peers,
             recorder,
             ..
         } = self;
@@ -173,15 +221,13 @@ impl Station {
         for s in _subscribers {
             let _ = s.undeclare().wait();
         }
-        let taken = recorder.lock().ok().and_then(|mut r| r.take());
-        if let Some(mut r) = taken {
+        if let Some(mut r) = recorder {
             r.finish();
         }
-        let _ = _alive.undeclare().wait();
+        drop(peers);
         let _ = session.close().wait();
     }
 
-    /// A get on `key`, returning the first reply's text (or its error).
     /// Asks `node` on `key`: waits for it to be up, then queries, within `timeout`.
     pub fn ask(
         &self,
@@ -192,4 +238,33 @@ impl Station {
     ) -> Result<String, node::query::QueryError> {
         node::query::ask(&self.session, &self.keys, node, key, payload, timeout)
     }
+}
+
+/// A robot status older than this is not shown (it is published at 5 Hz).
+const ROBOT_STATUS_FRESH: Duration = Duration::from_secs(1);
+
+/// Whose commands the planner follows, by its latest status.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Followed {
+    /// This station's.
+    This,
+    /// No station is sending.
+    NoStation,
+    /// Another station's (its session): this one's commands are ignored.
+    Other(String),
+}
+
+/// The station's view of the rest of the system, for the panel.
+#[derive(Clone, Debug)]
+pub struct Health {
+    /// How long ago the latest planner status arrived.
+    pub status_age: Option<Duration>,
+    /// Whose liveliness tokens are present.
+    pub peers: convey_protocol::status::Peers,
+    /// A kind of node up twice on this robot id, in words.
+    pub conflict: Option<String>,
+    /// Whose commands the planner follows.
+    pub followed: Option<Followed>,
+    /// The robot's own reason for refusing motion.
+    pub motion_refused: Option<String>,
 }

@@ -33,13 +33,33 @@ pub struct ConfigRequest {
 }
 
 /// ε as a request gives it.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(untagged)]
+#[derive(Clone, Debug)]
 pub enum EpsilonRequest {
     /// The start rate (m/s); the decay stays.
     Rate(f64),
     /// A whole schedule.
     Schedule(EpsilonSchedule),
+}
+
+/// A number or a schedule object; anything else is refused in words (serde's untagged
+/// enums only say "did not match any variant").
+impl<'de> Deserialize<'de> for EpsilonRequest {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        match serde_json::Value::deserialize(deserializer)? {
+            serde_json::Value::Number(n) => n
+                .as_f64()
+                .map(EpsilonRequest::Rate)
+                .ok_or_else(|| D::Error::custom("epsilon: not a finite number")),
+            object @ serde_json::Value::Object(_) => serde_json::from_value(object)
+                .map(EpsilonRequest::Schedule)
+                .map_err(|e| D::Error::custom(format!("epsilon schedule: {e}"))),
+            other => Err(D::Error::custom(format!(
+                "epsilon: expected a number (the start rate, m/s) or a schedule \
+                 {{\"start\": m/s, \"decay_distance\": m}}, got {other}"
+            ))),
+        }
+    }
 }
 
 /// What a get returns: the full running configuration.
@@ -154,6 +174,21 @@ mod tests {
         assert!(err.contains("directions"), "{err}");
         assert_eq!(live_config(&p), before);
         assert!(request(r#"{"colour": 1}"#).is_err());
+        let err = request(r#"{"epsilon": "fast"}"#).unwrap_err().to_string();
+        assert!(
+            err.contains("expected a number (the start rate, m/s) or a schedule"),
+            "{err}"
+        );
+        assert!(!err.contains("untagged"), "{err}");
+        let err = request(r#"{"epsilon": {"start": 0.02, "decay": 1}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("unknown field `decay`"), "{err}");
+        request(r#"{"epsilon": {"start": 0.03, "decay_distance": 0.1}}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap();
+        assert_eq!(p.config().epsilon.decay_distance, 0.1);
         assert!(request(r#"{"beta": NaN}"#).is_err());
         request(r#"{"beta": 0.5}"#).unwrap().apply(&mut p).unwrap();
         assert_eq!(p.config().blend, Blend::Constant { human_share: 0.5 });

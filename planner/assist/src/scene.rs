@@ -9,6 +9,12 @@ use convey_math::{Task, Vector};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// The scenes shipped in `deploy/scenes/`, built in: (file name, TOML).
+const SHIPPED: [(&str, &str); 1] = [(
+    "paper.toml",
+    include_str!("../../../deploy/scenes/paper.toml"),
+)];
+
 /// A scene file: the start, the operator's frame, and named layouts of tasks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -58,9 +64,38 @@ pub struct Layout {
 
 impl Scene {
     /// Reads and validates a scene file.
+    ///
+    /// A path that does not exist but names a shipped scene (`deploy/scenes/paper.toml`,
+    /// or any path ending in `paper.toml`) is read from the copy built into the program,
+    /// so an installed binary run from anywhere finds it; any other missing path is an
+    /// error naming where it was looked for.
     pub fn load(path: &Path) -> Result<Scene> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading scene {}", path.display()))?;
+        let text = match std::fs::read_to_string(path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                let shipped = path
+                    .file_name()
+                    .and_then(|name| SHIPPED.iter().find(|(n, _)| name == *n));
+                let Some((name, text)) = shipped else {
+                    let cwd = std::env::current_dir().unwrap_or_default();
+                    bail!(
+                        "scene {} not found (relative paths are taken from the working directory, {}; \
+                         the shipped scenes, built in, are: {})",
+                        path.display(),
+                        cwd.display(),
+                        SHIPPED.map(|(n, _)| n).join(", ")
+                    );
+                };
+                tracing::info!(
+                    "scene {}: not on disk, using the built-in {name}",
+                    path.display()
+                );
+                text.to_string()
+            }
+            Err(e) => {
+                return Err(e).with_context(|| format!("reading scene {}", path.display()));
+            }
+        };
         Scene::parse(&text).with_context(|| format!("invalid scene {}", path.display()))
     }
 
@@ -123,6 +158,25 @@ impl Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shipped_scene_is_found_from_anywhere_and_other_missing_scenes_are_named() {
+        let elsewhere = Path::new("/nonexistent/deploy/scenes/paper.toml");
+        let built_in = Scene::load(elsewhere).unwrap();
+        let on_disk = Scene::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../deploy/scenes/paper.toml"
+        )))
+        .unwrap();
+        assert_eq!(built_in, on_disk);
+        let e = Scene::load(Path::new("/nonexistent/kitchen.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("kitchen.toml not found") && e.contains("paper.toml"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn the_shipped_scene_parses_and_unknown_keys_are_rejected() {

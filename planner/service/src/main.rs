@@ -41,11 +41,12 @@ enum Command {
         #[arg(long)]
         layout: Option<String>,
     },
-    /// Solve one scenario of eq. (opt) and print the result as one JSON object
-    /// (the audit contract; see planner/examples/).
+    /// Solve scenarios of eq. (opt) and print each result as one JSON line, in the
+    /// order given (the audit contract; see planner/examples/).
     Solve {
-        /// Scenario JSON file, or `-` for standard input.
-        scenario: PathBuf,
+        /// Scenario JSON files, or `-` for standard input.
+        #[arg(required = true, num_args = 1..)]
+        scenarios: Vec<PathBuf>,
     },
     /// Read a running planner's configuration, or change it live with `--set JSON`.
     Config(config_command::ConfigArgs),
@@ -65,7 +66,7 @@ fn main() -> ExitCode {
             scene,
             layout,
         } => run(node, recording, drawn_arm, scene, layout),
-        Command::Solve { scenario } => solve(&scenario),
+        Command::Solve { scenarios } => solve(&scenarios),
         Command::Config(args) => config_command::run(args),
     };
     convey_node::exit_with("convey-planner", result.map(|()| ExitCode::SUCCESS))
@@ -80,7 +81,7 @@ fn run(
 ) -> Result<()> {
     use service::PlannerServiceConfig;
     if node.show_default_config {
-        return convey_node::show_default_config::<PlannerServiceConfig>();
+        return convey_node::show_default_config(service::ANNOTATED_DEFAULT);
     }
     let config: PlannerServiceConfig = convey_node::load_config(node.config.as_deref())?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -88,31 +89,45 @@ fn run(
         .enable_all()
         .build()
         .context("starting the async runtime")?;
-    let recorder = convey_viz::Recorder::start(
-        &recording.rerun,
-        "planner",
-        &convey_viz::recording_id(&node.robot_id),
-        drawn_arm.rerun_arm,
-    )
-    .context("starting the rerun recording")?;
-    if let convey_viz::RerunTarget::Save(path) = &recording.rerun {
-        tracing::info!(
-            "rerun recording to {} (open it with: rerun {})",
-            path.display(),
-            path.display()
-        );
-    }
+    // The recording starts once the planner is up, so a failed start leaves none.
+    let robot_id = node.robot_id.clone();
+    let start_recording = move || {
+        let recorder = convey_viz::Recorder::start(
+            &recording.rerun,
+            "planner",
+            &convey_viz::recording_id(&robot_id),
+            drawn_arm.rerun_arm,
+        )
+        .context("starting the rerun recording")?;
+        if let convey_viz::RerunTarget::Save(path) = &recording.rerun {
+            tracing::info!(
+                "rerun recording to {} (open it with: rerun {})",
+                path.display(),
+                path.display()
+            );
+        }
+        Ok(recorder)
+    };
     runtime.block_on(service::run(
         node.robot_id.clone(),
         &node.zenoh,
-        recorder,
+        start_recording,
         config,
         scene,
         layout,
     ))
 }
 
-fn solve(path: &PathBuf) -> Result<()> {
+/// Solves each scenario in turn, one JSON line each; the first bad one stops with an
+/// error naming its file (the lines before it are already printed).
+fn solve(paths: &[PathBuf]) -> Result<()> {
+    for path in paths {
+        solve_one(path).with_context(|| format!("scenario {}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn solve_one(path: &PathBuf) -> Result<()> {
     let text = if path.as_os_str() == "-" {
         let mut text = String::new();
         std::io::stdin()

@@ -19,17 +19,22 @@ use convey_assist::scene::{OperatorFrame, Scene};
 use convey_math::{Task, Vector};
 use convey_node::{self as node, PeerWatch, RateLimitedWarning};
 use convey_protocol::keys::{Keys, Node, RobotId};
-use convey_protocol::status::{Peers, PlannerCounters, PlannerStatus};
+use convey_protocol::status::{
+    self as status_msg, Peers, PlannerCounters, PlannerStatus, RobotStatus,
+};
 use convey_protocol::wire::{
-    self, ExecutorCommand, Header, OperatorCommand, RobotState, SequenceGate, flags,
+    self, Admission, ExecutorCommand, Header, OperatorCommand, RobotState, SenderGate, flags,
 };
 use convey_viz::{Event, GoalMarker, Recorder, RecorderHandle};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
+
+/// The default configuration with each key's meaning and unit (`--show-default-config`).
+pub const ANNOTATED_DEFAULT: &str = include_str!("../../../deploy/config/planner.toml");
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -60,16 +65,30 @@ static BAD_OPERATOR: RateLimitedWarning =
     RateLimitedWarning::new("operator command refused", Duration::from_secs(2));
 static BAD_STATE: RateLimitedWarning =
     RateLimitedWarning::new("robot state refused", Duration::from_secs(2));
+static CONFLICT: RateLimitedWarning = RateLimitedWarning::new("CONFLICT", Duration::from_secs(5));
+static FOREIGN_SENDER: RateLimitedWarning = RateLimitedWarning::new(
+    "CONFLICT: a second sender on this robot id",
+    Duration::from_secs(2),
+);
+static BAD_ROBOT_STATUS: RateLimitedWarning =
+    RateLimitedWarning::new("robot status ignored", Duration::from_secs(5));
 static FAILED_TICK: RateLimitedWarning =
     RateLimitedWarning::new("planner tick failed; the arm rests", Duration::from_secs(2));
+
+/// How long a followed operator station or executor must have been silent before a
+/// second one's stream is taken up (both send at 100 Hz or more).
+const SENDER_RELEASE: Duration = Duration::from_secs(1);
 
 /// Everything the planner decides from, behind the service's one lock.
 struct Decisions {
     planner: SharedAutonomy,
     last_tick: Option<TickOutput>,
     robot: Option<LatestState>,
-    robot_gate: SequenceGate,
-    operator_gate: SequenceGate,
+    /// One executor's states and one station's commands are followed at a time.
+    robot_gate: SenderGate,
+    operator_gate: SenderGate,
+    /// The planner session the executor says it follows, and when it said so.
+    executor_follows: Option<(Option<String>, Instant)>,
     /// When the previous operator command arrived (for the tick's dt).
     last_operator: Option<Instant>,
     hint: String,
@@ -93,6 +112,8 @@ struct Counters {
     refused_updates: AtomicU64,
     config_changes: AtomicU64,
     config_rejections: AtomicU64,
+    foreign_operator_commands: AtomicU64,
+    foreign_robot_states: AtomicU64,
 }
 
 impl Counters {
@@ -113,6 +134,8 @@ impl Counters {
             refused_updates: get(&self.refused_updates),
             config_changes: get(&self.config_changes),
             config_rejections: get(&self.config_rejections),
+            foreign_operator_commands: get(&self.foreign_operator_commands),
+            foreign_robot_states: get(&self.foreign_robot_states),
         }
     }
 }
@@ -121,7 +144,8 @@ impl Counters {
 struct Service {
     decisions: Mutex<Decisions>,
     counters: Counters,
-    recorder: Option<RecorderHandle>,
+    /// Set once, when the planner is up.
+    recorder: OnceLock<RecorderHandle>,
     /// This planner's executor command stream: its session and last sequence number
     /// (outside the lock, so that a rest can always be sent).
     session_id: u32,
@@ -140,7 +164,7 @@ impl Service {
     }
 
     fn record(&self, event: impl FnOnce() -> Event) {
-        if let Some(r) = &self.recorder {
+        if let Some(r) = self.recorder.get() {
             r.send(event());
         }
     }
@@ -199,16 +223,19 @@ struct Declared {
     peers: PeerWatch,
     executor: Arc<zenoh::pubsub::Publisher<'static>>,
     _states: zenoh::pubsub::Subscriber<()>,
+    _robot_status: zenoh::pubsub::Subscriber<()>,
     _operator: zenoh::pubsub::Subscriber<()>,
     config: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
     change: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
     reset: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
 }
 
+/// Runs the service until SIGINT or SIGTERM. `start_recording` is called once the
+/// planner is up (a failed start leaves no recording behind).
 pub async fn run(
     robot_id: RobotId,
     zenoh: &node::ZenohArgs,
-    recorder: Option<Recorder>,
+    start_recording: impl FnOnce() -> Result<Option<Recorder>>,
     config: PlannerServiceConfig,
     scene_override: Option<PathBuf>,
     layout_override: Option<String>,
@@ -235,13 +262,14 @@ pub async fn run(
             planner,
             last_tick: None,
             robot: None,
-            robot_gate: SequenceGate::default(),
-            operator_gate: SequenceGate::default(),
+            robot_gate: SenderGate::new(SENDER_RELEASE),
+            operator_gate: SenderGate::new(SENDER_RELEASE),
+            executor_follows: None,
             last_operator: None,
             hint: String::new(),
         }),
         counters: Counters::default(),
-        recorder: recorder.as_ref().map(Recorder::handle),
+        recorder: OnceLock::new(),
         session_id: node::new_session_id(),
         executor_seq: AtomicU64::new(0),
         start: scene.start(),
@@ -250,10 +278,16 @@ pub async fn run(
     };
     if let Ok(mut d) = service.decisions.lock() {
         d.hint = service.hint_for(&d.planner);
-        service.record_goals(&d.planner);
     }
     let service = Arc::new(service);
     let declared = declare(&service, &robot_id, zenoh).await?;
+    let recorder = start_recording()?;
+    if let Some(handle) = recorder.as_ref().map(Recorder::handle) {
+        let _ = service.recorder.set(handle);
+    }
+    if let Some(d) = service.decisions() {
+        service.record_goals(&d.planner);
+    }
     tracing::info!(
         "planner for robot {robot_id} up: scene {} layout {} ({} tasks), condition {}, convention {}",
         scene.name,
@@ -276,7 +310,7 @@ async fn declare(
     let err = |e: zenoh::Error| anyhow::anyhow!("{e}");
     let keys = Keys::new(robot_id);
     let session = zenoh.open().await?;
-    let peers = PeerWatch::start(&session, &keys, Node::Planner).await?;
+    let peers = PeerWatch::start(&session, &keys, Node::Planner, true).await?;
     let executor = Arc::new(
         node::control_publisher(&session, keys.executor_command())
             .await
@@ -286,6 +320,12 @@ async fn declare(
     let states = session
         .declare_subscriber(keys.robot_state())
         .callback(move |sample| on_robot_state(&on_state, &sample.payload().to_bytes()))
+        .await
+        .map_err(err)?;
+    let on_status = service.clone();
+    let robot_status = session
+        .declare_subscriber(keys.robot_status())
+        .callback(move |sample| on_robot_status(&on_status, &sample.payload().to_bytes()))
         .await
         .map_err(err)?;
     // The command path runs in the subscriber callback itself: decode, check, tick,
@@ -321,6 +361,7 @@ async fn declare(
         peers,
         executor,
         _states: states,
+        _robot_status: robot_status,
         _operator: operator,
         config,
         change,
@@ -342,7 +383,11 @@ async fn serve(service: &Service, declared: &Declared, robot_id: &RobotId, statu
             _ = &mut shutdown => break,
             _ = status_timer.tick() => {
                 status_seq += 1;
-                let status = build_status(service, robot_id, status_seq, declared.peers.peers());
+                let conflict = declared.peers.conflict();
+                let status = build_status(service, robot_id, status_seq, declared.peers.peers(), conflict);
+                if let Some(conflict) = &status.conflict {
+                    CONFLICT.warn(conflict);
+                }
                 let json = status.encode();
                 service.record(|| Event::Status(Box::new(status)));
                 if let Err(e) = declared.session.put(&status_key, json).await {
@@ -391,6 +436,9 @@ async fn shut_down(
         tracing::warn!("the final rest was not sent: {e}");
     }
     tracing::info!("planner stopped");
+    // Undeclare the subscribers first: no callback records after the recording closes.
+    let session = declared.session.clone();
+    drop(declared);
     if let Some(mut recorder) = recorder {
         recorder.finish();
         if recorder.dropped() > 0 {
@@ -400,8 +448,6 @@ async fn shut_down(
             );
         }
     }
-    let session = declared.session.clone();
-    drop(declared);
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
 }
@@ -419,9 +465,21 @@ fn on_robot_state(service: &Service, payload: &[u8]) {
     let Some(mut d) = service.decisions() else {
         return;
     };
-    if !d.robot_gate.accept(&state.header) {
-        Counters::bump(&counters.dropped_out_of_order);
-        return;
+    match d.robot_gate.admit(&state.header, Instant::now()) {
+        Admission::Accepted => {}
+        Admission::OutOfOrder => {
+            Counters::bump(&counters.dropped_out_of_order);
+            return;
+        }
+        Admission::Foreign { following } => {
+            drop(d);
+            Counters::bump(&counters.foreign_robot_states);
+            FOREIGN_SENDER.warn(&format_args!(
+                "robot states of a second executor (session {:08x}) ignored; following executor {following:08x}",
+                state.header.session
+            ));
+            return;
+        }
     }
     d.robot = Some(LatestState {
         state,
@@ -430,6 +488,18 @@ fn on_robot_state(service: &Service, payload: &[u8]) {
     drop(d);
     Counters::bump(&counters.robot_states);
     service.record(|| Event::Robot(state));
+}
+
+/// Notes which planner the executor follows (its `robot/status`).
+fn on_robot_status(service: &Service, payload: &[u8]) {
+    match RobotStatus::decode(payload) {
+        Ok(status) => {
+            if let Some(mut d) = service.decisions() {
+                d.executor_follows = Some((status.following_planner, Instant::now()));
+            }
+        }
+        Err(e) => BAD_ROBOT_STATUS.warn(&e),
+    }
 }
 
 /// Checks one operator command (well formed, fresh, in order) and answers it with an
@@ -453,9 +523,21 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
         FAILED_TICK.warn(&"the planner's state was lost in an earlier failure");
         return Some(service.executor_command(Vector::zeros(3), false, Some(&command.header)));
     };
-    if !d.operator_gate.accept(&command.header) {
-        Counters::bump(&counters.dropped_out_of_order);
-        return None;
+    match d.operator_gate.admit(&command.header, Instant::now()) {
+        Admission::Accepted => {}
+        Admission::OutOfOrder => {
+            Counters::bump(&counters.dropped_out_of_order);
+            return None;
+        }
+        Admission::Foreign { following } => {
+            drop(d);
+            Counters::bump(&counters.foreign_operator_commands);
+            FOREIGN_SENDER.warn(&format_args!(
+                "operator commands of a second station (session {:08x}) ignored; following station {following:08x}",
+                command.header.session
+            ));
+            return None;
+        }
     }
     Counters::bump(&counters.operator_commands);
     let now = Instant::now();
@@ -582,18 +664,37 @@ fn one_line(s: &str) -> String {
     s.lines().next().unwrap_or("").to_string()
 }
 
-fn build_status(service: &Service, robot_id: &RobotId, seq: u64, peers: Peers) -> PlannerStatus {
+fn build_status(
+    service: &Service,
+    robot_id: &RobotId,
+    seq: u64,
+    peers: Peers,
+    conflict: Option<String>,
+) -> PlannerStatus {
+    let own = status_msg::session_text(service.session_id);
     let mut status = PlannerStatus {
         robot_id: robot_id.to_string(),
         seq,
         stamp_ns: wire::now_ns(),
         peers,
         counters: service.counters.snapshot(),
+        session: own.clone(),
+        conflict,
         ..PlannerStatus::default()
     };
     let Some(d) = service.decisions() else {
         return status;
     };
+    // The executor names the planner it follows; if that is not this one, this
+    // planner's commands are refused — say so whatever the liveliness tokens show.
+    if let Some((Some(followed), at)) = &d.executor_follows
+        && at.elapsed() < Duration::from_secs(1)
+        && *followed != own
+    {
+        status.conflict = Some(format!(
+            "the arm follows another planner (session {followed}); this planner's ({own}) commands are refused"
+        ));
+    }
     let planner = &d.planner;
     let tasks: &[Task] = planner.tasks();
     status.tasks = tasks.iter().map(|t| t.name.clone()).collect();
@@ -620,6 +721,10 @@ fn build_status(service: &Service, robot_id: &RobotId, seq: u64, peers: Peers) -
         status.robot_position = Some(l.state.position);
         status.robot_motion_refused = l.state.flags & flags::MOTION_REFUSED != 0;
     }
+    status.following_operator = d
+        .operator_gate
+        .following(Instant::now())
+        .map(status_msg::session_text);
     status.hint = d.hint.clone();
     status
 }
@@ -627,6 +732,11 @@ fn build_status(service: &Service, robot_id: &RobotId, seq: u64, peers: Peers) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_annotated_default_is_the_default() {
+        convey_node::check_annotated_default::<PlannerServiceConfig>(ANNOTATED_DEFAULT).unwrap();
+    }
 
     #[test]
     fn default_round_trips_through_toml_and_unknown_keys_are_rejected() {

@@ -104,3 +104,48 @@ fn bad_scenarios_fail_with_one_line_naming_the_field() {
         assert!(err.contains(field), "error for {field}: {err}");
     }
 }
+
+#[test]
+fn several_scenarios_give_one_line_each_in_order() {
+    let examples = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples");
+    let files: Vec<String> = [
+        "paper-2d-ball.json",
+        "directional-3d.json",
+        "paper-2d-discrete.json",
+    ]
+    .iter()
+    .map(|f| format!("{examples}/{f}"))
+    .collect();
+    let out = Command::new(env!("CARGO_BIN_EXE_convey-planner"))
+        .arg("solve")
+        .args(&files)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 3, "{stdout}");
+    for (line, file) in lines.iter().zip(&files) {
+        let alone = Command::new(env!("CARGO_BIN_EXE_convey-planner"))
+            .args(["solve", file])
+            .output()
+            .unwrap();
+        assert_eq!(String::from_utf8(alone.stdout).unwrap().trim(), *line);
+    }
+    // A missing file stops the run with an error naming it.
+    let out = Command::new(env!("CARGO_BIN_EXE_convey-planner"))
+        .args(["solve", &files[0], "/nonexistent/x.json"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert_eq!(String::from_utf8(out.stdout).unwrap().lines().count(), 1);
+    assert!(
+        String::from_utf8(out.stderr)
+            .unwrap()
+            .contains("/nonexistent/x.json")
+    );
+}

@@ -1,17 +1,24 @@
 //! Between the network and the control loop. The network side ([`CommandGate`],
 //! called from zenoh's subscriber) decodes executor commands, drops bad, stale
-//! (sender stamp older than the timeout, or from the future by more than that) and
-//! replayed / out-of-order ones, counts what it did, and hands the latest good
+//! (sender stamp older than the timeout, or from the future by more than that),
+//! replayed / out-of-order ones and those of a second planner (the arm follows one
+//! planner at a time: the first it hears, until that one has been silent for
+//! [`PLANNER_RELEASE`]), counts what it did, and hands the latest good
 //! command over a wait-free triple buffer. The real-time side ([`Watchdog`], owned by
 //! the control thread) reads it without a lock and follows it only while it is fresh:
 //! a gap in the stream longer than the timeout means rest.
 
 use convey_math::Vector;
 use convey_protocol::status::CommandCounters;
-use convey_protocol::wire::{self, ExecutorCommand, SequenceGate};
+use convey_protocol::wire::{self, Admission, ExecutorCommand, SenderGate};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
+
+/// How long the followed planner must have been silent before another planner's
+/// commands are taken up (a restarted planner has a new session). Longer than the
+/// watchdog's timeout, so the arm is at rest by the time the stream changes hands.
+pub const PLANNER_RELEASE: Duration = Duration::from_secs(1);
 
 /// Why an executor command was not taken up.
 #[derive(Debug)]
@@ -23,6 +30,9 @@ pub enum Rejection {
     Stale { age_s: f64 },
     /// A replay, or older than one already taken.
     OutOfOrder,
+    /// From a second planner while the followed one is still commanding.
+    #[allow(missing_docs)] // sender, following: the two planners' sessions
+    Foreign { sender: u32, following: u32 },
 }
 
 impl std::fmt::Display for Rejection {
@@ -33,6 +43,11 @@ impl std::fmt::Display for Rejection {
                 write!(f, "stale executor command ({:.0} ms old)", age_s * 1e3)
             }
             Rejection::OutOfOrder => write!(f, "replayed or out-of-order executor command"),
+            Rejection::Foreign { sender, following } => write!(
+                f,
+                "executor command from a second planner (session {sender:08x}) refused: \
+                 the arm follows planner {following:08x}"
+            ),
         }
     }
 }
@@ -52,19 +67,20 @@ struct Counters {
     bad_payloads: AtomicU64,
     dropped_stale: AtomicU64,
     dropped_out_of_order: AtomicU64,
+    refused_foreign: AtomicU64,
 }
 
 /// The network side: what zenoh's callback offers payloads to.
 pub struct CommandGate {
     timeout: Duration,
-    /// The sequence check and the writing end of the mailbox; only network threads
+    /// The sender and sequence check and the writing end of the mailbox; only network threads
     /// take this lock, never the control thread.
     inbox: Mutex<Inbox>,
     counters: Counters,
 }
 
 struct Inbox {
-    sequence: SequenceGate,
+    sender: SenderGate,
     mailbox: triple_buffer::Input<Option<Latest>>,
 }
 
@@ -93,7 +109,7 @@ impl CommandGate {
             CommandGate {
                 timeout,
                 inbox: Mutex::new(Inbox {
-                    sequence: SequenceGate::default(),
+                    sender: SenderGate::new(PLANNER_RELEASE.max(timeout)),
                     mailbox: input,
                 }),
                 counters: Counters::default(),
@@ -122,9 +138,19 @@ impl CommandGate {
         }
         // A poisoned inbox (a panic while offering) still holds a consistent gate.
         let mut inbox = self.inbox.lock().unwrap_or_else(|p| p.into_inner());
-        if !inbox.sequence.accept(&command.header) {
-            bump(&self.counters.dropped_out_of_order);
-            return Err(Rejection::OutOfOrder);
+        match inbox.sender.admit(&command.header, now) {
+            Admission::Accepted => {}
+            Admission::OutOfOrder => {
+                bump(&self.counters.dropped_out_of_order);
+                return Err(Rejection::OutOfOrder);
+            }
+            Admission::Foreign { following } => {
+                bump(&self.counters.refused_foreign);
+                return Err(Rejection::Foreign {
+                    sender: command.header.session,
+                    following,
+                });
+            }
         }
         inbox.mailbox.write(Some(Latest {
             velocity: Vector::from(command.velocity),
@@ -144,7 +170,14 @@ impl CommandGate {
             bad_payloads: get(&self.counters.bad_payloads),
             dropped_stale: get(&self.counters.dropped_stale),
             dropped_out_of_order: get(&self.counters.dropped_out_of_order),
+            refused_foreign: get(&self.counters.refused_foreign),
         }
+    }
+
+    /// The session of the planner the arm follows now, if one is commanding.
+    pub fn following(&self, now: Instant) -> Option<u32> {
+        let inbox = self.inbox.lock().unwrap_or_else(|p| p.into_inner());
+        inbox.sender.following(now)
     }
 }
 
@@ -178,9 +211,13 @@ mod tests {
     use convey_protocol::wire::Header;
 
     fn command(seq: u64, stamp_ns: u64) -> Vec<u8> {
+        command_from(1, seq, stamp_ns)
+    }
+
+    fn command_from(session: u32, seq: u64, stamp_ns: u64) -> Vec<u8> {
         ExecutorCommand {
             header: Header {
-                session: 1,
+                session,
                 seq,
                 stamp_ns,
             },
@@ -230,5 +267,47 @@ mod tests {
             ),
             (1, 1, 1, 1)
         );
+    }
+
+    #[test]
+    fn a_second_planner_is_refused_until_the_first_falls_silent() {
+        let (gate, mut watchdog) = CommandGate::new(Duration::from_millis(100));
+        let t0 = Instant::now();
+        let ms = |m| Duration::from_millis(m);
+        let now_ns = 10_000_000_000;
+        gate.offer(&command_from(1, 1, now_ns), now_ns, t0).unwrap();
+        // The second planner's commands, fresh and in order, never reach the loop.
+        for seq in 1..=20 {
+            let refused = gate.offer(&command_from(2, seq, now_ns), now_ns, t0 + ms(seq * 10));
+            assert!(
+                matches!(
+                    refused,
+                    Err(Rejection::Foreign {
+                        sender: 2,
+                        following: 1
+                    })
+                ),
+                "{refused:?}"
+            );
+            assert!(matches!(
+                watchdog.target(t0 + ms(seq * 2)),
+                Target::Follow { seq: 1, .. }
+            ));
+        }
+        gate.offer(&command_from(1, 2, now_ns), now_ns, t0 + ms(300))
+            .unwrap();
+        assert_eq!(gate.following(t0 + ms(300)), Some(1));
+        assert_eq!(gate.counters().refused_foreign, 20);
+        // The first goes quiet: the arm rests (watchdog), and after the release time
+        // the other planner's stream is followed.
+        assert_eq!(gate.following(t0 + ms(300) + PLANNER_RELEASE + ms(1)), None);
+        let later = t0 + ms(300) + PLANNER_RELEASE + ms(1);
+        gate.offer(&command_from(2, 21, now_ns), now_ns, later)
+            .unwrap();
+        assert!(matches!(
+            watchdog.target(later),
+            Target::Follow { seq: 21, .. }
+        ));
+        assert_eq!(gate.following(later), Some(2));
     }
 }

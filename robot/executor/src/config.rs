@@ -7,6 +7,9 @@ use convey_arm::{ArmModel, Chain, JointLimits, Joints, VelocityIk};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
+/// The default configuration with each key's meaning and unit (`--show-default-config`).
+pub const ANNOTATED_DEFAULT: &str = include_str!("../../../deploy/config/robot.toml");
+
 /// The executor's configuration (`--config`, `--show-default-config`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -251,6 +254,11 @@ impl RobotConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_annotated_default_is_the_default() {
+        convey_node::check_annotated_default::<RobotConfig>(ANNOTATED_DEFAULT).unwrap();
+    }
 
     #[test]
     fn the_shipped_ur10e_config_is_valid() {

@@ -10,7 +10,7 @@ use convey_protocol::keys::{Keys, Node};
 use convey_protocol::status::RobotStatus;
 use convey_protocol::wire;
 use convey_robot::backend::ArmBackend;
-use convey_robot::command_gate::CommandGate;
+use convey_robot::command_gate::{CommandGate, Rejection};
 use convey_robot::config::RobotConfig;
 use convey_robot::executor::{Executor, LoopReport, Requests};
 use convey_robot::rtde_backend::RtdeArm;
@@ -67,6 +67,10 @@ const STATE_QUEUE: usize = 64;
 
 static BAD_COMMANDS: RateLimitedWarning =
     RateLimitedWarning::new("executor command refused", Duration::from_secs(2));
+static FOREIGN_PLANNER: RateLimitedWarning = RateLimitedWarning::new(
+    "CONFLICT: a second planner commands this arm",
+    Duration::from_secs(2),
+);
 static UNSENT_STATES: RateLimitedWarning =
     RateLimitedWarning::new("robot state not sent", Duration::from_secs(2));
 
@@ -98,7 +102,7 @@ fn run(
     controller: Option<String>,
 ) -> Result<()> {
     if args.show_default_config {
-        return node::show_default_config::<RobotConfig>();
+        return node::show_default_config(convey_robot::config::ANNOTATED_DEFAULT);
     }
     let backend = backend_for(backend, controller.as_deref())?;
     let mut config: RobotConfig = node::load_config(args.config.as_deref())?;
@@ -135,7 +139,7 @@ async fn serve(
 ) -> Result<()> {
     let keys = Keys::new(&args.robot_id);
     let session = args.zenoh.open().await?;
-    let peers = PeerWatch::start(&session, &keys, Node::Robot).await?;
+    let peers = PeerWatch::start(&session, &keys, Node::Robot, true).await?;
     let (gate, watchdog) =
         CommandGate::new(Duration::from_secs_f64(config.watchdog_timeout_ms / 1000.0));
     let gate = Arc::new(gate);
@@ -145,9 +149,10 @@ async fn serve(
         .declare_subscriber(keys.executor_command())
         .callback(move |sample| {
             let payload = sample.payload().to_bytes();
-            if let Err(rejection) = subscriber_gate.offer(&payload, wire::now_ns(), Instant::now())
-            {
-                BAD_COMMANDS.warn(&rejection);
+            match subscriber_gate.offer(&payload, wire::now_ns(), Instant::now()) {
+                Ok(()) => {}
+                Err(foreign @ Rejection::Foreign { .. }) => FOREIGN_PLANNER.warn(&foreign),
+                Err(rejection) => BAD_COMMANDS.warn(&rejection),
             }
         })
         .await
@@ -252,11 +257,12 @@ async fn serve(
     }
     let c = gate.counters();
     tracing::info!(
-        "arm at rest; commands accepted {}, bad {}, stale {}, out of order {}",
+        "arm at rest; commands accepted {}, bad {}, stale {}, out of order {}, from a second planner {}",
         c.accepted,
         c.bad_payloads,
         c.dropped_stale,
-        c.dropped_out_of_order
+        c.dropped_out_of_order,
+        c.refused_foreign
     );
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
@@ -306,6 +312,9 @@ async fn publish_status(
         backend_errors: report.backend_errors.load(Ordering::Relaxed),
         states_dropped: report.states_dropped.load(Ordering::Relaxed),
         counters: gate.counters(),
+        following_planner: gate
+            .following(Instant::now())
+            .map(convey_protocol::status::session_text),
         peers: peers.peers(),
     };
     if let Err(e) = session.put(key, status.encode()).await {

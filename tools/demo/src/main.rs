@@ -1,16 +1,18 @@
 //! The one-command demo: starts the planner, the simulated arm and the simulated
 //! operator as three processes on this machine, runs one reach per task of the
 //! shipped scene under `ours`, prints a summary and exits 0 when every reach got to
-//! its goal with the planner inferring the right task.
+//! its goal with the planner inferring the right task. Its children are stopped on
+//! any exit — an error, SIGINT or SIGTERM — and a child that dies is reported at once.
 //!
-//! `cargo build --workspace --bins && ./target/debug/convey-demo`
+//! `bash tools/demo.sh` (builds the stack's programs, then runs this)
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use convey_launch::{
-    NodeProcess, Topology, spawn_ursim, utc_stamp, wait_for_listener, workspace_root,
-};
-use std::time::Duration;
+use convey_launch::{NodeProcess, Topology, spawn_ursim, utc_stamp, workspace_root};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 #[derive(Parser)]
 #[command(
@@ -18,11 +20,11 @@ use std::time::Duration;
     about = "Run the full convey stack on this machine: one reach per task"
 )]
 struct Args {
-    /// Scene layout: far, middle or near.
-    #[arg(long, default_value = "far")]
+    /// Layout of the shipped scene.
+    #[arg(long, default_value = "far", value_parser = ["far", "middle", "near"])]
     layout: String,
-    /// Condition: ours, no-assist, written or teleop.
-    #[arg(long, default_value = "ours")]
+    /// Condition.
+    #[arg(long, default_value = "ours", value_parser = ["ours", "no-assist", "written", "teleop"])]
     condition: String,
     /// Seconds allowed per reach.
     #[arg(long, default_value_t = 30.0)]
@@ -43,8 +45,22 @@ struct Args {
     #[arg(long)]
     model: Option<String>,
     /// Reaches per task.
-    #[arg(long, default_value_t = 1)]
-    rounds: usize,
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=1000))]
+    rounds: u16,
+}
+
+/// Deletes a recording the run did not get to fill (a failed start), unless kept.
+struct Recording {
+    path: Option<PathBuf>,
+    keep: bool,
+}
+
+impl Drop for Recording {
+    fn drop(&mut self) {
+        if let (Some(path), false) = (&self.path, self.keep) {
+            let _ = std::fs::remove_file(path);
+        }
+    }
 }
 
 fn main() -> std::process::ExitCode {
@@ -60,6 +76,12 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> Result<bool> {
     let args = Args::parse();
+    // SIGINT / SIGTERM set the flag; every wait below watches it, and the children
+    // (killed when dropped) go with the demo whichever way it ends.
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, stop.clone()).context("installing signal handlers")?;
+    }
     let topology = Topology::new(&format!("demo-{}", std::process::id()))?;
     let runs = workspace_root().join("runs");
     std::fs::create_dir_all(&runs).context("creating runs/")?;
@@ -81,6 +103,10 @@ fn run() -> Result<bool> {
             runs.join(format!("{}.rrd", utc_stamp())).display()
         )
     });
+    let mut recording = Recording {
+        path: rerun.strip_prefix("save:").map(PathBuf::from),
+        keep: false,
+    };
     let mut planner = NodeProcess::spawn(
         "planner",
         "convey-planner",
@@ -94,9 +120,7 @@ fn run() -> Result<bool> {
         ]),
         false,
     )?;
-    if !wait_for_listener(topology.planner_port, Duration::from_secs(20)) {
-        anyhow::bail!("the planner did not start listening within 20 s");
-    }
+    planner.wait_listening(topology.planner_port, Duration::from_secs(20), &stop)?;
     let mut ursim = None;
     let robot_config = runs.join("demo-robot.toml");
     let robot_args = if args.backend == "ursim" {
@@ -118,9 +142,7 @@ fn run() -> Result<bool> {
         topology.robot_args(&[])
     };
     let mut robot = NodeProcess::spawn("robot", "convey-robot", &robot_args, false)?;
-    if !wait_for_listener(topology.robot_port, Duration::from_secs(20)) {
-        anyhow::bail!("the robot executor did not start listening within 20 s");
-    }
+    robot.wait_listening(topology.robot_port, Duration::from_secs(20), &stop)?;
     let summary = runs.join("demo-summary.json");
     let summary_arg = summary.display().to_string();
     let timeout = args.timeout.to_string();
@@ -142,8 +164,10 @@ fn run() -> Result<bool> {
         &topology.operator_args("episodes", &operator_args),
         false,
     )?;
-    let reaches = 2.0 * args.rounds as f64;
-    let status = operator.wait(Duration::from_secs_f64(args.timeout * 2.0 * reaches + 30.0));
+    recording.keep = true;
+    let reaches = 2.0 * f64::from(args.rounds);
+    let limit = Duration::from_secs_f64(args.timeout * 2.0 * reaches + 30.0);
+    let status = watch(&mut operator, &mut [&mut planner, &mut robot], limit, &stop)?;
     let planner_exit = planner.terminate(Duration::from_secs(5));
     let robot_exit = robot.terminate(Duration::from_secs(5));
     if let Some(mut ursim) = ursim {
@@ -168,6 +192,41 @@ fn run() -> Result<bool> {
         }
     );
     Ok(ok)
+}
+
+/// Waits for the operator to finish, reporting at once a planner or robot that dies
+/// meanwhile, and stopping on a signal.
+fn watch(
+    operator: &mut NodeProcess,
+    others: &mut [&mut NodeProcess],
+    limit: Duration,
+    stop: &AtomicBool,
+) -> Result<Option<std::process::ExitStatus>> {
+    let deadline = Instant::now() + limit;
+    while Instant::now() < deadline {
+        if let Some(status) = operator.exited() {
+            return Ok(Some(status));
+        }
+        for other in others.iter_mut() {
+            if let Some(status) = other.exited() {
+                anyhow::bail!(
+                    "the {} died during the run ({status}); its error is above",
+                    other.name
+                );
+            }
+        }
+        if stop.load(Ordering::Relaxed) {
+            anyhow::bail!(
+                "stopped by a signal; the planner, the robot and the operator are stopped"
+            );
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    eprintln!(
+        "convey-demo: the operator did not finish within {} s",
+        limit.as_secs()
+    );
+    Ok(None)
 }
 
 fn describe(exit: Option<std::process::ExitStatus>) -> &'static str {

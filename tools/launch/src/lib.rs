@@ -247,13 +247,18 @@ impl NodeProcess {
     }
 
     /// Sends `signal` to the process.
-    #[allow(unsafe_code)] // kill(2): see the SAFETY note
     pub fn signal(&self, signal: i32) {
         if let Some(child) = &self.child {
-            // SAFETY: kill(2) on our own child's pid; no memory is involved.
-            unsafe {
-                libc::kill(child.id() as i32, signal);
-            }
+            Self::signal_pid(child.id(), signal);
+        }
+    }
+
+    /// Sends `signal` to the process `pid` (one this program started).
+    #[allow(unsafe_code)] // kill(2): see the SAFETY note
+    pub fn signal_pid(pid: u32, signal: i32) {
+        // SAFETY: kill(2) takes two integers; no memory is involved.
+        unsafe {
+            libc::kill(pid as i32, signal);
         }
     }
 
@@ -272,6 +277,47 @@ impl NodeProcess {
         self.signal(libc::SIGKILL);
         if let Some(mut child) = self.child.take() {
             let _ = child.wait();
+        }
+    }
+
+    /// The exit status if the process has exited (never waits).
+    pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
+        let status = self.child.as_mut()?.try_wait().ok()??;
+        self.child = None;
+        Some(status)
+    }
+
+    /// Waits until the node listens on `port` (within `limit`), reporting at once a
+    /// node that exits first (with its exit status; its own error is in its output),
+    /// and giving up when `stop` is set.
+    pub fn wait_listening(
+        &mut self,
+        port: u16,
+        limit: Duration,
+        stop: &std::sync::atomic::AtomicBool,
+    ) -> Result<()> {
+        let deadline = Instant::now() + limit;
+        loop {
+            if let Some(status) = self.exited() {
+                anyhow::bail!(
+                    "the {} exited at start ({status}); its error is above",
+                    self.name
+                );
+            }
+            if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+                return Ok(());
+            }
+            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                anyhow::bail!("stopped by a signal");
+            }
+            if Instant::now() >= deadline {
+                anyhow::bail!(
+                    "the {} did not start listening within {} s",
+                    self.name,
+                    limit.as_secs()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(50));
         }
     }
 
@@ -343,6 +389,35 @@ impl Topology {
         ]);
         a.extend(extra.iter().map(|s| s.to_string()));
         a
+    }
+
+    /// Starts `convey-planner` for this topology (with `extra`) and waits until it
+    /// listens.
+    pub fn start_planner(&self, extra: &[&str]) -> Result<NodeProcess> {
+        let mut planner = NodeProcess::spawn(
+            "planner",
+            "convey-planner",
+            &self.planner_args(extra),
+            false,
+        )?;
+        planner.wait_listening(
+            self.planner_port,
+            Duration::from_secs(20),
+            &std::sync::atomic::AtomicBool::new(false),
+        )?;
+        Ok(planner)
+    }
+
+    /// Starts `convey-robot` for this topology (with `extra`) and waits until it listens.
+    pub fn start_robot(&self, extra: &[&str]) -> Result<NodeProcess> {
+        let mut robot =
+            NodeProcess::spawn("robot", "convey-robot", &self.robot_args(extra), false)?;
+        robot.wait_listening(
+            self.robot_port,
+            Duration::from_secs(20),
+            &std::sync::atomic::AtomicBool::new(false),
+        )?;
+        Ok(robot)
     }
 
     /// `convey-robot run` arguments for this topology, then `extra`.

@@ -42,6 +42,39 @@ pub enum ConventionSpec {
     },
 }
 
+/// One line a person reads, e.g. `cosine (β 8)` or `directional (β 4; directions
+/// (1.00, 0.00, 0.00), (0.00, 1.00, 0.00))`.
+impl std::fmt::Display for ConventionSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let vector = |v: &Vector| {
+            let parts: Vec<String> = v.as_slice().iter().map(|x| format!("{x:.2}")).collect();
+            format!("({})", parts.join(", "))
+        };
+        match self {
+            ConventionSpec::Boltzmann { beta } => write!(f, "boltzmann (β {beta} /m)"),
+            ConventionSpec::Cosine { beta } => write!(f, "cosine (β {beta})"),
+            ConventionSpec::Directional { beta, directions } => {
+                let d: Vec<String> = directions.iter().map(vector).collect();
+                write!(f, "directional (β {beta}; directions {})", d.join(", "))
+            }
+            ConventionSpec::Amplitude {
+                beta,
+                axis,
+                amplitudes,
+                window,
+            } => {
+                let a: Vec<String> = amplitudes.iter().map(|x| format!("{x}")).collect();
+                write!(
+                    f,
+                    "amplitude (β {beta} /(m/s); axis {}; amplitudes {} m/s; window {window} inputs)",
+                    vector(axis),
+                    a.join(", ")
+                )
+            }
+        }
+    }
+}
+
 /// Longest input window the amplitude convention may ask for.
 pub const MAX_WINDOW: usize = 1024;
 
@@ -139,6 +172,23 @@ mod tests {
             serde_json::from_str::<ConventionSpec>(r#"{"kind":"cosine","beta":8,"x":1}"#).is_err()
         );
         assert!(serde_json::from_str::<ConventionSpec>(r#"{"kind":"nope","beta":8}"#).is_err());
+    }
+
+    #[test]
+    fn displays_as_one_line_a_person_reads() {
+        let spec = ConventionSpec::Directional {
+            beta: 4.0,
+            directions: vec![Vector::new2(1.0, 0.0), Vector::new2(0.0, 1.0)],
+        };
+        let text = spec.to_string();
+        assert_eq!(
+            text,
+            "directional (β 4; directions (1.00, 0.00), (0.00, 1.00))"
+        );
+        assert_eq!(
+            ConventionSpec::Cosine { beta: 8.0 }.to_string(),
+            "cosine (β 8)"
+        );
     }
 
     #[test]

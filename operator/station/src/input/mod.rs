@@ -20,6 +20,15 @@ pub enum Reading {
     Done,
 }
 
+/// Something the operator asks of the system besides motion (keyboard keys).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Request {
+    /// Move the arm back to its home pose (`robot/home`).
+    Home,
+    /// Start a new interaction: the planner's belief back to the prior (`planner/reset`).
+    NewInteraction,
+}
+
 /// What the station knows when it asks a source.
 pub struct View {
     /// Seconds since the source started.
@@ -36,5 +45,13 @@ pub trait InputSource {
     /// Interactive sources own the terminal (raw mode) and want the panel.
     fn interactive(&self) -> bool {
         false
+    }
+    /// Key help for the panel.
+    fn help(&self) -> Option<&'static str> {
+        None
+    }
+    /// A request made since the last call.
+    fn take_request(&mut self) -> Option<Request> {
+        None
     }
 }
