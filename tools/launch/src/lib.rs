@@ -343,6 +343,14 @@ impl Drop for NodeProcess {
     }
 }
 
+/// Starts `convey-<node>` with `args` and waits (20 s at most) until it listens on `port`.
+fn start_listening(node: &str, args: &[String], port: u16) -> Result<NodeProcess> {
+    let mut process = NodeProcess::spawn(node, &format!("convey-{node}"), args, false)?;
+    let never = std::sync::atomic::AtomicBool::new(false);
+    process.wait_listening(port, Duration::from_secs(20), &never)?;
+    Ok(process)
+}
+
 /// Endpoints and robot id of a stack on this machine: the planner and the robot
 /// listen on their own ports, everyone connects to everyone explicitly.
 #[derive(Clone, Debug)]
@@ -394,30 +402,12 @@ impl Topology {
     /// Starts `convey-planner` for this topology (with `extra`) and waits until it
     /// listens.
     pub fn start_planner(&self, extra: &[&str]) -> Result<NodeProcess> {
-        let mut planner = NodeProcess::spawn(
-            "planner",
-            "convey-planner",
-            &self.planner_args(extra),
-            false,
-        )?;
-        planner.wait_listening(
-            self.planner_port,
-            Duration::from_secs(20),
-            &std::sync::atomic::AtomicBool::new(false),
-        )?;
-        Ok(planner)
+        start_listening("planner", &self.planner_args(extra), self.planner_port)
     }
 
     /// Starts `convey-robot` for this topology (with `extra`) and waits until it listens.
     pub fn start_robot(&self, extra: &[&str]) -> Result<NodeProcess> {
-        let mut robot =
-            NodeProcess::spawn("robot", "convey-robot", &self.robot_args(extra), false)?;
-        robot.wait_listening(
-            self.robot_port,
-            Duration::from_secs(20),
-            &std::sync::atomic::AtomicBool::new(false),
-        )?;
-        Ok(robot)
+        start_listening("robot", &self.robot_args(extra), self.robot_port)
     }
 
     /// `convey-robot run` arguments for this topology, then `extra`.
