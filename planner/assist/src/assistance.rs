@@ -203,6 +203,7 @@ struct Observation {
     state: Vector,
     human: Vector,
     dt: f64,
+    elapsed: f64,
 }
 
 /// Algorithm 1's tick: belief update, θ*, eq. (opt), blend. Allocation-free in steady state.
@@ -219,6 +220,8 @@ pub struct SharedAutonomy {
     log_normalizers: Vec<f64>,
     log_likelihoods: Vec<f64>,
     refused_updates: u64,
+    /// Time since the interaction started (s): the clock of rhythmic conventions.
+    elapsed: f64,
 }
 
 impl SharedAutonomy {
@@ -244,6 +247,7 @@ impl SharedAutonomy {
             log_normalizers: vec![0.0; n],
             log_likelihoods: vec![0.0; n],
             refused_updates: 0,
+            elapsed: 0.0,
             convention,
             tasks,
             config,
@@ -286,6 +290,7 @@ impl SharedAutonomy {
         self.history.clear();
         self.recent.clear();
         self.last_robot_action = None;
+        self.elapsed = 0.0;
     }
 
     /// Applies a new configuration. The convention is re-scored over the stored input
@@ -356,8 +361,13 @@ impl SharedAutonomy {
         let mut belief_updated = false;
         let memoryless = !self.convention.uses_history();
         if observed {
-            belief_updated = self.observe(state, human, dt, &actions);
-            self.remember(Observation { state, human, dt });
+            belief_updated = self.observe(state, human, dt, self.elapsed, &actions);
+            self.remember(Observation {
+                state,
+                human,
+                dt,
+                elapsed: self.elapsed,
+            });
             self.history.push(human);
         }
         // Memoryless conventions' normalisers depend only on the state: reuse them.
@@ -373,6 +383,7 @@ impl SharedAutonomy {
         let situation = Situation {
             state,
             dt,
+            elapsed: self.elapsed,
             tasks: &self.tasks,
             history: &self.history,
         };
@@ -389,6 +400,7 @@ impl SharedAutonomy {
         });
         self.actions = actions;
         self.last_robot_action = Some(revealed.action);
+        self.elapsed += dt;
         let (blended, human_share) = match self.config.condition {
             Condition::Teleop => (human, 1.0),
             _ => self
@@ -409,10 +421,18 @@ impl SharedAutonomy {
         })
     }
 
-    fn observe(&mut self, state: Vector, human: Vector, dt: f64, actions: &ActionSet) -> bool {
+    fn observe(
+        &mut self,
+        state: Vector,
+        human: Vector,
+        dt: f64,
+        elapsed: f64,
+        actions: &ActionSet,
+    ) -> bool {
         let situation = Situation {
             state,
             dt,
+            elapsed,
             tasks: &self.tasks,
             history: &self.history,
         };
@@ -458,7 +478,7 @@ impl SharedAutonomy {
             },
         );
         for o in &window {
-            self.observe(o.state, o.human, o.dt, &actions);
+            self.observe(o.state, o.human, o.dt, o.elapsed, &actions);
             self.history.push(o.human);
         }
         self.actions = actions;

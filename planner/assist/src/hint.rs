@@ -46,14 +46,30 @@ pub fn describe_direction(direction: &Vector, frame: &OperatorFrame) -> String {
     }
 }
 
+/// Where and how the operator will push: what the hint is worked out for.
+#[derive(Clone, Copy, Debug)]
+pub struct HintContext<'a> {
+    /// Where the reaches start.
+    pub start: Vector,
+    /// The control period the convention is read at (s).
+    pub dt: f64,
+    /// The inputs the robot reads (the speed ball, or a listed set).
+    pub actions: &'a ActionSet,
+    /// Full stick tilt (m/s).
+    pub v_max: f64,
+    /// The operator's forward, left and up.
+    pub frame: &'a OperatorFrame,
+}
+
 /// The hint for every task, as one paragraph.
-pub fn written_hint(
-    spec: &ConventionSpec,
-    tasks: &[Task],
-    start: Vector,
-    v_max: f64,
-    frame: &OperatorFrame,
-) -> String {
+pub fn written_hint(spec: &ConventionSpec, tasks: &[Task], context: &HintContext) -> String {
+    let HintContext {
+        start,
+        dt,
+        actions,
+        v_max,
+        frame,
+    } = *context;
     let sentences: Vec<String> = match spec {
         ConventionSpec::Amplitude { amplitudes, .. } => tasks
             .iter()
@@ -77,14 +93,13 @@ pub fn written_hint(
                 return String::new();
             };
             let history = InputHistory::with_capacity(1);
-            let actions = ActionSet::Ball { v_max };
             let mut optimizer = RevealingOptimizer::new(OptimizerSettings::THOROUGH);
             (0..tasks.len())
                 .map(|target| {
                     let revealed = optimizer.solve(&RevealRequest {
                         convention: convention.as_ref(),
-                        situation: Situation { state: start, dt: 0.1, tasks, history: &history },
-                        actions: &actions,
+                        situation: Situation { state: start, dt, elapsed: 0.0, tasks, history: &history },
+                        actions,
                         target,
                         epsilon: f64::MAX / 4.0,
                         weighting: Weighting::Uniform,
@@ -134,9 +149,13 @@ mod tests {
         let hint = written_hint(
             &ConventionSpec::Boltzmann { beta: 100.0 },
             &tasks,
-            Vector::new3(0.3, 0.0, 0.4),
-            0.25,
-            &OperatorFrame::default(),
+            &HintContext {
+                start: Vector::new3(0.3, 0.0, 0.4),
+                dt: 0.02,
+                actions: &ActionSet::Ball { v_max: 0.25 },
+                v_max: 0.25,
+                frame: &OperatorFrame::default(),
+            },
         );
         eprintln!("hint: {hint}");
         let sentence = |task: &str| {

@@ -112,6 +112,7 @@ impl Scenario {
         let situation = Situation {
             state,
             dt: self.dt,
+            elapsed: 0.0,
             tasks: &self.tasks,
             history: &history,
         };

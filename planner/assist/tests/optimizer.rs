@@ -67,6 +67,7 @@ impl Case {
         let situation = Situation {
             state: self.state,
             dt: self.dt,
+            elapsed: 0.0,
             tasks: &self.tasks,
             history: &history,
         };

@@ -47,6 +47,7 @@ fn real_time_iteration_tracks_the_thorough_optimum() {
                 situation: Situation {
                     state: s,
                     dt,
+                    elapsed: 0.0,
                     tasks: &tasks,
                     history: &history,
                 },

@@ -12,11 +12,11 @@
 
 use anyhow::Result;
 use convey_assist::assistance::{AssistanceConfig, Condition, SharedAutonomy, TickOutput};
-use convey_assist::hint::written_hint;
+use convey_assist::hint::{HintContext, written_hint};
 use convey_assist::live_config::{ConfigRequest, live_config};
 use convey_assist::reveal::OptimizerSettings;
 use convey_assist::scene::{OperatorFrame, Scene};
-use convey_math::{Task, Vector};
+use convey_math::{ActionSet, Task, Vector};
 use convey_node::{self as node, PeerWatch, RateLimitedWarning};
 use convey_protocol::keys::{Keys, Node, RobotId};
 use convey_protocol::status::{
@@ -174,12 +174,24 @@ impl Service {
     }
 
     fn hint_for(&self, planner: &SharedAutonomy) -> String {
+        let config = planner.config();
+        let actions =
+            config
+                .actions
+                .build(planner.dim(), config.v_max)
+                .unwrap_or(ActionSet::Ball {
+                    v_max: config.v_max,
+                });
         written_hint(
-            &planner.config().convention,
+            &config.convention,
             planner.tasks(),
-            self.start,
-            planner.config().v_max,
-            &self.frame,
+            &HintContext {
+                start: self.start,
+                dt: HINT_DT,
+                actions: &actions,
+                v_max: config.v_max,
+                frame: &self.frame,
+            },
         )
     }
 
@@ -205,6 +217,9 @@ impl Service {
 }
 
 /// The point drawn for a task: its goal, or the handle of an axis skill.
+/// The control period a hint is worked out for: the station's 100 Hz command rate.
+const HINT_DT: f64 = 0.01;
+
 fn goal_of(task: &Task) -> GoalMarker {
     let p = match &task.kind {
         convey_math::TaskKind::Reach { goal } => *goal,

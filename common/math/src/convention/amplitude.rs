@@ -1,44 +1,91 @@
-//! Amplitude convention (the paper's part 3): the task is told by how large the
-//! operator's left-right oscillation is — small for the drawer, large for the soup can.
+//! Amplitude convention (the paper's part 3, its "sinusoidal" convention): the task
+//! is told by how widely the operator wiggles the stick left and right — small for the
+//! drawer, large for the soup can.
 //!
-//! Over the newest `window` inputs including the current one, the oscillation
-//! amplitude is the RMS of the lateral component `a·u` (m/s). Task θ expects amplitude
-//! `A_θ`: `π(a | history, θ) ∝ exp(−β·|rms − A_θ|)`, with β in 1/(m/s).
+//! The operator's lateral input `ℓ = a·u` is modelled as a sinusoid of the task's peak
+//! amplitude `A_θ` and the convention's period. Each input is scored once, against
+//! what the sinusoid predicts for it from the inputs *before* it:
+//! `π(a | history, θ) ∝ exp(−β·(ℓ − A_θ·sin φ̂)²)`, with β in 1/(m/s)². The phase φ̂ is
+//! fitted to the previous `window` lateral inputs (a least-squares sinusoid of the
+//! convention's period, advanced by one step); while those carry no oscillation it
+//! runs free with the time since the interaction started. The phase does not depend on
+//! θ, so overlapping windows count no input twice: at the wiggle's peaks the
+//! predictions of the tasks differ most and so does the evidence, near its zero
+//! crossings they agree and there is none. The revealing action follows the predicted
+//! sinusoid, so it oscillates itself. The penalty is squared, not absolute, so that the
+//! evidence for one task over another grows steadily with ℓ on the right side: with an
+//! absolute penalty it is flat beyond both predictions, and a gradient step that starts
+//! on the wrong side when the phase turns never finds its way back.
 
 use super::{Convention, ConventionSpec, Situation};
 use crate::quadrature::{LogSumExp, add_interval};
 use crate::vector::Vector;
-use std::f64::consts::PI;
+use std::f64::consts::{PI, TAU};
+
+/// Below this fitted amplitude, as a fraction of the smallest task's, the history
+/// carries no oscillation and the phase runs free.
+const NO_OSCILLATION: f64 = 0.25;
 
 /// The amplitude convention (see the module).
 #[derive(Clone, Debug)]
 pub struct Amplitude {
-    /// Rationality β (1/(m/s)).
+    /// Rationality β (1/(m/s)²).
     pub beta: f64,
     /// Unit lateral axis (the operator's left-right).
     pub axis: Vector,
-    /// Expected RMS lateral input per task, in task order (m/s).
+    /// Peak lateral input per task, in task order (m/s).
     pub amplitudes: Vec<f64>,
-    /// Number of inputs, including the current one, the amplitude is taken over.
+    /// Period of the wiggle (s).
+    pub period_s: f64,
+    /// Previous inputs the phase is fitted to.
     pub window: usize,
 }
 
 impl Amplitude {
-    /// Sum of squared lateral components of the previous `window − 1` inputs, and the
-    /// number of inputs the RMS divides by (those plus the current one).
-    fn history_terms(&self, situation: &Situation) -> (f64, f64) {
-        let mut sum = 0.0;
-        let mut count = 1.0;
-        for h in situation.history.recent(self.window.saturating_sub(1)) {
-            let lateral = h.dot(&self.axis);
-            sum += lateral * lateral;
-            count += 1.0;
-        }
-        (sum, count)
+    /// The predicted `sin φ̂` of the current input.
+    fn predicted_sine(&self, situation: &Situation) -> f64 {
+        let step = TAU * situation.dt / self.period_s;
+        self.fitted_phase(situation, step).map_or_else(
+            || (TAU * situation.elapsed / self.period_s).sin(),
+            |phase| (phase + step).sin(),
+        )
     }
 
-    fn rms(sum: f64, count: f64, lateral: f64) -> f64 {
-        ((sum + lateral * lateral) / count).sqrt()
+    /// The phase of the newest previous input, from a least-squares fit of
+    /// `ℓ_k ≈ p·cos(kδ) − q·sin(kδ)` (k inputs back, δ one step of phase): `φ = atan2(p, q)`.
+    /// `None` when the window holds too few inputs or no oscillation.
+    fn fitted_phase(&self, situation: &Situation, step: f64) -> Option<f64> {
+        let (mut cc, mut cs, mut ss, mut lc, mut ls) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let mut n = 0;
+        for (k, h) in situation.history.recent(self.window).enumerate() {
+            let lateral = h.dot(&self.axis);
+            let (s, c) = (k as f64 * step).sin_cos();
+            let s = -s;
+            cc += c * c;
+            cs += c * s;
+            ss += s * s;
+            lc += lateral * c;
+            ls += lateral * s;
+            n += 1;
+        }
+        if n < 3 {
+            return None;
+        }
+        let det = cc * ss - cs * cs;
+        if det <= 1e-12 * (cc * ss).max(1e-300) {
+            return None;
+        }
+        let p = (lc * ss - ls * cs) / det;
+        let q = (ls * cc - lc * cs) / det;
+        let smallest = self
+            .amplitudes
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        if p.hypot(q) < NO_OSCILLATION * smallest {
+            return None;
+        }
+        Some(p.atan2(q))
     }
 }
 
@@ -49,39 +96,26 @@ impl Convention for Amplitude {
             axis: self.axis,
             amplitudes: self.amplitudes.clone(),
             window: self.window,
+            period_s: self.period_s,
         }
     }
 
     fn log_weight(&self, situation: &Situation, task: usize, action: &Vector) -> f64 {
-        let (sum, count) = self.history_terms(situation);
-        let rms = Self::rms(sum, count, action.dot(&self.axis));
-        -self.beta * (rms - self.amplitudes[task]).abs()
+        let predicted = self.amplitudes[task] * self.predicted_sine(situation);
+        -self.beta * (action.dot(&self.axis) - predicted).powi(2)
     }
 
     fn log_weight_gradient(&self, situation: &Situation, task: usize, action: &Vector) -> Vector {
-        let (sum, count) = self.history_terms(situation);
-        let lateral = action.dot(&self.axis);
-        let rms = Self::rms(sum, count, lateral);
-        if rms <= 0.0 {
-            return Vector::zeros(action.dim());
-        }
-        let diff = rms - self.amplitudes[task];
-        let sign = if diff > 0.0 {
-            1.0
-        } else if diff < 0.0 {
-            -1.0
-        } else {
-            0.0
-        };
-        self.axis * (-self.beta * sign * lateral / (count * rms))
+        let predicted = self.amplitudes[task] * self.predicted_sine(situation);
+        let diff = action.dot(&self.axis) - predicted;
+        self.axis * (-2.0 * self.beta * diff)
     }
 
     fn log_normalizer_ball(&self, situation: &Situation, task: usize, v_max: f64) -> f64 {
         // The weight depends on a only through ℓ = a·u: integrate over ℓ, weighting by
         // the volume of the ball's cross-section at ℓ.
         let dim = situation.state.dim();
-        let (sum, count) = self.history_terms(situation);
-        let target = self.amplitudes[task];
+        let predicted = self.amplitudes[task] * self.predicted_sine(situation);
         let weight = |lateral: f64| -> f64 {
             let rest = (v_max * v_max - lateral * lateral).max(0.0);
             let log_cross = match dim {
@@ -89,18 +123,89 @@ impl Convention for Amplitude {
                 2 => (2.0 * rest.sqrt()).ln(),
                 _ => (PI * rest).ln(),
             };
-            -self.beta * (Self::rms(sum, count, lateral) - target).abs() + log_cross
+            -self.beta * (lateral - predicted).powi(2) + log_cross
         };
-        // |rms − A| has kinks at ℓ = ±sqrt(A²·n − Σh²): integrate piecewise.
-        let kink = (target * target * count - sum).max(0.0).sqrt().min(v_max);
+        // Split at the peak ℓ̂ so the quadrature sees both flanks.
+        let kink = predicted.clamp(-v_max, v_max);
         let mut acc = LogSumExp::default();
-        add_interval(&mut acc, -v_max, -kink, weight);
-        add_interval(&mut acc, -kink, kink, weight);
+        add_interval(&mut acc, -v_max, kink, weight);
         add_interval(&mut acc, kink, v_max, weight);
         acc.value()
     }
 
     fn uses_history(&self) -> bool {
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ring::InputHistory;
+    use crate::task::Task;
+
+    fn convention() -> Amplitude {
+        Amplitude {
+            beta: 125.0,
+            axis: Vector::new2(0.0, 1.0),
+            amplitudes: vec![0.04, 0.12],
+            period_s: 0.5,
+            window: 8,
+        }
+    }
+
+    #[test]
+    fn the_fitted_phase_predicts_the_next_input_of_a_steady_wiggle() {
+        let c = convention();
+        let tasks = [
+            Task::reach("a", Vector::new2(1.0, 0.0)),
+            Task::reach("b", Vector::new2(1.0, 0.1)),
+        ];
+        for dt in [0.01, 0.002] {
+            let mut history = InputHistory::with_capacity(8);
+            let step = TAU * dt / c.period_s;
+            for k in 0..40 {
+                let situation = Situation {
+                    state: Vector::new2(0.0, 0.0),
+                    dt,
+                    elapsed: k as f64 * dt,
+                    tasks: &tasks,
+                    history: &history,
+                };
+                let truth = (0.3 + k as f64 * step).sin();
+                if k >= 3 {
+                    let predicted = c.predicted_sine(&situation);
+                    assert!(
+                        (predicted - truth).abs() < 1e-6,
+                        "dt {dt}, k {k}: {predicted} vs {truth}"
+                    );
+                }
+                history.push(Vector::new2(0.2, 0.09 * truth));
+            }
+        }
+    }
+
+    #[test]
+    fn without_an_oscillation_the_phase_runs_with_time() {
+        let c = convention();
+        let tasks = [
+            Task::reach("a", Vector::new2(1.0, 0.0)),
+            Task::reach("b", Vector::new2(1.0, 0.1)),
+        ];
+        let mut history = InputHistory::with_capacity(8);
+        for _ in 0..8 {
+            history.push(Vector::new2(0.2, 0.0));
+        }
+        let at = |elapsed: f64| {
+            c.predicted_sine(&Situation {
+                state: Vector::new2(0.0, 0.0),
+                dt: 0.01,
+                elapsed,
+                tasks: &tasks,
+                history: &history,
+            })
+        };
+        assert!((at(0.125) - 1.0).abs() < 1e-12);
+        assert!((at(0.375) + 1.0).abs() < 1e-12);
     }
 }

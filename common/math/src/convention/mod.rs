@@ -29,6 +29,9 @@ pub struct Situation<'a> {
     pub state: Vector,
     /// The step an action is applied for (s).
     pub dt: f64,
+    /// Time since the interaction started (s): the clock of conventions that read a
+    /// rhythm.
+    pub elapsed: f64,
     /// The task set Θ.
     pub tasks: &'a [Task],
     /// The recent human inputs.
@@ -158,6 +161,7 @@ mod tests {
                 axis: Vector::new2(0.0, 1.0),
                 amplitudes: vec![0.01, 0.04, 0.02],
                 window: 8,
+                period_s: 0.5,
             },
         ]
     }
@@ -177,6 +181,7 @@ mod tests {
         let situation = Situation {
             state: Vector::new2(-0.8, 0.0),
             dt: 1.0,
+            elapsed: 0.0,
             tasks: &tasks,
             history: &history,
         };
@@ -211,6 +216,7 @@ mod tests {
         let situation = Situation {
             state: Vector::new2(-0.8, 0.0),
             dt: 1.0,
+            elapsed: 0.0,
             tasks: &tasks,
             history: &history,
         };

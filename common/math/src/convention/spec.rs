@@ -28,18 +28,27 @@ pub enum ConventionSpec {
         /// The direction d_θ of each task, in task order.
         directions: Vec<Vector>,
     },
-    /// `π ∝ exp(−β·|rms lateral input − A_θ|)` over the last `window` inputs; β in
-    /// 1/(m/s), amplitudes per task in m/s, `axis` the lateral direction.
+    /// A sinusoidal wiggle along `axis` whose peak amplitude tells the task:
+    /// `π ∝ exp(−β·(ℓ − A_θ·sin φ̂)²)`, the phase φ̂ fitted to the previous `window`
+    /// inputs (see [`super::Amplitude`]); β in 1/(m/s)², amplitudes per task in m/s.
     Amplitude {
-        /// Rationality β (1/(m/s)).
+        /// Rationality β (1/(m/s)²).
         beta: f64,
         /// The lateral direction whose input is measured.
         axis: Vector,
-        /// The RMS amplitude A_θ per task, in task order (m/s).
+        /// The peak amplitude A_θ per task, in task order (m/s).
         amplitudes: Vec<f64>,
-        /// Inputs over which the RMS is taken.
+        /// Previous inputs the wiggle's phase is fitted to.
         window: usize,
+        /// Period of the wiggle (s); 0.5 s when not given.
+        #[serde(default = "default_wiggle_period")]
+        period_s: f64,
     },
+}
+
+/// The wiggle period of an amplitude convention that names none: twice a second.
+fn default_wiggle_period() -> f64 {
+    0.5
 }
 
 /// One line a person reads, e.g. `cosine (β 8)` or `directional (β 4; directions
@@ -62,11 +71,12 @@ impl std::fmt::Display for ConventionSpec {
                 axis,
                 amplitudes,
                 window,
+                period_s,
             } => {
                 let a: Vec<String> = amplitudes.iter().map(|x| format!("{x}")).collect();
                 write!(
                     f,
-                    "amplitude (β {beta} /(m/s); axis {}; amplitudes {} m/s; window {window} inputs)",
+                    "amplitude (β {beta} /(m/s)²; axis {}; peak amplitudes {} m/s; period {period_s} s; phase from {window} inputs)",
                     vector(axis),
                     a.join(", ")
                 )
@@ -134,7 +144,9 @@ impl ConventionSpec {
                 axis,
                 amplitudes,
                 window,
+                period_s,
             } => {
+                positive("convention.period_s", *period_s)?;
                 per_task("amplitudes", amplitudes.len())?;
                 axis.expect_dim("convention.axis", dim)?;
                 axis.expect_finite("convention.axis")?;
@@ -153,6 +165,7 @@ impl ConventionSpec {
                         .normalized()
                         .ok_or_else(|| MathError::invalid("convention.axis", "must not be zero"))?,
                     amplitudes: amplitudes.clone(),
+                    period_s: *period_s,
                     window: *window,
                 })
             }
