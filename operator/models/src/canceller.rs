@@ -70,6 +70,7 @@ mod tests {
         let feedback = Feedback {
             demonstrated: Some(shown),
             reward: 0.5,
+            inputs: 0,
         };
         c.learn(0, 6, &feedback);
         assert_eq!(styles.value(c.choose(0, &mut rng)), -30.0);

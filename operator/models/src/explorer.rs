@@ -155,6 +155,7 @@ mod tests {
                 &Feedback {
                     demonstrated: None,
                     reward,
+                    inputs: 0,
                 },
             );
         }

@@ -9,6 +9,7 @@
 //! the operator knows which task they are asking for. The per-input motion (noise,
 //! letting go of the stick while the robot carries them) belongs to the caller.
 
+mod adapter;
 mod canceller;
 mod direct;
 mod explorer;
@@ -18,6 +19,7 @@ mod population;
 mod reader;
 pub mod styles;
 
+pub use adapter::{Adapter, AdapterParameters};
 pub use canceller::Canceller;
 pub use direct::Direct;
 pub use explorer::{Explorer, ExplorerStrategy};
@@ -38,8 +40,11 @@ pub struct Feedback {
     /// when the robot showed nothing (teleoperation, or it never took part).
     pub demonstrated: Option<usize>,
     /// How much of the way the robot carried the operator toward their goal, in
-    /// [0, 1]: the bandit's reward.
+    /// [0, 1].
     pub reward: f64,
+    /// The stick inputs the interaction cost (ticks pushed): what an operator who
+    /// learns from outcomes tries to make small.
+    pub inputs: u32,
 }
 
 /// A simulated operator.
@@ -63,6 +68,17 @@ pub fn build_model(
     let own = styles.own_style();
     let n = styles.len();
     match draw.kind {
+        ModelKind::Adapter => Box::new(Adapter::new(
+            tasks,
+            n,
+            own,
+            AdapterParameters {
+                spread: draw.initial_spread,
+                adoption_rate: draw.adoption_rate,
+                reward_step: draw.reward_step,
+                trust: draw.trust,
+            },
+        )),
         ModelKind::Direct => Box::new(Direct::new(own)),
         ModelKind::ExplorerEpsilonGreedy => Box::new(Explorer::new(
             ExplorerStrategy::EpsilonGreedy {
@@ -93,6 +109,13 @@ pub fn build_model(
         )),
         ModelKind::Reader => Box::new(reader::Reader::new(tasks, own)),
         ModelKind::Canceller => Box::new(Canceller::new(tasks, styles.clone())),
+    }
+}
+
+/// Moves a probability vector toward one style: `p ← (1 − rate)·p + rate·onehot(style)`.
+fn mix_toward(probabilities: &mut [f64], style: usize, rate: f64) {
+    for (k, p) in probabilities.iter_mut().enumerate() {
+        *p = (1.0 - rate) * *p + if k == style { rate } else { 0.0 };
     }
 }
 

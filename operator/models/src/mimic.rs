@@ -4,7 +4,7 @@
 //! the motion the robot demonstrated: `p ← (1 − α)·p + α·onehot(demonstrated)`, with
 //! learning rate α. A written hint moves `p` toward the understood style by `trust`.
 
-use super::{Feedback, ModelKind, OperatorModel, SimRng, sample_index};
+use super::{Feedback, ModelKind, OperatorModel, SimRng, mix_toward, sample_index};
 
 /// Copies the style the robot demonstrated, at its learning rate.
 pub struct Mimic {
@@ -35,9 +35,7 @@ impl Mimic {
     }
 
     fn move_toward(&mut self, task: usize, style: usize, rate: f64) {
-        for (k, p) in self.probabilities[task].iter_mut().enumerate() {
-            *p = (1.0 - rate) * *p + if k == style { rate } else { 0.0 };
-        }
+        mix_toward(&mut self.probabilities[task], style, rate);
     }
 
     /// The probability of each style for `task`.
@@ -84,6 +82,7 @@ mod tests {
                 &Feedback {
                     demonstrated: Some(4),
                     reward: 0.0,
+                    inputs: 0,
                 },
             );
         }

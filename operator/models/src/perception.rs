@@ -29,6 +29,10 @@ pub struct Perception {
     /// From this robot share on, the operator lets go of the stick.
     release_share: f64,
     ticks: u64,
+    /// Ticks on which the operator pushed the stick (not carried).
+    pushes: u32,
+    /// Whether the robot carried them at the last tick (they let go).
+    carrying: bool,
     carried_sum: f64,
     shown_sum: f64,
     shown_weight: f64,
@@ -42,6 +46,8 @@ impl Perception {
             max_robot_share: max_robot_share.max(1e-6),
             release_share,
             ticks: 0,
+            pushes: 0,
+            carrying: false,
             carried_sum: 0.0,
             shown_sum: 0.0,
             shown_weight: 0.0,
@@ -60,25 +66,34 @@ impl Perception {
         stick: f64,
     ) -> bool {
         self.ticks += 1;
-        let Some(robot) = robot.filter(|r| r.helping_me) else {
-            return false;
-        };
-        let share = robot.robot_share.clamp(0.0, 1.0);
-        self.carried_sum += share / self.max_robot_share;
-        if share > VISIBLE_SHARE
-            && let Some(value) = styles.measure(robot.robot_action, toward, lateral, stick)
-        {
-            self.shown_sum += share * value;
-            self.shown_weight += share;
+        if !self.carrying {
+            self.pushes += 1;
         }
-        share >= self.release_share
+        self.carrying = match robot.filter(|r| r.helping_me) {
+            None => false,
+            Some(robot) => {
+                let share = robot.robot_share.clamp(0.0, 1.0);
+                self.carried_sum += share / self.max_robot_share;
+                if share > VISIBLE_SHARE
+                    && let Some(value) = styles.measure(robot.robot_action, toward, lateral, stick)
+                {
+                    self.shown_sum += share * value;
+                    self.shown_weight += share;
+                }
+                share >= self.release_share
+            }
+        };
+        self.carrying
     }
 
-    /// What the interaction taught: the style the robot showed and the reward.
+    /// What the interaction taught: the style the robot showed, the reward and the
+    /// inputs it cost.
     pub fn feedback(&self, styles: &StyleSpace) -> Feedback {
         Feedback {
-            demonstrated: (self.shown_weight > 0.0)
-                .then(|| styles.nearest(self.shown_sum / self.shown_weight)),
+            inputs: self.pushes,
+            demonstrated: (self.shown_weight > 0.0).then(|| {
+                styles.nearest(styles.from_mean_reading(self.shown_sum / self.shown_weight))
+            }),
             reward: if self.ticks > 0 {
                 (self.carried_sum / self.ticks as f64).clamp(0.0, 1.0)
             } else {
@@ -109,9 +124,12 @@ mod tests {
         assert!(!p.observe(&styles, Some(robot(0.7, false)), &toward, &left, 0.2));
         assert!(!p.observe(&styles, Some(robot(0.3, true)), &toward, &left, 0.2));
         assert!(p.observe(&styles, Some(robot(0.7, true)), &toward, &left, 0.2));
+        // Carried: this tick is not an input.
+        assert!(p.observe(&styles, Some(robot(0.7, true)), &toward, &left, 0.2));
         let f = p.feedback(&styles);
+        assert_eq!(f.inputs, 4);
         assert!(
-            (f.reward - (0.3 / 0.7 + 1.0) / 4.0).abs() < 1e-12,
+            (f.reward - (0.3 / 0.7 + 2.0) / 5.0).abs() < 1e-12,
             "{}",
             f.reward
         );

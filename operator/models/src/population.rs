@@ -1,8 +1,8 @@
 //! A population of simulated participants: a mix of models by weight, with each
 //! participant's parameters drawn from documented ranges. Composition is allocated in
-//! proportion to the weights (largest remainder), so 27 participants at
-//! `mimic=0.45` give 12 mimics, not a random number of them; the order is shuffled
-//! from the seed.
+//! proportion to the weights (largest remainder), so 9 participants at
+//! `adapter=8,canceller=1` give 8 adapters and 1 canceller, not a random number of
+//! them; the order is shuffled from the seed.
 
 use super::SimRng;
 use rand::Rng;
@@ -30,6 +30,9 @@ use strum::{IntoStaticStr, VariantArray};
 #[serde(rename_all = "kebab-case")]
 #[strum(serialize_all = "kebab-case")]
 pub enum ModelKind {
+    /// Starts direct, explores from the inputs a reach cost, adopts what the robot
+    /// demonstrates (the paper's Proposition 1).
+    Adapter,
     /// Holds the straight push.
     Direct,
     /// A bandit explorer, ε-greedy.
@@ -109,21 +112,14 @@ pub struct Population {
 }
 
 impl Default for Population {
-    /// Chosen before any study was run, not fitted to its results, from the paper's
-    /// discussion: most people copy what the robot shows them (8 of 9 adapted at
-    /// once), about one in nine pushes against it; trial-and-error learners stand for
-    /// those who find a convention by outcomes alone. Reading a written hint is not a
-    /// kind of person but what every participant of a Written condition does first
-    /// (`reader`, who only ever holds what they read, is there for custom mixes).
+    /// The paper's own numbers, fixed before any comparison: of the 9 participants
+    /// who used Ours, 8 adapted within one or two interactions and 1 never did, pushing
+    /// against the guidance instead. So 8 adapters (Proposition 1's operator) to 1
+    /// canceller; 9 participants get exactly that. The other models are for
+    /// robustness runs (`--population`).
     fn default() -> Self {
         Population {
-            members: vec![
-                (ModelKind::Mimic, 0.6),
-                (ModelKind::ExplorerEpsilonGreedy, 0.1),
-                (ModelKind::ExplorerUcb, 0.1),
-                (ModelKind::ExplorerThompson, 0.1),
-                (ModelKind::Canceller, 0.1),
-            ],
+            members: vec![(ModelKind::Adapter, 8.0), (ModelKind::Canceller, 1.0)],
         }
     }
 }
@@ -191,6 +187,13 @@ pub struct ParticipantDraw {
     /// Reading noise: the direction read from a hint is off by N(0, σ), σ ~ U(10°, 25°);
     /// an amplitude by a factor exp(N(0, σ/60°)).
     pub reading_noise_deg: f64,
+    /// Adapter: λ, how far one demonstration moves them ~ U(0.5, 0.9) — from the
+    /// paper: adapters "only needed one or two interactions" (after one, p ≥ 0.5 on
+    /// the demonstrated style; after two, p ≥ 0.75).
+    pub adoption_rate: f64,
+    /// Adapter: η, the gradient bandit's step ~ U(0.5, 1.5) — not from the paper
+    /// (it reports no trial-and-error rate); fixed before any comparison.
+    pub reward_step: f64,
 }
 
 impl Population {
@@ -252,6 +255,8 @@ impl Population {
                 let epsilon = rng.random_range(0.05..0.2);
                 let ucb_c = rng.random_range(0.2..0.6);
                 let reading_noise_deg = rng.random_range(10.0..25.0);
+                let adoption_rate = rng.random_range(0.5..0.9);
+                let reward_step = rng.random_range(0.5..1.5);
                 ParticipantDraw {
                     kind,
                     speed,
@@ -266,6 +271,8 @@ impl Population {
                         epsilon
                     },
                     reading_noise_deg,
+                    adoption_rate,
+                    reward_step,
                 }
             })
             .collect()
@@ -308,7 +315,7 @@ mod tests {
                 "wizard=1",
                 PopulationError::UnknownModel {
                     name: "wizard".into(),
-                    known: "direct, explorer-epsilon-greedy, explorer-ucb, explorer-thompson, mimic, reader, canceller".into(),
+                    known: "adapter, direct, explorer-epsilon-greedy, explorer-ucb, explorer-thompson, mimic, reader, canceller".into(),
                 },
             ),
             ("mimic", PopulationError::Malformed("mimic".into())),

@@ -15,14 +15,14 @@ pub enum StyleSpace {
     /// input `offsets_deg[k]` degrees counter-clockwise (negative: clockwise).
     #[allow(missing_docs)] // offsets_deg is described above
     Rotation { offsets_deg: Vec<f64> },
-    /// Push toward the goal while wiggling the stick left and right: style k's lateral
-    /// amplitude is `amplitudes[k]` of full tilt, its sign flipping every
-    /// `half_period` inputs (a square wave, so the RMS lateral input is the amplitude).
+    /// Push toward the goal while wiggling the stick left and right sinusoidally (the
+    /// paper's part 3): style k's lateral input is `amplitudes[k]·sin(2π·i / period)`
+    /// of full tilt at the operator's i-th input.
     Wiggle {
-        /// Lateral amplitude per style, as a fraction of full tilt.
+        /// Peak lateral amplitude per style, as a fraction of full tilt.
         amplitudes: Vec<f64>,
-        /// Inputs between sign flips.
-        half_period: u32,
+        /// Inputs per full wiggle.
+        period: u32,
     },
 }
 
@@ -42,8 +42,8 @@ impl StyleSpace {
         }
     }
 
-    /// `count` wiggle amplitudes evenly spaced over `[0, max]`.
-    pub fn wiggle_grid(count: usize, max: f64, half_period: u32) -> StyleSpace {
+    /// `count` wiggle amplitudes evenly spaced over `[0, max]`, `period` inputs per wiggle.
+    pub fn wiggle_grid(count: usize, max: f64, period: u32) -> StyleSpace {
         let step = if count > 1 {
             max / (count - 1) as f64
         } else {
@@ -51,7 +51,7 @@ impl StyleSpace {
         };
         StyleSpace::Wiggle {
             amplitudes: (0..count).map(|k| step * k as f64).collect(),
-            half_period,
+            period,
         }
     }
 
@@ -83,11 +83,11 @@ impl StyleSpace {
         }
         let range = match self {
             StyleSpace::Rotation { .. } => -180.0..=180.0,
-            StyleSpace::Wiggle { half_period, .. } => {
-                if *half_period == 0 {
+            StyleSpace::Wiggle { period, .. } => {
+                if *period < 2 {
                     return Err(MathError::invalid(
-                        "styles.half_period",
-                        "must be at least 1",
+                        "styles.period",
+                        "must be at least 2 inputs",
                     ));
                 }
                 0.0..=1.0
@@ -129,25 +129,20 @@ impl StyleSpace {
     pub fn input(&self, style: usize, toward: Vector, lateral: Vector, step: u64) -> Vector {
         match self {
             StyleSpace::Rotation { offsets_deg } => rotate(toward, offsets_deg[style].to_radians()),
-            StyleSpace::Wiggle {
-                amplitudes,
-                half_period,
-            } => {
-                let amplitude = amplitudes[style];
-                let sign = if (step / u64::from(*half_period)).is_multiple_of(2) {
-                    1.0
-                } else {
-                    -1.0
-                };
-                let along = (1.0 - amplitude * amplitude).max(0.0).sqrt();
-                toward * along + lateral * (sign * amplitude)
+            StyleSpace::Wiggle { amplitudes, period } => {
+                let phase =
+                    std::f64::consts::TAU * (step % u64::from(*period)) as f64 / f64::from(*period);
+                let side = amplitudes[style] * phase.sin();
+                let along = (1.0 - side * side).max(0.0).sqrt();
+                toward * along + lateral * side
             }
         }
     }
 
     /// Reads a velocity in this space's terms: its angle from `toward` (degrees) for a
     /// rotation, the size of its lateral component as a fraction of `full_speed` for a
-    /// wiggle. `None` for a zero velocity.
+    /// wiggle (one sample of it: see [`StyleSpace::from_mean_reading`]). `None` for a
+    /// zero velocity.
     pub fn measure(
         &self,
         velocity: &Vector,
@@ -161,6 +156,18 @@ impl StyleSpace {
         match self {
             StyleSpace::Rotation { .. } => Some(signed_angle(toward, velocity).to_degrees()),
             StyleSpace::Wiggle { .. } => Some((velocity.dot(lateral).abs() / full_speed).min(1.0)),
+        }
+    }
+}
+
+impl StyleSpace {
+    /// The style value of a motion whose [`StyleSpace::measure`] readings averaged
+    /// `mean`: the angle itself for a rotation; for a wiggle the peak amplitude, since
+    /// a sinusoid's mean size is 2/π of its peak.
+    pub fn from_mean_reading(&self, mean: f64) -> f64 {
+        match self {
+            StyleSpace::Rotation { .. } => mean,
+            StyleSpace::Wiggle { .. } => (mean * std::f64::consts::FRAC_PI_2).min(1.0),
         }
     }
 }
@@ -199,18 +206,32 @@ mod tests {
     }
 
     #[test]
-    fn wiggle_styles_alternate_with_the_amplitude_as_rms() {
-        let styles = StyleSpace::wiggle_grid(6, 0.5, 3);
+    fn wiggle_styles_are_sinusoids_with_the_amplitude_as_peak() {
+        let styles = StyleSpace::wiggle_grid(6, 0.5, 4);
         styles.validate().unwrap();
         assert_eq!(styles.own_style(), 0);
         let toward = Vector::new2(1.0, 0.0);
         let lateral = Vector::new2(0.0, 1.0);
-        let laterals: Vec<f64> = (0..12)
+        let laterals: Vec<f64> = (0..8)
             .map(|k| styles.input(5, toward, lateral, k).get(1))
             .collect();
-        assert_eq!(&laterals[..4], &[0.5, 0.5, 0.5, -0.5]);
-        let rms = (laterals.iter().map(|l| l * l).sum::<f64>() / 12.0).sqrt();
-        assert!((rms - 0.5).abs() < 1e-12);
+        for (got, want) in laterals
+            .iter()
+            .zip([0.0, 0.5, 0.0, -0.5, 0.0, 0.5, 0.0, -0.5])
+        {
+            assert!((got - want).abs() < 1e-12, "{laterals:?}");
+        }
+        let mean_size = (0..400)
+            .map(|k| styles.input(5, toward, lateral, k).get(1).abs())
+            .sum::<f64>()
+            / 400.0;
+        let fine = StyleSpace::wiggle_grid(6, 0.5, 400);
+        let fine_mean = (0..400)
+            .map(|k| fine.input(5, toward, lateral, k).get(1).abs())
+            .sum::<f64>()
+            / 400.0;
+        assert!(mean_size > 0.0);
+        assert!((fine.from_mean_reading(fine_mean) - 0.5).abs() < 1e-3);
         let read = styles
             .measure(&Vector::new2(0.2, -0.06), &toward, &lateral, 0.25)
             .unwrap();
@@ -234,6 +255,6 @@ mod tests {
             .is_err()
         );
         assert!(StyleSpace::wiggle_grid(3, 1.5, 2).validate().is_err());
-        assert!(StyleSpace::wiggle_grid(3, 0.5, 0).validate().is_err());
+        assert!(StyleSpace::wiggle_grid(3, 0.5, 1).validate().is_err());
     }
 }

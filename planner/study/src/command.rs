@@ -1,6 +1,7 @@
 //! `convey-study`: runs the simulated study with a progress bar, writes the
 //! outputs and prints the checks of the paper's claims.
 
+use super::report::{Check, Summary};
 use super::{StudyConfig, StudyRequest};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -10,8 +11,9 @@ use std::path::PathBuf;
 /// The study's command line.
 #[derive(Args, Debug)]
 pub struct StudyArgs {
-    /// Participants per condition (every condition sees the same participants).
-    #[arg(long, default_value_t = 27)]
+    /// Participants per condition, different people in every condition (the paper: 27
+    /// in all, 9 per condition).
+    #[arg(long, default_value_t = 9)]
     pub participants: usize,
     /// K: interactions of the long run behind REG(k).
     #[arg(long, default_value_t = 100)]
@@ -19,7 +21,13 @@ pub struct StudyArgs {
     /// Seed of everything random; the same seed gives the same files.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Directory for results.json, details.json, summary.md, regret.svg, success.svg.
+    /// Run this many studies, seeds SEED, SEED+1, …, and report per claim of the paper
+    /// the fraction of seeds in which it holds (claims.json, summary.md); the other
+    /// files are the first seed's.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub seeds: u32,
+    /// Directory for results.json, details.json, summary.md, claims.json, regret.svg,
+    /// success.svg.
     #[arg(long, required_unless_present = "show_default_config")]
     pub out: Option<PathBuf>,
     /// Study set-up (TOML); see --show-default-config.
@@ -60,7 +68,8 @@ pub fn run(args: StudyArgs) -> Result<()> {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
     });
     anyhow::ensure!(threads >= 1, "--threads: at least 1");
-    let jobs = (args.participants * super::StudyCondition::ALL.len()) as u64;
+    let jobs =
+        (args.participants * super::StudyCondition::ALL.len()) as u64 * u64::from(args.seeds);
     let bar = ProgressBar::new(jobs).with_style(
         ProgressStyle::with_template(
             "{msg} [{bar:40}] {pos}/{len} participant-conditions, {elapsed} (eta {eta})",
@@ -68,38 +77,62 @@ pub fn run(args: StudyArgs) -> Result<()> {
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
-    bar.set_message("simulating");
-    let run = super::run(
-        StudyRequest {
-            config,
-            participants: args.participants,
-            interactions: args.interactions,
-            seed: args.seed,
-            threads,
-        },
-        &|| bar.inc(1),
-    )?;
-    bar.finish_and_clear();
-    let summary = crate::outputs::write_all(&run, &out)?;
-    let rate = run.ticks as f64 / run.elapsed.as_secs_f64().max(1e-9);
-    println!(
-        "{} planner ticks in {:.1} s on {} threads ({:.0} ticks/s, {:.0} per thread)",
-        run.ticks,
-        run.elapsed.as_secs_f64(),
+    let request = |seed| StudyRequest {
+        config: config.clone(),
+        participants: args.participants,
+        interactions: args.interactions,
+        seed,
         threads,
-        rate,
+    };
+    let mut first = None;
+    let mut across: Vec<Vec<Check>> = Vec::new();
+    let (mut ticks, mut seconds) = (0u64, 0.0f64);
+    for k in 0..u64::from(args.seeds) {
+        let seed = args.seed.wrapping_add(k);
+        bar.set_message(format!("seed {seed}"));
+        let run = super::run(request(seed), &|| bar.inc(1))?;
+        ticks += run.ticks;
+        seconds += run.elapsed.as_secs_f64();
+        across.push(Summary::of(&run).checks());
+        if first.is_none() {
+            first = Some(run);
+        }
+    }
+    bar.finish_and_clear();
+    let run = first.context("no seed was run")?;
+    let summary = crate::outputs::write_all(&run, &out, &across)?;
+    let rate = ticks as f64 / seconds.max(1e-9);
+    println!(
+        "{ticks} planner ticks in {seconds:.1} s on {threads} threads ({rate:.0} ticks/s, {:.0} per thread)",
         rate / threads as f64
     );
-    for check in summary.checks() {
+    if across.len() == 1 {
         println!(
-            "{} {}: {}",
-            if check.holds { "✓" } else { "✗" },
-            check.claim,
-            check.evidence
+            "the paper's claims (✓ only where the test is significant, p < 0.05, in the claimed direction):"
         );
+        for check in summary.checks() {
+            println!(
+                "{} {}: {}",
+                if check.holds { "✓" } else { "✗" },
+                check.claim,
+                check.evidence
+            );
+        }
+    } else {
+        println!(
+            "the paper's claims over {} seeds (holds: p < 0.05 in the claimed direction):",
+            across.len()
+        );
+        for (i, check) in across[0].iter().enumerate() {
+            let holds = across
+                .iter()
+                .filter(|s| s.get(i).is_some_and(|c| c.holds))
+                .count();
+            println!("{holds:>4}/{} {}", across.len(), check.claim);
+        }
     }
     println!(
-        "wrote {}/{{results.json,details.json,summary.md,regret.svg,success.svg}}",
+        "wrote {}/{{results.json,details.json,summary.md,claims.json,regret.svg,success.svg}}",
         out.display()
     );
     Ok(())

@@ -1,7 +1,9 @@
 //! The study's set-up: geometry, conventions, ε, the operators' styles and the
-//! population. The defaults are the paper's protocol in the table plane of the
-//! service's scene (`deploy/scenes/paper.toml`, x forward, y left, metres); a TOML
-//! file can replace any of it (`--config`, unknown keys are refused).
+//! population. The defaults are the paper's protocol in the service's own scene
+//! (`deploy/scenes/paper.toml`), reduced exactly to the plane that holds the start and
+//! a layout's goals ([`in_plane`]: x along the shared descent toward the objects, y
+//! left, metres); a TOML file can replace any of it (`--config`, unknown keys are
+//! refused).
 
 use anyhow::{Result, bail, ensure};
 use convey_assist::assistance::ActionSpace;
@@ -85,11 +87,12 @@ pub struct Part3 {
     pub layout: StudyLayout,
 }
 
-/// The long run behind REG(k): K interactions on one part-1 layout from a fresh start.
+/// The long runs behind REG(k): K interactions on every part-1 layout, each from a
+/// fresh start; `layout` is the headline.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RegretRun {
-    /// Name of a part-1 layout.
+    /// Name of the part-1 layout whose REG run is the headline.
     pub layout: String,
     /// ε for the whole reach. Constant, so that the convention's most informative input
     /// for a task is one style over the whole reach: the stationary bandit of the paper's
@@ -111,10 +114,32 @@ fn reach(name: &str, x: f64, y: f64) -> Task {
     Task::reach(name, Vector::new2(x, y))
 }
 
-fn paper_layout(name: &str, y: f64) -> StudyLayout {
+/// The start of the service's scene (`deploy/scenes/paper.toml`, base frame, m).
+pub const SCENE_START: [f64; 3] = [0.50, 0.0, 0.40];
+/// Where the scene's objects stand: forward of the base and the table's height (m).
+const SCENE_OBJECTS_X: f64 = 0.75;
+const SCENE_OBJECTS_Z: f64 = 0.10;
+
+/// A goal of a layout whose goals all share their forward and height coordinates, in
+/// the plane through `start` that holds them: x is the start's x plus the distance
+/// along the shared forward-and-down direction, y is the goal's own left-right.
+/// Distances and angles from any point of that plane are those of the 3-D scene, so a
+/// reach in the plane is the 3-D reach exactly (the descent every reach shares kept).
+pub fn in_plane(start: [f64; 3], goal: [f64; 3]) -> Vector {
+    let along = (goal[0] - start[0]).hypot(goal[2] - start[2]);
+    Vector::new2(start[0] + along, goal[1])
+}
+
+/// A soup can on the left and a notepad on the right, `y` either side of the middle,
+/// on the table at forward `x` (base frame), in the plane of [`in_plane`].
+fn table_layout(name: &str, x: f64, y: f64) -> StudyLayout {
+    let on_table = |y: f64| in_plane(SCENE_START, [x, y, SCENE_OBJECTS_Z]);
     StudyLayout {
         name: name.into(),
-        tasks: vec![reach("soup_can", 0.75, y), reach("notepad", 0.75, -y)],
+        tasks: vec![
+            Task::reach("soup_can", on_table(y)),
+            Task::reach("notepad", on_table(-y)),
+        ],
     }
 }
 
@@ -128,7 +153,7 @@ impl Default for StudyConfig {
             dt: 0.02,
             v_max: 0.25,
             actions: ActionSpace::Directions { count: 72 },
-            start: Vector::new2(0.5, 0.0),
+            start: Vector::new2(SCENE_START[0], SCENE_START[1]),
             goal_tolerance: 0.02,
             max_seconds: 15.0,
             blend: Blend::Arbitrated {
@@ -142,33 +167,35 @@ impl Default for StudyConfig {
                 epsilon: paper_epsilon,
                 styles: StyleSpace::rotation_grid(13, 90.0),
                 interactions_per_layout: 3,
+                // The scene's three layouts (a test checks them against the file).
                 layouts: vec![
-                    paper_layout("far", 0.35),
-                    paper_layout("middle", 0.20),
-                    paper_layout("near", 0.10),
+                    table_layout("far", SCENE_OBJECTS_X, 0.35),
+                    table_layout("middle", SCENE_OBJECTS_X, 0.20),
+                    table_layout("near", SCENE_OBJECTS_X, 0.10),
                 ],
             },
             part2: Part2 {
                 interactions: 2,
-                layout: StudyLayout {
-                    name: "transfer".into(),
-                    tasks: vec![reach("soup_can", 0.65, 0.25), reach("notepad", 0.65, -0.25)],
-                },
+                // A place not seen in part 1: the objects nearer the base and wider
+                // apart, on the same table.
+                layout: table_layout("transfer", 0.65, 0.25),
             },
             part3: Part3 {
-                // Each input's own left-right size (a window of one input): over a
-                // longer window the likelihood of one input given the others carries
-                // almost no evidence once the RMS has built up, and while it builds up it
-                // reads as the small amplitude, so a steady wiggle at the soup can's
-                // amplitude is never read as the soup can.
+                // The paper's sinusoidal convention with the service's defaults (phase
+                // fitted to the previous 8 inputs, a wiggle twice a second); the
+                // operators wiggle sinusoidally at that rate (25 inputs at 50 Hz). β
+                // gives a peak input the evidence the earlier absolute-penalty version
+                // gave it at β = 10 /(m/s): 125·0.08² = 0.8 nats. Fixed before any
+                // comparison.
                 convention: ConventionSpec::Amplitude {
-                    beta: 10.0,
+                    beta: 125.0,
                     axis: Vector::new2(0.0, 1.0),
                     amplitudes: vec![0.04, 0.12],
-                    window: 1,
+                    window: 8,
+                    period_s: 0.5,
                 },
                 epsilon: paper_epsilon,
-                styles: StyleSpace::wiggle_grid(7, 0.6, 12),
+                styles: StyleSpace::wiggle_grid(7, 0.6, 25),
                 interactions: 3,
                 // Both objects nearly straight ahead, so that the approach itself adds
                 // little left-right input: the convention reads only the left-right RMS.
@@ -188,8 +215,10 @@ impl Default for StudyConfig {
                     ],
                 },
             },
+            // The layout the discriminability table shows can tell the methods apart
+            // best (direct 26 inputs to confidence, the best style 9).
             regret: RegretRun {
-                layout: "far".into(),
+                layout: "near".into(),
                 epsilon: EpsilonSchedule {
                     start: 0.04,
                     decay_distance: 0.0,
@@ -330,6 +359,38 @@ mod tests {
         let back: StudyConfig = toml::from_str(&text).unwrap();
         assert_eq!(back, config);
         assert!(toml::from_str::<StudyConfig>(&format!("{text}\ncolour = 1")).is_err());
+    }
+
+    /// The study's part-1 layouts are the service's scene, reduced to its plane: the
+    /// same distances from the start, so the descent every reach shares is kept.
+    #[test]
+    fn part1_layouts_are_the_scenes_layouts_in_their_plane() {
+        let scene = convey_assist::scene::Scene::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../deploy/scenes/paper.toml"
+        )))
+        .unwrap();
+        assert_eq!(scene.start, SCENE_START);
+        let config = StudyConfig::default();
+        assert_eq!(config.part1.layouts.len(), scene.layouts.len());
+        for (study, scene_layout) in config.part1.layouts.iter().zip(&scene.layouts) {
+            assert_eq!(study.name, scene_layout.name);
+            for (planar, spatial) in study.tasks.iter().zip(&scene_layout.tasks) {
+                assert_eq!(planar.name, spatial.name);
+                let (p, g) = (planar.final_point(), spatial.final_point());
+                let start3 = Vector::from(SCENE_START);
+                assert!(((p - config.start).norm() - (g - start3).norm()).abs() < 1e-12);
+                assert!((p.get(1) - g.get(1)).abs() < 1e-12);
+            }
+        }
+        // Near: the goals 29° apart seen from the start, as in 3-D (not 44° as flat).
+        let near = &config.part1.layouts[2].tasks;
+        let (a, b) = (
+            near[0].final_point() - config.start,
+            near[1].final_point() - config.start,
+        );
+        let angle = (a.dot(&b) / (a.norm() * b.norm())).acos().to_degrees();
+        assert!((angle - 28.7).abs() < 0.1, "{angle}");
     }
 
     #[test]

@@ -2,12 +2,13 @@
 //! simulated operators, in-process and in lockstep with the service's tick (no
 //! network), deterministically from a seed.
 //!
-//! Every condition sees the same participants (model and parameters), each with their
-//! own random stream, so the conditions differ only by what the robot does — and
-//! results do not depend on how many threads simulate them.
+//! Between subjects, as the paper's study: every condition has its own participants
+//! (model and parameters drawn from the seed and the condition), each with their own
+//! random stream, so results do not depend on how many threads simulate them.
 
 pub mod command;
 pub mod config;
+pub mod discriminability;
 mod interaction;
 mod metrics;
 mod outputs;
@@ -30,7 +31,7 @@ use std::time::{Duration, Instant};
 pub struct StudyRequest {
     /// The set-up.
     pub config: StudyConfig,
-    /// Participants per condition.
+    /// Participants per condition (different people in every condition).
     pub participants: usize,
     /// K: interactions of the REG(k) run.
     pub interactions: usize,
@@ -49,8 +50,11 @@ pub const MAX_INTERACTIONS: usize = 100_000;
 pub struct StudyRun {
     /// What was asked for.
     pub request: StudyRequest,
-    /// Each participant's model and parameters.
-    pub draws: Vec<ParticipantDraw>,
+    /// Each participant's model and parameters, per condition (in
+    /// [`StudyCondition::ALL`] order).
+    pub draws: Vec<Vec<ParticipantDraw>>,
+    /// Per layout (part 1's, part 2's, part 3's): inputs to confidence per style.
+    pub discriminability: Vec<discriminability::LayoutCosts>,
     /// Per condition (in [`StudyCondition::ALL`] order), per participant.
     pub records: Vec<(StudyCondition, Vec<ParticipantRecord>)>,
     /// Planner ticks simulated in all.
@@ -59,11 +63,24 @@ pub struct StudyRun {
     pub elapsed: Duration,
 }
 
-/// The participant's own random stream: the same in every condition.
-fn participant_rng(seed: u64, participant: usize) -> SimRng {
+/// The random stream of participant `participant` of condition `condition`.
+fn participant_rng(seed: u64, condition: usize, participant: usize) -> SimRng {
     let mut rng = SimRng::seed_from_u64(seed);
-    rng.set_stream(1 + participant as u64);
+    rng.set_stream(1 + (condition * MAX_PARTICIPANTS + participant) as u64);
     rng
+}
+
+/// The participants of condition `condition`: drawn from their own stream, so that the
+/// conditions have different people and adding a condition changes no one else.
+fn condition_draws(
+    population: &convey_operator_models::Population,
+    seed: u64,
+    condition: usize,
+    participants: usize,
+) -> Vec<ParticipantDraw> {
+    let mut rng = SimRng::seed_from_u64(seed);
+    rng.set_stream(u64::MAX - condition as u64);
+    population.draw(participants, &mut rng)
 }
 
 /// Runs every condition for every participant. `progress` is called once per
@@ -83,13 +100,11 @@ pub fn run(request: StudyRequest, progress: &(dyn Fn() + Sync)) -> Result<StudyR
     );
     let population = request.config.population()?;
     let stages = protocol::Stages::new(&request.config)?;
-    let draws = population.draw(
-        request.participants,
-        &mut SimRng::seed_from_u64(request.seed),
-    );
-    let jobs: Vec<(StudyCondition, usize)> = StudyCondition::ALL
-        .iter()
-        .flat_map(|c| (0..request.participants).map(move |p| (*c, p)))
+    let draws: Vec<Vec<ParticipantDraw>> = (0..StudyCondition::ALL.len())
+        .map(|c| condition_draws(&population, request.seed, c, request.participants))
+        .collect();
+    let jobs: Vec<(usize, usize)> = (0..StudyCondition::ALL.len())
+        .flat_map(|c| (0..request.participants).map(move |p| (c, p)))
         .collect();
     let started = Instant::now();
     let pool = rayon::ThreadPoolBuilder::new()
@@ -99,13 +114,14 @@ pub fn run(request: StudyRequest, progress: &(dyn Fn() + Sync)) -> Result<StudyR
     // An indexed parallel iterator collects in job order, whatever thread ran a job.
     let results: Vec<Result<ParticipantRecord>> = pool.install(|| {
         jobs.par_iter()
-            .map(|&(condition, participant)| {
-                let mut rng = participant_rng(request.seed, participant);
+            .map(|&(c, participant)| {
+                let condition = StudyCondition::ALL[c];
+                let mut rng = participant_rng(request.seed, c, participant);
                 let record = protocol::run_participant(
                     &request.config,
                     &stages,
                     condition,
-                    &draws[participant],
+                    &draws[c][participant],
                     request.interactions,
                     &mut rng,
                 )
@@ -124,15 +140,13 @@ pub fn run(request: StudyRequest, progress: &(dyn Fn() + Sync)) -> Result<StudyR
     for (job, record) in jobs.iter().zip(results) {
         let record = record?;
         ticks += record.ticks;
-        let index = StudyCondition::ALL
-            .iter()
-            .position(|c| *c == job.0)
-            .context("unknown condition")?;
-        records[index].1.push(record);
+        records[job.0].1.push(record);
     }
+    let discriminability = stages.discriminability();
     Ok(StudyRun {
         request,
         draws,
+        discriminability,
         records,
         ticks,
         elapsed,

@@ -1,6 +1,8 @@
 //! The paper's measures, from the recorded interactions:
 //! - Success Rate: an interaction succeeds when the task was completed with fewer
-//!   inputs than the average over all participants (every condition) at that layout;
+//!   inputs than the average over all participants of the paper's three conditions (No
+//!   Assist, Written, Ours) at that layout — Ours+Written is measured against the
+//!   same bar;
 //!   a participant's rate is the fraction of their interactions there that succeeded.
 //!   The average is over completed interactions: a simulated operator who never gets
 //!   there is stopped at the time limit, and their capped count would otherwise set
@@ -8,8 +10,10 @@
 //! - Belief Change: mean belief in the true task over the interactions after part 1
 //!   minus over those before it (part 2, no assistance).
 //! - Inputs: stick inputs per part-1 interaction.
-//! - REG(k): interactions among the first k whose style was not the convention's most
-//!   informative one for the task (one held style per interaction: the bandit's pull).
+//! - REG(k): interactions among the first k whose style was not informative for the
+//!   task — it did not get half of the saving in inputs the best style has over the
+//!   direct push ([`crate::discriminability`]); one held style per interaction, the
+//!   bandit's pull.
 
 use super::protocol::{InteractionRecord, ParticipantRecord};
 
@@ -54,18 +58,37 @@ pub fn part1_inputs(p: &ParticipantRecord) -> f64 {
     mean_inputs(p.part1.iter().flatten())
 }
 
-/// REG(1..=K) of one participant.
-pub fn regret_curve(p: &ParticipantRecord) -> Vec<f64> {
+/// REG(1..=K) of one participant's REG run on part-1 layout `layout`.
+pub fn regret_curve(p: &ParticipantRecord, layout: usize) -> Vec<f64> {
     let mut wrong = 0.0;
-    p.regret_run
-        .iter()
-        .map(|r| {
-            if r.style != r.correct_style {
-                wrong += 1.0;
-            }
-            wrong
+    p.regret_runs
+        .get(layout)
+        .map(|run| {
+            run.iter()
+                .map(|r| {
+                    if !r.informative {
+                        wrong += 1.0;
+                    }
+                    wrong
+                })
+                .collect()
         })
-        .collect()
+        .unwrap_or_default()
+}
+
+/// The median of `values` (NaN for none).
+pub fn median(values: &[f64]) -> f64 {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        (v[m - 1] + v[m]) / 2.0
+    }
 }
 
 pub fn mean(values: &[f64]) -> f64 {
@@ -134,7 +157,8 @@ mod tests {
         let r = |completed, inputs| InteractionRecord {
             task: 0,
             style: 0,
-            correct_style: 0,
+            shown_style: 0,
+            informative: true,
             completed,
             inputs,
             ticks: inputs,

@@ -1,12 +1,13 @@
 //! Writes a study's outputs: results.json, details.json, summary.md and the plots.
 
-use crate::report::{self, Summary};
+use crate::report::{self, Check, Summary};
 use crate::{StudyRun, plots};
 use anyhow::{Context, Result};
 use std::path::Path;
 
-/// Writes every output into `dir` (created if missing).
-pub fn write_all(run: &StudyRun, dir: &Path) -> Result<Summary> {
+/// Writes every output into `dir` (created if missing): `run`'s, and the claims checked
+/// on every seed that was run (`across`, `run`'s first).
+pub fn write_all(run: &StudyRun, dir: &Path, across: &[Vec<Check>]) -> Result<Summary> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let summary = Summary::of(run);
     let write = |name: &str, text: String| -> Result<()> {
@@ -21,7 +22,14 @@ pub fn write_all(run: &StudyRun, dir: &Path) -> Result<Summary> {
         "details.json",
         serde_json::to_string_pretty(&report::details_json(run, &summary))?,
     )?;
-    write("summary.md", report::summary_markdown(run, &summary))?;
+    write(
+        "summary.md",
+        report::summary_markdown(run, &summary, across),
+    )?;
+    write(
+        "claims.json",
+        serde_json::to_string_pretty(&report::claims_json(run.request.seed, across))?,
+    )?;
     plots::regret_svg(&dir.join("regret.svg"), &summary, run.request.interactions)?;
     plots::success_svg(&dir.join("success.svg"), &summary)?;
     Ok(summary)

@@ -36,43 +36,100 @@ fn legend<'a, DB: DrawingBackend + 'a>(
         .map_err(plot_error)
 }
 
+/// Mean and standard error of `values` (s.e. 0 for fewer than two).
+fn mean_and_error(values: &[f64]) -> (f64, f64) {
+    let n = values.len();
+    let mean = metrics::mean(values);
+    if n < 2 {
+        return (mean, 0.0);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    (mean, (var / n as f64).sqrt())
+}
+
+/// REG(k) per condition on the headline layout: the mean over participants with a band
+/// of ± one standard error, n in the legend, and No Assist's log fit dashed as in the
+/// legend.
 pub fn regret_svg(path: &Path, summary: &Summary, interactions: usize) -> Result<()> {
     let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(plot_error)?;
-    let top = summary
+    let k_max = interactions.max(2);
+    let bands: Vec<Vec<(f64, f64)>> = summary
         .conditions
         .iter()
-        .flat_map(|c| c.regret.iter().copied())
+        .map(|c| {
+            (0..k_max)
+                .map(|k| {
+                    let at_k: Vec<f64> = c
+                        .regret_curves
+                        .iter()
+                        .filter_map(|curve| curve.get(k).copied())
+                        .collect();
+                    mean_and_error(&at_k)
+                })
+                .collect()
+        })
+        .collect();
+    let top = bands
+        .iter()
+        .flatten()
+        .map(|(m, e)| m + e)
         .fold(1.0, f64::max)
+        .max(k_max as f64 * 0.1)
         * 1.1;
+    let layout = summary
+        .layouts
+        .get(summary.regret_layout)
+        .cloned()
+        .unwrap_or_default();
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            "REG(k): interactions with an uninformative style",
+            format!("REG(k) at the {layout} layout: reaches with an uninformative input"),
             ("sans-serif", 22),
         )
         .margin(16)
         .x_label_area_size(44)
         .y_label_area_size(56)
-        .build_cartesian_2d(1f64..interactions.max(2) as f64, 0f64..top)
+        .build_cartesian_2d(1f64..k_max as f64, 0f64..top)
         .map_err(plot_error)?;
     chart
         .configure_mesh()
-        .x_desc("interaction k")
-        .y_desc("REG(k), mean over participants")
+        .x_desc("reach k")
+        .y_desc("REG(k), mean ± s.e. over participants")
+        .x_label_formatter(&|x| format!("{}", x.round() as i64))
+        .y_label_formatter(&|y| format!("{}", y.round() as i64))
         .draw()
         .map_err(plot_error)?;
-    for c in &summary.conditions {
+    for (c, band) in summary.conditions.iter().zip(&bands) {
         let line = colour(c.condition);
+        let upper = band
+            .iter()
+            .enumerate()
+            .map(|(k, (m, e))| ((k + 1) as f64, m + e));
+        let lower = band
+            .iter()
+            .enumerate()
+            .rev()
+            .map(|(k, (m, e))| ((k + 1) as f64, m - e));
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                upper.chain(lower).collect::<Vec<_>>(),
+                line.mix(0.18).filled(),
+            )))
+            .map_err(plot_error)?;
         chart
             .draw_series(LineSeries::new(
-                c.regret
-                    .iter()
+                band.iter()
                     .enumerate()
-                    .map(|(k, v)| ((k + 1) as f64, *v)),
+                    .map(|(k, (m, _))| ((k + 1) as f64, *m)),
                 line.stroke_width(2),
             ))
             .map_err(plot_error)?
-            .label(c.condition.label())
+            .label(format!(
+                "{} (n = {})",
+                c.condition.label(),
+                c.regret_curves.len()
+            ))
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], line.stroke_width(2))
             });
@@ -81,7 +138,7 @@ pub fn regret_svg(path: &Path, summary: &Summary, interactions: usize) -> Result
         {
             chart
                 .draw_series(DashedLineSeries::new(
-                    (1..=interactions).map(|k| (k as f64, fit.a + fit.b * (k as f64).ln())),
+                    (1..=k_max).map(|k| (k as f64, fit.a + fit.b * (k as f64).ln())),
                     6,
                     4,
                     BLACK.stroke_width(1),
@@ -91,15 +148,25 @@ pub fn regret_svg(path: &Path, summary: &Summary, interactions: usize) -> Result
                     "No Assist fit {:.2} + {:.2} ln k (R² {:.2})",
                     fit.a, fit.b, fit.r_squared
                 ))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+                .legend(|(x, y)| {
+                    // Dashed, as the fit is drawn.
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (6, 0)], BLACK)
+                        + PathElement::new(vec![(10, 0), (16, 0)], BLACK)
+                });
         }
     }
     legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     root.present().map_err(plot_error)
 }
 
+/// A group of bars: its label, and per condition the per-participant values.
+type BarGroup = (String, Vec<(StudyCondition, Vec<f64>)>);
+
+/// Success Rate per layout and condition: the mean over participants with ± one
+/// standard error, n in the legend, on an axis that ends at 100 %.
 pub fn success_svg(path: &Path, summary: &Summary) -> Result<()> {
-    let mut groups: Vec<(String, Vec<(StudyCondition, f64)>)> = summary
+    let mut groups: Vec<BarGroup> = summary
         .layouts
         .iter()
         .enumerate()
@@ -109,7 +176,7 @@ pub fn success_svg(path: &Path, summary: &Summary) -> Result<()> {
                 summary
                     .conditions
                     .iter()
-                    .map(|c| (c.condition, metrics::mean(&c.success_part1[l])))
+                    .map(|c| (c.condition, c.success_part1[l].clone()))
                     .collect(),
             )
         })
@@ -119,20 +186,20 @@ pub fn success_svg(path: &Path, summary: &Summary) -> Result<()> {
         summary
             .conditions
             .iter()
-            .map(|c| (c.condition, metrics::mean(&c.success_part3)))
+            .map(|c| (c.condition, c.success_part3.clone()))
             .collect(),
     ));
-    let root = SVGBackend::new(path, (900, 520)).into_drawing_area();
+    let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(plot_error)?;
+    let (plot, key) = root.split_vertically(490);
     let n = groups.len() as f64;
     let labels: Vec<String> = groups.iter().map(|g| g.0.clone()).collect();
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(&plot)
         .caption("Success Rate per layout and condition", ("sans-serif", 22))
         .margin(16)
         .x_label_area_size(40)
-        .y_label_area_size(56)
-        // Head-room above 100 % for the legend.
-        .build_cartesian_2d(0f64..n, 0f64..125f64)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0f64..n, 0f64..100f64)
         .map_err(plot_error)?;
     chart
         .configure_mesh()
@@ -146,28 +213,51 @@ pub fn success_svg(path: &Path, summary: &Summary) -> Result<()> {
                 String::new()
             }
         })
-        .y_desc("success rate (%)")
+        .y_label_formatter(&|y| format!("{}", y.round() as i64))
+        .y_desc("reaches with fewer inputs than the average (%)")
         .draw()
         .map_err(plot_error)?;
     let per_group = summary.conditions.len().max(1) as f64;
     let width = 0.8 / per_group;
     for (g, (_, bars)) in groups.iter().enumerate() {
-        for (b, (condition, value)) in bars.iter().enumerate() {
+        for (b, (condition, values)) in bars.iter().enumerate() {
+            let (mean, error) = mean_and_error(values);
             let x0 = g as f64 + 0.1 + width * b as f64;
-            let series = chart
+            let centre = x0 + width * 0.45;
+            chart
                 .draw_series(std::iter::once(Rectangle::new(
-                    [(x0, 0.0), (x0 + width * 0.9, 100.0 * value)],
+                    [(x0, 0.0), (x0 + width * 0.9, 100.0 * mean)],
                     colour(*condition).filled(),
                 )))
                 .map_err(plot_error)?;
-            if g == 0 {
-                let fill = colour(*condition);
-                series.label(condition.label()).legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], fill.filled())
-                });
-            }
+            let (low, high) = (
+                (100.0 * (mean - error)).max(0.0),
+                (100.0 * (mean + error)).min(100.0),
+            );
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(centre, low), (centre, high)],
+                    BLACK.stroke_width(1),
+                )))
+                .map_err(plot_error)?;
         }
     }
-    legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    // The key below the plot, so that no bar hides behind it.
+    let mut x = 70;
+    for c in &summary.conditions {
+        let fill = colour(c.condition);
+        key.draw(&Rectangle::new([(x, 24), (x + 14, 36)], fill.filled()))
+            .map_err(plot_error)?;
+        let label = format!("{} (n = {})", c.condition.label(), c.success_part3.len());
+        key.draw(&Text::new(label.clone(), (x + 20, 24), ("sans-serif", 15)))
+            .map_err(plot_error)?;
+        x += 40 + 8 * label.chars().count() as i32;
+    }
+    key.draw(&Text::new(
+        "bars: mean over participants; whiskers: ± one standard error",
+        (70, 48),
+        ("sans-serif", 13),
+    ))
+    .map_err(plot_error)?;
     root.present().map_err(plot_error)
 }

@@ -1,16 +1,18 @@
 //! One participant through the paper's protocol under one condition:
 //! part 2 before (no assistance), part 1 (three layouts, three interactions each),
-//! part 2 after, part 3 (amplitude convention), and the long REG(k) run from a fresh
-//! start. The operator's task in each interaction is drawn at random.
+//! part 2 after, part 3 (amplitude convention), and the long REG(k) runs, one per
+//! part-1 layout, each from a fresh start. The operator's task in each interaction is drawn at random.
 //!
-//! Written conditions read the planner's hint at each new layout (with reading
-//! noise) before they start there.
+//! Written conditions read the planner's hint (worked out at the study's control period
+//! and action set) before every reach of a block, with reading noise: it stays in
+//! force for the whole block.
 
 use super::config::{StudyConfig, StudyLayout};
+use super::discriminability::{LayoutCosts, layout_costs};
 use super::interaction::{Outcome, Setup, run_interaction, toward};
 use anyhow::{Context, Result};
 use convey_assist::assistance::{AssistanceConfig, Condition, SharedAutonomy};
-use convey_assist::hint::written_hint;
+use convey_assist::hint::{HintContext, written_hint};
 use convey_assist::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weighting};
 use convey_assist::scene::OperatorFrame;
 use convey_math::{ConventionSpec, EpsilonSchedule, InputHistory};
@@ -67,6 +69,11 @@ impl StudyCondition {
         }
     }
 
+    /// Whether the paper ran this condition (its success bar pools only these).
+    pub fn in_paper(&self) -> bool {
+        !matches!(self, StudyCondition::OursWritten)
+    }
+
     fn reads(&self) -> bool {
         matches!(self, StudyCondition::Written | StudyCondition::OursWritten)
     }
@@ -77,8 +84,11 @@ impl StudyCondition {
 pub struct InteractionRecord {
     pub task: usize,
     pub style: usize,
-    /// The convention's most informative style for the task (what Ours reveals).
-    pub correct_style: usize,
+    /// The style Ours shows for the task at the start (eq. (opt) with the part's ε).
+    pub shown_style: usize,
+    /// Whether the held style is informative for the task: REG(k)'s correct input
+    /// ([`crate::discriminability`]).
+    pub informative: bool,
     pub completed: bool,
     pub inputs: u32,
     pub ticks: u32,
@@ -96,8 +106,8 @@ pub struct ParticipantRecord {
     pub part2_after: Vec<InteractionRecord>,
     /// Part 3.
     pub part3: Vec<InteractionRecord>,
-    /// The REG run.
-    pub regret_run: Vec<InteractionRecord>,
+    /// The REG runs, one per part-1 layout in their order, each from a fresh start.
+    pub regret_runs: Vec<Vec<InteractionRecord>>,
     /// Planner ticks simulated.
     pub ticks: u64,
 }
@@ -108,8 +118,12 @@ struct Stage<'a> {
     convention: &'a ConventionSpec,
     epsilon: EpsilonSchedule,
     styles: &'a StyleSpace,
-    /// Per task: the style the convention reveals at the start.
-    correct: Vec<usize>,
+    /// Per task: the style Ours shows at the start.
+    shown: Vec<usize>,
+    /// Inputs to confidence per style, and which styles are informative.
+    costs: LayoutCosts,
+    /// The written hint, worked out at the study's control period and action set.
+    hint: String,
 }
 
 /// Every stage of the protocol, worked out once for all participants.
@@ -117,34 +131,28 @@ pub struct Stages<'a> {
     part1: Vec<Stage<'a>>,
     part2: Stage<'a>,
     part3: Stage<'a>,
-    regret: Stage<'a>,
+    regret: Vec<Stage<'a>>,
 }
 
 impl<'a> Stages<'a> {
     pub fn new(config: &'a StudyConfig) -> Result<Stages<'a>> {
-        let part1 = config
-            .part1
-            .layouts
-            .iter()
-            .map(|l| {
-                stage(
-                    config,
-                    l,
-                    &config.part1.convention,
-                    config.part1.epsilon,
-                    &config.part1.styles,
-                )
-            })
-            .collect::<Result<_>>()?;
-        Ok(Stages {
-            part1,
-            part2: stage(
+        let part1_stage = |l: &'a StudyLayout, epsilon| {
+            stage(
                 config,
-                &config.part2.layout,
+                l,
                 &config.part1.convention,
-                config.part1.epsilon,
+                epsilon,
                 &config.part1.styles,
-            )?,
+            )
+        };
+        Ok(Stages {
+            part1: config
+                .part1
+                .layouts
+                .iter()
+                .map(|l| part1_stage(l, config.part1.epsilon))
+                .collect::<Result<_>>()?,
+            part2: part1_stage(&config.part2.layout, config.part1.epsilon)?,
             part3: stage(
                 config,
                 &config.part3.layout,
@@ -152,14 +160,22 @@ impl<'a> Stages<'a> {
                 config.part3.epsilon,
                 &config.part3.styles,
             )?,
-            regret: stage(
-                config,
-                config.regret_layout()?,
-                &config.part1.convention,
-                config.regret.epsilon,
-                &config.part1.styles,
-            )?,
+            regret: config
+                .part1
+                .layouts
+                .iter()
+                .map(|l| part1_stage(l, config.regret.epsilon))
+                .collect::<Result<_>>()?,
         })
+    }
+
+    /// The discriminability rows: part 1's layouts, part 2's, part 3's.
+    pub fn discriminability(&self) -> Vec<LayoutCosts> {
+        self.part1
+            .iter()
+            .chain([&self.part2, &self.part3])
+            .map(|s| s.costs.clone())
+            .collect()
     }
 }
 
@@ -213,20 +229,25 @@ pub fn run_participant(
     };
     let part3_records = run.block(part3, &part3_block, &mut *model)?;
 
-    let mut model = build_model(draw, 2, &config.part1.styles);
     let regret_block = Block {
         condition: assisted,
         reads,
         count: interactions,
     };
-    let regret_run = run.block(regret, &regret_block, &mut *model)?;
+    let regret_runs = regret
+        .iter()
+        .map(|stage| {
+            let mut model = build_model(draw, 2, &config.part1.styles);
+            run.block(stage, &regret_block, &mut *model)
+        })
+        .collect::<Result<Vec<_>>>()?;
     let ticks = run.ticks;
     Ok(ParticipantRecord {
         part1: part1_records,
         part2_before,
         part2_after,
         part3: part3_records,
-        regret_run,
+        regret_runs,
         ticks,
     })
 }
@@ -238,27 +259,57 @@ fn stage<'a>(
     epsilon: EpsilonSchedule,
     styles: &'a StyleSpace,
 ) -> Result<Stage<'a>> {
-    let correct = (0..layout.tasks.len())
-        .map(|task| correct_style(config, &layout.tasks, convention, epsilon, styles, task))
-        .collect::<Result<_>>()
-        .with_context(|| format!("layout {:?}", layout.name))?;
+    let tasks = &layout.tasks;
+    let revealed = |epsilon_step: &dyn Fn(usize) -> f64| {
+        (0..tasks.len())
+            .map(|task| revealed_style(config, tasks, convention, epsilon_step(task), styles, task))
+            .collect::<Result<Vec<_>>>()
+            .with_context(|| format!("layout {:?}", layout.name))
+    };
+    let shown = revealed(&|task| epsilon.rate(tasks[task].cost_to_go(&config.start)) * config.dt)?;
+    let most_informative = revealed(&|_| UNBOUNDED_EPSILON)?;
+    let costs = layout_costs(
+        config,
+        &layout.name,
+        tasks,
+        convention,
+        styles,
+        &shown,
+        &most_informative,
+    )?;
+    let actions = config.actions.build(2, config.v_max)?;
+    let hint = written_hint(
+        convention,
+        tasks,
+        &HintContext {
+            start: config.start,
+            dt: config.dt,
+            actions: &actions,
+            v_max: config.v_max,
+            frame: &OperatorFrame::default(),
+        },
+    );
     Ok(Stage {
         layout,
         convention,
         epsilon,
         styles,
-        correct,
+        shown,
+        costs,
+        hint,
     })
 }
 
-/// The style of the convention's most informative input for `task` at the start: the
-/// solution of eq. (opt) for θ* = task with ε at the start (what Ours reveals there),
-/// read in the operator's style space.
-fn correct_style(
+/// An ε step no action comes near: eq. (opt) then reveals only.
+const UNBOUNDED_EPSILON: f64 = f64::MAX / 4.0;
+
+/// The style of the revealing action for `task` at the start, eq. (opt) for θ* = task
+/// with the step `epsilon` (m/s · dt), read in the operator's style space.
+fn revealed_style(
     config: &StudyConfig,
     tasks: &[Task],
     spec: &ConventionSpec,
-    epsilon: EpsilonSchedule,
+    epsilon: f64,
     styles: &StyleSpace,
     task: usize,
 ) -> Result<usize> {
@@ -272,12 +323,13 @@ fn correct_style(
         situation: Situation {
             state: start,
             dt: config.dt,
+            elapsed: 0.0,
             tasks,
             history: &history,
         },
         actions: &actions,
         target: task,
-        epsilon: epsilon.rate(tasks[task].cost_to_go(&start)) * config.dt,
+        epsilon,
         weighting: Weighting::Uniform,
         belief: None,
         warm_start: None,
@@ -334,10 +386,6 @@ impl Runner<'_> {
         let mut planner =
             SharedAutonomy::new(tasks.clone(), assistance, OptimizerSettings::REAL_TIME)
                 .with_context(|| format!("planner for layout {:?}", stage.layout.name))?;
-        if block.reads {
-            let understood = read_the_hint(config, stage, self.draw, self.rng);
-            model.read(&understood);
-        }
         let setup = Setup {
             tasks,
             start: config.start,
@@ -352,6 +400,11 @@ impl Runner<'_> {
         let learns = block.condition != Condition::Teleop;
         let mut records = Vec::with_capacity(block.count);
         for _ in 0..block.count {
+            // The hint stays in force for the whole block: read before every reach.
+            if block.reads {
+                let understood = read_the_hint(config, stage, self.draw, self.rng);
+                model.read(&understood);
+            }
             let task = self.rng.random_range(0..tasks.len());
             let style = model.choose(task, self.rng);
             let outcome: Outcome =
@@ -363,7 +416,8 @@ impl Runner<'_> {
             records.push(InteractionRecord {
                 task,
                 style,
-                correct_style: stage.correct[task],
+                shown_style: stage.shown[task],
+                informative: stage.costs.tasks[task].informative[style],
                 completed: outcome.completed,
                 inputs: outcome.inputs,
                 ticks: outcome.ticks,
@@ -384,19 +438,13 @@ fn read_the_hint(
     rng: &mut SimRng,
 ) -> Vec<usize> {
     let tasks = &stage.layout.tasks;
-    let hint = written_hint(
-        stage.convention,
-        tasks,
-        config.start,
-        config.v_max,
-        &OperatorFrame::default(),
-    );
+    let hint = &stage.hint;
     let sigma = draw.reading_noise_deg.max(0.0);
     tasks
         .iter()
         .map(|task| {
             let own = stage.styles.own_style();
-            match read_hint(&hint, &task.name) {
+            match read_hint(hint, &task.name) {
                 Some(ReadHint::Direction { forward, left, .. }) => {
                     let Some(read) = Vector::new2(forward, left).normalized() else {
                         return own;

@@ -6,7 +6,7 @@
 use super::metrics::{self, LogFit, PerParticipant};
 use super::stats::{Comparison, compare};
 use super::{StudyCondition, StudyRun};
-use convey_operator_models::ModelKind;
+use convey_operator_models::{ModelKind, StyleSpace};
 use serde::Serialize;
 use serde_json::json;
 use std::collections::BTreeMap;
@@ -28,10 +28,14 @@ pub struct ConditionSummary {
     pub belief_change: PerParticipant,
     /// Inputs per part-1 reach.
     pub inputs: PerParticipant,
-    /// REG(k) for k = 1..K, per participant.
+    /// REG(k) for k = 1..K on the headline layout, per participant.
     pub regret_curves: Vec<Vec<f64>>,
-    /// Mean REG(k) over participants.
+    /// Mean REG(k) over participants on the headline layout.
     pub regret: Vec<f64>,
+    /// Per part-1 layout: REG(k) per participant.
+    pub regret_curves_by_layout: Vec<Vec<Vec<f64>>>,
+    /// Per part-1 layout: mean REG(k).
+    pub regret_by_layout: Vec<Vec<f64>>,
 }
 
 /// How REG(k) grows over the run, from `r = (REG(K) − REG(K/2)) / (REG(K/2) − REG(1))`:
@@ -98,9 +102,12 @@ pub fn growth(curve: &[f64]) -> Option<Growth> {
 pub struct Summary {
     /// The part-1 layouts.
     pub layouts: Vec<String>,
-    /// The success bar per part-1 layout (mean inputs of completed reaches).
+    /// The part-1 layout whose REG run is the headline (`regret.layout`).
+    pub regret_layout: usize,
+    /// The success bar per part-1 layout: mean inputs of the completed reaches of the
+    /// paper's three conditions.
     pub part1_thresholds: Vec<f64>,
-    /// The part-3 success bar.
+    /// The part-3 success bar, likewise.
     pub part3_threshold: f64,
     /// Per condition.
     pub conditions: Vec<ConditionSummary>,
@@ -109,26 +116,44 @@ pub struct Summary {
 impl Summary {
     /// Measures a run.
     pub fn of(run: &StudyRun) -> Summary {
-        let layouts: Vec<String> = run
-            .request
-            .config
+        let config = &run.request.config;
+        let layouts: Vec<String> = config
             .part1
             .layouts
             .iter()
             .map(|l| l.name.clone())
             .collect();
-        let everyone = || run.records.iter().flat_map(|(_, ps)| ps.iter());
+        let regret_layout = layouts
+            .iter()
+            .position(|l| *l == config.regret.layout)
+            .unwrap_or(0);
+        // The bar is the paper's: the average over the paper's conditions only.
+        let pooled = || {
+            run.records
+                .iter()
+                .filter(|(c, _)| c.in_paper())
+                .flat_map(|(_, ps)| ps.iter())
+        };
         let part1_thresholds: Vec<f64> = (0..layouts.len())
-            .map(|l| metrics::completed_mean_inputs(everyone().flat_map(|p| p.part1[l].iter())))
+            .map(|l| metrics::completed_mean_inputs(pooled().flat_map(|p| p.part1[l].iter())))
             .collect();
-        let part3_threshold =
-            metrics::completed_mean_inputs(everyone().flat_map(|p| p.part3.iter()));
+        let part3_threshold = metrics::completed_mean_inputs(pooled().flat_map(|p| p.part3.iter()));
         let conditions = run
             .records
             .iter()
             .map(|(condition, participants)| {
-                let regret_curves: Vec<Vec<f64>> =
-                    participants.iter().map(metrics::regret_curve).collect();
+                let regret_curves_by_layout: Vec<Vec<Vec<f64>>> = (0..layouts.len())
+                    .map(|l| {
+                        participants
+                            .iter()
+                            .map(|p| metrics::regret_curve(p, l))
+                            .collect()
+                    })
+                    .collect();
+                let regret_by_layout: Vec<Vec<f64>> = regret_curves_by_layout
+                    .iter()
+                    .map(|c| metrics::mean_curve(c))
+                    .collect();
                 ConditionSummary {
                     condition: *condition,
                     success_part1: (0..layouts.len())
@@ -145,13 +170,22 @@ impl Summary {
                         .collect(),
                     belief_change: participants.iter().map(metrics::belief_change).collect(),
                     inputs: participants.iter().map(metrics::part1_inputs).collect(),
-                    regret: metrics::mean_curve(&regret_curves),
-                    regret_curves,
+                    regret: regret_by_layout
+                        .get(regret_layout)
+                        .cloned()
+                        .unwrap_or_default(),
+                    regret_curves: regret_curves_by_layout
+                        .get(regret_layout)
+                        .cloned()
+                        .unwrap_or_default(),
+                    regret_by_layout,
+                    regret_curves_by_layout,
                 }
             })
             .collect();
         Summary {
             layouts,
+            regret_layout,
             part1_thresholds,
             part3_threshold,
             conditions,
@@ -163,51 +197,170 @@ impl Summary {
         self.conditions.iter().find(|c| c.condition == condition)
     }
 
-    /// The paper's claims, checked on this run.
+    /// The paper's claims, checked on this run: a difference holds only where the test
+    /// is significant (p < 0.05) in the claimed direction.
     pub fn checks(&self) -> Vec<Check> {
+        use StudyCondition::{NoAssist, Ours, OursWritten, Written};
         let mut checks = Vec::new();
-        let (Some(ours), Some(none)) = (
-            self.condition(StudyCondition::Ours),
-            self.condition(StudyCondition::NoAssist),
-        ) else {
-            return checks;
-        };
-        if let Some(g) = growth(&ours.regret) {
+        let difference = |checks: &mut Vec<Check>,
+                          claim: String,
+                          paper: &str,
+                          (a, b): (StudyCondition, StudyCondition),
+                          measure: &dyn Fn(&ConditionSummary) -> Vec<f64>,
+                          expect: Expect,
+                          unit: Unit| {
+            let (Some(ca), Some(cb)) = (self.condition(a), self.condition(b)) else {
+                return;
+            };
+            let (va, vb) = (measure(ca), measure(cb));
+            let test = compare(&va, &vb);
+            let (ma, mb) = (metrics::mean(&va), metrics::mean(&vb));
+            let effect = ma - mb;
+            let p_value = test.map(|t| t.p_value);
+            let significant = p_value.is_some_and(|p| p < SIGNIFICANCE);
+            let holds = match expect {
+                Expect::Greater => significant && effect > 0.0,
+                Expect::Smaller => significant && effect < 0.0,
+                Expect::NoDifference => !significant,
+            };
             checks.push(Check {
-                claim: "REG(k) for Ours levels off".into(),
+                claim,
+                paper: paper.into(),
+                holds,
+                effect,
+                p_value,
+                evidence: format!(
+                    "{} {} vs {} {}{}",
+                    a.label(),
+                    unit.show(ma),
+                    b.label(),
+                    unit.show(mb),
+                    p_value.map_or(String::new(), |v| format!(", {}", p_is(v)))
+                ),
+            });
+        };
+        for (l, name) in self.layouts.iter().enumerate() {
+            difference(
+                &mut checks,
+                format!("part 1 success at {name}: Ours > No Assist"),
+                "p < .05 at every location",
+                (Ours, NoAssist),
+                &|c| c.success_part1[l].clone(),
+                Expect::Greater,
+                Unit::Percent,
+            );
+        }
+        for (l, name) in self.layouts.iter().enumerate().skip(1) {
+            difference(
+                &mut checks,
+                format!("part 1 success at {name}: Ours > Written"),
+                "p < .05 at locations 2 and 3",
+                (Ours, Written),
+                &|c| c.success_part1[l].clone(),
+                Expect::Greater,
+                Unit::Percent,
+            );
+        }
+        difference(
+            &mut checks,
+            "part 2 Belief Change: no difference, Ours vs No Assist".into(),
+            "gains of 2–4 % in every condition; H2 not supported",
+            (Ours, NoAssist),
+            &|c| c.belief_change.clone(),
+            Expect::NoDifference,
+            Unit::Signed,
+        );
+        difference(
+            &mut checks,
+            "part 3 success: Ours > No Assist".into(),
+            "p < .05",
+            (Ours, NoAssist),
+            &|c| c.success_part3.clone(),
+            Expect::Greater,
+            Unit::Percent,
+        );
+        difference(
+            &mut checks,
+            "part 3 success: Ours > Written".into(),
+            "p < .05 (H3)",
+            (Ours, Written),
+            &|c| c.success_part3.clone(),
+            Expect::Greater,
+            Unit::Percent,
+        );
+        let headline = self
+            .layouts
+            .get(self.regret_layout)
+            .cloned()
+            .unwrap_or_default();
+        difference(
+            &mut checks,
+            format!("REG(K) at {headline}: Ours < No Assist"),
+            "Prop. 1: bounded under Ours, Ω(log k) without",
+            (Ours, NoAssist),
+            &|c| c.regret_at_k_slice(),
+            Expect::Smaller,
+            Unit::Count,
+        );
+        if let Some(ours) = self.condition(Ours)
+            && let Some(g) = growth(&ours.regret)
+        {
+            checks.push(Check {
+                claim: format!("REG(k) at {headline} for Ours levels off"),
+                paper: "Prop. 1 (theory)".into(),
                 holds: g.class == GrowthClass::LevelsOff,
+                effect: g.ratio,
+                p_value: None,
                 evidence: format!(
                     "second-half / first-half growth {:.3} (log k would give {:.3}): {}",
                     g.ratio, g.log_ratio, g.class
                 ),
             });
         }
-        if let (Some(g), Some(fit)) = (growth(&none.regret), metrics::log_fit(&none.regret)) {
-            checks.push(Check {
-                claim: "REG(k) for No Assist keeps growing like log k".into(),
-                holds: g.class == GrowthClass::Logarithmic,
-                evidence: format!(
-                    "growth ratio {:.3} (log k: {:.3}): {}; fit {:.2} + {:.2}·ln k, R² {:.3}",
-                    g.ratio, g.log_ratio, g.class, fit.a, fit.b, fit.r_squared
+        if let Some(near) = self.layouts.len().checked_sub(1) {
+            difference(
+                &mut checks,
+                format!(
+                    "part 1 success at {}: Ours+Written > Ours",
+                    self.layouts[near]
                 ),
-            });
-        }
-        for (l, name) in self.layouts.iter().enumerate() {
-            let a = &ours.success_part1[l];
-            let b = &none.success_part1[l];
-            let test = compare(a, b);
-            checks.push(Check {
-                claim: format!("Ours beats No Assist at layout {name}"),
-                holds: metrics::mean(a) > metrics::mean(b),
-                evidence: format!(
-                    "success {:.0}% vs {:.0}%{}",
-                    100.0 * metrics::mean(a),
-                    100.0 * metrics::mean(b),
-                    test.map_or(String::new(), |t| format!(", p = {}", p(t.p_value)))
-                ),
-            });
+                "proposed for the non-adapting participant, not run",
+                (OursWritten, Ours),
+                &|c| c.success_part1[near].clone(),
+                Expect::Greater,
+                Unit::Percent,
+            );
         }
         checks
+    }
+}
+
+/// The level below which a difference counts.
+pub const SIGNIFICANCE: f64 = 0.05;
+
+/// What a claim expects of the test.
+#[derive(Clone, Copy)]
+enum Expect {
+    Greater,
+    Smaller,
+    NoDifference,
+}
+
+/// How a claim's means are shown.
+#[derive(Clone, Copy)]
+enum Unit {
+    Percent,
+    Signed,
+    Count,
+}
+
+impl Unit {
+    fn show(self, v: f64) -> String {
+        match self {
+            Unit::Percent => format!("{:.0}%", 100.0 * v),
+            Unit::Signed => format!("{v:+.3}"),
+            Unit::Count => format!("{v:.1}"),
+        }
     }
 }
 
@@ -216,10 +369,27 @@ impl Summary {
 pub struct Check {
     /// The claim.
     pub claim: String,
-    /// Whether the run supports it.
+    /// What the paper reports for it.
+    pub paper: String,
+    /// Whether the run supports it: significant (p < 0.05) in the claimed direction,
+    /// or, for a claimed non-difference, not significant.
     pub holds: bool,
+    /// The effect: mean of the first condition minus the second's (for the growth
+    /// claim, the growth ratio).
+    pub effect: f64,
+    /// The test's p-value, where there is a test.
+    pub p_value: Option<f64>,
     /// The numbers behind the verdict.
     pub evidence: String,
+}
+
+/// `p = 0.123` or `p < 0.001`.
+fn p_is(value: f64) -> String {
+    if value < 0.001 {
+        "p < 0.001".into()
+    } else {
+        format!("p = {value:.3}")
+    }
 }
 
 fn p(value: f64) -> String {
@@ -264,6 +434,7 @@ pub fn results_json(run: &StudyRun, summary: &Summary) -> serde_json::Value {
                 c.condition.key().to_string(),
                 json!({
                     "regret": c.regret,
+                    "regret_by_layout": summary.layouts.iter().cloned().zip(c.regret_by_layout.iter().cloned()).collect::<BTreeMap<_, _>>(),
                     "success_rate": {
                         "part1": c.success_part1.iter().map(|s| metrics::mean(s)).collect::<Vec<_>>(),
                         "part3": metrics::mean(&c.success_part3),
@@ -274,27 +445,52 @@ pub fn results_json(run: &StudyRun, summary: &Summary) -> serde_json::Value {
             )
         })
         .collect();
-    json!({ "seed": run.request.seed, "conditions": conditions })
+    json!({
+        "seed": run.request.seed,
+        "regret_layout": summary.layouts.get(summary.regret_layout),
+        "discriminability": discriminability_json(run),
+        "conditions": conditions,
+    })
+}
+
+/// The discriminability rows as JSON: per layout, per task, inputs to confidence of the
+/// direct push, the style Ours shows, the most informative input and the best style.
+fn discriminability_json(run: &StudyRun) -> serde_json::Value {
+    run.discriminability
+        .iter()
+        .map(|row| {
+            json!({
+                "layout": row.layout,
+                "direct": row.mean(|t| t.direct_style),
+                "shown_by_ours": row.mean(|t| t.shown_style),
+                "most_informative": row.mean(|t| t.most_informative_style),
+                "best": row.mean(|t| t.best_style),
+                "discriminates": row.discriminates(),
+                "tasks": row.tasks,
+            })
+        })
+        .collect::<Vec<_>>()
+        .into()
 }
 
 /// Per model kind and condition: (participants, REG(K), part-1 success, part-3 success).
 fn by_model(run: &StudyRun, summary: &Summary) -> BTreeMap<ModelKind, Vec<(usize, f64, f64, f64)>> {
     let mut out = BTreeMap::new();
     for &kind in ModelKind::ALL {
-        let members: Vec<usize> = run
-            .draws
-            .iter()
-            .enumerate()
-            .filter(|(_, d)| d.kind == kind)
-            .map(|(i, _)| i)
-            .collect();
-        if members.is_empty() {
+        if !run.draws.iter().flatten().any(|d| d.kind == kind) {
             continue;
         }
         let row = summary
             .conditions
             .iter()
-            .map(|c| {
+            .zip(&run.draws)
+            .map(|(c, draws)| {
+                let members: Vec<usize> = draws
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, d)| d.kind == kind)
+                    .map(|(i, _)| i)
+                    .collect();
                 let reg: Vec<f64> = members
                     .iter()
                     .map(|&i| c.regret_curves[i].last().copied().unwrap_or(0.0))
@@ -320,9 +516,13 @@ fn by_model(run: &StudyRun, summary: &Summary) -> BTreeMap<ModelKind, Vec<(usize
 }
 
 fn explorer_fit(run: &StudyRun, summary: &Summary) -> Option<(LogFit, Growth)> {
+    let index = StudyCondition::ALL
+        .iter()
+        .position(|c| *c == StudyCondition::NoAssist)?;
     let none = summary.condition(StudyCondition::NoAssist)?;
     let curves: Vec<Vec<f64>> = run
         .draws
+        .get(index)?
         .iter()
         .zip(&none.regret_curves)
         .filter(|(d, _)| {
@@ -390,7 +590,7 @@ pub fn details_json(run: &StudyRun, summary: &Summary) -> serde_json::Value {
         "no_assist_log_fit": metrics::log_fit(&summary.condition(StudyCondition::NoAssist).map(|c| c.regret.clone()).unwrap_or_default()),
         "no_assist_explorers_log_fit": explorer_fit(run, summary).map(|(f, g)| json!({"fit": f, "growth": g})),
         "by_model": models,
-        "late_style_offsets": late_style_offsets(run),
+        "late_style_offsets": late_style_offsets(run, summary.regret_layout),
         "checks": summary.checks(),
         "planner_ticks": run.ticks,
         "seconds": run.elapsed.as_secs_f64(),
@@ -399,18 +599,21 @@ pub fn details_json(run: &StudyRun, summary: &Summary) -> serde_json::Value {
     })
 }
 
-/// Per condition and model: how far (in styles) from the informative style the pulls of
-/// the second half of the REG run were — where the wrong pulls go.
-fn late_style_offsets(run: &StudyRun) -> serde_json::Value {
+/// Per condition and model: how far (in styles) from the style Ours shows the pulls of
+/// the second half of the headline REG run were — where the pulls go.
+fn late_style_offsets(run: &StudyRun, layout: usize) -> serde_json::Value {
     let mut out = serde_json::Map::new();
-    for (condition, participants) in &run.records {
+    for ((condition, participants), draws) in run.records.iter().zip(&run.draws) {
         let mut per_model: BTreeMap<String, BTreeMap<i64, usize>> = BTreeMap::new();
-        for (draw, p) in run.draws.iter().zip(participants) {
-            let half = p.regret_run.len() / 2;
+        for (draw, p) in draws.iter().zip(participants) {
+            let Some(regret_run) = p.regret_runs.get(layout) else {
+                continue;
+            };
+            let half = regret_run.len() / 2;
             let counts = per_model.entry(draw.kind.to_string()).or_default();
-            for r in &p.regret_run[half..] {
+            for r in &regret_run[half..] {
                 *counts
-                    .entry(r.style as i64 - r.correct_style as i64)
+                    .entry(r.style as i64 - r.shown_style as i64)
                     .or_default() += 1;
             }
         }
@@ -472,51 +675,172 @@ fn table_with_tests(
     out.push('\n');
 }
 
-/// summary.md: the tables with p-values.
-pub fn summary_markdown(run: &StudyRun, summary: &Summary) -> String {
+/// The discriminability table: inputs to belief 0.9 (teleoperation, full speed, no
+/// noise), mean over a layout's tasks.
+fn discriminability_markdown(out: &mut String, run: &StudyRun) {
+    let _ = writeln!(
+        out,
+        "## Can the layouts tell the methods apart?\n\n\
+         Inputs until the robot's belief in the operator's task reaches {}, under teleoperation, at full speed, with no noise, \
+         holding one input style (mean over the layout's tasks). A layout discriminates when the direct push needs at least {}× \
+         the best style's inputs and at least {} more.\n",
+        crate::discriminability::CONFIDENT,
+        crate::discriminability::DISCRIMINATING_RATIO,
+        crate::discriminability::DISCRIMINATING_GAP
+    );
+    let _ = writeln!(
+        out,
+        "| layout | direct | shown by Ours | most informative (ε = ∞) | best style | best offset | discriminates |\n|---|---:|---:|---:|---:|---|---|"
+    );
+    let config = &run.request.config;
+    for row in &run.discriminability {
+        let styles = if row.layout == config.part3.layout.name {
+            &config.part3.styles
+        } else {
+            &config.part1.styles
+        };
+        let best: Vec<String> = row
+            .tasks
+            .iter()
+            .map(|t| {
+                let v = styles.value(t.best_style);
+                match styles {
+                    StyleSpace::Rotation { .. } => format!("{} {v:+.0}°", t.task),
+                    StyleSpace::Wiggle { .. } => format!("{} {v:.2}", t.task),
+                }
+            })
+            .collect();
+        let _ = writeln!(
+            out,
+            "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {} | {} |",
+            row.layout,
+            row.mean(|t| t.direct_style),
+            row.mean(|t| t.shown_style),
+            row.mean(|t| t.most_informative_style),
+            row.mean(|t| t.best_style),
+            best.join(", "),
+            if row.discriminates() { "yes" } else { "**no**" }
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\n(Best offset: degrees from the straight line in parts 1 and 2, wiggle amplitude as a fraction of full tilt in part 3. \
+         A style that never gets there counts {} inputs, the reach's tick limit.)\n",
+        run.discriminability.first().map_or(0, |r| r.never)
+    );
+}
+
+/// The claims table over one or more seeds: `claim | paper | this study`.
+pub fn claims_markdown(out: &mut String, seeds: &[Vec<Check>]) {
+    let n = seeds.len();
+    let _ = writeln!(
+        out,
+        "| claim | paper | this study: holds in (p < 0.05) | median effect | median p |\n|---|---|---:|---:|---:|"
+    );
+    let Some(first) = seeds.first() else {
+        return;
+    };
+    for (i, check) in first.iter().enumerate() {
+        let rows: Vec<&Check> = seeds.iter().filter_map(|s| s.get(i)).collect();
+        let holds = rows.iter().filter(|c| c.holds).count();
+        let effects: Vec<f64> = rows.iter().map(|c| c.effect).collect();
+        let ps: Vec<f64> = rows.iter().filter_map(|c| c.p_value).collect();
+        let effect = metrics::median(&effects);
+        let shown = if check.claim.contains("success") {
+            format!("{:+.0} pts", 100.0 * effect)
+        } else {
+            format!("{effect:+.3}")
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {} | {holds} of {n} seed{} | {shown} | {} |",
+            check.claim,
+            check.paper,
+            if n == 1 { "" } else { "s" },
+            if ps.is_empty() {
+                "–".to_string()
+            } else {
+                p(metrics::median(&ps))
+            }
+        );
+    }
+    out.push('\n');
+}
+
+/// claims.json: per claim, what the paper reports and, per seed, the check.
+pub fn claims_json(first_seed: u64, across: &[Vec<Check>]) -> serde_json::Value {
+    let claims: Vec<serde_json::Value> = across
+        .first()
+        .map(|first| {
+            first
+                .iter()
+                .enumerate()
+                .map(|(i, check)| {
+                    let rows: Vec<&Check> = across.iter().filter_map(|s| s.get(i)).collect();
+                    let effects: Vec<f64> = rows.iter().map(|c| c.effect).collect();
+                    json!({
+                        "claim": check.claim,
+                        "paper": check.paper,
+                        "holds_in": rows.iter().filter(|c| c.holds).count(),
+                        "seeds": rows.len(),
+                        "median_effect": metrics::median(&effects),
+                        "per_seed": rows,
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    json!({"first_seed": first_seed, "seeds": across.len(), "claims": claims})
+}
+
+/// summary.md: the tables with p-values; `across` holds the checks of every seed run.
+pub fn summary_markdown(run: &StudyRun, summary: &Summary, across: &[Vec<Check>]) -> String {
     let r = &run.request;
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "# Study simulation\n\nseed {}, {} participants per condition, REG run of {} interactions, population `{}`.\n\
-         Every condition sees the same participants. p: two-sided Mann–Whitney U on per-participant values.\n",
+        "# Study simulation\n\nseed {}, {} participants per condition (different people in every condition, as the paper's between-subjects design), \
+         REG runs of {} interactions, population `{}`.\n\
+         p: two-sided Mann–Whitney U on per-participant values. The success bars pool No Assist, Written and Ours (the paper's conditions).\n",
         r.seed, r.participants, r.interactions, r.config.population
     );
-    let composition: Vec<String> = ModelKind::ALL
-        .iter()
-        .filter_map(|k| {
-            let n = run.draws.iter().filter(|d| d.kind == *k).count();
-            (n > 0).then(|| format!("{n} {k}"))
-        })
-        .collect();
-    let _ = writeln!(out, "Participants: {}.\n", composition.join(", "));
+    for (condition, draws) in StudyCondition::ALL.iter().zip(&run.draws) {
+        let composition: Vec<String> = ModelKind::ALL
+            .iter()
+            .filter_map(|k| {
+                let n = draws.iter().filter(|d| d.kind == *k).count();
+                (n > 0).then(|| format!("{n} {k}"))
+            })
+            .collect();
+        let _ = writeln!(out, "- {}: {}", condition.label(), composition.join(", "));
+    }
+    out.push('\n');
+    discriminability_markdown(&mut out, run);
 
-    let _ = writeln!(out, "## Checks of the paper's claims\n");
-    for check in summary.checks() {
+    if across.len() > 1 {
         let _ = writeln!(
             out,
-            "- **{}** — {}: {}",
-            check.claim,
-            if check.holds {
-                "holds"
-            } else {
-                "does not hold"
-            },
-            check.evidence
+            "## The paper's claims over {} seeds ({}…{})\n\nThe tables below this one are seed {}'s.\n",
+            across.len(),
+            r.seed,
+            r.seed.wrapping_add(across.len() as u64 - 1),
+            r.seed
         );
+        claims_markdown(&mut out, across);
     }
+    let _ = writeln!(out, "## The paper's claims, seed {}\n", r.seed);
+    claims_markdown(&mut out, &[summary.checks()]);
     if let Some((fit, g)) = explorer_fit(run, summary) {
         let _ = writeln!(
             out,
-            "- The explorers alone under No Assist: {:.2} + {:.2}·ln k, R² {:.3}; growth ratio {:.3}: {}.",
+            "The explorers alone under No Assist: {:.2} + {:.2}·ln k, R² {:.3}; growth ratio {:.3}: {}.\n",
             fit.a, fit.b, fit.r_squared, g.ratio, g.class
         );
     }
-    out.push('\n');
 
     let _ = writeln!(
         out,
-        "## Part 1: Success Rate (completed with fewer inputs than everyone's average completed interaction at the layout)\n"
+        "## Part 1: Success Rate (completed with fewer inputs than the average completed interaction at the layout, No Assist + Written + Ours)\n"
     );
     let rows: Vec<(String, OwnedMeasure)> = summary
         .layouts
@@ -572,7 +896,13 @@ pub fn summary_markdown(run: &StudyRun, summary: &Summary) -> String {
     let k = r.interactions;
     let _ = writeln!(
         out,
-        "## REG(k): interactions with an uninformative style, first k\n"
+        "## REG(k): reaches with an uninformative input among the first k\n\n\
+         An input is informative when it gets at least half of the saving in inputs the best input has over the direct push \
+         (the discriminability table). The headline layout is `{}`; the others are reported too.\n",
+        summary
+            .layouts
+            .get(summary.regret_layout)
+            .map_or("", String::as_str)
     );
     let marks: Vec<usize> = [1, 10, k / 2, k]
         .into_iter()
@@ -580,26 +910,27 @@ pub fn summary_markdown(run: &StudyRun, summary: &Summary) -> String {
         .collect::<std::collections::BTreeSet<_>>()
         .into_iter()
         .collect();
-    let mut header = String::from("| condition |");
-    let mut rule = String::from("|---|");
+    let mut header = String::from("| layout | condition |");
+    let mut rule = String::from("|---|---|");
     for m in &marks {
         let _ = write!(header, " REG({m}) |");
         rule.push_str("---:|");
     }
     let _ = writeln!(out, "{header} growth |\n{rule}---|");
-    for c in &summary.conditions {
-        let mut line = format!("| {} |", c.condition.label());
-        for m in &marks {
-            let _ = write!(
-                line,
-                " {:.2} |",
-                c.regret.get(m - 1).copied().unwrap_or(0.0)
-            );
+    for (l, layout) in summary.layouts.iter().enumerate() {
+        for c in &summary.conditions {
+            let Some(curve) = c.regret_by_layout.get(l) else {
+                continue;
+            };
+            let mut line = format!("| {layout} | {} |", c.condition.label());
+            for m in &marks {
+                let _ = write!(line, " {:.2} |", curve.get(m - 1).copied().unwrap_or(0.0));
+            }
+            let g = growth(curve).map_or("–".to_string(), |g| {
+                format!("{} ({:.3})", g.class, g.ratio)
+            });
+            let _ = writeln!(out, "{line} {g} |");
         }
-        let g = growth(&c.regret).map_or("–".to_string(), |g| {
-            format!("{} ({:.3})", g.class, g.ratio)
-        });
-        let _ = writeln!(out, "{line} {g} |");
     }
     out.push('\n');
     table_with_tests(

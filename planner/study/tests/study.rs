@@ -79,9 +79,11 @@ fn writes_the_documented_outputs_and_the_same_seed_gives_the_same_files() {
         assert!(c["inputs_mean"].as_f64().unwrap() > 0.0);
         assert_eq!(
             c.as_object().unwrap().len(),
-            4,
+            5,
             "exactly the documented keys"
         );
+        let by_layout = c["regret_by_layout"].as_object().unwrap();
+        assert_eq!(by_layout.len(), 3, "a REG run per part-1 layout");
     }
     let summary = std::fs::read_to_string(a.join("summary.md")).unwrap();
     for section in [
@@ -90,7 +92,8 @@ fn writes_the_documented_outputs_and_the_same_seed_gives_the_same_files() {
         "Part 3",
         "REG(k)",
         "Mann–Whitney",
-        "Checks",
+        "claims",
+        "Can the layouts tell the methods apart?",
     ] {
         assert!(summary.contains(section), "summary.md lacks {section}");
     }
@@ -99,7 +102,16 @@ fn writes_the_documented_outputs_and_the_same_seed_gives_the_same_files() {
         assert!(svg.starts_with("<svg") && svg.contains("Ours"), "{plot}");
     }
     let details = read_json(&a.join("details.json"));
-    assert_eq!(details["draws"].as_array().unwrap().len(), 3);
+    let draws = details["draws"].as_array().unwrap();
+    assert_eq!(draws.len(), 4, "one set of participants per condition");
+    assert!(draws.iter().all(|d| d.as_array().unwrap().len() == 3));
+    assert_ne!(draws[0], draws[1], "different people in every condition");
+    let discriminability = results["discriminability"].as_array().unwrap();
+    assert_eq!(
+        discriminability.len(),
+        5,
+        "part 1's three layouts, part 2's, part 3's"
+    );
     assert_eq!(details["participants_per_condition"], 3);
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
@@ -145,13 +157,11 @@ fn bad_input_is_refused_with_a_clear_message_and_writes_nothing() {
     let _ = std::fs::remove_file(&config);
 }
 
-/// The paper's assumption — every input has a non-zero initial probability and the
-/// operator moves toward what the robot shows — gives a REG(k) that levels off under
-/// Ours, while under No Assist the same operators never find the informative input.
-#[test]
-fn mimics_stop_making_uninformative_inputs_only_when_the_robot_reveals() {
+/// REG(1..=60) at the headline layout under Ours and under No Assist for six
+/// participants of `population`, and whether every participant is of `kind`.
+fn regret_of(population: &str, kind: ModelKind) -> (Vec<f64>, Vec<f64>) {
     let config = StudyConfig {
-        population: "mimic=1".into(),
+        population: population.into(),
         ..StudyConfig::default()
     };
     let result = run(
@@ -165,11 +175,33 @@ fn mimics_stop_making_uninformative_inputs_only_when_the_robot_reveals() {
         &|| {},
     )
     .unwrap();
-    assert!(result.draws.iter().all(|d| d.kind == ModelKind::Mimic));
+    assert!(result.draws.iter().flatten().all(|d| d.kind == kind));
     let summary = Summary::of(&result);
     let regret = |c| summary.condition(c).unwrap().regret.clone();
-    let ours = regret(StudyCondition::Ours);
-    let none = regret(StudyCondition::NoAssist);
+    (
+        regret(StudyCondition::Ours),
+        regret(StudyCondition::NoAssist),
+    )
+}
+
+/// The default operator (Proposition 1's: starts direct, explores from the inputs a
+/// reach cost, adopts what the robot demonstrates) stops making uninformative inputs
+/// under Ours within a few reaches; under No Assist the same kind of operator does not
+/// find the informative input in 60 reaches.
+#[test]
+fn adapters_find_the_informative_input_when_the_robot_reveals_it() {
+    let (ours, none) = regret_of("adapter=1", ModelKind::Adapter);
+    assert!(ours[59] < 10.0, "{ours:?}");
+    assert!(ours[59] - ours[29] < 3.0, "levels off: {ours:?}");
+    assert!(none[59] > 50.0, "{none:?}");
+}
+
+/// The paper's assumption — every input has a non-zero initial probability and the
+/// operator moves toward what the robot shows — gives a REG(k) that levels off under
+/// Ours, while under No Assist the same operators never find the informative input.
+#[test]
+fn mimics_stop_making_uninformative_inputs_only_when_the_robot_reveals() {
+    let (ours, none) = regret_of("mimic=1", ModelKind::Mimic);
     let g = growth(&ours).unwrap();
     assert_eq!(g.class, GrowthClass::LevelsOff, "Ours {g:?}: {ours:?}");
     assert!(ours[59] < 10.0, "{ours:?}");

@@ -184,6 +184,8 @@ fn fallback_draw(kind: ModelKind) -> ParticipantDraw {
         trust: 0.6,
         exploration: 0.1,
         reading_noise_deg: 15.0,
+        adoption_rate: 0.7,
+        reward_step: 1.0,
     }
 }
 
