@@ -37,7 +37,7 @@ enum Command {
         #[command(flatten)]
         node: StationArgs,
         /// `gamepad`, `keyboard`, `script:PATH`, `simulated`, or `model:KIND` — a study
-        /// operator model: direct, explorer-epsilon-greedy, explorer-ucb,
+        /// operator model: adapter, direct, explorer-epsilon-greedy, explorer-ucb,
         /// explorer-thompson, mimic, reader, canceller.
         #[arg(long, default_value = "gamepad", value_name = "SOURCE")]
         input: InputChoice,
@@ -56,7 +56,7 @@ enum Command {
         /// Write the summary as JSON here as well.
         #[arg(long)]
         summary: Option<PathBuf>,
-        /// Drive with a study operator model (e.g. `mimic`) that learns from reach to
+        /// Drive with a study operator model (e.g. `adapter`) that learns from reach to
         /// reach, instead of the plain simulated operator.
         #[arg(long)]
         model: Option<String>,

@@ -81,9 +81,9 @@ fn main() {
     );
     if !quick {
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let (ticks, seconds) = study_rate(27, 100, threads);
+        let (ticks, seconds) = study_rate(9, 100, threads);
         println!(
-            "default study (27 participants, K = 100), {threads} threads: {ticks} ticks in {seconds:.2} s = {:.0} ticks/s",
+            "default study (9 participants per condition, K = 100 on three layouts), {threads} threads: {ticks} ticks in {seconds:.2} s = {:.0} ticks/s",
             ticks as f64 / seconds
         );
     }

@@ -40,7 +40,7 @@ struct Args {
     /// (default: save:runs/<UTC timestamp>.rrd).
     #[arg(long)]
     rerun: Option<String>,
-    /// Drive with a study operator model (e.g. `mimic`) instead of the plain simulated
+    /// Drive with a study operator model (e.g. `adapter`) instead of the plain simulated
     /// operator; it learns from reach to reach.
     #[arg(long)]
     model: Option<String>,
