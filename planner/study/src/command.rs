@@ -100,6 +100,9 @@ pub fn run(args: StudyArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let run = first.context("no seed was run")?;
+    let mut table = String::new();
+    crate::report::discriminability_markdown(&mut table, &run);
+    print!("{table}");
     let summary = crate::outputs::write_all(&run, &out, &across)?;
     let rate = ticks as f64 / seconds.max(1e-9);
     println!(

@@ -677,7 +677,7 @@ fn table_with_tests(
 
 /// The discriminability table: inputs to belief 0.9 (teleoperation, full speed, no
 /// noise), mean over a layout's tasks.
-fn discriminability_markdown(out: &mut String, run: &StudyRun) {
+pub fn discriminability_markdown(out: &mut String, run: &StudyRun) {
     let _ = writeln!(
         out,
         "## Can the layouts tell the methods apart?\n\n\
