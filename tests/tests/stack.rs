@@ -102,6 +102,112 @@ fn a_mimic_operator_model_drives_the_stack_reach_after_reach() {
     assert!(exit.success());
 }
 
+/// The paper's non-adapting participant on the real stack: a cancelling operator
+/// model drives, the planner's fighting detector fires, and the planner switches it to
+/// Written + Ours — its status says so and carries the hint the station then shows.
+#[test]
+fn a_cancelling_operator_is_detected_and_given_the_hint() {
+    let _serial = serial();
+    let topology = Topology::new(&unique("fight")).unwrap();
+    let (_planner, _robot) = start_planner_and_robot(&topology);
+    let observer = observer(&topology);
+    observer.wait_for("planner status", Duration::from_secs(20), |o| {
+        o.last_status()
+    });
+    let reply = observer
+        .query(
+            &observer.keys.planner_config_change(),
+            Some(r#"{"fighting": true}"#),
+        )
+        .unwrap();
+    assert!(reply.contains("fighting"), "{reply}");
+    let before = observer.wait_for("the detector on", Duration::from_secs(5), |o| {
+        o.last_status().filter(|s| s.adaptation.detector)
+    });
+    assert!(!before.adaptation.fighting_detected);
+    let (exit, results) = run_episodes(
+        &topology,
+        &["--model", "canceller", "--rounds", "2"],
+        Duration::from_secs(300),
+    );
+    assert!(exit.success(), "{results:?}");
+    let status = observer.wait_for("a status after the episodes", Duration::from_secs(5), |o| {
+        o.last_status().filter(|s| s.seq > before.seq)
+    });
+    let a = &status.adaptation;
+    assert!(a.fighting_detected, "{a:?} after {results:?}");
+    assert!(a.written_added && a.fighting > 0.25, "{a:?}");
+    assert!(status.hint.contains("push"), "{}", status.hint);
+}
+
+/// ε's scale while `model` drives `rounds` rounds: its peak and its last value (once
+/// measured).
+fn epsilon_scale_during(
+    observer: &Observer,
+    topology: &Topology,
+    model: &str,
+    rounds: &str,
+) -> (f64, Option<f64>) {
+    let done = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        let watcher = scope.spawn(|| {
+            let mut peak: f64 = 0.0;
+            let mut last = None;
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                if let Some(s) = observer.last_status()
+                    && s.adaptation.informativeness.is_some()
+                {
+                    peak = peak.max(s.adaptation.epsilon_scale);
+                    last = Some(s.adaptation.epsilon_scale);
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            (peak, last)
+        });
+        let (exit, results) = run_episodes(
+            topology,
+            &["--model", model, "--rounds", rounds],
+            Duration::from_secs(400),
+        );
+        done.store(true, std::sync::atomic::Ordering::Relaxed);
+        assert!(exit.success(), "{results:?}");
+        watcher.join().unwrap()
+    })
+}
+
+/// Adaptive ε on the real stack: an adapting operator model drives and ε's scale falls
+/// from where its direct first reach put it; a direct operator (a new station, so a
+/// new operator measured from scratch) keeps it at its top.
+#[test]
+fn adaptive_epsilon_falls_as_an_adapting_operator_learns() {
+    let _serial = serial();
+    let topology = Topology::new(&unique("adaptive")).unwrap();
+    let (_planner, _robot) = start_planner_and_robot(&topology);
+    let observer = observer(&topology);
+    observer.wait_for("planner status", Duration::from_secs(20), |o| {
+        o.last_status()
+    });
+    observer
+        .query(
+            &observer.keys.planner_config_change(),
+            Some(r#"{"adaptive_epsilon": true}"#),
+        )
+        .unwrap();
+    let (peak, last) = epsilon_scale_during(&observer, &topology, "adapter", "3");
+    let last = last.expect("adaptive ε was measured");
+    assert!(peak > 1.5, "the direct first reach raises ε: peak {peak}");
+    assert!(
+        last < peak - 0.1,
+        "ε's scale fell from {peak} to only {last}"
+    );
+    let (_, direct) = epsilon_scale_during(&observer, &topology, "direct", "1");
+    let direct = direct.expect("adaptive ε was measured");
+    assert!(
+        direct > last + 0.1,
+        "a direct operator ends at {direct}, the adapter at {last}"
+    );
+}
+
 #[test]
 fn live_swap_through_the_config_queryable() {
     let _serial = serial();

@@ -15,6 +15,12 @@ pub const BELIEF: &str = "belief";
 pub const CONFIDENCE: &str = "planner/confidence";
 /// ε in force.
 pub const EPSILON: &str = "planner/epsilon";
+/// Adaptive ε's scale of the schedule (1 when off).
+pub const EPSILON_SCALE: &str = "planner/adaptation/epsilon_scale";
+/// The operator's smoothed informativeness (0 direct, 1 as the robot shows).
+pub const INFORMATIVENESS: &str = "planner/adaptation/informativeness";
+/// The operator's smoothed push against the guidance.
+pub const FIGHTING: &str = "planner/adaptation/fighting";
 /// The human's share of the blend.
 pub const HUMAN_SHARE: &str = "planner/human_share";
 /// θ*, on change.

@@ -32,6 +32,7 @@ pub struct StatusLog {
     convention: Option<String>,
     hint: Option<String>,
     refused: bool,
+    fighting_detected: bool,
 }
 
 impl StatusLog {
@@ -57,6 +58,28 @@ impl StatusLog {
         }
         rec.log(entities::CONFIDENCE, &rerun::Scalars::single(s.confidence))?;
         rec.log(entities::EPSILON, &rerun::Scalars::single(s.epsilon))?;
+        let a = &s.adaptation;
+        if a.adaptive_epsilon {
+            rec.log(
+                entities::EPSILON_SCALE,
+                &rerun::Scalars::single(a.epsilon_scale),
+            )?;
+            if let Some(i) = a.informativeness {
+                rec.log(entities::INFORMATIVENESS, &rerun::Scalars::single(i))?;
+            }
+        }
+        if a.detector {
+            rec.log(entities::FIGHTING, &rerun::Scalars::single(a.fighting))?;
+        }
+        if a.fighting_detected && !self.fighting_detected {
+            let text = if a.written_added {
+                "the operator pushes against the guidance: switched to Written + Ours"
+            } else {
+                "the operator pushes against the guidance"
+            };
+            rec.log(entities::LOG, &rerun::TextLog::new(text))?;
+        }
+        self.fighting_detected = a.fighting_detected;
         rec.log(
             entities::HUMAN_SHARE,
             &rerun::Scalars::single(s.human_share),

@@ -85,6 +85,31 @@ pub struct PlannerStatus {
     pub conflict: Option<String>,
     /// The nodes it sees.
     pub peers: Peers,
+    /// What the planner measured of the operator: adaptive ε and the fighting
+    /// detector.
+    pub adaptation: AdaptationStatus,
+}
+
+/// Adaptive ε and the detector of an operator who fights the guidance, as measured
+/// from the operator's inputs.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AdaptationStatus {
+    /// Whether adaptive ε is on.
+    pub adaptive_epsilon: bool,
+    /// The scale it applies to the schedule's ε (1 when off).
+    pub epsilon_scale: f64,
+    /// The smoothed informativeness of the operator's inputs (0 direct, 1 as
+    /// informative as the robot's revealing action), once measured.
+    pub informativeness: Option<f64>,
+    /// Whether the fighting detector is on.
+    pub detector: bool,
+    /// The smoothed push against the guidance (about 0 direct, > 0 cancelling).
+    pub fighting: f64,
+    /// Whether the detector has fired for this operator.
+    pub fighting_detected: bool,
+    /// Whether that switched the operator to Written + Ours (the hint is shown).
+    pub written_added: bool,
 }
 
 /// The planner's counters since it started.

@@ -79,7 +79,23 @@ pub fn render(input: &PanelInput) -> Vec<String> {
         )),
         None => lines.push("  end effector  — (no fresh robot state)".into()),
     }
-    if s.condition == "written" && !s.hint.is_empty() && !stale {
+    let a = &s.adaptation;
+    if a.adaptive_epsilon {
+        lines.push(format!(
+            "  adaptive ε ×{:.2}  informativeness {}",
+            a.epsilon_scale,
+            a.informativeness
+                .map_or("not measured yet".to_string(), |i| format!("{i:.2}"))
+        ));
+    }
+    if a.fighting_detected {
+        lines.push(if a.written_added {
+            "  you push against the robot's guidance: here is what it shows you".to_string()
+        } else {
+            "  you push against the robot's guidance".to_string()
+        });
+    }
+    if (s.condition == "written" || a.written_added) && !s.hint.is_empty() && !stale {
         lines.push(format!("  hint: {}", s.hint));
     }
     lines.extend(problems);

@@ -5,6 +5,7 @@
 //! `cargo bench -p convey-planner --bench tick`
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector};
 use convey_assist::assistance::{AssistanceConfig, SharedAutonomy};
 use convey_assist::fixtures::shelf;
 use convey_assist::reveal::OptimizerSettings;
@@ -16,9 +17,13 @@ use std::time::Instant;
 
 const DT: f64 = 0.01;
 
-fn planner(n: usize, convention: ConventionSpec) -> SharedAutonomy {
+fn planner(n: usize, convention: ConventionSpec, remedies: bool) -> SharedAutonomy {
     let mut config = AssistanceConfig::paper_defaults();
     config.convention = convention;
+    if remedies {
+        config.adaptive_epsilon = Some(AdaptiveEpsilon::default());
+        config.fighting = Some(FightingDetector::default());
+    }
     SharedAutonomy::new(shelf(n), config, OptimizerSettings::REAL_TIME).expect("valid bench set-up")
 }
 
@@ -34,8 +39,13 @@ const START: Vector = Vector::new3(0.3, 0.0, 0.4);
 
 impl Driver {
     fn new(n: usize, convention: ConventionSpec) -> Self {
+        Self::with(n, convention, false)
+    }
+
+    /// `remedies`: adaptive ε and the fighting detector on.
+    fn with(n: usize, convention: ConventionSpec, remedies: bool) -> Self {
         Driver {
-            planner: planner(n, convention),
+            planner: planner(n, convention, remedies),
             state: START,
             tick: 0,
         }
@@ -97,12 +107,16 @@ fn percentiles() {
         "{:<10} {:>6} {:>9} {:>9} {:>9} {:>9} {:>13} {:>7}",
         "convention", "tasks", "p50", "p90", "p99", "max", "solves/tick", "builds"
     );
-    for (name, conv) in [
-        ("boltzmann", ConventionSpec::Boltzmann { beta: 100.0 }),
-        ("cosine", ConventionSpec::Cosine { beta: 8.0 }),
-    ] {
+    let boltzmann = ConventionSpec::Boltzmann { beta: 100.0 };
+    let rows = [
+        ("boltzmann", boltzmann.clone(), false),
+        ("cosine", ConventionSpec::Cosine { beta: 8.0 }, false),
+        // Adaptive ε and the fighting detector on: their cost on the tick.
+        ("boltz+adapt", boltzmann, true),
+    ];
+    for (name, conv, remedies) in rows {
         for n in [2usize, 8, 32, 64] {
-            let mut driver = Driver::new(n, conv.clone());
+            let mut driver = Driver::with(n, conv.clone(), remedies);
             for _ in 0..1000 {
                 driver.step();
             }

@@ -9,6 +9,7 @@
 //! convention, starting from the prior, so the belief reflects what the operator has
 //! been doing as the new convention reads it instead of jumping back to uniform.
 
+use crate::adaptation::{AdaptiveEpsilon, FightingDetector, OperatorMeasures};
 use crate::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weighting};
 use convey_math::convention::{log_likelihoods_into, log_normalizers_into};
 use convey_math::error::positive;
@@ -117,6 +118,12 @@ pub struct AssistanceConfig {
     /// Inputs kept for re-scoring on a convention swap.
     #[serde(default = "default_rescore_window")]
     pub rescore_window: usize,
+    /// Scale ε by how informative the operator already is (Ours only; off when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptive_epsilon: Option<AdaptiveEpsilon>,
+    /// Detect an operator who fights the guidance (Ours only; off when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fighting: Option<FightingDetector>,
 }
 
 fn default_belief_floor() -> f64 {
@@ -154,6 +161,8 @@ impl AssistanceConfig {
             actions: ActionSpace::Ball,
             belief_floor: default_belief_floor(),
             rescore_window: default_rescore_window(),
+            adaptive_epsilon: None,
+            fighting: None,
         }
     }
 
@@ -170,6 +179,12 @@ impl AssistanceConfig {
         }
         if self.rescore_window > 10_000 {
             return Err(MathError::invalid("rescore_window", "at most 10000 inputs"));
+        }
+        if let Some(adaptive) = &self.adaptive_epsilon {
+            adaptive.validate()?;
+        }
+        if let Some(fighting) = &self.fighting {
+            fighting.validate()?;
         }
         Ok(())
     }
@@ -196,6 +211,10 @@ pub struct TickOutput {
     pub objective: f64,
     /// Whether a_H updated the belief (a refused update leaves it as it was).
     pub belief_updated: bool,
+    /// The scale adaptive ε applied to the schedule (1 when off).
+    pub epsilon_scale: f64,
+    /// Whether the fighting detector fired on this tick's input.
+    pub fighting_detected_now: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -222,6 +241,10 @@ pub struct SharedAutonomy {
     refused_updates: u64,
     /// Time since the interaction started (s): the clock of rhythmic conventions.
     elapsed: f64,
+    /// What was measured of this operator (carried across interactions).
+    measures: OperatorMeasures,
+    /// Scratch log-likelihoods for the measures (no allocation per tick).
+    scratch: Vec<f64>,
 }
 
 impl SharedAutonomy {
@@ -248,6 +271,8 @@ impl SharedAutonomy {
             log_likelihoods: vec![0.0; n],
             refused_updates: 0,
             elapsed: 0.0,
+            measures: OperatorMeasures::default(),
+            scratch: vec![0.0; n],
             convention,
             tasks,
             config,
@@ -335,6 +360,7 @@ impl SharedAutonomy {
         self.actions = config.actions.build(dim, config.v_max)?;
         self.log_normalizers = vec![0.0; tasks.len()];
         self.log_likelihoods = vec![0.0; tasks.len()];
+        self.scratch = vec![0.0; tasks.len()];
         self.tasks = tasks;
         self.config = config;
         self.reset();
@@ -359,9 +385,13 @@ impl SharedAutonomy {
         // An idle joystick says nothing about the task.
         let observed = human.norm() > 0.0;
         let mut belief_updated = false;
+        let mut fighting_detected_now = false;
         let memoryless = !self.convention.uses_history();
         if observed {
             belief_updated = self.observe(state, human, dt, self.elapsed, &actions);
+            if belief_updated && self.config.condition == Condition::Ours {
+                fighting_detected_now = self.measure_operator(state, human, dt);
+            }
             self.remember(Observation {
                 state,
                 human,
@@ -376,8 +406,12 @@ impl SharedAutonomy {
         let target = self.belief.most_likely();
         let confidence = self.belief.probability(target);
         let distance = self.tasks[target].cost_to_go(&state);
+        let epsilon_scale = match &self.config.adaptive_epsilon {
+            Some(adaptive) => self.measures.epsilon_scale(adaptive),
+            None => 1.0,
+        };
         let epsilon = match self.config.condition {
-            Condition::Ours => self.config.epsilon.rate(distance),
+            Condition::Ours => self.config.epsilon.rate(distance) * epsilon_scale,
             Condition::NoAssist | Condition::Written | Condition::Teleop => 0.0,
         };
         let situation = Situation {
@@ -418,7 +452,87 @@ impl SharedAutonomy {
             human_share,
             objective: revealed.objective,
             belief_updated,
+            epsilon_scale,
+            fighting_detected_now,
         })
+    }
+
+    /// The measures of [`crate::adaptation`] for one observed input, with the
+    /// normalisers `observe` just computed: the input's informativeness against the
+    /// direct push and the robot's last action, and its push against the guidance.
+    /// Returns whether the fighting detector fired.
+    fn measure_operator(&mut self, state: Vector, human: Vector, dt: f64) -> bool {
+        let Some(shown) = self.last_robot_action else {
+            return false;
+        };
+        let target = self.belief.most_likely();
+        let Some(toward) =
+            (self.tasks[target].cost_shape(&state).gradient(&state) * -1.0).normalized()
+        else {
+            return false;
+        };
+        let speed = human.norm();
+        let situation = Situation {
+            state,
+            dt,
+            elapsed: self.elapsed,
+            tasks: &self.tasks,
+            history: &self.history,
+        };
+        let n = self.tasks.len() as f64;
+        let evidence = |action: &Vector, scratch: &mut [f64]| {
+            log_likelihoods_into(
+                self.convention.as_ref(),
+                &situation,
+                action,
+                &self.log_normalizers,
+                scratch,
+            );
+            let top = scratch.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let total: f64 = scratch.iter().map(|l| (l - top).exp()).sum();
+            (scratch[target] - top - total.ln()) + n.ln()
+        };
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let direct = evidence(&(toward * speed), &mut scratch);
+        let robot = shown
+            .normalized()
+            .map(|u| evidence(&(u * speed), &mut scratch));
+        let own = evidence(&human, &mut scratch);
+        self.scratch = scratch;
+        if let (Some(adaptive), Some(robot)) = (&self.config.adaptive_epsilon, robot)
+            && robot - direct > 1e-9
+        {
+            self.measures
+                .observe_informativeness((own - direct) / (robot - direct), adaptive.smoothing);
+        }
+        // Under a convention that reads a rhythm (the amplitude wiggle) the revealing
+        // part swings from side to side in the robot's own phase, so one input's push
+        // against it says nothing about fighting: only memoryless conventions are scored.
+        let Some(detector) = self.config.fighting.filter(|f| {
+            !self.convention.uses_history() && self.belief.probability(target) >= f.min_confidence
+        }) else {
+            return false;
+        };
+        // The revealing part of a_R: what it adds across the straight line to θ*.
+        let across = shown - toward * shown.dot(&toward);
+        match across.normalized() {
+            Some(side) if across.norm() > 0.05 * shown.norm() => {
+                let score = -human.dot(&side) / speed;
+                self.measures.observe_fighting(score, &detector)
+            }
+            _ => false,
+        }
+    }
+
+    /// What was measured of the operator so far.
+    pub fn measures(&self) -> &OperatorMeasures {
+        &self.measures
+    }
+
+    /// Carries the measures of an operator over from another planner (the same
+    /// operator in a new block or layout).
+    pub fn set_measures(&mut self, measures: OperatorMeasures) {
+        self.measures = measures;
     }
 
     fn observe(

@@ -2,6 +2,7 @@
 //! revealing and assistive action of eq. (opt), blending (Algorithm 1's tick), the
 //! written hint, scenes, live configuration requests and the `solve` audit contract.
 
+pub mod adaptation;
 pub mod assistance;
 pub mod fixtures;
 pub mod hint;

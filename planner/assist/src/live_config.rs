@@ -3,9 +3,11 @@
 //!
 //! A request is a JSON object with any of `convention`, `epsilon` (a number: the start
 //! rate in m/s, or a schedule object), `human_share` (a constant human share of the blend; `beta` is read too), `blend`,
-//! `condition`, `weighting` and `tasks`. It is applied atomically: validated as a
+//! `condition`, `weighting`, `tasks`, `adaptive_epsilon` and `fighting` (each `true` for
+//! the defaults, `false` to turn it off, or an object of parameters). It is applied atomically: validated as a
 //! whole against the running configuration, and on any error nothing changes.
 
+use crate::adaptation::{AdaptiveEpsilon, FightingDetector};
 use crate::assistance::{AssistanceConfig, Condition, SharedAutonomy};
 use crate::reveal::Weighting;
 use convey_math::{Blend, ConventionSpec, EpsilonSchedule, Task};
@@ -30,6 +32,31 @@ pub struct ConfigRequest {
     pub weighting: Option<Weighting>,
     /// A new task set (the belief starts again).
     pub tasks: Option<Vec<Task>>,
+    /// Adaptive ε on (`true` or parameters) or off (`false`).
+    pub adaptive_epsilon: Option<Toggle<AdaptiveEpsilon>>,
+    /// The fighting detector on (`true` or parameters) or off (`false`).
+    pub fighting: Option<Toggle<FightingDetector>>,
+}
+
+/// An option switched on with its defaults (`true`), on with parameters, or off
+/// (`false`).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum Toggle<T> {
+    /// `true`: on with the defaults; `false`: off.
+    Switch(bool),
+    /// On with these parameters.
+    With(T),
+}
+
+impl<T: Default> Toggle<T> {
+    fn into_option(self) -> Option<T> {
+        match self {
+            Toggle::Switch(true) => Some(T::default()),
+            Toggle::Switch(false) => None,
+            Toggle::With(t) => Some(t),
+        }
+    }
 }
 
 /// ε as a request gives it.
@@ -82,6 +109,8 @@ impl ConfigRequest {
             && self.condition.is_none()
             && self.weighting.is_none()
             && self.tasks.is_none()
+            && self.adaptive_epsilon.is_none()
+            && self.fighting.is_none()
     }
 
     /// Applies the request to the planner, or changes nothing and says why.
@@ -109,6 +138,12 @@ impl ConfigRequest {
         }
         if let Some(weighting) = self.weighting {
             config.weighting = weighting;
+        }
+        if let Some(adaptive) = self.adaptive_epsilon {
+            config.adaptive_epsilon = adaptive.into_option();
+        }
+        if let Some(fighting) = self.fighting {
+            config.fighting = fighting.into_option();
         }
         let result = match self.tasks {
             Some(tasks) => planner.set_tasks(tasks, config),
@@ -147,6 +182,36 @@ mod tests {
 
     fn request(json: &str) -> Result<ConfigRequest, crate::json_input::InputError> {
         crate::json_input::parse(json)
+    }
+
+    #[test]
+    fn the_remedies_switch_on_and_off_live_and_bad_parameters_change_nothing() {
+        let mut p = planner();
+        request(r#"{"adaptive_epsilon": true, "fighting": {"threshold": 0.3}}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap();
+        assert_eq!(
+            p.config().adaptive_epsilon,
+            Some(AdaptiveEpsilon::default())
+        );
+        assert_eq!(p.config().fighting.map(|f| f.threshold), Some(0.3));
+        assert_eq!(p.config().fighting.map(|f| f.min_inputs), Some(20));
+        let err = request(r#"{"adaptive_epsilon": {"least": 5, "most": 2}, "fighting": false}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap_err();
+        assert!(err.contains("adaptive"), "{err}");
+        assert!(
+            p.config().fighting.is_some(),
+            "a refused request changes nothing"
+        );
+        request(r#"{"adaptive_epsilon": false, "fighting": false}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap();
+        assert!(p.config().adaptive_epsilon.is_none() && p.config().fighting.is_none());
+        assert!(request(r#"{"fighting": {"treshold": 0.3}}"#).is_err());
     }
 
     #[test]

@@ -11,6 +11,7 @@
 //! operator's deadman released, or when a tick fails, the executor is told to rest.
 
 use anyhow::Result;
+use convey_assist::adaptation::OperatorMeasures;
 use convey_assist::assistance::{AssistanceConfig, Condition, SharedAutonomy, TickOutput};
 use convey_assist::hint::{HintContext, written_hint};
 use convey_assist::live_config::{ConfigRequest, live_config};
@@ -20,7 +21,7 @@ use convey_math::{ActionSet, Task, Vector};
 use convey_node::{self as node, PeerWatch, RateLimitedWarning};
 use convey_protocol::keys::{Keys, Node, RobotId};
 use convey_protocol::status::{
-    self as status_msg, Peers, PlannerCounters, PlannerStatus, RobotStatus,
+    self as status_msg, AdaptationStatus, Peers, PlannerCounters, PlannerStatus, RobotStatus,
 };
 use convey_protocol::wire::{
     self, Admission, ExecutorCommand, Header, OperatorCommand, RobotState, SenderGate, flags,
@@ -91,6 +92,9 @@ struct Decisions {
     executor_follows: Option<(Option<String>, Instant)>,
     /// When the previous operator command arrived (for the tick's dt).
     last_operator: Option<Instant>,
+    /// The station session the operator measures (adaptive ε, fighting) belong to: a
+    /// new station is a new operator, measured from scratch.
+    measured_station: Option<u32>,
     hint: String,
 }
 
@@ -281,6 +285,7 @@ pub async fn run(
             operator_gate: SenderGate::new(SENDER_RELEASE),
             executor_follows: None,
             last_operator: None,
+            measured_station: None,
             hint: String::new(),
         }),
         counters: Counters::default(),
@@ -555,6 +560,10 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
         }
     }
     Counters::bump(&counters.operator_commands);
+    if d.measured_station != Some(command.header.session) {
+        d.measured_station = Some(command.header.session);
+        d.planner.set_measures(OperatorMeasures::default());
+    }
     let now = Instant::now();
     let dt = d
         .last_operator
@@ -594,6 +603,19 @@ fn tick(
                 .refused_updates
                 .store(d.planner.refused_updates(), Ordering::Relaxed);
             d.last_tick = Some(out);
+            if out.fighting_detected_now {
+                // Once per operator: the detector stays fired.
+                let text = if adds_written(d.planner.config(), d.planner.measures()) {
+                    "the operator pushes against the guidance: switched to Written + Ours (the hint is shown)"
+                } else {
+                    "the operator pushes against the guidance (switching to Written + Ours is off)"
+                };
+                tracing::warn!("{text}");
+                service.record(|| Event::Message {
+                    warning: true,
+                    text: text.into(),
+                });
+            }
             if command.deadman {
                 (out.blended, true)
             } else {
@@ -679,6 +701,13 @@ fn one_line(s: &str) -> String {
     s.lines().next().unwrap_or("").to_string()
 }
 
+/// Whether the fighting detector has switched this operator to Written + Ours.
+fn adds_written(config: &AssistanceConfig, measures: &OperatorMeasures) -> bool {
+    config.condition == Condition::Ours
+        && measures.fighting_detected
+        && config.fighting.is_some_and(|f| f.switch_to_written)
+}
+
 fn build_status(
     service: &Service,
     robot_id: &RobotId,
@@ -736,6 +765,17 @@ fn build_status(
         status.robot_position = Some(l.state.position);
         status.robot_motion_refused = l.state.flags & flags::MOTION_REFUSED != 0;
     }
+    let config = planner.config();
+    let measures = planner.measures();
+    status.adaptation = AdaptationStatus {
+        adaptive_epsilon: config.adaptive_epsilon.is_some(),
+        epsilon_scale: d.last_tick.map_or(1.0, |t| t.epsilon_scale),
+        informativeness: (measures.informativeness_inputs > 0).then_some(measures.informativeness),
+        detector: config.fighting.is_some(),
+        fighting: measures.fighting,
+        fighting_detected: measures.fighting_detected,
+        written_added: adds_written(config, measures),
+    };
     status.following_operator = d
         .operator_gate
         .following(Instant::now())

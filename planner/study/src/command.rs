@@ -1,7 +1,7 @@
 //! `convey-study`: runs the simulated study with a progress bar, writes the
 //! outputs and prints the checks of the paper's claims.
 
-use super::report::{Check, Summary};
+use super::report::{Check, DetectionFact, Summary};
 use super::{StudyConfig, StudyRequest};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -86,6 +86,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
     };
     let mut first = None;
     let mut across: Vec<Vec<Check>> = Vec::new();
+    let mut detections: Vec<DetectionFact> = Vec::new();
     let (mut ticks, mut seconds) = (0u64, 0.0f64);
     for k in 0..u64::from(args.seeds) {
         let seed = args.seed.wrapping_add(k);
@@ -94,6 +95,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
         ticks += run.ticks;
         seconds += run.elapsed.as_secs_f64();
         across.push(Summary::of(&run).checks());
+        detections.extend(crate::report::detection_facts(&run));
         if first.is_none() {
             first = Some(run);
         }
@@ -103,7 +105,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
     let mut table = String::new();
     crate::report::discriminability_markdown(&mut table, &run);
     print!("{table}");
-    let summary = crate::outputs::write_all(&run, &out, &across)?;
+    let summary = crate::outputs::write_all(&run, &out, &across, &detections)?;
     let rate = ticks as f64 / seconds.max(1e-9);
     println!(
         "{ticks} planner ticks in {seconds:.1} s on {threads} threads ({rate:.0} ticks/s, {:.0} per thread)",

@@ -37,6 +37,9 @@ pub struct Outcome {
     /// Mean over the ticks of the belief in the operator's task.
     pub mean_belief: f64,
     pub feedback: Feedback,
+    /// (inputs, ticks) of this interaction up to the input on which the planner's
+    /// fighting detector fired, if it did.
+    pub fighting_detected_at: Option<(u32, u32)>,
 }
 
 /// The unit direction that makes progress on `task` from `s` (toward the goal, or
@@ -63,6 +66,7 @@ pub fn run_interaction(
     let mut carried = false;
     let (mut inputs, mut ticks) = (0u32, 0u32);
     let mut belief_sum = 0.0;
+    let mut fighting_detected_at = None;
     let mut perception = Perception::new(setup.max_robot_share, draw.release_share);
     while ticks < setup.max_ticks {
         if goal.cost_to_go(&s) <= setup.goal_tolerance {
@@ -86,6 +90,9 @@ pub fn run_interaction(
         let out = planner.tick(s, human, setup.dt)?;
         s += out.blended * setup.dt;
         ticks += 1;
+        if out.fighting_detected_now {
+            fighting_detected_at = Some((inputs, ticks));
+        }
         belief_sum += planner.belief().probability(task);
         let robot = RobotView {
             robot_share: 1.0 - out.human_share,
@@ -108,5 +115,6 @@ pub fn run_interaction(
         ticks,
         mean_belief: per_tick(belief_sum),
         feedback: perception.feedback(setup.styles),
+        fighting_detected_at,
     })
 }

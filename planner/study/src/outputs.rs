@@ -1,13 +1,19 @@
 //! Writes a study's outputs: results.json, details.json, summary.md and the plots.
 
-use crate::report::{self, Check, Summary};
+use crate::report::{self, Check, DetectionFact, Summary};
 use crate::{StudyRun, plots};
 use anyhow::{Context, Result};
 use std::path::Path;
 
 /// Writes every output into `dir` (created if missing): `run`'s, and the claims checked
 /// on every seed that was run (`across`, `run`'s first).
-pub fn write_all(run: &StudyRun, dir: &Path, across: &[Vec<Check>]) -> Result<Summary> {
+/// `detections`: the fighting detector's outcome over those seeds.
+pub fn write_all(
+    run: &StudyRun,
+    dir: &Path,
+    across: &[Vec<Check>],
+    detections: &[DetectionFact],
+) -> Result<Summary> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let summary = Summary::of(run);
     let write = |name: &str, text: String| -> Result<()> {
@@ -24,7 +30,7 @@ pub fn write_all(run: &StudyRun, dir: &Path, across: &[Vec<Check>]) -> Result<Su
     )?;
     write(
         "summary.md",
-        report::summary_markdown(run, &summary, across),
+        report::summary_markdown(run, &summary, across, detections),
     )?;
     write(
         "claims.json",

@@ -15,6 +15,9 @@ fn colour(condition: StudyCondition) -> RGBColor {
         StudyCondition::Written => RGBColor(230, 159, 0),
         StudyCondition::Ours => RGBColor(0, 114, 178),
         StudyCondition::OursWritten => RGBColor(0, 158, 115),
+        StudyCondition::OursAdaptive => RGBColor(86, 180, 233),
+        StudyCondition::OursAutoWritten => RGBColor(204, 121, 167),
+        StudyCondition::OursAdaptiveAutoWritten => RGBColor(213, 94, 0),
     }
 }
 

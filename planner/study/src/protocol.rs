@@ -11,6 +11,7 @@ use super::config::{StudyConfig, StudyLayout};
 use super::discriminability::{LayoutCosts, layout_costs};
 use super::interaction::{Outcome, Setup, run_interaction, toward};
 use anyhow::{Context, Result};
+use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector, OperatorMeasures};
 use convey_assist::assistance::{AssistanceConfig, Condition, SharedAutonomy};
 use convey_assist::hint::{HintContext, written_hint};
 use convey_assist::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weighting};
@@ -41,6 +42,13 @@ pub enum StudyCondition {
     Ours,
     /// Revealing assistance and the written hint.
     OursWritten,
+    /// Revealing assistance with adaptive ε (the paper's first proposed remedy).
+    OursAdaptive,
+    /// Revealing assistance; the hint is added once the planner detects that the
+    /// operator fights the guidance (the paper's second).
+    OursAutoWritten,
+    /// Both remedies.
+    OursAdaptiveAutoWritten,
 }
 
 impl StudyCondition {
@@ -59,19 +67,41 @@ impl StudyCondition {
             StudyCondition::Written => "Written",
             StudyCondition::Ours => "Ours",
             StudyCondition::OursWritten => "Ours+Written",
+            StudyCondition::OursAdaptive => "Ours adaptive ε",
+            StudyCondition::OursAutoWritten => "Ours+auto-Written",
+            StudyCondition::OursAdaptiveAutoWritten => "Ours adaptive+auto",
         }
     }
 
     fn planner_condition(&self) -> Condition {
         match self {
             StudyCondition::NoAssist | StudyCondition::Written => Condition::NoAssist,
-            StudyCondition::Ours | StudyCondition::OursWritten => Condition::Ours,
+            _ => Condition::Ours,
         }
     }
 
     /// Whether the paper ran this condition (its success bar pools only these).
     pub fn in_paper(&self) -> bool {
-        !matches!(self, StudyCondition::OursWritten)
+        matches!(
+            self,
+            StudyCondition::NoAssist | StudyCondition::Written | StudyCondition::Ours
+        )
+    }
+
+    fn adaptive(&self) -> bool {
+        matches!(
+            self,
+            StudyCondition::OursAdaptive | StudyCondition::OursAdaptiveAutoWritten
+        )
+    }
+
+    /// Whether the planner watches for an operator who fights the guidance and then
+    /// adds the hint.
+    pub fn detects(&self) -> bool {
+        matches!(
+            self,
+            StudyCondition::OursAutoWritten | StudyCondition::OursAdaptiveAutoWritten
+        )
     }
 
     fn reads(&self) -> bool {
@@ -110,6 +140,20 @@ pub struct ParticipantRecord {
     pub regret_runs: Vec<Vec<InteractionRecord>>,
     /// Planner ticks simulated.
     pub ticks: u64,
+    /// When the fighting detector fired, in the conditions that run it.
+    pub fighting_detected: Option<Detection>,
+}
+
+/// When the fighting detector fired for a participant: counted from their first
+/// assisted input (part 1), over every assisted reach up to the firing input.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Detection {
+    /// Assisted reaches before the one in which it fired.
+    pub reaches: u32,
+    /// Stick inputs up to and including the firing one.
+    pub inputs: u32,
+    /// Time of assisted teleoperation up to it (s).
+    pub seconds: f64,
 }
 
 /// The per-part pieces that do not change between participants.
@@ -200,6 +244,11 @@ pub fn run_participant(
         draw,
         rng,
         ticks: 0,
+        measures: OperatorMeasures::default(),
+        assisted: (0, 0, 0),
+        detection: None,
+        adaptive: condition.adaptive(),
+        detects: condition.detects(),
     };
     let assisted = condition.planner_condition();
     let reads = condition.reads();
@@ -234,10 +283,13 @@ pub fn run_participant(
         reads,
         count: interactions,
     };
+    // The detection delay is that of the protocol proper; each REG run is a fresh start.
+    let fighting_detected = run.detection;
     let regret_runs = regret
         .iter()
         .map(|stage| {
             let mut model = build_model(draw, 2, &config.part1.styles);
+            run.measures = OperatorMeasures::default();
             run.block(stage, &regret_block, &mut *model)
         })
         .collect::<Result<Vec<_>>>()?;
@@ -249,6 +301,7 @@ pub fn run_participant(
         part3: part3_records,
         regret_runs,
         ticks,
+        fighting_detected,
     })
 }
 
@@ -361,6 +414,16 @@ struct Runner<'a> {
     rng: &'a mut SimRng,
     /// Planner ticks simulated so far.
     ticks: u64,
+    /// What the planner measured of this participant, carried from block to block.
+    measures: OperatorMeasures,
+    /// Assisted reaches, inputs and ticks so far (for the detection delay).
+    assisted: (u32, u32, u64),
+    /// When the fighting detector fired.
+    detection: Option<Detection>,
+    /// Adaptive ε on.
+    adaptive: bool,
+    /// The fighting detector on; the hint is added once it fires.
+    detects: bool,
 }
 
 impl Runner<'_> {
@@ -374,6 +437,7 @@ impl Runner<'_> {
     ) -> Result<Vec<InteractionRecord>> {
         let config = self.config;
         let tasks = &stage.layout.tasks;
+        let assisted = block.condition == Condition::Ours;
         let assistance = AssistanceConfig {
             condition: block.condition,
             convention: stage.convention.clone(),
@@ -381,11 +445,14 @@ impl Runner<'_> {
             blend: config.blend,
             actions: config.actions.clone(),
             v_max: config.v_max,
+            adaptive_epsilon: self.adaptive.then(AdaptiveEpsilon::default),
+            fighting: self.detects.then(FightingDetector::default),
             ..AssistanceConfig::paper_defaults()
         };
         let mut planner =
             SharedAutonomy::new(tasks.clone(), assistance, OptimizerSettings::REAL_TIME)
                 .with_context(|| format!("planner for layout {:?}", stage.layout.name))?;
+        planner.set_measures(self.measures);
         let setup = Setup {
             tasks,
             start: config.start,
@@ -400,8 +467,9 @@ impl Runner<'_> {
         let learns = block.condition != Condition::Teleop;
         let mut records = Vec::with_capacity(block.count);
         for _ in 0..block.count {
-            // The hint stays in force for the whole block: read before every reach.
-            if block.reads {
+            // The hint stays in force for the whole block: read before every reach —
+            // and, once the planner has seen this operator fight the guidance, added.
+            if block.reads || (self.detects && planner.measures().fighting_detected) {
                 let understood = read_the_hint(config, stage, self.draw, self.rng);
                 model.read(&understood);
             }
@@ -411,6 +479,23 @@ impl Runner<'_> {
                 run_interaction(&mut planner, &setup, task, style, self.draw, self.rng)?;
             if learns {
                 model.learn(task, style, &outcome.feedback);
+            }
+            if assisted {
+                let (reaches, inputs, ticks) = self.assisted;
+                if self.detection.is_none()
+                    && let Some((at_input, at_tick)) = outcome.fighting_detected_at
+                {
+                    self.detection = Some(Detection {
+                        reaches,
+                        inputs: inputs + at_input,
+                        seconds: (ticks + u64::from(at_tick)) as f64 * config.dt,
+                    });
+                }
+                self.assisted = (
+                    reaches + 1,
+                    inputs + outcome.inputs,
+                    ticks + u64::from(outcome.ticks),
+                );
             }
             self.ticks += u64::from(outcome.ticks);
             records.push(InteractionRecord {
@@ -424,6 +509,7 @@ impl Runner<'_> {
                 mean_belief: outcome.mean_belief,
             });
         }
+        self.measures = *planner.measures();
         Ok(records)
     }
 }

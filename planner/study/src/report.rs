@@ -20,6 +20,8 @@ type OwnedMeasure = Box<dyn Fn(&ConditionSummary) -> Vec<f64>>;
 pub struct ConditionSummary {
     /// The condition.
     pub condition: StudyCondition,
+    /// Each participant's model, in participant order.
+    pub kinds: Vec<ModelKind>,
     /// Per part-1 layout.
     pub success_part1: Vec<PerParticipant>,
     /// Part-3 success.
@@ -141,7 +143,8 @@ impl Summary {
         let conditions = run
             .records
             .iter()
-            .map(|(condition, participants)| {
+            .zip(&run.draws)
+            .map(|((condition, participants), draws)| {
                 let regret_curves_by_layout: Vec<Vec<Vec<f64>>> = (0..layouts.len())
                     .map(|l| {
                         participants
@@ -156,6 +159,7 @@ impl Summary {
                     .collect();
                 ConditionSummary {
                     condition: *condition,
+                    kinds: draws.iter().map(|d| d.kind).collect(),
                     success_part1: (0..layouts.len())
                         .map(|l| {
                             participants
@@ -200,7 +204,10 @@ impl Summary {
     /// The paper's claims, checked on this run: a difference holds only where the test
     /// is significant (p < 0.05) in the claimed direction.
     pub fn checks(&self) -> Vec<Check> {
-        use StudyCondition::{NoAssist, Ours, OursWritten, Written};
+        use StudyCondition::{
+            NoAssist, Ours, OursAdaptive, OursAdaptiveAutoWritten, OursAutoWritten, OursWritten,
+            Written,
+        };
         let mut checks = Vec::new();
         let difference = |checks: &mut Vec<Check>,
                           claim: String,
@@ -318,18 +325,80 @@ impl Summary {
             });
         }
         if let Some(near) = self.layouts.len().checked_sub(1) {
+            let name = &self.layouts[near];
             difference(
                 &mut checks,
-                format!(
-                    "part 1 success at {}: Ours+Written > Ours",
-                    self.layouts[near]
-                ),
+                format!("part 1 success at {name}: Ours+Written > Ours"),
                 "proposed for the non-adapting participant, not run",
                 (OursWritten, Ours),
                 &|c| c.success_part1[near].clone(),
                 Expect::Greater,
                 Unit::Percent,
             );
+            // The paper's two proposed remedies, built here.
+            for (a, what) in [
+                (OursAdaptive, "adaptive ε"),
+                (OursAutoWritten, "auto-Written"),
+                (OursAdaptiveAutoWritten, "both remedies"),
+            ] {
+                difference(
+                    &mut checks,
+                    format!("part 1 success at {name}: {} > Ours", a.label()),
+                    &format!("proposed ({what}), not built"),
+                    (a, Ours),
+                    &|c| c.success_part1[near].clone(),
+                    Expect::Greater,
+                    Unit::Percent,
+                );
+            }
+            difference(
+                &mut checks,
+                "inputs per part-1 reach: Ours adaptive ε < Ours".into(),
+                "proposed (adaptive ε), not built",
+                (OursAdaptive, Ours),
+                &|c| c.inputs.clone(),
+                Expect::Smaller,
+                Unit::Count,
+            );
+            difference(
+                &mut checks,
+                format!("REG(K) at {headline}: Ours adaptive ε < Ours"),
+                "proposed (adaptive ε), not built",
+                (OursAdaptive, Ours),
+                &|c| c.regret_at_k_slice(),
+                Expect::Smaller,
+                Unit::Count,
+            );
+            if let (Some(auto), Some(ours)) =
+                (self.condition(OursAutoWritten), self.condition(Ours))
+            {
+                let cancellers = |c: &ConditionSummary| -> Vec<f64> {
+                    c.kinds
+                        .iter()
+                        .zip(&c.success_part1[near])
+                        .filter(|(k, _)| **k == ModelKind::Canceller)
+                        .map(|(_, s)| *s)
+                        .collect()
+                };
+                let (a, b) = (cancellers(auto), cancellers(ours));
+                if !a.is_empty() && !b.is_empty() {
+                    let effect = metrics::mean(&a) - metrics::mean(&b);
+                    checks.push(Check {
+                        claim: format!("cancellers' part 1 success at {name}: Ours+auto-Written > Ours"),
+                        paper: "proposed (Written + Ours for them), not run".into(),
+                        holds: effect > 0.0,
+                        effect,
+                        p_value: None,
+                        evidence: format!(
+                            "{:.0}% vs {:.0}% over {} and {} cancellers (too few to test; holds = higher)",
+                            100.0 * metrics::mean(&a),
+                            100.0 * metrics::mean(&b),
+                            a.len(),
+                            b.len()
+                        ),
+                    });
+                }
+            }
         }
         checks
     }
@@ -401,11 +470,18 @@ fn p(value: f64) -> String {
 }
 
 /// The comparisons reported in every table: (a, b).
-const PAIRS: [(StudyCondition, StudyCondition); 4] = [
+const PAIRS: [(StudyCondition, StudyCondition); 8] = [
     (StudyCondition::Ours, StudyCondition::NoAssist),
     (StudyCondition::Ours, StudyCondition::Written),
     (StudyCondition::OursWritten, StudyCondition::Ours),
     (StudyCondition::Written, StudyCondition::NoAssist),
+    (StudyCondition::OursAdaptive, StudyCondition::Ours),
+    (StudyCondition::OursAutoWritten, StudyCondition::Ours),
+    (StudyCondition::OursAutoWritten, StudyCondition::OursWritten),
+    (
+        StudyCondition::OursAdaptiveAutoWritten,
+        StudyCondition::Ours,
+    ),
 ];
 
 fn tests_of(
@@ -767,6 +843,85 @@ pub fn claims_markdown(out: &mut String, seeds: &[Vec<Check>]) {
     out.push('\n');
 }
 
+/// One participant of a condition that runs the fighting detector.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct DetectionFact {
+    /// The condition.
+    pub condition: StudyCondition,
+    /// The participant's model.
+    pub model: ModelKind,
+    /// When the detector fired, if it did.
+    pub detected: Option<crate::protocol::Detection>,
+}
+
+/// The detector's outcome for every participant of the conditions that run it.
+pub fn detection_facts(run: &StudyRun) -> Vec<DetectionFact> {
+    run.records
+        .iter()
+        .zip(&run.draws)
+        .filter(|((c, _), _)| c.detects())
+        .flat_map(|((c, participants), draws)| {
+            participants.iter().zip(draws).map(|(p, d)| DetectionFact {
+                condition: *c,
+                model: d.kind,
+                detected: p.fighting_detected,
+            })
+        })
+        .collect()
+}
+
+/// The detection table: per model, how often the detector fired (for the cancellers a
+/// detection, for everyone else a false alarm) and after how long.
+pub fn detection_markdown(out: &mut String, facts: &[DetectionFact], seeds: usize) {
+    let _ = writeln!(
+        out,
+        "## The fighting detector ({} seed{}, conditions {} and {})\n\n\
+         Delay from the first assisted input of part 1 to the input on which it fired. For cancellers a firing is a detection; \
+         for every other model it is a false alarm.\n\n\
+         | model | participants | fired | median delay: reaches / inputs / s | fastest / slowest (inputs) |\n|---|---:|---:|---|---|",
+        seeds,
+        if seeds == 1 { "" } else { "s" },
+        StudyCondition::OursAutoWritten.label(),
+        StudyCondition::OursAdaptiveAutoWritten.label()
+    );
+    for &kind in ModelKind::ALL {
+        let of_kind: Vec<&DetectionFact> = facts.iter().filter(|f| f.model == kind).collect();
+        if of_kind.is_empty() {
+            continue;
+        }
+        let fired: Vec<crate::protocol::Detection> =
+            of_kind.iter().filter_map(|f| f.detected).collect();
+        let median_of = |f: &dyn Fn(&crate::protocol::Detection) -> f64| {
+            metrics::median(&fired.iter().map(f).collect::<Vec<_>>())
+        };
+        let delay = if fired.is_empty() {
+            "–".to_string()
+        } else {
+            format!(
+                "{:.0} / {:.0} / {:.1}",
+                median_of(&|d| f64::from(d.reaches)),
+                median_of(&|d| f64::from(d.inputs)),
+                median_of(&|d| d.seconds)
+            )
+        };
+        let range = match (
+            fired.iter().map(|d| d.inputs).min(),
+            fired.iter().map(|d| d.inputs).max(),
+        ) {
+            (Some(a), Some(b)) => format!("{a} / {b}"),
+            _ => "–".into(),
+        };
+        let _ = writeln!(
+            out,
+            "| {kind} | {} | {} ({:.0}%) | {delay} | {range} |",
+            of_kind.len(),
+            fired.len(),
+            100.0 * fired.len() as f64 / of_kind.len() as f64
+        );
+    }
+    out.push('\n');
+}
+
 /// claims.json: per claim, what the paper reports and, per seed, the check.
 pub fn claims_json(first_seed: u64, across: &[Vec<Check>]) -> serde_json::Value {
     let claims: Vec<serde_json::Value> = across
@@ -794,7 +949,12 @@ pub fn claims_json(first_seed: u64, across: &[Vec<Check>]) -> serde_json::Value 
 }
 
 /// summary.md: the tables with p-values; `across` holds the checks of every seed run.
-pub fn summary_markdown(run: &StudyRun, summary: &Summary, across: &[Vec<Check>]) -> String {
+pub fn summary_markdown(
+    run: &StudyRun,
+    summary: &Summary,
+    across: &[Vec<Check>],
+    detections: &[DetectionFact],
+) -> String {
     let r = &run.request;
     let mut out = String::new();
     let _ = writeln!(
@@ -830,6 +990,7 @@ pub fn summary_markdown(run: &StudyRun, summary: &Summary, across: &[Vec<Check>]
     }
     let _ = writeln!(out, "## The paper's claims, seed {}\n", r.seed);
     claims_markdown(&mut out, &[summary.checks()]);
+    detection_markdown(&mut out, detections, across.len().max(1));
     if let Some((fit, g)) = explorer_fit(run, summary) {
         let _ = writeln!(
             out,
