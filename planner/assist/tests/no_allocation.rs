@@ -7,6 +7,7 @@
 #![allow(unsafe_code)] // a counting global allocator
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector};
 use convey_assist::assistance::{AssistanceConfig, SharedAutonomy};
 use convey_assist::reveal::OptimizerSettings;
 use convey_math::{ConventionSpec, Task, Vector};
@@ -36,9 +37,11 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn steady_state_ticks_do_not_allocate() {
-    for convention in [
-        ConventionSpec::Boltzmann { beta: 100.0 },
-        ConventionSpec::Cosine { beta: 8.0 },
+    for (convention, remedies) in [
+        (ConventionSpec::Boltzmann { beta: 100.0 }, false),
+        (ConventionSpec::Cosine { beta: 8.0 }, false),
+        // Adaptive ε and the fighting detector measure every input: still no allocation.
+        (ConventionSpec::Boltzmann { beta: 100.0 }, true),
     ] {
         let tasks = vec![
             Task::reach("soup_can", Vector::new3(0.7, 0.2, 0.1)),
@@ -47,6 +50,10 @@ fn steady_state_ticks_do_not_allocate() {
         ];
         let mut config = AssistanceConfig::paper_defaults();
         config.convention = convention.clone();
+        if remedies {
+            config.adaptive_epsilon = Some(AdaptiveEpsilon::default());
+            config.fighting = Some(FightingDetector::default());
+        }
         let mut planner = SharedAutonomy::new(tasks, config, OptimizerSettings::REAL_TIME).unwrap();
         let goal = Vector::new3(0.7, -0.2, 0.1);
         let mut s = Vector::new3(0.3, 0.0, 0.4);
@@ -71,7 +78,7 @@ fn steady_state_ticks_do_not_allocate() {
         );
         assert!(
             during <= clarabel_solves,
-            "{}: {during} allocations in 100 ticks with {clarabel_solves} clarabel solves",
+            "{} (remedies {remedies}): {during} allocations in 100 ticks with {clarabel_solves} clarabel solves",
             convention.name()
         );
     }

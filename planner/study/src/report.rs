@@ -525,6 +525,7 @@ pub fn results_json(run: &StudyRun, summary: &Summary) -> serde_json::Value {
         "seed": run.request.seed,
         "regret_layout": summary.layouts.get(summary.regret_layout),
         "discriminability": discriminability_json(run),
+        "fighting_detection": detection_facts(run),
         "conditions": conditions,
     })
 }

@@ -103,7 +103,17 @@ fn writes_the_documented_outputs_and_the_same_seed_gives_the_same_files() {
     }
     let details = read_json(&a.join("details.json"));
     let draws = details["draws"].as_array().unwrap();
-    assert_eq!(draws.len(), 4, "one set of participants per condition");
+    assert_eq!(
+        draws.len(),
+        StudyCondition::ALL.len(),
+        "one set of participants per condition"
+    );
+    let detection = results["fighting_detection"].as_array().unwrap();
+    assert_eq!(
+        detection.len(),
+        2 * 3,
+        "both detector conditions, every participant"
+    );
     assert!(draws.iter().all(|d| d.as_array().unwrap().len() == 3));
     assert_ne!(draws[0], draws[1], "different people in every condition");
     let discriminability = results["discriminability"].as_array().unwrap();
