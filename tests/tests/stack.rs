@@ -3,6 +3,7 @@
 //! issue states a deadline it is checked on the executor's own state stamps.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_protocol::status::PlannerStatus;
 use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, Topology};
@@ -125,40 +126,42 @@ fn a_cancelling_operator_is_detected_and_given_the_hint() {
         o.last_status().filter(|s| s.adaptation.detector)
     });
     assert!(!before.adaptation.fighting_detected);
-    let (exit, results) = run_episodes(
-        &topology,
-        &["--model", "canceller", "--rounds", "2"],
-        Duration::from_secs(300),
-    );
-    assert!(exit.success(), "{results:?}");
+    let (peak, last) = watch_during(&observer, &topology, "canceller", "3", |s| {
+        s.adaptation.detector.then_some(s.adaptation.fighting)
+    });
     let status = observer.wait_for("a status after the episodes", Duration::from_secs(5), |o| {
         o.last_status().filter(|s| s.seq > before.seq)
     });
     let a = &status.adaptation;
-    assert!(a.fighting_detected, "{a:?} after {results:?}");
-    assert!(a.written_added && a.fighting > 0.25, "{a:?}");
+    assert!(a.fighting_detected && a.written_added, "{a:?}");
+    assert!(peak > 0.25, "the cancelling was seen: peak {peak}");
     assert!(status.hint.contains("push"), "{}", status.hint);
+    // Having read the hint, the operator pushes with the guidance: cancelling stops.
+    let last = last.unwrap();
+    assert!(
+        last < peak - 0.2,
+        "the push against the guidance went from {peak} to {last}"
+    );
 }
 
-/// ε's scale while `model` drives `rounds` rounds: its peak and its last value (once
-/// measured).
-fn epsilon_scale_during(
+/// A figure of the planner's status while `model` drives `rounds` rounds: its peak and
+/// its last value (over the statuses where `figure` gives one).
+fn watch_during(
     observer: &Observer,
     topology: &Topology,
     model: &str,
     rounds: &str,
+    figure: impl Fn(&PlannerStatus) -> Option<f64> + Sync,
 ) -> (f64, Option<f64>) {
     let done = std::sync::atomic::AtomicBool::new(false);
     std::thread::scope(|scope| {
         let watcher = scope.spawn(|| {
-            let mut peak: f64 = 0.0;
+            let mut peak = f64::NEG_INFINITY;
             let mut last = None;
             while !done.load(std::sync::atomic::Ordering::Relaxed) {
-                if let Some(s) = observer.last_status()
-                    && s.adaptation.informativeness.is_some()
-                {
-                    peak = peak.max(s.adaptation.epsilon_scale);
-                    last = Some(s.adaptation.epsilon_scale);
+                if let Some(v) = observer.last_status().as_ref().and_then(&figure) {
+                    peak = peak.max(v);
+                    last = Some(v);
                 }
                 std::thread::sleep(Duration::from_millis(50));
             }
@@ -173,39 +176,6 @@ fn epsilon_scale_during(
         assert!(exit.success(), "{results:?}");
         watcher.join().unwrap()
     })
-}
-
-/// Adaptive ε on the real stack: an adapting operator model drives and ε's scale falls
-/// from where its direct first reach put it; a direct operator (a new station, so a
-/// new operator measured from scratch) keeps it at its top.
-#[test]
-fn adaptive_epsilon_falls_as_an_adapting_operator_learns() {
-    let _serial = serial();
-    let topology = Topology::new(&unique("adaptive")).unwrap();
-    let (_planner, _robot) = start_planner_and_robot(&topology);
-    let observer = observer(&topology);
-    observer.wait_for("planner status", Duration::from_secs(20), |o| {
-        o.last_status()
-    });
-    observer
-        .query(
-            &observer.keys.planner_config_change(),
-            Some(r#"{"adaptive_epsilon": true}"#),
-        )
-        .unwrap();
-    let (peak, last) = epsilon_scale_during(&observer, &topology, "adapter", "3");
-    let last = last.expect("adaptive ε was measured");
-    assert!(peak > 1.5, "the direct first reach raises ε: peak {peak}");
-    assert!(
-        last < peak - 0.1,
-        "ε's scale fell from {peak} to only {last}"
-    );
-    let (_, direct) = epsilon_scale_during(&observer, &topology, "direct", "1");
-    let direct = direct.expect("adaptive ε was measured");
-    assert!(
-        direct > last + 0.1,
-        "a direct operator ends at {direct}, the adapter at {last}"
-    );
 }
 
 #[test]

@@ -26,7 +26,7 @@ pub use explorer::{Explorer, ExplorerStrategy};
 pub use mimic::Mimic;
 pub use perception::{Perception, RobotView};
 pub use population::{ModelKind, ParticipantDraw, Population, PopulationError};
-pub use reader::{ReadHint, read_hint};
+pub use reader::{ReadHint, read_hint, understood_style};
 pub use styles::StyleSpace;
 
 /// The random number generator of every simulated operator: seeded, portable, fast.

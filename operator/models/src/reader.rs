@@ -5,7 +5,11 @@
 //! simulated operator reads a hint; the reading noise is added by the caller, who
 //! knows the geometry.
 
-use super::{Feedback, ModelKind, OperatorModel, SimRng};
+use super::{Feedback, ModelKind, OperatorModel, ParticipantDraw, SimRng, StyleSpace};
+use crate::styles::rotate;
+use convey_math::Vector;
+use rand::Rng;
+use rand_distr::StandardNormal;
 
 /// What a hint sentence asks for, in the operator's own frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -16,6 +20,43 @@ pub enum ReadHint {
     /// A left-right wiggle of this fraction of full tilt.
     #[allow(missing_docs)] // the fraction named above
     Wiggle { amplitude: f64 },
+}
+
+/// The style an operator understands from `hint` for `task_name`, whose goal lies along
+/// the planar unit `toward` (their left being `lateral`), with reading noise drawn from
+/// `rng` (σ = the participant's `reading_noise_deg`; a wiggle's amplitude is off by a
+/// factor exp(N(0, σ/60°)) and divided by their stick speed). Their own convention
+/// when the hint says nothing readable about the task.
+pub fn understood_style(
+    styles: &StyleSpace,
+    hint: &str,
+    task_name: &str,
+    toward: Option<Vector>,
+    lateral: &Vector,
+    draw: &ParticipantDraw,
+    rng: &mut SimRng,
+) -> usize {
+    let own = styles.own_style();
+    let sigma = draw.reading_noise_deg.max(0.0);
+    match read_hint(hint, task_name) {
+        Some(ReadHint::Direction { forward, left, .. }) => {
+            let (Some(read), Some(toward)) = (Vector::new2(forward, left).normalized(), toward)
+            else {
+                return own;
+            };
+            let z: f64 = rng.sample(StandardNormal);
+            let read = rotate(read, (z * sigma).to_radians());
+            styles
+                .measure(&read, &toward, lateral, 1.0)
+                .map_or(own, |v| styles.nearest(v))
+        }
+        Some(ReadHint::Wiggle { amplitude }) => {
+            let z: f64 = rng.sample(StandardNormal);
+            let factor = (z * sigma / 60.0).exp();
+            styles.nearest(amplitude * factor / draw.speed)
+        }
+        None => own,
+    }
 }
 
 /// Reads the sentence about `task_name` (as written in the scene: `soup_can`) out of

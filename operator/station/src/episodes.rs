@@ -92,6 +92,14 @@ pub fn run(
         }
         let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i));
         if let Some(op) = operator.as_mut() {
+            // Under Written, or once the planner has added the hint for this operator,
+            // the operator reads it before every reach.
+            if let (Some(status), Some(position)) = (station.status(), station.robot_position())
+                && (status.condition == "written" || status.adaptation.written_added)
+                && !status.hint.is_empty()
+            {
+                op.read_written(&status.hint, &goals, position);
+            }
             op.begin(task, *goal);
         }
         let started = Instant::now();

@@ -18,12 +18,10 @@ use convey_assist::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer
 use convey_assist::scene::OperatorFrame;
 use convey_math::{ConventionSpec, EpsilonSchedule, InputHistory};
 use convey_math::{Situation, Task, Vector};
-use convey_operator_models::styles::rotate;
 use convey_operator_models::{
-    OperatorModel, ParticipantDraw, ReadHint, SimRng, StyleSpace, build_model, read_hint,
+    OperatorModel, ParticipantDraw, SimRng, StyleSpace, build_model, understood_style,
 };
 use rand::Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 use strum::{IntoStaticStr, VariantArray};
 
@@ -523,35 +521,20 @@ fn read_the_hint(
     draw: &ParticipantDraw,
     rng: &mut SimRng,
 ) -> Vec<usize> {
-    let tasks = &stage.layout.tasks;
-    let hint = &stage.hint;
-    let sigma = draw.reading_noise_deg.max(0.0);
-    tasks
+    stage
+        .layout
+        .tasks
         .iter()
         .map(|task| {
-            let own = stage.styles.own_style();
-            match read_hint(hint, &task.name) {
-                Some(ReadHint::Direction { forward, left, .. }) => {
-                    let Some(read) = Vector::new2(forward, left).normalized() else {
-                        return own;
-                    };
-                    let Some(direction) = toward(task, &config.start) else {
-                        return own;
-                    };
-                    let z: f64 = rng.sample(StandardNormal);
-                    let read = rotate(read, (z * sigma).to_radians());
-                    stage
-                        .styles
-                        .measure(&read, &direction, &lateral(), 1.0)
-                        .map_or(own, |v| stage.styles.nearest(v))
-                }
-                Some(ReadHint::Wiggle { amplitude }) => {
-                    let z: f64 = rng.sample(StandardNormal);
-                    let factor = (z * sigma / 60.0).exp();
-                    stage.styles.nearest(amplitude * factor / draw.speed)
-                }
-                None => own,
-            }
+            understood_style(
+                stage.styles,
+                &stage.hint,
+                &task.name,
+                toward(task, &config.start),
+                &lateral(),
+                draw,
+                rng,
+            )
         })
         .collect()
 }

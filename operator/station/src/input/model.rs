@@ -10,7 +10,7 @@ use convey_math::Vector;
 use convey_operator_models::styles::rotate;
 use convey_operator_models::{
     ModelKind, OperatorModel, ParticipantDraw, Perception, Population, RobotView, SimRng,
-    StyleSpace, build_model,
+    StyleSpace, build_model, understood_style,
 };
 use convey_protocol::status::PlannerStatus;
 use rand::{Rng, SeedableRng};
@@ -78,6 +78,32 @@ impl ModelOperator {
 
     pub fn kind(&self) -> ModelKind {
         self.draw.kind
+    }
+
+    /// Reads the planner's written hint before a reach, as a study participant of a
+    /// Written condition does: per task (with its goal, seen from `position` on the
+    /// table plane), the style understood, with this participant's reading noise.
+    pub fn read_written(&mut self, hint: &str, goals: &[(String, Vector)], position: Vector) {
+        let understood: Vec<usize> = self
+            .tasks
+            .iter()
+            .map(|name| {
+                let toward = goals.iter().find(|(n, _)| n == name).and_then(|(_, goal)| {
+                    let to_goal = *goal - position;
+                    Vector::new2(to_goal.get(0), to_goal.get(1)).normalized()
+                });
+                understood_style(
+                    &self.styles,
+                    hint,
+                    name,
+                    toward,
+                    &self.left,
+                    &self.draw,
+                    &mut self.rng,
+                )
+            })
+            .collect();
+        self.model.read(&understood);
     }
 
     /// Starts a reach for the task `name` at `goal`; the model picks its style.
