@@ -389,7 +389,9 @@ impl SharedAutonomy {
         let memoryless = !self.convention.uses_history();
         if observed {
             belief_updated = self.observe(state, human, dt, self.elapsed, &actions);
-            if belief_updated && self.config.condition == Condition::Ours {
+            let measuring =
+                self.config.adaptive_epsilon.is_some() || self.config.fighting.is_some();
+            if belief_updated && measuring && self.config.condition == Condition::Ours {
                 fighting_detected_now = self.measure_operator(state, human, dt);
             }
             self.remember(Observation {
