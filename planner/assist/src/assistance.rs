@@ -490,17 +490,16 @@ impl SharedAutonomy {
                 &self.log_normalizers,
                 scratch,
             );
-            let top = scratch.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let total: f64 = scratch.iter().map(|l| (l - top).exp()).sum();
-            (scratch[target] - top - total.ln()) + n.ln()
+            log_evidence(scratch, target, n)
         };
         let mut scratch = std::mem::take(&mut self.scratch);
         let direct = evidence(&(toward * speed), &mut scratch);
         let robot = shown
             .normalized()
             .map(|u| evidence(&(u * speed), &mut scratch));
-        let own = evidence(&human, &mut scratch);
         self.scratch = scratch;
+        // The human's input was scored by `observe` in this same situation.
+        let own = log_evidence(&self.log_likelihoods, target, n);
         if let (Some(adaptive), Some(robot)) = (&self.config.adaptive_epsilon, robot)
             && robot - direct > 1e-9
         {
@@ -603,6 +602,16 @@ impl SharedAutonomy {
             self.remember(o);
         }
     }
+}
+
+/// `ln(n·P(θ_target | a))` under a uniform prior, from one input's log-likelihoods.
+fn log_evidence(log_likelihoods: &[f64], target: usize, n: f64) -> f64 {
+    let top = log_likelihoods
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let total: f64 = log_likelihoods.iter().map(|l| (l - top).exp()).sum();
+    log_likelihoods[target] - top - total.ln() + n.ln()
 }
 
 fn convention_history(spec: &ConventionSpec) -> usize {
