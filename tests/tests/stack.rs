@@ -144,6 +144,41 @@ fn a_cancelling_operator_is_detected_and_given_the_hint() {
     );
 }
 
+#[test]
+fn an_adapting_operator_lowers_adaptive_epsilon() {
+    let _serial = serial();
+    let topology = Topology::new(&unique("adapt")).unwrap();
+    // The near layout: the goals are close, so a direct push says little and the
+    // operator pushes long enough per reach for their informativeness to be measured.
+    let _planner = topology.start_planner(&["--layout", "near"]).unwrap();
+    let _robot = topology.start_robot(&[]).unwrap();
+    let observer = observer(&topology);
+    observer.wait_for("planner status", Duration::from_secs(20), |o| {
+        o.last_status()
+    });
+    let reply = observer
+        .query(
+            &observer.keys.planner_config_change(),
+            Some(r#"{"adaptive_epsilon": true}"#),
+        )
+        .unwrap();
+    assert!(reply.contains("adaptive_epsilon"), "{reply}");
+    observer.wait_for("adaptive ε on", Duration::from_secs(5), |o| {
+        o.last_status().filter(|s| s.adaptation.adaptive_epsilon)
+    });
+    // The adapter starts direct and adopts what the robot shows over the reaches.
+    let (highest, last) = watch_during(&observer, &topology, "adapter", "6", |s| {
+        (s.adaptation.adaptive_epsilon && s.adaptation.informativeness.is_some())
+            .then_some(s.adaptation.epsilon_scale)
+    });
+    let last = last.unwrap();
+    assert!(highest > 1.8, "ε's scale starts near its most: {highest}");
+    assert!(last < 1.2, "ε's scale fell from {highest} to {last}");
+    let status = observer.last_status().unwrap();
+    let measured = status.adaptation.informativeness.unwrap();
+    assert!(measured > 0.4, "informativeness {measured}");
+}
+
 /// A figure of the planner's status while `model` drives `rounds` rounds: its peak and
 /// its last value (over the statuses where `figure` gives one).
 fn watch_during(
