@@ -1,0 +1,68 @@
+"""Test vectors for convey-ros2 from independent implementations: PyPI `rosbags`
+(CDR, RIHS01 type hashes, ros2msg definitions), `eclipse-zenoh` (zenoh-ext's
+serialiser, for the attachment) and `xxhash` (the GID). Prints JSON on stdout;
+`tests/tests/ros2.rs` regenerates it and compares with `vectors.json`."""
+
+import json
+
+import numpy as np
+import xxhash
+import zenoh
+from rosbags.typesys import Stores, get_typestore
+
+ts = get_typestore(Stores.ROS2_JAZZY)
+T = ts.types
+Time = T["builtin_interfaces/msg/Time"]
+Header = T["std_msgs/msg/Header"]
+Vector3 = T["geometry_msgs/msg/Vector3"]
+Twist = T["geometry_msgs/msg/Twist"]
+
+
+def header(frame):
+    return Header(stamp=Time(sec=1765800000, nanosec=123456789), frame_id=frame)
+
+
+messages = {
+    "sensor_msgs/msg/Joy": T["sensor_msgs/msg/Joy"](
+        header=header("joy"),
+        axes=np.array([0.5, -1.0, 0.0, 0.25, 1.0, -0.125], dtype=np.float32),
+        buttons=np.array([0, 1, 0, 0, 1, 0, 0, 0, 0, 0, 0], dtype=np.int32),
+    ),
+    "sensor_msgs/msg/JointState": T["sensor_msgs/msg/JointState"](
+        header=header(""),
+        name=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"],
+        position=np.array([0.1, -1.5, 2.0], dtype=np.float64),
+        velocity=np.array([0.0, 0.01, -0.02], dtype=np.float64),
+        effort=np.array([], dtype=np.float64),
+    ),
+    "geometry_msgs/msg/Twist": Twist(
+        linear=Vector3(x=0.1, y=-0.2, z=0.3), angular=Vector3(x=0.0, y=0.0, z=1.5)
+    ),
+    "geometry_msgs/msg/TwistStamped": T["geometry_msgs/msg/TwistStamped"](
+        header=header("base"),
+        twist=Twist(linear=Vector3(x=0.25, y=0.0, z=-0.05), angular=Vector3(x=0.0, y=0.0, z=0.0)),
+    ),
+}
+
+out = {"types": {}}
+for name, msg in messages.items():
+    out["types"][name] = {
+        "hash": ts.hash_rihs01(name),
+        "definition": ts.generate_msgdef(name, ros_version=2)[0],
+        "cdr": bytes(ts.serialize_cdr(msg, name)).hex(),
+    }
+
+token = "@ros2_lv/0/a1b2c3/0/1/MP/%/%/convey_robot/%joint_states/sensor_msgs::msg::dds_::JointState_/RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e/::,:,:,:,,"
+digest = xxhash.xxh3_128_intdigest(token.encode())
+gid = (digest & (2**64 - 1)).to_bytes(8, "little") + (digest >> 64).to_bytes(8, "little")
+attachment = zenoh.ext.z_serialize(
+    (zenoh.ext.Int64(42), zenoh.ext.Int64(1765800000123456789), gid)
+)
+out["attachment"] = {
+    "token": token,
+    "gid": gid.hex(),
+    "sequence": 42,
+    "source_timestamp": 1765800000123456789,
+    "bytes": attachment.to_bytes().hex(),
+}
+print(json.dumps(out, indent=1, sort_keys=True))
