@@ -14,11 +14,11 @@ pub enum VenvError {
     Pip(String),
 }
 
-/// A virtual environment under `target/venv-NAME` with `requirement` installed
+/// A virtual environment under `target/venv-NAME` with `requirements` installed
 /// (e.g. `rerun-sdk==0.36.3`), made once; returns its directory.
-pub fn python_venv(name: &str, requirement: &str) -> std::result::Result<PathBuf, VenvError> {
+pub fn python_venv(name: &str, requirements: &[&str]) -> std::result::Result<PathBuf, VenvError> {
     let venv = workspace_root().join(format!("target/venv-{name}"));
-    let ready = venv.join(format!(".{requirement}"));
+    let ready = venv.join(format!(".{}", requirements.join("+")));
     if ready.exists() {
         return Ok(venv);
     }
@@ -30,12 +30,8 @@ pub fn python_venv(name: &str, requirement: &str) -> std::result::Result<PathBuf
         return Err(VenvError::NoVenv);
     }
     let pip = Command::new(venv.join("bin/pip"))
-        .args([
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-            requirement,
-        ])
+        .args(["install", "--quiet", "--disable-pip-version-check"])
+        .args(requirements)
         .status();
     match pip {
         Ok(s) if s.success() => {
@@ -43,7 +39,8 @@ pub fn python_venv(name: &str, requirement: &str) -> std::result::Result<PathBuf
             Ok(venv)
         }
         other => Err(VenvError::Pip(format!(
-            "pip could not install {requirement} ({other:?})"
+            "pip could not install {} ({other:?})",
+            requirements.join(" ")
         ))),
     }
 }

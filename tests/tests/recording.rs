@@ -112,7 +112,7 @@ fn a_demo_run_records_the_whole_dashboard() {
 /// `rerun rrd verify` from the PyPI wheel, in a venv under target/ (skipped with a
 /// message when pip cannot install it).
 fn verify_with_the_rerun_cli(rrd: &Path) {
-    let venv = match python_venv("rerun", "rerun-sdk==0.36.3") {
+    let venv = match python_venv("rerun", &["rerun-sdk==0.36.3"]) {
         Ok(venv) => venv,
         Err(VenvError::NoVenv) => {
             panic!("python3 -m venv failed: install python3-venv (.ci/run does)")

@@ -430,7 +430,7 @@ fn demo_reaches_every_goal_through_the_controller_simulator() {
 
 /// The virtual environment with ur-rtde 1.6.5, made once under target/.
 fn ur_rtde_venv() -> Result<PathBuf, String> {
-    match convey_tests::python_venv("ur-rtde", "ur-rtde==1.6.5") {
+    match convey_tests::python_venv("ur-rtde", &["ur-rtde==1.6.5"]) {
         Ok(venv) => Ok(venv.join("bin/python")),
         Err(convey_tests::VenvError::NoVenv) => {
             panic!("python3 -m venv failed: install python3 and python3-venv (.ci/run does)")

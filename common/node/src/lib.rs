@@ -9,6 +9,7 @@ mod pacing;
 mod peers;
 pub mod query;
 mod report;
+pub mod ros2;
 mod zenoh_runtime;
 
 pub use args::{Mode, NodeArgs, ZenohArgs};

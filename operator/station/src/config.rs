@@ -12,7 +12,49 @@ pub struct OperatorConfig {
     pub rate_hz: f64,
     pub mapping: Mapping,
     pub gamepad: GamepadConfig,
+    pub ros2: Ros2InputConfig,
     pub simulated: SimulatedConfig,
+}
+
+/// `--input ros2:joy[:TOPIC]` and `ros2:twist[:TOPIC]`: a ROS 2 teleop topic.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ros2InputConfig {
+    /// Silence this long, or a message whose stamp is this old (or this far ahead of
+    /// the station's clock), means zero command (s). Twist has no stamp: its arrival
+    /// counts.
+    pub stale_after: f64,
+    /// For the three device axes the mapping reads (left stick x, left stick y, right
+    /// stick y, stick right and up positive): which `Joy.axes` entry, and whether to
+    /// invert it (joy_node reports stick left as positive).
+    pub joy_axes: [AxisMap; 3],
+    /// The `Joy.buttons` entry that must be held for the robot to move.
+    pub joy_deadman_button: usize,
+}
+
+impl Default for Ros2InputConfig {
+    fn default() -> Self {
+        // joy_node's layout for an Xbox-style pad: axes 0/1 left stick, 3/4 right
+        // stick; button 4 the left shoulder (LB).
+        Ros2InputConfig {
+            stale_after: 0.25,
+            joy_axes: [
+                AxisMap {
+                    axis: 0,
+                    invert: true,
+                },
+                AxisMap {
+                    axis: 1,
+                    invert: false,
+                },
+                AxisMap {
+                    axis: 4,
+                    invert: false,
+                },
+            ],
+            joy_deadman_button: 4,
+        }
+    }
 }
 
 /// Device axes → end-effector velocity in the robot base frame.
@@ -64,6 +106,7 @@ impl Default for OperatorConfig {
             rate_hz: 100.0,
             mapping: Mapping::default(),
             gamepad: GamepadConfig::default(),
+            ros2: Ros2InputConfig::default(),
             simulated: SimulatedConfig::default(),
         }
     }
@@ -128,6 +171,13 @@ impl OperatorConfig {
             if a.axis > 2 {
                 anyhow::bail!("mapping.{name}.axis must be 0, 1 or 2, got {}", a.axis);
             }
+        }
+        let r = &self.ros2;
+        if !(r.stale_after.is_finite() && r.stale_after > 0.0 && r.stale_after <= 5.0) {
+            anyhow::bail!(
+                "ros2.stale_after must be in (0, 5] s, got {}",
+                r.stale_after
+            );
         }
         let s = &self.simulated;
         if !(s.speed.is_finite()

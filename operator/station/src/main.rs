@@ -36,9 +36,11 @@ enum Command {
     Run {
         #[command(flatten)]
         node: StationArgs,
-        /// `gamepad`, `keyboard`, `script:PATH`, `simulated`, or `model:KIND` — a study
-        /// operator model: adapter, direct, explorer-epsilon-greedy, explorer-ucb,
-        /// explorer-thompson, mimic, reader, canceller.
+        /// `gamepad`, `keyboard`, `script:PATH`, `simulated`, `ros2:joy[:TOPIC]`
+        /// (sensor_msgs/Joy, default topic `joy`), `ros2:twist[:TOPIC]` (Twist or
+        /// TwistStamped, default `cmd_vel`), or `model:KIND` — a study operator model:
+        /// adapter, direct, explorer-epsilon-greedy, explorer-ucb, explorer-thompson,
+        /// mimic, reader, canceller.
         #[arg(long, default_value = "gamepad", value_name = "SOURCE")]
         input: InputChoice,
         /// The simulated operator's goal (a task name of the running scene).
@@ -73,6 +75,7 @@ enum InputChoice {
     Keyboard,
     Simulated,
     Script(PathBuf),
+    Ros2(input::ros2::Ros2Kind, Option<String>),
     Model(convey_operator_models::ModelKind),
 }
 
@@ -90,13 +93,31 @@ impl std::str::FromStr for InputChoice {
                         return Err("script: needs a file, e.g. script:drive.txt".into());
                     }
                     Ok(InputChoice::Script(PathBuf::from(path)))
+                } else if let Some(rest) = s.strip_prefix("ros2:") {
+                    let (kind, topic) = match rest.split_once(':') {
+                        Some((kind, topic)) => (kind, Some(topic)),
+                        None => (rest, None),
+                    };
+                    let kind = match kind {
+                        "joy" => input::ros2::Ros2Kind::Joy,
+                        "twist" => input::ros2::Ros2Kind::Twist,
+                        other => {
+                            return Err(format!(
+                                "ros2: expected joy or twist, got {other:?} (e.g. ros2:joy or ros2:twist:/cmd_vel)"
+                            ));
+                        }
+                    };
+                    if topic == Some("") {
+                        return Err(format!("ros2:{rest}: the topic after ':' is empty"));
+                    }
+                    Ok(InputChoice::Ros2(kind, topic.map(str::to_string)))
                 } else if let Some(kind) = s.strip_prefix("model:") {
                     kind.parse()
                         .map(InputChoice::Model)
                         .map_err(|e| format!("{e}"))
                 } else {
                     Err(format!(
-                        "expected gamepad, keyboard, script:PATH, simulated or model:KIND, got {s:?}"
+                        "expected gamepad, keyboard, script:PATH, simulated, ros2:joy[:TOPIC], ros2:twist[:TOPIC] or model:KIND, got {s:?}"
                     ))
                 }
             }
@@ -229,6 +250,12 @@ fn run(
             ))
         }
         InputChoice::Script(path) => Box::new(input::script::Script::load(&path)?),
+        InputChoice::Ros2(kind, topic) => Box::new(input::ros2::Ros2Input::open(
+            station.ros2_node(&args.ros2)?,
+            kind,
+            topic.as_deref(),
+            &config.ros2,
+        )?),
         InputChoice::Model(kind) => {
             let name = goal.context("--input model:KIND needs --goal TASK")?;
             let setup = planner_setup(&station, SETUP_TIMEOUT)?;
@@ -299,6 +326,12 @@ fn run(
             let bad = station.bad_statuses();
             if bad > 0 {
                 lines.push(format!("{bad} statuses did not decode (see the log)"));
+            }
+            let dropped = source.dropped();
+            if dropped > 0 {
+                lines.push(format!(
+                    "{dropped} input messages dropped: wrong type, malformed or stale (see the log)"
+                ));
             }
             if interactive {
                 panel::draw(&lines);

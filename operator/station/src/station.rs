@@ -3,11 +3,14 @@
 //! arrived, and the liveliness of the other nodes. Synchronous (zenoh's `Wait`), so
 //! the loop stays on one thread with the input device.
 
+use anyhow::Context as _;
 use convey_math::Vector;
 use convey_node::{self as node, NodeArgs, PeerWatch};
 use convey_protocol::keys::{Keys, Node};
 use convey_protocol::status::{self, PlannerStatus, RobotStatus};
 use convey_protocol::wire::{self, Header, OperatorCommand, RobotState};
+use convey_ros2::Qos;
+use convey_ros2::msg::{self as ros2_msg, TwistStamped};
 use convey_viz::{Event, Recorder, RecorderHandle};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -32,6 +35,10 @@ pub struct Station {
     bad_statuses: Arc<AtomicU64>,
     session_id: u32,
     seq: u64,
+    /// In the ROS graph (`--ros2`, or a ROS 2 input).
+    pub ros2: Option<convey_node::ros2::Ros2Node>,
+    /// `--ros2`: the command, also as `geometry_msgs/TwistStamped`.
+    ros2_command: Option<(convey_node::ros2::Ros2Publisher<TwistStamped>, TwistStamped)>,
 }
 
 static BAD_STATUS: node::RateLimitedWarning =
@@ -50,6 +57,8 @@ pub struct StationArgs {
     pub recording: convey_viz::RecordingArgs,
     #[command(flatten)]
     pub drawn_arm: convey_viz::DrawnArmArgs,
+    #[command(flatten)]
+    pub ros2: convey_node::ros2::Ros2Args,
 }
 
 /// Stores `value` as the latest, stamped now.
@@ -132,7 +141,7 @@ impl Station {
             )
             .wait()
             .map_err(err)?;
-        Ok(Station {
+        Station {
             session,
             keys,
             publisher,
@@ -145,7 +154,44 @@ impl Station {
             bad_statuses,
             session_id: node::new_session_id(),
             seq: 0,
-        })
+            ros2: None,
+            ros2_command: None,
+        }
+        .with_ros2(&station_args.ros2)
+    }
+
+    /// With `--ros2`: joins the ROS graph and publishes each command as a
+    /// `TwistStamped` on `convey/operator_command` (base frame; zero while the deadman
+    /// is released).
+    fn with_ros2(mut self, args: &convey_node::ros2::Ros2Args) -> anyhow::Result<Station> {
+        if !args.ros2 {
+            return Ok(self);
+        }
+        let node = self.ros2_node(args)?;
+        let publisher =
+            node.publisher::<TwistStamped>("convey/operator_command", Qos::default())?;
+        let message = TwistStamped {
+            header: ros2_msg::Header {
+                frame_id: "base".into(),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        self.ros2_command = Some((publisher, message));
+        Ok(self)
+    }
+
+    /// The station's ROS 2 node, declared on first use.
+    pub fn ros2_node(
+        &mut self,
+        args: &convey_node::ros2::Ros2Args,
+    ) -> anyhow::Result<&convey_node::ros2::Ros2Node> {
+        if self.ros2.is_none() {
+            let node = convey_node::ros2::Ros2Node::declare(&self.session, args, "convey_operator")
+                .context("joining the ROS 2 graph")?;
+            self.ros2 = Some(node);
+        }
+        self.ros2.as_ref().context("ROS 2 node")
     }
 
     pub fn publish(&mut self, velocity: Vector, deadman: bool) {
@@ -161,6 +207,14 @@ impl Station {
         };
         if let Err(e) = self.publisher.put(command.encode()).wait() {
             tracing::debug!("operator command not sent: {e}");
+        }
+        if let Some((publisher, message)) = self.ros2_command.as_mut() {
+            let stamp = command.header.stamp_ns;
+            message.header.stamp = ros2_msg::Time::from_nanos(stamp);
+            message.twist.linear = ros2_msg::Vector3::from_array(command.velocity);
+            if let Err(e) = publisher.publish(message, stamp) {
+                tracing::debug!("ROS 2 operator command not sent: {e}");
+            }
         }
     }
 

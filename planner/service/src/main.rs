@@ -1,6 +1,7 @@
 //! `convey-planner`: the planner service and its tools.
 
 mod config_command;
+mod ros2_out;
 mod service;
 
 use anyhow::{Context, Result};
@@ -34,6 +35,8 @@ enum Command {
         recording: convey_viz::RecordingArgs,
         #[command(flatten)]
         drawn_arm: convey_viz::DrawnArmArgs,
+        #[command(flatten)]
+        ros2: convey_node::ros2::Ros2Args,
         /// Scene file (overrides the config's `scene`).
         #[arg(long)]
         scene: Option<PathBuf>,
@@ -63,9 +66,10 @@ fn main() -> ExitCode {
             node,
             recording,
             drawn_arm,
+            ros2,
             scene,
             layout,
-        } => run(node, recording, drawn_arm, scene, layout),
+        } => run(node, recording, drawn_arm, ros2, scene, layout),
         Command::Solve { scenarios } => solve(&scenarios),
         Command::Config(args) => config_command::run(args),
     };
@@ -76,6 +80,7 @@ fn run(
     node: convey_node::NodeArgs,
     recording: convey_viz::RecordingArgs,
     drawn_arm: convey_viz::DrawnArmArgs,
+    ros2: convey_node::ros2::Ros2Args,
     scene: Option<PathBuf>,
     layout: Option<String>,
 ) -> Result<()> {
@@ -111,6 +116,7 @@ fn run(
     runtime.block_on(service::run(
         node.robot_id.clone(),
         &node.zenoh,
+        &ros2,
         start_recording,
         config,
         scene,

@@ -157,6 +157,8 @@ struct Service {
     start: Vector,
     frame: OperatorFrame,
     stale: Duration,
+    /// `--ros2`: the blended command and the belief on ROS 2 topics, set once up.
+    ros2: OnceLock<Mutex<crate::ros2_out::Ros2Out>>,
 }
 
 impl Service {
@@ -254,6 +256,7 @@ struct Declared {
 pub async fn run(
     robot_id: RobotId,
     zenoh: &node::ZenohArgs,
+    ros2: &node::ros2::Ros2Args,
     start_recording: impl FnOnce() -> Result<Option<Recorder>>,
     config: PlannerServiceConfig,
     scene_override: Option<PathBuf>,
@@ -295,12 +298,17 @@ pub async fn run(
         start: scene.start(),
         frame: scene.operator_frame.clone(),
         stale: Duration::from_secs_f64(config.stale_after_ms.max(1.0) / 1000.0),
+        ros2: OnceLock::new(),
     };
     if let Ok(mut d) = service.decisions.lock() {
         d.hint = service.hint_for(&d.planner);
     }
     let service = Arc::new(service);
     let declared = declare(&service, &robot_id, zenoh).await?;
+    if ros2.ros2 {
+        let out = crate::ros2_out::Ros2Out::declare(&declared.session, ros2)?;
+        let _ = service.ros2.set(Mutex::new(out));
+    }
     let recorder = start_recording()?;
     if let Some(handle) = recorder.as_ref().map(Recorder::handle) {
         let _ = service.recorder.set(handle);
@@ -603,6 +611,16 @@ fn tick(
                 .refused_updates
                 .store(d.planner.refused_updates(), Ordering::Relaxed);
             d.last_tick = Some(out);
+            if let Some(ros2) = service.ros2.get()
+                && let Ok(mut ros2) = ros2.lock()
+            {
+                let sent = if command.deadman {
+                    out.blended
+                } else {
+                    Vector::zeros(3)
+                };
+                ros2.publish(&sent, &d.planner, wire::now_ns());
+            }
             if out.fighting_detected_now {
                 // Once per operator: the detector stays fired.
                 let text = if adds_written(d.planner.config(), d.planner.measures()) {

@@ -15,6 +15,7 @@ use convey_robot::config::RobotConfig;
 use convey_robot::executor::{Executor, LoopReport, Requests};
 use convey_robot::rtde_backend::RtdeArm;
 use convey_robot::sim;
+use convey_ros2::msg::JointState;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
@@ -31,6 +32,8 @@ struct Cli {
     command: Command,
 }
 
+// Parsed once at start-up, so the size difference between variants costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Run the executor.
@@ -39,6 +42,8 @@ enum Command {
         node: NodeArgs,
         #[command(flatten)]
         recording: convey_viz::RecordingArgs,
+        #[command(flatten)]
+        ros2: node::ros2::Ros2Args,
         /// Which arm to drive (default: sim, or rtde when --controller is given).
         #[arg(long, value_enum)]
         backend: Option<BackendKind>,
@@ -84,9 +89,10 @@ fn main() -> std::process::ExitCode {
         Command::Run {
             node,
             recording,
+            ros2,
             backend,
             controller,
-        } => run(node, recording, backend, controller),
+        } => run(node, recording, ros2, backend, controller),
         Command::LoopBench(args) => convey_robot::loop_bench::run(args),
     };
     node::exit_with(
@@ -98,6 +104,7 @@ fn main() -> std::process::ExitCode {
 fn run(
     args: NodeArgs,
     recording: convey_viz::RecordingArgs,
+    ros2: node::ros2::Ros2Args,
     backend: Option<BackendKind>,
     controller: Option<String>,
 ) -> Result<()> {
@@ -115,7 +122,7 @@ fn run(
         .enable_all()
         .build()
         .context("starting the async runtime")?;
-    runtime.block_on(serve(args, recording, backend, config))
+    runtime.block_on(serve(args, recording, ros2, backend, config))
 }
 
 /// The backend to run: a controller address means the real arm (or a simulator of
@@ -134,6 +141,7 @@ fn backend_for(backend: Option<BackendKind>, controller: Option<&str>) -> Result
 async fn serve(
     args: NodeArgs,
     recording: convey_viz::RecordingArgs,
+    ros2: node::ros2::Ros2Args,
     backend: BackendKind,
     config: RobotConfig,
 ) -> Result<()> {
@@ -199,6 +207,10 @@ async fn serve(
     // queue (try_send: a slow network drops a state, it never delays a tick).
     let (states_tx, states_rx) = std::sync::mpsc::sync_channel::<wire::RobotState>(STATE_QUEUE);
     let recorder_handle = recorder.as_ref().map(convey_viz::Recorder::handle);
+    let mut joint_states = ros2
+        .ros2
+        .then(|| JointStates::declare(&session, &ros2))
+        .transpose()?;
     let publisher = std::thread::Builder::new()
         .name("state-publisher".into())
         .spawn(move || {
@@ -208,6 +220,9 @@ async fn serve(
                 }
                 if let Err(e) = state_publisher.put(state.encode()).wait() {
                     UNSENT_STATES.warn(&e);
+                }
+                if let Some(j) = joint_states.as_mut() {
+                    j.publish(&state);
                 }
             }
         })
@@ -266,6 +281,51 @@ async fn serve(
     );
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
+}
+
+/// `--ros2`: the arm's joints as `sensor_msgs/JointState` on `joint_states`, named as
+/// ROS's UR description names them, for `robot_state_publisher` and rviz2.
+struct JointStates {
+    _node: node::ros2::Ros2Node,
+    publisher: node::ros2::Ros2Publisher<JointState>,
+    message: JointState,
+}
+
+/// The UR description's joint names (`ur_description`, empty `tf_prefix`).
+const UR_JOINTS: [&str; 6] = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+];
+
+impl JointStates {
+    fn declare(session: &zenoh::Session, args: &node::ros2::Ros2Args) -> Result<Self> {
+        let ros2 = node::ros2::Ros2Node::declare(session, args, "convey_robot")
+            .context("joining the ROS 2 graph")?;
+        let publisher =
+            ros2.publisher::<JointState>("joint_states", convey_ros2::Qos::default())?;
+        tracing::info!("ROS 2: publishing {}", publisher.topic());
+        Ok(JointStates {
+            _node: ros2,
+            publisher,
+            message: JointState {
+                name: UR_JOINTS.map(String::from).to_vec(),
+                position: vec![0.0; 6],
+                ..JointState::default()
+            },
+        })
+    }
+
+    fn publish(&mut self, state: &wire::RobotState) {
+        self.message.header.stamp = convey_ros2::msg::Time::from_nanos(state.header.stamp_ns);
+        self.message.position.copy_from_slice(&state.joints);
+        if let Err(e) = self.publisher.publish(&self.message, state.header.stamp_ns) {
+            UNSENT_STATES.warn(&e);
+        }
+    }
 }
 
 /// Replies to a `robot/home` query once the control loop reports the arm home, or

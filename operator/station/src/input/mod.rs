@@ -1,9 +1,11 @@
 //! Input sources behind one trait: a gamepad, the keyboard, a script of timed inputs,
-//! and simulated operators (the plain one, and the study's models).
+//! a ROS 2 teleop topic, and simulated operators (the plain one, and the study's
+//! models).
 
 pub mod gamepad;
 pub mod keyboard;
 pub mod model;
+pub mod ros2;
 pub mod script;
 pub mod simulated;
 
@@ -49,6 +51,10 @@ pub trait InputSource {
     /// Key help for the panel.
     fn help(&self) -> Option<&'static str> {
         None
+    }
+    /// Messages the source dropped so far (bad or stale network input).
+    fn dropped(&self) -> u64 {
+        0
     }
     /// A request made since the last call.
     fn take_request(&mut self) -> Option<Request> {
