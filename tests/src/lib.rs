@@ -8,4 +8,4 @@ pub mod netns;
 pub mod observer;
 mod python;
 
-pub use python::{VenvError, python_venv};
+pub use python::{VenvError, python_venv, venv_or_skip};

@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use convey_tests::observer::Observer;
-use convey_tests::{NodeProcess, Topology, VenvError, endpoint, python_venv, workspace_root};
+use convey_tests::{NodeProcess, Topology, endpoint, venv_or_skip, workspace_root};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -13,16 +13,7 @@ use std::time::Duration;
 const PACKAGES: &[&str] = &["rosbags==0.11.9", "eclipse-zenoh==1.10.2", "xxhash==4.1.0"];
 
 fn venv() -> Option<PathBuf> {
-    match python_venv("ros2", PACKAGES) {
-        Ok(venv) => Some(venv),
-        Err(VenvError::NoVenv) => {
-            panic!("python3 -m venv failed: install python3-venv (.ci/run does)")
-        }
-        Err(VenvError::Pip(why)) => {
-            eprintln!("SKIPPED: {why}");
-            None
-        }
-    }
+    venv_or_skip("ros2", PACKAGES)
 }
 
 /// Runs a Python script of the workspace in the venv; its stdout as JSON.

@@ -27,6 +27,17 @@ impl<'a> Writer<'a> {
         }
     }
 
+    /// A `bool` (one byte, 0 or 1).
+    pub fn bool(&mut self, v: bool) {
+        self.buf.push(u8::from(v));
+    }
+
+    /// A `uint64`.
+    pub fn u64(&mut self, v: u64) {
+        self.align(8);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+
     /// A `uint32`.
     pub fn u32(&mut self, v: u32) {
         self.align(4);
@@ -151,6 +162,32 @@ impl<'a> Reader<'a> {
         let bytes = self.take(field, N, N)?;
         let mut out = [0u8; N];
         out.copy_from_slice(bytes);
+        Ok(out)
+    }
+
+    /// A `bool`: any byte but 0 or 1 is an error.
+    pub fn bool(&mut self, field: &'static str) -> Result<bool, Ros2Error> {
+        match self.array::<1>(field)? {
+            [0] => Ok(false),
+            [1] => Ok(true),
+            _ => Err(Ros2Error::BadBool(field)),
+        }
+    }
+
+    /// A `uint64`.
+    pub fn u64(&mut self, field: &'static str) -> Result<u64, Ros2Error> {
+        self.array::<8>(field).map(u64::from_le_bytes)
+    }
+
+    /// A `float64[N]` (fixed size: no count on the wire).
+    pub fn f64_array<const N: usize>(
+        &mut self,
+        field: &'static str,
+    ) -> Result<[f64; N], Ros2Error> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            *v = self.f64(field)?;
+        }
         Ok(out)
     }
 

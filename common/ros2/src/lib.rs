@@ -44,6 +44,9 @@ pub enum Ros2Error {
     /// A string is not NUL-terminated UTF-8.
     #[error("CDR string {0} is not NUL-terminated UTF-8")]
     BadString(&'static str),
+    /// A `bool` that is neither 0 nor 1.
+    #[error("CDR bool {0} is neither 0 nor 1")]
+    BadBool(&'static str),
     /// Bytes are left after the message.
     #[error("{0} bytes left over after the message")]
     Trailing(usize),

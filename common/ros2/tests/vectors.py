@@ -10,7 +10,16 @@ import xxhash
 import zenoh
 from rosbags.typesys import Stores, get_typestore
 
+from rosbags.typesys import get_types_from_msg
+
 ts = get_typestore(Stores.ROS2_JAZZY)
+# convey's own two messages, registered from their .msg text.
+CONVEY = {
+    "convey_msgs/msg/OperatorCommand": "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] velocity\nbool deadman\n",
+    "convey_msgs/msg/TickInput": "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nbool deadman\n",
+}
+for name, text in CONVEY.items():
+    ts.register(get_types_from_msg(text, name))
 T = ts.types
 Time = T["builtin_interfaces/msg/Time"]
 Header = T["std_msgs/msg/Header"]
@@ -41,6 +50,21 @@ messages = {
     "geometry_msgs/msg/TwistStamped": T["geometry_msgs/msg/TwistStamped"](
         header=header("base"),
         twist=Twist(linear=Vector3(x=0.25, y=0.0, z=-0.05), angular=Vector3(x=0.0, y=0.0, z=0.0)),
+    ),
+    "std_msgs/msg/String": T["std_msgs/msg/String"](data='{"convention": "boltzmann"}'),
+    "convey_msgs/msg/OperatorCommand": T["convey_msgs/msg/OperatorCommand"](
+        stamp=Time(sec=1765800000, nanosec=123456789),
+        session=0xDEADBEEF,
+        seq=12345678901,
+        velocity=np.array([0.1, -0.2, 0.25], dtype=np.float64),
+        deadman=True,
+    ),
+    "convey_msgs/msg/TickInput": T["convey_msgs/msg/TickInput"](
+        stamp=Time(sec=1765800000, nanosec=123456789),
+        dt=0.01,
+        position=np.array([0.5, 0.0, 0.4], dtype=np.float64),
+        human_action=np.array([0.0, 0.25, 0.0], dtype=np.float64),
+        deadman=False,
     ),
 }
 

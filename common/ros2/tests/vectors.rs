@@ -5,7 +5,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use convey_ros2::attachment::{Attachment, gid_of};
-use convey_ros2::msg::{Header, JointState, Joy, Time, Twist, TwistStamped, Vector3};
+use convey_ros2::msg::{
+    Header, JointState, Joy, OperatorCommand, StringMessage, TickInput, Time, Twist, TwistStamped,
+    Vector3,
+};
 use convey_ros2::{Message, Ros2Error};
 use serde_json::Value;
 
@@ -98,6 +101,40 @@ fn twist_stamped() {
             linear: Vector3::from_array([0.25, 0.0, -0.05]),
             angular: Vector3::default(),
         },
+    });
+}
+
+#[test]
+fn string() {
+    check(StringMessage {
+        data: r#"{"convention": "boltzmann"}"#.into(),
+    });
+}
+
+const STAMP: Time = Time {
+    sec: 1_765_800_000,
+    nanosec: 123_456_789,
+};
+
+#[test]
+fn operator_command() {
+    check(OperatorCommand {
+        stamp: STAMP,
+        session: 0xDEAD_BEEF,
+        seq: 12_345_678_901,
+        velocity: [0.1, -0.2, 0.25],
+        deadman: true,
+    });
+}
+
+#[test]
+fn tick_input() {
+    check(TickInput {
+        stamp: STAMP,
+        dt: 0.01,
+        position: [0.5, 0.0, 0.4],
+        human_action: [0.0, 0.25, 0.0],
+        deadman: false,
     });
 }
 

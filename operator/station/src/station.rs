@@ -39,6 +39,14 @@ pub struct Station {
     pub ros2: Option<convey_node::ros2::Ros2Node>,
     /// `--ros2`: the command, also as `geometry_msgs/TwistStamped`.
     ros2_command: Option<(convey_node::ros2::Ros2Publisher<TwistStamped>, TwistStamped)>,
+    /// `--record`: the commands sent (`/convey/operator_command`) and the planner
+    /// statuses received (`/convey/planner_status`).
+    bag: Option<StationBag>,
+}
+
+struct StationBag {
+    recorder: convey_bag::Recorder,
+    commands: convey_bag::Channel<ros2_msg::OperatorCommand>,
 }
 
 static BAD_STATUS: node::RateLimitedWarning =
@@ -59,6 +67,8 @@ pub struct StationArgs {
     pub drawn_arm: convey_viz::DrawnArmArgs,
     #[command(flatten)]
     pub ros2: convey_node::ros2::Ros2Args,
+    #[command(flatten)]
+    pub bag: convey_bag::BagArgs,
 }
 
 /// Stores `value` as the latest, stamped now.
@@ -123,6 +133,16 @@ impl Station {
             )
             .wait()
             .map_err(err)?;
+        let bag = station_args
+            .bag
+            .record
+            .as_deref()
+            .map(convey_bag::Recorder::create)
+            .transpose()
+            .context("starting the MCAP bag")?;
+        let status_bag = bag
+            .as_ref()
+            .map(|b| b.channel::<ros2_msg::StringMessage>("/convey/planner_status"));
         let status: Latest<PlannerStatus> = Arc::default();
         let (status_slot, bad, status_recorder) = (status.clone(), bad_statuses.clone(), handle());
         let status_sub = session
@@ -130,6 +150,14 @@ impl Station {
             .callback(
                 move |sample| match PlannerStatus::decode(&sample.payload().to_bytes()) {
                     Ok(s) => {
+                        if let Some(channel) = &status_bag {
+                            let now = wire::now_ns();
+                            let text = ros2_msg::StringMessage {
+                                data: String::from_utf8_lossy(&sample.payload().to_bytes())
+                                    .into_owned(),
+                            };
+                            channel.write(&text, now, s.stamp_ns);
+                        }
                         record(&status_recorder, || Event::Status(Box::new(s.clone())));
                         store(&status_slot, s);
                     }
@@ -156,6 +184,10 @@ impl Station {
             seq: 0,
             ros2: None,
             ros2_command: None,
+            bag: bag.map(|recorder| StationBag {
+                commands: recorder.channel("/convey/operator_command"),
+                recorder,
+            }),
         }
         .with_ros2(&station_args.ros2)
     }
@@ -207,6 +239,17 @@ impl Station {
         };
         if let Err(e) = self.publisher.put(command.encode()).wait() {
             tracing::debug!("operator command not sent: {e}");
+        }
+        if let Some(bag) = &self.bag {
+            let message = ros2_msg::OperatorCommand {
+                stamp: ros2_msg::Time::from_nanos(command.header.stamp_ns),
+                session: command.header.session,
+                seq: command.header.seq,
+                velocity: command.velocity,
+                deadman,
+            };
+            bag.commands
+                .write(&message, command.header.stamp_ns, command.header.stamp_ns);
         }
         if let Some((publisher, message)) = self.ros2_command.as_mut() {
             let stamp = command.header.stamp_ns;
@@ -269,6 +312,7 @@ impl Station {
             _subscribers,
             peers,
             recorder,
+            bag,
             ..
         } = self;
         let _ = publisher.undeclare().wait();
@@ -277,6 +321,9 @@ impl Station {
         }
         if let Some(mut r) = recorder {
             r.finish();
+        }
+        if let Some(bag) = bag {
+            bag.recorder.close();
         }
         drop(peers);
         let _ = session.close().wait();

@@ -1,6 +1,8 @@
 //! `convey-planner`: the planner service and its tools.
 
+mod bag;
 mod config_command;
+mod replay;
 mod ros2_out;
 mod service;
 
@@ -37,6 +39,8 @@ enum Command {
         drawn_arm: convey_viz::DrawnArmArgs,
         #[command(flatten)]
         ros2: convey_node::ros2::Ros2Args,
+        #[command(flatten)]
+        bag: convey_bag::BagArgs,
         /// Scene file (overrides the config's `scene`).
         #[arg(long)]
         scene: Option<PathBuf>,
@@ -53,6 +57,9 @@ enum Command {
     },
     /// Read a running planner's configuration, or change it live with `--set JSON`.
     Config(config_command::ConfigArgs),
+    /// Run the tick again over a recorded bag (`run --record RUN.mcap`): check it
+    /// reproduces the run exactly, and compare other configurations (`--set JSON`).
+    Replay(replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
@@ -67,11 +74,16 @@ fn main() -> ExitCode {
             recording,
             drawn_arm,
             ros2,
+            bag,
             scene,
             layout,
-        } => run(node, recording, drawn_arm, ros2, scene, layout),
+        } => run(node, recording, drawn_arm, ros2, bag, scene, layout),
         Command::Solve { scenarios } => solve(&scenarios),
         Command::Config(args) => config_command::run(args),
+        Command::Replay(args) => {
+            convey_node::init_logging();
+            replay::run(args)
+        }
     };
     convey_node::exit_with("convey-planner", result.map(|()| ExitCode::SUCCESS))
 }
@@ -81,6 +93,7 @@ fn run(
     recording: convey_viz::RecordingArgs,
     drawn_arm: convey_viz::DrawnArmArgs,
     ros2: convey_node::ros2::Ros2Args,
+    bag: convey_bag::BagArgs,
     scene: Option<PathBuf>,
     layout: Option<String>,
 ) -> Result<()> {
@@ -116,7 +129,10 @@ fn run(
     runtime.block_on(service::run(
         node.robot_id.clone(),
         &node.zenoh,
-        &ros2,
+        service::Outputs {
+            ros2: &ros2,
+            bag: bag.record.as_deref(),
+        },
         start_recording,
         config,
         scene,

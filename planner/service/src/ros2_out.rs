@@ -19,12 +19,51 @@ use std::time::Duration;
 static UNSENT: RateLimitedWarning =
     RateLimitedWarning::new("ROS 2 message not sent", Duration::from_secs(5));
 
+/// The tick's decision as ROS 2 messages, refilled in place each tick (no allocation
+/// once the task names are in place); published by [`Ros2Out`] and recorded in the
+/// bag.
+#[derive(Default)]
+pub struct Decided {
+    pub command: TwistStamped,
+    pub belief: JointState,
+}
+
+impl Decided {
+    pub fn new() -> Decided {
+        Decided {
+            command: TwistStamped {
+                header: Header {
+                    frame_id: "base".into(),
+                    ..Header::default()
+                },
+                ..TwistStamped::default()
+            },
+            belief: JointState::default(),
+        }
+    }
+
+    /// This tick's command (what was sent to the executor) and the belief after it.
+    pub fn update(&mut self, command: &Vector, planner: &SharedAutonomy, now_ns: u64) {
+        let stamp = Time::from_nanos(now_ns);
+        self.command.header.stamp = stamp;
+        self.command.twist.linear = Vector3::from_array(command.to_array3());
+        let belief = &mut self.belief;
+        belief.header.stamp = stamp;
+        let tasks = planner.tasks();
+        let same_tasks = belief.name.len() == tasks.len()
+            && belief.name.iter().zip(tasks).all(|(n, t)| *n == t.name);
+        if !same_tasks {
+            belief.name = tasks.iter().map(|t| t.name.clone()).collect();
+        }
+        belief.position.clear();
+        belief.position.extend(planner.belief().probabilities());
+    }
+}
+
 pub struct Ros2Out {
     _node: Ros2Node,
     command: Ros2Publisher<TwistStamped>,
     belief: Ros2Publisher<JointState>,
-    command_message: TwistStamped,
-    belief_message: JointState,
 }
 
 impl Ros2Out {
@@ -42,37 +81,15 @@ impl Ros2Out {
             _node: node,
             command,
             belief,
-            command_message: TwistStamped {
-                header: Header {
-                    frame_id: "base".into(),
-                    ..Header::default()
-                },
-                ..TwistStamped::default()
-            },
-            belief_message: JointState::default(),
         })
     }
 
-    /// Publishes one tick's command and belief, stamped `now_ns`. Reuses its messages:
-    /// no allocation once the task names are in place.
-    pub fn publish(&mut self, command: &Vector, planner: &SharedAutonomy, now_ns: u64) {
-        let stamp = Time::from_nanos(now_ns);
-        self.command_message.header.stamp = stamp;
-        self.command_message.twist.linear = Vector3::from_array(command.to_array3());
-        if let Err(e) = self.command.publish(&self.command_message, now_ns) {
+    /// Publishes one tick's decision, stamped `now_ns`.
+    pub fn publish(&mut self, decided: &Decided, now_ns: u64) {
+        if let Err(e) = self.command.publish(&decided.command, now_ns) {
             UNSENT.warn(&e);
         }
-        let belief = &mut self.belief_message;
-        belief.header.stamp = stamp;
-        let tasks = planner.tasks();
-        let same_tasks = belief.name.len() == tasks.len()
-            && belief.name.iter().zip(tasks).all(|(n, t)| *n == t.name);
-        if !same_tasks {
-            belief.name = tasks.iter().map(|t| t.name.clone()).collect();
-        }
-        belief.position.clear();
-        belief.position.extend(planner.belief().probabilities());
-        if let Err(e) = self.belief.publish(belief, now_ns) {
+        if let Err(e) = self.belief.publish(&decided.belief, now_ns) {
             UNSENT.warn(&e);
         }
     }

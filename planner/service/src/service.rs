@@ -26,6 +26,7 @@ use convey_protocol::status::{
 use convey_protocol::wire::{
     self, Admission, ExecutorCommand, Header, OperatorCommand, RobotState, SenderGate, flags,
 };
+use convey_ros2::msg::TickInput;
 use convey_viz::{Event, GoalMarker, Recorder, RecorderHandle};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -96,6 +97,8 @@ struct Decisions {
     /// new station is a new operator, measured from scratch.
     measured_station: Option<u32>,
     hint: String,
+    /// The last tick's decision as ROS 2 messages (for `--ros2` and `--record`).
+    decided: crate::ros2_out::Decided,
 }
 
 struct LatestState {
@@ -159,6 +162,8 @@ struct Service {
     stale: Duration,
     /// `--ros2`: the blended command and the belief on ROS 2 topics, set once up.
     ros2: OnceLock<Mutex<crate::ros2_out::Ros2Out>>,
+    /// `--record`: the run as an MCAP bag.
+    bag: Option<crate::bag::PlannerBag>,
 }
 
 impl Service {
@@ -251,12 +256,20 @@ struct Declared {
     reset: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
 }
 
+/// Where the planner's decisions go besides the executor.
+pub struct Outputs<'a> {
+    /// `--ros2`.
+    pub ros2: &'a node::ros2::Ros2Args,
+    /// `--record PATH.mcap`.
+    pub bag: Option<&'a std::path::Path>,
+}
+
 /// Runs the service until SIGINT or SIGTERM. `start_recording` is called once the
 /// planner is up (a failed start leaves no recording behind).
 pub async fn run(
     robot_id: RobotId,
     zenoh: &node::ZenohArgs,
-    ros2: &node::ros2::Ros2Args,
+    outputs: Outputs<'_>,
     start_recording: impl FnOnce() -> Result<Option<Recorder>>,
     config: PlannerServiceConfig,
     scene_override: Option<PathBuf>,
@@ -290,6 +303,7 @@ pub async fn run(
             last_operator: None,
             measured_station: None,
             hint: String::new(),
+            decided: crate::ros2_out::Decided::new(),
         }),
         counters: Counters::default(),
         recorder: OnceLock::new(),
@@ -299,14 +313,24 @@ pub async fn run(
         frame: scene.operator_frame.clone(),
         stale: Duration::from_secs_f64(config.stale_after_ms.max(1.0) / 1000.0),
         ros2: OnceLock::new(),
+        bag: outputs
+            .bag
+            .map(crate::bag::PlannerBag::create)
+            .transpose()?,
     };
     if let Ok(mut d) = service.decisions.lock() {
         d.hint = service.hint_for(&d.planner);
+        if let Some(bag) = &service.bag {
+            bag.config(
+                &serde_json::to_string(&live_config(&d.planner))?,
+                wire::now_ns(),
+            );
+        }
     }
     let service = Arc::new(service);
     let declared = declare(&service, &robot_id, zenoh).await?;
-    if ros2.ros2 {
-        let out = crate::ros2_out::Ros2Out::declare(&declared.session, ros2)?;
+    if outputs.ros2.ros2 {
+        let out = crate::ros2_out::Ros2Out::declare(&declared.session, outputs.ros2)?;
         let _ = service.ros2.set(Mutex::new(out));
     }
     let recorder = start_recording()?;
@@ -417,6 +441,9 @@ async fn serve(service: &Service, declared: &Declared, robot_id: &RobotId, statu
                     CONFLICT.warn(conflict);
                 }
                 let json = status.encode();
+                if let Some(bag) = &service.bag {
+                    bag.status(&json, wire::now_ns());
+                }
                 service.record(|| Event::Status(Box::new(status)));
                 if let Err(e) = declared.session.put(&status_key, json).await {
                     tracing::debug!("status not sent: {e}");
@@ -441,6 +468,9 @@ async fn serve(service: &Service, declared: &Declared, robot_id: &RobotId, statu
                 if let Some(mut d) = service.decisions() {
                     d.planner.reset();
                     d.last_tick = None;
+                    if let Some(bag) = &service.bag {
+                        bag.reset(crate::bag::RESET_INTERACTION, wire::now_ns());
+                    }
                 }
                 tracing::info!("new interaction: belief reset");
                 service.record(|| Event::Message { warning: false, text: "new interaction: belief reset".into() });
@@ -475,6 +505,9 @@ async fn shut_down(
                 recorder.dropped()
             );
         }
+    }
+    if let Some(bag) = &service.bag {
+        bag.recorder.close();
     }
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
@@ -571,6 +604,9 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
     if d.measured_station != Some(command.header.session) {
         d.measured_station = Some(command.header.session);
         d.planner.set_measures(OperatorMeasures::default());
+        if let Some(bag) = &service.bag {
+            bag.reset(crate::bag::RESET_OPERATOR, wire::now_ns());
+        }
     }
     let now = Instant::now();
     let dt = d
@@ -603,6 +639,17 @@ fn tick(
     } else {
         Vector::zeros(3)
     };
+    let now = wire::now_ns();
+    if let Some(bag) = &service.bag {
+        let input = TickInput {
+            stamp: convey_ros2::msg::Time::from_nanos(now),
+            dt,
+            position: position.to_array3(),
+            human_action: human.to_array3(),
+            deadman: command.deadman,
+        };
+        bag.tick_input(&input, now);
+    }
     match d.planner.tick(position, human, dt) {
         Ok(out) => {
             Counters::bump(&service.counters.ticks);
@@ -611,15 +658,23 @@ fn tick(
                 .refused_updates
                 .store(d.planner.refused_updates(), Ordering::Relaxed);
             d.last_tick = Some(out);
-            if let Some(ros2) = service.ros2.get()
-                && let Ok(mut ros2) = ros2.lock()
-            {
-                let sent = if command.deadman {
-                    out.blended
-                } else {
-                    Vector::zeros(3)
-                };
-                ros2.publish(&sent, &d.planner, wire::now_ns());
+            let sent = if command.deadman {
+                out.blended
+            } else {
+                Vector::zeros(3)
+            };
+            let ros2 = service.ros2.get();
+            if ros2.is_some() || service.bag.is_some() {
+                let Decisions {
+                    decided, planner, ..
+                } = d;
+                decided.update(&sent, planner, now);
+                if let Some(bag) = &service.bag {
+                    bag.decided(decided, now);
+                }
+                if let Some(Ok(mut ros2)) = ros2.map(Mutex::lock) {
+                    ros2.publish(decided, now);
+                }
             }
             if out.fighting_detected_now {
                 // Once per operator: the detector stays fired.
@@ -696,6 +751,13 @@ fn configure(service: &Service, payload: &[u8]) -> Result<String, String> {
                 return refuse(one_line(&e));
             }
             Counters::bump(&service.counters.config_changes);
+            if let Some(bag) = &service.bag {
+                let now = wire::now_ns();
+                bag.change(text, now);
+                if let Ok(json) = serde_json::to_string(&live_config(&d.planner)) {
+                    bag.config(&json, now);
+                }
+            }
             d.hint = service.hint_for(&d.planner);
             service.record_goals(&d.planner);
             let config = d.planner.config();

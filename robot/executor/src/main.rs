@@ -44,6 +44,8 @@ enum Command {
         recording: convey_viz::RecordingArgs,
         #[command(flatten)]
         ros2: node::ros2::Ros2Args,
+        #[command(flatten)]
+        bag: convey_bag::BagArgs,
         /// Which arm to drive (default: sim, or rtde when --controller is given).
         #[arg(long, value_enum)]
         backend: Option<BackendKind>,
@@ -90,9 +92,10 @@ fn main() -> std::process::ExitCode {
             node,
             recording,
             ros2,
+            bag,
             backend,
             controller,
-        } => run(node, recording, ros2, backend, controller),
+        } => run(node, recording, ros2, bag, backend, controller),
         Command::LoopBench(args) => convey_robot::loop_bench::run(args),
     };
     node::exit_with(
@@ -105,6 +108,7 @@ fn run(
     args: NodeArgs,
     recording: convey_viz::RecordingArgs,
     ros2: node::ros2::Ros2Args,
+    bag: convey_bag::BagArgs,
     backend: Option<BackendKind>,
     controller: Option<String>,
 ) -> Result<()> {
@@ -122,7 +126,7 @@ fn run(
         .enable_all()
         .build()
         .context("starting the async runtime")?;
-    runtime.block_on(serve(args, recording, ros2, backend, config))
+    runtime.block_on(serve(args, recording, ros2, bag, backend, config))
 }
 
 /// The backend to run: a controller address means the real arm (or a simulator of
@@ -142,6 +146,7 @@ async fn serve(
     args: NodeArgs,
     recording: convey_viz::RecordingArgs,
     ros2: node::ros2::Ros2Args,
+    bag: convey_bag::BagArgs,
     backend: BackendKind,
     config: RobotConfig,
 ) -> Result<()> {
@@ -152,11 +157,16 @@ async fn serve(
         CommandGate::new(Duration::from_secs_f64(config.watchdog_timeout_ms / 1000.0));
     let gate = Arc::new(gate);
 
+    let bag = bag.record.as_deref().map(RobotBag::create).transpose()?;
     let subscriber_gate = gate.clone();
+    let commands_bag = bag.clone();
     let _commands = session
         .declare_subscriber(keys.executor_command())
         .callback(move |sample| {
             let payload = sample.payload().to_bytes();
+            if let Some(bag) = &commands_bag {
+                bag.command(&payload);
+            }
             match subscriber_gate.offer(&payload, wire::now_ns(), Instant::now()) {
                 Ok(()) => {}
                 Err(foreign @ Rejection::Foreign { .. }) => FOREIGN_PLANNER.warn(&foreign),
@@ -211,6 +221,8 @@ async fn serve(
         .ros2
         .then(|| JointStates::declare(&session, &ros2))
         .transpose()?;
+    let states_bag = bag.clone();
+    let mut bag_joints = joint_state_message();
     let publisher = std::thread::Builder::new()
         .name("state-publisher".into())
         .spawn(move || {
@@ -223,6 +235,11 @@ async fn serve(
                 }
                 if let Some(j) = joint_states.as_mut() {
                     j.publish(&state);
+                }
+                if let Some(bag) = &states_bag {
+                    fill_joint_state(&mut bag_joints, &state);
+                    bag.joints
+                        .write(&bag_joints, state.header.stamp_ns, state.header.stamp_ns);
                 }
             }
         })
@@ -270,6 +287,9 @@ async fn serve(
     if let Some(mut recorder) = recorder {
         recorder.finish();
     }
+    if let Some(bag) = &bag {
+        bag.recorder.close();
+    }
     let c = gate.counters();
     tracing::info!(
         "arm at rest; commands accepted {}, bad {}, stale {}, out of order {}, from a second planner {}",
@@ -311,20 +331,70 @@ impl JointStates {
         Ok(JointStates {
             _node: ros2,
             publisher,
-            message: JointState {
-                name: UR_JOINTS.map(String::from).to_vec(),
-                position: vec![0.0; 6],
-                ..JointState::default()
-            },
+            message: joint_state_message(),
         })
     }
 
     fn publish(&mut self, state: &wire::RobotState) {
-        self.message.header.stamp = convey_ros2::msg::Time::from_nanos(state.header.stamp_ns);
-        self.message.position.copy_from_slice(&state.joints);
+        fill_joint_state(&mut self.message, state);
         if let Err(e) = self.publisher.publish(&self.message, state.header.stamp_ns) {
             UNSENT_STATES.warn(&e);
         }
+    }
+}
+
+/// A JointState with the UR joint names, to be filled by [`fill_joint_state`].
+fn joint_state_message() -> JointState {
+    JointState {
+        name: UR_JOINTS.map(String::from).to_vec(),
+        position: vec![0.0; 6],
+        ..JointState::default()
+    }
+}
+
+/// The state's stamp and joints, in place (no allocation).
+fn fill_joint_state(message: &mut JointState, state: &wire::RobotState) {
+    message.header.stamp = convey_ros2::msg::Time::from_nanos(state.header.stamp_ns);
+    message.position.copy_from_slice(&state.joints);
+}
+
+/// `--record PATH.mcap`: the executor's joint states (`/joint_states`) and the
+/// commands it received (`/convey/executor_command`, as TwistStamped, refused ones
+/// included), with their stamps.
+#[derive(Clone)]
+struct RobotBag {
+    recorder: convey_bag::Recorder,
+    joints: convey_bag::Channel<JointState>,
+    commands: convey_bag::Channel<convey_ros2::msg::TwistStamped>,
+}
+
+impl RobotBag {
+    fn create(path: &std::path::Path) -> Result<RobotBag> {
+        let recorder = convey_bag::Recorder::create(path).context("starting the MCAP bag")?;
+        tracing::info!("recording the executor's run to {}", path.display());
+        Ok(RobotBag {
+            joints: recorder.channel("/joint_states"),
+            commands: recorder.channel("/convey/executor_command"),
+            recorder,
+        })
+    }
+
+    fn command(&self, payload: &[u8]) {
+        let now = wire::now_ns();
+        let Ok(command) = wire::ExecutorCommand::decode(payload) else {
+            return;
+        };
+        let message = convey_ros2::msg::TwistStamped {
+            header: convey_ros2::msg::Header {
+                stamp: convey_ros2::msg::Time::from_nanos(command.header.stamp_ns),
+                frame_id: "base".into(),
+            },
+            twist: convey_ros2::msg::Twist {
+                linear: convey_ros2::msg::Vector3::from_array(command.velocity),
+                ..Default::default()
+            },
+        };
+        self.commands.write(&message, now, command.header.stamp_ns);
     }
 }
 

@@ -107,6 +107,14 @@ fn run() -> Result<bool> {
         path: rerun.strip_prefix("save:").map(PathBuf::from),
         keep: false,
     };
+    // The planner's and the executor's MCAP bags, next to the rerun recording.
+    let stamp = utc_stamp();
+    let planner_bag = runs.join(format!("{stamp}-planner.mcap"));
+    let robot_bag = runs.join(format!("{stamp}-robot.mcap"));
+    let (planner_bag_arg, robot_bag_arg) = (
+        planner_bag.display().to_string(),
+        robot_bag.display().to_string(),
+    );
     let mut planner = NodeProcess::spawn(
         "planner",
         "convey-planner",
@@ -117,6 +125,8 @@ fn run() -> Result<bool> {
             &rerun,
             "--rerun-arm",
             &args.arm,
+            "--record",
+            &planner_bag_arg,
         ]),
         false,
     )?;
@@ -137,9 +147,11 @@ fn run() -> Result<bool> {
             &host,
             "--config",
             &config_arg,
+            "--record",
+            &robot_bag_arg,
         ])
     } else {
-        topology.robot_args(&[])
+        topology.robot_args(&["--record", &robot_bag_arg])
     };
     let mut robot = NodeProcess::spawn("robot", "convey-robot", &robot_args, false)?;
     robot.wait_listening(topology.robot_port, Duration::from_secs(20), &stop)?;
@@ -183,6 +195,12 @@ fn run() -> Result<bool> {
     if let Some(path) = rerun.strip_prefix("save:") {
         println!("rerun recording: {path} (open it with: rerun {path})");
     }
+    println!(
+        "MCAP bags: {} and {} (replay the planner's with: convey-planner replay {})",
+        planner_bag.display(),
+        robot_bag.display(),
+        planner_bag.display()
+    );
     println!(
         "{}",
         if ok {

@@ -3,13 +3,17 @@
 //! description; checked against PyPI `rosbags`) and its `ros2msg` definition with
 //! its dependencies appended (what an MCAP schema holds).
 
+mod convey;
 mod joint_state;
 mod joy;
+mod text;
 mod time;
 mod twist;
 
+pub use convey::{OperatorCommand, TickInput};
 pub use joint_state::JointState;
 pub use joy::Joy;
+pub use text::StringMessage;
 pub use time::{Header, Time};
 pub use twist::{Twist, TwistStamped, Vector3};
 

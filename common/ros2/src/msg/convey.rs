@@ -1,0 +1,100 @@
+//! `convey_msgs`: the two records no standard message carries — the operator's command
+//! with its deadman, and what one planner tick consumed (so a bag can be replayed
+//! through the tick exactly). Their hashes are what ROS 2 computes for these
+//! definitions (checked with `rosbags`); a ROS 2 machine needs a `convey_msgs`
+//! package with these two files to `ros2 bag play` them (the standard topics of a
+//! bag need nothing).
+
+use super::Message;
+use super::time::Time;
+use crate::Ros2Error;
+use crate::cdr::{Reader, Writer};
+
+/// `convey_msgs/msg/OperatorCommand`: what the station sends.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct OperatorCommand {
+    /// When it was sent.
+    pub stamp: Time,
+    /// The station's session.
+    pub session: u32,
+    /// Its sequence number.
+    pub seq: u64,
+    /// End-effector velocity, base frame (m/s).
+    pub velocity: [f64; 3],
+    /// Whether the deadman is held.
+    pub deadman: bool,
+}
+
+impl Message for OperatorCommand {
+    const NAME: &'static str = "convey_msgs/msg/OperatorCommand";
+    const HASH: &'static str =
+        "RIHS01_f764599f8e4447fe7283087c1c9e9872a181716878a3da5d6658266c84860cbb";
+    const DEFINITION: &'static str = concat!(
+        "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] velocity\nbool deadman\n",
+        super::dependency!("builtin_interfaces/Time", crate::time_fields!())
+    );
+
+    fn write(&self, w: &mut Writer<'_>) {
+        self.stamp.write(w);
+        w.u32(self.session);
+        w.u64(self.seq);
+        for v in self.velocity {
+            w.f64(v);
+        }
+        w.bool(self.deadman);
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, Ros2Error> {
+        Ok(OperatorCommand {
+            stamp: Time::read(r)?,
+            session: r.u32("session")?,
+            seq: r.u64("seq")?,
+            velocity: r.f64_array("velocity")?,
+            deadman: r.bool("deadman")?,
+        })
+    }
+}
+
+/// `convey_msgs/msg/TickInput`: one planner tick's inputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TickInput {
+    /// When the tick ran.
+    pub stamp: Time,
+    /// The step it integrated over (s).
+    pub dt: f64,
+    /// The end-effector position it started from (m).
+    pub position: [f64; 3],
+    /// The operator's input as the tick took it (zero with the deadman released).
+    pub human_action: [f64; 3],
+    /// Whether the deadman was held.
+    pub deadman: bool,
+}
+
+impl Message for TickInput {
+    const NAME: &'static str = "convey_msgs/msg/TickInput";
+    const HASH: &'static str =
+        "RIHS01_73e02b21c0ad4669a633b3bfcb6a40bd87b52c164c6e15bceec1e3e7735248b6";
+    const DEFINITION: &'static str = concat!(
+        "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nbool deadman\n",
+        super::dependency!("builtin_interfaces/Time", crate::time_fields!())
+    );
+
+    fn write(&self, w: &mut Writer<'_>) {
+        self.stamp.write(w);
+        w.f64(self.dt);
+        for v in self.position.iter().chain(&self.human_action) {
+            w.f64(*v);
+        }
+        w.bool(self.deadman);
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, Ros2Error> {
+        Ok(TickInput {
+            stamp: Time::read(r)?,
+            dt: r.f64("dt")?,
+            position: r.f64_array("position")?,
+            human_action: r.f64_array("human_action")?,
+            deadman: r.bool("deadman")?,
+        })
+    }
+}
