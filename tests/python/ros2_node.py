@@ -10,7 +10,12 @@ hashes; xxhash for the GID), against the running convey stack:
   rosbags and checks their attachments;
 - lists the ROS graph's liveliness tokens.
 
-argv: JSON {"endpoints": [...], "phase_s": s, "gap_s": s}. Prints one JSON object.
+With "mode": "twist" it is a teleop_twist_joy instead: geometry_msgs/Twist on
+/cmd_vel, the proper one then the bad ones (no attachment, wrong hash, malformed CDR,
+a NaN velocity).
+
+argv: JSON {"endpoints": [...], "phase_s": s, "gap_s": s, "mode": "joy"|"twist"}.
+Prints one JSON object.
 """
 import json
 import sys
@@ -45,9 +50,12 @@ session = zenoh.open(conf)
 zid = str(session.zid())
 
 JOY = "sensor_msgs/msg/Joy"
+TWIST = "geometry_msgs/msg/Twist"
+MODE = args.get("mode", "joy")
+IN_TYPE, IN_TOPIC = (JOY, "/joy") if MODE == "joy" else (TWIST, "/cmd_vel")
 node_token = f"@ros2_lv/{DOMAIN}/{zid}/0/0/NN/%/%/teleop"
 pub_token = (
-    f"@ros2_lv/{DOMAIN}/{zid}/0/1/MP/%/%/teleop/%joy/{dds(JOY)}/{ts.hash_rihs01(JOY)}/2::,5:,:,:,,"
+    f"@ros2_lv/{DOMAIN}/{zid}/0/1/MP/%/%/teleop/{IN_TOPIC.replace('/', '%')}/{dds(IN_TYPE)}/{ts.hash_rihs01(IN_TYPE)}/2::,5:,:,:,,"
 )
 tokens = [session.liveliness().declare_token(node_token), session.liveliness().declare_token(pub_token)]
 digest = xxhash.xxh3_128_intdigest(pub_token.encode())
@@ -104,9 +112,8 @@ subs = [
         topic_key("/convey/belief", "sensor_msgs/msg/JointState"), belief_listener
     ),
 ]
-good_key = topic_key("/joy", JOY)
-publisher = session.declare_publisher(good_key)
-wrong = session.declare_publisher(topic_key("/joy", JOY, "RIHS01_" + "0" * 64))
+publisher = session.declare_publisher(topic_key(IN_TOPIC, IN_TYPE))
+wrong = session.declare_publisher(topic_key(IN_TOPIC, IN_TYPE, "RIHS01_" + "0" * 64))
 
 seq = 0
 
@@ -150,10 +157,24 @@ def phase(name, send):
 deadline = time.time() + 20
 while not received["joint_states"] and time.time() < deadline:
     time.sleep(0.1)
-phase("joy", lambda now: publisher.put(joy(UP, now), attachment=attachment(now)))
-phase("no_attachment", lambda now: publisher.put(joy(LEFT, now)))
-phase("stale", lambda now: publisher.put(joy(LEFT, now - 10**10), attachment=attachment(now)))
-phase("wrong_hash", lambda now: wrong.put(joy(LEFT, now), attachment=attachment(now)))
+def twist(x, y):
+    V = T["geometry_msgs/msg/Vector3"]
+    msg = T[TWIST](linear=V(x=x, y=y, z=0.0), angular=V(x=0.0, y=0.0, z=0.0))
+    return bytes(ts.serialize_cdr(msg, TWIST))
+
+
+GARBAGE = b"\x00\x01\x00\x00\xff\xff\xff\x7f"
+if MODE == "joy":
+    phase("joy", lambda now: publisher.put(joy(UP, now), attachment=attachment(now)))
+    phase("no_attachment", lambda now: publisher.put(joy(LEFT, now)))
+    phase("stale", lambda now: publisher.put(joy(LEFT, now - 10**10), attachment=attachment(now)))
+    phase("wrong_hash", lambda now: wrong.put(joy(LEFT, now), attachment=attachment(now)))
+else:
+    phase("twist", lambda now: publisher.put(twist(0.2, 0.0), attachment=attachment(now)))
+    phase("no_attachment", lambda now: publisher.put(twist(0.0, 0.2)))
+    phase("wrong_hash", lambda now: wrong.put(twist(0.0, 0.2), attachment=attachment(now)))
+    phase("nan", lambda now: publisher.put(twist(float("nan"), 0.2), attachment=attachment(now)))
+phase("malformed", lambda now: publisher.put(GARBAGE, attachment=attachment(now)))
 
 graph = sorted(str(r.ok.key_expr) for r in session.liveliness().get(f"@ros2_lv/{DOMAIN}/**", timeout=3) if r.ok)
 js = received["joint_states"]

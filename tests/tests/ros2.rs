@@ -53,16 +53,20 @@ fn moved(observer: &Observer, from_ns: u64, to_ns: u64) -> [f64; 3] {
     [b[0] - a[0], b[1] - a[1], b[2] - a[2]]
 }
 
-#[test]
-fn a_ros2_node_drives_the_stack_with_joy_and_reads_its_topics() {
-    let Some(venv) = venv() else { return };
-    let topology = Topology::new(&format!("ros2-{}", std::process::id())).unwrap();
-    let _planner = topology.start_planner(&["--ros2"]).unwrap();
-    let _robot = topology.start_robot(&["--ros2"]).unwrap();
-    let _operator = NodeProcess::spawn(
+/// Starts planner and robot with `--ros2`, a station reading `input`, and the Python
+/// ROS 2 node in `mode`; returns its report and the observer of the stack.
+fn drive(input: &str, mode: &str) -> Option<(serde_json::Value, Observer, Stack)> {
+    let serial = SERIAL
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    let venv = venv()?;
+    let topology = Topology::new(&format!("ros2-{mode}-{}", std::process::id())).unwrap();
+    let planner = topology.start_planner(&["--ros2"]).unwrap();
+    let robot = topology.start_robot(&["--ros2"]).unwrap();
+    let operator = NodeProcess::spawn(
         "operator",
         "convey-operator",
-        &topology.operator_args("run", &["--input", "ros2:joy"]),
+        &topology.operator_args("run", &["--input", input]),
         false,
     )
     .unwrap();
@@ -72,10 +76,57 @@ fn a_ros2_node_drives_the_stack_with_joy_and_reads_its_topics() {
         "endpoints": [endpoint(topology.planner_port), endpoint(topology.robot_port)],
         "phase_s": 2.0,
         "gap_s": 1.0,
+        "mode": mode,
     });
     let report = python_json(&venv, "tests/python/ros2_node.py", &[&args.to_string()]);
     assert_eq!(report["bad"], serde_json::json!([]), "{report}");
+    Some((report, observer, (vec![operator, robot, planner], serial)))
+}
 
+/// The stack tests run one at a time (each starts three 100–500 Hz processes).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The processes of a stack, and the turn it holds.
+type Stack = (Vec<NodeProcess>, std::sync::MutexGuard<'static, ()>);
+
+/// The proper phase (`good`) drives the arm forward (+x) through the planner, and
+/// `/convey/command` shows it; no other phase moves the arm or commands anything.
+fn only_the_good_phase_moves(report: &serde_json::Value, observer: &Observer, good: &str) {
+    let phases = report["phases"].as_array().unwrap();
+    assert!(phases.len() >= 4, "{report}");
+    for phase in phases {
+        let name = phase["name"].as_str().unwrap();
+        let (start, end) = (
+            phase["start"].as_u64().unwrap(),
+            phase["end"].as_u64().unwrap(),
+        );
+        let d = moved(observer, start, end + 300_000_000);
+        let commanded = report["commands"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|c| (start..end).contains(&c[0].as_u64().unwrap()))
+            .map(|c| c[1].as_f64().unwrap().hypot(c[2].as_f64().unwrap()))
+            .fold(0.0, f64::max);
+        if name == good {
+            assert!(d[0] > 0.1, "{name}: moved {d:?}");
+            assert!(
+                commanded > 0.05,
+                "{name}: /convey/command peaked at {commanded}"
+            );
+        } else {
+            let distance = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+            assert!(distance < 0.005, "{name}: moved {d:?}");
+            assert!(commanded < 1e-9, "{name}: /convey/command {commanded}");
+        }
+    }
+}
+
+#[test]
+fn a_ros2_node_drives_the_stack_with_joy_and_reads_its_topics() {
+    let Some((report, observer, _nodes)) = drive("ros2:joy", "joy") else {
+        return;
+    };
     // joint_states, decoded by rosbags, with the UR description's names and a
     // well-formed attachment whose sequence rises.
     assert!(report["joint_states"].as_u64().unwrap() > 100, "{report}");
@@ -126,33 +177,23 @@ fn a_ros2_node_drives_the_stack_with_joy_and_reads_its_topics() {
         "/MS/%/%/convey_operator/%joy/sensor_msgs::msg::dds_::Joy_/RIHS01_0d35"
     ));
 
-    // Motion: the proper Joy (stick up, deadman held) drives +x through the planner;
-    // no other phase moves the arm.
-    let phases = report["phases"].as_array().unwrap();
-    for phase in phases {
-        let name = phase["name"].as_str().unwrap();
-        let (start, end) = (
-            phase["start"].as_u64().unwrap(),
-            phase["end"].as_u64().unwrap(),
-        );
-        let d = moved(&observer, start, end + 300_000_000);
-        let commanded = report["commands"]
-            .as_array()
-            .unwrap()
+    // Motion only from the proper Joy; none without the attachment, with a stale
+    // stamp, a wrong type hash or malformed CDR.
+    only_the_good_phase_moves(&report, &observer, "joy");
+}
+
+#[test]
+fn a_teleop_twist_drives_the_stack_and_bad_twists_do_not() {
+    let Some((report, observer, _nodes)) = drive("ros2:twist", "twist") else {
+        return;
+    };
+    let graph: Vec<String> = serde_json::from_value(report["graph"].clone()).unwrap();
+    assert!(
+        graph
             .iter()
-            .filter(|c| (start..end).contains(&c[0].as_u64().unwrap()))
-            .map(|c| c[1].as_f64().unwrap().hypot(c[2].as_f64().unwrap()))
-            .fold(0.0, f64::max);
-        if name == "joy" {
-            assert!(d[0] > 0.1, "{name}: moved {d:?}");
-            assert!(
-                commanded > 0.05,
-                "{name}: /convey/command peaked at {commanded}"
-            );
-        } else {
-            let distance = d.iter().map(|v| v * v).sum::<f64>().sqrt();
-            assert!(distance < 0.005, "{name}: moved {d:?}");
-            assert!(commanded < 1e-9, "{name}: /convey/command {commanded}");
-        }
-    }
+            .any(|t| t
+                .contains("/MS/%/%/convey_operator/%cmd_vel/geometry_msgs::msg::dds_::Twist_/")),
+        "{graph:#?}"
+    );
+    only_the_good_phase_moves(&report, &observer, "twist");
 }

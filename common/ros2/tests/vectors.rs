@@ -165,3 +165,31 @@ fn a_joint_state_with_a_forged_count_is_refused() {
         Err(Ros2Error::Truncated { field: "name", .. })
     ));
 }
+
+mod arbitrary_bytes {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn decodes_or_errs<M: Message>(bytes: &[u8]) {
+        let _ = M::decode(bytes);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        /// Any payload (a valid header, then anything) decodes or is an error, for
+        /// every type: never a panic, never an allocation beyond the payload's size.
+        #[test]
+        fn never_panic(body in proptest::collection::vec(any::<u8>(), 0..256)) {
+            let mut bytes = convey_ros2::cdr::ENCAPSULATION.to_vec();
+            bytes.extend_from_slice(&body);
+            decodes_or_errs::<Joy>(&bytes);
+            decodes_or_errs::<JointState>(&bytes);
+            decodes_or_errs::<Twist>(&bytes);
+            decodes_or_errs::<TwistStamped>(&bytes);
+            decodes_or_errs::<StringMessage>(&bytes);
+            decodes_or_errs::<OperatorCommand>(&bytes);
+            decodes_or_errs::<TickInput>(&bytes);
+            let _ = Attachment::decode(&body);
+        }
+    }
+}
