@@ -2,9 +2,9 @@
 //! joints (`Transform3D`), and its geometry once, from the URDF's visual shapes.
 
 use crate::entities;
+use crate::scope::Scope;
 use convey_arm::{ArmModel, Chain, DOF, Joints};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use rerun::RecordingStream;
 
 enum Shape {
     Cylinder { radius: f32, length: f32 },
@@ -76,8 +76,8 @@ impl ArmViz {
         })
     }
 
-    pub fn log_geometry(&self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
-        rec.log_static(
+    pub fn log_geometry(&self, scope: &Scope<'_>) -> Result<(), rerun::RecordingStreamError> {
+        scope.log_static(
             entities::arm_link(&self.links[0]).as_str(),
             &rerun::Transform3D::IDENTITY,
         )?;
@@ -86,21 +86,21 @@ impl ArmViz {
         for v in &self.visuals {
             let path = entities::arm_visual(&self.links[v.link], count[v.link]);
             count[v.link] += 1;
-            rec.log_static(path.as_str(), &transform(&v.origin))?;
+            scope.log_static(path.as_str(), &transform(&v.origin))?;
             match v.shape {
-                Shape::Cylinder { radius, length } => rec.log_static(
+                Shape::Cylinder { radius, length } => scope.log_static(
                     path.as_str(),
                     &rerun::Cylinders3D::from_lengths_and_radii([length], [radius])
                         .with_colors([grey])
                         .with_fill_mode(rerun::FillMode::Solid),
                 )?,
-                Shape::Box { half } => rec.log_static(
+                Shape::Box { half } => scope.log_static(
                     path.as_str(),
                     &rerun::Boxes3D::from_half_sizes([half])
                         .with_colors([grey])
                         .with_fill_mode(rerun::FillMode::Solid),
                 )?,
-                Shape::Sphere { radius } => rec.log_static(
+                Shape::Sphere { radius } => scope.log_static(
                     path.as_str(),
                     &rerun::Ellipsoids3D::from_radii([radius])
                         .with_colors([grey])
@@ -113,7 +113,7 @@ impl ArmViz {
 
     pub fn log_pose(
         &self,
-        rec: &RecordingStream,
+        scope: &Scope<'_>,
         q: &Joints,
     ) -> Result<(), rerun::RecordingStreamError> {
         if !q.iter().all(|v| v.is_finite()) {
@@ -121,12 +121,12 @@ impl ArmViz {
         }
         let frames = self.chain.forward(q);
         for i in 0..DOF {
-            rec.log(
+            scope.log(
                 entities::arm_link(&self.links[i + 1]).as_str(),
                 &transform(&frames.joint[i]),
             )?;
         }
-        rec.log(
+        scope.log(
             entities::arm_link(&self.links[DOF + 1]).as_str(),
             &transform(&frames.tip),
         )

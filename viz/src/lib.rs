@@ -7,13 +7,17 @@
 mod arm_log;
 pub mod entities;
 mod event;
+mod fleet;
 mod layout;
 mod recorder;
 mod rerun_target;
 mod robot_log;
 mod scene_log;
+mod scope;
 mod status_log;
 
 pub use event::{Event, GoalMarker};
+pub use fleet::{DASHBOARD_DROPPED, DASHBOARD_LOG, FleetLog};
 pub use recorder::{FINISH_DEADLINE, Finished, Recorder, RecorderHandle, VizError};
-pub use rerun_target::{DrawnArmArgs, RecordingArgs, RerunTarget, recording_id};
+pub use rerun_target::{DEFAULT_SERVE, DrawnArmArgs, RecordingArgs, RerunTarget, recording_id};
+pub use scope::{ROBOTS, Scope, robot_prefix};

@@ -6,6 +6,7 @@ use crate::RerunTarget;
 use crate::arm_log::ArmViz;
 use crate::event::Event;
 use crate::robot_log::RobotLog;
+use crate::scope::Scope;
 use crate::status_log::StatusLog;
 use crate::{entities, scene_log};
 use convey_arm::ArmModel;
@@ -96,6 +97,7 @@ impl Recorder {
                 }
                 builder.connect_grpc_opts(url)?
             }
+            RerunTarget::Serve(addr) => serve(builder, *addr)?,
         };
         Self::with_stream(stream, node, arm).map(Some)
     }
@@ -199,6 +201,25 @@ impl RecorderHandle {
     }
 }
 
+/// Hosts rerun's gRPC server at `addr`, keeping at most 1 GiB for late viewers (the
+/// oldest data goes first; static data — the scene, the arm — stays).
+fn serve(
+    builder: RecordingStreamBuilder,
+    addr: std::net::SocketAddr,
+) -> Result<RecordingStream, VizError> {
+    let options = rerun::ServerOptions {
+        memory_limit: rerun::MemoryLimit::from_bytes(1 << 30),
+        ..Default::default()
+    };
+    let stream = builder.serve_grpc_opts(addr.ip().to_string(), addr.port(), options)?;
+    tracing::info!(
+        "rerun: serving viewers at {} (e.g. `rerun {}`)",
+        RerunTarget::viewer_url(addr),
+        RerunTarget::viewer_url(addr)
+    );
+    Ok(stream)
+}
+
 /// rerun's default gRPC address of a local viewer.
 const DEFAULT_VIEWER_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
 
@@ -219,8 +240,9 @@ fn viewer_listening(url: &str) -> bool {
 fn record(rec: RecordingStream, node: &str, arm: ArmViz, rx: Receiver<Message>) {
     let result = (|| -> Result<(), rerun::RecordingStreamError> {
         crate::layout::send(&rec)?;
-        scene_log::log_table(&rec)?;
-        arm.log_geometry(&rec)?;
+        let scope = Scope::root(&rec);
+        scene_log::log_table(&scope)?;
+        arm.log_geometry(&scope)?;
         rec.log(
             entities::LOG,
             &rerun::TextLog::new(format!("{node} recording started")),
@@ -232,13 +254,13 @@ fn record(rec: RecordingStream, node: &str, arm: ArmViz, rx: Receiver<Message>) 
             match event {
                 Event::Status(s) => {
                     clock.set(&rec, s.stamp_ns, Some(s.counters.ticks));
-                    status.log(&rec, &s)?;
+                    status.log(&scope, &s)?;
                 }
                 Event::Robot(state) => {
                     clock.set(&rec, state.header.stamp_ns, None);
-                    robot.log(&rec, &state)?;
+                    robot.log(&scope, &state)?;
                 }
-                Event::Goals(goals) => scene_log::log_goals(&rec, &goals)?,
+                Event::Goals(goals) => scene_log::log_goals(&scope, &goals)?,
                 Event::Message { warning, text } => {
                     let level = if warning {
                         rerun::TextLogLevel::WARN
@@ -249,7 +271,7 @@ fn record(rec: RecordingStream, node: &str, arm: ArmViz, rx: Receiver<Message>) 
                 }
             }
         }
-        robot.finish(&rec)?;
+        robot.finish(&scope)?;
         Ok(())
     })();
     if let Err(e) = result {

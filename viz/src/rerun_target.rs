@@ -1,5 +1,6 @@
-//! Where a node sends its rerun recording: `--rerun off|save:PATH|spawn|connect[:URL]`,
-//! and the command-line options every recording node shares.
+//! Where a node sends its rerun recording:
+//! `--rerun off|save:PATH|spawn|connect[:URL]|serve[:ADDR:PORT]`, and the
+//! command-line options every recording node shares.
 
 use convey_arm::ArmModel;
 use convey_protocol::keys::RobotId;
@@ -8,8 +9,10 @@ use std::path::PathBuf;
 /// `--rerun`: taken by every node that records.
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct RecordingArgs {
-    /// rerun recording: off, save:PATH (an .rrd file), spawn (a viewer) or
-    /// connect[:URL] (a running viewer, default rerun+http://127.0.0.1:9876/proxy).
+    /// rerun recording: off, save:PATH (an .rrd file), spawn (a viewer),
+    /// connect[:URL] (a running viewer, default rerun+http://127.0.0.1:9876/proxy) or
+    /// serve[:ADDR:PORT] (host a gRPC server any number of viewers connect to,
+    /// default 127.0.0.1:9876).
     #[arg(long, default_value = "off", value_name = "TARGET")]
     pub rerun: RerunTarget,
 }
@@ -41,6 +44,21 @@ pub enum RerunTarget {
     Spawn,
     /// Stream to a running viewer; `None` is rerun's default gRPC URL.
     Connect(Option<String>),
+    /// Host rerun's gRPC server at this address: viewers connect to
+    /// `rerun+http://ADDR:PORT/proxy`, as many as like, late ones get what is buffered.
+    Serve(std::net::SocketAddr),
+}
+
+/// Where `serve` binds unless told otherwise: this machine only (reach it from
+/// another through an SSH tunnel).
+pub const DEFAULT_SERVE: std::net::SocketAddr =
+    std::net::SocketAddr::new(std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST), 9876);
+
+impl RerunTarget {
+    /// The URL a viewer opens for a served recording.
+    pub fn viewer_url(addr: std::net::SocketAddr) -> String {
+        format!("rerun+http://{addr}/proxy")
+    }
 }
 
 impl std::str::FromStr for RerunTarget {
@@ -51,12 +69,17 @@ impl std::str::FromStr for RerunTarget {
             "off" => Ok(RerunTarget::Off),
             "spawn" => Ok(RerunTarget::Spawn),
             "connect" => Ok(RerunTarget::Connect(None)),
+            "serve" => Ok(RerunTarget::Serve(DEFAULT_SERVE)),
             _ => {
                 if let Some(path) = s.strip_prefix("save:") {
                     if path.is_empty() {
                         return Err("save: needs a file path, e.g. save:runs/demo.rrd".into());
                     }
                     Ok(RerunTarget::Save(PathBuf::from(path)))
+                } else if let Some(addr) = s.strip_prefix("serve:") {
+                    addr.parse().map(RerunTarget::Serve).map_err(|_| {
+                        format!("serve: expects ADDR:PORT, e.g. serve:127.0.0.1:9876, got {addr:?}")
+                    })
                 } else if let Some(url) = s.strip_prefix("connect:") {
                     if !url.starts_with("rerun+http://") && !url.starts_with("rerun+https://") {
                         return Err(format!(
@@ -66,7 +89,7 @@ impl std::str::FromStr for RerunTarget {
                     Ok(RerunTarget::Connect(Some(url.to_string())))
                 } else {
                     Err(format!(
-                        "expected off, save:PATH, spawn or connect[:URL], got {s:?}"
+                        "expected off, save:PATH, spawn, connect[:URL] or serve[:ADDR:PORT], got {s:?}"
                     ))
                 }
             }
@@ -93,7 +116,20 @@ mod tests {
                 "rerun+http://10.0.0.2:9876/proxy".into()
             )))
         );
-        for bad in ["", "save:", "connect:http://x", "file.rrd", "Spawn"] {
+        assert_eq!("serve".parse(), Ok(RerunTarget::Serve(DEFAULT_SERVE)));
+        assert_eq!(
+            "serve:0.0.0.0:9000".parse(),
+            Ok(RerunTarget::Serve("0.0.0.0:9000".parse().unwrap()))
+        );
+        for bad in [
+            "",
+            "save:",
+            "connect:http://x",
+            "file.rrd",
+            "Spawn",
+            "serve:",
+            "serve:host",
+        ] {
             assert!(bad.parse::<RerunTarget>().is_err(), "{bad}");
         }
     }

@@ -5,8 +5,8 @@
 
 use crate::arm_log::ArmViz;
 use crate::entities;
+use crate::scope::Scope;
 use convey_protocol::wire::{RobotState, flags};
-use rerun::RecordingStream;
 
 const STRIP_PERIOD_NS: u64 = 100_000_000;
 const ARM_PERIOD_NS: u64 = 20_000_000;
@@ -37,7 +37,7 @@ impl RobotLog {
 
     pub fn log(
         &mut self,
-        rec: &RecordingStream,
+        scope: &Scope<'_>,
         s: &RobotState,
     ) -> Result<(), rerun::RecordingStreamError> {
         let p = s.position.map(|c| c as f32);
@@ -51,11 +51,11 @@ impl RobotLog {
         }
         let now = s.header.stamp_ns;
         if self.dirty && now.saturating_sub(self.strip_logged_ns) >= STRIP_PERIOD_NS {
-            self.log_strip(rec)?;
+            self.log_strip(scope)?;
             self.strip_logged_ns = now;
         }
         if now.saturating_sub(self.arm_logged_ns) >= ARM_PERIOD_NS {
-            self.arm.log_pose(rec, &s.joints)?;
+            self.arm.log_pose(scope, &s.joints)?;
             self.arm_logged_ns = now;
         }
         for (flag, on, off) in [
@@ -76,25 +76,25 @@ impl RobotLog {
                 } else {
                     (off, rerun::TextLogLevel::INFO)
                 };
-                rec.log(entities::LOG, &rerun::TextLog::new(text).with_level(level))?;
+                scope.log(entities::LOG, &rerun::TextLog::new(text).with_level(level))?;
             }
         }
         self.flags = s.flags;
         Ok(())
     }
 
-    fn log_strip(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+    fn log_strip(&mut self, scope: &Scope<'_>) -> Result<(), rerun::RecordingStreamError> {
         self.dirty = false;
-        rec.log(
+        scope.log(
             entities::TRAJECTORY,
             &rerun::LineStrips3D::new([self.trajectory.clone()])
                 .with_colors([rerun::Color::from_rgb(200, 200, 200)]),
         )
     }
 
-    pub fn finish(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+    pub fn finish(&mut self, scope: &Scope<'_>) -> Result<(), rerun::RecordingStreamError> {
         if self.dirty {
-            self.log_strip(rec)?;
+            self.log_strip(scope)?;
         }
         Ok(())
     }

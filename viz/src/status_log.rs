@@ -3,8 +3,8 @@
 //! blended actions as arrows at the end effector.
 
 use crate::entities;
+use crate::scope::Scope;
 use convey_protocol::status::PlannerStatus;
-use rerun::RecordingStream;
 
 /// One colour per task index, the same in every plot and in the 3-D view.
 pub fn task_color(index: usize) -> rerun::Color {
@@ -38,13 +38,13 @@ pub struct StatusLog {
 impl StatusLog {
     pub fn log(
         &mut self,
-        rec: &RecordingStream,
+        scope: &Scope<'_>,
         s: &PlannerStatus,
     ) -> Result<(), rerun::RecordingStreamError> {
         for (i, task) in s.tasks.iter().enumerate() {
             let path = entities::belief(task);
             if !self.styled.contains(task) {
-                rec.log_static(
+                scope.log_static(
                     path.as_str(),
                     &rerun::SeriesLines::new()
                         .with_colors([task_color(i)])
@@ -53,23 +53,23 @@ impl StatusLog {
                 self.styled.push(task.clone());
             }
             if let Some(b) = s.belief.get(task) {
-                rec.log(path.as_str(), &rerun::Scalars::single(*b))?;
+                scope.log(path.as_str(), &rerun::Scalars::single(*b))?;
             }
         }
-        rec.log(entities::CONFIDENCE, &rerun::Scalars::single(s.confidence))?;
-        rec.log(entities::EPSILON, &rerun::Scalars::single(s.epsilon))?;
+        scope.log(entities::CONFIDENCE, &rerun::Scalars::single(s.confidence))?;
+        scope.log(entities::EPSILON, &rerun::Scalars::single(s.epsilon))?;
         let a = &s.adaptation;
         if a.adaptive_epsilon {
-            rec.log(
+            scope.log(
                 entities::EPSILON_SCALE,
                 &rerun::Scalars::single(a.epsilon_scale),
             )?;
             if let Some(i) = a.informativeness {
-                rec.log(entities::INFORMATIVENESS, &rerun::Scalars::single(i))?;
+                scope.log(entities::INFORMATIVENESS, &rerun::Scalars::single(i))?;
             }
         }
         if a.detector {
-            rec.log(entities::FIGHTING, &rerun::Scalars::single(a.fighting))?;
+            scope.log(entities::FIGHTING, &rerun::Scalars::single(a.fighting))?;
         }
         if a.fighting_detected && !self.fighting_detected {
             let text = if a.written_added {
@@ -77,15 +77,15 @@ impl StatusLog {
             } else {
                 "the operator pushes against the guidance"
             };
-            rec.log(entities::LOG, &rerun::TextLog::new(text))?;
+            scope.log(entities::LOG, &rerun::TextLog::new(text))?;
         }
         self.fighting_detected = a.fighting_detected;
-        rec.log(
+        scope.log(
             entities::HUMAN_SHARE,
             &rerun::Scalars::single(s.human_share),
         )?;
         if self.theta_star.as_deref() != Some(s.theta_star.as_str()) {
-            rec.log(
+            scope.log(
                 entities::THETA_STAR,
                 &rerun::TextLog::new(format!("θ* = {}", s.theta_star)),
             )?;
@@ -96,12 +96,12 @@ impl StatusLog {
             None => format!("none (condition {})", s.condition),
         };
         if self.convention.as_ref() != Some(&convention) {
-            rec.log(
+            scope.log(
                 entities::CONVENTION,
                 &rerun::TextLog::new(convention.clone()),
             )?;
             if self.convention.is_some() {
-                rec.log(
+                scope.log(
                     entities::LOG,
                     &rerun::TextLog::new(format!("planner swapped to {convention}")),
                 )?;
@@ -109,7 +109,7 @@ impl StatusLog {
             self.convention = Some(convention);
         }
         if !s.hint.is_empty() && self.hint.as_deref() != Some(s.hint.as_str()) {
-            rec.log(
+            scope.log(
                 entities::LOG,
                 &rerun::TextLog::new(format!("written hint: {}", s.hint)),
             )?;
@@ -126,7 +126,7 @@ impl StatusLog {
             } else {
                 rerun::TextLogLevel::INFO
             };
-            rec.log(entities::LOG, &rerun::TextLog::new(text).with_level(level))?;
+            scope.log(entities::LOG, &rerun::TextLog::new(text).with_level(level))?;
             self.refused = s.robot_motion_refused;
         }
         if let Some(p) = s.robot_position {
@@ -149,7 +149,7 @@ impl StatusLog {
                 ),
             ] {
                 let v = v.map(|c| (c * ARROW_SECONDS) as f32);
-                rec.log(
+                scope.log(
                     path,
                     &rerun::Arrows3D::from_vectors([v])
                         .with_origins([origin])

@@ -84,6 +84,23 @@ pub async fn shutdown_signal() {
     }
 }
 
+/// A flag that SIGINT or SIGTERM sets, for programs whose loop is not async (a
+/// thread of its own waits for the signal).
+pub fn stop_flag() -> std::io::Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let set = flag.clone();
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            runtime.block_on(shutdown_signal());
+            set.store(true, std::sync::atomic::Ordering::Relaxed);
+        })?;
+    Ok(flag)
+}
+
 /// A random session id for this process's message streams.
 pub fn new_session_id() -> u32 {
     use std::hash::{BuildHasher, Hasher};

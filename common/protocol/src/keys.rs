@@ -97,6 +97,63 @@ impl Node {
     }
 }
 
+/// One robot or all of them: what a watcher (the dashboard) subscribes to.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Robots {
+    /// One robot id.
+    One(RobotId),
+    /// Every robot id (`*`).
+    All,
+}
+
+impl std::str::FromStr for Robots {
+    type Err = RobotIdError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "*" {
+            Ok(Robots::All)
+        } else {
+            RobotId::new(s).map(Robots::One)
+        }
+    }
+}
+
+impl Robots {
+    fn root(&self) -> String {
+        match self {
+            Robots::One(id) => format!("convey/{}", id.as_str()),
+            Robots::All => "convey/*".into(),
+        }
+    }
+
+    /// The planner statuses of these robots.
+    pub fn planner_status(&self) -> String {
+        format!("{}/planner/status", self.root())
+    }
+
+    /// Their robot states.
+    pub fn robot_state(&self) -> String {
+        format!("{}/robot/state", self.root())
+    }
+
+    /// Their executor statuses.
+    pub fn robot_status(&self) -> String {
+        format!("{}/robot/status", self.root())
+    }
+
+    /// Their nodes' liveliness tokens.
+    pub fn alive(&self) -> String {
+        format!("{}/alive/*/*", self.root())
+    }
+}
+
+/// The robot a convey key belongs to (`convey/<robot id>/...`).
+pub fn robot_of_key(key: &str) -> Option<RobotId> {
+    let rest = key.strip_prefix("convey/")?;
+    let id = rest.split('/').next()?;
+    RobotId::new(id).ok()
+}
+
 /// The key expressions of one robot.
 #[derive(Clone, Debug)]
 pub struct Keys {
@@ -195,6 +252,21 @@ impl Keys {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_watcher_takes_one_robot_or_all_and_reads_the_robot_of_a_key() {
+        assert_eq!("*".parse::<Robots>(), Ok(Robots::All));
+        assert_eq!(Robots::All.planner_status(), "convey/*/planner/status");
+        let one: Robots = "ur10-a".parse().unwrap();
+        assert_eq!(one.robot_state(), "convey/ur10-a/robot/state");
+        assert!("a/b".parse::<Robots>().is_err());
+        assert_eq!(
+            robot_of_key("convey/cell-3/planner/status").map(|r| r.as_str().to_string()),
+            Some("cell-3".to_string())
+        );
+        assert_eq!(robot_of_key("other/cell-3/x"), None);
+        assert_eq!(robot_of_key("convey/*/x"), None);
+    }
 
     #[test]
     fn ids_cannot_split_or_widen_a_key() {

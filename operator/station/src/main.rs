@@ -159,18 +159,7 @@ pub fn load(node: &NodeArgs) -> Result<Option<OperatorConfig>> {
 
 /// SIGINT/SIGTERM set the returned flag.
 pub fn stop_flag() -> Result<Arc<AtomicBool>> {
-    let flag = Arc::new(AtomicBool::new(false));
-    let set = flag.clone();
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
-    std::thread::Builder::new()
-        .name("signals".into())
-        .spawn(move || {
-            runtime.block_on(node::shutdown_signal());
-            set.store(true, Ordering::Relaxed);
-        })?;
-    Ok(flag)
+    Ok(node::stop_flag()?)
 }
 
 /// What the simulated operators need of the planner's live configuration.
