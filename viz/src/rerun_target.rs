@@ -12,7 +12,7 @@ pub struct RecordingArgs {
     /// rerun recording: off, save:PATH (an .rrd file), spawn (a viewer),
     /// connect[:URL] (a running viewer, default rerun+http://127.0.0.1:9876/proxy) or
     /// serve[:ADDR:PORT] (host a gRPC server any number of viewers connect to,
-    /// default 127.0.0.1:9876).
+    /// default 127.0.0.1:9877; 9876 is a local viewer's own).
     #[arg(long, default_value = "off", value_name = "TARGET")]
     pub rerun: RerunTarget,
 }
@@ -52,7 +52,7 @@ pub enum RerunTarget {
 /// Where `serve` binds unless told otherwise: this machine only (reach it from
 /// another through an SSH tunnel).
 pub const DEFAULT_SERVE: std::net::SocketAddr =
-    std::net::SocketAddr::new(std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST), 9876);
+    std::net::SocketAddr::new(std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST), 9877);
 
 impl RerunTarget {
     /// The URL a viewer opens for a served recording.
@@ -78,7 +78,7 @@ impl std::str::FromStr for RerunTarget {
                     Ok(RerunTarget::Save(PathBuf::from(path)))
                 } else if let Some(addr) = s.strip_prefix("serve:") {
                     addr.parse().map(RerunTarget::Serve).map_err(|_| {
-                        format!("serve: expects ADDR:PORT, e.g. serve:127.0.0.1:9876, got {addr:?}")
+                        format!("serve: expects ADDR:PORT, e.g. serve:127.0.0.1:9877, got {addr:?}")
                     })
                 } else if let Some(url) = s.strip_prefix("connect:") {
                     if !url.starts_with("rerun+http://") && !url.starts_with("rerun+https://") {

@@ -246,6 +246,11 @@ impl NodeProcess {
         })
     }
 
+    /// The process id, while it runs.
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
     /// Sends `signal` to the process.
     pub fn signal(&self, signal: i32) {
         if let Some(child) = &self.child {

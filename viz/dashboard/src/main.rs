@@ -29,7 +29,7 @@ struct Cli {
     /// The robot to show, or `*` for every robot seen (added as they appear).
     #[arg(long, default_value = "ur10", value_parser = clap::value_parser!(Robots))]
     robot_id: Robots,
-    /// Where the dashboard goes: serve[:ADDR:PORT] (default, 127.0.0.1:9876),
+    /// Where the dashboard goes: serve[:ADDR:PORT] (default, 127.0.0.1:9877),
     /// save:PATH, spawn or connect[:URL].
     #[arg(long, default_value = "serve", value_name = "TARGET")]
     rerun: RerunTarget,

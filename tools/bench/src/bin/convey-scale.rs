@@ -36,6 +36,11 @@ struct Args {
     /// executor's defaults.
     #[arg(long, value_name = "FILE")]
     robot_config: Option<std::path::PathBuf>,
+    /// Also measure the cells with one `convey-dashboard --robot-id '*'` watching them
+    /// all (a third row per cell count): its CPU, the frames it dropped, and whether
+    /// the cells' latency moves.
+    #[arg(long)]
+    dashboard: bool,
 }
 
 fn err(e: impl std::fmt::Display) -> anyhow::Error {
@@ -73,10 +78,14 @@ fn run(args: Args) -> Result<()> {
         "cells", "cells are", "p50", "p99", "max", "mean", "lost", "robot status", "planner status"
     );
     for &n in &args.cells {
-        for (kind, name) in [
+        let mut kinds = vec![
             (Cells::Relays, "relays, in-process (floor)"),
             (Cells::Nodes, "planner + robot processes"),
-        ] {
+        ];
+        if args.dashboard {
+            kinds.push((Cells::NodesWatched, "the same + one dashboard"));
+        }
+        for (kind, name) in kinds {
             let r = measure(n, kind, &args).with_context(|| format!("{n} cells"))?;
             let status = |seen: usize, hz: f64| {
                 if kind == Cells::Relays {
@@ -97,6 +106,12 @@ fn run(args: Args) -> Result<()> {
                 status(r.robots_seen, r.robot_status_hz),
                 status(r.planners_seen, r.planner_status_hz)
             );
+            if let Some(d) = &r.dashboard {
+                println!(
+                    "       dashboard: {:.1} % of a core, {} robots shown, {} frames dropped, {} payloads unreadable",
+                    d.cpu_percent, d.robots, d.dropped, d.unreadable
+                );
+            }
         }
     }
     Ok(())
@@ -112,6 +127,44 @@ struct Row {
     robot_status_hz: f64,
     planners_seen: usize,
     planner_status_hz: f64,
+    dashboard: Option<DashboardCost>,
+}
+
+/// What one dashboard watching every cell cost.
+struct DashboardCost {
+    cpu_percent: f64,
+    robots: u64,
+    dropped: u64,
+    unreadable: u64,
+}
+
+/// CPU seconds (user + system) the process `pid` has used.
+fn cpu_seconds(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name (which may hold spaces) in parentheses.
+    let rest = stat.rsplit_once(')')?.1;
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    #[allow(unsafe_code)] // sysconf(3) takes an integer and returns one
+    // SAFETY: no memory is involved.
+    let per_second = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    (per_second > 0.0).then(|| ticks / per_second)
+}
+
+/// The numbers in the dashboard's last words ("dashboard stopped: N robots, X frames
+/// dropped (queue full), Y payloads unreadable").
+fn dashboard_counts(log: &str) -> Option<(u64, u64, u64)> {
+    let line = log
+        .lines()
+        .rev()
+        .find(|l| l.contains("dashboard stopped:"))?;
+    let numbers: Vec<u64> = line
+        .rsplit_once("dashboard stopped:")?
+        .1
+        .split(|c: char| !c.is_ascii_digit())
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    Some((*numbers.first()?, *numbers.get(1)?, *numbers.get(2)?))
 }
 
 fn client_config(port: u16) -> Result<zenoh::Config> {
@@ -147,6 +200,8 @@ fn count_status(
 enum Cells {
     /// The real programs: a `convey-planner` and a `convey-robot` process per cell.
     Nodes,
+    /// The same, and one `convey-dashboard` watching every cell.
+    NodesWatched,
     /// The baseline: the same message streams with no work behind them, every cell in
     /// this process (see [`RelayCells`]).
     Relays,
@@ -301,8 +356,33 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         .to_string();
     let mut nodes = Vec::new();
     let mut relays = None;
+    let mut dashboard = None;
+    let dashboard_log = std::env::temp_dir().join(format!("convey-scale-dashboard-{port}.log"));
+    let dashboard_rrd = std::env::temp_dir().join(format!("convey-scale-dashboard-{port}.rrd"));
+    if kind == Cells::NodesWatched {
+        let args: Vec<String> = [
+            "--robot-id",
+            "*",
+            "--mode",
+            "client",
+            "--connect",
+            &endpoint,
+            "--no-multicast",
+            "--rerun",
+            &format!("save:{}", dashboard_rrd.display()),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        dashboard = Some(NodeProcess::spawn_logged(
+            "dashboard",
+            "convey-dashboard",
+            &args,
+            &dashboard_log,
+        )?);
+    }
     match kind {
-        Cells::Nodes => {
+        Cells::Nodes | Cells::NodesWatched => {
             for id in &ids {
                 let mut planner = common(id);
                 planner.extend(["--scene".into(), scene.clone()]);
@@ -382,6 +462,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     let mut seq = 0u64;
     let mut sent_measured = 0u64;
     let mut measured_from = None;
+    let mut dashboard_cpu_from = None;
     while start.elapsed() < total {
         seq += 1;
         let t = start.elapsed().as_secs_f64();
@@ -392,6 +473,10 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         };
         if measured_from.is_none() && start.elapsed() >= warmup {
             measured_from = Some(Instant::now());
+            dashboard_cpu_from = dashboard
+                .as_ref()
+                .and_then(NodeProcess::pid)
+                .and_then(cpu_seconds);
             measuring.store(true, Ordering::Relaxed);
             counting.store(true, Ordering::Relaxed);
         }
@@ -421,6 +506,12 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     let window = measured_from
         .map(|t| t.elapsed().as_secs_f64())
         .unwrap_or(args.seconds);
+    let dashboard_cpu = dashboard
+        .as_ref()
+        .and_then(NodeProcess::pid)
+        .and_then(cpu_seconds)
+        .zip(dashboard_cpu_from)
+        .map(|(to, from)| (to - from) / window * 100.0);
     std::thread::sleep(Duration::from_millis(200));
 
     let mut l = lock(&latencies).clone();
@@ -442,7 +533,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     let (robots_seen, robot_status_hz) = per_cell_hz(&robot_tally);
     let (planners_seen, planner_status_hz) = per_cell_hz(&planner_tally);
     let received = *lock(&received);
-    let row = Row {
+    let mut row = Row {
         p50: pick(0.5),
         p99: pick(0.99),
         max: l.last().copied().unwrap_or(f64::NAN),
@@ -452,7 +543,22 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         robot_status_hz,
         planners_seen,
         planner_status_hz,
+        dashboard: None,
     };
+    if let Some(mut d) = dashboard {
+        d.signal(libc::SIGTERM);
+        let _ = d.wait(Duration::from_secs(10));
+        let log = std::fs::read_to_string(&dashboard_log).unwrap_or_default();
+        let (robots, dropped, unreadable) = dashboard_counts(&log).unwrap_or_default();
+        row.dashboard = Some(DashboardCost {
+            cpu_percent: dashboard_cpu.unwrap_or(f64::NAN),
+            robots,
+            dropped,
+            unreadable,
+        });
+        let _ = std::fs::remove_file(&dashboard_log);
+        let _ = std::fs::remove_file(&dashboard_rrd);
+    }
     drop(relays);
     for node in &nodes {
         node.signal(libc::SIGTERM);
