@@ -112,19 +112,7 @@ fn a_cancelling_operator_is_detected_and_given_the_hint() {
     let topology = Topology::new(&unique("fight")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let observer = observer(&topology);
-    observer.wait_for("planner status", Duration::from_secs(20), |o| {
-        o.last_status()
-    });
-    let reply = observer
-        .query(
-            &observer.keys.planner_config_change(),
-            Some(r#"{"fighting": true}"#),
-        )
-        .unwrap();
-    assert!(reply.contains("fighting"), "{reply}");
-    let before = observer.wait_for("the detector on", Duration::from_secs(5), |o| {
-        o.last_status().filter(|s| s.adaptation.detector)
-    });
+    let before = switch_on(&observer, "fighting", |s| s.adaptation.detector);
     assert!(!before.adaptation.fighting_detected);
     let (peak, last) = watch_during(&observer, &topology, "canceller", "3", |s| {
         s.adaptation.detector.then_some(s.adaptation.fighting)
@@ -153,18 +141,8 @@ fn an_adapting_operator_lowers_adaptive_epsilon() {
     let _planner = topology.start_planner(&["--layout", "near"]).unwrap();
     let _robot = topology.start_robot(&[]).unwrap();
     let observer = observer(&topology);
-    observer.wait_for("planner status", Duration::from_secs(20), |o| {
-        o.last_status()
-    });
-    let reply = observer
-        .query(
-            &observer.keys.planner_config_change(),
-            Some(r#"{"adaptive_epsilon": true}"#),
-        )
-        .unwrap();
-    assert!(reply.contains("adaptive_epsilon"), "{reply}");
-    observer.wait_for("adaptive ε on", Duration::from_secs(5), |o| {
-        o.last_status().filter(|s| s.adaptation.adaptive_epsilon)
+    switch_on(&observer, "adaptive_epsilon", |s| {
+        s.adaptation.adaptive_epsilon
     });
     // The adapter starts direct and adopts what the robot shows over the reaches.
     let (highest, last) = watch_during(&observer, &topology, "adapter", "6", |s| {
@@ -177,6 +155,28 @@ fn an_adapting_operator_lowers_adaptive_epsilon() {
     let status = observer.last_status().unwrap();
     let measured = status.adaptation.informativeness.unwrap();
     assert!(measured > 0.4, "informativeness {measured}");
+}
+
+/// Switches the planner's option `name` on with its defaults (`{"name": true}`) once
+/// the planner is up, and waits for the first status that `shows` it.
+fn switch_on(
+    observer: &Observer,
+    name: &str,
+    shows: impl Fn(&PlannerStatus) -> bool,
+) -> PlannerStatus {
+    observer.wait_for("planner status", Duration::from_secs(20), |o| {
+        o.last_status()
+    });
+    let reply = observer
+        .query(
+            &observer.keys.planner_config_change(),
+            Some(&format!(r#"{{"{name}": true}}"#)),
+        )
+        .unwrap();
+    assert!(reply.contains(name), "{reply}");
+    observer.wait_for(name, Duration::from_secs(5), |o| {
+        o.last_status().filter(|s| shows(s))
+    })
 }
 
 /// A figure of the planner's status while `model` drives `rounds` rounds: its peak and

@@ -77,27 +77,8 @@ impl Recorder {
         arm: ArmModel,
     ) -> Result<Option<Recorder>, VizError> {
         let builder = RecordingStreamBuilder::new("convey").recording_id(recording_id);
-        let stream = match target {
-            RerunTarget::Off => return Ok(None),
-            RerunTarget::Save(path) => {
-                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                    std::fs::create_dir_all(dir)?;
-                }
-                builder.save(path)?
-            }
-            RerunTarget::Spawn => builder.spawn()?,
-            RerunTarget::Connect(url) => {
-                let url = url
-                    .clone()
-                    .unwrap_or_else(|| DEFAULT_VIEWER_URL.to_string());
-                if !viewer_listening(&url) {
-                    tracing::warn!(
-                        "no rerun viewer is listening at {url}: the recording waits in memory until one does (start one with `rerun`, or use --rerun save:FILE)"
-                    );
-                }
-                builder.connect_grpc_opts(url)?
-            }
-            RerunTarget::Serve(addr) => serve(builder, *addr)?,
+        let Some(stream) = open_stream(builder, target)? else {
+            return Ok(None);
         };
         Self::with_stream(stream, node, arm).map(Some)
     }
@@ -199,6 +180,36 @@ impl RecorderHandle {
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
     }
+}
+
+/// The stream `builder` makes for `target` (`None` for `off`), as every node and the
+/// dashboard open theirs.
+pub fn open_stream(
+    builder: RecordingStreamBuilder,
+    target: &RerunTarget,
+) -> Result<Option<RecordingStream>, VizError> {
+    Ok(Some(match target {
+        RerunTarget::Off => return Ok(None),
+        RerunTarget::Save(path) => {
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)?;
+            }
+            builder.save(path)?
+        }
+        RerunTarget::Spawn => builder.spawn()?,
+        RerunTarget::Connect(url) => {
+            let url = url
+                .clone()
+                .unwrap_or_else(|| DEFAULT_VIEWER_URL.to_string());
+            if !viewer_listening(&url) {
+                tracing::warn!(
+                    "no rerun viewer is listening at {url}: the recording waits in memory until one does (start one with `rerun`, or use --rerun save:FILE)"
+                );
+            }
+            builder.connect_grpc_opts(url)?
+        }
+        RerunTarget::Serve(addr) => serve(builder, *addr)?,
+    }))
 }
 
 /// Hosts rerun's gRPC server at `addr`, keeping at most 1 GiB for late viewers (the

@@ -23,6 +23,13 @@ pub struct BagArgs {
 
 /// Messages waiting for the disk (at a few hundred per second, several seconds).
 const QUEUE: usize = 4096;
+/// Payload buffers kept for reuse: a node's writes allocate nothing once they are in
+/// circulation.
+const SPARE_BUFFERS: usize = 256;
+
+/// Buffers the writer thread has written, handed back to the writers.
+type Spare = Arc<Mutex<Vec<Vec<u8>>>>;
+
 /// A chunk is closed at least this often.
 const FLUSH_EVERY: Duration = Duration::from_secs(1);
 
@@ -50,6 +57,7 @@ pub struct Recorder {
 
 struct Inner {
     tx: Mutex<Option<SyncSender<Record>>>,
+    spare: Spare,
     next_channel: AtomicU16,
     dropped: AtomicU64,
     path: PathBuf,
@@ -92,9 +100,11 @@ impl Recorder {
             .map_err(mcap_err)?;
         let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
         let shown = path.display().to_string();
+        let spare = Spare::default();
+        let returned = spare.clone();
         let thread = std::thread::Builder::new()
             .name("bag".into())
-            .spawn(move || write_all(writer, rx, &shown))
+            .spawn(move || write_all(writer, rx, &returned, &shown))
             .map_err(|source| BagError::Io {
                 path: path.display().to_string(),
                 source,
@@ -102,6 +112,7 @@ impl Recorder {
         Ok(Recorder {
             inner: Arc::new(Inner {
                 tx: Mutex::new(Some(tx)),
+                spare,
                 next_channel: AtomicU16::new(1),
                 dropped: AtomicU64::new(0),
                 path: path.to_path_buf(),
@@ -189,16 +200,26 @@ impl Drop for Inner {
 
 impl<M: Message> Channel<M> {
     /// Queues `message`, logged at `log_time` and published at `publish_time` (ns
-    /// since the epoch). Never blocks: a full queue drops it (counted).
+    /// since the epoch). Never blocks: a full queue drops it (counted). Encodes into a
+    /// buffer the writer has handed back, so it allocates nothing in steady state.
     pub fn write(&self, message: &M, log_time: u64, publish_time: u64) {
         let Some(tx) = self.recorder.sender() else {
             return;
         };
+        let mut data = self
+            .recorder
+            .inner
+            .spare
+            .lock()
+            .ok()
+            .and_then(|mut spare| spare.pop())
+            .unwrap_or_default();
+        message.encode_into(&mut data);
         let record = Record::Message {
             channel: self.id,
             log_time,
             publish_time,
-            data: message.encode(),
+            data,
         };
         if let Err(TrySendError::Full(_)) = tx.try_send(record) {
             self.recorder.inner.dropped.fetch_add(1, Ordering::Relaxed);
@@ -211,6 +232,7 @@ impl<M: Message> Channel<M> {
 fn write_all(
     mut writer: mcap::Writer<BufWriter<std::fs::File>>,
     rx: Receiver<Record>,
+    spare: &Spare,
     path: &str,
 ) -> Result<u64, BagError> {
     let mcap_err = |source| BagError::Mcap {
@@ -257,6 +279,11 @@ fn write_all(
                 writer
                     .write_to_known_channel(&header, &data)
                     .map_err(mcap_err)?;
+                if let Ok(mut spare) = spare.lock()
+                    && spare.len() < SPARE_BUFFERS
+                {
+                    spare.push(data);
+                }
                 written += 1;
                 unflushed = true;
             }
@@ -273,4 +300,28 @@ fn write_all(
     }
     writer.finish().map_err(mcap_err)?;
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use convey_ros2::msg::StringMessage;
+
+    #[test]
+    fn written_buffers_come_back_for_reuse() {
+        let dir = tempfile::tempdir().unwrap();
+        let bag = Recorder::create(&dir.path().join("reuse.mcap")).unwrap();
+        let channel = bag.channel::<StringMessage>("/t");
+        let message = StringMessage {
+            data: "x".repeat(100),
+        };
+        for i in 0..10 {
+            channel.write(&message, i, i);
+        }
+        let returned = bag.inner.spare.clone();
+        assert_eq!(bag.finish().unwrap(), 10);
+        let spare = returned.lock().unwrap();
+        assert!(!spare.is_empty(), "no buffer came back");
+        assert!(spare.iter().all(|b| b.capacity() >= 100));
+    }
 }

@@ -147,14 +147,14 @@ impl Station {
         let (status_slot, bad, status_recorder) = (status.clone(), bad_statuses.clone(), handle());
         let status_sub = session
             .declare_subscriber(keys.planner_status())
-            .callback(
-                move |sample| match PlannerStatus::decode(&sample.payload().to_bytes()) {
+            .callback(move |sample| {
+                let payload = sample.payload().to_bytes();
+                match PlannerStatus::decode(&payload) {
                     Ok(s) => {
                         if let Some(channel) = &status_bag {
                             let now = wire::now_ns();
                             let text = ros2_msg::StringMessage {
-                                data: String::from_utf8_lossy(&sample.payload().to_bytes())
-                                    .into_owned(),
+                                data: String::from_utf8_lossy(&payload).into_owned(),
                             };
                             channel.write(&text, now, s.stamp_ns);
                         }
@@ -165,8 +165,8 @@ impl Station {
                         bad.fetch_add(1, Ordering::Relaxed);
                         BAD_STATUS.warn(&e);
                     }
-                },
-            )
+                }
+            })
             .wait()
             .map_err(err)?;
         Station {

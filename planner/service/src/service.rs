@@ -689,11 +689,7 @@ fn tick(
                     text: text.into(),
                 });
             }
-            if command.deadman {
-                (out.blended, true)
-            } else {
-                (Vector::zeros(3), false)
-            }
+            (sent, command.deadman)
         }
         Err(e) => {
             Counters::bump(&service.counters.failed_ticks);

@@ -164,13 +164,14 @@ async fn serve(
         .declare_subscriber(keys.executor_command())
         .callback(move |sample| {
             let payload = sample.payload().to_bytes();
-            if let Some(bag) = &commands_bag {
-                bag.command(&payload);
-            }
             match subscriber_gate.offer(&payload, wire::now_ns(), Instant::now()) {
                 Ok(()) => {}
                 Err(foreign @ Rejection::Foreign { .. }) => FOREIGN_PLANNER.warn(&foreign),
                 Err(rejection) => BAD_COMMANDS.warn(&rejection),
+            }
+            // Recorded once the gate has it: the bag never delays a command.
+            if let Some(bag) = &commands_bag {
+                bag.command(&payload);
             }
         })
         .await
@@ -366,6 +367,8 @@ struct RobotBag {
     recorder: convey_bag::Recorder,
     joints: convey_bag::Channel<JointState>,
     commands: convey_bag::Channel<convey_ros2::msg::TwistStamped>,
+    /// Refilled for each command (its frame name allocated once).
+    command_message: Arc<std::sync::Mutex<convey_ros2::msg::TwistStamped>>,
 }
 
 impl RobotBag {
@@ -375,6 +378,13 @@ impl RobotBag {
         Ok(RobotBag {
             joints: recorder.channel("/joint_states"),
             commands: recorder.channel("/convey/executor_command"),
+            command_message: Arc::new(std::sync::Mutex::new(convey_ros2::msg::TwistStamped {
+                header: convey_ros2::msg::Header {
+                    frame_id: "base".into(),
+                    ..Default::default()
+                },
+                ..Default::default()
+            })),
             recorder,
         })
     }
@@ -384,16 +394,11 @@ impl RobotBag {
         let Ok(command) = wire::ExecutorCommand::decode(payload) else {
             return;
         };
-        let message = convey_ros2::msg::TwistStamped {
-            header: convey_ros2::msg::Header {
-                stamp: convey_ros2::msg::Time::from_nanos(command.header.stamp_ns),
-                frame_id: "base".into(),
-            },
-            twist: convey_ros2::msg::Twist {
-                linear: convey_ros2::msg::Vector3::from_array(command.velocity),
-                ..Default::default()
-            },
+        let Ok(mut message) = self.command_message.lock() else {
+            return;
         };
+        message.header.stamp = convey_ros2::msg::Time::from_nanos(command.header.stamp_ns);
+        message.twist.linear = convey_ros2::msg::Vector3::from_array(command.velocity);
         self.commands.write(&message, now, command.header.stamp_ns);
     }
 }

@@ -56,31 +56,8 @@ fn main() -> std::process::ExitCode {
 /// The stream for `target` (never off: a dashboard that draws nowhere is a mistake).
 fn stream(target: &RerunTarget) -> Result<rerun::RecordingStream> {
     let builder = rerun::RecordingStreamBuilder::new("convey-dashboard");
-    Ok(match target {
-        RerunTarget::Off => anyhow::bail!("--rerun off: a dashboard needs somewhere to draw"),
-        RerunTarget::Save(path) => builder.save(path)?,
-        RerunTarget::Spawn => builder.spawn()?,
-        RerunTarget::Connect(url) => builder.connect_grpc_opts(
-            url.clone()
-                .unwrap_or_else(|| "rerun+http://127.0.0.1:9876/proxy".into()),
-        )?,
-        RerunTarget::Serve(addr) => {
-            let stream = builder.serve_grpc_opts(
-                addr.ip().to_string(),
-                addr.port(),
-                rerun::ServerOptions {
-                    memory_limit: rerun::MemoryLimit::from_bytes(1 << 30),
-                    ..Default::default()
-                },
-            )?;
-            tracing::info!(
-                "serving the dashboard at {} (open it with: rerun {})",
-                RerunTarget::viewer_url(*addr),
-                RerunTarget::viewer_url(*addr)
-            );
-            stream
-        }
-    })
+    convey_viz::open_stream(builder, target)?
+        .context("--rerun off: a dashboard needs somewhere to draw")
 }
 
 fn run(cli: Cli) -> Result<()> {
