@@ -428,6 +428,50 @@ fn demo_reaches_every_goal_through_the_controller_simulator() {
     assert!(status.success(), "convey-demo --backend ursim failed");
 }
 
+/// A controller answers START before its first data package; ur-rtde reads the package
+/// after its START request as the reply, and a data package there is a failed start.
+/// Many starts and pauses on one connection, the fastest recipe the arm allows.
+#[test]
+fn the_start_reply_precedes_the_first_data_package() {
+    use convey_ur_protocol::protocol::{
+        self, PAUSE, REQUEST_PROTOCOL_VERSION, SETUP_OUTPUTS, START,
+    };
+    let _serial = serial();
+    let (_ursim, host) = spawn_ursim("ur10e").unwrap();
+    let mut stream = TcpStream::connect((host, 30004)).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .unwrap();
+    let mut buf = Vec::new();
+    let request = |stream: &mut TcpStream, kind: u8, payload: &[u8]| {
+        protocol::write_package(stream, kind, payload).unwrap()
+    };
+    request(&mut stream, REQUEST_PROTOCOL_VERSION, &2u16.to_be_bytes());
+    assert_eq!(
+        protocol::read_package(&mut stream, &mut buf).unwrap(),
+        REQUEST_PROTOCOL_VERSION
+    );
+    let mut setup = 500f64.to_be_bytes().to_vec();
+    setup.extend_from_slice(b"timestamp");
+    request(&mut stream, SETUP_OUTPUTS, &setup);
+    assert_eq!(
+        protocol::read_package(&mut stream, &mut buf).unwrap(),
+        SETUP_OUTPUTS
+    );
+    assert_eq!(buf[0], 1, "the recipe was refused");
+    for round in 0..2000 {
+        request(&mut stream, START, &[]);
+        let first = protocol::read_package(&mut stream, &mut buf).unwrap();
+        assert_eq!(
+            first as char, START as char,
+            "round {round}: the package after START is not its reply"
+        );
+        assert_eq!(buf, [1]);
+        request(&mut stream, PAUSE, &[]);
+        while protocol::read_package(&mut stream, &mut buf).unwrap() != PAUSE {}
+    }
+}
+
 /// The virtual environment with ur-rtde 1.6.5, made once under target/.
 fn ur_rtde_venv() -> Result<PathBuf, String> {
     match convey_tests::python_venv("ur-rtde", &["ur-rtde==1.6.5"]) {

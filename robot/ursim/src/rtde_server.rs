@@ -223,11 +223,14 @@ impl Connection {
                     self.reply(kind, &out)?;
                 }
                 START => {
+                    // The reply goes out before the first data package, as on a
+                    // controller: ur-rtde counts a data package read in its place as
+                    // a failed start.
                     let ok = !self.outputs.is_empty();
+                    self.reply(kind, &[ok as u8])?;
                     if ok {
                         self.start_streaming();
                     }
-                    self.reply(kind, &[ok as u8])?;
                 }
                 PAUSE => {
                     self.stop_streaming();
