@@ -2,7 +2,8 @@
 # Installs the Debian/Ubuntu packages convey needs, before anything compiles; the demo
 # script and .ci/run both call it. `build`: what compiling needs (the gamepad library
 # links libudev). `test`: that plus what the tests use — python3 and its venv module
-# for the independent Python clients (ur-rtde, rerun), openssl for the secure
+# for the independent Python clients (ur-rtde, rerun, selenium), chromium and its
+# driver for the dashboard's browser test, openssl for the secure
 # profile's certificates, iproute2 for the multi-host tests' network namespaces.
 # As root it installs what is missing; otherwise it uses `sudo -n` when that works,
 # and else stops at once with one line naming the packages and the command.
@@ -10,7 +11,7 @@ set -euo pipefail
 
 case "${1:-build}" in
   build) packages=(pkg-config libudev-dev) ;;
-  test) packages=(pkg-config libudev-dev python3 python3-venv openssl iproute2) ;;
+  test) packages=(pkg-config libudev-dev python3 python3-venv openssl iproute2 chromium chromium-driver) ;;
   *) echo "usage: $0 [build|test]" >&2; exit 2 ;;
 esac
 

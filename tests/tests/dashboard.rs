@@ -42,31 +42,21 @@ fn a_fleet_dashboard_shows_every_robot_and_counts_what_it_cannot_read() {
     let mut dashboard = NodeProcess::spawn(
         "dashboard",
         "convey-dashboard",
-        &[
-            "--robot-id",
+        &dashboard_args(
+            &topology,
             "*",
-            "--no-multicast",
-            "--connect",
-            &endpoint(topology.planner_port),
-            "--connect",
-            &endpoint(topology.robot_port),
-            "--rerun",
-            &format!("save:{}", rrd.display()),
-            "--seconds",
-            "14",
-        ]
-        .map(String::from),
+            &[
+                "--rerun",
+                &format!("save:{}", rrd.display()),
+                "--seconds",
+                "14",
+            ],
+        ),
         false,
     )
     .unwrap();
     // The simulated operator drives the real cell.
-    let mut operator = NodeProcess::spawn(
-        "operator",
-        "convey-operator",
-        &topology.operator_args("episodes", &[]),
-        false,
-    )
-    .unwrap();
+    let mut operator = simulated_operator(&topology);
     // A second robot appears a little later (published by this test), and a third
     // id sends only garbage.
     let session = zenoh::open(topology.client_config().unwrap())
@@ -151,4 +141,187 @@ fn a_fleet_dashboard_shows_every_robot_and_counts_what_it_cannot_read() {
         "{rows:#?}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The dashboard's own web viewer (`--web`) in a real browser — headless Chromium with
+/// software rendering, driven by selenium: the printed page loads, the viewer's canvas
+/// shows, the console reports the stream from the dashboard's gRPC endpoint, and the
+/// viewer keeps up with the cell a simulated operator drives (at the dashboard's
+/// default rate). The screenshot stays under target/dashboard-browser/.
+#[test]
+fn a_browser_shows_the_served_dashboard_live() {
+    let tool = |var: &str, default: &str| {
+        let path = std::env::var(var).unwrap_or_else(|_| default.to_string());
+        assert!(
+            Path::new(&path).exists(),
+            "{path} is missing: install chromium and chromium-driver (tools/system-packages.sh test, which .ci/run runs, does) or set {var}"
+        );
+        path
+    };
+    let (chromium, chromedriver) = (
+        tool("CHROMIUM", "/usr/bin/chromium"),
+        tool("CHROMEDRIVER", "/usr/bin/chromedriver"),
+    );
+    let Some(venv) = convey_tests::venv_or_skip("selenium", &["selenium==4.51.0"]) else {
+        return;
+    };
+    let dir = workspace_root().join("target/dashboard-browser");
+    std::fs::create_dir_all(&dir).unwrap();
+    let screenshot = dir.join("dashboard.png");
+    let _ = std::fs::remove_file(&screenshot);
+    let topology = Topology::new(&format!("web-{}", std::process::id())).unwrap();
+    let _planner = topology.start_planner(&[]).unwrap();
+    let _robot = topology.start_robot(&[]).unwrap();
+    let (grpc, web) = (
+        convey_tests::free_port().unwrap(),
+        convey_tests::free_port().unwrap(),
+    );
+    let log = dir.join("dashboard.log");
+    // The dashboard's timeline starts at the first frame it draws, after this.
+    let dashboard_started = Instant::now();
+    let _dashboard = NodeProcess::spawn_logged(
+        "dashboard",
+        "convey-dashboard",
+        &dashboard_args(
+            &topology,
+            &topology.robot_id,
+            &[
+                "--rerun",
+                &format!("serve:127.0.0.1:{grpc}"),
+                "--web",
+                &format!("127.0.0.1:{web}"),
+            ],
+        ),
+        &log,
+    )
+    .unwrap();
+    // The page to open is printed, and it opens straight onto the served stream.
+    let page = convey_tests::poll_until(Duration::from_secs(30), || {
+        std::fs::read_to_string(&log).ok().and_then(|text| {
+            text.lines()
+                .find_map(|l| l.strip_prefix("web viewer: open "))
+                .map(str::to_string)
+        })
+    })
+    .unwrap_or_else(|| panic!("no page address printed:\n{}", read(&log)));
+    assert_eq!(
+        page,
+        format!(
+            "http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127%2E0%2E0%2E1%3A{grpc}%2Fproxy"
+        )
+    );
+    let mut browser = std::process::Command::new(venv.join("bin/python"));
+    browser
+        .arg(workspace_root().join("tests/python/browser_dashboard.py"))
+        .arg(&page)
+        .arg(grpc.to_string())
+        .arg(&screenshot)
+        .env("CHROMIUM", chromium)
+        .env("CHROMEDRIVER", chromedriver)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::fs::File::create(dir.join("browser.log")).unwrap());
+    let mut browser = ProcessGroup::spawn(browser);
+    let browser = &mut browser.0;
+    let lines = {
+        let stdout = std::io::BufReader::new(browser.stdout.take().unwrap());
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in std::io::BufRead::lines(stdout).map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        rx
+    };
+    let browser_failed = |what: &str| -> ! {
+        panic!(
+            "{what}; the browser said:\n{}\nthe dashboard said:\n{}",
+            read(&dir.join("browser.log")),
+            read(&log)
+        )
+    };
+    match lines.recv_timeout(Duration::from_secs(300)) {
+        Ok(line) if line == "streaming" => {}
+        Ok(other) => browser_failed(&format!("unexpected {other:?}")),
+        Err(_) => browser_failed("the viewer never streamed"),
+    }
+    // The cell runs while the browser watches; the screenshot waits until the viewer
+    // shows four seconds of the run (or more: the timeline starts a little after
+    // `dashboard_started`).
+    let mut operator = simulated_operator(&topology);
+    let shown = Instant::now() + Duration::from_secs(4) - dashboard_started;
+    std::io::Write::write_all(
+        browser.stdin.as_mut().unwrap(),
+        format!("{}\n", shown.as_nanos()).as_bytes(),
+    )
+    .unwrap();
+    let report = match lines.recv_timeout(Duration::from_secs(180)) {
+        Ok(line) => line,
+        Err(_) => browser_failed("no report after the screenshot"),
+    };
+    let status = browser.wait().unwrap();
+    if !status.success() {
+        browser_failed(&format!("the browser check failed ({status})"));
+    }
+    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
+    eprintln!("browser: {report}");
+    assert_eq!(report["first"]["timeline"], "robot_time", "{report}");
+    assert!(report["second"]["max"].as_f64() > report["first"]["max"].as_f64());
+    let png = std::fs::read(&screenshot).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
+    let width = u32::from_be_bytes(png[16..20].try_into().unwrap());
+    let height = u32::from_be_bytes(png[20..24].try_into().unwrap());
+    assert!(width >= 800 && height >= 600, "{width}x{height}");
+    assert!(operator.wait(Duration::from_secs(120)).unwrap().success());
+}
+
+/// A child in a process group of its own, killed whole when dropped (a failing test
+/// leaves no headless browser behind).
+struct ProcessGroup(std::process::Child);
+
+impl ProcessGroup {
+    fn spawn(mut command: std::process::Command) -> ProcessGroup {
+        use std::os::unix::process::CommandExt;
+        ProcessGroup(command.process_group(0).spawn().unwrap())
+    }
+}
+
+impl Drop for ProcessGroup {
+    fn drop(&mut self) {
+        let group = format!("-{}", self.0.id());
+        let _ = std::process::Command::new("kill")
+            .args(["-KILL", "--", &group])
+            .status();
+        let _ = self.0.wait();
+    }
+}
+
+/// `convey-dashboard` arguments: `robots` of `topology`'s cell, then `extra`.
+fn dashboard_args(topology: &Topology, robots: &str, extra: &[&str]) -> Vec<String> {
+    let mut args = vec![
+        "--robot-id".to_string(),
+        robots.to_string(),
+        "--no-multicast".into(),
+        "--connect".into(),
+        endpoint(topology.planner_port),
+        "--connect".into(),
+        endpoint(topology.robot_port),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args
+}
+
+/// The simulated operator's episodes (one reach per goal) on `topology`'s cell.
+fn simulated_operator(topology: &Topology) -> NodeProcess {
+    NodeProcess::spawn(
+        "operator",
+        "convey-operator",
+        &topology.operator_args("episodes", &[]),
+        false,
+    )
+    .unwrap()
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_default()
 }

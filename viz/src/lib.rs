@@ -18,6 +18,8 @@ mod status_log;
 
 pub use event::{Event, GoalMarker};
 pub use fleet::{DASHBOARD_DROPPED, DASHBOARD_LOG, FleetLog};
-pub use recorder::{FINISH_DEADLINE, Finished, Recorder, RecorderHandle, VizError, open_stream};
+pub use recorder::{
+    FINISH_DEADLINE, Finished, Recorder, RecorderHandle, VizError, open_stream, serve,
+};
 pub use rerun_target::{DEFAULT_SERVE, DrawnArmArgs, RecordingArgs, RerunTarget, recording_id};
 pub use scope::{ROBOTS, Scope, robot_prefix};

@@ -208,18 +208,22 @@ pub fn open_stream(
             }
             builder.connect_grpc_opts(url)?
         }
-        RerunTarget::Serve(addr) => serve(builder, *addr)?,
+        RerunTarget::Serve(addr) => serve(builder, *addr, Vec::new())?,
     }))
 }
 
 /// Hosts rerun's gRPC server at `addr`, keeping at most 1 GiB for late viewers (the
-/// oldest data goes first; static data — the scene, the arm — stays).
-fn serve(
+/// oldest data goes first; static data — the scene, the arm — stays). Web viewers
+/// loaded from localhost reach it; `web_origins` (wildcard patterns such as
+/// `http://*:9090`) admits pages served from elsewhere.
+pub fn serve(
     builder: RecordingStreamBuilder,
     addr: std::net::SocketAddr,
+    web_origins: Vec<String>,
 ) -> Result<RecordingStream, VizError> {
     let options = rerun::ServerOptions {
         memory_limit: rerun::MemoryLimit::from_bytes(1 << 30),
+        cors_allowed_origins: web_origins,
         ..Default::default()
     };
     let stream = builder.serve_grpc_opts(addr.ip().to_string(), addr.port(), options)?;

@@ -2,11 +2,15 @@
 //! it sees (`--robot-id '*'`), from the public keys over zenoh — planner statuses,
 //! robot states, executor statuses and the nodes' liveliness — drawn with the nodes'
 //! own conversions, one tab per robot, and served to any number of rerun viewers
-//! (`--rerun serve`, the default). It is an ordinary subscriber: it never sends
+//! (`--rerun serve`, the default), and with `--web` to browsers through rerun's web
+//! viewer, served from here. It is an ordinary subscriber: it never sends
 //! anything a node acts on, its callbacks never wait (a full queue drops a dashboard
 //! frame and counts it), and bad payloads are counted and shown, never fatal.
 
 mod intake;
+mod pace;
+#[cfg(feature = "web")]
+mod web;
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -15,6 +19,9 @@ use convey_node::{self as node, ZenohArgs};
 use convey_protocol::keys::Robots;
 use convey_viz::{FleetLog, RerunTarget};
 use std::time::{Duration, Instant};
+
+/// Where `--web` serves the viewer unless told otherwise: this machine only.
+const DEFAULT_WEB: &str = "127.0.0.1:9090";
 
 #[derive(Parser)]
 #[command(
@@ -33,6 +40,16 @@ struct Cli {
     /// save:PATH, spawn or connect[:URL].
     #[arg(long, default_value = "serve", value_name = "TARGET")]
     rerun: RerunTarget,
+    /// Also serve rerun's web viewer at ADDR:PORT (default 127.0.0.1:9090); the page
+    /// address printed opens straight onto this dashboard's stream. Needs --rerun
+    /// serve[:ADDR:PORT].
+    #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = DEFAULT_WEB)]
+    web: Option<std::net::SocketAddr>,
+    /// Each robot's status and state are drawn at most this often (Hz); the newest
+    /// is always drawn, events never thinned. A browser viewer drawing in software
+    /// keeps up only at low rates.
+    #[arg(long, value_name = "HZ", default_value_t = 10.0, value_parser = rate)]
+    rate: f64,
     /// The arm drawn for every robot.
     #[arg(long, value_enum, default_value = "ur10")]
     arm: ArmModel,
@@ -53,6 +70,15 @@ fn main() -> std::process::ExitCode {
     )
 }
 
+fn rate(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(hz) if (0.5..=1000.0).contains(&hz) => Ok(hz),
+        _ => Err(format!(
+            "expected a rate between 0.5 and 1000 Hz, got {text:?}"
+        )),
+    }
+}
+
 /// The stream for `target` (never off: a dashboard that draws nowhere is a mistake).
 fn stream(target: &RerunTarget) -> Result<rerun::RecordingStream> {
     let builder = rerun::RecordingStreamBuilder::new("convey-dashboard");
@@ -60,8 +86,46 @@ fn stream(target: &RerunTarget) -> Result<rerun::RecordingStream> {
         .context("--rerun off: a dashboard needs somewhere to draw")
 }
 
+/// The stream, and with `--web` the web viewer's page onto it.
+fn open(cli: &Cli) -> Result<(rerun::RecordingStream, Option<String>)> {
+    let Some(web) = cli.web else {
+        return Ok((stream(&cli.rerun)?, None));
+    };
+    let RerunTarget::Serve(served) = cli.rerun else {
+        anyhow::bail!(
+            "--web opens a browser onto the stream this dashboard serves: it needs --rerun serve[:ADDR:PORT] (the default), not {:?}",
+            cli.rerun
+        );
+    };
+    web_viewer(web, served)
+}
+
+#[cfg(feature = "web")]
+fn web_viewer(
+    web: std::net::SocketAddr,
+    served: std::net::SocketAddr,
+) -> Result<(rerun::RecordingStream, Option<String>)> {
+    let builder = rerun::RecordingStreamBuilder::new("convey-dashboard");
+    let rec = convey_viz::serve(builder, served, web::origins(web))?;
+    let page = web::start(web, served)?;
+    Ok((rec, Some(page)))
+}
+
+#[cfg(not(feature = "web"))]
+fn web_viewer(
+    _web: std::net::SocketAddr,
+    _served: std::net::SocketAddr,
+) -> Result<(rerun::RecordingStream, Option<String>)> {
+    anyhow::bail!(
+        "this convey-dashboard was built without the web viewer (feature `web`, on by default): rebuild it with default features, or open the stream in a native viewer"
+    )
+}
+
 fn run(cli: Cli) -> Result<()> {
-    let rec = stream(&cli.rerun).context("starting the dashboard's recording")?;
+    let (rec, page) = open(&cli).context("starting the dashboard's recording")?;
+    if let Some(page) = &page {
+        println!("web viewer: open {page}");
+    }
     let session = zenoh::open(cli.zenoh.to_config()?)
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -71,6 +135,8 @@ fn run(cli: Cli) -> Result<()> {
     let started = Instant::now();
     let mut last_count = Instant::now();
     let mut shown_dropped = 0;
+    let mut pace = pace::Pace::new(cli.rate);
+    let wait = pace.period().min(Duration::from_millis(200));
     tracing::info!(
         "dashboard of {} up",
         match &cli.robot_id {
@@ -86,10 +152,10 @@ fn run(cli: Cli) -> Result<()> {
         {
             break;
         }
-        match events.recv_timeout(Duration::from_millis(200)) {
+        match events.recv_timeout(wait) {
             Ok(intake::Incoming::Robot { robot_id, event }) => {
-                if let Err(e) = fleet.log(robot_id.as_str(), event) {
-                    tracing::warn!("dashboard: {e}");
+                if let Some(event) = pace.offer(robot_id.as_str(), event, Instant::now()) {
+                    draw(&mut fleet, robot_id.as_str(), event);
                 }
             }
             Ok(intake::Incoming::Note { warning, text }) => {
@@ -98,6 +164,9 @@ fn run(cli: Cli) -> Result<()> {
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         }
+        pace.due(Instant::now(), |robot_id, event| {
+            draw(&mut fleet, robot_id, event)
+        });
         if last_count.elapsed() >= Duration::from_secs(1) {
             let dropped = intake.dropped() + intake.unreadable();
             if dropped != shown_dropped {
@@ -107,6 +176,10 @@ fn run(cli: Cli) -> Result<()> {
             last_count = Instant::now();
         }
     }
+    // The newest frames still waiting are drawn before the end.
+    pace.due(Instant::now() + pace.period(), |robot_id, event| {
+        draw(&mut fleet, robot_id, event)
+    });
     let _ = fleet.finish();
     tracing::info!(
         "dashboard stopped: {} robots, {} frames dropped (queue full), {} payloads unreadable",
@@ -120,6 +193,13 @@ fn run(cli: Cli) -> Result<()> {
         .flush_with_timeout(convey_viz::FINISH_DEADLINE);
     let _ = session.close().wait();
     Ok(())
+}
+
+/// Logs one robot's frame; a failure is reported, never fatal.
+fn draw(fleet: &mut FleetLog, robot_id: &str, event: convey_viz::Event) {
+    if let Err(e) = fleet.log(robot_id, event) {
+        tracing::warn!("dashboard: {e}");
+    }
 }
 
 use zenoh::Wait;
