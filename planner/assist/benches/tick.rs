@@ -8,7 +8,7 @@
 use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector};
 use convey_assist::assistance::{AssistanceConfig, SharedAutonomy};
 use convey_assist::fixtures::shelf;
-use convey_assist::reveal::OptimizerSettings;
+use convey_assist::reveal::{OptimizerSettings, RevealingOptimizer};
 use convey_assist::scenario::Scenario;
 use convey_math::{ConventionSpec, Vector};
 use criterion::{BenchmarkId, Criterion};
@@ -96,6 +96,14 @@ fn criterion_benches(c: &mut Criterion) {
         let scenario: Scenario = convey_assist::json_input::parse(&text).expect("example parses");
         group.bench_function(file, |b| {
             b.iter(|| black_box(scenario.solve().expect("solves")))
+        });
+        // The baseline: every convex sub-problem through clarabel.
+        group.bench_function(format!("{file} clarabel only"), |b| {
+            b.iter(|| {
+                let optimizer =
+                    RevealingOptimizer::new(OptimizerSettings::THOROUGH).clarabel_only();
+                black_box(scenario.solve_with(optimizer).expect("solves"))
+            })
         });
     }
     group.finish();

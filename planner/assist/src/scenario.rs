@@ -74,6 +74,11 @@ fn vector(field: &str, values: &[f64], dim: usize) -> Result<Vector, MathError> 
 impl Scenario {
     /// Validates the scenario and solves it thoroughly.
     pub fn solve(&self) -> Result<Solution, MathError> {
+        self.solve_with(RevealingOptimizer::new(OptimizerSettings::THOROUGH))
+    }
+
+    /// [`Scenario::solve`] with `optimizer` (the benchmark's clarabel-only baseline).
+    pub fn solve_with(&self, mut optimizer: RevealingOptimizer) -> Result<Solution, MathError> {
         positive("dt", self.dt)?;
         positive("v_max", self.v_max)?;
         non_negative("epsilon", self.epsilon)?;
@@ -127,7 +132,6 @@ impl Scenario {
                 .map_err(|e| MathError::invalid("human_action", e.to_string()))?;
         }
         let target = belief.most_likely();
-        let mut optimizer = RevealingOptimizer::new(OptimizerSettings::THOROUGH);
         let revealed = optimizer.solve(&RevealRequest {
             convention: convention.as_ref(),
             situation,

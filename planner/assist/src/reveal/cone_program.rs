@@ -6,7 +6,8 @@
 //!                             ‖a − centre‖ ≤ Δ            (trust region, optional)
 //! ```
 //!
-//! in action space. The solver is built once per problem *structure* (dimension, kind
+//! in action space. When every constraint is a ball (no rail) `ball_program` solves it
+//! in closed form instead. The solver is built once per problem *structure* (dimension, kind
 //! of task region, rail axis, trust region or not); when only numbers change from one
 //! call to the next the existing solver's `q` and `b` are updated in place.
 
@@ -115,9 +116,11 @@ pub struct ConeProgram {
     solver: Option<(Structure, DefaultSolver<f64>)>,
     q: Vec<f64>,
     b: Vec<f64>,
-    /// Number of sub-problems solved, and how many needed a new solver.
+    /// Number of sub-problems solved, and how many needed a new clarabel solver.
     pub solves: u64,
     pub rebuilds: u64,
+    /// Every sub-problem through clarabel (the benchmark's baseline, cross-checks).
+    pub clarabel_only: bool,
 }
 
 impl Default for ConeProgram {
@@ -146,10 +149,24 @@ impl ConeProgram {
             b: Vec::with_capacity(4 * (MAX_DIM + 1)),
             solves: 0,
             rebuilds: 0,
+            clarabel_only: false,
         }
     }
 
+    /// The sub-problem's optimum: in closed form when every constraint is a ball
+    /// (unless [`ConeProgram::clarabel_only`]), else by clarabel.
     pub fn solve(&mut self, problem: &SubProblem) -> SubSolution {
+        if !self.clarabel_only
+            && let Some(solution) = super::ball_program::solve(problem)
+        {
+            self.solves += 1;
+            return solution;
+        }
+        self.solve_with_clarabel(problem)
+    }
+
+    /// The sub-problem's optimum by clarabel, whatever its constraints.
+    pub fn solve_with_clarabel(&mut self, problem: &SubProblem) -> SubSolution {
         let structure = Structure::of(problem);
         self.fill_vectors(problem, &structure);
         self.solves += 1;
@@ -316,7 +333,7 @@ mod tests {
             },
             trust_region: None,
         };
-        let SubSolution::Solved(a) = program.solve(&problem) else {
+        let SubSolution::Solved(a) = program.solve_with_clarabel(&problem) else {
             panic!("not solved")
         };
         // Highest point of the lens between the unit circles at 0 and (1, 0).
@@ -329,7 +346,7 @@ mod tests {
             cost: Vector::new2(0.0, 1.0),
             ..problem
         };
-        let SubSolution::Solved(b) = program.solve(&moved) else {
+        let SubSolution::Solved(b) = program.solve_with_clarabel(&moved) else {
             panic!("not solved")
         };
         assert!(

@@ -17,6 +17,7 @@
 //! the posterior-weighted one saturates once the robot is confident and then reveals
 //! little, trading teaching for directness.
 
+mod ball_program;
 mod cone_program;
 mod objective;
 
@@ -152,6 +153,13 @@ impl RevealingOptimizer {
             carried_radius: None,
             last_target: None,
         }
+    }
+
+    /// Every convex sub-problem through clarabel, none in closed form: the baseline
+    /// the benchmark compares with, and a cross-check.
+    pub fn clarabel_only(mut self) -> Self {
+        self.program.clarabel_only = true;
+        self
     }
 
     /// How it works.
