@@ -185,6 +185,7 @@ fn orthogonal(v: Vector, basis: &[Vector]) -> Vector {
 #[cfg(test)]
 mod tests {
     use super::super::cone_program::ConeProgram;
+    use super::super::cone_program::tests::lens;
     use super::*;
     use proptest::prelude::*;
 
@@ -194,16 +195,7 @@ mod tests {
 
     #[test]
     fn the_lens_between_two_unit_circles() {
-        let problem = SubProblem {
-            cost: Vector::new2(0.0, -1.0),
-            v_max: 1.0,
-            region: TaskRegion::Ball {
-                centre: Vector::new2(1.0, 0.0),
-                radius: 1.0,
-            },
-            trust_region: None,
-        };
-        let Some(SubSolution::Solved(a)) = solve(&problem) else {
+        let Some(SubSolution::Solved(a)) = solve(&lens()) else {
             panic!("not solved")
         };
         assert!(

@@ -318,13 +318,12 @@ fn constraint_matrix(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
-    #[test]
-    fn linear_objective_over_intersection_of_balls() {
-        let mut program = ConeProgram::new();
-        let problem = SubProblem {
+    /// Up (−y cost) over the lens between the unit circles at 0 and (1, 0).
+    pub fn lens() -> SubProblem {
+        SubProblem {
             cost: Vector::new2(0.0, -1.0),
             v_max: 1.0,
             region: TaskRegion::Ball {
@@ -332,7 +331,13 @@ mod tests {
                 radius: 1.0,
             },
             trust_region: None,
-        };
+        }
+    }
+
+    #[test]
+    fn linear_objective_over_intersection_of_balls() {
+        let mut program = ConeProgram::new();
+        let problem = lens();
         let SubSolution::Solved(a) = program.solve_with_clarabel(&problem) else {
             panic!("not solved")
         };
