@@ -41,6 +41,9 @@ struct Args {
     /// the cells' latency moves.
     #[arg(long)]
     dashboard: bool,
+    /// The dashboard's `--rate` (Hz; default: the dashboard's own).
+    #[arg(long, value_name = "HZ", requires = "dashboard")]
+    dashboard_rate: Option<f64>,
 }
 
 fn err(e: impl std::fmt::Display) -> anyhow::Error {
@@ -360,7 +363,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     let dashboard_log = std::env::temp_dir().join(format!("convey-scale-dashboard-{port}.log"));
     let dashboard_rrd = std::env::temp_dir().join(format!("convey-scale-dashboard-{port}.rrd"));
     if kind == Cells::NodesWatched {
-        let args: Vec<String> = [
+        let mut dashboard_args: Vec<String> = [
             "--robot-id",
             "*",
             "--mode",
@@ -374,10 +377,13 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         .iter()
         .map(|s| s.to_string())
         .collect();
+        if let Some(hz) = args.dashboard_rate {
+            dashboard_args.extend(["--rate".to_string(), hz.to_string()]);
+        }
         dashboard = Some(NodeProcess::spawn_logged(
             "dashboard",
             "convey-dashboard",
-            &args,
+            &dashboard_args,
             &dashboard_log,
         )?);
     }
