@@ -116,15 +116,22 @@ fn percentiles() {
         "convention", "tasks", "p50", "p90", "p99", "max", "solves/tick", "builds"
     );
     let boltzmann = ConventionSpec::Boltzmann { beta: 100.0 };
+    let cosine = ConventionSpec::Cosine { beta: 8.0 };
     let rows = [
-        ("boltzmann", boltzmann.clone(), false),
-        ("cosine", ConventionSpec::Cosine { beta: 8.0 }, false),
+        ("boltzmann", boltzmann.clone(), false, false),
+        ("cosine", cosine.clone(), false, false),
         // Adaptive ε and the fighting detector on: their cost on the tick.
-        ("boltz+adapt", boltzmann, true),
+        ("boltz+adapt", boltzmann.clone(), true, false),
+        // The baseline: every sub-problem through clarabel, as before the closed form.
+        ("boltz/clar", boltzmann, false, true),
+        ("cos/clar", cosine, false, true),
     ];
-    for (name, conv, remedies) in rows {
+    for (name, conv, remedies, clarabel) in rows {
         for n in [2usize, 8, 32, 64] {
             let mut driver = Driver::with(n, conv.clone(), remedies);
+            if clarabel {
+                driver.planner = driver.planner.clarabel_only();
+            }
             for _ in 0..1000 {
                 driver.step();
             }

@@ -294,6 +294,13 @@ impl SharedAutonomy {
         &self.belief
     }
 
+    /// Every convex sub-problem through clarabel, none in closed form (the tick
+    /// benchmark's baseline).
+    pub fn clarabel_only(mut self) -> Self {
+        self.optimizer = RevealingOptimizer::new(self.optimizer.settings()).clarabel_only();
+        self
+    }
+
     /// Convex sub-problems solved so far, and how many needed a fresh clarabel solver.
     pub fn solver_counters(&self) -> (u64, u64) {
         self.optimizer.solver_counters()
