@@ -77,8 +77,17 @@ fn run(args: Args) -> Result<()> {
         args.rate, args.seconds
     );
     println!(
-        "{:>5}  {:<26} {:>8} {:>8} {:>8} {:>8} {:>7} {:>16} {:>16}",
-        "cells", "cells are", "p50", "p99", "max", "mean", "lost", "robot status", "planner status"
+        "{:>5}  {:<26} {:>8} {:>8} {:>8} {:>8} {:>7} {:>16} {:>16} {:>9}",
+        "cells",
+        "cells are",
+        "p50",
+        "p99",
+        "max",
+        "mean",
+        "lost",
+        "robot status",
+        "planner status",
+        "CPU/cell"
     );
     for &n in &args.cells {
         let mut kinds = vec![
@@ -98,7 +107,7 @@ fn run(args: Args) -> Result<()> {
                 }
             };
             println!(
-                "{:>5}  {:<26} {:>8.0} {:>8.0} {:>8.0} {:>8.0} {:>6.2}% {:>16} {:>16}",
+                "{:>5}  {:<26} {:>8.0} {:>8.0} {:>8.0} {:>8.0} {:>6.2}% {:>16} {:>16} {:>9}",
                 n,
                 name,
                 r.p50,
@@ -107,7 +116,8 @@ fn run(args: Args) -> Result<()> {
                 r.mean,
                 r.lost * 100.0,
                 status(r.robots_seen, r.robot_status_hz),
-                status(r.planners_seen, r.planner_status_hz)
+                status(r.planners_seen, r.planner_status_hz),
+                r.cell_cpu.map_or("—".to_string(), |c| format!("{c:.1} %"))
             );
             if let Some(d) = &r.dashboard {
                 println!(
@@ -121,6 +131,8 @@ fn run(args: Args) -> Result<()> {
 }
 
 struct Row {
+    /// The planner and executor processes' CPU per cell (% of a core).
+    cell_cpu: Option<f64>,
     p50: f64,
     p99: f64,
     max: f64,
@@ -142,6 +154,17 @@ struct DashboardCost {
 }
 
 /// CPU seconds (user + system) the process `pid` has used.
+/// The CPU seconds all of `nodes` have used (none for no nodes).
+fn total_cpu_seconds(nodes: &[NodeProcess]) -> Option<f64> {
+    if nodes.is_empty() {
+        return None;
+    }
+    nodes
+        .iter()
+        .map(|node| node.pid().and_then(cpu_seconds))
+        .sum()
+}
+
 fn cpu_seconds(pid: u32) -> Option<f64> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
     // Fields after the command name (which may hold spaces) in parentheses.
@@ -469,6 +492,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     let mut sent_measured = 0u64;
     let mut measured_from = None;
     let mut dashboard_cpu_from = None;
+    let mut nodes_cpu_from = None;
     while start.elapsed() < total {
         seq += 1;
         let t = start.elapsed().as_secs_f64();
@@ -483,6 +507,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
                 .as_ref()
                 .and_then(NodeProcess::pid)
                 .and_then(cpu_seconds);
+            nodes_cpu_from = total_cpu_seconds(&nodes);
             measuring.store(true, Ordering::Relaxed);
             counting.store(true, Ordering::Relaxed);
         }
@@ -518,6 +543,9 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         .and_then(cpu_seconds)
         .zip(dashboard_cpu_from)
         .map(|(to, from)| (to - from) / window * 100.0);
+    let cell_cpu = total_cpu_seconds(&nodes)
+        .zip(nodes_cpu_from)
+        .map(|(to, from)| (to - from) / window * 100.0 / n as f64);
     std::thread::sleep(Duration::from_millis(200));
 
     let mut l = lock(&latencies).clone();
@@ -549,6 +577,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         robot_status_hz,
         planners_seen,
         planner_status_hz,
+        cell_cpu,
         dashboard: None,
     };
     if let Some(mut d) = dashboard {
