@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use zenoh::Wait;
 
 /// Frames waiting for the dashboard thread (several seconds of a few cells).
@@ -90,10 +90,12 @@ impl Sink {
 }
 
 impl Intake {
-    /// Subscribes to `robots` on `session`.
+    /// Subscribes to `robots` on `session`; robot states are handed on at most
+    /// `states_hz` per robot.
     pub fn start(
         session: &zenoh::Session,
         robots: &Robots,
+        states_hz: f64,
     ) -> Result<(Intake, Receiver<Incoming>)> {
         let (tx, rx) = sync_channel(QUEUE);
         let counters = Arc::new(Counters::default());
@@ -128,12 +130,36 @@ impl Intake {
                 Err(e) => s.unreadable(key, &e),
             },
         )?);
+        // States stream at 100–500 Hz and never stop, so most are dropped here, once
+        // decoded (bad ones are still counted) but before they are queued; the
+        // drawing thread's pace keeps the newest of those handed on.
         let s = sink.clone();
+        let gap = Duration::from_secs_f64(1.0 / states_hz);
+        let handed: Mutex<BTreeMap<String, Instant>> = Mutex::default();
         subscribers.push(subscribe(
             session,
             robots.robot_state(),
             move |robot_id, key, payload| match RobotState::decode(payload) {
-                Ok(state) => s.robot(robot_id, Event::Robot(state)),
+                Ok(state) => {
+                    let now = Instant::now();
+                    let due =
+                        handed
+                            .lock()
+                            .is_ok_and(|mut last| match last.get_mut(robot_id.as_str()) {
+                                Some(t) if now.duration_since(*t) < gap => false,
+                                Some(t) => {
+                                    *t = now;
+                                    true
+                                }
+                                None => {
+                                    last.insert(robot_id.to_string(), now);
+                                    true
+                                }
+                            });
+                    if due {
+                        s.robot(robot_id, Event::Robot(state));
+                    }
+                }
                 Err(e) => s.unreadable(key, &e),
             },
         )?);

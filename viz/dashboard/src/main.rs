@@ -129,7 +129,9 @@ fn run(cli: Cli) -> Result<()> {
     let session = zenoh::open(cli.zenoh.to_config()?)
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let (intake, events) = intake::Intake::start(&session, &cli.robot_id)?;
+    // Twice the drawing rate: the pace below still finds a state newer than the
+    // last drawn whenever one is due.
+    let (intake, events) = intake::Intake::start(&session, &cli.robot_id, 2.0 * cli.rate)?;
     let stop = node::stop_flag()?;
     let mut fleet = FleetLog::new(rec, cli.arm);
     let started = Instant::now();
