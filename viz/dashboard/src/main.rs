@@ -80,16 +80,19 @@ fn rate(text: &str) -> Result<f64, String> {
 }
 
 /// The stream for `target` (never off: a dashboard that draws nowhere is a mistake).
-fn stream(target: &RerunTarget) -> Result<rerun::RecordingStream> {
-    let builder = rerun::RecordingStreamBuilder::new("convey-dashboard");
+fn stream(
+    builder: rerun::RecordingStreamBuilder,
+    target: &RerunTarget,
+) -> Result<rerun::RecordingStream> {
     convey_viz::open_stream(builder, target)?
         .context("--rerun off: a dashboard needs somewhere to draw")
 }
 
 /// The stream, and with `--web` the web viewer's page onto it.
 fn open(cli: &Cli) -> Result<(rerun::RecordingStream, Option<String>)> {
+    let builder = rerun::RecordingStreamBuilder::new("convey-dashboard");
     let Some(web) = cli.web else {
-        return Ok((stream(&cli.rerun)?, None));
+        return Ok((stream(builder, &cli.rerun)?, None));
     };
     let RerunTarget::Serve(served) = cli.rerun else {
         anyhow::bail!(
@@ -97,15 +100,15 @@ fn open(cli: &Cli) -> Result<(rerun::RecordingStream, Option<String>)> {
             cli.rerun
         );
     };
-    web_viewer(web, served)
+    web_viewer(builder, web, served)
 }
 
 #[cfg(feature = "web")]
 fn web_viewer(
+    builder: rerun::RecordingStreamBuilder,
     web: std::net::SocketAddr,
     served: std::net::SocketAddr,
 ) -> Result<(rerun::RecordingStream, Option<String>)> {
-    let builder = rerun::RecordingStreamBuilder::new("convey-dashboard");
     let rec = convey_viz::serve(builder, served, web::origins(web))?;
     let page = web::start(web, served)?;
     Ok((rec, Some(page)))
@@ -113,6 +116,7 @@ fn web_viewer(
 
 #[cfg(not(feature = "web"))]
 fn web_viewer(
+    _builder: rerun::RecordingStreamBuilder,
     _web: std::net::SocketAddr,
     _served: std::net::SocketAddr,
 ) -> Result<(rerun::RecordingStream, Option<String>)> {

@@ -12,7 +12,7 @@
 //! candidate inside all the balls is the optimum: no iteration, no allocation. A
 //! rail's region is not a ball; clarabel solves those, and checks this in the tests.
 
-use super::cone_program::{SubProblem, SubSolution, TaskRegion};
+use super::cone_program::{SubProblem, TaskRegion};
 use convey_math::Vector;
 
 /// One ball `‖a − centre‖ ≤ radius`.
@@ -25,7 +25,7 @@ struct Ball {
 /// The optimum when every constraint is a ball, `None` when one is not (a rail) or
 /// when no candidate is feasible within the tolerance (nearly tangent balls): the
 /// caller then asks clarabel.
-pub fn solve(problem: &SubProblem) -> Option<SubSolution> {
+pub fn solve(problem: &SubProblem) -> Option<Vector> {
     let dim = problem.cost.dim();
     if !(2..=3).contains(&dim) {
         return None;
@@ -98,7 +98,7 @@ pub fn solve(problem: &SubProblem) -> Option<SubSolution> {
             }
         }
     }
-    best.map(|(_, a)| SubSolution::Solved(a))
+    best.map(|(_, a)| a)
 }
 
 /// Where two spheres meet: the points at `radius` from `centre` perpendicular to
@@ -184,8 +184,8 @@ fn orthogonal(v: Vector, basis: &[Vector]) -> Vector {
 
 #[cfg(test)]
 mod tests {
-    use super::super::cone_program::ConeProgram;
     use super::super::cone_program::tests::lens;
+    use super::super::cone_program::{ConeProgram, SubSolution};
     use super::*;
     use proptest::prelude::*;
 
@@ -195,7 +195,7 @@ mod tests {
 
     #[test]
     fn the_lens_between_two_unit_circles() {
-        let Some(SubSolution::Solved(a)) = solve(&lens()) else {
+        let Some(a) = solve(&lens()) else {
             panic!("not solved")
         };
         assert!(
@@ -217,7 +217,7 @@ mod tests {
             },
             trust_region: Some((Vector::from([0.5, 0.8, 0.0]), 1.0)),
         };
-        let Some(SubSolution::Solved(a)) = solve(&problem) else {
+        let Some(a) = solve(&problem) else {
             panic!("not solved")
         };
         let y = 0.24375;
@@ -264,7 +264,7 @@ mod tests {
             let clarabel = ConeProgram::new().solve_with_clarabel(&problem);
             let closed = solve(&problem);
             match (closed, clarabel) {
-                (Some(SubSolution::Solved(a)), SubSolution::Solved(b)) => {
+                (Some(a), SubSolution::Solved(b)) => {
                     let (ca, cb) = (problem.cost.dot(&a), problem.cost.dot(&b));
                     prop_assert!(
                         (ca - cb).abs() <= 1e-6 * (1.0 + problem.cost.norm()),
@@ -278,7 +278,7 @@ mod tests {
                 }
                 // Empty intersection: clarabel finds nothing either.
                 (None, SubSolution::Failed) => {}
-                (Some(SubSolution::Solved(a)), SubSolution::Failed) => {
+                (Some(a), SubSolution::Failed) => {
                     // Clarabel gave up where a feasible optimum exists; accept only a
                     // truly feasible point.
                     prop_assert!(a.norm() <= v_max * (1.0 + 1e-8));
@@ -299,7 +299,6 @@ mod tests {
                         "closed form found nothing, clarabel {b:?} well inside: {slack:?}"
                     );
                 }
-                (Some(SubSolution::Failed), _) => prop_assert!(false, "never returned"),
             }
         }
     }

@@ -157,10 +157,10 @@ impl ConeProgram {
     /// (unless [`ConeProgram::clarabel_only`]), else by clarabel.
     pub fn solve(&mut self, problem: &SubProblem) -> SubSolution {
         if !self.clarabel_only
-            && let Some(solution) = super::ball_program::solve(problem)
+            && let Some(a) = super::ball_program::solve(problem)
         {
             self.solves += 1;
-            return solution;
+            return SubSolution::Solved(a);
         }
         self.solve_with_clarabel(problem)
     }

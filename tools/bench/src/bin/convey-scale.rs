@@ -153,7 +153,6 @@ struct DashboardCost {
     unreadable: u64,
 }
 
-/// CPU seconds (user + system) the process `pid` has used.
 /// The CPU seconds all of `nodes` have used (none for no nodes).
 fn total_cpu_seconds(nodes: &[NodeProcess]) -> Option<f64> {
     if nodes.is_empty() {
@@ -165,6 +164,7 @@ fn total_cpu_seconds(nodes: &[NodeProcess]) -> Option<f64> {
         .sum()
 }
 
+/// CPU seconds (user + system) the process `pid` has used.
 fn cpu_seconds(pid: u32) -> Option<f64> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
     // Fields after the command name (which may hold spaces) in parentheses.
@@ -503,10 +503,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         };
         if measured_from.is_none() && start.elapsed() >= warmup {
             measured_from = Some(Instant::now());
-            dashboard_cpu_from = dashboard
-                .as_ref()
-                .and_then(NodeProcess::pid)
-                .and_then(cpu_seconds);
+            dashboard_cpu_from = total_cpu_seconds(dashboard.as_slice());
             nodes_cpu_from = total_cpu_seconds(&nodes);
             measuring.store(true, Ordering::Relaxed);
             counting.store(true, Ordering::Relaxed);
@@ -537,15 +534,14 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     let window = measured_from
         .map(|t| t.elapsed().as_secs_f64())
         .unwrap_or(args.seconds);
-    let dashboard_cpu = dashboard
-        .as_ref()
-        .and_then(NodeProcess::pid)
-        .and_then(cpu_seconds)
-        .zip(dashboard_cpu_from)
-        .map(|(to, from)| (to - from) / window * 100.0);
-    let cell_cpu = total_cpu_seconds(&nodes)
-        .zip(nodes_cpu_from)
-        .map(|(to, from)| (to - from) / window * 100.0 / n as f64);
+    // % of a core over the measured window.
+    let cpu_percent = |processes: &[NodeProcess], from: Option<f64>| {
+        total_cpu_seconds(processes)
+            .zip(from)
+            .map(|(to, from)| (to - from) / window * 100.0)
+    };
+    let dashboard_cpu = cpu_percent(dashboard.as_slice(), dashboard_cpu_from);
+    let cell_cpu = cpu_percent(&nodes, nodes_cpu_from).map(|total| total / n as f64);
     std::thread::sleep(Duration::from_millis(200));
 
     let mut l = lock(&latencies).clone();
