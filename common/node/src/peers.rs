@@ -1,7 +1,8 @@
 //! Liveliness of the nodes of one robot id: declares this node's token (kind and
 //! instance) and watches everyone's, logging when one comes or goes and, loudly, when
 //! a kind has two instances — one arm has one planner and one executor. A planner or
-//! executor that finds its kind already up refuses to start.
+//! executor that finds its kind already up refuses to start. Standby planners
+//! (`--failover`) may be many: they command nothing.
 
 use convey_protocol::keys::{Keys, Node};
 use convey_protocol::status::Peers;
@@ -51,8 +52,9 @@ impl Seen {
             operator: self.count(Node::Operator) > 0,
             planner: self.count(Node::Planner) > 0,
             robot: self.count(Node::Robot) > 0,
+            standby: self.count(Node::Standby),
             duplicated: Node::iter()
-                .filter(|n| self.count(*n) > 1)
+                .filter(|n| *n != Node::Standby && self.count(*n) > 1)
                 .map(|n| n.name().to_string())
                 .collect(),
         }
@@ -63,7 +65,7 @@ impl Seen {
 pub struct PeerWatch {
     seen: Arc<Mutex<Seen>>,
     robot: String,
-    _token: zenoh::liveliness::LivelinessToken,
+    _token: Option<zenoh::liveliness::LivelinessToken>,
     _subscriber: zenoh::pubsub::Subscriber<()>,
 }
 
@@ -76,8 +78,36 @@ impl PeerWatch {
         me: Node,
         exclusive: bool,
     ) -> Result<Self, PeerError> {
+        Self::start_notifying(session, keys, me, exclusive, |_| {}).await
+    }
+
+    /// Watches without declaring a token: for a node whose token changes with its
+    /// role (a failover planner: standby, then planner), declared by its owner.
+    pub async fn watch(session: &zenoh::Session, keys: &Keys) -> Result<Self, PeerError> {
+        Self::begin(session, keys, None, false, |_| {}).await
+    }
+
+    /// As [`PeerWatch::start`], and calls `on_last_gone` (in zenoh's callback: it must
+    /// not block) with a kind of node whose last instance has just gone.
+    pub async fn start_notifying(
+        session: &zenoh::Session,
+        keys: &Keys,
+        me: Node,
+        exclusive: bool,
+        on_last_gone: impl Fn(Node) + Send + Sync + 'static,
+    ) -> Result<Self, PeerError> {
+        Self::begin(session, keys, Some(me), exclusive, on_last_gone).await
+    }
+
+    async fn begin(
+        session: &zenoh::Session,
+        keys: &Keys,
+        me: Option<Node>,
+        exclusive: bool,
+        on_last_gone: impl Fn(Node) + Send + Sync + 'static,
+    ) -> Result<Self, PeerError> {
         let err = |e: zenoh::Error| PeerError::Zenoh(e.to_string());
-        if exclusive {
+        if let Some(me) = me.filter(|_| exclusive) {
             let replies = session
                 .liveliness()
                 .get(keys.alive(me))
@@ -97,11 +127,16 @@ impl PeerWatch {
             }
         }
         let own = session.zid().to_string();
-        let token = session
-            .liveliness()
-            .declare_token(keys.alive_instance(me, &own))
-            .await
-            .map_err(err)?;
+        let token = match me {
+            Some(me) => Some(
+                session
+                    .liveliness()
+                    .declare_token(keys.alive_instance(me, &own))
+                    .await
+                    .map_err(err)?,
+            ),
+            None => None,
+        };
         let seen = Arc::new(Mutex::new(Seen::default()));
         let shared = seen.clone();
         let callback_keys = keys.clone();
@@ -115,7 +150,7 @@ impl PeerWatch {
                     return;
                 };
                 let alive = sample.kind() == SampleKind::Put;
-                if let Ok(mut seen) = shared.lock() {
+                let last_gone = shared.lock().is_ok_and(|mut seen| {
                     note(
                         &mut seen,
                         &callback_keys,
@@ -123,7 +158,10 @@ impl PeerWatch {
                         instance,
                         alive,
                         instance == own,
-                    );
+                    )
+                });
+                if last_gone {
+                    on_last_gone(node);
                 }
             })
             .await
@@ -156,7 +194,8 @@ impl PeerWatch {
 
 /// Records one token change and logs it: arrivals and departures at INFO (a
 /// shutdown's departures are expected), a second instance of a kind as an error.
-fn note(seen: &mut Seen, keys: &Keys, node: Node, instance: &str, alive: bool, own: bool) {
+/// Returns whether the last instance of the kind has just gone.
+fn note(seen: &mut Seen, keys: &Keys, node: Node, instance: &str, alive: bool, own: bool) -> bool {
     let before = seen.count(node);
     let set = seen.instances.entry(node.name()).or_default();
     let changed = if alive {
@@ -166,11 +205,16 @@ fn note(seen: &mut Seen, keys: &Keys, node: Node, instance: &str, alive: bool, o
     };
     let after = seen.count(node);
     if !changed || own {
-        return;
+        return false;
     }
     match (before, after) {
-        (0, 1) => tracing::info!("{} is up", node.name()),
-        (1, 0) => tracing::info!("{} is gone", node.name()),
+        (0, 1) => tracing::info!("{} is up on robot {}", node.name(), keys.robot_id()),
+        (1, 0) => tracing::info!("{} is gone from robot {}", node.name(), keys.robot_id()),
+        (_, _) if node == Node::Standby => tracing::info!(
+            "standby planner {instance} {}; {after} standing by on robot {}",
+            if alive { "is up" } else { "is gone" },
+            keys.robot_id()
+        ),
         (_, n) if n > 1 && alive => tracing::error!(
             "CONFLICT: {n} {}s are up on robot {} (the new one: {instance}); one arm takes \
              one planner and one executor — stop one of them",
@@ -183,4 +227,5 @@ fn note(seen: &mut Seen, keys: &Keys, node: Node, instance: &str, alive: bool, o
             keys.robot_id()
         ),
     }
+    before > 0 && after == 0
 }

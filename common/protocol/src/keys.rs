@@ -18,7 +18,7 @@ pub struct RobotIdError {
 }
 
 /// A robot id: 1–64 characters from `A–Z a–z 0–9 _ - .`, not starting with `.`.
-#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(try_from = "String", into = "String")]
 pub struct RobotId(String);
 
@@ -78,16 +78,19 @@ impl fmt::Display for RobotId {
     }
 }
 
-/// The three kinds of node.
+/// The kinds of node.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, IntoStaticStr, EnumString, EnumIter)]
 #[strum(serialize_all = "lowercase")]
 pub enum Node {
     /// The operator station.
     Operator,
-    /// The planner service.
+    /// The planner service that commands the arm (one per robot id).
     Planner,
     /// The executor next to the arm.
     Robot,
+    /// A planner waiting to take the robot over if its planner dies (`--failover`);
+    /// it commands nothing until it holds the `planner` token itself.
+    Standby,
 }
 
 impl Node {

@@ -140,6 +140,9 @@ pub struct PlannerCounters {
     pub foreign_operator_commands: u64,
     /// Robot states from a second executor while the followed one was sending.
     pub foreign_robot_states: u64,
+    /// Times this planner took command of the robot (`--failover`; its first claim
+    /// counts, so a planner that took over from a dead one shows 1).
+    pub takeovers: u64,
 }
 
 /// Which nodes' liveliness tokens are present.
@@ -152,6 +155,8 @@ pub struct Peers {
     pub planner: bool,
     /// An executor is up.
     pub robot: bool,
+    /// Planners standing by to take over (`--failover`); not a conflict.
+    pub standby: usize,
     /// Kinds of node (`operator`, `planner`, `robot`) with more than one instance up
     /// on this robot id: a conflict (one arm has one planner and one executor).
     pub duplicated: Vec<String>,

@@ -348,6 +348,8 @@ pub struct SenderGate {
     release_after: Duration,
     /// The followed session, its last accepted sequence number and when it was heard.
     followed: Option<(u32, u64, Instant)>,
+    /// Set by [`SenderGate::release`]: another session may be taken up at once.
+    released: bool,
 }
 
 impl SenderGate {
@@ -356,7 +358,14 @@ impl SenderGate {
         SenderGate {
             release_after,
             followed: None,
+            released: false,
         }
+    }
+
+    /// Lets the next sender in at once, without waiting out `release_after` (its node
+    /// is known to be gone). The followed session's replays stay refused.
+    pub fn release(&mut self) {
+        self.released = true;
     }
 
     /// Decides on `header`, received at `now`, and records it if accepted.
@@ -367,12 +376,14 @@ impl SenderGate {
             }
             Some((session, _, heard))
                 if session != header.session
+                    && !self.released
                     && now.saturating_duration_since(heard) <= self.release_after =>
             {
                 Admission::Foreign { following: session }
             }
             _ => {
                 self.followed = Some((header.session, header.seq, now));
+                self.released = false;
                 Admission::Accepted
             }
         }
@@ -381,6 +392,7 @@ impl SenderGate {
     /// The session followed now, if one was heard within `release_after` of `now`.
     pub fn following(&self, now: Instant) -> Option<u32> {
         self.followed
+            .filter(|_| !self.released)
             .filter(|(_, _, heard)| now.saturating_duration_since(*heard) <= self.release_after)
             .map(|(session, _, _)| session)
     }
@@ -490,6 +502,30 @@ mod tests {
         assert_eq!(gate.admit(&h(2, 0), at(511)), Admission::Accepted);
         assert_eq!(
             gate.admit(&h(1, 7), at(512)),
+            Admission::Foreign { following: 2 }
+        );
+    }
+
+    #[test]
+    fn a_released_gate_takes_up_another_sender_at_once_but_still_refuses_replays() {
+        let mut gate = SenderGate::new(Duration::from_secs(1));
+        let h = |session, seq| Header {
+            session,
+            seq,
+            stamp_ns: 0,
+        };
+        let t0 = Instant::now();
+        let at = |ms| t0 + Duration::from_millis(ms);
+        assert_eq!(gate.admit(&h(1, 5), at(0)), Admission::Accepted);
+        gate.release();
+        assert_eq!(gate.following(at(1)), None);
+        // The released session's old messages stay old.
+        assert_eq!(gate.admit(&h(1, 5), at(2)), Admission::OutOfOrder);
+        assert_eq!(gate.admit(&h(2, 1), at(3)), Admission::Accepted);
+        assert_eq!(gate.following(at(4)), Some(2));
+        // Following the new sender, the gate is locked again.
+        assert_eq!(
+            gate.admit(&h(1, 6), at(5)),
             Admission::Foreign { following: 2 }
         );
     }

@@ -181,6 +181,7 @@ mod tests {
                 operator: true,
                 planner: planner_up,
                 robot: true,
+                standby: 0,
                 duplicated: vec![],
             },
             conflict: None,
