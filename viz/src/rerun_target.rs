@@ -26,6 +26,14 @@ pub struct DrawnArmArgs {
     pub rerun_arm: ArmModel,
 }
 
+impl Default for DrawnArmArgs {
+    fn default() -> Self {
+        DrawnArmArgs {
+            rerun_arm: ArmModel::Ur10,
+        }
+    }
+}
+
 /// The rerun recording id: the nodes of one robot streaming to one viewer share
 /// `convey-<robot_id>`, so they land in one recording.
 pub fn recording_id(robot_id: &RobotId) -> String {

@@ -2,6 +2,8 @@
 
 mod bag;
 mod config_command;
+mod failover;
+mod fleet;
 mod replay;
 mod ros2_out;
 mod service;
@@ -47,6 +49,8 @@ enum Command {
         /// Layout of the scene (overrides the config's `layout`).
         #[arg(long)]
         layout: Option<String>,
+        #[command(flatten)]
+        fleet: FleetArgs,
     },
     /// Solve scenarios of eq. (opt) and print each result as one JSON line, in the
     /// order given (the audit contract; see planner/examples/).
@@ -60,6 +64,48 @@ enum Command {
     /// Run the tick again over a recorded bag (`run --record RUN.mcap`): check it
     /// reproduces the run exactly, and compare other configurations (`--set JSON`).
     Replay(replay::ReplayArgs),
+}
+
+/// Which robots one planner process serves, and with whom it shares them.
+#[derive(clap::Args)]
+struct FleetArgs {
+    /// Serve these robot ids from this one process (in place of --robot-id), each with
+    /// its own belief, config, status and recordings, e.g. --robots ur10-a,ur10-b.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "ID,...",
+        conflicts_with = "all_robots"
+    )]
+    robots: Vec<convey_protocol::keys::RobotId>,
+    /// Serve every robot whose executor comes up (its liveliness token), at most
+    /// --max-robots of them.
+    #[arg(long)]
+    all_robots: bool,
+    /// With --all-robots: the most robots served; executors beyond are logged and
+    /// left unserved.
+    #[arg(long, default_value_t = 64, value_name = "N", requires = "all_robots",
+          value_parser = clap::value_parser!(u16).range(1..=1024))]
+    max_robots: u16,
+    /// One robot's own config file, in place of --config (repeatable): ID=FILE.
+    #[arg(long = "robot-config", value_name = "ID=FILE", value_parser = parse_robot_config)]
+    robot_configs: Vec<(convey_protocol::keys::RobotId, PathBuf)>,
+    /// Share the robots with other planner processes started with --failover: each
+    /// robot is commanded by one of them; the others stand by and take over, with a
+    /// fresh belief, when it dies (see the README's "Failover").
+    #[arg(long)]
+    failover: bool,
+}
+
+fn parse_robot_config(text: &str) -> Result<(convey_protocol::keys::RobotId, PathBuf), String> {
+    let (id, file) = text
+        .split_once('=')
+        .ok_or_else(|| format!("{text:?} is not ID=FILE"))?;
+    let id = id.parse().map_err(|e| format!("{id:?}: {e}"))?;
+    if file.is_empty() {
+        return Err(format!("{text:?} names no file"));
+    }
+    Ok((id, PathBuf::from(file)))
 }
 
 fn main() -> ExitCode {
@@ -77,7 +123,8 @@ fn main() -> ExitCode {
             bag,
             scene,
             layout,
-        } => run(node, recording, drawn_arm, ros2, bag, scene, layout),
+            fleet,
+        } => run(node, recording, drawn_arm, ros2, bag, scene, layout, fleet),
         Command::Solve { scenarios } => solve(&scenarios),
         Command::Config(args) => config_command::run(args),
         Command::Replay(args) => {
@@ -88,6 +135,7 @@ fn main() -> ExitCode {
     convey_node::exit_with("convey-planner", result.map(|()| ExitCode::SUCCESS))
 }
 
+#[allow(clippy::too_many_arguments)] // the run command's argument groups, once
 fn run(
     node: convey_node::NodeArgs,
     recording: convey_viz::RecordingArgs,
@@ -96,48 +144,43 @@ fn run(
     bag: convey_bag::BagArgs,
     scene: Option<PathBuf>,
     layout: Option<String>,
+    fleet: FleetArgs,
 ) -> Result<()> {
     use service::PlannerServiceConfig;
     if node.show_default_config {
         return convey_node::show_default_config(service::ANNOTATED_DEFAULT);
     }
-    let config: PlannerServiceConfig = convey_node::load_config(node.config.as_deref())?;
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("starting the async runtime")?;
-    // The recording starts once the planner is up, so a failed start leaves none.
-    let robot_id = node.robot_id.clone();
-    let start_recording = move || {
-        let recorder = convey_viz::Recorder::start(
-            &recording.rerun,
-            "planner",
-            &convey_viz::recording_id(&robot_id),
-            drawn_arm.rerun_arm,
-        )
-        .context("starting the rerun recording")?;
-        if let convey_viz::RerunTarget::Save(path) = &recording.rerun {
-            tracing::info!(
-                "rerun recording to {} (open it with: rerun {})",
-                path.display(),
-                path.display()
-            );
+    let base: PlannerServiceConfig = convey_node::load_config(node.config.as_deref())?;
+    let mut per_robot = std::collections::BTreeMap::new();
+    for (id, file) in &fleet.robot_configs {
+        let config: PlannerServiceConfig = convey_node::load_config(Some(file))
+            .with_context(|| format!("the config of robot {id}"))?;
+        if per_robot.insert(id.clone(), config).is_some() {
+            anyhow::bail!("--robot-config names robot {id} twice");
         }
-        Ok(recorder)
+    }
+    let robots = if fleet.all_robots {
+        fleet::Robots::Seen {
+            max: usize::from(fleet.max_robots),
+        }
+    } else if fleet.robots.is_empty() {
+        fleet::Robots::Listed(vec![node.robot_id.clone()])
+    } else {
+        fleet::Robots::Listed(fleet.robots)
     };
-    runtime.block_on(service::run(
-        node.robot_id.clone(),
-        &node.zenoh,
-        service::Outputs {
-            ros2: &ros2,
-            bag: bag.record.as_deref(),
-        },
-        start_recording,
-        config,
+    let setup = fleet::Setup {
+        base,
+        per_robot,
         scene,
         layout,
-    ))
+        recording,
+        drawn_arm,
+        ros2,
+        bag: bag.record,
+        failover: fleet.failover,
+    };
+    let runtime = convey_node::async_runtime(2).context("starting the async runtime")?;
+    runtime.block_on(fleet::run(&node.zenoh, robots, setup))
 }
 
 /// Solves each scenario in turn, one JSON line each; the first bad one stops with an

@@ -4,6 +4,11 @@
 //! status is published at a fixed rate; the configuration is read and changed live
 //! through queryables.
 //!
+//! One [`RobotPlanner`] serves one robot id; a process runs many on one session
+//! (`crate::fleet`). With `--failover` it starts as a standby: it follows the robot's
+//! states and live config changes but commands nothing, publishes no status and
+//! answers no query until `crate::failover` gives it command.
+//!
 //! What the planner decides from lives behind one lock ([`Decisions`]); counters are
 //! atomics and the recorder a non-blocking handle, so nothing else is shared. Nothing
 //! is acted on that is malformed, stale, replayed or out of order: such payloads are
@@ -30,7 +35,7 @@ use convey_ros2::msg::TickInput;
 use convey_viz::{Event, GoalMarker, Recorder, RecorderHandle};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -121,6 +126,7 @@ struct Counters {
     config_rejections: AtomicU64,
     foreign_operator_commands: AtomicU64,
     foreign_robot_states: AtomicU64,
+    takeovers: AtomicU64,
 }
 
 impl Counters {
@@ -143,12 +149,17 @@ impl Counters {
             config_rejections: get(&self.config_rejections),
             foreign_operator_commands: get(&self.foreign_operator_commands),
             foreign_robot_states: get(&self.foreign_robot_states),
+            takeovers: get(&self.takeovers),
         }
     }
 }
 
 /// What the zenoh callbacks and the service loop share.
-struct Service {
+pub struct Service {
+    robot_id: RobotId,
+    /// Whether this planner commands the robot: always without `--failover`; with
+    /// it, while it holds the robot's planner token (`crate::failover`).
+    commanding: AtomicBool,
     decisions: Mutex<Decisions>,
     counters: Counters,
     /// Set once, when the planner is up.
@@ -167,6 +178,49 @@ struct Service {
 }
 
 impl Service {
+    /// The robot this planner serves.
+    pub fn robot_id(&self) -> &RobotId {
+        &self.robot_id
+    }
+
+    /// Whether this planner commands the robot now.
+    pub fn commanding(&self) -> bool {
+        self.commanding.load(Ordering::Acquire)
+    }
+
+    /// Takes command of the robot (`--failover`, its planner is gone): a fresh belief
+    /// and fresh operator measures, the station followed anew; only operator commands
+    /// that arrive from now on are acted on.
+    pub fn take_command(&self) {
+        if let Some(mut d) = self.decisions() {
+            d.planner.reset();
+            d.planner.set_measures(OperatorMeasures::default());
+            d.last_tick = None;
+            d.last_operator = None;
+            d.measured_station = None;
+            d.operator_gate = SenderGate::new(SENDER_RELEASE);
+            if let Some(bag) = &self.bag {
+                bag.reset(crate::bag::RESET_INTERACTION, wire::now_ns());
+            }
+        }
+        Counters::bump(&self.counters.takeovers);
+        self.commanding.store(true, Ordering::Release);
+        let text = format!(
+            "commanding robot {}: it had no planner (fresh belief)",
+            self.robot_id
+        );
+        tracing::warn!("{text}");
+        self.record(|| Event::Message {
+            warning: true,
+            text,
+        });
+    }
+
+    /// Gives up command (another planner outranks this one): stops acting at once.
+    pub fn yield_command(&self) {
+        self.commanding.store(false, Ordering::Release);
+    }
+
     /// The decisions, or `None` if a tick panicked while holding them: the planner's
     /// state is then unknown, so every later command is answered with rest (counted
     /// and logged by the command path).
@@ -243,7 +297,7 @@ fn goal_of(task: &Task) -> GoalMarker {
 }
 
 /// The zenoh entities the service answers on; dropping them undeclares them.
-struct Declared {
+pub struct Declared {
     session: zenoh::Session,
     keys: Keys,
     peers: PeerWatch,
@@ -256,25 +310,66 @@ struct Declared {
     reset: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
 }
 
-/// Where the planner's decisions go besides the executor.
-pub struct Outputs<'a> {
-    /// `--ros2`.
-    pub ros2: &'a node::ros2::Ros2Args,
-    /// `--record PATH.mcap`.
-    pub bag: Option<&'a std::path::Path>,
+/// One robot as a planner process serves it.
+pub struct RobotSetup {
+    pub robot_id: RobotId,
+    pub config: PlannerServiceConfig,
+    /// `--scene` and `--layout` (override the config's).
+    pub scene: Option<PathBuf>,
+    pub layout: Option<String>,
+    /// `--ros2`, with this robot's namespace.
+    pub ros2: node::ros2::Ros2Args,
+    /// `--record`: this robot's bag.
+    pub bag: Option<PathBuf>,
+    /// `--failover`: stand by until the robot has no planner, instead of refusing to
+    /// start beside one.
+    pub failover: bool,
 }
 
-/// Runs the service until SIGINT or SIGTERM. `start_recording` is called once the
+/// One robot's planner, up on the process's session.
+pub struct RobotPlanner {
+    service: Arc<Service>,
+    declared: Declared,
+    recorder: Option<Recorder>,
+    status_rate_hz: f64,
+}
+
+impl RobotPlanner {
+    /// What the failover shares with the callbacks.
+    pub fn service(&self) -> &Arc<Service> {
+        &self.service
+    }
+
+    /// Serves until `stop` turns true (or its sender is gone), then tells the
+    /// executor to rest (if commanding) and writes out the recordings.
+    pub async fn run(self, stop: tokio::sync::watch::Receiver<bool>) -> Result<()> {
+        let RobotPlanner {
+            service,
+            declared,
+            recorder,
+            status_rate_hz,
+        } = self;
+        serve(&service, &declared, status_rate_hz, stop).await;
+        shut_down(&service, declared, recorder).await
+    }
+}
+
+/// Starts one robot's planner on `session`. `start_recording` is called once the
 /// planner is up (a failed start leaves no recording behind).
-pub async fn run(
-    robot_id: RobotId,
-    zenoh: &node::ZenohArgs,
-    outputs: Outputs<'_>,
+pub async fn start(
+    session: &zenoh::Session,
+    setup: RobotSetup,
     start_recording: impl FnOnce() -> Result<Option<Recorder>>,
-    config: PlannerServiceConfig,
-    scene_override: Option<PathBuf>,
-    layout_override: Option<String>,
-) -> Result<()> {
+) -> Result<RobotPlanner> {
+    let RobotSetup {
+        robot_id,
+        config,
+        scene: scene_override,
+        layout: layout_override,
+        ros2,
+        bag,
+        failover,
+    } = setup;
     let scene_path = scene_override.unwrap_or(config.scene.clone());
     let scene = Scene::load(&scene_path)?;
     let layout = scene
@@ -293,6 +388,8 @@ pub async fn run(
     )
     .map_err(|e| anyhow::anyhow!("invalid planner config: {e}"))?;
     let service = Service {
+        robot_id: robot_id.clone(),
+        commanding: AtomicBool::new(!failover),
         decisions: Mutex::new(Decisions {
             planner,
             last_tick: None,
@@ -313,8 +410,8 @@ pub async fn run(
         frame: scene.operator_frame.clone(),
         stale: Duration::from_secs_f64(config.stale_after_ms.max(1.0) / 1000.0),
         ros2: OnceLock::new(),
-        bag: outputs
-            .bag
+        bag: bag
+            .as_deref()
             .map(crate::bag::PlannerBag::create)
             .transpose()?,
     };
@@ -328,9 +425,9 @@ pub async fn run(
         }
     }
     let service = Arc::new(service);
-    let declared = declare(&service, &robot_id, zenoh).await?;
-    if outputs.ros2.ros2 {
-        let out = crate::ros2_out::Ros2Out::declare(&declared.session, outputs.ros2)?;
+    let declared = declare(&service, session, failover).await?;
+    if ros2.ros2 {
+        let out = crate::ros2_out::Ros2Out::declare(&declared.session, &ros2)?;
         let _ = service.ros2.set(Mutex::new(out));
     }
     let recorder = start_recording()?;
@@ -341,28 +438,39 @@ pub async fn run(
         service.record_goals(&d.planner);
     }
     tracing::info!(
-        "planner for robot {robot_id} up: scene {} layout {} ({} tasks), condition {}, convention {}",
+        "planner for robot {robot_id} up{}: scene {} layout {} ({} tasks), condition {}, convention {}",
+        if failover { ", standing by" } else { "" },
         scene.name,
         layout.name,
         layout.tasks.len(),
         config.assistance.condition.name(),
         config.assistance.convention.name()
     );
-    serve(&service, &declared, &robot_id, config.status_rate_hz).await;
-    shut_down(&service, declared, recorder).await
+    Ok(RobotPlanner {
+        service,
+        declared,
+        recorder,
+        status_rate_hz: config.status_rate_hz,
+    })
 }
 
-/// Opens the session and declares the liveliness token, the subscribers (robot
-/// states; operator commands, answered in the callback) and the queryables.
+/// Declares the liveliness token (the planner's, or a standby's with `failover`), the
+/// subscribers (robot states; operator commands, answered in the callback) and the
+/// queryables.
 async fn declare(
     service: &Arc<Service>,
-    robot_id: &RobotId,
-    zenoh: &node::ZenohArgs,
+    session: &zenoh::Session,
+    failover: bool,
 ) -> Result<Declared> {
     let err = |e: zenoh::Error| anyhow::anyhow!("{e}");
-    let keys = Keys::new(robot_id);
-    let session = zenoh.open().await?;
-    let peers = PeerWatch::start(&session, &keys, Node::Planner, true).await?;
+    let keys = Keys::new(&service.robot_id);
+    let session = session.clone();
+    let peers = if failover {
+        // The failover declares this planner's token: standby, then planner.
+        PeerWatch::watch(&session, &keys).await?
+    } else {
+        PeerWatch::start(&session, &keys, Node::Planner, true).await?
+    };
     let executor = Arc::new(
         node::control_publisher(&session, keys.executor_command())
             .await
@@ -421,19 +529,28 @@ async fn declare(
     })
 }
 
-/// Publishes the status and answers the queryables until SIGINT or SIGTERM.
-async fn serve(service: &Service, declared: &Declared, robot_id: &RobotId, status_rate_hz: f64) {
+/// Publishes the status and answers the queryables until `stop`. A standby publishes
+/// nothing and answers nothing, but applies every valid config change as the
+/// commanding planner does, so that it takes over with the live configuration.
+async fn serve(
+    service: &Service,
+    declared: &Declared,
+    status_rate_hz: f64,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) {
     let keys = &declared.keys;
+    let robot_id = &service.robot_id;
     let status_key = keys.planner_status();
     let mut status_timer = tokio::time::interval(Duration::from_secs_f64(1.0 / status_rate_hz));
     status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut status_seq: u64 = 0;
-    let shutdown = node::shutdown_signal();
-    tokio::pin!(shutdown);
     loop {
         tokio::select! {
-            _ = &mut shutdown => break,
+            _ = stop.changed() => break, // only ever set to stop (or the sender is gone)
             _ = status_timer.tick() => {
+                if !service.commanding() {
+                    continue;
+                }
                 status_seq += 1;
                 let conflict = declared.peers.conflict();
                 let status = build_status(service, robot_id, status_seq, declared.peers.peers(), conflict);
@@ -450,6 +567,9 @@ async fn serve(service: &Service, declared: &Declared, robot_id: &RobotId, statu
                 }
             }
             Ok(query) = declared.config.recv_async() => {
+                if !service.commanding() {
+                    continue; // dropped unanswered: the commanding planner answers
+                }
                 let has_payload = query.payload().is_some_and(|p| !p.is_empty());
                 let reply = if has_payload {
                     Counters::bump(&service.counters.config_rejections);
@@ -462,9 +582,15 @@ async fn serve(service: &Service, declared: &Declared, robot_id: &RobotId, statu
             Ok(query) = declared.change.recv_async() => {
                 let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
                 let reply = configure(service, &payload);
+                if !service.commanding() {
+                    continue;
+                }
                 answer_config(service, &query, &keys.planner_config_change(), reply).await;
             }
             Ok(query) = declared.reset.recv_async() => {
+                if !service.commanding() {
+                    continue;
+                }
                 if let Some(mut d) = service.decisions() {
                     d.planner.reset();
                     d.last_tick = None;
@@ -482,20 +608,21 @@ async fn serve(service: &Service, declared: &Declared, robot_id: &RobotId, statu
     }
 }
 
-/// Tells the executor to rest, writes out the recording (bounded in time whatever
-/// its sink does) and closes the session.
+/// Tells the executor to rest (if this planner commands it) and writes out the
+/// recordings (bounded in time whatever their sinks do); the fleet closes the session.
 async fn shut_down(
     service: &Service,
     declared: Declared,
     recorder: Option<Recorder>,
 ) -> Result<()> {
-    let rest = service.executor_command(Vector::zeros(3), false, None);
-    if let Err(e) = declared.executor.put(rest.encode()).await {
-        tracing::warn!("the final rest was not sent: {e}");
+    if service.commanding() {
+        let rest = service.executor_command(Vector::zeros(3), false, None);
+        if let Err(e) = declared.executor.put(rest.encode()).await {
+            tracing::warn!("the final rest was not sent: {e}");
+        }
     }
-    tracing::info!("planner stopped");
+    tracing::info!("planner for robot {} stopped", service.robot_id);
     // Undeclare the subscribers first: no callback records after the recording closes.
-    let session = declared.session.clone();
     drop(declared);
     if let Some(mut recorder) = recorder {
         recorder.finish();
@@ -509,7 +636,6 @@ async fn shut_down(
     if let Some(bag) = &service.bag {
         bag.recorder.close();
     }
-    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
 }
 
@@ -566,6 +692,9 @@ fn on_robot_status(service: &Service, payload: &[u8]) {
 /// Checks one operator command (well formed, fresh, in order) and answers it with an
 /// executor command, or with nothing if it must not be acted on.
 fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorCommand> {
+    if !service.commanding() {
+        return None;
+    }
     let counters = &service.counters;
     let command = match OperatorCommand::decode(payload) {
         Ok(command) => command,
@@ -758,7 +887,13 @@ fn configure(service: &Service, payload: &[u8]) -> Result<String, String> {
             service.record_goals(&d.planner);
             let config = d.planner.config();
             let text = format!(
-                "config changed: condition {}, convention {}, ε {} m/s",
+                "robot {}: config changed{}: condition {}, convention {}, ε {} m/s",
+                service.robot_id,
+                if service.commanding() {
+                    ""
+                } else {
+                    " (standing by)"
+                },
                 config.condition.name(),
                 config.convention.name(),
                 config.epsilon.start
