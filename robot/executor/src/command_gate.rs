@@ -174,6 +174,15 @@ impl CommandGate {
         }
     }
 
+    /// Every planner of this robot is gone (their liveliness tokens): the next
+    /// planner's commands are taken at once instead of after [`PLANNER_RELEASE`] of
+    /// silence, so a standby takes over without waiting (`convey-planner --failover`).
+    /// The gone planner's old commands stay refused as replays.
+    pub fn release_planner(&self) {
+        let mut inbox = self.inbox.lock().unwrap_or_else(|p| p.into_inner());
+        inbox.sender.release();
+    }
+
     /// The session of the planner the arm follows now, if one is commanding.
     pub fn following(&self, now: Instant) -> Option<u32> {
         let inbox = self.inbox.lock().unwrap_or_else(|p| p.into_inner());
@@ -309,5 +318,27 @@ mod tests {
             Target::Follow { seq: 21, .. }
         ));
         assert_eq!(gate.following(later), Some(2));
+    }
+
+    #[test]
+    fn once_the_planners_are_gone_the_next_one_is_followed_at_once() {
+        let (gate, _watchdog) = CommandGate::new(Duration::from_millis(100));
+        let t0 = Instant::now();
+        let ms = |m| Duration::from_millis(m);
+        let now_ns = 10_000_000_000;
+        gate.offer(&command_from(1, 5, now_ns), now_ns, t0).unwrap();
+        assert!(
+            gate.offer(&command_from(2, 1, now_ns), now_ns, t0 + ms(10))
+                .is_err()
+        );
+        gate.release_planner();
+        // The dead planner's replay stays refused; the standby is taken at once.
+        assert!(matches!(
+            gate.offer(&command_from(1, 5, now_ns), now_ns, t0 + ms(20)),
+            Err(Rejection::OutOfOrder)
+        ));
+        gate.offer(&command_from(2, 1, now_ns), now_ns, t0 + ms(30))
+            .unwrap();
+        assert_eq!(gate.following(t0 + ms(30)), Some(2));
     }
 }

@@ -101,6 +101,18 @@ impl LoopReport {
     }
 }
 
+/// One arm of [`Executor::run_many`]: its loop, and what it shares with the network.
+pub struct PooledArm {
+    /// The arm's loop.
+    pub executor: Executor,
+    /// Its end of the command gate.
+    pub watchdog: Watchdog,
+    /// Requests from the network side.
+    pub requests: std::sync::Arc<Requests>,
+    /// What the network side reports.
+    pub report: std::sync::Arc<LoopReport>,
+}
+
 /// Whether the loop goes on after a tick.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Tick {
@@ -152,6 +164,53 @@ impl Executor {
             }
         }
         self.backend.finish();
+    }
+
+    /// Runs several executors in one thread at the first one's rate (simulated arms
+    /// standing in for a fleet: one thread, not one per arm), until each has been
+    /// asked to shut down and is at rest. `publish` gets each state with its arm's
+    /// index; a late tick counts as a deadline miss of every arm.
+    pub fn run_many(arms: &mut [PooledArm], mut publish: impl FnMut(usize, &RobotState)) {
+        let Some(dt) = arms.first().map(|arm| 1.0 / arm.executor.rate_hz) else {
+            return;
+        };
+        let mut states: Vec<(LoopState, bool)> = arms
+            .iter_mut()
+            .map(|arm| (arm.executor.start(&arm.report), false))
+            .collect();
+        let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
+        loop {
+            let mut running = false;
+            for (i, (arm, (state, done))) in arms.iter_mut().zip(&mut states).enumerate() {
+                if *done {
+                    continue;
+                }
+                let mut one = |s: &RobotState| publish(i, s);
+                let PooledArm {
+                    executor,
+                    watchdog,
+                    requests,
+                    report,
+                } = arm;
+                *done = executor.tick(state, watchdog, requests, report, &mut one) == Tick::Done;
+                running |= !*done;
+            }
+            if !running {
+                break;
+            }
+            let late = pacer.wait();
+            if late > Duration::ZERO {
+                for arm in arms.iter() {
+                    arm.report.deadline_misses.fetch_add(1, Ordering::Relaxed);
+                    arm.report
+                        .worst_lateness_us
+                        .fetch_max(late.as_micros() as u64, Ordering::Relaxed);
+                }
+            }
+        }
+        for arm in arms.iter_mut() {
+            arm.executor.backend.finish();
+        }
     }
 
     /// The loop's state before the first tick.

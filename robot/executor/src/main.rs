@@ -21,6 +21,8 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
+mod sim_fleet;
+
 #[derive(Parser)]
 #[command(
     name = "convey-robot",
@@ -52,6 +54,10 @@ enum Command {
         /// The UR controller's address (overrides `rtde.host`); implies `--backend rtde`.
         #[arg(long)]
         controller: Option<String>,
+        /// Simulate these arms in this one process (in place of --robot-id; sim backend,
+        /// no recordings): a stand-in for a fleet of arm PCs, e.g. for convey-scale.
+        #[arg(long, value_delimiter = ',', value_name = "ID,...")]
+        robots: Vec<RobotId>,
     },
     /// Run the control loop for a while with an in-process command stream and count
     /// deadline misses (sim backend, or a UR controller with --controller).
@@ -95,7 +101,14 @@ fn main() -> std::process::ExitCode {
             bag,
             backend,
             controller,
-        } => run(node, recording, ros2, bag, backend, controller),
+            robots,
+        } => {
+            if robots.is_empty() {
+                run(node, recording, ros2, bag, backend, controller)
+            } else {
+                run_simulated_fleet(node, &recording, &ros2, &bag, backend, controller, robots)
+            }
+        }
         Command::LoopBench(args) => convey_robot::loop_bench::run(args),
     };
     node::exit_with(
@@ -121,12 +134,41 @@ fn run(
         config.rtde.host = host;
     }
     config.validate().context("invalid robot config")?;
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("starting the async runtime")?;
+    let runtime = convey_node::async_runtime(2).context("starting the async runtime")?;
     runtime.block_on(serve(args, recording, ros2, bag, backend, config))
+}
+
+/// `--robots`: several simulated arms in this process.
+fn run_simulated_fleet(
+    args: NodeArgs,
+    recording: &convey_viz::RecordingArgs,
+    ros2: &node::ros2::Ros2Args,
+    bag: &convey_bag::BagArgs,
+    backend: Option<BackendKind>,
+    controller: Option<String>,
+    robots: Vec<RobotId>,
+) -> Result<()> {
+    if args.show_default_config {
+        return node::show_default_config(convey_robot::config::ANNOTATED_DEFAULT);
+    }
+    if controller.is_some() || matches!(backend, Some(BackendKind::Rtde)) {
+        anyhow::bail!(
+            "--robots simulates arms in this process; a UR controller takes one executor per arm (--robot-id)"
+        );
+    }
+    if recording.rerun != convey_viz::RerunTarget::Off || ros2.ros2 || bag.record.is_some() {
+        anyhow::bail!(
+            "--robots does not record or speak ROS 2 (--rerun, --ros2, --record): run one executor per arm for those"
+        );
+    }
+    let unique: std::collections::BTreeSet<_> = robots.iter().collect();
+    if unique.len() != robots.len() {
+        anyhow::bail!("--robots names a robot twice");
+    }
+    let config: RobotConfig = node::load_config(args.config.as_deref())?;
+    config.validate().context("invalid robot config")?;
+    let runtime = convey_node::async_runtime(2).context("starting the async runtime")?;
+    runtime.block_on(sim_fleet::serve(&args.zenoh, robots, config))
 }
 
 /// The backend to run: a controller address means the real arm (or a simulator of
@@ -152,10 +194,10 @@ async fn serve(
 ) -> Result<()> {
     let keys = Keys::new(&args.robot_id);
     let session = args.zenoh.open().await?;
-    let peers = PeerWatch::start(&session, &keys, Node::Robot, true).await?;
     let (gate, watchdog) =
         CommandGate::new(Duration::from_secs_f64(config.watchdog_timeout_ms / 1000.0));
     let gate = Arc::new(gate);
+    let peers = watch_peers(&session, &keys, &gate).await?;
 
     let bag = bag.record.as_deref().map(RobotBag::create).transpose()?;
     let subscriber_gate = gate.clone();
@@ -302,6 +344,24 @@ async fn serve(
     );
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
+}
+
+/// Declares the executor alive (refusing to start beside another) and lets the next
+/// planner in at once when the robot's last planner is gone (a failover).
+async fn watch_peers(
+    session: &zenoh::Session,
+    keys: &Keys,
+    gate: &Arc<CommandGate>,
+) -> Result<PeerWatch> {
+    let gate = gate.clone();
+    Ok(
+        PeerWatch::start_notifying(session, keys, Node::Robot, true, move |gone| {
+            if gone == Node::Planner {
+                gate.release_planner();
+            }
+        })
+        .await?,
+    )
 }
 
 /// `--ros2`: the arm's joints as `sensor_msgs/JointState` on `joint_states`, named as
