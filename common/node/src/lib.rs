@@ -54,9 +54,26 @@ pub fn exit_with(
     }
 }
 
+/// The async runtime of a node's own tasks (status, queries, shutdown): `workers`
+/// threads, timers and I/O on. Zenoh's own work runs on its runtime
+/// ([`prefer_lean_runtime`]).
+pub fn async_runtime(workers: usize) -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(workers)
+        .enable_all()
+        .build()
+}
+
 /// A publisher for control traffic (operator and executor commands, robot state):
-/// express, real-time priority, dropped rather than queued on congestion. Finish it
-/// with `.await` or `.wait()`.
+/// real-time priority, dropped rather than queued on congestion. Finish it with
+/// `.await` or `.wait()`.
+///
+/// Not express: zenoh then batches messages only when a link backs up. An express
+/// message takes a whole batch of the link's real-time queue (two batches by
+/// default), so under a fleet's load — one planner session taking 32 robots' states
+/// and commands — the queue filled and 35–40 % of the commands were dropped
+/// (`convey-scale`, the same run), while one cell's latency was the same either way
+/// (`convey-latency`).
 pub fn control_publisher<'a>(
     session: &'a zenoh::Session,
     key: String,
@@ -65,7 +82,6 @@ pub fn control_publisher<'a>(
         .declare_publisher(key)
         .congestion_control(zenoh::qos::CongestionControl::Drop)
         .priority(zenoh::qos::Priority::RealTime)
-        .express(true)
 }
 
 /// Resolves when SIGINT or SIGTERM arrives.

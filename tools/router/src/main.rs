@@ -35,11 +35,7 @@ fn run(mut args: Args) -> Result<()> {
     if args.zenoh.mode.is_none() && args.zenoh.zenoh_config.is_none() {
         args.zenoh.mode = Some(node::Mode::Router);
     }
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .context("starting the async runtime")?;
+    let runtime = convey_node::async_runtime(1).context("starting the async runtime")?;
     runtime.block_on(async {
         let session = args.zenoh.open().await?;
         tracing::info!("router {} up", session.zid());
