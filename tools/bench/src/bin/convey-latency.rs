@@ -166,9 +166,7 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
     let operator = convey_node::control_publisher(&session, keys.operator_command())
         .wait()
         .map_err(err)?;
-    let state = session
-        .declare_publisher(keys.robot_state())
-        .express(true)
+    let state = convey_node::control_publisher(&session, keys.robot_state())
         .wait()
         .map_err(err)?;
     let session_id = convey_node::new_session_id();

@@ -4,6 +4,11 @@
 //! router (the executor's path), p50/p99 per N; and one watcher session subscribed to
 //! every robot's and planner's status, as an operator station watching a fleet.
 //!
+//! Rows (`--rows`): the floor (relays in this process), a planner and an executor
+//! process per cell, one planner process for every cell with an executor process per
+//! cell, and one planner process with one simulated-fleet executor process standing
+//! in for the N arm PCs.
+//!
 //! `cargo build --release --workspace --bins && ./target/release/convey-scale`
 
 use anyhow::{Context, Result, bail};
@@ -12,7 +17,7 @@ use convey_launch::{NodeProcess, free_port, wait_for_listener, workspace_root};
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -44,6 +49,14 @@ struct Args {
     /// The dashboard's `--rate` (Hz; default: the dashboard's own).
     #[arg(long, value_name = "HZ", requires = "dashboard")]
     dashboard_rate: Option<f64>,
+    /// Which rows to measure per cell count, in order.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "relays,per-cell,one-planner,one-planner-sim-fleet"
+    )]
+    rows: Vec<Cells>,
 }
 
 fn err(e: impl std::fmt::Display) -> anyhow::Error {
@@ -77,7 +90,7 @@ fn run(args: Args) -> Result<()> {
         args.rate, args.seconds
     );
     println!(
-        "{:>5}  {:<26} {:>8} {:>8} {:>8} {:>8} {:>7} {:>16} {:>16} {:>9}",
+        "{:>5}  {:<26} {:>8} {:>8} {:>8} {:>8} {:>7} {:>16} {:>16} {:>9} {:>9}",
         "cells",
         "cells are",
         "p50",
@@ -87,15 +100,13 @@ fn run(args: Args) -> Result<()> {
         "lost",
         "robot status",
         "planner status",
-        "CPU/cell"
+        "CPU/cell",
+        "(planner)"
     );
     for &n in &args.cells {
-        let mut kinds = vec![
-            (Cells::Relays, "relays, in-process (floor)"),
-            (Cells::Nodes, "planner + robot processes"),
-        ];
+        let mut kinds: Vec<(Cells, &str)> = args.rows.iter().map(|&k| (k, k.name())).collect();
         if args.dashboard {
-            kinds.push((Cells::NodesWatched, "the same + one dashboard"));
+            kinds.push((Cells::NodesWatched, Cells::NodesWatched.name()));
         }
         for (kind, name) in kinds {
             let r = measure(n, kind, &args).with_context(|| format!("{n} cells"))?;
@@ -107,7 +118,7 @@ fn run(args: Args) -> Result<()> {
                 }
             };
             println!(
-                "{:>5}  {:<26} {:>8.0} {:>8.0} {:>8.0} {:>8.0} {:>6.2}% {:>16} {:>16} {:>9}",
+                "{:>5}  {:<26} {:>8.0} {:>8.0} {:>8.0} {:>8.0} {:>6.2}% {:>16} {:>16} {:>9} {:>9}",
                 n,
                 name,
                 r.p50,
@@ -117,8 +128,18 @@ fn run(args: Args) -> Result<()> {
                 r.lost * 100.0,
                 status(r.robots_seen, r.robot_status_hz),
                 status(r.planners_seen, r.planner_status_hz),
-                r.cell_cpu.map_or("—".to_string(), |c| format!("{c:.1} %"))
+                r.cell_cpu.map_or("—".to_string(), |c| format!("{c:.1} %")),
+                r.planner_cpu
+                    .map_or("—".to_string(), |c| format!("{c:.1} %"))
             );
+            if let Some(p) = &r.refused
+                && r.lost > 0.001
+            {
+                println!(
+                    "       planners (whole run): {} operator commands acted on, {} refused as stale, {} out of order",
+                    p.accepted, p.stale, p.out_of_order
+                );
+            }
             if let Some(d) = &r.dashboard {
                 println!(
                     "       dashboard: {:.1} % of a core, {} robots shown, {} frames dropped, {} payloads unreadable",
@@ -133,6 +154,8 @@ fn run(args: Args) -> Result<()> {
 struct Row {
     /// The planner and executor processes' CPU per cell (% of a core).
     cell_cpu: Option<f64>,
+    /// Of which the planner processes'.
+    planner_cpu: Option<f64>,
     p50: f64,
     p99: f64,
     max: f64,
@@ -143,6 +166,16 @@ struct Row {
     planners_seen: usize,
     planner_status_hz: f64,
     dashboard: Option<DashboardCost>,
+    /// The planners' own counts of operator commands they did not answer.
+    refused: Option<PlannerRefusals>,
+}
+
+/// Operator commands the planners received but did not act on, summed over cells.
+#[derive(Default)]
+struct PlannerRefusals {
+    accepted: u64,
+    stale: u64,
+    out_of_order: u64,
 }
 
 /// What one dashboard watching every cell cost.
@@ -221,16 +254,69 @@ fn count_status(
         .map_err(err)
 }
 
+/// Waits until every cell's planner and executor publish their status (a planner
+/// process serving 64 robots takes a few seconds to declare them all).
+fn wait_until_up(watcher: &zenoh::Session, ids: &[String]) -> Result<()> {
+    let always = Arc::new(AtomicBool::new(true));
+    let robots: Tally = Arc::default();
+    let planners: Tally = Arc::default();
+    let _r = count_status(
+        watcher,
+        "convey/*/robot/status",
+        robots.clone(),
+        always.clone(),
+    )?;
+    let _p = count_status(watcher, "convey/*/planner/status", planners.clone(), always)?;
+    let up = |t: &Tally| {
+        let t = lock(t);
+        ids.iter().filter(|id| t.contains_key(*id)).count()
+    };
+    let limit = Instant::now() + Duration::from_secs(120);
+    while up(&robots) < ids.len() || up(&planners) < ids.len() {
+        if Instant::now() > limit {
+            bail!(
+                "not every cell came up within 120 s: {}/{} executors, {}/{} planners",
+                up(&robots),
+                ids.len(),
+                up(&planners),
+                ids.len()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Ok(())
+}
+
 /// What a cell is made of.
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
 enum Cells {
-    /// The real programs: a `convey-planner` and a `convey-robot` process per cell.
-    Nodes,
-    /// The same, and one `convey-dashboard` watching every cell.
-    NodesWatched,
     /// The baseline: the same message streams with no work behind them, every cell in
     /// this process (see [`RelayCells`]).
     Relays,
+    /// The real programs: a `convey-planner` and a `convey-robot` process per cell.
+    #[value(name = "per-cell")]
+    Nodes,
+    /// One `convey-planner --robots` process for every cell, a `convey-robot`
+    /// process per cell.
+    OnePlanner,
+    /// One `convey-planner --robots` process and one `convey-robot --robots` process
+    /// simulating every arm (a stand-in for N arm PCs).
+    OnePlannerSimFleet,
+    /// Per-cell processes, and one `convey-dashboard` watching every cell.
+    #[value(skip)]
+    NodesWatched,
+}
+
+impl Cells {
+    fn name(self) -> &'static str {
+        match self {
+            Cells::Relays => "relays, in-process (floor)",
+            Cells::Nodes => "planner + robot per cell",
+            Cells::OnePlanner => "1 planner, robot per cell",
+            Cells::OnePlannerSimFleet => "1 planner, 1 sim-fleet",
+            Cells::NodesWatched => "per cell + one dashboard",
+        }
+    }
 }
 
 /// Per cell, one session in the planner's place that answers each operator command at
@@ -380,7 +466,9 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         .join("deploy/scenes/paper.toml")
         .display()
         .to_string();
+    // The executor processes, and the planner processes (CPU is reported for both).
     let mut nodes = Vec::new();
+    let mut planners = Vec::new();
     let mut relays = None;
     let mut dashboard = None;
     let dashboard_log = std::env::temp_dir().join(format!("convey-scale-dashboard-{port}.log"));
@@ -410,21 +498,51 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
             &dashboard_log,
         )?);
     }
+    let robot_extra = |robot: &mut Vec<String>| {
+        if let Some(file) = &args.robot_config {
+            robot.extend(["--config".into(), file.display().to_string()]);
+        }
+    };
     match kind {
+        Cells::OnePlanner | Cells::OnePlannerSimFleet => {
+            let mut planner = common(&ids[0]);
+            planner.extend([
+                "--scene".into(),
+                scene.clone(),
+                "--robots".into(),
+                ids.join(","),
+            ]);
+            planners.push(NodeProcess::spawn(
+                "planner",
+                "convey-planner",
+                &planner,
+                true,
+            )?);
+            if kind == Cells::OnePlanner {
+                for id in &ids {
+                    let mut robot = common(id);
+                    robot_extra(&mut robot);
+                    nodes.push(NodeProcess::spawn("robot", "convey-robot", &robot, true)?);
+                }
+            } else {
+                let mut robot = common(&ids[0]);
+                robot.extend(["--robots".into(), ids.join(",")]);
+                robot_extra(&mut robot);
+                nodes.push(NodeProcess::spawn("robots", "convey-robot", &robot, true)?);
+            }
+        }
         Cells::Nodes | Cells::NodesWatched => {
             for id in &ids {
                 let mut planner = common(id);
                 planner.extend(["--scene".into(), scene.clone()]);
-                nodes.push(NodeProcess::spawn(
+                planners.push(NodeProcess::spawn(
                     "planner",
                     "convey-planner",
                     &planner,
                     true,
                 )?);
                 let mut robot = common(id);
-                if let Some(file) = &args.robot_config {
-                    robot.extend(["--config".into(), file.display().to_string()]);
-                }
+                robot_extra(&mut robot);
                 nodes.push(NodeProcess::spawn("robot", "convey-robot", &robot, true)?);
             }
         }
@@ -441,6 +559,20 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         robot_tally.clone(),
         counting.clone(),
     )?;
+    let last_planner: Arc<Mutex<HashMap<String, convey_protocol::status::PlannerCounters>>> =
+        Arc::default();
+    let keep = last_planner.clone();
+    let _planner_counters = watcher
+        .declare_subscriber("convey/*/planner/status")
+        .callback(move |sample| {
+            if let Ok(s) =
+                convey_protocol::status::PlannerStatus::decode(&sample.payload().to_bytes())
+            {
+                lock(&keep).insert(s.robot_id, s.counters);
+            }
+        })
+        .wait()
+        .map_err(err)?;
     let _planner_status = count_status(
         &watcher,
         "convey/*/planner/status",
@@ -448,20 +580,25 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         counting.clone(),
     )?;
 
+    if kind != Cells::Relays {
+        wait_until_up(&watcher, &ids)?;
+    }
+
     let driver = zenoh::open(client_config(port)?).wait().map_err(err)?;
     let latencies = Arc::new(Mutex::new(Vec::<f64>::new()));
     let received = Arc::new(Mutex::new(0u64));
-    let measuring = Arc::new(AtomicBool::new(false));
-    let (sink, got, on) = (latencies.clone(), received.clone(), measuring.clone());
+    // The answers counted: to operator commands stamped in [from, to) (wall ns), so
+    // one sent just before the window is not counted and one answered just after
+    // it is.
+    let window_ns = Arc::new((AtomicU64::new(u64::MAX), AtomicU64::new(u64::MAX)));
+    let (sink, got, window) = (latencies.clone(), received.clone(), window_ns.clone());
     let _commands = driver
         .declare_subscriber("convey/*/executor/command")
         .callback(move |sample| {
             let now = wire::now_ns();
-            if !on.load(Ordering::Relaxed) {
-                return;
-            }
             if let Ok(c) = ExecutorCommand::decode(&sample.payload().to_bytes())
-                && c.operator_stamp_ns > 0
+                && c.operator_stamp_ns >= window.0.load(Ordering::Relaxed)
+                && c.operator_stamp_ns < window.1.load(Ordering::Relaxed)
             {
                 lock(&sink).push(now.saturating_sub(c.operator_stamp_ns) as f64 / 1000.0);
                 *lock(&got) += 1;
@@ -493,6 +630,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     let mut measured_from = None;
     let mut dashboard_cpu_from = None;
     let mut nodes_cpu_from = None;
+    let mut planners_cpu_from = None;
     while start.elapsed() < total {
         seq += 1;
         let t = start.elapsed().as_secs_f64();
@@ -505,7 +643,8 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
             measured_from = Some(Instant::now());
             dashboard_cpu_from = total_cpu_seconds(dashboard.as_slice());
             nodes_cpu_from = total_cpu_seconds(&nodes);
-            measuring.store(true, Ordering::Relaxed);
+            planners_cpu_from = total_cpu_seconds(&planners);
+            window_ns.0.store(wire::now_ns(), Ordering::Relaxed);
             counting.store(true, Ordering::Relaxed);
         }
         for publisher in &publishers {
@@ -529,7 +668,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
             }
         }
     }
-    measuring.store(false, Ordering::Relaxed);
+    window_ns.1.store(wire::now_ns(), Ordering::Relaxed);
     counting.store(false, Ordering::Relaxed);
     let window = measured_from
         .map(|t| t.elapsed().as_secs_f64())
@@ -541,8 +680,12 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
             .map(|(to, from)| (to - from) / window * 100.0)
     };
     let dashboard_cpu = cpu_percent(dashboard.as_slice(), dashboard_cpu_from);
-    let cell_cpu = cpu_percent(&nodes, nodes_cpu_from).map(|total| total / n as f64);
-    std::thread::sleep(Duration::from_millis(200));
+    let planners_cpu = cpu_percent(&planners, planners_cpu_from).map(|total| total / n as f64);
+    let cell_cpu = cpu_percent(&nodes, nodes_cpu_from)
+        .zip(planners_cpu)
+        .map(|(robots, planners)| robots / n as f64 + planners);
+    // Answers to the last commands still on their way.
+    std::thread::sleep(Duration::from_millis(300));
 
     let mut l = lock(&latencies).clone();
     l.sort_by(|a, b| a.total_cmp(b));
@@ -574,7 +717,18 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         planners_seen,
         planner_status_hz,
         cell_cpu,
+        planner_cpu: planners_cpu,
         dashboard: None,
+        refused: (kind != Cells::Relays).then(|| {
+            lock(&last_planner)
+                .values()
+                .fold(PlannerRefusals::default(), |mut sum, c| {
+                    sum.accepted += c.operator_commands;
+                    sum.stale += c.dropped_stale;
+                    sum.out_of_order += c.dropped_out_of_order;
+                    sum
+                })
+        }),
     };
     if let Some(mut d) = dashboard {
         d.signal(libc::SIGTERM);
@@ -591,6 +745,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         let _ = std::fs::remove_file(&dashboard_rrd);
     }
     drop(relays);
+    nodes.append(&mut planners);
     for node in &nodes {
         node.signal(libc::SIGTERM);
     }
