@@ -410,9 +410,13 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
         later["counters"]["accepted"].as_u64(),
         Some(accepted_at_rest)
     );
-    let config = observer
-        .query(&observer.keys.planner_config(), None)
-        .unwrap();
+    // Read again until answered: once in CI (never in 16 runs here) the first read
+    // right after the strangers' sessions closed found no queryable at all (an
+    // immediate empty reply, cause not found); what matters is the config it reads.
+    let config = poll_until(Duration::from_secs(5), || {
+        observer.query(&observer.keys.planner_config(), None).ok()
+    })
+    .expect("the observer reads the config");
     assert!(
         config.contains(r#""start":0.03"#),
         "config changed: {config}"
