@@ -92,17 +92,20 @@ mod tests {
         let path = dir.path().join("run.mcap");
         let bag = Recorder::create(&path).unwrap();
         let channel = bag.channel::<StringMessage>("/convey/config");
-        for i in 0..5000 {
+        // Fewer than the recorder's queue holds: none is dropped however late its
+        // writer thread runs (on a loaded machine 5000 lost some, by design).
+        const N: usize = crate::recorder::QUEUE - 96;
+        for i in 0..N {
             channel.write(&text(i), 1_000 + i as u64, 1_000 + i as u64);
         }
-        assert_eq!(bag.finish().unwrap(), 5000);
+        assert_eq!(bag.finish().unwrap(), N as u64);
         let contents = super::read(&path).unwrap();
         assert!(contents.cut_short.is_none());
-        assert_eq!(contents.messages.len(), 5000);
-        let last = &contents.messages[4999];
+        assert_eq!(contents.messages.len(), N);
+        let last = &contents.messages[N - 1];
         assert_eq!(last.topic, "/convey/config");
         assert_eq!(last.schema, "std_msgs/msg/String");
-        assert_eq!(StringMessage::decode(&last.data).unwrap(), text(4999));
+        assert_eq!(StringMessage::decode(&last.data).unwrap(), text(N - 1));
 
         // Cut in the middle of the data: an error that says so, the messages before.
         let bytes = std::fs::read(&path).unwrap();
@@ -112,7 +115,7 @@ mod tests {
         let why = contents.cut_short.expect("cut short");
         assert!(why.contains("ends early"), "{why}");
         let read = contents.messages.len();
-        assert!(read > 0 && read < 5000, "{read} messages before the cut");
+        assert!(read > 0 && read < N, "{read} messages before the cut");
         // Garbage is an error, not a panic.
         std::fs::write(&cut, b"not an mcap file").unwrap();
         assert!(super::read(&cut).is_err());

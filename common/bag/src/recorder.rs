@@ -22,7 +22,7 @@ pub struct BagArgs {
 }
 
 /// Messages waiting for the disk (at a few hundred per second, several seconds).
-const QUEUE: usize = 4096;
+pub(crate) const QUEUE: usize = 4096;
 /// Payload buffers kept for reuse: a node's writes allocate nothing once they are in
 /// circulation.
 const SPARE_BUFFERS: usize = 256;
