@@ -143,6 +143,9 @@ pub async fn run(zenoh: &node::ZenohArgs, robots: Robots, setup: Setup) -> Resul
         .close()
         .await
         .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    if result.is_ok() {
+        tracing::info!("planner stopped");
+    }
     result
 }
 
