@@ -230,6 +230,13 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
                 .filter(|s| s.peers.robot && s.counters.takeovers == 1)
         },
     );
+    // A live change before the second starts: it takes it from the first.
+    observer
+        .query(
+            &observer.keys.planner_config_change(),
+            Some(r#"{"epsilon": {"start": 0.029, "decay_distance": 0.2}}"#),
+        )
+        .unwrap();
     // The second listens elsewhere and joins the first's network; it stands by.
     let mut args = topology.planner_args(&["--failover"]);
     let listen = args.iter().position(|a| a == "--listen").unwrap();
@@ -270,7 +277,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
             })
         },
     );
-    // A live change reaches the standby too.
+    // A live change after it started reaches the standby too.
     observer
         .query(
             &observer.keys.planner_config_change(),
@@ -354,11 +361,14 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
             .filter(|v| v["following_planner"] == taken.session.as_str())
     });
     assert_eq!(robot["counters"]["refused_foreign"], 0, "{robot}");
-    // The live change made before the kill holds.
+    // Both live changes made before the kill hold.
     let config = observer
         .query(&observer.keys.planner_config(), None)
         .unwrap();
-    assert!(config.contains("0.031"), "{config}");
+    assert!(
+        config.contains(r#""epsilon":{"start":0.031,"decay_distance":0.2}"#),
+        "{config}"
+    );
     drop(operators);
     second.signal(libc::SIGTERM);
     let _ = second.wait(Duration::from_secs(10));

@@ -153,6 +153,21 @@ impl ConfigRequest {
     }
 }
 
+impl LiveConfig {
+    /// Reads a configuration as `planner/config` replies it.
+    pub fn parse(text: &str) -> Result<LiveConfig, String> {
+        serde_json::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// Makes this the planner's whole configuration (a standby taking the
+    /// commanding planner's), or changes nothing and says why.
+    pub fn adopt(self, planner: &mut SharedAutonomy) -> Result<(), String> {
+        planner
+            .set_tasks(self.tasks, self.assistance)
+            .map_err(|e| e.to_string())
+    }
+}
+
 /// The running configuration of `planner`.
 pub fn live_config(planner: &SharedAutonomy) -> LiveConfig {
     LiveConfig {
@@ -268,5 +283,26 @@ mod tests {
                 .apply(&mut p)
                 .is_err()
         );
+    }
+
+    #[test]
+    fn a_planner_adopts_another_ones_live_config() {
+        let mut first = planner();
+        ConfigRequest {
+            epsilon: Some(EpsilonRequest::Rate(0.031)),
+            condition: Some(Condition::Written),
+            ..ConfigRequest::default()
+        }
+        .apply(&mut first)
+        .unwrap();
+        let text = serde_json::to_string(&live_config(&first)).unwrap();
+        let mut second = planner();
+        assert_ne!(live_config(&second), live_config(&first));
+        LiveConfig::parse(&text)
+            .unwrap()
+            .adopt(&mut second)
+            .unwrap();
+        assert_eq!(live_config(&second), live_config(&first));
+        assert!(LiveConfig::parse("{\"condition\": \"ours\"}").is_err());
     }
 }

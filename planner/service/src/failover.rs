@@ -136,10 +136,12 @@ impl Failover {
         })
     }
 
-    /// Adds a robot whose planner stands by.
+    /// Adds a robot whose planner stands by, with the commanding planner's live
+    /// configuration if one answers.
     pub async fn add(&mut self, service: Arc<Service>) -> Result<()> {
         let keys = Keys::new(service.robot_id());
         let token = token(&self.session, &self.own, &keys, Node::Standby).await?;
+        take_live_config(&self.session, &keys, &service).await;
         self.robots.push(Robot {
             keys,
             service,
@@ -200,6 +202,7 @@ impl Failover {
                         .await
                         .inspect_err(|e| tracing::warn!("{e:#}"))
                         .ok();
+                    take_live_config(&self.session, &robot.keys, &robot.service).await;
                     tracing::warn!(
                         "robot {}: planner {} outranks this one ({}); standing by",
                         robot.service.robot_id(),
@@ -210,6 +213,38 @@ impl Failover {
                 }
             }
         }
+    }
+}
+
+/// How long a standby waits for the commanding planner's configuration.
+const CONFIG_WAIT: Duration = Duration::from_secs(1);
+
+/// Asks the robot's commanding planner for its live configuration and takes it (no
+/// commanding planner, no reply: the standby keeps its own). Live changes after this
+/// reach the standby directly.
+async fn take_live_config(session: &zenoh::Session, keys: &Keys, service: &Service) {
+    let Ok(replies) = session
+        .get(keys.planner_config())
+        .timeout(CONFIG_WAIT)
+        .await
+    else {
+        return;
+    };
+    // The standby's own queryable drops the query unanswered; only a commander replies.
+    while let Ok(reply) = replies.recv_async().await {
+        let Ok(sample) = reply.result() else { continue };
+        let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();
+        match service.adopt_config(&text) {
+            Ok(()) => tracing::info!(
+                "robot {}: took the commanding planner's live configuration",
+                keys.robot_id()
+            ),
+            Err(e) => tracing::warn!(
+                "robot {}: the commanding planner's configuration was not taken: {e}",
+                keys.robot_id()
+            ),
+        }
+        return;
     }
 }
 

@@ -216,6 +216,24 @@ impl Service {
         });
     }
 
+    /// Takes the commanding planner's whole live configuration (`planner/config`'s
+    /// reply), so that a standby that started after a live change takes over with it.
+    pub fn adopt_config(&self, text: &str) -> Result<(), String> {
+        let live = convey_assist::live_config::LiveConfig::parse(text)?;
+        let Some(mut d) = self.decisions() else {
+            return Err("the planner's state was lost in an earlier failure".into());
+        };
+        live.adopt(&mut d.planner)?;
+        d.hint = self.hint_for(&d.planner);
+        if let Some(bag) = &self.bag
+            && let Ok(json) = serde_json::to_string(&live_config(&d.planner))
+        {
+            bag.config(&json, wire::now_ns());
+        }
+        self.record_goals(&d.planner);
+        Ok(())
+    }
+
     /// Gives up command (another planner outranks this one): stops acting at once.
     pub fn yield_command(&self) {
         self.commanding.store(false, Ordering::Release);
