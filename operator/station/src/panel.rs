@@ -117,6 +117,8 @@ fn problems(input: &PanelInput) -> Vec<String> {
         Some(age) if age > STALE_AFTER => {
             let gone = if health.peers.planner {
                 "the planner is up but silent"
+            } else if health.peers.standby > 0 {
+                "PLANNER GONE, a standby is taking over"
             } else {
                 "PLANNER GONE"
             };
@@ -124,6 +126,12 @@ fn problems(input: &PanelInput) -> Vec<String> {
                 "  STALE: the last planner status is {:.1} s old — {gone}; the belief above is \
                  the last one seen, and this station's commands are not being answered",
                 age.as_secs_f64()
+            ));
+        }
+        None if !health.peers.planner && health.peers.standby > 0 => {
+            lines.push(format!(
+                "  no planner commands this robot yet; {} standing by (one takes over)",
+                health.peers.standby
             ));
         }
         None if !health.peers.planner => {
@@ -228,6 +236,11 @@ mod tests {
         assert!(silent.contains("up but silent"), "{silent}");
         let gone = text(&s, &health(3_000, false));
         assert!(gone.contains("PLANNER GONE"), "{gone}");
+        assert!(!gone.contains("standby"), "{gone}");
+        let mut failing_over = health(3_000, false);
+        failing_over.peers.standby = 1;
+        let taking = text(&s, &failing_over);
+        assert!(taking.contains("a standby is taking over"), "{taking}");
     }
 
     #[test]
