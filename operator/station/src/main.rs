@@ -227,7 +227,7 @@ fn run(
     let mut station = Station::connect(&args)?;
     let mut source: Box<dyn InputSource> = match input {
         InputChoice::Gamepad => Box::new(input::gamepad::Gamepad::open(
-            input::gamepad::parse_button(&config.gamepad.deadman_button)?,
+            input::pad::PadButton::parse(&config.gamepad.deadman_button)?,
         )?),
         InputChoice::Keyboard => Box::new(input::keyboard::Keyboard::open()?),
         InputChoice::Simulated => {

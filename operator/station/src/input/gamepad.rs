@@ -1,59 +1,100 @@
 //! A gamepad through gilrs, hot-plug aware: with no gamepad connected the station
-//! says so and commands nothing until one appears. Axes: left stick (x, y) and right
-//! stick y; the deadman button is configurable.
+//! says so and commands nothing until one appears. gilrs' events become the station's
+//! own [`PadEvent`]s; what they mean (deadman, sticks, which pad) is [`PadState`]'s.
+//! Axes: left stick (x, y) and right stick y; the deadman button is configurable.
 
+use super::pad::{PadAxis, PadButton, PadChange, PadEvent, PadState};
 use super::{InputSource, Reading, View};
-use anyhow::{Result, bail};
+use anyhow::Result;
 use gilrs::{Axis, Button, EventType, Gilrs};
 use std::time::{Duration, Instant};
 
-pub fn parse_button(name: &str) -> Result<Button> {
-    Ok(match name {
-        "South" => Button::South,
-        "East" => Button::East,
-        "North" => Button::North,
-        "West" => Button::West,
-        "LeftTrigger" => Button::LeftTrigger,
-        "LeftTrigger2" => Button::LeftTrigger2,
-        "RightTrigger" => Button::RightTrigger,
-        "RightTrigger2" => Button::RightTrigger2,
-        "Select" => Button::Select,
-        "Start" => Button::Start,
-        "LeftThumb" => Button::LeftThumb,
-        "RightThumb" => Button::RightThumb,
-        other => bail!(
-            "unknown gamepad button {other:?} (use South, East, North, West, LeftTrigger, LeftTrigger2, RightTrigger, RightTrigger2, Select, Start, LeftThumb, RightThumb)"
-        ),
-    })
-}
-
 pub struct Gamepad {
     gilrs: Gilrs,
-    deadman: Button,
-    active: Option<gilrs::GamepadId>,
+    state: PadState,
+    deadman: PadButton,
     last_notice: Option<Instant>,
 }
 
 impl Gamepad {
-    pub fn open(deadman: Button) -> Result<Self> {
+    pub fn open(deadman: PadButton) -> Result<Self> {
         let gilrs =
             Gilrs::new().map_err(|e| anyhow::anyhow!("gamepad support unavailable: {e}"))?;
-        let active = gilrs.gamepads().next().map(|(id, g)| {
-            tracing::info!("gamepad connected: {}", g.name());
-            id
-        });
-        if active.is_none() {
+        let mut state = PadState::default();
+        for (id, pad) in gilrs.gamepads() {
+            tracing::info!("gamepad connected: {}", pad.name());
+            state.apply(PadEvent::Connected { pad: id.into() });
+        }
+        if !state.has_pad() {
             tracing::warn!(
                 "no gamepad connected; plug one in (hot-plug works) — commanding nothing until then"
             );
         }
         Ok(Gamepad {
             gilrs,
+            state,
             deadman,
-            active,
             last_notice: None,
         })
     }
+}
+
+/// gilrs' event as the station's, if it is one the station reads.
+fn pad_event(id: gilrs::GamepadId, event: &EventType) -> Option<PadEvent> {
+    let pad = id.into();
+    Some(match *event {
+        EventType::Connected => PadEvent::Connected { pad },
+        EventType::Disconnected => PadEvent::Disconnected { pad },
+        EventType::ButtonPressed(button, _) => PadEvent::Button {
+            pad,
+            button: pad_button(button)?,
+            pressed: true,
+        },
+        EventType::ButtonReleased(button, _) => PadEvent::Button {
+            pad,
+            button: pad_button(button)?,
+            pressed: false,
+        },
+        EventType::AxisChanged(axis, value, _) => PadEvent::Axis {
+            pad,
+            axis: pad_axis(axis)?,
+            value: f64::from(value),
+        },
+        _ => return None,
+    })
+}
+
+fn pad_button(button: Button) -> Option<PadButton> {
+    Some(match button {
+        Button::South => PadButton::South,
+        Button::East => PadButton::East,
+        Button::North => PadButton::North,
+        Button::West => PadButton::West,
+        Button::LeftTrigger => PadButton::LeftTrigger,
+        Button::LeftTrigger2 => PadButton::LeftTrigger2,
+        Button::RightTrigger => PadButton::RightTrigger,
+        Button::RightTrigger2 => PadButton::RightTrigger2,
+        Button::Select => PadButton::Select,
+        Button::Start => PadButton::Start,
+        Button::Mode => PadButton::Mode,
+        Button::LeftThumb => PadButton::LeftThumb,
+        Button::RightThumb => PadButton::RightThumb,
+        Button::DPadUp => PadButton::DPadUp,
+        Button::DPadDown => PadButton::DPadDown,
+        Button::DPadLeft => PadButton::DPadLeft,
+        Button::DPadRight => PadButton::DPadRight,
+        _ => return None,
+    })
+}
+
+fn pad_axis(axis: Axis) -> Option<PadAxis> {
+    Some(match axis {
+        Axis::LeftStickX => PadAxis::LeftStickX,
+        Axis::LeftStickY => PadAxis::LeftStickY,
+        Axis::RightStickX => PadAxis::RightStickX,
+        Axis::RightStickY => PadAxis::RightStickY,
+        _ => return None,
+    })
 }
 
 impl InputSource for Gamepad {
@@ -63,23 +104,21 @@ impl InputSource for Gamepad {
 
     fn read(&mut self, _: &View) -> Reading {
         while let Some(event) = self.gilrs.next_event() {
-            match event.event {
-                EventType::Connected if self.active.is_none() => {
-                    tracing::info!("gamepad connected: {}", self.gilrs.gamepad(event.id).name());
-                    self.active = Some(event.id);
+            let Some(pad_event) = pad_event(event.id, &event.event) else {
+                continue;
+            };
+            match self.state.apply(pad_event) {
+                Some(PadChange::Following(_)) => tracing::info!(
+                    "gamepad followed: {} (hold the deadman to move)",
+                    self.gilrs.gamepad(event.id).name()
+                ),
+                Some(PadChange::NoPad) => {
+                    tracing::warn!("gamepad disconnected: stopping until one is connected")
                 }
-                EventType::Disconnected if self.active == Some(event.id) => {
-                    tracing::warn!("gamepad disconnected: stopping until one is connected");
-                    self.active = self
-                        .gilrs
-                        .gamepads()
-                        .find(|(id, _)| *id != event.id)
-                        .map(|(id, _)| id);
-                }
-                _ => {}
+                None => {}
             }
         }
-        let Some(id) = self.active else {
+        if !self.state.has_pad() {
             let due = self
                 .last_notice
                 .is_none_or(|t| t.elapsed() > Duration::from_secs(10));
@@ -87,20 +126,7 @@ impl InputSource for Gamepad {
                 tracing::warn!("still no gamepad connected");
                 self.last_notice = Some(Instant::now());
             }
-            return Reading::Axes {
-                axes: [0.0; 3],
-                deadman: false,
-            };
-        };
-        let pad = self.gilrs.gamepad(id);
-        let axes = [
-            pad.value(Axis::LeftStickX) as f64,
-            pad.value(Axis::LeftStickY) as f64,
-            pad.value(Axis::RightStickY) as f64,
-        ];
-        Reading::Axes {
-            axes,
-            deadman: pad.is_pressed(self.deadman),
         }
+        self.state.reading(self.deadman)
     }
 }

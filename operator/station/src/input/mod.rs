@@ -5,6 +5,7 @@
 pub mod gamepad;
 pub mod keyboard;
 pub mod model;
+pub mod pad;
 pub mod ros2;
 pub mod script;
 pub mod simulated;

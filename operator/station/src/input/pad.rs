@@ -1,0 +1,325 @@
+//! The station's own gamepad events and the state they build: which pad is followed,
+//! its sticks and its buttons. The gilrs source (`gamepad.rs`) translates gilrs'
+//! events into these, so everything between a pad and a command — the deadman,
+//! hot-plug, the sticks — is tested with synthetic event sequences, without hardware
+//! (no virtual gamepad can be made where uinput is missing).
+//!
+//! Names and layout are gilrs' (SDL's game-controller standard): `South` is the bottom
+//! face button (A on an Xbox pad, × on a PlayStation pad), `LeftTrigger` the left
+//! shoulder button (LB / L1), `LeftTrigger2` the left trigger (LT / L2).
+
+use super::Reading;
+use strum::{EnumCount, EnumIter, EnumString, IntoEnumIterator, IntoStaticStr};
+
+/// A gamepad button, by its place on a standard pad.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, EnumString, IntoStaticStr, EnumIter, EnumCount,
+)]
+pub enum PadButton {
+    South,
+    East,
+    North,
+    West,
+    LeftTrigger,
+    LeftTrigger2,
+    RightTrigger,
+    RightTrigger2,
+    Select,
+    Start,
+    Mode,
+    LeftThumb,
+    RightThumb,
+    DPadUp,
+    DPadDown,
+    DPadLeft,
+    DPadRight,
+}
+
+impl PadButton {
+    /// The button named `name`, or an error listing the names.
+    pub fn parse(name: &str) -> anyhow::Result<PadButton> {
+        name.parse().map_err(|_| {
+            let names: Vec<&str> = PadButton::iter().map(<&str>::from).collect();
+            anyhow::anyhow!(
+                "unknown gamepad button {name:?} (use one of {})",
+                names.join(", ")
+            )
+        })
+    }
+
+    fn bit(self) -> u32 {
+        1 << self as u32
+    }
+}
+
+/// A gamepad axis: sticks right and up positive, in [−1, 1].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, EnumIter, EnumCount)]
+pub enum PadAxis {
+    LeftStickX,
+    LeftStickY,
+    RightStickX,
+    RightStickY,
+}
+
+/// What a gamepad did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PadEvent {
+    /// Pad `pad` was plugged in (or was there at start).
+    Connected { pad: usize },
+    /// Pad `pad` was unplugged or lost.
+    Disconnected { pad: usize },
+    #[allow(missing_docs)]
+    Button {
+        pad: usize,
+        button: PadButton,
+        pressed: bool,
+    },
+    #[allow(missing_docs)]
+    Axis {
+        pad: usize,
+        axis: PadAxis,
+        value: f64,
+    },
+}
+
+/// What changed about the pad followed, for the log.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PadChange {
+    /// A pad is followed now (the first one connected, or another one after the
+    /// followed one went).
+    Following(usize),
+    /// The followed pad went and no other is connected: nothing is commanded.
+    NoPad,
+}
+
+/// The pad followed and its sticks and buttons, built from [`PadEvent`]s only.
+///
+/// One pad is followed at a time: a second pad's events are ignored, so a spare pad
+/// on the desk cannot move the arm. When the followed pad goes, its sticks and
+/// buttons are forgotten (the deadman is released); the next pad is followed from its
+/// next events on, so its deadman must be pressed again.
+#[derive(Clone, Debug, Default)]
+pub struct PadState {
+    connected: Vec<usize>,
+    followed: Option<usize>,
+    axes: [f64; PadAxis::COUNT],
+    buttons: u32,
+}
+
+impl PadState {
+    /// Takes in one event; says when the pad followed changed.
+    pub fn apply(&mut self, event: PadEvent) -> Option<PadChange> {
+        match event {
+            PadEvent::Connected { pad } => {
+                if !self.connected.contains(&pad) {
+                    self.connected.push(pad);
+                }
+                if self.followed.is_none() {
+                    self.follow(Some(pad));
+                    return Some(PadChange::Following(pad));
+                }
+            }
+            PadEvent::Disconnected { pad } => {
+                self.connected.retain(|p| *p != pad);
+                if self.followed == Some(pad) {
+                    let next = self.connected.first().copied();
+                    self.follow(next);
+                    return Some(next.map_or(PadChange::NoPad, PadChange::Following));
+                }
+            }
+            PadEvent::Button {
+                pad,
+                button,
+                pressed,
+            } if self.followed == Some(pad) => {
+                if pressed {
+                    self.buttons |= button.bit();
+                } else {
+                    self.buttons &= !button.bit();
+                }
+            }
+            PadEvent::Axis { pad, axis, value } if self.followed == Some(pad) => {
+                // A driver's NaN or an out-of-range value is no deflection / full.
+                self.axes[axis as usize] = if value.is_finite() {
+                    value.clamp(-1.0, 1.0)
+                } else {
+                    0.0
+                };
+            }
+            PadEvent::Button { .. } | PadEvent::Axis { .. } => {}
+        }
+        None
+    }
+
+    fn follow(&mut self, pad: Option<usize>) {
+        self.followed = pad;
+        self.axes = [0.0; PadAxis::COUNT];
+        self.buttons = 0;
+    }
+
+    /// Whether a pad is followed.
+    pub fn has_pad(&self) -> bool {
+        self.followed.is_some()
+    }
+
+    /// Whether `button` is held on the followed pad.
+    pub fn held(&self, button: PadButton) -> bool {
+        self.buttons & button.bit() != 0
+    }
+
+    /// The followed pad's `axis` (0 without a pad).
+    pub fn axis(&self, axis: PadAxis) -> f64 {
+        self.axes[axis as usize]
+    }
+
+    /// The station's reading: the three device axes the mapping reads (left stick x,
+    /// left stick y, right stick y) and the deadman.
+    pub fn reading(&self, deadman: PadButton) -> Reading {
+        Reading::Axes {
+            axes: [
+                self.axis(PadAxis::LeftStickX),
+                self.axis(PadAxis::LeftStickY),
+                self.axis(PadAxis::RightStickY),
+            ],
+            deadman: self.held(deadman),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Mapping;
+    use crate::mapping::map_axes;
+    use convey_math::Vector;
+
+    const DEADMAN: PadButton = PadButton::RightTrigger;
+
+    fn press(pad: usize, button: PadButton, pressed: bool) -> PadEvent {
+        PadEvent::Button {
+            pad,
+            button,
+            pressed,
+        }
+    }
+
+    fn stick(pad: usize, axis: PadAxis, value: f64) -> PadEvent {
+        PadEvent::Axis { pad, axis, value }
+    }
+
+    /// The command the station would send: the mapped velocity, or zero without the
+    /// deadman (as the station's loop does).
+    fn command(state: &PadState) -> (Vector, bool) {
+        match state.reading(DEADMAN) {
+            Reading::Axes { axes, deadman } => (
+                if deadman {
+                    map_axes(&Mapping::default(), axes)
+                } else {
+                    Vector::zeros(3)
+                },
+                deadman,
+            ),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    fn run(events: &[PadEvent]) -> PadState {
+        let mut state = PadState::default();
+        for e in events {
+            state.apply(*e);
+        }
+        state
+    }
+
+    #[test]
+    fn the_arm_moves_only_while_the_deadman_is_held() {
+        let mut state = run(&[
+            PadEvent::Connected { pad: 0 },
+            stick(0, PadAxis::LeftStickY, 1.0),
+        ]);
+        assert_eq!(command(&state), (Vector::zeros(3), false));
+        state.apply(press(0, DEADMAN, true));
+        let (v, deadman) = command(&state);
+        assert!(deadman && (v.get(0) - 0.25).abs() < 1e-12, "{v:?}");
+        // Another button is not the deadman.
+        state.apply(press(0, DEADMAN, false));
+        state.apply(press(0, PadButton::South, true));
+        assert_eq!(command(&state), (Vector::zeros(3), false));
+    }
+
+    #[test]
+    fn the_deadband_and_a_misbehaving_driver_give_no_motion() {
+        let state = run(&[
+            PadEvent::Connected { pad: 0 },
+            press(0, DEADMAN, true),
+            stick(0, PadAxis::LeftStickX, 0.05),
+            stick(0, PadAxis::LeftStickY, f64::NAN),
+            stick(0, PadAxis::RightStickY, f64::INFINITY),
+        ]);
+        assert_eq!(state.axis(PadAxis::RightStickY), 0.0);
+        assert_eq!(command(&state), (Vector::zeros(3), true));
+        // Out of range is full deflection, never faster than full.
+        let state = run(&[
+            PadEvent::Connected { pad: 0 },
+            press(0, DEADMAN, true),
+            stick(0, PadAxis::RightStickY, 7.0),
+        ]);
+        let (v, _) = command(&state);
+        assert!((v.get(2) - 0.25).abs() < 1e-12, "{v:?}");
+    }
+
+    #[test]
+    fn unplugging_the_pad_releases_the_deadman_and_the_next_pad_must_press_it_again() {
+        let mut state = run(&[
+            PadEvent::Connected { pad: 0 },
+            PadEvent::Connected { pad: 1 },
+            press(0, DEADMAN, true),
+            stick(0, PadAxis::LeftStickY, 1.0),
+            // The spare pad's deadman, held before it is followed, counts for nothing.
+            press(1, DEADMAN, true),
+            stick(1, PadAxis::LeftStickX, 1.0),
+        ]);
+        assert!(command(&state).1);
+        assert_eq!(
+            state.apply(PadEvent::Disconnected { pad: 0 }),
+            Some(PadChange::Following(1))
+        );
+        assert_eq!(command(&state), (Vector::zeros(3), false));
+        state.apply(press(1, DEADMAN, true));
+        state.apply(stick(1, PadAxis::LeftStickX, -1.0));
+        let (v, deadman) = command(&state);
+        assert!(deadman && (v.get(1) - 0.25).abs() < 1e-12, "{v:?}");
+        assert_eq!(
+            state.apply(PadEvent::Disconnected { pad: 1 }),
+            Some(PadChange::NoPad)
+        );
+        assert!(!state.has_pad());
+        assert_eq!(command(&state), (Vector::zeros(3), false));
+        // A pad plugged in later is followed.
+        assert_eq!(
+            state.apply(PadEvent::Connected { pad: 2 }),
+            Some(PadChange::Following(2))
+        );
+    }
+
+    #[test]
+    fn a_second_pad_cannot_move_the_arm() {
+        let state = run(&[
+            PadEvent::Connected { pad: 0 },
+            PadEvent::Connected { pad: 1 },
+            press(1, DEADMAN, true),
+            stick(1, PadAxis::LeftStickY, 1.0),
+        ]);
+        assert_eq!(command(&state), (Vector::zeros(3), false));
+    }
+
+    #[test]
+    fn buttons_are_named_as_gilrs_names_them() {
+        assert_eq!(
+            PadButton::parse("RightTrigger").unwrap(),
+            PadButton::RightTrigger
+        );
+        let e = PadButton::parse("Triangle").unwrap_err().to_string();
+        assert!(e.contains("Triangle") && e.contains("South"), "{e}");
+    }
+}
