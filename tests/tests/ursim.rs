@@ -353,6 +353,38 @@ fn protective_stop_is_reported_and_motion_refused_until_it_clears() {
     );
 }
 
+/// The controller's speed slider, set over RTDE as a teach pendant or the UR driver
+/// would set it, reaches `robot/status` (and so the station's panel).
+#[test]
+fn the_controllers_speed_slider_is_reported() {
+    let _serial = serial();
+    let stack = Stack::start("ursim-slider", "ur10e");
+    stack.wait_status("the full slider", |s| s["speed_slider"] == 1.0);
+    let mut client =
+        RtdeClient::connect(SocketAddr::new(stack.host, 30004), Duration::from_secs(5)).unwrap();
+    client.negotiate_protocol_version().unwrap();
+    let recipe = client
+        .setup_inputs(&["speed_slider_mask", "speed_slider_fraction"])
+        .unwrap();
+    let set = |client: &mut RtdeClient, mask: u32, fraction: f64| {
+        let mut payload = vec![recipe.id];
+        Value::Uint32(mask).encode(&mut payload);
+        Value::Double(fraction).encode(&mut payload);
+        let mut package = Vec::new();
+        convey_ur_protocol::protocol::frame(b'U', &payload, &mut package);
+        client.stream().write_all(&package).unwrap();
+    };
+    set(&mut client, 1, 0.3);
+    stack.wait_status("the slider at 30 %", |s| s["speed_slider"] == 0.3);
+    // Without the mask, or out of range, the slider stays where it is.
+    set(&mut client, 0, 0.8);
+    set(&mut client, 1, 1.7);
+    std::thread::sleep(Duration::from_millis(600));
+    assert_eq!(stack.status().unwrap()["speed_slider"], 0.3);
+    set(&mut client, 1, 1.0);
+    stack.wait_status("the slider back at 100 %", |s| s["speed_slider"] == 1.0);
+}
+
 /// The controller going away is reported as "controller disconnected" and refuses
 /// motion; when a controller is back on the same address the executor reconnects,
 /// re-sends its program and follows fresh commands again. Garbage on every

@@ -194,6 +194,9 @@ pub struct RobotStatus {
     pub motion_refused: Option<String>,
     /// |det J| of the arm's Jacobian (m³); `None` before the first tick.
     pub manipulability: Option<f64>,
+    /// A UR controller's speed slider (`target_speed_fraction`, 0–1): the controller
+    /// scales the arm's motion by it. None for the sim backend.
+    pub speed_slider: Option<f64>,
     /// Control loop ticks since start.
     pub control_ticks: u64,
     /// Ticks that finished after the next one was due.

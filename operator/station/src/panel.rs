@@ -152,6 +152,12 @@ fn problems(input: &PanelInput) -> Vec<String> {
     if !health.peers.robot {
         lines.push("  robot executor not seen".into());
     }
+    if let Some(slider) = health.speed_slider.filter(|s| *s < 0.995) {
+        lines.push(format!(
+            "  the UR speed slider is at {:.0} %: the controller scales the arm's speed by it",
+            slider * 100.0
+        ));
+    }
     match (&health.motion_refused, input.status) {
         (Some(reason), _) => lines.push(format!("  the robot refuses motion: {reason}")),
         (None, Some(s)) if s.robot_motion_refused => {
@@ -195,6 +201,7 @@ mod tests {
             conflict: None,
             followed: Some(Followed::This),
             motion_refused: None,
+            speed_slider: None,
         }
     }
 
@@ -237,6 +244,15 @@ mod tests {
         let gone = text(&s, &health(3_000, false));
         assert!(gone.contains("PLANNER GONE"), "{gone}");
         assert!(!gone.contains("standby"), "{gone}");
+        let mut slowed = health(40, true);
+        slowed.speed_slider = Some(0.3);
+        let text_slowed = text(&s, &slowed);
+        assert!(
+            text_slowed.contains("UR speed slider is at 30 %"),
+            "{text_slowed}"
+        );
+        slowed.speed_slider = Some(1.0);
+        assert!(!text(&s, &slowed).contains("slider"));
         let mut failing_over = health(3_000, false);
         failing_over.peers.standby = 1;
         let taking = text(&s, &failing_over);

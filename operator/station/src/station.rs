@@ -300,6 +300,7 @@ impl Station {
                 Some(session) => Followed::Other(session.clone()),
             }),
             motion_refused: robot.and_then(|(s, _)| s.motion_refused.clone()),
+            speed_slider: robot.and_then(|(s, _)| s.speed_slider),
         }
     }
 
@@ -368,4 +369,6 @@ pub struct Health {
     pub followed: Option<Followed>,
     /// The robot's own reason for refusing motion.
     pub motion_refused: Option<String>,
+    /// A UR controller's speed slider (0–1).
+    pub speed_slider: Option<f64>,
 }

@@ -68,6 +68,7 @@ pub struct LoopReport {
     pub states_dropped: AtomicU64,
     refusal: AtomicU8,
     manipulability_bits: AtomicU64,
+    speed_slider_bits: AtomicU64,
 }
 
 impl Default for LoopReport {
@@ -80,6 +81,7 @@ impl Default for LoopReport {
             states_dropped: AtomicU64::new(0),
             refusal: AtomicU8::new(0),
             manipulability_bits: AtomicU64::new(f64::NAN.to_bits()),
+            speed_slider_bits: AtomicU64::new(f64::NAN.to_bits()),
         }
     }
 }
@@ -93,6 +95,12 @@ impl LoopReport {
     /// |det J| at the last published state (NaN before the first).
     pub fn manipulability(&self) -> f64 {
         f64::from_bits(self.manipulability_bits.load(Ordering::Relaxed))
+    }
+
+    /// The controller's speed slider (0–1), if the backend has one.
+    pub fn speed_slider(&self) -> Option<f64> {
+        let v = f64::from_bits(self.speed_slider_bits.load(Ordering::Relaxed));
+        v.is_finite().then_some(v)
     }
 
     fn set_refusal(&self, refusal: Option<Refusal>) {
@@ -327,6 +335,10 @@ impl Executor {
             report
                 .manipulability_bits
                 .store(step.manipulability.to_bits(), Ordering::Relaxed);
+            let slider = self.backend.speed_slider().unwrap_or(f64::NAN);
+            report
+                .speed_slider_bits
+                .store(slider.to_bits(), Ordering::Relaxed);
         }
         if shutting_down && at_rest {
             return Tick::Done;

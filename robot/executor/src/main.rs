@@ -502,6 +502,7 @@ async fn publish_status(
         backend: backend.to_string(),
         motion_refused: refusal.map(str::to_string),
         manipulability: manipulability.is_finite().then_some(manipulability),
+        speed_slider: report.speed_slider(),
         control_ticks: report.ticks.load(Ordering::Relaxed),
         deadline_misses: report.deadline_misses.load(Ordering::Relaxed),
         backend_errors: report.backend_errors.load(Ordering::Relaxed),

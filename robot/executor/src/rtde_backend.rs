@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-const OUTPUTS: [&str; 10] = [
+const OUTPUTS: [&str; 11] = [
     "timestamp",
     "actual_q",
     "actual_qd",
@@ -26,6 +26,7 @@ const OUTPUTS: [&str; 10] = [
     "robot_status_bits",
     "output_int_register_24",
     "actual_TCP_pose",
+    "target_speed_fraction",
 ];
 
 /// The controller state the executor needs, decoded from each data package.
@@ -41,6 +42,8 @@ struct ControllerState {
     program_state: i32,
     /// The controller's own TCP position (m), to cross-check our kinematics.
     tcp: [f64; 3],
+    /// The speed slider (0–1): the controller scales the arm's motion by it.
+    speed_slider: Option<f64>,
     received: Option<Instant>,
 }
 
@@ -184,6 +187,10 @@ impl ArmBackend for RtdeArm {
 
     fn command(&mut self, qd: &Joints, _dt: f64) -> Result<(), BackendError> {
         self.send_inputs(program::MODE_FOLLOW, qd)
+    }
+
+    fn speed_slider(&self) -> Option<f64> {
+        self.shared.state.lock().ok().and_then(|s| s.speed_slider)
     }
 
     fn finish(&mut self) {
@@ -336,6 +343,9 @@ fn decode_state(recipe: &Recipe, payload: &[u8]) -> Result<ControllerState, Prot
             ("robot_status_bits", Value::Uint32(v)) => s.status_bits = v,
             ("output_int_register_24", Value::Int32(v)) => s.program_state = v,
             ("actual_TCP_pose", Value::Vector6d(v)) => s.tcp = [v[0], v[1], v[2]],
+            ("target_speed_fraction", Value::Double(v)) if (0.0..=1.0).contains(&v) => {
+                s.speed_slider = Some(v)
+            }
             _ => {}
         }
     }

@@ -73,6 +73,12 @@ pub struct Controller {
     pub out_int: [i32; REGISTERS],
     pub out_double: [f64; REGISTERS],
     pub out_bits: u64,
+    /// The speed slider (`target_speed_fraction`, 0–1), set on a real arm at the
+    /// teach pendant or over RTDE (`speed_slider_mask` = 1 with
+    /// `speed_slider_fraction`). Reported, not applied: the simulated arm moves at
+    /// the commanded speed whatever the slider says.
+    pub speed_slider: f64,
+    speed_slider_mask: u32,
     /// ur-rtde command ids this simulator does not execute, reported once each.
     unsupported_reported: Vec<i32>,
 }
@@ -96,6 +102,8 @@ impl Controller {
             out_int: [0; REGISTERS],
             out_double: [0.0; REGISTERS],
             out_bits: 0,
+            speed_slider: 1.0,
+            speed_slider_mask: 0,
             unsupported_reported: Vec::new(),
         }
     }
@@ -375,7 +383,8 @@ impl Controller {
             "runtime_state" => Value::Uint32(self.runtime_state()),
             "robot_status_bits" => Value::Uint32(self.robot_status_bits()),
             "joint_mode" => Value::Vector6Int32([253; 6]),
-            "speed_scaling" | "target_speed_fraction" => Value::Double(1.0),
+            // No reduced mode is simulated, so the scaling is the slider's.
+            "speed_scaling" | "target_speed_fraction" => Value::Double(self.speed_slider),
             "actual_main_voltage" | "actual_robot_voltage" => Value::Double(48.0),
             "actual_joint_voltage" => Value::Vector6d([48.0; 6]),
             "joint_temperatures" => Value::Vector6d([30.0; 6]),
@@ -410,6 +419,20 @@ impl Controller {
 
     /// Writes an RTDE input variable (registers; other inputs are accepted and ignored).
     pub fn set_input(&mut self, name: &str, value: Value) {
+        match (name, value) {
+            ("speed_slider_mask", Value::Uint32(mask)) => {
+                self.speed_slider_mask = mask;
+                return;
+            }
+            ("speed_slider_fraction", Value::Double(fraction)) => {
+                // Taken only with the mask set, and only a fraction the pendant could show.
+                if self.speed_slider_mask & 1 != 0 && (0.0..=1.0).contains(&fraction) {
+                    self.speed_slider = fraction;
+                }
+                return;
+            }
+            _ => {}
+        }
         match value {
             Value::Int32(v) => {
                 if let Some(i) = variables::register_index(name, "int") {
