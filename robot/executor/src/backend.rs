@@ -101,8 +101,8 @@ pub trait ArmBackend: Send {
     fn command(&mut self, qd: &Joints, dt: f64) -> Result<(), BackendError>;
     /// Called once the arm is at rest on shutdown.
     fn finish(&mut self) {}
-    /// The controller's speed slider (0–1), for a controller that has one (a UR
-    /// scales the arm's motion by it); `None` otherwise.
+    /// The controller's speed slider (0–1) as of the last `read`, for a controller
+    /// that has one (a UR scales the arm's motion by it); `None` otherwise.
     fn speed_slider(&self) -> Option<f64> {
         None
     }

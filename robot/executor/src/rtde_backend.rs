@@ -103,6 +103,8 @@ struct Shared {
 pub struct RtdeArm {
     shared: Arc<Shared>,
     freshness: Duration,
+    /// The speed slider as of the last `read` (no second lock per tick).
+    speed_slider: Option<f64>,
     beat: i32,
     package: Vec<u8>,
     payload: Vec<u8>,
@@ -143,6 +145,7 @@ impl RtdeArm {
             shared,
             // A CB3 streams at 125 Hz: allow a few missed packages.
             freshness: Duration::from_millis(50),
+            speed_slider: None,
             beat: 0,
             package: Vec::with_capacity(128),
             payload: Vec::with_capacity(128),
@@ -178,6 +181,7 @@ impl ArmBackend for RtdeArm {
 
     fn read(&mut self) -> Measured {
         let state = self.shared.state.lock().map(|s| *s).unwrap_or_default();
+        self.speed_slider = state.speed_slider;
         Measured {
             q: state.q,
             qd: state.qd,
@@ -190,7 +194,7 @@ impl ArmBackend for RtdeArm {
     }
 
     fn speed_slider(&self) -> Option<f64> {
-        self.shared.state.lock().ok().and_then(|s| s.speed_slider)
+        self.speed_slider
     }
 
     fn finish(&mut self) {
