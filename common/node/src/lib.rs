@@ -17,7 +17,7 @@ pub use config_file::{
     AnnotatedDefaultError, check_annotated_default, load_config, show_default_config,
 };
 pub use pacing::Pacer;
-pub use peers::{PeerError, PeerWatch};
+pub use peers::{PeerError, PeerView, PeerWatch};
 pub use report::RateLimitedWarning;
 pub use zenoh_runtime::{BadRuntimeVariable, prefer_lean_runtime};
 

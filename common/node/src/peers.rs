@@ -61,6 +61,24 @@ impl Seen {
     }
 }
 
+/// A shared view of the instances a [`PeerWatch`] sees (its own included), for a
+/// part of the node that decides from them (a failover planner's claims).
+#[derive(Clone)]
+pub struct PeerView(Arc<Mutex<Seen>>);
+
+impl PeerView {
+    /// `f` of the instances of `node` up now (an empty set if none, or if a panic
+    /// poisoned the view).
+    pub fn with_instances<R>(&self, node: Node, f: impl FnOnce(&BTreeSet<String>) -> R) -> R {
+        let none = BTreeSet::new();
+        let seen = self.0.lock().ok();
+        f(seen
+            .as_ref()
+            .and_then(|s| s.instances.get(node.name()))
+            .unwrap_or(&none))
+    }
+}
+
 /// This node's liveliness token and what it sees of everyone's.
 pub struct PeerWatch {
     seen: Arc<Mutex<Seen>>,
@@ -172,6 +190,11 @@ impl PeerWatch {
             _token: token,
             _subscriber: subscriber,
         })
+    }
+
+    /// A view of the instances seen, shared with the watch.
+    pub fn view(&self) -> PeerView {
+        PeerView(self.seen.clone())
     }
 
     /// Which nodes' tokens are present now.

@@ -18,23 +18,20 @@
 
 use crate::service::Service;
 use anyhow::Result;
-use convey_protocol::keys::{Keys, Node, RobotId};
-use std::collections::{BTreeSet, HashMap};
-use std::sync::{Arc, Mutex};
+use convey_node::PeerView;
+use convey_protocol::keys::{Keys, Node};
+use std::collections::BTreeSet;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
-use zenoh::sample::SampleKind;
 
 /// How often claims are looked at.
 pub const STEP: Duration = Duration::from_millis(20);
 /// How long a claim waits for a rival's before commanding: far longer than a
 /// liveliness token takes to travel through a router.
 pub const SETTLE: Duration = Duration::from_millis(150);
-/// How long after start-up the robots' existing planner tokens have surely arrived
-/// (the liveliness subscriber's history), before anything is claimed.
+/// How long after a robot is added its existing planner tokens have surely arrived
+/// (its liveliness watch's history), before it is claimed.
 const DISCOVERY: Duration = Duration::from_millis(500);
-
-/// The planner tokens seen, per robot (instances: zenoh session ids).
-type Seen = Arc<Mutex<HashMap<RobotId, BTreeSet<String>>>>;
 
 /// Where one robot's claim stands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -56,19 +53,21 @@ enum Action {
     Yield,
 }
 
-/// One step of a claim: `others` are the rivals' instances, `own` this planner's;
-/// `settled` whether [`SETTLE`] has passed since the claim (Claiming only), and
-/// `discovered` whether start-up discovery is over.
+/// One step of a claim: `seen` are the planner instances of the robot (this one's,
+/// `own`, is not a rival); `settled` whether [`SETTLE`] has passed since the claim
+/// (Claiming only), and `discovered` whether start-up discovery is over.
 fn decide(
     claim: Claim,
     own: &str,
-    others: &BTreeSet<String>,
+    seen: &BTreeSet<String>,
     settled: bool,
     discovered: bool,
 ) -> Action {
-    let outranked = others.iter().any(|other| other.as_str() < own);
+    let mut rivals = seen.iter().filter(|instance| *instance != own);
+    let alone = rivals.clone().next().is_none();
+    let outranked = rivals.any(|other| other.as_str() < own);
     match claim {
-        Claim::Standby if others.is_empty() && discovered => Action::Claim,
+        Claim::Standby if alone && discovered => Action::Claim,
         Claim::Standby => Action::Wait,
         Claim::Claiming(_) | Claim::Commanding if outranked => Action::Yield,
         Claim::Claiming(_) if settled => Action::Command,
@@ -79,6 +78,10 @@ fn decide(
 struct Robot {
     service: Arc<Service>,
     keys: Keys,
+    /// What the robot's planner's liveliness watch sees.
+    peers: PeerView,
+    /// When it was added (its watch's history arrives after).
+    added: Instant,
     claim: Claim,
     /// This planner's token for the robot: `standby` while standing by, `planner`
     /// while claiming or commanding.
@@ -89,62 +92,31 @@ struct Robot {
 pub struct Failover {
     session: zenoh::Session,
     own: String,
-    started: Instant,
-    seen: Seen,
     robots: Vec<Robot>,
-    _subscriber: zenoh::pubsub::Subscriber<()>,
 }
 
 impl Failover {
-    /// Starts watching every robot's planner tokens.
-    pub async fn start(session: &zenoh::Session) -> Result<Failover> {
-        let seen: Seen = Arc::default();
-        let shared = seen.clone();
-        let subscriber = session
-            .liveliness()
-            .declare_subscriber(format!("convey/*/alive/{}/*", Node::Planner.name()))
-            .history(true)
-            .callback(move |sample| {
-                let Some(robot) = convey_protocol::keys::robot_of_key(sample.key_expr().as_str())
-                else {
-                    return;
-                };
-                let keys = Keys::new(&robot);
-                let Some((Node::Planner, instance)) =
-                    keys.node_of_alive_key(sample.key_expr().as_str())
-                else {
-                    return;
-                };
-                if let Ok(mut seen) = shared.lock() {
-                    let instances = seen.entry(robot).or_default();
-                    if sample.kind() == SampleKind::Put {
-                        instances.insert(instance.to_string());
-                    } else {
-                        instances.remove(instance);
-                    }
-                }
-            })
-            .await
-            .map_err(|e| anyhow::anyhow!("watching the planners' liveliness: {e}"))?;
-        Ok(Failover {
+    /// Claims made through `session`.
+    pub fn new(session: &zenoh::Session) -> Failover {
+        Failover {
             session: session.clone(),
             own: session.zid().to_string(),
-            started: Instant::now(),
-            seen,
             robots: Vec::new(),
-            _subscriber: subscriber,
-        })
+        }
     }
 
     /// Adds a robot whose planner stands by, with the commanding planner's live
-    /// configuration if one answers.
-    pub async fn add(&mut self, service: Arc<Service>) -> Result<()> {
+    /// configuration if one answers; `peers` is what its planner's liveliness watch
+    /// sees.
+    pub async fn add(&mut self, service: Arc<Service>, peers: PeerView) -> Result<()> {
         let keys = Keys::new(service.robot_id());
         let token = token(&self.session, &self.own, &keys, Node::Standby).await?;
         take_live_config(&self.session, &keys, &service).await;
         self.robots.push(Robot {
             keys,
             service,
+            peers,
+            added: Instant::now(),
             claim: Claim::Standby,
             token: Some(token),
         });
@@ -164,20 +136,20 @@ impl Failover {
     /// Moves every claim on (call every [`STEP`]).
     pub async fn step(&mut self) {
         let now = Instant::now();
-        let discovered = now.duration_since(self.started) >= DISCOVERY;
         for robot in &mut self.robots {
-            let others: BTreeSet<String> = self
-                .seen
-                .lock()
-                .ok()
-                .and_then(|seen| seen.get(robot.service.robot_id()).cloned())
-                .unwrap_or_default()
-                .into_iter()
-                .filter(|instance| *instance != self.own)
-                .collect();
             let settled =
                 matches!(robot.claim, Claim::Claiming(at) if now.duration_since(at) >= SETTLE);
-            match decide(robot.claim, &self.own, &others, settled, discovered) {
+            let discovered = now.duration_since(robot.added) >= DISCOVERY;
+            // Decided on the watch's set in place (no copy every step), not across the
+            // awaits below.
+            let (action, outranking) = robot.peers.with_instances(Node::Planner, |instances| {
+                let action = decide(robot.claim, &self.own, instances, settled, discovered);
+                let outranking = (action == Action::Yield)
+                    .then(|| instances.iter().next().cloned())
+                    .flatten();
+                (action, outranking)
+            });
+            match action {
                 Action::Wait => {}
                 Action::Claim => {
                     match token(&self.session, &self.own, &robot.keys, Node::Planner).await {
@@ -206,7 +178,7 @@ impl Failover {
                     tracing::warn!(
                         "robot {}: planner {} outranks this one ({}); standing by",
                         robot.service.robot_id(),
-                        others.iter().next().map_or("?", String::as_str),
+                        outranking.as_deref().unwrap_or("?"),
                         self.own
                     );
                     robot.claim = Claim::Standby;

@@ -156,42 +156,45 @@ async fn serve(
     several: bool,
 ) -> Result<()> {
     let (stop_tx, stop_rx) = watch::channel(false);
-    let mut failover = match setup.failover {
-        true => Some(Failover::start(session).await?),
-        false => None,
-    };
+    let mut failover = setup.failover.then(|| Failover::new(session));
     let mut tasks = tokio::task::JoinSet::new();
-    let mut served = BTreeSet::new();
-    let start_one = async |robot_id: RobotId| -> Result<RobotPlanner> {
-        let rerun = setup.rerun_for(&robot_id);
-        let arm = setup.drawn_arm.rerun_arm;
-        let recording_id = convey_viz::recording_id(&robot_id);
-        let planner = service::start(session, setup.for_robot(&robot_id, several), move || {
-            let recorder = convey_viz::Recorder::start(&rerun, "planner", &recording_id, arm)
-                .context("starting the rerun recording")?;
-            if let RerunTarget::Save(path) = &rerun {
-                tracing::info!(
-                    "rerun recording to {} (open it with: rerun {})",
-                    path.display(),
-                    path.display()
-                );
+    // Robots whose planner was started (or failed to start: not tried again), and how
+    // many are served.
+    let mut tried = BTreeSet::new();
+    let mut served = 0;
+    // Starts a robot's planner, standing by with `--failover`.
+    let start_one =
+        async |robot_id: RobotId, failover: &mut Option<Failover>| -> Result<RobotPlanner> {
+            let rerun = setup.rerun_for(&robot_id);
+            let arm = setup.drawn_arm.rerun_arm;
+            let recording_id = convey_viz::recording_id(&robot_id);
+            let planner = service::start(session, setup.for_robot(&robot_id, several), move || {
+                let recorder = convey_viz::Recorder::start(&rerun, "planner", &recording_id, arm)
+                    .context("starting the rerun recording")?;
+                if let RerunTarget::Save(path) = &rerun {
+                    tracing::info!(
+                        "rerun recording to {} (open it with: rerun {})",
+                        path.display(),
+                        path.display()
+                    );
+                }
+                Ok(recorder)
+            })
+            .await
+            .with_context(|| format!("robot {robot_id}"))?;
+            if let Some(f) = failover.as_mut() {
+                f.add(planner.service().clone(), planner.peers()).await?;
             }
-            Ok(recorder)
-        })
-        .await
-        .with_context(|| format!("robot {robot_id}"))?;
-        Ok(planner)
-    };
+            Ok(planner)
+        };
     let mut seen_rx = None;
-    let _executors;
+    let mut _executors = None;
     match robots {
         Robots::Listed(ids) => {
             for id in ids {
-                let planner = start_one(id.clone()).await?;
-                if let Some(f) = failover.as_mut() {
-                    f.add(planner.service().clone()).await?;
-                }
-                served.insert(id.clone());
+                let planner = start_one(id.clone(), &mut failover).await?;
+                tried.insert(id.clone());
+                served += 1;
                 tasks.spawn(planner.run(stop_rx.clone()));
             }
         }
@@ -203,7 +206,7 @@ async fn serve(
         }
     }
     if several {
-        tracing::info!("one planner process for {} robots so far", served.len());
+        tracing::info!("one planner process for {served} robots so far");
     }
     let mut step = tokio::time::interval(failover::STEP);
     step.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -216,30 +219,23 @@ async fn serve(
             _ = &mut shutdown => break,
             Some(id) = async { seen_rx.as_mut()?.recv().await }, if seen_rx.is_some() => {
                 let Robots::Seen { max } = robots else { continue };
-                if served.contains(&id) {
+                if tried.contains(&id) {
                     continue;
                 }
-                if served.len() >= *max {
-                    OVER_LIMIT.warn(&format_args!("robot {id}: {} robots served already", served.len()));
+                if served >= *max {
+                    OVER_LIMIT.warn(&format_args!("robot {id}: {served} robots served already"));
                     continue;
                 }
-                match start_one(id.clone()).await {
+                tried.insert(id.clone());
+                match start_one(id, &mut failover).await {
                     Ok(planner) => {
-                        if let Some(f) = failover.as_mut()
-                            && let Err(e) = f.add(planner.service().clone()).await
-                        {
-                            tracing::error!("{e:#}");
-                        }
-                        served.insert(id);
-                        tracing::info!("serving {} robots", served.len());
+                        served += 1;
+                        tracing::info!("serving {served} robots");
                         tasks.spawn(planner.run(stop_rx.clone()));
                     }
                     // One robot that cannot be served (another planner has it, a bad
-                    // config) leaves the others served.
-                    Err(e) => {
-                        served.insert(id);
-                        tracing::error!("{e:#}");
-                    }
+                    // config) leaves the others served, and takes no place of theirs.
+                    Err(e) => tracing::error!("{e:#}"),
                 }
             }
             _ = step.tick(), if failover.is_some() => {

@@ -194,9 +194,10 @@ impl Service {
     pub fn take_command(&self) {
         if let Some(mut d) = self.decisions() {
             d.planner.reset();
-            d.planner.set_measures(OperatorMeasures::default());
             d.last_tick = None;
             d.last_operator = None;
+            // The next command's station is then a new one: its measures start afresh
+            // (the operator-command path resets them).
             d.measured_station = None;
             d.operator_gate = SenderGate::new(SENDER_RELEASE);
             if let Some(bag) = &self.bag {
@@ -224,14 +225,20 @@ impl Service {
             return Err("the planner's state was lost in an earlier failure".into());
         };
         live.adopt(&mut d.planner)?;
+        self.configured(&mut d, wire::now_ns());
+        Ok(())
+    }
+
+    /// After the configuration was set: the hint for it, the bag's copy of it, the
+    /// goals drawn.
+    fn configured(&self, d: &mut Decisions, now_ns: u64) {
         d.hint = self.hint_for(&d.planner);
         if let Some(bag) = &self.bag
             && let Ok(json) = serde_json::to_string(&live_config(&d.planner))
         {
-            bag.config(&json, wire::now_ns());
+            bag.config(&json, now_ns);
         }
         self.record_goals(&d.planner);
-        Ok(())
     }
 
     /// Gives up command (another planner outranks this one): stops acting at once.
@@ -315,7 +322,7 @@ fn goal_of(task: &Task) -> GoalMarker {
 }
 
 /// The zenoh entities the service answers on; dropping them undeclares them.
-pub struct Declared {
+struct Declared {
     session: zenoh::Session,
     keys: Keys,
     peers: PeerWatch,
@@ -356,6 +363,11 @@ impl RobotPlanner {
     /// What the failover shares with the callbacks.
     pub fn service(&self) -> &Arc<Service> {
         &self.service
+    }
+
+    /// What its liveliness watch sees (the failover claims from it).
+    pub fn peers(&self) -> convey_node::PeerView {
+        self.declared.peers.view()
     }
 
     /// Serves until `stop` turns true (or its sender is gone), then tells the
@@ -434,13 +446,7 @@ pub async fn start(
             .transpose()?,
     };
     if let Ok(mut d) = service.decisions.lock() {
-        d.hint = service.hint_for(&d.planner);
-        if let Some(bag) = &service.bag {
-            bag.config(
-                &serde_json::to_string(&live_config(&d.planner))?,
-                wire::now_ns(),
-            );
-        }
+        service.configured(&mut d, wire::now_ns());
     }
     let service = Arc::new(service);
     let declared = declare(&service, session, failover).await?;
@@ -894,15 +900,11 @@ fn configure(service: &Service, payload: &[u8]) -> Result<String, String> {
                 return refuse(one_line(&e));
             }
             Counters::bump(&service.counters.config_changes);
+            let now = wire::now_ns();
             if let Some(bag) = &service.bag {
-                let now = wire::now_ns();
                 bag.change(text, now);
-                if let Ok(json) = serde_json::to_string(&live_config(&d.planner)) {
-                    bag.config(&json, now);
-                }
             }
-            d.hint = service.hint_for(&d.planner);
-            service.record_goals(&d.planner);
+            service.configured(&mut d, now);
             let config = d.planner.config();
             let text = format!(
                 "robot {}: config changed{}: condition {}, convention {}, ε {} m/s",
