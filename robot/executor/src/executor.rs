@@ -103,6 +103,15 @@ impl LoopReport {
         v.is_finite().then_some(v)
     }
 
+    /// Counts a tick that ended `late` past its deadline (nothing if not late).
+    fn note_lateness(&self, late: Duration) {
+        if late > Duration::ZERO {
+            self.deadline_misses.fetch_add(1, Ordering::Relaxed);
+            self.worst_lateness_us
+                .fetch_max(late.as_micros() as u64, Ordering::Relaxed);
+        }
+    }
+
     fn set_refusal(&self, refusal: Option<Refusal>) {
         self.refusal
             .store(Refusal::code(refusal), Ordering::Relaxed);
@@ -163,13 +172,7 @@ impl Executor {
         let mut pacer = Pacer::new(Duration::from_secs_f64(state.dt));
         while self.tick(&mut state, &mut watchdog, requests, report, &mut publish) == Tick::Continue
         {
-            let late = pacer.wait();
-            if late > Duration::ZERO {
-                report.deadline_misses.fetch_add(1, Ordering::Relaxed);
-                report
-                    .worst_lateness_us
-                    .fetch_max(late.as_micros() as u64, Ordering::Relaxed);
-            }
+            report.note_lateness(pacer.wait());
         }
         self.backend.finish();
     }
@@ -207,13 +210,8 @@ impl Executor {
                 break;
             }
             let late = pacer.wait();
-            if late > Duration::ZERO {
-                for arm in arms.iter() {
-                    arm.report.deadline_misses.fetch_add(1, Ordering::Relaxed);
-                    arm.report
-                        .worst_lateness_us
-                        .fetch_max(late.as_micros() as u64, Ordering::Relaxed);
-                }
+            for arm in arms.iter() {
+                arm.report.note_lateness(late);
             }
         }
         for arm in arms.iter_mut() {

@@ -206,11 +206,7 @@ async fn serve(
         .declare_subscriber(keys.executor_command())
         .callback(move |sample| {
             let payload = sample.payload().to_bytes();
-            match subscriber_gate.offer(&payload, wire::now_ns(), Instant::now()) {
-                Ok(()) => {}
-                Err(foreign @ Rejection::Foreign { .. }) => FOREIGN_PLANNER.warn(&foreign),
-                Err(rejection) => BAD_COMMANDS.warn(&rejection),
-            }
+            offer_command(&subscriber_gate, &payload);
             // Recorded once the gate has it: the bag never delays a command.
             if let Some(bag) = &commands_bag {
                 bag.command(&payload);
@@ -344,6 +340,16 @@ async fn serve(
     );
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
+}
+
+/// Hands an executor command from the network to the gate; a refusal is logged
+/// (rate-limited) and counted by the gate.
+fn offer_command(gate: &CommandGate, payload: &[u8]) {
+    match gate.offer(payload, wire::now_ns(), Instant::now()) {
+        Ok(()) => {}
+        Err(foreign @ Rejection::Foreign { .. }) => FOREIGN_PLANNER.warn(&foreign),
+        Err(rejection) => BAD_COMMANDS.warn(&rejection),
+    }
 }
 
 /// Declares the executor alive (refusing to start beside another) and lets the next

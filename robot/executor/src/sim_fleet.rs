@@ -5,22 +5,19 @@
 //! fleet of arm PCs (the scale benchmark), not a way to drive real arms: each real arm
 //! has its own executor next to it.
 
-use crate::{STATE_QUEUE, UNSENT_STATES, answer_home, publish_status, watch_peers};
+use crate::{STATE_QUEUE, UNSENT_STATES, answer_home, offer_command, publish_status, watch_peers};
 use anyhow::{Context, Result};
-use convey_node::{self as node, PeerWatch, RateLimitedWarning};
+use convey_node::{self as node, PeerWatch};
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::wire;
-use convey_robot::command_gate::{CommandGate, Rejection};
+use convey_robot::command_gate::CommandGate;
 use convey_robot::config::RobotConfig;
 use convey_robot::executor::{Executor, LoopReport, PooledArm, Requests};
 use convey_robot::sim::SimArm;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use zenoh::Wait;
-
-static REFUSED: RateLimitedWarning =
-    RateLimitedWarning::new("executor command refused", Duration::from_secs(2));
 
 /// What the network side keeps of one arm.
 struct Arm {
@@ -55,10 +52,7 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
         let commands = session
             .declare_subscriber(keys.executor_command())
             .callback(move |sample| {
-                match offered.offer(&sample.payload().to_bytes(), wire::now_ns(), Instant::now()) {
-                    Ok(()) | Err(Rejection::Foreign { .. }) => {}
-                    Err(rejection) => REFUSED.warn(&rejection),
-                }
+                offer_command(&offered, &sample.payload().to_bytes());
             })
             .await
             .map_err(|e| anyhow::anyhow!("{e}"))?;
