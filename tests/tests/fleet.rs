@@ -8,7 +8,7 @@
 
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::status::PlannerStatus;
-use convey_protocol::wire::{self, Header, OperatorCommand};
+use convey_protocol::wire::{self, Header, OperatorCommand, TwistFrames};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, endpoint, free_port};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -63,7 +63,9 @@ impl Operators {
                             seq,
                             stamp_ns: wire::now_ns(),
                         },
-                        velocity: [vx, 0.0, 0.0],
+                        linear: [vx, 0.0, 0.0],
+                        angular: [0.0; 3],
+                        frames: TwistFrames::BASE,
                         deadman: true,
                     };
                     let _ = publisher.put(command.encode().to_vec()).wait();

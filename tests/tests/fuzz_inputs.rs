@@ -13,7 +13,7 @@ use convey_assist::live_config::{ConfigRequest, live_config};
 use convey_assist::reveal::OptimizerSettings;
 use convey_assist::scenario::Scenario;
 use convey_assist::scene::Scene;
-use convey_protocol::wire::{ExecutorCommand, Header, OperatorCommand, RobotState};
+use convey_protocol::wire::{ExecutorCommand, Header, OperatorCommand, RobotState, TwistFrames};
 use convey_study::StudyConfig;
 use proptest::prelude::*;
 use proptest::test_runner::Config;
@@ -69,14 +69,17 @@ fn wire_seeds() -> Vec<Vec<u8>> {
     vec![
         OperatorCommand {
             header: header(),
-            velocity: [0.1, -0.2, 0.0],
+            linear: [0.1, -0.2, 0.0],
+            angular: [0.0; 3],
+            frames: TwistFrames::BASE,
             deadman: true,
         }
         .encode()
         .to_vec(),
         ExecutorCommand {
             header: header(),
-            velocity: [0.1, 0.0, 0.05],
+            linear: [0.1, 0.0, 0.05],
+            angular: [0.0; 3],
             operator_seq: 9,
             operator_stamp_ns: 900,
             engaged: true,
@@ -86,7 +89,9 @@ fn wire_seeds() -> Vec<Vec<u8>> {
         RobotState {
             header: header(),
             position: [0.5, 0.0, 0.4],
-            velocity: [0.0; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+            linear_velocity: [0.0; 3],
+            angular_velocity: [0.0; 3],
             joints: [0.1; 6],
             flags: 0,
             last_command_seq: 2,
@@ -98,13 +103,21 @@ fn wire_seeds() -> Vec<Vec<u8>> {
 
 fn decode_all(bytes: &[u8]) {
     if let Ok(c) = OperatorCommand::decode(bytes) {
-        assert!(c.velocity.iter().all(|v| v.is_finite()));
+        assert!(c.linear.iter().chain(&c.angular).all(|v| v.is_finite()));
     }
     if let Ok(c) = ExecutorCommand::decode(bytes) {
-        assert!(c.velocity.iter().all(|v| v.is_finite()));
+        assert!(c.linear.iter().chain(&c.angular).all(|v| v.is_finite()));
     }
     if let Ok(s) = RobotState::decode(bytes) {
-        assert!(s.position.iter().chain(&s.joints).all(|v| v.is_finite()));
+        assert!(
+            s.position
+                .iter()
+                .chain(&s.orientation)
+                .chain(&s.linear_velocity)
+                .chain(&s.angular_velocity)
+                .chain(&s.joints)
+                .all(|v| v.is_finite())
+        );
     }
 }
 

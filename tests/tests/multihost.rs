@@ -238,7 +238,7 @@ fn args(a: &[&str]) -> Vec<String> {
 }
 
 fn speed(s: &RobotState) -> f64 {
-    s.velocity.iter().map(|v| v * v).sum::<f64>().sqrt()
+    s.linear_velocity.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
 fn wait_moving(states: &Mutex<Vec<RobotState>>, after_ns: u64, limit: Duration, what: &str) {
@@ -312,7 +312,7 @@ fn cut_and_check(site: &Site, probe: &Mutex<Vec<RobotState>>, cut: Duration) -> 
         .copied()
         .expect("the watchdog engaged after the cut");
     let rest = after_cut()
-        .find(|s| s.header.stamp_ns >= stopping.header.stamp_ns && s.velocity == [0.0; 3])
+        .find(|s| s.header.stamp_ns >= stopping.header.stamp_ns && s.linear_velocity == [0.0; 3])
         .copied()
         .expect("the arm at rest after the cut");
     let first_with_last = states
@@ -357,7 +357,7 @@ fn cut_and_check(site: &Site, probe: &Mutex<Vec<RobotState>>, cut: Duration) -> 
     let moved = states.iter().any(|s| {
         s.header.stamp_ns > rest.header.stamp_ns
             && s.header.stamp_ns < heal_ns
-            && (s.velocity != [0.0; 3] || s.position != rest.position)
+            && (s.linear_velocity != [0.0; 3] || s.position != rest.position)
     });
     assert!(!moved, "the arm moved while its host was cut off");
     heal_ns
@@ -504,7 +504,7 @@ fn a_lossy_late_link_never_executes_an_old_command() {
             last = s.last_command_seq;
             taken_at = s.header.stamp_ns;
         }
-        if s.velocity != [0.0; 3] && s.flags & flags::WATCHDOG == 0 && taken_at > 0 {
+        if s.linear_velocity != [0.0; 3] && s.flags & flags::WATCHDOG == 0 && taken_at > 0 {
             let held = wire::age_s(taken_at, s.header.stamp_ns);
             assert!(
                 held <= TIMEOUT_S + 2.0 * STATE_PERIOD_S + SCHEDULING_SLACK_S,
@@ -621,7 +621,7 @@ fn each_node_killed_and_restarted_is_seen_gone_and_the_others_recover() {
             observer.wait_for("the arm at rest", Duration::from_secs(5), |o| {
                 lock(&o.states)
                     .iter()
-                    .find(|s| s.header.stamp_ns > killed_ns && s.velocity == [0.0; 3])
+                    .find(|s| s.header.stamp_ns > killed_ns && s.linear_velocity == [0.0; 3])
                     .copied()
             });
         }
@@ -657,14 +657,14 @@ fn each_node_killed_and_restarted_is_seen_gone_and_the_others_recover() {
     let rest = poll_until(Duration::from_secs(5), || {
         lock(&probe)
             .iter()
-            .find(|s| s.header.stamp_ns > killed_ns && s.velocity == [0.0; 3])
+            .find(|s| s.header.stamp_ns > killed_ns && s.linear_velocity == [0.0; 3])
             .copied()
     })
     .expect("the arm at rest without the router");
     std::thread::sleep(Duration::from_secs(2));
     let moved = lock(&probe)
         .iter()
-        .any(|s| s.header.stamp_ns > rest.header.stamp_ns && s.velocity != [0.0; 3]);
+        .any(|s| s.header.stamp_ns > rest.header.stamp_ns && s.linear_velocity != [0.0; 3]);
     assert!(!moved, "the arm moved while the router was down");
     site.router = start_router(&site.lab);
     let restarted = Instant::now();

@@ -6,7 +6,7 @@
 //! configuration does not change.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
-use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand};
+use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, TwistFrames};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, free_port, poll_until, wait_for_listener, workspace_root};
 use std::path::{Path, PathBuf};
@@ -129,7 +129,7 @@ fn args(a: &[&str]) -> Vec<String> {
 
 fn moving(o: &Observer, after_ns: u64) -> bool {
     convey_tests::observer::lock(&o.states).iter().any(|s| {
-        s.header.stamp_ns > after_ns && s.velocity.iter().map(|v| v * v).sum::<f64>() > 4e-4
+        s.header.stamp_ns > after_ns && s.linear_velocity.iter().map(|v| v * v).sum::<f64>() > 4e-4
     })
 }
 
@@ -148,14 +148,17 @@ fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operat
         };
         let exec = ExecutorCommand {
             header,
-            velocity: [0.3, 0.0, 0.0],
+            linear: [0.3, 0.0, 0.0],
+            angular: [0.0; 3],
             operator_seq: seq,
             operator_stamp_ns: header.stamp_ns,
             engaged: true,
         };
         let op = OperatorCommand {
             header,
-            velocity: [0.25, 0.0, 0.0],
+            linear: [0.25, 0.0, 0.0],
+            angular: [0.0; 3],
+            frames: TwistFrames::BASE,
             deadman: true,
         };
         let _ = session
@@ -275,7 +278,7 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
     let rest = observer.wait_for("the arm at rest", Duration::from_secs(10), |o| {
         convey_tests::observer::lock(&o.states)
             .iter()
-            .find(|s| s.header.stamp_ns > stopped_ns + 300_000_000 && s.velocity == [0.0; 3])
+            .find(|s| s.header.stamp_ns > stopped_ns + 300_000_000 && s.linear_velocity == [0.0; 3])
             .copied()
     });
     let accepted = || {
@@ -373,16 +376,25 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
             .wait()
             .unwrap();
         std::thread::sleep(Duration::from_millis(200));
-        let replies: Vec<String> = observer
-            .session
-            .get(observer.keys.planner_config())
-            .timeout(Duration::from_secs(2))
-            .wait()
-            .unwrap()
-            .iter()
-            .filter_map(|r| r.result().ok().map(|s| s.payload().to_bytes().to_vec()))
-            .map(|b| String::from_utf8_lossy(&b).into_owned())
-            .collect();
+        // Every reply of a read is kept (the impostor's would be a second one). A read
+        // that ends at once with none found no queryable: twice in CI (never here) the
+        // observer's route was briefly empty right after another session came or went
+        // (zenoh sends the final reply at once for an empty route), so it is read
+        // again, as `convey_node::query` does.
+        let replies = poll_until(Duration::from_secs(5), || {
+            let replies: Vec<String> = observer
+                .session
+                .get(observer.keys.planner_config())
+                .timeout(Duration::from_secs(2))
+                .wait()
+                .unwrap()
+                .iter()
+                .filter_map(|r| r.result().ok().map(|s| s.payload().to_bytes().to_vec()))
+                .map(|b| String::from_utf8_lossy(&b).into_owned())
+                .collect();
+            (!replies.is_empty()).then_some(replies)
+        })
+        .expect("the planner answers the observer's read");
         assert_eq!(replies.len(), 1, "{replies:?}");
         assert!(
             !replies[0].contains("impostor"),
@@ -394,10 +406,10 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
     std::thread::sleep(Duration::from_millis(300));
     let now = observer.last_state().unwrap();
     assert_eq!(now.position, rest.position, "the arm moved");
-    assert_eq!(now.velocity, [0.0; 3]);
+    assert_eq!(now.linear_velocity, [0.0; 3]);
     let moved = convey_tests::observer::lock(&observer.states)
         .iter()
-        .any(|s| s.header.stamp_ns > rest.header.stamp_ns && s.velocity != [0.0; 3]);
+        .any(|s| s.header.stamp_ns > rest.header.stamp_ns && s.linear_velocity != [0.0; 3]);
     assert!(!moved, "the arm moved on a stranger's command");
     // The executor never even saw them: nothing was accepted, nothing refused as bad.
     let later = poll_until(Duration::from_secs(2), || {
@@ -410,13 +422,10 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
         later["counters"]["accepted"].as_u64(),
         Some(accepted_at_rest)
     );
-    // Read again until answered: once in CI (never in 16 runs here) the first read
-    // right after the strangers' sessions closed found no queryable at all (an
-    // immediate empty reply, cause not found); what matters is the config it reads.
-    let config = poll_until(Duration::from_secs(5), || {
-        observer.query(&observer.keys.planner_config(), None).ok()
-    })
-    .expect("the observer reads the config");
+    // `query` reads again when a read finds no queryable (see above).
+    let config = observer
+        .query(&observer.keys.planner_config(), None)
+        .expect("the observer reads the config");
     assert!(
         config.contains(r#""start":0.03"#),
         "config changed: {config}"

@@ -140,7 +140,7 @@ impl Stack {
         .unwrap();
         observer.wait_for("the arm moving", Duration::from_secs(30), |o| {
             o.last_state()
-                .filter(|s| s.velocity.iter().map(|v| v * v).sum::<f64>() > 4e-4)
+                .filter(|s| s.linear_velocity.iter().map(|v| v * v).sum::<f64>() > 4e-4)
         });
         // A few seconds of driving, so there is a recording worth losing.
         std::thread::sleep(Duration::from_secs(3));
@@ -194,13 +194,13 @@ fn assert_arm_at_rest(observer: &Observer, after_ns: u64) {
     let rest = observer.wait_for("the arm at rest", Duration::from_secs(5), |o| {
         lock(&o.states)
             .iter()
-            .find(|s| s.header.stamp_ns > after_ns && s.velocity == [0.0; 3])
+            .find(|s| s.header.stamp_ns > after_ns && s.linear_velocity == [0.0; 3])
             .copied()
     });
     std::thread::sleep(Duration::from_millis(300));
     let moved = lock(&observer.states)
         .iter()
-        .any(|s| s.header.stamp_ns > rest.header.stamp_ns && s.velocity != [0.0; 3]);
+        .any(|s| s.header.stamp_ns > rest.header.stamp_ns && s.linear_velocity != [0.0; 3]);
     assert!(!moved, "the arm moved after coming to rest");
 }
 
@@ -232,7 +232,10 @@ fn sigint_or_sigterm_to_any_node_leaves_the_arm_at_rest_and_everything_written()
     // The executor, by SIGTERM: it brings the arm to rest before it exits and says so.
     assert_clean_exit(&mut stack.robot, libc::SIGTERM);
     let last = stack.observer.last_state().expect("robot state");
-    assert_eq!(last.velocity, [0.0; 3], "the executor left the arm moving");
+    assert_eq!(
+        last.linear_velocity, [0.0; 3],
+        "the executor left the arm moving"
+    );
     stack.assert_wrote_everything("robot", "arm at rest");
 }
 

@@ -4,7 +4,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_protocol::status::PlannerStatus;
-use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
+use convey_protocol::wire::{
+    self, ExecutorCommand, Header, OperatorCommand, RobotState, TwistFrames,
+};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, Topology};
 use std::sync::Mutex;
@@ -306,7 +308,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
     .unwrap();
     observer.wait_for("the arm moving", Duration::from_secs(20), |o| {
         o.last_state()
-            .filter(|s| s.velocity.iter().map(|v| v * v).sum::<f64>().sqrt() > 0.05)
+            .filter(|s| s.linear_velocity.iter().map(|v| v * v).sum::<f64>().sqrt() > 0.05)
     });
     planner.kill();
     let killed_at = wire::now_ns();
@@ -315,7 +317,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
             .lock()
             .unwrap()
             .iter()
-            .find(|s| s.header.stamp_ns > killed_at && s.velocity == [0.0; 3])
+            .find(|s| s.header.stamp_ns > killed_at && s.linear_velocity == [0.0; 3])
             .copied()
     });
     // On the executor's own clock: from the first state that reported the last command
@@ -345,7 +347,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
     assert!(
         after
             .iter()
-            .all(|s| s.velocity == [0.0; 3] && s.position == rest.position),
+            .all(|s| s.linear_velocity == [0.0; 3] && s.position == rest.position),
         "the arm moved without commands"
     );
 
@@ -373,7 +375,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
     observer.wait_for("motion to resume", Duration::from_secs(20), |o| {
         o.states.lock().unwrap()[resumed_from..]
             .iter()
-            .find(|s| s.last_command_seq > 0 && s.velocity.iter().any(|v| v.abs() > 1e-3))
+            .find(|s| s.last_command_seq > 0 && s.linear_velocity.iter().any(|v| v.abs() > 1e-3))
             .copied()
     });
 }
@@ -396,7 +398,8 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     };
     let mut nan_exec = ExecutorCommand {
         header,
-        velocity: [0.3, 0.0, 0.0],
+        linear: [0.3, 0.0, 0.0],
+        angular: [0.0; 3],
         operator_seq: 1,
         operator_stamp_ns: 0,
         engaged: true,
@@ -406,7 +409,9 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     nan_exec[28..36].copy_from_slice(&f64::NAN.to_le_bytes());
     let mut nan_op = OperatorCommand {
         header,
-        velocity: [0.2, 0.0, 0.0],
+        linear: [0.2, 0.0, 0.0],
+        angular: [0.0; 3],
+        frames: TwistFrames::BASE,
         deadman: true,
     }
     .encode()
@@ -414,7 +419,8 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     nan_op[36..44].copy_from_slice(&f64::INFINITY.to_le_bytes());
     let valid_exec = ExecutorCommand {
         header,
-        velocity: [0.3, 0.0, 0.0],
+        linear: [0.3, 0.0, 0.0],
+        angular: [0.0; 3],
         operator_seq: 1,
         operator_stamp_ns: 0,
         engaged: true,
@@ -441,6 +447,31 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
                 .unwrap();
         }
     }
+    // Version-1 messages (translation only: an older station, planner or executor),
+    // well formed for their version, fresh and engaged: refused and counted as such.
+    let version_one = |kind: u8, body: usize, first: f64| {
+        let mut bytes = vec![0u8; 28 + body];
+        bytes[..4].copy_from_slice(&[b'C', b'V', 1, kind]);
+        bytes[4..8].copy_from_slice(&97u32.to_le_bytes());
+        bytes[8..16].copy_from_slice(&1u64.to_le_bytes());
+        bytes[16..24].copy_from_slice(&wire::now_ns().to_le_bytes());
+        bytes[24..28].copy_from_slice(&(body as u32).to_le_bytes());
+        bytes[28..36].copy_from_slice(&first.to_le_bytes());
+        *bytes.last_mut().unwrap() = 1;
+        bytes
+    };
+    for (key, kind, body) in [
+        (k.operator_command(), 1, 25),
+        (k.executor_command(), 2, 41),
+        (k.robot_state(), 3, 105),
+    ] {
+        observer
+            .session
+            .put(&key, version_one(kind, body, 0.3))
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .unwrap();
+    }
     // A valid-looking executor command from the past (stale) must not move the arm either.
     let stale = ExecutorCommand {
         header: Header {
@@ -448,7 +479,8 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
             seq: 5,
             stamp_ns: wire::now_ns() - 5_000_000_000,
         },
-        velocity: [0.3, 0.0, 0.0],
+        linear: [0.3, 0.0, 0.0],
+        angular: [0.0; 3],
         operator_seq: 1,
         operator_stamp_ns: 0,
         engaged: true,
@@ -466,16 +498,20 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         );
     }
     let planner = observer.wait_for("planner counters", Duration::from_secs(15), |o| {
-        o.last_status()
-            .filter(|s| s.counters.bad_payloads >= 2 * payloads.len() as u64)
+        o.last_status().filter(|s| {
+            s.counters.bad_payloads >= 2 * payloads.len() as u64 && s.counters.wrong_version >= 2
+        })
     });
     assert_eq!(planner.counters.operator_commands, 0);
+    assert_eq!(planner.counters.wrong_version, 2, "{:?}", planner.counters);
     let robot = observer.wait_for("robot counters", Duration::from_secs(15), |o| {
         o.robot_status().filter(|v| {
             v["counters"]["bad_payloads"].as_u64().unwrap_or(0) >= payloads.len() as u64 - 1
+                && v["counters"]["wrong_version"].as_u64().unwrap_or(0) >= 1
         })
     });
     assert_eq!(robot["counters"]["accepted"], 0, "{robot}");
+    assert_eq!(robot["counters"]["wrong_version"], 1, "{robot}");
     assert!(
         robot["counters"]["dropped_stale"].as_u64().unwrap() >= 1,
         "{robot}"
@@ -483,5 +519,76 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     std::thread::sleep(Duration::from_millis(300));
     let now = observer.last_state().unwrap();
     assert_eq!(now.position, start.position, "the arm moved");
-    assert_eq!(now.velocity, [0.0; 3]);
+    assert_eq!(now.linear_velocity, [0.0; 3]);
+}
+
+/// The whole twist through the stack: a script holds the right stick's x (yaw, in the
+/// tool frame by default) with the deadman for 2 s. The tool turns about its own axis —
+/// the base's −z, as it points down — at the station's angular speed, the robot state
+/// reports the turn, and once the stick is let go the new orientation is held.
+#[test]
+fn the_operator_turns_the_tool_about_its_own_axis_through_the_stack() {
+    let _serial = serial();
+    let topology = Topology::new(&unique("turn")).unwrap();
+    let (_planner, _robot) = start_planner_and_robot(&topology);
+    let observer = observer(&topology);
+    let start = observer.wait_for("robot state", Duration::from_secs(20), |o| o.last_state());
+    let script = std::env::temp_dir().join(format!("{}.script", topology.robot_id));
+    std::fs::write(
+        &script,
+        "# t a0 a1 a2 a3 a4 a5 deadman\n0 0 0 0 1 0 0 1\n2 0 0 0 0 0 0 1\n2.5 0 0 0 0 0 0 0\n",
+    )
+    .unwrap();
+    let input = format!("script:{}", script.display());
+    let mut operator = NodeProcess::spawn(
+        "operator",
+        "convey-operator",
+        &topology.operator_args("run", &["--input", &input]),
+        false,
+    )
+    .unwrap();
+    let exit = operator
+        .wait(Duration::from_secs(30))
+        .expect("operator finished");
+    let _ = std::fs::remove_file(&script);
+    assert!(exit.success(), "operator: {exit:?}");
+    std::thread::sleep(Duration::from_millis(500));
+    let end = observer.last_state().unwrap();
+    let turned = rotation_vector(&end.orientation, &start.orientation);
+    // 0.5 rad/s for 2 s about the tool's +z (the base's −z), less the ramps (≈ 0.04 rad).
+    assert!(
+        (turned[2] + 1.0).abs() < 0.1 && turned[0].abs() < 0.02 && turned[1].abs() < 0.02,
+        "turned {turned:?}"
+    );
+    let fastest = observer
+        .states
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|s| s.angular_velocity[2])
+        .fold(0.0, f64::min);
+    assert!((fastest + 0.5).abs() < 0.05, "fastest turn {fastest} rad/s");
+    assert_eq!(end.angular_velocity, [0.0; 3], "still turning");
+}
+
+/// The rotation from orientation `from` to `to` (unit quaternions `[x, y, z, w]`), as
+/// a rotation vector in the base frame: axis × angle of `to · from⁻¹`.
+fn rotation_vector(to: &[f64; 4], from: &[f64; 4]) -> [f64; 3] {
+    let [ax, ay, az, aw] = *to;
+    let [bx, by, bz, bw] = [-from[0], -from[1], -from[2], from[3]];
+    let x = aw * bx + ax * bw + ay * bz - az * by;
+    let y = aw * by - ax * bz + ay * bw + az * bx;
+    let z = aw * bz + ax * by - ay * bx + az * bw;
+    let w = aw * bw - ax * bx - ay * by - az * bz;
+    let (x, y, z, w) = if w < 0.0 {
+        (-x, -y, -z, -w)
+    } else {
+        (x, y, z, w)
+    };
+    let sin = (x * x + y * y + z * z).sqrt();
+    if sin < 1e-12 {
+        return [0.0; 3];
+    }
+    let angle = 2.0 * sin.atan2(w);
+    [x / sin * angle, y / sin * angle, z / sin * angle]
 }

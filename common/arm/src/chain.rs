@@ -187,6 +187,15 @@ impl Chain {
         j
     }
 
+    /// Angular velocity of the tip (base frame, rad/s) for joint velocities `qd`.
+    pub fn angular_velocity(&self, frames: &Frames, qd: &Joints) -> Vector3<f64> {
+        let mut w = Vector3::zeros();
+        for (i, rate) in qd.iter().enumerate() {
+            w += frames.joint[i].rotation * self.joints[i].axis.into_inner() * *rate;
+        }
+        w
+    }
+
     /// Linear velocity of a point fixed to link `link` (0-based joint index) for
     /// joint velocities `qd`.
     pub fn point_velocity(

@@ -1,5 +1,7 @@
-//! Cartesian translation velocity → joint velocity by damped least squares, holding
-//! the tool orientation. Near a singularity the damping grows and the motion slows;
+//! An end-effector twist → joint velocity by damped least squares, the angular part
+//! tracking a held orientation (which the caller turns at the commanded rate, so the
+//! tool neither drifts at rest nor lags while turning). Near a singularity the
+//! damping grows and the motion slows;
 //! below the stop threshold, motion that would bring the arm closer to the
 //! singularity is refused (motion away from it is still allowed).
 
@@ -12,13 +14,15 @@ pub fn manipulability(j: &Matrix6<f64>) -> f64 {
     j.determinant().abs()
 }
 
-/// Cartesian translation velocity → joint velocities by damped least squares, with
-/// the tool orientation held.
+/// An end-effector twist → joint velocities by damped least squares, the tool turned
+/// toward a held orientation.
 #[derive(Clone, Copy, Debug)]
 pub struct VelocityIk {
-    /// Orientation error → angular velocity (1/s).
+    /// Orientation error → corrective angular velocity (1/s).
     pub orientation_gain: f64,
-    /// Cap on the corrective angular velocity (rad/s).
+    /// Cap on the corrective angular velocity (rad/s), on top of the commanded one.
+    pub max_correction_speed: f64,
+    /// Cap on the whole angular velocity, commanded plus corrective (rad/s).
     pub max_angular_speed: f64,
     /// Damping at the singularity itself (m); fades to zero at `slow_below`.
     pub damping: f64,
@@ -40,23 +44,30 @@ pub struct IkStep {
 }
 
 impl VelocityIk {
-    /// Joint velocities for end-effector linear velocity `linear` (base frame, m/s)
-    /// while turning the tool back toward `hold`.
+    /// Joint velocities for the end-effector twist `linear` (m/s) and `angular`
+    /// (rad/s), both in the base frame, with the tool turned toward `hold` (the
+    /// orientation it should have now).
     pub fn solve(
         &self,
         chain: &Chain,
         q: &Joints,
         frames: &Frames,
         linear: Vector3<f64>,
+        angular: Vector3<f64>,
         hold: &UnitQuaternion<f64>,
     ) -> IkStep {
         let j = chain.jacobian(frames);
         let w = manipulability(&j);
-        let mut angular =
+        let mut correction =
             (hold * frames.tip.rotation.inverse()).scaled_axis() * self.orientation_gain;
-        let speed = angular.norm();
-        if speed > self.max_angular_speed {
-            angular *= self.max_angular_speed / speed;
+        let speed = correction.norm();
+        if speed > self.max_correction_speed {
+            correction *= self.max_correction_speed / speed;
+        }
+        let mut angular = angular + correction;
+        let total = angular.norm();
+        if total > self.max_angular_speed {
+            angular *= self.max_angular_speed / total;
         }
         let twist = Vector6::new(
             linear.x, linear.y, linear.z, angular.x, angular.y, angular.z,
@@ -111,7 +122,8 @@ mod tests {
     fn ik() -> VelocityIk {
         VelocityIk {
             orientation_gain: 5.0,
-            max_angular_speed: 0.5,
+            max_correction_speed: 0.5,
+            max_angular_speed: 1.0,
             damping: 0.05,
             slow_below: 0.02,
             stop_below: 0.004,
@@ -136,7 +148,7 @@ mod tests {
             for _ in 0..250 {
                 let frames = chain.forward(&q);
                 let before = frames.tip.translation.vector;
-                let step = ik().solve(&chain, &q, &frames, v, &down);
+                let step = ik().solve(&chain, &q, &frames, v, Vector3::zeros(), &down);
                 assert_eq!(step.singularity_scale, 1.0);
                 for (qi, v) in q.iter_mut().zip(step.qd) {
                     *qi += v * dt;
@@ -163,7 +175,7 @@ mod tests {
         let mut last_w = f64::INFINITY;
         for _ in 0..5000 {
             let frames = chain.forward(&q);
-            let step = ik().solve(&chain, &q, &frames, outward, &down);
+            let step = ik().solve(&chain, &q, &frames, outward, Vector3::zeros(), &down);
             last_w = step.manipulability;
             for (qi, v) in q.iter_mut().zip(step.qd) {
                 *qi += v * 0.002;
@@ -174,9 +186,46 @@ mod tests {
             "manipulability fell to {last_w}"
         );
         let frames = chain.forward(&q);
-        let stuck = ik().solve(&chain, &q, &frames, outward, &down);
+        let stuck = ik().solve(&chain, &q, &frames, outward, Vector3::zeros(), &down);
         assert!(stuck.qd.iter().map(|v| v.abs()).fold(0.0, f64::max) < 0.05);
-        let back = ik().solve(&chain, &q, &frames, -outward, &down);
+        let back = ik().solve(&chain, &q, &frames, -outward, Vector3::zeros(), &down);
         assert_eq!(back.singularity_scale, 1.0);
+    }
+
+    /// A commanded angular velocity turns the tool at that rate about the base axes
+    /// while the tip stays put, as long as the held orientation turns with it.
+    #[test]
+    fn commanded_angular_velocity_is_tracked() {
+        let chain = ArmModel::Ur10.chain().unwrap();
+        let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        let seed = [2.8, -1.46, 1.9, 1.13, 1.57, 1.24];
+        let start = Point3::new(0.5, 0.1, 0.4);
+        let mut q = solve_pose(&chain, &seed, &start, &down).unwrap();
+        let dt = 0.002;
+        let mut hold = down;
+        for w in [
+            Vector3::new(0.0, 0.0, 0.4),
+            Vector3::new(0.3, 0.0, 0.0),
+            Vector3::new(0.0, -0.2, 0.2),
+        ] {
+            for _ in 0..250 {
+                let frames = chain.forward(&q);
+                let before = frames.tip;
+                hold = UnitQuaternion::from_scaled_axis(w * dt) * hold;
+                let step = ik().solve(&chain, &q, &frames, Vector3::zeros(), w, &hold);
+                for (qi, v) in q.iter_mut().zip(step.qd) {
+                    *qi += v * dt;
+                }
+                let after = chain.forward(&q).tip;
+                let turned = (after.rotation * before.rotation.inverse()).scaled_axis() / dt;
+                // The hold is a tick ahead when a turn starts: the first ticks turn up
+                // to gain × dt (1 %) faster, then the rate settles on the command (2 % held).
+                assert!((turned - w).norm() < 0.02 * w.norm(), "{turned} vs {w}");
+                let moved = after.translation.vector - before.translation.vector;
+                assert!(moved.norm() / dt < 2e-3, "the tip moved {moved}");
+            }
+        }
+        assert!(chain.forward(&q).tip.rotation.angle_to(&hold) < 1e-3);
+        assert!((chain.forward(&q).tip.translation.vector - start.coords).norm() < 1e-3);
     }
 }

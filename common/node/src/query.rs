@@ -66,36 +66,55 @@ pub fn wait_for_peer(
 }
 
 /// A get on `key` (with `payload`): the first reply's text or the refusal, within
-/// `timeout`.
+/// `timeout`. A get that ends at once without any reply found no queryable to ask —
+/// the session may not have heard of it yet (zenoh propagates a node's liveliness token
+/// before its queryables, and a session's route can be briefly empty while a router
+/// updates it) — so it is asked again, every 50 ms, until `timeout`. Nothing reached a
+/// node then, so asking again repeats nothing.
 pub fn query_text(
     session: &zenoh::Session,
     key: &str,
     payload: Option<&str>,
     timeout: Duration,
 ) -> Result<String, QueryError> {
-    let mut get = session.get(key).timeout(timeout);
-    if let Some(p) = payload {
-        get = get.payload(p.to_string());
-    }
-    let replies = get.wait().map_err(|e| QueryError::Zenoh {
-        key: key.to_string(),
-        reason: e.to_string(),
-    })?;
+    let started = Instant::now();
     let text = |b: &zenoh::bytes::ZBytes| String::from_utf8_lossy(&b.to_bytes()).into_owned();
-    match replies.recv() {
-        Ok(reply) => match reply.result() {
-            Ok(sample) => Ok(text(sample.payload())),
-            Err(e) => Err(QueryError::Refused {
-                key: key.to_string(),
-                reason: text(e.payload()),
-            }),
-        },
-        Err(_) => Err(QueryError::NoReply {
+    loop {
+        let left = timeout.saturating_sub(started.elapsed());
+        let mut get = session.get(key).timeout(left.max(Duration::from_millis(1)));
+        if let Some(p) = payload {
+            get = get.payload(p.to_string());
+        }
+        let replies = get.wait().map_err(|e| QueryError::Zenoh {
             key: key.to_string(),
-            waited: timeout.as_secs_f64(),
-        }),
+            reason: e.to_string(),
+        })?;
+        let asked = Instant::now();
+        match replies.recv() {
+            Ok(reply) => {
+                return match reply.result() {
+                    Ok(sample) => Ok(text(sample.payload())),
+                    Err(e) => Err(QueryError::Refused {
+                        key: key.to_string(),
+                        reason: text(e.payload()),
+                    }),
+                };
+            }
+            Err(_) if asked.elapsed() + EMPTY_ROUTE_RETRY < left => {
+                std::thread::sleep(EMPTY_ROUTE_RETRY);
+            }
+            Err(_) => {
+                return Err(QueryError::NoReply {
+                    key: key.to_string(),
+                    waited: started.elapsed().as_secs_f64(),
+                });
+            }
+        }
     }
 }
+
+/// How long to wait before asking again after a get found no queryable.
+const EMPTY_ROUTE_RETRY: Duration = Duration::from_millis(50);
 
 /// Asks `node`: waits for it to be up, then queries, all within `timeout`.
 pub fn ask(
@@ -112,4 +131,61 @@ pub fn ask(
         .saturating_sub(started.elapsed())
         .max(Duration::from_millis(500));
     query_text(session, key, payload, left)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lone_session() -> zenoh::Session {
+        let mut config = zenoh::Config::default();
+        for (key, value) in [
+            ("scouting/multicast/enabled", "false"),
+            ("listen/endpoints", "[]"),
+            ("connect/endpoints", "[]"),
+        ] {
+            config.insert_json5(key, value).unwrap();
+        }
+        zenoh::open(config).wait().unwrap()
+    }
+
+    /// A get that finds no queryable ends at once; the queryable declared 300 ms later
+    /// is asked again and answers.
+    #[test]
+    fn a_queryable_that_appears_after_the_first_ask_is_asked_again() {
+        let session = lone_session();
+        let late = session.clone();
+        let declarer = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(300));
+            let queryable = late
+                .declare_queryable("convey/query-test/late")
+                .callback(|q| {
+                    let _ = q.reply(q.key_expr().clone(), "here").wait();
+                })
+                .wait()
+                .unwrap();
+            std::thread::sleep(Duration::from_secs(2));
+            drop(queryable);
+        });
+        let started = Instant::now();
+        let answer = query_text(
+            &session,
+            "convey/query-test/late",
+            None,
+            Duration::from_secs(3),
+        );
+        assert_eq!(answer.unwrap(), "here");
+        assert!(started.elapsed() >= Duration::from_millis(300));
+        declarer.join().unwrap();
+        // With nobody to ask it gives up at the timeout, with a clear error.
+        let started = Instant::now();
+        let none = query_text(
+            &session,
+            "convey/query-test/none",
+            None,
+            Duration::from_millis(400),
+        );
+        assert!(matches!(none, Err(QueryError::NoReply { .. })), "{none:?}");
+        assert!(started.elapsed() >= Duration::from_millis(350));
+    }
 }

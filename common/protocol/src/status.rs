@@ -126,6 +126,9 @@ pub struct PlannerCounters {
     pub robot_states: u64,
     /// Payloads that did not decode (garbage, truncated, NaN, oversized).
     pub bad_payloads: u64,
+    /// Operator commands and robot states of another wire version (an older station
+    /// or executor), refused.
+    pub wrong_version: u64,
     /// Commands older than the staleness limit, or replayed / out of order.
     pub dropped_stale: u64,
     /// Replayed or out-of-order messages.
@@ -222,6 +225,8 @@ pub struct CommandCounters {
     pub accepted: u64,
     /// Payloads that did not decode.
     pub bad_payloads: u64,
+    /// Commands of another wire version (an older planner), refused.
+    pub wrong_version: u64,
     /// Older than the watchdog timeout (or from the future) when they arrived.
     pub dropped_stale: u64,
     /// Replayed or out of order within their sender's session.

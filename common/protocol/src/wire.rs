@@ -6,6 +6,11 @@
 //! body:              kind-specific, `len` bytes
 //! ```
 //!
+//! Version 2 carries the whole twist: linear and angular velocity, with the frame each
+//! is meant in for operator commands, and the tool's orientation and angular velocity
+//! in the robot state. A version-1 message (translation only) is refused as
+//! [`DecodeError::Version`] whatever its length, so receivers count it as such.
+//!
 //! `session` is random per sending process, so a restarted sender's sequence numbers
 //! are not mistaken for replays; `stamp_ns` is the sender's wall clock (ns since the
 //! Unix epoch). Decoding checks every field and never panics; non-finite numbers are
@@ -17,7 +22,7 @@ use thiserror::Error;
 /// The first two bytes of every message.
 pub const MAGIC: [u8; 2] = *b"CV";
 /// The wire version this build speaks; any other is refused.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// Bytes of the header in front of every body.
 pub const HEADER_LEN: usize = 28;
 
@@ -68,13 +73,64 @@ pub enum DecodeError {
     Invalid(&'static str),
 }
 
+/// The frame a velocity is given in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Frame {
+    /// The robot's base frame.
+    #[default]
+    Base,
+    /// The tool (flange) frame: it turns with the tool.
+    Tool,
+}
+
+/// The frames an operator command's two velocities are given in (MoveIt Servo's
+/// "linear in base, angular in tool" is `{ linear: Base, angular: Tool }`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TwistFrames {
+    /// The frame of the linear velocity.
+    pub linear: Frame,
+    /// The frame of the angular velocity.
+    pub angular: Frame,
+}
+
+impl TwistFrames {
+    /// Both in the base frame.
+    pub const BASE: TwistFrames = TwistFrames {
+        linear: Frame::Base,
+        angular: Frame::Base,
+    };
+
+    fn bits(self) -> u8 {
+        (self.linear == Frame::Tool) as u8 | ((self.angular == Frame::Tool) as u8) << 1
+    }
+
+    fn from_bits(bits: u8) -> Option<TwistFrames> {
+        let frame = |bit: u8| {
+            if bits & bit != 0 {
+                Frame::Tool
+            } else {
+                Frame::Base
+            }
+        };
+        (bits & !3 == 0).then(|| TwistFrames {
+            linear: frame(1),
+            angular: frame(2),
+        })
+    }
+}
+
 /// Operator → planner, at the operator's publish rate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OperatorCommand {
     /// Sender, sequence and stamp.
     pub header: Header,
-    /// Desired end-effector translation velocity in the robot base frame (m/s).
-    pub velocity: [f64; 3],
+    /// Desired end-effector linear velocity (m/s), in `frames.linear`.
+    pub linear: [f64; 3],
+    /// Desired end-effector angular velocity (rad/s, a rotation vector rate), in
+    /// `frames.angular`.
+    pub angular: [f64; 3],
+    /// The frames of the two velocities.
+    pub frames: TwistFrames,
     /// The enable (deadman) button is held.
     pub deadman: bool,
 }
@@ -84,8 +140,10 @@ pub struct OperatorCommand {
 pub struct ExecutorCommand {
     /// Sender, sequence and stamp.
     pub header: Header,
-    /// Blended end-effector velocity to execute (m/s, base frame).
-    pub velocity: [f64; 3],
+    /// Blended end-effector linear velocity to execute (m/s, base frame).
+    pub linear: [f64; 3],
+    /// End-effector angular velocity to execute (rad/s, base frame).
+    pub angular: [f64; 3],
     /// Sequence number and stamp of the operator command this answers.
     pub operator_seq: u64,
     /// The answered operator command's stamp (ns since the Unix epoch).
@@ -111,8 +169,13 @@ pub struct RobotState {
     pub header: Header,
     /// End-effector position in the base frame (m).
     pub position: [f64; 3],
-    /// End-effector translation velocity (m/s).
-    pub velocity: [f64; 3],
+    /// End-effector orientation in the base frame: a unit quaternion `[x, y, z, w]`
+    /// (decoding refuses one whose norm is off by more than 1e-6).
+    pub orientation: [f64; 4],
+    /// End-effector linear velocity (m/s, base frame).
+    pub linear_velocity: [f64; 3],
+    /// End-effector angular velocity (rad/s, base frame).
+    pub angular_velocity: [f64; 3],
     /// Joint positions (rad); zeros for a point-mass simulation.
     pub joints: [f64; 6],
     /// Bit set of [`flags`].
@@ -121,9 +184,9 @@ pub struct RobotState {
     pub last_command_seq: u64,
 }
 
-const OPERATOR_BODY: usize = 3 * 8 + 1;
-const EXECUTOR_BODY: usize = 3 * 8 + 8 + 8 + 1;
-const STATE_BODY: usize = 3 * 8 + 3 * 8 + 6 * 8 + 1 + 8;
+const OPERATOR_BODY: usize = 3 * 8 + 3 * 8 + 1 + 1;
+const EXECUTOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 8 + 1;
+const STATE_BODY: usize = 3 * 8 + 4 * 8 + 3 * 8 + 3 * 8 + 6 * 8 + 1 + 8;
 
 /// Bytes of an encoded [`OperatorCommand`].
 pub const OPERATOR_COMMAND_LEN: usize = HEADER_LEN + OPERATOR_BODY;
@@ -165,22 +228,29 @@ struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
-    /// Checks length, magic, version, kind and body length; returns the header.
+    /// Checks magic, version, length, kind and body length; returns the header. The
+    /// version is checked before the length: another version's messages have other
+    /// sizes, and are to be told apart from garbage.
     fn open(buf: &'a [u8], kind: Kind, len: usize) -> Result<(Self, Header), DecodeError> {
-        if buf.len() != len {
-            return Err(DecodeError::Length {
-                expected: len,
-                got: buf.len(),
-            });
-        }
+        let length = || DecodeError::Length {
+            expected: len,
+            got: buf.len(),
+        };
         let mut r = Reader { buf, at: 0 };
+        if buf.len() < 3 {
+            return Err(length());
+        }
         if r.take::<2>() != MAGIC {
             return Err(DecodeError::Magic);
         }
-        let [version, got_kind] = r.take::<2>();
+        let [version] = r.take::<1>();
         if version != VERSION {
             return Err(DecodeError::Version(version));
         }
+        if buf.len() != len {
+            return Err(length());
+        }
+        let [got_kind] = r.take::<1>();
         if got_kind != kind as u8 {
             return Err(DecodeError::Kind {
                 expected: kind as u8,
@@ -240,27 +310,66 @@ impl OperatorCommand {
     /// The message's bytes.
     pub fn encode(&self) -> [u8; OPERATOR_COMMAND_LEN] {
         let mut w = Writer::<OPERATOR_COMMAND_LEN>::new(Kind::OperatorCommand, &self.header);
-        w.f64s(&self.velocity);
-        w.bytes(&[self.deadman as u8]);
+        w.f64s(&self.linear);
+        w.f64s(&self.angular);
+        w.bytes(&[self.frames.bits(), self.deadman as u8]);
         w.buf
     }
 
     /// Reads a message, checking every field; never panics.
     pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
         let (mut r, header) = Reader::open(buf, Kind::OperatorCommand, OPERATOR_COMMAND_LEN)?;
+        let linear = r.vec("linear")?;
+        let angular = r.vec("angular")?;
+        let frames =
+            TwistFrames::from_bits(r.take::<1>()[0]).ok_or(DecodeError::Invalid("frames"))?;
         Ok(OperatorCommand {
             header,
-            velocity: r.vec("velocity")?,
+            linear,
+            angular,
+            frames,
             deadman: r.bool("deadman")?,
         })
     }
+}
+
+impl OperatorCommand {
+    /// The linear and angular velocity in the base frame, for a tool at orientation
+    /// `tool` (a unit quaternion `[x, y, z, w]`, as [`RobotState::orientation`]).
+    pub fn in_base(&self, tool: &[f64; 4]) -> ([f64; 3], [f64; 3]) {
+        let to_base = |frame: Frame, v: &[f64; 3]| match frame {
+            Frame::Base => *v,
+            Frame::Tool => rotate(tool, v),
+        };
+        (
+            to_base(self.frames.linear, &self.linear),
+            to_base(self.frames.angular, &self.angular),
+        )
+    }
+}
+
+/// `v` turned by the unit quaternion `q = [x, y, z, w]`: v + 2w(u×v) + 2u×(u×v).
+pub fn rotate(q: &[f64; 4], v: &[f64; 3]) -> [f64; 3] {
+    let u = [q[0], q[1], q[2]];
+    let w = q[3];
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let t = cross(u, *v).map(|c| 2.0 * c);
+    let ut = cross(u, t);
+    [0, 1, 2].map(|i| v[i] + w * t[i] + ut[i])
 }
 
 impl ExecutorCommand {
     /// The message's bytes.
     pub fn encode(&self) -> [u8; EXECUTOR_COMMAND_LEN] {
         let mut w = Writer::<EXECUTOR_COMMAND_LEN>::new(Kind::ExecutorCommand, &self.header);
-        w.f64s(&self.velocity);
+        w.f64s(&self.linear);
+        w.f64s(&self.angular);
         w.bytes(&self.operator_seq.to_le_bytes());
         w.bytes(&self.operator_stamp_ns.to_le_bytes());
         w.bytes(&[self.engaged as u8]);
@@ -272,7 +381,8 @@ impl ExecutorCommand {
         let (mut r, header) = Reader::open(buf, Kind::ExecutorCommand, EXECUTOR_COMMAND_LEN)?;
         Ok(ExecutorCommand {
             header,
-            velocity: r.vec("velocity")?,
+            linear: r.vec("linear")?,
+            angular: r.vec("angular")?,
             operator_seq: u64::from_le_bytes(r.take()),
             operator_stamp_ns: u64::from_le_bytes(r.take()),
             engaged: r.bool("engaged")?,
@@ -285,7 +395,9 @@ impl RobotState {
     pub fn encode(&self) -> [u8; ROBOT_STATE_LEN] {
         let mut w = Writer::<ROBOT_STATE_LEN>::new(Kind::RobotState, &self.header);
         w.f64s(&self.position);
-        w.f64s(&self.velocity);
+        w.f64s(&self.orientation);
+        w.f64s(&self.linear_velocity);
+        w.f64s(&self.angular_velocity);
         w.f64s(&self.joints);
         w.bytes(&[self.flags]);
         w.bytes(&self.last_command_seq.to_le_bytes());
@@ -296,7 +408,13 @@ impl RobotState {
     pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
         let (mut r, header) = Reader::open(buf, Kind::RobotState, ROBOT_STATE_LEN)?;
         let position = r.vec("position")?;
-        let velocity = r.vec("velocity")?;
+        let orientation: [f64; 4] = r.vec("orientation")?;
+        let norm = orientation.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-6 {
+            return Err(DecodeError::Invalid("orientation"));
+        }
+        let linear_velocity = r.vec("linear_velocity")?;
+        let angular_velocity = r.vec("angular_velocity")?;
         let joints = r.vec("joints")?;
         let flags = r.take::<1>()[0];
         if flags & !(flags::WATCHDOG | flags::MOTION_REFUSED | flags::LIMITED) != 0 {
@@ -305,7 +423,9 @@ impl RobotState {
         Ok(RobotState {
             header,
             position,
-            velocity,
+            orientation,
+            linear_velocity,
+            angular_velocity,
             joints,
             flags,
             last_command_seq: u64::from_le_bytes(r.take()),
@@ -413,44 +533,153 @@ mod tests {
 
     #[test]
     fn round_trips() {
-        let op = OperatorCommand {
-            header: header(),
-            velocity: [0.1, -0.2, 0.3],
-            deadman: true,
-        };
-        assert_eq!(OperatorCommand::decode(&op.encode()), Ok(op));
+        for frames in [
+            TwistFrames::BASE,
+            TwistFrames {
+                linear: Frame::Base,
+                angular: Frame::Tool,
+            },
+            TwistFrames {
+                linear: Frame::Tool,
+                angular: Frame::Base,
+            },
+        ] {
+            let op = OperatorCommand {
+                header: header(),
+                linear: [0.1, -0.2, 0.3],
+                angular: [-0.4, 0.5, 0.6],
+                frames,
+                deadman: true,
+            };
+            assert_eq!(OperatorCommand::decode(&op.encode()), Ok(op));
+        }
         let ex = ExecutorCommand {
             header: header(),
-            velocity: [0.0, 1.0, -1.0],
+            linear: [0.0, 1.0, -1.0],
+            angular: [0.25, 0.0, -0.5],
             operator_seq: 9,
             operator_stamp_ns: 5,
             engaged: false,
         };
         assert_eq!(ExecutorCommand::decode(&ex.encode()), Ok(ex));
-        let st = RobotState {
+        let st = state();
+        assert_eq!(RobotState::decode(&st.encode()), Ok(st));
+    }
+
+    fn state() -> RobotState {
+        RobotState {
             header: header(),
             position: [1.0, 2.0, 3.0],
-            velocity: [0.0; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+            linear_velocity: [0.0; 3],
+            angular_velocity: [0.1, 0.0, 0.0],
             joints: [0.5; 6],
             flags: flags::WATCHDOG,
             last_command_seq: 3,
+        }
+    }
+
+    fn operator_command() -> OperatorCommand {
+        OperatorCommand {
+            header: header(),
+            linear: [0.1, 0.0, 0.0],
+            angular: [0.0; 3],
+            frames: TwistFrames::BASE,
+            deadman: true,
+        }
+    }
+
+    /// A version-1 message (translation only, shorter) is a version error, not a
+    /// length error or garbage, so that receivers count old senders as such.
+    #[test]
+    fn version_one_messages_are_refused_as_another_version() {
+        // The version-1 layouts: header, then the translation-only bodies.
+        let v1 = |kind: Kind, body: usize| {
+            let mut bytes = vec![0u8; HEADER_LEN + body];
+            bytes[..4].copy_from_slice(&[b'C', b'V', 1, kind as u8]);
+            bytes[24..28].copy_from_slice(&(body as u32).to_le_bytes());
+            bytes
         };
-        assert_eq!(RobotState::decode(&st.encode()), Ok(st));
+        assert_eq!(
+            OperatorCommand::decode(&v1(Kind::OperatorCommand, 25)),
+            Err(DecodeError::Version(1))
+        );
+        assert_eq!(
+            ExecutorCommand::decode(&v1(Kind::ExecutorCommand, 41)),
+            Err(DecodeError::Version(1))
+        );
+        assert_eq!(
+            RobotState::decode(&v1(Kind::RobotState, 105)),
+            Err(DecodeError::Version(1))
+        );
+        assert!(matches!(
+            OperatorCommand::decode(b"CV"),
+            Err(DecodeError::Length { .. })
+        ));
+    }
+
+    /// Tool-frame velocities turn with the tool: pointing down (a half turn about x),
+    /// the tool's +z is the base's −z and its +y the base's −y.
+    #[test]
+    fn tool_frame_velocities_are_turned_into_the_base_frame() {
+        let down = [1.0, 0.0, 0.0, 0.0];
+        let mut op = operator_command();
+        op.linear = [0.1, 0.2, 0.3];
+        op.angular = [0.0, 0.0, 0.5];
+        op.frames = TwistFrames {
+            linear: Frame::Base,
+            angular: Frame::Tool,
+        };
+        let (linear, angular) = op.in_base(&down);
+        assert_eq!(linear, [0.1, 0.2, 0.3]);
+        assert!((angular[2] + 0.5).abs() < 1e-12 && angular[0].abs() < 1e-12);
+        op.frames.linear = Frame::Tool;
+        let (linear, _) = op.in_base(&down);
+        for (got, want) in linear.iter().zip([0.1, -0.2, -0.3]) {
+            assert!((got - want).abs() < 1e-12, "{linear:?}");
+        }
+        // A quarter turn about z: the tool's x is the base's y.
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let turned = rotate(&[0.0, 0.0, h, h], &[1.0, 0.0, 0.0]);
+        assert!((turned[1] - 1.0).abs() < 1e-12 && turned[0].abs() < 1e-12);
+    }
+
+    #[test]
+    fn refuses_bad_frames_and_orientations() {
+        let mut bytes = operator_command().encode();
+        bytes[OPERATOR_COMMAND_LEN - 2] = 4;
+        assert_eq!(
+            OperatorCommand::decode(&bytes),
+            Err(DecodeError::Invalid("frames"))
+        );
+        let mut st = state();
+        st.orientation = [0.5, 0.0, 0.0, 0.5];
+        assert_eq!(
+            RobotState::decode(&st.encode()),
+            Err(DecodeError::Invalid("orientation"))
+        );
+        st.orientation = [0.0, 0.0, 0.0, f64::NAN];
+        assert_eq!(
+            RobotState::decode(&st.encode()),
+            Err(DecodeError::NonFinite("orientation"))
+        );
     }
 
     #[test]
     fn refuses_non_finite_wrong_kind_truncated_and_oversized() {
-        let mut op = OperatorCommand {
-            header: header(),
-            velocity: [0.1, 0.0, 0.0],
-            deadman: true,
-        };
-        op.velocity[1] = f64::NAN;
+        let mut op = operator_command();
+        op.linear[1] = f64::NAN;
         assert_eq!(
             OperatorCommand::decode(&op.encode()),
-            Err(DecodeError::NonFinite("velocity"))
+            Err(DecodeError::NonFinite("linear"))
         );
-        op.velocity[1] = 0.0;
+        op.linear[1] = 0.0;
+        op.angular[2] = f64::INFINITY;
+        assert_eq!(
+            OperatorCommand::decode(&op.encode()),
+            Err(DecodeError::NonFinite("angular"))
+        );
+        op.angular[2] = 0.0;
         let bytes = op.encode();
         assert!(matches!(
             ExecutorCommand::decode(&bytes),
@@ -542,11 +771,10 @@ mod tests {
         fn decoding_mutated_messages_never_panics_and_finite_results_stay_finite(
             position in 0usize..ROBOT_STATE_LEN, value in any::<u8>()
         ) {
-            let st = RobotState { header: header(), position: [1.0, 2.0, 3.0], velocity: [0.0; 3], joints: [0.5; 6], flags: 0, last_command_seq: 3 };
-            let mut bytes = st.encode();
+            let mut bytes = state().encode();
             bytes[position] = value;
             if let Ok(decoded) = RobotState::decode(&bytes) {
-                prop_assert!(decoded.position.iter().chain(&decoded.velocity).chain(&decoded.joints).all(|x| x.is_finite()));
+                prop_assert!(decoded.position.iter().chain(&decoded.orientation).chain(&decoded.linear_velocity).chain(&decoded.angular_velocity).chain(&decoded.joints).all(|x| x.is_finite()));
             }
         }
     }

@@ -122,7 +122,10 @@ fn operator_command() {
         stamp: STAMP,
         session: 0xDEAD_BEEF,
         seq: 12_345_678_901,
-        velocity: [0.1, -0.2, 0.25],
+        linear: [0.1, -0.2, 0.25],
+        angular: [0.0, 0.5, -0.125],
+        linear_in_tool: false,
+        angular_in_tool: true,
         deadman: true,
     });
 }

@@ -24,10 +24,11 @@ pub struct Ros2InputConfig {
     /// the station's clock), means zero command (s). Twist has no stamp: its arrival
     /// counts.
     pub stale_after: f64,
-    /// For the three device axes the mapping reads (left stick x, left stick y, right
-    /// stick y, stick right and up positive): which `Joy.axes` entry, and whether to
-    /// invert it (joy_node reports stick left as positive).
-    pub joy_axes: [AxisMap; 3],
+    /// For the six device axes the mapping reads (left stick x, left stick y, right
+    /// stick y, right stick x, D-pad up/down, D-pad right/left; right and up
+    /// positive): which `Joy.axes` entry, and whether to invert it (joy_node reports
+    /// stick left as positive).
+    pub joy_axes: [AxisMap; DEVICE_AXES],
     /// The `Joy.buttons` entry that must be held for the robot to move.
     pub joy_deadman_button: usize,
 }
@@ -35,29 +36,48 @@ pub struct Ros2InputConfig {
 impl Default for Ros2InputConfig {
     fn default() -> Self {
         // joy_node's layout for an Xbox-style pad: axes 0/1 left stick, 3/4 right
-        // stick; button 4 the left shoulder (LB).
+        // stick, 6/7 the D-pad (left and up positive); button 4 the left shoulder (LB).
+        let axis = |axis, invert| AxisMap { axis, invert };
         Ros2InputConfig {
             stale_after: 0.25,
             joy_axes: [
-                AxisMap {
-                    axis: 0,
-                    invert: true,
-                },
-                AxisMap {
-                    axis: 1,
-                    invert: false,
-                },
-                AxisMap {
-                    axis: 4,
-                    invert: false,
-                },
+                axis(0, true),
+                axis(1, false),
+                axis(4, false),
+                axis(3, true),
+                axis(7, false),
+                axis(6, true),
             ],
             joy_deadman_button: 4,
         }
     }
 }
 
-/// Device axes → end-effector velocity in the robot base frame.
+/// How many device axes a source reports: three for translation (on a pad: left
+/// stick x, left stick y, right stick y) and three for rotation (right stick x,
+/// D-pad up/down, D-pad right/left), each in [−1, 1], right and up positive.
+pub const DEVICE_AXES: usize = 6;
+
+/// The frame a group of axes commands in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CommandFrame {
+    /// The robot's base frame.
+    Base,
+    /// The tool frame: it turns with the tool.
+    Tool,
+}
+
+impl From<CommandFrame> for convey_protocol::wire::Frame {
+    fn from(frame: CommandFrame) -> Self {
+        match frame {
+            CommandFrame::Base => convey_protocol::wire::Frame::Base,
+            CommandFrame::Tool => convey_protocol::wire::Frame::Tool,
+        }
+    }
+}
+
+/// Device axes → the end effector's twist.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Mapping {
@@ -65,10 +85,21 @@ pub struct Mapping {
     pub deadband: f64,
     /// Full deflection commands this speed (m/s).
     pub max_speed: f64,
-    /// For base x, y, z: which device axis drives it (0, 1, 2) and whether inverted.
+    /// Full deflection commands this angular speed (rad/s).
+    pub max_angular_speed: f64,
+    /// The frame of the linear velocity: "base" or "tool".
+    pub linear_frame: CommandFrame,
+    /// The frame of the angular velocity: "base" or "tool".
+    pub angular_frame: CommandFrame,
+    /// For x, y, z: which device axis drives it (0–5) and whether inverted.
     pub x: AxisMap,
     pub y: AxisMap,
     pub z: AxisMap,
+    /// For the rotations about x, y and z: which device axis drives each (0–5) and
+    /// whether inverted.
+    pub roll: AxisMap,
+    pub pitch: AxisMap,
+    pub yaw: AxisMap,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -115,23 +146,22 @@ impl Default for OperatorConfig {
 impl Default for Mapping {
     fn default() -> Self {
         // Left stick: up = forward (+x), left = +y; right stick vertical = up (+z).
-        // Device axes are (left stick x, left stick y, right stick y), with stick
-        // right and up positive.
+        // Rotation in the tool frame (the tool points down): right stick right turns
+        // the tool clockwise seen from above (+z of the tool), D-pad up tips it forward
+        // (+y of the tool), D-pad right tips it right (−x of the tool).
+        let axis = |axis, invert| AxisMap { axis, invert };
         Mapping {
             deadband: 0.08,
             max_speed: 0.25,
-            x: AxisMap {
-                axis: 1,
-                invert: false,
-            },
-            y: AxisMap {
-                axis: 0,
-                invert: true,
-            },
-            z: AxisMap {
-                axis: 2,
-                invert: false,
-            },
+            max_angular_speed: 0.5,
+            linear_frame: CommandFrame::Base,
+            angular_frame: CommandFrame::Tool,
+            x: axis(1, false),
+            y: axis(0, true),
+            z: axis(2, false),
+            roll: axis(5, true),
+            pitch: axis(4, false),
+            yaw: axis(3, false),
         }
     }
 }
@@ -155,6 +185,28 @@ impl Default for SimulatedConfig {
     }
 }
 
+impl Mapping {
+    /// Each commanded component by its key, linear x, y, z then the rotations.
+    pub fn axes(&self) -> [(&'static str, AxisMap); 6] {
+        [
+            ("x", self.x),
+            ("y", self.y),
+            ("z", self.z),
+            ("roll", self.roll),
+            ("pitch", self.pitch),
+            ("yaw", self.yaw),
+        ]
+    }
+
+    /// The frames the mapped twist is in.
+    pub fn frames(&self) -> convey_protocol::wire::TwistFrames {
+        convey_protocol::wire::TwistFrames {
+            linear: self.linear_frame.into(),
+            angular: self.angular_frame.into(),
+        }
+    }
+}
+
 impl OperatorConfig {
     pub fn validate(&self) -> anyhow::Result<()> {
         if !(1.0..=500.0).contains(&self.rate_hz) {
@@ -167,9 +219,19 @@ impl OperatorConfig {
         if !(m.max_speed.is_finite() && m.max_speed > 0.0) {
             anyhow::bail!("mapping.max_speed must be > 0, got {}", m.max_speed);
         }
-        for (name, a) in [("x", m.x), ("y", m.y), ("z", m.z)] {
-            if a.axis > 2 {
-                anyhow::bail!("mapping.{name}.axis must be 0, 1 or 2, got {}", a.axis);
+        if !(m.max_angular_speed.is_finite() && m.max_angular_speed > 0.0) {
+            anyhow::bail!(
+                "mapping.max_angular_speed must be > 0, got {}",
+                m.max_angular_speed
+            );
+        }
+        for (name, a) in m.axes() {
+            if a.axis >= DEVICE_AXES {
+                anyhow::bail!(
+                    "mapping.{name}.axis must be a device axis 0–{}, got {}",
+                    DEVICE_AXES - 1,
+                    a.axis
+                );
             }
         }
         let r = &self.ros2;
@@ -213,7 +275,11 @@ mod tests {
         };
         assert!(bad.validate().is_err());
         let mut bad = OperatorConfig::default();
-        bad.mapping.x.axis = 3;
+        bad.mapping.x.axis = 6;
         assert!(bad.validate().is_err());
+        let mut bad = OperatorConfig::default();
+        bad.mapping.max_angular_speed = f64::NAN;
+        assert!(bad.validate().is_err());
+        assert!(toml::from_str::<OperatorConfig>("[mapping]\nangular_frame = \"flange\"").is_err());
     }
 }

@@ -7,13 +7,14 @@
 use crate::input::model::ModelOperator;
 use crate::input::simulated::Simulated;
 use crate::input::{InputSource, Reading, View};
+use crate::mapping::Twist;
 use crate::station::Station;
 use crate::station::StationArgs;
 use crate::{load, planner_setup, stop_flag};
 use anyhow::Result;
-use convey_math::Vector;
 use convey_node as node;
 use convey_protocol::keys::Node;
+use convey_protocol::wire::TwistFrames;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -87,7 +88,7 @@ pub fn run(
         // Wait for a fresh state from the arm at its start.
         let waiting = Instant::now();
         while station.robot_position().is_none() && waiting.elapsed() < Duration::from_secs(10) {
-            station.publish(Vector::zeros(3), false);
+            station.publish(Twist::zero(), TwistFrames::BASE, false);
             std::thread::sleep(period);
         }
         let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i));
@@ -122,11 +123,15 @@ pub fn run(
                     if deadman && velocity.norm() > 0.0 {
                         pushed += 1;
                     }
-                    station.publish(velocity.clamp_norm(config.mapping.max_speed), deadman);
+                    let twist = Twist {
+                        linear: velocity,
+                        angular: [0.0; 3],
+                    };
+                    station.publish(twist.clamped(&config.mapping), TwistFrames::BASE, deadman);
                 }
                 // At the goal: let go of the stick; done once the arm has settled there.
                 _ => {
-                    station.publish(Vector::zeros(3), false);
+                    station.publish(Twist::zero(), TwistFrames::BASE, false);
                     let since = *settled_since.get_or_insert_with(Instant::now);
                     if since.elapsed() > Duration::from_millis(300) {
                         break;
@@ -135,7 +140,7 @@ pub fn run(
             }
             pacer.wait();
         }
-        station.publish(Vector::zeros(3), false);
+        station.publish(Twist::zero(), TwistFrames::BASE, false);
         if let Some(op) = operator.as_mut() {
             op.end();
         }

@@ -16,7 +16,9 @@ use config::OperatorConfig;
 use convey_math::Vector;
 use convey_node::{self as node, NodeArgs};
 use convey_protocol::keys::Node;
+use convey_protocol::wire::TwistFrames;
 use input::{InputSource, Reading, View};
+use mapping::Twist;
 use station::{Station, StationArgs};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -283,15 +285,38 @@ fn run(
             robot_position: station.robot_position(),
         };
         source.observe_planner(status.as_ref());
-        let (velocity, deadman) = match source.read(&view) {
-            Reading::Axes { axes, deadman } => (mapping::map_axes(&config.mapping, axes), deadman),
-            Reading::Velocity { velocity, deadman } => {
-                (velocity.clamp_norm(config.mapping.max_speed), deadman)
-            }
+        let (twist, frames, deadman) = match source.read(&view) {
+            Reading::Axes { axes, deadman } => (
+                mapping::map_axes(&config.mapping, axes),
+                config.mapping.frames(),
+                deadman,
+            ),
+            Reading::Velocity { velocity, deadman } => (
+                Twist {
+                    linear: velocity,
+                    angular: [0.0; 3],
+                }
+                .clamped(&config.mapping),
+                TwistFrames::BASE,
+                deadman,
+            ),
+            Reading::Twist {
+                linear,
+                angular,
+                deadman,
+            } => (
+                Twist {
+                    linear: Vector::from(linear),
+                    angular,
+                }
+                .clamped(&config.mapping),
+                config.mapping.frames(),
+                deadman,
+            ),
             Reading::Done => break,
         };
         // No deadman, no motion.
-        station.publish(if deadman { velocity } else { Vector::zeros(3) }, deadman);
+        station.publish(if deadman { twist } else { Twist::zero() }, frames, deadman);
         if let Some(request) = source.take_request() {
             send_request(&station, request);
         }
@@ -332,7 +357,7 @@ fn run(
         pacer.wait();
     }
     // Leave the robot at rest.
-    station.publish(Vector::zeros(3), false);
+    station.publish(Twist::zero(), TwistFrames::BASE, false);
     drop(source);
     station.close();
     tracing::info!("operator stopped: deadman released, recording closed");

@@ -158,6 +158,14 @@ fn problems(input: &PanelInput) -> Vec<String> {
             slider * 100.0
         ));
     }
+    let planner_wrong_version = input.status.map_or(0, |s| s.counters.wrong_version);
+    if planner_wrong_version > 0 || health.executor_wrong_version > 0 {
+        lines.push(format!(
+            "  messages of another wire version refused: {planner_wrong_version} by the planner, \
+             {} by the executor — a node of another release is on this robot id",
+            health.executor_wrong_version
+        ));
+    }
     match (&health.motion_refused, input.status) {
         (Some(reason), _) => lines.push(format!("  the robot refuses motion: {reason}")),
         (None, Some(s)) if s.robot_motion_refused => {
@@ -202,6 +210,7 @@ mod tests {
             followed: Some(Followed::This),
             motion_refused: None,
             speed_slider: None,
+            executor_wrong_version: 0,
         }
     }
 
@@ -253,6 +262,16 @@ mod tests {
         );
         slowed.speed_slider = Some(1.0);
         assert!(!text(&s, &slowed).contains("slider"));
+        let mut old = health(40, true);
+        old.executor_wrong_version = 3;
+        let mut s_old = s.clone();
+        s_old.counters.wrong_version = 2;
+        let t = text(&s_old, &old);
+        assert!(
+            t.contains("another wire version refused: 2 by the planner, 3 by the executor"),
+            "{t}"
+        );
+        assert!(!text(&s, &health(40, true)).contains("wire version"));
         let mut failing_over = health(3_000, false);
         failing_over.peers.standby = 1;
         let taking = text(&s, &failing_over);

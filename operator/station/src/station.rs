@@ -3,12 +3,13 @@
 //! arrived, and the liveliness of the other nodes. Synchronous (zenoh's `Wait`), so
 //! the loop stays on one thread with the input device.
 
+use crate::mapping::Twist;
 use anyhow::Context as _;
 use convey_math::Vector;
 use convey_node::{self as node, NodeArgs, PeerWatch};
 use convey_protocol::keys::{Keys, Node};
 use convey_protocol::status::{self, PlannerStatus, RobotStatus};
-use convey_protocol::wire::{self, Header, OperatorCommand, RobotState};
+use convey_protocol::wire::{self, Frame, Header, OperatorCommand, RobotState, TwistFrames};
 use convey_ros2::Qos;
 use convey_ros2::msg::{self as ros2_msg, TwistStamped};
 use convey_viz::{Event, Recorder, RecorderHandle};
@@ -226,7 +227,9 @@ impl Station {
         self.ros2.as_ref().context("ROS 2 node")
     }
 
-    pub fn publish(&mut self, velocity: Vector, deadman: bool) {
+    /// Sends one operator command: `twist` in `frames` (zero while the deadman is
+    /// released, as the caller makes it).
+    pub fn publish(&mut self, twist: Twist, frames: TwistFrames, deadman: bool) {
         self.seq += 1;
         let command = OperatorCommand {
             header: Header {
@@ -234,7 +237,9 @@ impl Station {
                 seq: self.seq,
                 stamp_ns: wire::now_ns(),
             },
-            velocity: velocity.to_array3(),
+            linear: twist.linear.to_array3(),
+            angular: twist.angular,
+            frames,
             deadman,
         };
         if let Err(e) = self.publisher.put(command.encode()).wait() {
@@ -245,20 +250,42 @@ impl Station {
                 stamp: ros2_msg::Time::from_nanos(command.header.stamp_ns),
                 session: command.header.session,
                 seq: command.header.seq,
-                velocity: command.velocity,
+                linear: command.linear,
+                angular: command.angular,
+                linear_in_tool: frames.linear == Frame::Tool,
+                angular_in_tool: frames.angular == Frame::Tool,
                 deadman,
             };
             bag.commands
                 .write(&message, command.header.stamp_ns, command.header.stamp_ns);
         }
+        // The ROS twist is in the base frame: tool-frame parts are turned with the
+        // tool's latest orientation, and without one nothing is published.
+        let tool = self.robot_orientation();
         if let Some((publisher, message)) = self.ros2_command.as_mut() {
+            let needs_tool = frames != TwistFrames::BASE;
+            let Some((linear, angular)) = (match tool {
+                Some(tool) => Some(command.in_base(&tool)),
+                None if !needs_tool => Some((command.linear, command.angular)),
+                None => None,
+            }) else {
+                return;
+            };
             let stamp = command.header.stamp_ns;
             message.header.stamp = ros2_msg::Time::from_nanos(stamp);
-            message.twist.linear = ros2_msg::Vector3::from_array(command.velocity);
+            message.twist.linear = ros2_msg::Vector3::from_array(linear);
+            message.twist.angular = ros2_msg::Vector3::from_array(angular);
             if let Err(e) = publisher.publish(message, stamp) {
                 tracing::debug!("ROS 2 operator command not sent: {e}");
             }
         }
+    }
+
+    /// The tool's orientation, if a robot state arrived in the last 200 ms.
+    fn robot_orientation(&self) -> Option<[f64; 4]> {
+        let r = self.robot.lock().ok()?;
+        let (state, at) = r.as_ref()?;
+        (at.elapsed() < Duration::from_millis(200)).then_some(state.orientation)
     }
 
     /// The end-effector position, if a robot state arrived in the last 200 ms.
@@ -301,6 +328,7 @@ impl Station {
             }),
             motion_refused: robot.and_then(|(s, _)| s.motion_refused.clone()),
             speed_slider: robot.and_then(|(s, _)| s.speed_slider),
+            executor_wrong_version: robot.map_or(0, |(s, _)| s.counters.wrong_version),
         }
     }
 
@@ -371,4 +399,6 @@ pub struct Health {
     pub motion_refused: Option<String>,
     /// A UR controller's speed slider (0–1).
     pub speed_slider: Option<f64>,
+    /// Executor commands of another wire version the executor refused.
+    pub executor_wrong_version: u64,
 }

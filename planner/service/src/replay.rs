@@ -160,7 +160,12 @@ fn replay(recorded: &Recorded, set: Option<&str>) -> Result<Replay> {
                 } else {
                     Vector::zeros(3)
                 };
-                decided.update(&sent, &planner, input.stamp.to_nanos().unwrap_or(0));
+                decided.update(
+                    &sent,
+                    &[0.0; 3],
+                    &planner,
+                    input.stamp.to_nanos().unwrap_or(0),
+                );
                 out.decided
                     .push((decided.command.clone(), decided.belief.clone()));
                 let steps = out.interactions.last_mut().context("interactions")?;
@@ -215,7 +220,11 @@ fn check_exact(recorded: &Recorded, baseline: &Replay) -> Result<usize> {
         .zip(commands.iter().zip(&beliefs))
         .enumerate()
     {
-        if command != *c || belief != *b {
+        // The angular velocity passes through the tick untouched (the operator's,
+        // not a decision), and a tick input does not hold it: the linear part and the
+        // belief are what the tick decided.
+        let same_command = command.header == c.header && command.twist.linear == c.twist.linear;
+        if !same_command || belief != *b {
             bail!(
                 "tick {i} differs: recorded command {:?} belief {:?}, replayed {:?} {:?}",
                 c.twist.linear.to_array(),

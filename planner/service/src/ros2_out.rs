@@ -42,11 +42,19 @@ impl Decided {
         }
     }
 
-    /// This tick's command (what was sent to the executor) and the belief after it.
-    pub fn update(&mut self, command: &Vector, planner: &SharedAutonomy, now_ns: u64) {
+    /// This tick's command (what was sent to the executor: linear and angular
+    /// velocity, base frame) and the belief after it.
+    pub fn update(
+        &mut self,
+        linear: &Vector,
+        angular: &[f64; 3],
+        planner: &SharedAutonomy,
+        now_ns: u64,
+    ) {
         let stamp = Time::from_nanos(now_ns);
         self.command.header.stamp = stamp;
-        self.command.twist.linear = Vector3::from_array(command.to_array3());
+        self.command.twist.linear = Vector3::from_array(linear.to_array3());
+        self.command.twist.angular = Vector3::from_array(*angular);
         let belief = &mut self.belief;
         belief.header.stamp = stamp;
         let tasks = planner.tasks();

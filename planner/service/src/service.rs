@@ -119,6 +119,7 @@ struct Counters {
     operator_commands: AtomicU64,
     robot_states: AtomicU64,
     bad_payloads: AtomicU64,
+    wrong_version: AtomicU64,
     dropped_stale: AtomicU64,
     dropped_out_of_order: AtomicU64,
     refused_updates: AtomicU64,
@@ -142,6 +143,7 @@ impl Counters {
             operator_commands: get(&self.operator_commands),
             robot_states: get(&self.robot_states),
             bad_payloads: get(&self.bad_payloads),
+            wrong_version: get(&self.wrong_version),
             dropped_stale: get(&self.dropped_stale),
             dropped_out_of_order: get(&self.dropped_out_of_order),
             refused_updates: get(&self.refused_updates),
@@ -286,22 +288,40 @@ impl Service {
     }
 
     /// The next executor command of this planner's stream.
-    fn executor_command(
-        &self,
-        velocity: Vector,
-        engaged: bool,
-        answers: Option<&Header>,
-    ) -> ExecutorCommand {
+    fn executor_command(&self, sent: Sent, answers: Option<&Header>) -> ExecutorCommand {
         ExecutorCommand {
             header: Header {
                 session: self.session_id,
                 seq: self.executor_seq.fetch_add(1, Ordering::Relaxed) + 1,
                 stamp_ns: wire::now_ns(),
             },
-            velocity: velocity.to_array3(),
+            linear: sent.linear.to_array3(),
+            angular: sent.angular,
             operator_seq: answers.map_or(0, |h| h.seq),
             operator_stamp_ns: answers.map_or(0, |h| h.stamp_ns),
-            engaged,
+            engaged: sent.engaged,
+        }
+    }
+}
+
+/// What one operator command is answered with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Sent {
+    /// The blended linear velocity (m/s, base frame).
+    linear: Vector,
+    /// The operator's angular velocity, passed through (rad/s, base frame).
+    angular: [f64; 3],
+    /// Whether the executor may move.
+    engaged: bool,
+}
+
+impl Sent {
+    /// Rest: the executor stops.
+    fn rest() -> Sent {
+        Sent {
+            linear: Vector::zeros(3),
+            angular: [0.0; 3],
+            engaged: false,
         }
     }
 }
@@ -640,7 +660,7 @@ async fn shut_down(
     recorder: Option<Recorder>,
 ) -> Result<()> {
     if service.commanding() {
-        let rest = service.executor_command(Vector::zeros(3), false, None);
+        let rest = service.executor_command(Sent::rest(), None);
         if let Err(e) = declared.executor.put(rest.encode()).await {
             tracing::warn!("the final rest was not sent: {e}");
         }
@@ -668,7 +688,7 @@ fn on_robot_state(service: &Service, payload: &[u8]) {
     let state = match RobotState::decode(payload) {
         Ok(state) => state,
         Err(e) => {
-            Counters::bump(&counters.bad_payloads);
+            count_refused(counters, e);
             BAD_STATE.warn(&e);
             return;
         }
@@ -701,6 +721,14 @@ fn on_robot_state(service: &Service, payload: &[u8]) {
     service.record(|| Event::Robot(state));
 }
 
+/// Counts a payload that did not decode: another wire version apart from the rest.
+fn count_refused(counters: &Counters, e: wire::DecodeError) {
+    match e {
+        wire::DecodeError::Version(_) => Counters::bump(&counters.wrong_version),
+        _ => Counters::bump(&counters.bad_payloads),
+    }
+}
+
 /// Notes which planner the executor follows (its `robot/status`).
 fn on_robot_status(service: &Service, payload: &[u8]) {
     match RobotStatus::decode(payload) {
@@ -723,7 +751,7 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
     let command = match OperatorCommand::decode(payload) {
         Ok(command) => command,
         Err(e) => {
-            Counters::bump(&counters.bad_payloads);
+            count_refused(counters, e);
             BAD_OPERATOR.warn(&e);
             return None;
         }
@@ -735,7 +763,7 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
     let Some(mut d) = service.decisions() else {
         Counters::bump(&counters.failed_ticks);
         FAILED_TICK.warn(&"the planner's state was lost in an earlier failure");
-        return Some(service.executor_command(Vector::zeros(3), false, Some(&command.header)));
+        return Some(service.executor_command(Sent::rest(), Some(&command.header)));
     };
     match d.operator_gate.admit(&command.header, Instant::now()) {
         Admission::Accepted => {}
@@ -767,30 +795,28 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
         .map_or(0.01, |t| now.duration_since(t).as_secs_f64())
         .clamp(0.001, 0.1);
     d.last_operator = Some(now);
-    let (velocity, engaged) = tick(service, &mut d, &command, dt);
+    let sent = tick(service, &mut d, &command, dt);
     drop(d);
-    Some(service.executor_command(velocity, engaged, Some(&command.header)))
+    Some(service.executor_command(sent, Some(&command.header)))
 }
 
-/// One tick for one operator command: the velocity to send and whether the executor
-/// may move.
-fn tick(
-    service: &Service,
-    d: &mut Decisions,
-    command: &OperatorCommand,
-    dt: f64,
-) -> (Vector, bool) {
-    let position = d.robot.as_ref().and_then(|l| {
+/// One tick for one operator command: what to send the executor. Inference and the
+/// blend are on translation (the tasks are positions); the operator's angular velocity
+/// passes through as teleoperation, resolved into the base frame like the linear one.
+fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64) -> Sent {
+    let state = d.robot.as_ref().and_then(|l| {
         (l.received.elapsed() <= service.stale && l.state.flags & flags::MOTION_REFUSED == 0)
-            .then(|| Vector::from(l.state.position))
+            .then_some(l.state)
     });
-    let Some(position) = position else {
-        return (Vector::zeros(3), false);
+    let Some(state) = state else {
+        return Sent::rest();
     };
-    let human = if command.deadman {
-        Vector::from(command.velocity)
+    let position = Vector::from(state.position);
+    let (linear, angular) = command.in_base(&state.orientation);
+    let (human, angular) = if command.deadman {
+        (Vector::from(linear), angular)
     } else {
-        Vector::zeros(3)
+        (Vector::zeros(3), [0.0; 3])
     };
     let now = wire::now_ns();
     if let Some(bag) = &service.bag {
@@ -821,7 +847,7 @@ fn tick(
                 let Decisions {
                     decided, planner, ..
                 } = d;
-                decided.update(&sent, planner, now);
+                decided.update(&sent, &angular, planner, now);
                 if let Some(bag) = &service.bag {
                     bag.decided(decided, now);
                 }
@@ -842,12 +868,16 @@ fn tick(
                     text: text.into(),
                 });
             }
-            (sent, command.deadman)
+            Sent {
+                linear: sent,
+                angular,
+                engaged: command.deadman,
+            }
         }
         Err(e) => {
             Counters::bump(&service.counters.failed_ticks);
             FAILED_TICK.warn(&e);
-            (Vector::zeros(3), false)
+            Sent::rest()
         }
     }
 }

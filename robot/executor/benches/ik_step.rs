@@ -42,12 +42,17 @@ impl Sweep {
         }
     }
 
-    fn command(&self) -> Vector {
+    /// A twist that sweeps and turns: linear (m/s) and angular (rad/s).
+    fn command(&self) -> (Vector, [f64; 3]) {
         let phase = (self.tick as f64 * DT * 0.5).sin();
-        Vector::new3(0.05, 0.25 * phase, -0.05 * phase)
+        (
+            Vector::new3(0.05, 0.25 * phase, -0.05 * phase),
+            [0.0, 0.1 * phase, 0.3 * phase],
+        )
     }
 
     fn step(&mut self) {
+        let (linear, angular) = self.command();
         let measured = Measured {
             q: self.q,
             qd: self.qd,
@@ -55,7 +60,7 @@ impl Sweep {
         };
         let step = self
             .controller
-            .step(&measured, Motion::Follow(self.command()), DT);
+            .step(&measured, Motion::Follow { linear, angular }, DT);
         self.qd = step.qd;
         for i in 0..DOF {
             self.q[i] += self.qd[i] * DT;
@@ -66,12 +71,13 @@ impl Sweep {
     fn ik(&self) -> f64 {
         let c = &self.controller;
         let frames = c.chain.forward(&self.q);
-        let v = self.command();
+        let (v, w) = self.command();
         let step = c.ik.solve(
             &c.chain,
             &self.q,
             &frames,
             Vector3::new(v.get(0), v.get(1), v.get(2)),
+            Vector3::from(w),
             &tool_down(),
         );
         step.qd[0]

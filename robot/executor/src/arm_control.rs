@@ -1,5 +1,6 @@
-//! One control tick from the wanted motion to joint velocities: Cartesian limits on the end
-//! effector, velocity IK with the tool orientation held, the table plane for the
+//! One control tick from the wanted motion to joint velocities: Cartesian limits on the
+//! end effector's twist, velocity IK tracking a held orientation that turns at the
+//! commanded angular rate (the home orientation to start with), the table plane for the
 //! elbow and wrists, then the joint limits. Homing is a joint-space move through the
 //! same joint limits. Fixed-size throughout: nothing allocates per tick.
 
@@ -12,8 +13,10 @@ use nalgebra::{UnitQuaternion, Vector3};
 /// What the arm should do this tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Motion {
-    /// Move the end effector at this velocity (base frame, m/s).
-    Follow(Vector),
+    /// Move the end effector with this twist (base frame): linear (m/s) and angular
+    /// (rad/s) velocity.
+    #[allow(missing_docs)] // named above
+    Follow { linear: Vector, angular: [f64; 3] },
     /// Come to rest.
     Rest,
     /// Move the joints back to the home pose.
@@ -27,8 +30,12 @@ pub struct ControlStep {
     pub qd: Joints,
     /// Measured end-effector position (m).
     pub position: Vector,
-    /// Measured end-effector velocity (m/s).
-    pub velocity: Vector,
+    /// Measured end-effector orientation, `[x, y, z, w]`.
+    pub orientation: [f64; 4],
+    /// Measured end-effector linear velocity (m/s).
+    pub linear_velocity: Vector,
+    /// Measured end-effector angular velocity (rad/s).
+    pub angular_velocity: [f64; 3],
     /// A Cartesian or joint limit, the table or a singularity changed the command.
     pub limited: bool,
     /// |det J| at the measured joints (m³).
@@ -57,8 +64,14 @@ pub struct ArmController {
     pub homing_speed: f64,
     hold: UnitQuaternion<f64>,
     cartesian_velocity: Vector,
+    angular_velocity: [f64; 3],
     qd: Joints,
 }
+
+/// The held orientation is kept within this angle of the measured one (rad): where the
+/// joints cannot follow a turn (a limit, a singularity, the table), the hold waits for
+/// the tool instead of running ahead and snapping it round later.
+const MAX_HOLD_LAG: f64 = 0.05;
 
 /// Links whose frame origins must stay above the table: elbow and the three wrists.
 const GUARDED_LINKS: [usize; 4] = [2, 3, 4, 5];
@@ -85,11 +98,12 @@ impl ArmController {
             homing_speed,
             hold,
             cartesian_velocity: Vector::zeros(3),
+            angular_velocity: [0.0; 3],
             qd: [0.0; DOF],
         }
     }
 
-    /// The tool orientation being held.
+    /// The tool orientation being held (it turns with the commanded angular velocity).
     pub fn hold(&self) -> UnitQuaternion<f64> {
         self.hold
     }
@@ -100,6 +114,7 @@ impl ArmController {
         self.qd = measured.qd;
         let frames = self.chain.forward(&measured.q);
         self.cartesian_velocity = linear_velocity(&self.chain, &frames, &measured.qd);
+        self.angular_velocity = angular_velocity(&self.chain, &frames, &measured.qd);
     }
 
     /// One tick of `dt` toward `motion` from `measured`.
@@ -109,34 +124,49 @@ impl ArmController {
         let tip = frames.tip.translation.vector;
         let position = Vector::new3(tip.x, tip.y, tip.z);
         let velocity = linear_velocity(&self.chain, &frames, &measured.qd);
-        let stopping = !matches!(motion, Motion::Follow(v) if v.norm() > 0.0);
+        let turning = angular_velocity(&self.chain, &frames, &measured.qd);
+        let (target, target_angular) = match motion {
+            Motion::Follow { linear, angular } => (linear, angular),
+            _ => (Vector::zeros(3), [0.0; 3]),
+        };
+        let stopping = !matches!(motion, Motion::Follow { .. })
+            || (target.norm() == 0.0 && target_angular == [0.0; 3]);
         let mut manipulability = f64::NAN;
         let mut singularity_scale = 1.0;
         let (wanted, mut limited) = match motion {
             Motion::Home => (self.homing_velocity(q), false),
-            Motion::Rest | Motion::Follow(_) => {
-                let target = match motion {
-                    Motion::Follow(v) => v,
-                    _ => Vector::zeros(3),
-                };
-                let (cartesian, limited) =
+            Motion::Rest | Motion::Follow { .. } => {
+                let (cartesian, linear_limited) =
                     self.cartesian
                         .apply(target, self.cartesian_velocity, position, dt, stopping);
+                let (angular, angular_limited) = self.cartesian.apply_angular(
+                    target_angular,
+                    self.angular_velocity,
+                    dt,
+                    stopping,
+                );
+                let angular = Vector3::from(angular);
+                self.turn_hold(&frames.tip.rotation, &angular, dt);
                 let linear = Vector3::new(cartesian.get(0), cartesian.get(1), cartesian.get(2));
-                let ik = self.ik.solve(&self.chain, q, &frames, linear, &self.hold);
+                let ik = self
+                    .ik
+                    .solve(&self.chain, q, &frames, linear, angular, &self.hold);
                 manipulability = ik.manipulability;
                 singularity_scale = ik.singularity_scale;
                 let mut wanted = ik.qd;
                 // At rest the IK still turns the tool back toward the held
                 // orientation; a stopped arm should simply stop.
-                if stopping && cartesian.norm() == 0.0 {
+                if stopping && cartesian.norm() == 0.0 && angular.norm() == 0.0 {
                     wanted = [0.0; DOF];
                 }
                 let table = self.table_scale(&frames, &wanted);
                 for v in &mut wanted {
                     *v *= table;
                 }
-                (wanted, limited || singularity_scale < 1.0 || table < 1.0)
+                (
+                    wanted,
+                    linear_limited || angular_limited || singularity_scale < 1.0 || table < 1.0,
+                )
             }
         };
         let (qd, joint_limited) =
@@ -145,17 +175,37 @@ impl ArmController {
         limited |= joint_limited;
         self.qd = qd;
         self.cartesian_velocity = linear_velocity(&self.chain, &frames, &qd);
+        self.angular_velocity = angular_velocity(&self.chain, &frames, &qd);
+        if motion == Motion::Home {
+            // Homing moves the joints, not the hold: the tool ends where home puts it.
+            self.hold = frames.tip.rotation;
+        }
         let at_home = motion == Motion::Home
             && (0..DOF).all(|i| (self.home[i] - q[i]).abs() < 2e-3)
             && qd.iter().chain(measured.qd.iter()).all(|v| v.abs() < 1e-2);
+        let r = frames.tip.rotation.coords;
         ControlStep {
             qd,
             position,
-            velocity,
+            orientation: [r.x, r.y, r.z, r.w],
+            linear_velocity: velocity,
+            angular_velocity: turning,
             limited,
             manipulability,
             singularity_scale,
             at_home,
+        }
+    }
+
+    /// Turns the held orientation by the angular velocity applied this tick, then keeps
+    /// it within [`MAX_HOLD_LAG`] of the measured orientation `tool`.
+    fn turn_hold(&mut self, tool: &UnitQuaternion<f64>, angular: &Vector3<f64>, dt: f64) {
+        if angular.norm() > 0.0 {
+            self.hold = UnitQuaternion::from_scaled_axis(angular * dt) * self.hold;
+        }
+        let lag = self.hold.angle_to(tool);
+        if lag > MAX_HOLD_LAG {
+            self.hold = tool.slerp(&self.hold, MAX_HOLD_LAG / lag);
         }
     }
 
@@ -200,6 +250,11 @@ fn linear_velocity(chain: &Chain, frames: &Frames, qd: &Joints) -> Vector {
     Vector::new3(v.x, v.y, v.z)
 }
 
+fn angular_velocity(chain: &Chain, frames: &Frames, qd: &Joints) -> [f64; 3] {
+    let w = chain.angular_velocity(frames, qd);
+    [w.x, w.y, w.z]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,6 +274,45 @@ mod tests {
             qd,
             refused: None,
         }
+    }
+
+    /// A turn about the base z axis with the tip held still: the tool turns at the
+    /// commanded rate, within its angular limits, holds the new orientation once the
+    /// command stops, and the tip stays where it was.
+    #[test]
+    fn a_commanded_turn_turns_the_tool_and_the_new_orientation_is_held() {
+        let (mut c, home) = controller();
+        let (mut q, mut qd) = (home, [0.0; DOF]);
+        let dt = 0.002;
+        let start = c.chain.forward(&q).tip;
+        let turn = Motion::Follow {
+            linear: Vector::zeros(3),
+            angular: [0.0, 0.0, 0.4],
+        };
+        // 1 s at 0.4 rad/s, then 1 s of rest.
+        for i in 0..1000 {
+            let motion = if i < 500 { turn } else { Motion::Rest };
+            let step = c.step(&measured(q, qd), motion, dt);
+            qd = step.qd;
+            for k in 0..DOF {
+                q[k] += qd[k] * dt;
+            }
+        }
+        let end = c.chain.forward(&q).tip;
+        let turned = (end.rotation * start.rotation.inverse()).scaled_axis();
+        // 0.4 rad/s for 1 s, less what the 3 rad/s² ramps up and down cost.
+        let expected = 0.4 - 0.4 * 0.4 / (2.0 * c.cartesian.max_angular_acceleration);
+        assert!((turned.z - expected).abs() < 0.02, "turned {turned}");
+        assert!(
+            turned.x.abs() < 1e-3 && turned.y.abs() < 1e-3,
+            "turned {turned}"
+        );
+        assert!(
+            (end.translation.vector - start.translation.vector).norm() < 2e-3,
+            "the tip moved"
+        );
+        assert!(qd.iter().all(|v| *v == 0.0));
+        assert!(end.rotation.angle_to(&c.hold()) < 2e-2);
     }
 
     /// From home, a proportional Cartesian command reaches every goal of the shipped
@@ -242,7 +336,10 @@ mod tests {
                 let error = goal - Vector::new3(p.x, p.y, p.z);
                 let step = c.step(
                     &measured(q, qd),
-                    Motion::Follow((error * 3.0).clamp_norm(0.25)),
+                    Motion::Follow {
+                        linear: (error * 3.0).clamp_norm(0.25),
+                        angular: [0.0; 3],
+                    },
                     dt,
                 );
                 min_w = min_w.min(step.manipulability);
@@ -282,20 +379,22 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(128))]
-        /// Under random Cartesian commands (including absurd ones) the arm keeps every
-        /// joint limit (position, speed, acceleration), the speed limit and the box.
+        /// Under random twists (including absurd ones, half of them turning) the arm
+        /// keeps every joint limit (position, speed, acceleration), the linear and
+        /// angular speed limits and the box.
         #[test]
         fn random_commands_never_break_a_limit(
-            commands in prop::collection::vec((prop::array::uniform3(-3.0f64..3.0), 1usize..400), 1..10),
+            commands in prop::collection::vec((prop::array::uniform3(-3.0f64..3.0), prop::array::uniform3(-4.0f64..4.0), any::<bool>(), 1usize..400), 1..10),
         ) {
             let (mut c, home) = controller();
             let (mut q, mut qd) = (home, [0.0; DOF]);
             let dt = 0.002;
             let jl = c.joint_limits;
-            for (v, ticks) in commands {
-                let motion = Motion::Follow(Vector::from(v));
+            for (v, w, turning, ticks) in commands {
+                let w = if turning { w } else { [0.0; 3] };
+                let motion = Motion::Follow { linear: Vector::from(v), angular: w };
                 // A zero command is a stop, which may use the stronger deceleration.
-                let rate = if v == [0.0; 3] { jl.stop_deceleration } else { jl.max_acceleration };
+                let rate = if v == [0.0; 3] && w == [0.0; 3] { jl.stop_deceleration } else { jl.max_acceleration };
                 for _ in 0..ticks {
                     let step = c.step(&measured(q, qd), motion, dt);
                     for i in 0..DOF {
@@ -309,9 +408,11 @@ mod tests {
                     let tip = frames.tip.translation.vector;
                     let v = linear_velocity(&c.chain, &frames, &qd);
                     prop_assert!(v.norm() <= c.cartesian.max_speed * 1.05 + 1e-9, "speed {}", v.norm());
+                    let turn = Vector::from(angular_velocity(&c.chain, &frames, &qd)).norm();
+                    prop_assert!(turn <= c.cartesian.max_angular_speed * 1.05 + 1e-9, "angular speed {turn}");
                     // The box is enforced on the Cartesian command; see BOX_OVERSHOOT.
                     for k in 0..3 {
-                        prop_assert!(tip[k] >= c.cartesian.workspace_min[k] - BOX_OVERSHOOT && tip[k] <= c.cartesian.workspace_max[k] + BOX_OVERSHOOT, "tip {tip} cart {:?} w {} s {}", step.velocity, step.manipulability, step.singularity_scale);
+                        prop_assert!(tip[k] >= c.cartesian.workspace_min[k] - BOX_OVERSHOOT && tip[k] <= c.cartesian.workspace_max[k] + BOX_OVERSHOOT, "tip {tip} cart {:?} w {} s {}", step.linear_velocity, step.manipulability, step.singularity_scale);
                     }
                     for link in GUARDED_LINKS {
                         prop_assert!(frames.joint[link].translation.vector.z >= c.table_z - 0.01);

@@ -1,6 +1,7 @@
 //! Cartesian safety limits applied to every command before the backend sees it:
-//! speed, acceleration (or the stronger stop deceleration when coming to rest), and a
-//! workspace box the end effector may not leave.
+//! linear and angular speed, linear and angular acceleration (or the stronger stop
+//! deceleration when coming to rest), and a workspace box the end effector may not
+//! leave.
 
 use convey_math::Vector;
 
@@ -21,6 +22,12 @@ pub struct CartesianLimits {
     pub workspace_min: [f64; 3],
     /// The workspace box's upper corner (base frame, m).
     pub workspace_max: [f64; 3],
+    /// Angular speed of the tool (rad/s).
+    pub max_angular_speed: f64,
+    /// Angular acceleration while following (rad/s²).
+    pub max_angular_acceleration: f64,
+    /// Angular deceleration when coming to rest (rad/s²).
+    pub angular_stop_deceleration: f64,
 }
 
 impl CartesianLimits {
@@ -85,6 +92,37 @@ impl CartesianLimits {
     }
 }
 
+impl CartesianLimits {
+    /// The angular velocity to apply this tick (rad/s, base frame), moving from
+    /// `current` toward `target` within the angular speed and acceleration (or stop
+    /// deceleration), and whether a limit changed it.
+    pub fn apply_angular(
+        &self,
+        target: [f64; 3],
+        current: [f64; 3],
+        dt: f64,
+        stopping: bool,
+    ) -> ([f64; 3], bool) {
+        let target = Vector::from(target);
+        let wanted = target.clamp_norm(self.max_angular_speed);
+        let mut limited = wanted != target;
+        let rate = if stopping {
+            self.angular_stop_deceleration
+        } else {
+            self.max_angular_acceleration
+        };
+        let current = Vector::from(current);
+        let change = wanted - current;
+        let applied = if change.norm() > rate * dt {
+            limited |= !stopping;
+            current + change.clamp_norm(rate * dt)
+        } else {
+            wanted
+        };
+        (applied.to_array3(), limited)
+    }
+}
+
 /// The fastest speed toward a face `room` away that still stops before it at
 /// deceleration `a` on a `dt` grid: v·dt + v²/2a ≤ room.
 fn braking_speed(a: f64, room: f64, dt: f64) -> f64 {
@@ -106,6 +144,9 @@ mod tests {
             stop_deceleration: 25.0,
             workspace_min: [-1.0, -1.0, 0.0],
             workspace_max: [1.0, 1.0, 1.0],
+            max_angular_speed: 0.8,
+            max_angular_acceleration: 3.0,
+            angular_stop_deceleration: 20.0,
         }
     }
 
@@ -130,6 +171,24 @@ mod tests {
                     prop_assert!(p.get(i) <= l.workspace_max[i] + 1e-12);
                     prop_assert!(p.get(i) >= l.workspace_min[i] - 1e-12);
                 }
+            }
+        }
+    }
+
+    proptest! {
+        /// Under arbitrary angular commands the tool never turns faster than its
+        /// angular speed limit or changes its rate faster than its acceleration.
+        #[test]
+        fn angular_limits_are_never_exceeded(commands in prop::collection::vec((prop::array::uniform3(-9.0f64..9.0), any::<bool>()), 1..400)) {
+            let l = limits();
+            let dt = 0.002;
+            let mut w = [0.0; 3];
+            for (target, stopping) in commands {
+                let (next, _) = l.apply_angular(target, w, dt, stopping);
+                let rate = if stopping { l.angular_stop_deceleration } else { l.max_angular_acceleration };
+                prop_assert!(Vector::from(next).norm() <= l.max_angular_speed + 1e-12);
+                prop_assert!((Vector::from(next) - Vector::from(w)).norm() <= rate * dt + 1e-12);
+                w = next;
             }
         }
     }

@@ -25,6 +25,8 @@ pub const PLANNER_RELEASE: Duration = Duration::from_secs(1);
 pub enum Rejection {
     /// It does not decode.
     Malformed(wire::DecodeError),
+    /// Another wire version (an older planner): it is not read at all.
+    WrongVersion(u8),
     #[allow(missing_docs)] // age_s: the command's age (s)
     /// It is older than the watchdog timeout (or from the future).
     Stale { age_s: f64 },
@@ -39,6 +41,12 @@ impl std::fmt::Display for Rejection {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Rejection::Malformed(e) => write!(f, "malformed executor command: {e}"),
+            Rejection::WrongVersion(v) => write!(
+                f,
+                "executor command of wire version {v} refused: this executor speaks version {} \
+                 (run a planner of the same release)",
+                wire::VERSION
+            ),
             Rejection::Stale { age_s } => {
                 write!(f, "stale executor command ({:.0} ms old)", age_s * 1e3)
             }
@@ -55,7 +63,8 @@ impl std::fmt::Display for Rejection {
 /// The latest accepted command, as the control thread sees it.
 #[derive(Clone, Copy, Debug)]
 struct Latest {
-    velocity: Vector,
+    linear: Vector,
+    angular: [f64; 3],
     engaged: bool,
     seq: u64,
     received: Instant,
@@ -65,6 +74,7 @@ struct Latest {
 struct Counters {
     accepted: AtomicU64,
     bad_payloads: AtomicU64,
+    wrong_version: AtomicU64,
     dropped_stale: AtomicU64,
     dropped_out_of_order: AtomicU64,
     refused_foreign: AtomicU64,
@@ -93,9 +103,13 @@ pub struct Watchdog {
 /// What the control loop should do now.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Target {
-    /// Follow this velocity (command `seq`).
+    /// Follow this twist (base frame: m/s and rad/s; command `seq`).
     #[allow(missing_docs)] // named above
-    Follow { velocity: Vector, seq: u64 },
+    Follow {
+        linear: Vector,
+        angular: [f64; 3],
+        seq: u64,
+    },
     /// Come to rest: no fresh command (watchdog) or the operator is not engaged.
     #[allow(missing_docs)] // named above
     Rest { watchdog: bool, last_seq: u64 },
@@ -126,6 +140,10 @@ impl CommandGate {
         let bump = |c: &AtomicU64| c.fetch_add(1, Ordering::Relaxed);
         let command = match ExecutorCommand::decode(payload) {
             Ok(c) => c,
+            Err(wire::DecodeError::Version(v)) => {
+                bump(&self.counters.wrong_version);
+                return Err(Rejection::WrongVersion(v));
+            }
             Err(e) => {
                 bump(&self.counters.bad_payloads);
                 return Err(Rejection::Malformed(e));
@@ -153,7 +171,8 @@ impl CommandGate {
             }
         }
         inbox.mailbox.write(Some(Latest {
-            velocity: Vector::from(command.velocity),
+            linear: Vector::from(command.linear),
+            angular: command.angular,
             engaged: command.engaged,
             seq: command.header.seq,
             received: now,
@@ -168,6 +187,7 @@ impl CommandGate {
         CommandCounters {
             accepted: get(&self.counters.accepted),
             bad_payloads: get(&self.counters.bad_payloads),
+            wrong_version: get(&self.counters.wrong_version),
             dropped_stale: get(&self.counters.dropped_stale),
             dropped_out_of_order: get(&self.counters.dropped_out_of_order),
             refused_foreign: get(&self.counters.refused_foreign),
@@ -207,7 +227,8 @@ impl Watchdog {
                 last_seq: l.seq,
             },
             Some(l) => Target::Follow {
-                velocity: l.velocity,
+                linear: l.linear,
+                angular: l.angular,
                 seq: l.seq,
             },
         }
@@ -230,7 +251,8 @@ mod tests {
                 seq,
                 stamp_ns,
             },
-            velocity: [0.1, 0.0, 0.0],
+            linear: [0.1, 0.0, 0.0],
+            angular: [0.0, 0.0, 0.2],
             operator_seq: seq,
             operator_stamp_ns: stamp_ns,
             engaged: true,
@@ -266,15 +288,23 @@ mod tests {
             }
         ));
         assert!(gate.offer(b"garbage", now_ns, t0).is_err());
+        // A version-1 command (an older planner) is counted as such, not as garbage.
+        let mut old = command(3, now_ns);
+        old[2] = 1;
+        assert!(matches!(
+            gate.offer(&old, now_ns, t0),
+            Err(Rejection::WrongVersion(1))
+        ));
         let c = gate.counters();
         assert_eq!(
             (
                 c.accepted,
                 c.bad_payloads,
+                c.wrong_version,
                 c.dropped_stale,
                 c.dropped_out_of_order
             ),
-            (1, 1, 1, 1)
+            (1, 1, 1, 1, 1)
         );
     }
 

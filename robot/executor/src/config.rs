@@ -35,6 +35,12 @@ pub struct RobotConfig {
     /// Deceleration used to bring the arm to rest when the watchdog trips or on
     /// shutdown (m/s²).
     pub stop_deceleration: f64,
+    /// Angular speed limit of the tool (rad/s).
+    pub max_angular_speed: f64,
+    /// Angular acceleration limit while following commands (rad/s²).
+    pub max_angular_acceleration: f64,
+    /// Angular deceleration when coming to rest (rad/s²).
+    pub angular_stop_deceleration: f64,
     /// The end effector is kept inside this box (robot base frame, m): its lower
     /// corner …
     pub workspace_min: [f64; 3],
@@ -110,6 +116,9 @@ impl Default for RobotConfig {
             max_speed: 0.5,
             max_acceleration: 2.0,
             stop_deceleration: 25.0,
+            max_angular_speed: 0.8,
+            max_angular_acceleration: 3.0,
+            angular_stop_deceleration: 20.0,
             workspace_min: [-1.2, -1.2, -0.05],
             workspace_max: [1.2, 1.2, 1.2],
             start: convey_arm::DEFAULT_HOME_POSITION,
@@ -143,6 +152,9 @@ impl RobotConfig {
         positive("max_speed", self.max_speed)?;
         positive("max_acceleration", self.max_acceleration)?;
         positive("stop_deceleration", self.stop_deceleration)?;
+        positive("max_angular_speed", self.max_angular_speed)?;
+        positive("max_angular_acceleration", self.max_angular_acceleration)?;
+        positive("angular_stop_deceleration", self.angular_stop_deceleration)?;
         positive("joint_max_acceleration", self.joint_max_acceleration)?;
         positive("joint_stop_deceleration", self.joint_stop_deceleration)?;
         positive("homing_speed", self.homing_speed)?;
@@ -227,7 +239,8 @@ impl RobotConfig {
         );
         let ik = VelocityIk {
             orientation_gain: 4.0,
-            max_angular_speed: 0.5,
+            max_correction_speed: 0.5,
+            max_angular_speed: self.max_angular_speed,
             damping: 0.05,
             slow_below: self.singularity_slow_below,
             stop_below: self.singularity_stop_below,
@@ -238,6 +251,9 @@ impl RobotConfig {
             stop_deceleration: self.stop_deceleration,
             workspace_min: self.workspace_min,
             workspace_max: self.workspace_max,
+            max_angular_speed: self.max_angular_speed,
+            max_angular_acceleration: self.max_angular_acceleration,
+            angular_stop_deceleration: self.angular_stop_deceleration,
         };
         ArmController::new(
             chain,

@@ -255,7 +255,11 @@ impl Executor {
             _ if shutting_down || measured.refused.is_some() => (Motion::Rest, false, 0),
             Target::Rest { watchdog, last_seq } if homing => (Motion::Home, watchdog, last_seq),
             Target::Follow { seq, .. } if homing => (Motion::Home, false, seq),
-            Target::Follow { velocity, seq } => (Motion::Follow(velocity), false, seq),
+            Target::Follow {
+                linear,
+                angular,
+                seq,
+            } => (Motion::Follow { linear, angular }, false, seq),
             Target::Rest { watchdog, last_seq } => (Motion::Rest, watchdog, last_seq),
         };
         if measured.refused != state.last_refusal {
@@ -325,7 +329,9 @@ impl Executor {
                     stamp_ns: wire::now_ns(),
                 },
                 position: step.position.to_array3(),
-                velocity: step.velocity.to_array3(),
+                orientation: step.orientation,
+                linear_velocity: step.linear_velocity.to_array3(),
+                angular_velocity: step.angular_velocity,
                 joints: measured.q,
                 flags: f,
                 last_command_seq: last_seq,

@@ -464,7 +464,8 @@ impl RobotBag {
             return;
         };
         message.header.stamp = convey_ros2::msg::Time::from_nanos(command.header.stamp_ns);
-        message.twist.linear = convey_ros2::msg::Vector3::from_array(command.velocity);
+        message.twist.linear = convey_ros2::msg::Vector3::from_array(command.linear);
+        message.twist.angular = convey_ros2::msg::Vector3::from_array(command.angular);
         self.commands.write(&message, now, command.header.stamp_ns);
     }
 }

@@ -19,8 +19,16 @@ pub struct OperatorCommand {
     pub session: u32,
     /// Its sequence number.
     pub seq: u64,
-    /// End-effector velocity, base frame (m/s).
-    pub velocity: [f64; 3],
+    /// End-effector linear velocity (m/s), in the tool frame if `linear_in_tool`,
+    /// else in the base frame.
+    pub linear: [f64; 3],
+    /// End-effector angular velocity (rad/s), in the tool frame if
+    /// `angular_in_tool`, else in the base frame.
+    pub angular: [f64; 3],
+    /// The linear velocity is in the tool frame.
+    pub linear_in_tool: bool,
+    /// The angular velocity is in the tool frame.
+    pub angular_in_tool: bool,
     /// Whether the deadman is held.
     pub deadman: bool,
 }
@@ -28,9 +36,9 @@ pub struct OperatorCommand {
 impl Message for OperatorCommand {
     const NAME: &'static str = "convey_msgs/msg/OperatorCommand";
     const HASH: &'static str =
-        "RIHS01_f764599f8e4447fe7283087c1c9e9872a181716878a3da5d6658266c84860cbb";
+        "RIHS01_e9d18100be9d3b3a90a2fb9f75de19855bb3562492010b37350b362fb668622c";
     const DEFINITION: &'static str = concat!(
-        "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] velocity\nbool deadman\n",
+        "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nbool deadman\n",
         super::dependency!("builtin_interfaces/Time", crate::time_fields!())
     );
 
@@ -38,9 +46,11 @@ impl Message for OperatorCommand {
         self.stamp.write(w);
         w.u32(self.session);
         w.u64(self.seq);
-        for v in self.velocity {
-            w.f64(v);
+        for v in self.linear.iter().chain(&self.angular) {
+            w.f64(*v);
         }
+        w.bool(self.linear_in_tool);
+        w.bool(self.angular_in_tool);
         w.bool(self.deadman);
     }
 
@@ -49,7 +59,10 @@ impl Message for OperatorCommand {
             stamp: Time::read(r)?,
             session: r.u32("session")?,
             seq: r.u64("seq")?,
-            velocity: r.f64_array("velocity")?,
+            linear: r.f64_array("linear")?,
+            angular: r.f64_array("angular")?,
+            linear_in_tool: r.bool("linear_in_tool")?,
+            angular_in_tool: r.bool("angular_in_tool")?,
             deadman: r.bool("deadman")?,
         })
     }

@@ -1,5 +1,7 @@
 //! The keyboard in the terminal (raw mode): W/S forward/back, A/D left/right, R/F
-//! up/down, H homes the arm, N starts a new interaction (the belief back to the
+//! up/down; J/L, I/K and U/O turn the tool (the rotation axes a pad's right stick x,
+//! D-pad up/down and D-pad right/left drive: yaw, pitch, roll with the default
+//! mapping); H homes the arm, N starts a new interaction (the belief back to the
 //! prior), Q or Esc quits. The deadman is "a movement key is held".
 //!
 //! Where the terminal reports key releases (the kitty keyboard protocol: kitty, foot,
@@ -13,6 +15,7 @@
 //! so there one key moves at a time.
 
 use super::{InputSource, Reading, Request, View};
+use crate::config::DEVICE_AXES;
 use crossterm::event::{
     self, Event, KeyCode, KeyEventKind, KeyModifiers, KeyboardEnhancementFlags,
     PopKeyboardEnhancementFlags, PushKeyboardEnhancementFlags,
@@ -25,7 +28,8 @@ pub const FIRST_HOLD: Duration = Duration::from_millis(700);
 pub const REPEAT_HOLD: Duration = Duration::from_millis(150);
 
 /// The key help shown on the panel.
-pub const HELP: &str = "  keys: W/S forward/back  A/D left/right  R/F up/down  (held = deadman)  \
+pub const HELP: &str = "  keys: W/S forward/back  A/D left/right  R/F up/down  \
+                        J/L yaw  I/K pitch  U/O roll  (held = deadman)  \
                         H home the arm  N new interaction  Q quit";
 
 /// One movement key's state.
@@ -41,7 +45,7 @@ enum Key {
 
 pub struct Keyboard {
     /// Per device axis and direction (+, −).
-    keys: [[Key; 2]; 3],
+    keys: [[Key; 2]; DEVICE_AXES],
     releases_reported: bool,
     request: Option<Request>,
     quit: bool,
@@ -72,7 +76,7 @@ impl Keyboard {
             }
         );
         Ok(Keyboard {
-            keys: [[Key::Up; 2]; 3],
+            keys: [[Key::Up; 2]; DEVICE_AXES],
             releases_reported,
             request: None,
             quit: false,
@@ -88,6 +92,12 @@ impl Keyboard {
             KeyCode::Char('a') => Some((0, 1)),
             KeyCode::Char('r') => Some((2, 0)),
             KeyCode::Char('f') => Some((2, 1)),
+            KeyCode::Char('l') => Some((3, 0)),
+            KeyCode::Char('j') => Some((3, 1)),
+            KeyCode::Char('i') => Some((4, 0)),
+            KeyCode::Char('k') => Some((4, 1)),
+            KeyCode::Char('o') => Some((5, 0)),
+            KeyCode::Char('u') => Some((5, 1)),
             _ => None,
         };
         if let Some((axis, sign)) = slot {
@@ -113,13 +123,13 @@ impl Keyboard {
     }
 
     /// The axes and the deadman at `now`.
-    fn axes(&self, now: Instant) -> ([f64; 3], bool) {
+    fn axes(&self, now: Instant) -> ([f64; DEVICE_AXES], bool) {
         let held = |k: Key| match k {
             Key::Up => false,
             Key::Down => true,
             Key::Until(t) => now < t,
         };
-        let mut axes = [0.0; 3];
+        let mut axes = [0.0; DEVICE_AXES];
         let mut any = false;
         for (value, [plus, minus]) in axes.iter_mut().zip(self.keys) {
             let (plus, minus) = (held(plus), held(minus));
@@ -176,7 +186,7 @@ mod tests {
 
     fn keyboard(releases_reported: bool) -> Keyboard {
         Keyboard {
-            keys: [[Key::Up; 2]; 3],
+            keys: [[Key::Up; 2]; DEVICE_AXES],
             releases_reported,
             request: None,
             quit: false,
@@ -193,7 +203,11 @@ mod tests {
         k.on_key(KeyCode::Char('w'), KeyEventKind::Press, NONE, t0);
         // A terminal's usual repeat delays: 250, 500, 660 ms. No stutter before them.
         for t in (0..=660).step_by(10) {
-            assert_eq!(k.axes(ms(t)), ([0.0, 1.0, 0.0], true), "released at {t} ms");
+            assert_eq!(
+                k.axes(ms(t)),
+                ([0.0, 1.0, 0.0, 0.0, 0.0, 0.0], true),
+                "released at {t} ms"
+            );
         }
         // Repeats every 33 ms keep it held; after the last, it lets go within 150 ms.
         for t in (660..=2000).step_by(33) {
@@ -211,11 +225,27 @@ mod tests {
         k.on_key(KeyCode::Char('w'), KeyEventKind::Press, NONE, t0);
         k.on_key(KeyCode::Char('d'), KeyEventKind::Press, NONE, t0);
         let later = t0 + Duration::from_secs(10);
-        assert_eq!(k.axes(later), ([1.0, 1.0, 0.0], true));
+        assert_eq!(k.axes(later), ([1.0, 1.0, 0.0, 0.0, 0.0, 0.0], true));
         k.on_key(KeyCode::Char('w'), KeyEventKind::Release, NONE, later);
-        assert_eq!(k.axes(later), ([1.0, 0.0, 0.0], true));
+        assert_eq!(k.axes(later), ([1.0, 0.0, 0.0, 0.0, 0.0, 0.0], true));
         k.on_key(KeyCode::Char('d'), KeyEventKind::Release, NONE, later);
-        assert_eq!(k.axes(later), ([0.0, 0.0, 0.0], false));
+        assert_eq!(k.axes(later), ([0.0; DEVICE_AXES], false));
+        // The rotation keys are device axes 3–5, and a rotation key alone is the deadman.
+        for (key, axis, sign) in [
+            ('l', 3, 1.0),
+            ('j', 3, -1.0),
+            ('i', 4, 1.0),
+            ('k', 4, -1.0),
+            ('o', 5, 1.0),
+            ('u', 5, -1.0),
+        ] {
+            k.on_key(KeyCode::Char(key), KeyEventKind::Press, NONE, later);
+            let (axes, deadman) = k.axes(later);
+            let mut want = [0.0; DEVICE_AXES];
+            want[axis] = sign;
+            assert_eq!((axes, deadman), (want, true), "{key}");
+            k.on_key(KeyCode::Char(key), KeyEventKind::Release, NONE, later);
+        }
     }
 
     #[test]

@@ -10,15 +10,27 @@ pub mod ros2;
 pub mod script;
 pub mod simulated;
 
+use crate::config::DEVICE_AXES;
 use convey_math::Vector;
 
 /// What a source says this tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Reading {
-    /// Raw device axes in [−1, 1], mapped by the configured [`crate::config::Mapping`].
-    Axes { axes: [f64; 3], deadman: bool },
-    /// A velocity already in the robot base frame (m/s): simulated operators.
+    /// Raw device axes in [−1, 1] (translation group, then rotation group), mapped by
+    /// the configured [`crate::config::Mapping`].
+    Axes {
+        axes: [f64; DEVICE_AXES],
+        deadman: bool,
+    },
+    /// A linear velocity already in the robot base frame (m/s), no rotation:
+    /// simulated operators.
     Velocity { velocity: Vector, deadman: bool },
+    /// A twist in physical units (m/s, rad/s) in the mapping's frames: a ROS 2 Twist.
+    Twist {
+        linear: [f64; 3],
+        angular: [f64; 3],
+        deadman: bool,
+    },
     /// The source is finished (end of script, simulated goal reached, `q` pressed).
     Done,
 }

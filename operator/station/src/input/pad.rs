@@ -172,14 +172,21 @@ impl PadState {
         self.axes[axis as usize]
     }
 
-    /// The station's reading: the three device axes the mapping reads (left stick x,
-    /// left stick y, right stick y) and the deadman.
+    /// The station's reading: the six device axes the mapping reads (left stick x,
+    /// left stick y, right stick y; right stick x, D-pad up/down, D-pad right/left)
+    /// and the deadman.
     pub fn reading(&self, deadman: PadButton) -> Reading {
+        let pair = |plus: PadButton, minus: PadButton| {
+            self.held(plus) as u8 as f64 - self.held(minus) as u8 as f64
+        };
         Reading::Axes {
             axes: [
                 self.axis(PadAxis::LeftStickX),
                 self.axis(PadAxis::LeftStickY),
                 self.axis(PadAxis::RightStickY),
+                self.axis(PadAxis::RightStickX),
+                pair(PadButton::DPadUp, PadButton::DPadDown),
+                pair(PadButton::DPadRight, PadButton::DPadLeft),
             ],
             deadman: self.held(deadman),
         }
@@ -190,7 +197,7 @@ impl PadState {
 mod tests {
     use super::*;
     use crate::config::Mapping;
-    use crate::mapping::map_axes;
+    use crate::mapping::{Twist, map_axes};
     use convey_math::Vector;
 
     const DEADMAN: PadButton = PadButton::RightTrigger;
@@ -207,20 +214,26 @@ mod tests {
         PadEvent::Axis { pad, axis, value }
     }
 
-    /// The command the station would send: the mapped velocity, or zero without the
+    /// The command the station would send: the mapped twist, or zero without the
     /// deadman (as the station's loop does).
-    fn command(state: &PadState) -> (Vector, bool) {
+    fn twist(state: &PadState) -> (Twist, bool) {
         match state.reading(DEADMAN) {
             Reading::Axes { axes, deadman } => (
                 if deadman {
                     map_axes(&Mapping::default(), axes)
                 } else {
-                    Vector::zeros(3)
+                    Twist::zero()
                 },
                 deadman,
             ),
             other => panic!("{other:?}"),
         }
+    }
+
+    /// The linear part of [`twist`].
+    fn command(state: &PadState) -> (Vector, bool) {
+        let (twist, deadman) = twist(state);
+        (twist.linear, deadman)
     }
 
     fn run(events: &[PadEvent]) -> PadState {
@@ -311,6 +324,32 @@ mod tests {
             stick(1, PadAxis::LeftStickY, 1.0),
         ]);
         assert_eq!(command(&state), (Vector::zeros(3), false));
+    }
+
+    /// Rotation: the right stick's x turns the tool (yaw), the D-pad tips it (pitch,
+    /// roll); only with the deadman; releasing the D-pad stops the turn.
+    #[test]
+    fn the_right_stick_and_the_d_pad_turn_the_tool() {
+        let mut state = run(&[
+            PadEvent::Connected { pad: 0 },
+            stick(0, PadAxis::RightStickX, 1.0),
+        ]);
+        assert_eq!(twist(&state), (Twist::zero(), false));
+        state.apply(press(0, DEADMAN, true));
+        let (t, _) = twist(&state);
+        assert_eq!((t.linear, t.angular), (Vector::zeros(3), [0.0, 0.0, 0.5]));
+        state.apply(stick(0, PadAxis::RightStickX, 0.0));
+        state.apply(press(0, PadButton::DPadUp, true));
+        assert_eq!(twist(&state).0.angular, [0.0, 0.5, 0.0]);
+        state.apply(press(0, PadButton::DPadUp, false));
+        state.apply(press(0, PadButton::DPadRight, true));
+        assert_eq!(twist(&state).0.angular, [-0.5, 0.0, 0.0]);
+        // Both directions of a pair at once cancel.
+        state.apply(press(0, PadButton::DPadLeft, true));
+        assert_eq!(twist(&state).0.angular, [0.0; 3]);
+        state.apply(press(0, PadButton::DPadRight, false));
+        state.apply(press(0, PadButton::DPadLeft, false));
+        assert_eq!(twist(&state).0, Twist::zero());
     }
 
     #[test]

@@ -2,13 +2,13 @@
 //! `ros2:twist[:TOPIC]`), over rmw_zenoh's wire: `sensor_msgs/Joy` from `joy_node`
 //! goes through the same deadband, scale and deadman as the gamepad;
 //! `geometry_msgs/Twist` or `TwistStamped` from `teleop_twist_joy` (or any teleop
-//! node) is a velocity in the base frame, clamped to the station's speed. Silence, or
+//! node) is a twist in the mapping's frames (`mapping.linear_frame`,
+//! `angular_frame`), clamped to the station's speeds. Silence, or
 //! a stamp older than `ros2.stale_after`, is zero command.
 
 use super::{InputSource, Reading, View};
-use crate::config::{AxisMap, Ros2InputConfig};
+use crate::config::{AxisMap, DEVICE_AXES, Ros2InputConfig};
 use anyhow::Result;
-use convey_math::Vector;
 use convey_node::ros2::{Accepted, Incoming, Ros2Node, Ros2Subscription};
 use convey_protocol::wire;
 use convey_ros2::Qos;
@@ -92,16 +92,17 @@ impl Ros2Input {
                         .map(|t| t.twist),
                 };
                 let Some(twist) = twist else { return };
-                let linear = twist.linear.to_array();
-                if !linear.iter().all(|v| v.is_finite()) {
+                let (linear, angular) = (twist.linear.to_array(), twist.angular.to_array());
+                if !linear.iter().chain(&angular).all(|v| v.is_finite()) {
                     m.refuse();
-                    NOT_FINITE.warn(&format_args!("{linear:?}"));
+                    NOT_FINITE.warn(&format_args!("{linear:?} {angular:?}"));
                     return;
                 }
                 put(
                     &slot,
-                    Reading::Velocity {
-                        velocity: Vector::new3(linear[0], linear[1], linear[2]),
+                    Reading::Twist {
+                        linear,
+                        angular,
                         deadman: true,
                     },
                 );
@@ -153,7 +154,7 @@ fn fresh(m: &Incoming<'_>, stamp: Time, stale_after: Duration) -> bool {
     }
 }
 
-/// Joy → the gamepad's three device axes and deadman.
+/// Joy → the gamepad's six device axes and deadman.
 fn joy_reading(joy: &Joy, config: &Ros2InputConfig) -> Reading {
     let axis = |m: AxisMap| match joy.axes.get(m.axis) {
         Some(&v) => {
@@ -210,7 +211,7 @@ impl InputSource for Ros2Input {
                     self.last_notice = Some(Instant::now());
                 }
                 Reading::Axes {
-                    axes: [0.0; 3],
+                    axes: [0.0; DEVICE_AXES],
                     deadman: false,
                 }
             }
@@ -226,14 +227,16 @@ mod tests {
     fn joy_maps_like_a_gamepad_and_a_short_message_is_zero_and_released() {
         let config = Ros2InputConfig::default();
         let mut joy = Joy {
-            axes: vec![0.5, -0.25, 0.0, 0.0, 1.0, 0.0],
+            axes: vec![0.5, -0.25, 0.0, 0.75, 1.0, 0.0, 1.0, -1.0],
             buttons: vec![0, 0, 0, 0, 1, 0],
             ..Joy::default()
         };
+        // Right stick left (+0.75 from joy_node) is −0.75; D-pad left (+1) is −1 on the
+        // right/left axis, D-pad down (−1) is −1 on the up/down axis.
         assert_eq!(
             joy_reading(&joy, &config),
             Reading::Axes {
-                axes: [-0.5, -0.25, 1.0],
+                axes: [-0.5, -0.25, 1.0, -0.75, -1.0, -1.0],
                 deadman: true
             }
         );
@@ -242,7 +245,7 @@ mod tests {
         assert_eq!(
             joy_reading(&joy, &config),
             Reading::Axes {
-                axes: [-0.5, -0.25, 0.0],
+                axes: [-0.5, -0.25, 0.0, 0.0, 0.0, 0.0],
                 deadman: false
             }
         );

@@ -1,15 +1,18 @@
-//! A script of timed inputs, one per line: `t ax ay az deadman` — time in seconds,
-//! device axes in [−1, 1] (mapped like a gamepad's), deadman 0 or 1. `#` starts a
-//! comment. Each line holds until the next; the script ends after its last line.
+//! A script of timed inputs, one per line: `t a0 a1 a2 a3 a4 a5 deadman` — time in
+//! seconds, the six device axes in [−1, 1] (mapped like a gamepad's: three for
+//! translation, three for rotation), deadman 0 or 1; `t a0 a1 a2 deadman`, without
+//! the rotation axes, is read as no rotation. `#` starts a comment. Each line holds
+//! until the next; the script ends after its last line.
 
 use super::{InputSource, Reading, View};
+use crate::config::DEVICE_AXES;
 use anyhow::{Context, Result, bail};
 use std::path::Path;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Step {
     pub time: f64,
-    pub axes: [f64; 3],
+    pub axes: [f64; DEVICE_AXES],
     pub deadman: bool,
 }
 
@@ -33,13 +36,15 @@ impl Script {
                 continue;
             }
             let fields: Vec<&str> = line.split_whitespace().collect();
-            if fields.len() != 5 {
-                bail!(
-                    "line {}: expected `t ax ay az deadman`, got {} fields",
-                    n + 1,
-                    fields.len()
-                );
-            }
+            let axis_count = match fields.len() {
+                5 => 3,
+                8 => DEVICE_AXES,
+                got => bail!(
+                    "line {}: expected `t a0 a1 a2 a3 a4 a5 deadman` (or `t a0 a1 a2 deadman`), \
+                     got {got} fields",
+                    n + 1
+                ),
+            };
             let num = |i: usize, what: &str| -> Result<f64> {
                 let v: f64 = fields[i]
                     .parse()
@@ -50,11 +55,14 @@ impl Script {
                 Ok(v)
             };
             let time = num(0, "t")?;
-            let axes = [num(1, "ax")?, num(2, "ay")?, num(3, "az")?];
+            let mut axes = [0.0; DEVICE_AXES];
+            for (i, axis) in axes.iter_mut().enumerate().take(axis_count) {
+                *axis = num(1 + i, &format!("a{i}"))?;
+            }
             if axes.iter().any(|a| a.abs() > 1.0) {
                 bail!("line {}: axes must be in [-1, 1]", n + 1);
             }
-            let deadman = match fields[4] {
+            let deadman = match fields[1 + axis_count] {
                 "0" => false,
                 "1" => true,
                 other => bail!("line {}: deadman must be 0 or 1, got {other:?}", n + 1),
@@ -87,7 +95,7 @@ impl InputSource for Script {
         let step = self.steps[self.next];
         if view.elapsed < step.time {
             return Reading::Axes {
-                axes: [0.0; 3],
+                axes: [0.0; DEVICE_AXES],
                 deadman: false,
             };
         }
@@ -107,8 +115,14 @@ mod tests {
 
     #[test]
     fn parses_and_rejects() {
-        let s = Script::parse("# t ax ay az deadman\n0 0 1 0 1\n0.5 0 0 0 0\n").unwrap();
+        let s = Script::parse("# t a0 a1 a2 deadman\n0 0 1 0 1\n0.5 0 0 0 0\n").unwrap();
         assert_eq!(s.steps.len(), 2);
+        assert_eq!(s.steps[0].axes, [0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+        let s = Script::parse("0 0 0 0 1 0 -0.5 1\n").unwrap();
+        assert_eq!(s.steps[0].axes, [0.0, 0.0, 0.0, 1.0, 0.0, -0.5]);
+        assert!(s.steps[0].deadman);
+        assert!(Script::parse("0 0 0 0 0 0 1").is_err());
+        assert!(Script::parse("0 0 0 0 2 0 0 1").is_err());
         assert!(Script::parse("0 0 2 0 1").is_err());
         assert!(Script::parse("0 0 NaN 0 1").is_err());
         assert!(Script::parse("1 0 0 0 1\n0.5 0 0 0 1").is_err());

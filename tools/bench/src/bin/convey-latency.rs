@@ -8,7 +8,9 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use convey_launch::{NodeProcess, Topology, endpoint};
 use convey_protocol::keys::{Keys, RobotId};
-use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
+use convey_protocol::wire::{
+    self, ExecutorCommand, Header, OperatorCommand, RobotState, TwistFrames,
+};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -190,7 +192,9 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
                     stamp_ns: wire::now_ns(),
                 },
                 position: [0.3, 0.0, 0.4],
-                velocity: [0.0; 3],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+                linear_velocity: [0.0; 3],
+                angular_velocity: [0.0; 3],
                 joints: [0.0; 6],
                 flags: 0,
                 last_command_seq: 0,
@@ -203,7 +207,9 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
                 seq: i as u64 + 1,
                 stamp_ns: wire::now_ns(),
             },
-            velocity: [0.2, 0.05 * ((i as f64) * 0.01).sin(), 0.0],
+            linear: [0.2, 0.05 * ((i as f64) * 0.01).sin(), 0.0],
+            angular: [0.0; 3],
+            frames: TwistFrames::BASE,
             deadman: true,
         };
         operator.put(command.encode()).wait().map_err(err)?;

@@ -15,7 +15,9 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use convey_launch::{NodeProcess, free_port, wait_for_listener, workspace_root};
 use convey_protocol::keys::{Keys, RobotId};
-use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
+use convey_protocol::wire::{
+    self, ExecutorCommand, Header, OperatorCommand, RobotState, TwistFrames,
+};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -356,7 +358,8 @@ impl RelayCells {
                                 seq: op.header.seq,
                                 stamp_ns: wire::now_ns(),
                             },
-                            velocity: op.velocity,
+                            linear: op.linear,
+                            angular: [0.0; 3],
                             operator_seq: op.header.seq,
                             operator_stamp_ns: op.header.stamp_ns,
                             engaged: op.deadman,
@@ -404,7 +407,9 @@ impl RelayCells {
                             stamp_ns: wire::now_ns(),
                         },
                         position: [0.5, 0.0, 0.4],
-                        velocity: [0.0; 3],
+                        orientation: [1.0, 0.0, 0.0, 0.0],
+                        linear_velocity: [0.0; 3],
+                        angular_velocity: [0.0; 3],
                         joints: [0.0; 6],
                         flags: 0,
                         last_command_seq: seq,
@@ -654,7 +659,9 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
                     seq,
                     stamp_ns: wire::now_ns(),
                 },
-                velocity: [x, 0.0, 0.0],
+                linear: [x, 0.0, 0.0],
+                angular: [0.0; 3],
+                frames: TwistFrames::BASE,
                 deadman: true,
             };
             publisher.put(command.encode()).wait().map_err(err)?;
