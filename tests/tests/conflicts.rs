@@ -90,6 +90,7 @@ fn command(session: u32, seq: u64, vx: f64) -> Vec<u8> {
         },
         linear: [vx, 0.0, 0.0],
         angular: [0.0; 3],
+        speed_scale: 1.0,
         operator_seq: seq,
         operator_stamp_ns: wire::now_ns(),
         engaged: true,

@@ -65,6 +65,7 @@ impl Operators {
                         },
                         linear: [vx, 0.0, 0.0],
                         angular: [0.0; 3],
+                        speed_scale: 1.0,
                         frames: TwistFrames::BASE,
                         deadman: true,
                     };

@@ -71,6 +71,7 @@ fn wire_seeds() -> Vec<Vec<u8>> {
             header: header(),
             linear: [0.1, -0.2, 0.0],
             angular: [0.0; 3],
+            speed_scale: 1.0,
             frames: TwistFrames::BASE,
             deadman: true,
         }
@@ -80,6 +81,7 @@ fn wire_seeds() -> Vec<Vec<u8>> {
             header: header(),
             linear: [0.1, 0.0, 0.05],
             angular: [0.0; 3],
+            speed_scale: 1.0,
             operator_seq: 9,
             operator_stamp_ns: 900,
             engaged: true,

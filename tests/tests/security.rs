@@ -150,6 +150,7 @@ fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operat
             header,
             linear: [0.3, 0.0, 0.0],
             angular: [0.0; 3],
+            speed_scale: 1.0,
             operator_seq: seq,
             operator_stamp_ns: header.stamp_ns,
             engaged: true,
@@ -158,6 +159,7 @@ fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operat
             header,
             linear: [0.25, 0.0, 0.0],
             angular: [0.0; 3],
+            speed_scale: 1.0,
             frames: TwistFrames::BASE,
             deadman: true,
         };

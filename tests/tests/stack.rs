@@ -400,6 +400,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         header,
         linear: [0.3, 0.0, 0.0],
         angular: [0.0; 3],
+        speed_scale: 1.0,
         operator_seq: 1,
         operator_stamp_ns: 0,
         engaged: true,
@@ -411,6 +412,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         header,
         linear: [0.2, 0.0, 0.0],
         angular: [0.0; 3],
+        speed_scale: 1.0,
         frames: TwistFrames::BASE,
         deadman: true,
     }
@@ -421,6 +423,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         header,
         linear: [0.3, 0.0, 0.0],
         angular: [0.0; 3],
+        speed_scale: 1.0,
         operator_seq: 1,
         operator_stamp_ns: 0,
         engaged: true,
@@ -481,6 +484,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         },
         linear: [0.3, 0.0, 0.0],
         angular: [0.0; 3],
+        speed_scale: 1.0,
         operator_seq: 1,
         operator_stamp_ns: 0,
         engaged: true,
@@ -591,4 +595,55 @@ fn rotation_vector(to: &[f64; 4], from: &[f64; 4]) -> [f64; 3] {
     }
     let angle = 2.0 * sin.atan2(w);
     [x / sin * angle, y / sin * angle, z / sin * angle]
+}
+
+/// The speed scale through the stack: a station started at 30 % pushes the stick fully
+/// forward; the planner reports the scale, and the arm moves at no more than 30 % of
+/// the station's full speed (0.25 m/s) — the planner scaled what it sent and the
+/// executor its limits.
+#[test]
+fn the_speed_scale_slows_the_arm() {
+    let _serial = serial();
+    let topology = Topology::new(&unique("speed")).unwrap();
+    let (_planner, _robot) = start_planner_and_robot(&topology);
+    let observer = observer(&topology);
+    observer.wait_for("robot state", Duration::from_secs(20), |o| o.last_state());
+    let dir = std::env::temp_dir();
+    let script = dir.join(format!("{}.script", topology.robot_id));
+    std::fs::write(&script, "0 0 1 0 1\n2 0 0 0 0\n").unwrap();
+    let config = dir.join(format!("{}.toml", topology.robot_id));
+    std::fs::write(&config, "[speed]\nstart = 0.3\n").unwrap();
+    let (input, config_arg) = (
+        format!("script:{}", script.display()),
+        config.display().to_string(),
+    );
+    let mut operator = NodeProcess::spawn(
+        "operator",
+        "convey-operator",
+        &topology.operator_args("run", &["--input", &input, "--config", &config_arg]),
+        false,
+    )
+    .unwrap();
+    let status = observer.wait_for("the scale in the status", Duration::from_secs(20), |o| {
+        o.last_status().filter(|s| s.speed_scale.is_some())
+    });
+    assert_eq!(status.speed_scale, Some(0.3));
+    let exit = operator
+        .wait(Duration::from_secs(30))
+        .expect("operator finished");
+    let _ = std::fs::remove_file(&script);
+    let _ = std::fs::remove_file(&config);
+    assert!(exit.success(), "operator: {exit:?}");
+    let fastest = observer
+        .states
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|s| s.linear_velocity.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    // Full stick is 0.25 m/s (the planner's blend stays near it), the executor's
+    // limit 0.5 m/s: at 30 % the planner sends about 0.075 m/s and the executor
+    // allows at most 0.15 m/s.
+    assert!(fastest > 0.03, "the arm did not move: {fastest} m/s");
+    assert!(fastest <= 0.3 * 0.5 * 1.05, "{fastest} m/s at a 30 % scale");
 }

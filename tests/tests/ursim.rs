@@ -222,6 +222,7 @@ impl Stack {
             },
             linear: velocity,
             angular: [0.0; 3],
+            speed_scale: 1.0,
             operator_seq: self.seq,
             operator_stamp_ns: wire::now_ns(),
             engaged: true,

@@ -64,8 +64,10 @@ pub struct PlannerStatus {
     pub human_action: [f64; 3],
     /// The revealing + assistive action a_R (m/s).
     pub robot_action: [f64; 3],
-    /// The blended command sent to the executor (m/s).
+    /// The tick's blended command (m/s); the executor is sent it times `speed_scale`.
     pub blended: [f64; 3],
+    /// The followed station's speed scale (0.1–1), or `None` before its first command.
+    pub speed_scale: Option<f64>,
     /// The plain-language hint (always computed; shown to the operator in `written`).
     pub hint: String,
     /// Last end-effector position reported by the executor.

@@ -131,9 +131,16 @@ pub struct OperatorCommand {
     pub angular: [f64; 3],
     /// The frames of the two velocities.
     pub frames: TwistFrames,
+    /// The operator's speed scale, in [`SPEED_SCALE_MIN`, 1]: the planner scales what
+    /// it sends by it and the executor its speed limits.
+    pub speed_scale: f64,
     /// The enable (deadman) button is held.
     pub deadman: bool,
 }
+
+/// The lowest speed scale a command may carry (10 %); decoding refuses a scale below it
+/// or above 1.
+pub const SPEED_SCALE_MIN: f64 = 0.1;
 
 /// Planner → executor, one per operator command.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -144,6 +151,9 @@ pub struct ExecutorCommand {
     pub linear: [f64; 3],
     /// End-effector angular velocity to execute (rad/s, base frame).
     pub angular: [f64; 3],
+    /// The operator's speed scale (see [`OperatorCommand::speed_scale`]): the executor
+    /// scales its speed limits by it.
+    pub speed_scale: f64,
     /// Sequence number and stamp of the operator command this answers.
     pub operator_seq: u64,
     /// The answered operator command's stamp (ns since the Unix epoch).
@@ -184,8 +194,8 @@ pub struct RobotState {
     pub last_command_seq: u64,
 }
 
-const OPERATOR_BODY: usize = 3 * 8 + 3 * 8 + 1 + 1;
-const EXECUTOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 8 + 1;
+const OPERATOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 1 + 1;
+const EXECUTOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 8 + 8 + 1;
 const STATE_BODY: usize = 3 * 8 + 4 * 8 + 3 * 8 + 3 * 8 + 6 * 8 + 1 + 8;
 
 /// Bytes of an encoded [`OperatorCommand`].
@@ -297,6 +307,15 @@ impl<'a> Reader<'a> {
         Ok(out)
     }
 
+    fn speed_scale(&mut self) -> Result<f64, DecodeError> {
+        let scale = self.f64("speed_scale")?;
+        if (SPEED_SCALE_MIN..=1.0).contains(&scale) {
+            Ok(scale)
+        } else {
+            Err(DecodeError::Invalid("speed_scale"))
+        }
+    }
+
     fn bool(&mut self, field: &'static str) -> Result<bool, DecodeError> {
         match self.take::<1>()[0] {
             0 => Ok(false),
@@ -312,6 +331,7 @@ impl OperatorCommand {
         let mut w = Writer::<OPERATOR_COMMAND_LEN>::new(Kind::OperatorCommand, &self.header);
         w.f64s(&self.linear);
         w.f64s(&self.angular);
+        w.f64s(&[self.speed_scale]);
         w.bytes(&[self.frames.bits(), self.deadman as u8]);
         w.buf
     }
@@ -327,6 +347,7 @@ impl OperatorCommand {
             header,
             linear,
             angular,
+            speed_scale: 1.0,
             frames,
             deadman: r.bool("deadman")?,
         })
@@ -370,6 +391,7 @@ impl ExecutorCommand {
         let mut w = Writer::<EXECUTOR_COMMAND_LEN>::new(Kind::ExecutorCommand, &self.header);
         w.f64s(&self.linear);
         w.f64s(&self.angular);
+        w.f64s(&[self.speed_scale]);
         w.bytes(&self.operator_seq.to_le_bytes());
         w.bytes(&self.operator_stamp_ns.to_le_bytes());
         w.bytes(&[self.engaged as u8]);
@@ -383,6 +405,7 @@ impl ExecutorCommand {
             header,
             linear: r.vec("linear")?,
             angular: r.vec("angular")?,
+            speed_scale: r.speed_scale()?,
             operator_seq: u64::from_le_bytes(r.take()),
             operator_stamp_ns: u64::from_le_bytes(r.take()),
             engaged: r.bool("engaged")?,
@@ -548,6 +571,7 @@ mod tests {
                 header: header(),
                 linear: [0.1, -0.2, 0.3],
                 angular: [-0.4, 0.5, 0.6],
+                speed_scale: 0.3,
                 frames,
                 deadman: true,
             };
@@ -557,6 +581,7 @@ mod tests {
             header: header(),
             linear: [0.0, 1.0, -1.0],
             angular: [0.25, 0.0, -0.5],
+            speed_scale: 1.0,
             operator_seq: 9,
             operator_stamp_ns: 5,
             engaged: false,
@@ -584,6 +609,7 @@ mod tests {
             header: header(),
             linear: [0.1, 0.0, 0.0],
             angular: [0.0; 3],
+            speed_scale: 1.0,
             frames: TwistFrames::BASE,
             deadman: true,
         }
@@ -642,6 +668,27 @@ mod tests {
         let h = std::f64::consts::FRAC_1_SQRT_2;
         let turned = rotate(&[0.0, 0.0, h, h], &[1.0, 0.0, 0.0]);
         assert!((turned[1] - 1.0).abs() < 1e-12 && turned[0].abs() < 1e-12);
+    }
+
+    #[test]
+    fn refuses_a_speed_scale_outside_its_range() {
+        for scale in [0.0, 0.09, 1.01, -1.0, 5.0] {
+            let mut op = operator_command();
+            op.speed_scale = scale;
+            assert_eq!(
+                OperatorCommand::decode(&op.encode()),
+                Err(DecodeError::Invalid("speed_scale")),
+                "{scale}"
+            );
+        }
+        let mut op = operator_command();
+        op.speed_scale = f64::NAN;
+        assert_eq!(
+            OperatorCommand::decode(&op.encode()),
+            Err(DecodeError::NonFinite("speed_scale"))
+        );
+        op.speed_scale = SPEED_SCALE_MIN;
+        assert!(OperatorCommand::decode(&op.encode()).is_ok());
     }
 
     #[test]

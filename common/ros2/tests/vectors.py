@@ -15,7 +15,7 @@ from rosbags.typesys import get_types_from_msg
 ts = get_typestore(Stores.ROS2_JAZZY)
 # convey's own two messages, registered from their .msg text.
 CONVEY = {
-    "convey_msgs/msg/OperatorCommand": "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nbool deadman\n",
+    "convey_msgs/msg/OperatorCommand": "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\n",
     "convey_msgs/msg/TickInput": "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nbool deadman\n",
 }
 for name, text in CONVEY.items():
@@ -60,6 +60,7 @@ messages = {
         angular=np.array([0.0, 0.5, -0.125], dtype=np.float64),
         linear_in_tool=False,
         angular_in_tool=True,
+        speed_scale=0.6,
         deadman=True,
     ),
     "convey_msgs/msg/TickInput": T["convey_msgs/msg/TickInput"](

@@ -126,6 +126,7 @@ fn operator_command() {
         angular: [0.0, 0.5, -0.125],
         linear_in_tool: false,
         angular_in_tool: true,
+        speed_scale: 0.6,
         deadman: true,
     });
 }

@@ -1,5 +1,6 @@
 //! The operator station's configuration (TOML; `--show-default-config`).
 
+use convey_protocol::wire::SPEED_SCALE_MIN;
 use serde::{Deserialize, Serialize};
 
 /// The default configuration with each key's meaning and unit (`--show-default-config`).
@@ -11,6 +12,7 @@ pub struct OperatorConfig {
     /// Command publish rate (Hz, 1–500).
     pub rate_hz: f64,
     pub mapping: Mapping,
+    pub speed: SpeedConfig,
     pub gamepad: GamepadConfig,
     pub ros2: Ros2InputConfig,
     pub simulated: SimulatedConfig,
@@ -110,12 +112,35 @@ pub struct AxisMap {
     pub invert: bool,
 }
 
+/// The speed scale the operator steps on the fly: everything the robot is sent, and
+/// the executor's speed limits, are scaled by it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpeedConfig {
+    /// The scale at start (0.1–1).
+    pub start: f64,
+    /// One press of the faster / slower button or key changes it by this (0.05–0.5).
+    pub step: f64,
+}
+
+impl Default for SpeedConfig {
+    fn default() -> Self {
+        SpeedConfig {
+            start: 1.0,
+            step: 0.1,
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GamepadConfig {
     /// Button that must be held for the robot to move (gilrs name, e.g. "RightTrigger",
     /// "LeftTrigger", "South").
     pub deadman_button: String,
+    /// Buttons that step the speed scale up and down.
+    pub faster_button: String,
+    pub slower_button: String,
 }
 
 /// The simulated operator: points at its goal with noise.
@@ -136,6 +161,7 @@ impl Default for OperatorConfig {
         OperatorConfig {
             rate_hz: 100.0,
             mapping: Mapping::default(),
+            speed: SpeedConfig::default(),
             gamepad: GamepadConfig::default(),
             ros2: Ros2InputConfig::default(),
             simulated: SimulatedConfig::default(),
@@ -170,6 +196,8 @@ impl Default for GamepadConfig {
     fn default() -> Self {
         GamepadConfig {
             deadman_button: "RightTrigger".into(),
+            faster_button: "North".into(),
+            slower_button: "West".into(),
         }
     }
 }
@@ -234,6 +262,21 @@ impl OperatorConfig {
                 );
             }
         }
+        let speed = &self.speed;
+        if !(SPEED_SCALE_MIN..=1.0).contains(&speed.start) {
+            anyhow::bail!("speed.start must be in [0.1, 1], got {}", speed.start);
+        }
+        if !(0.05..=0.5).contains(&speed.step) {
+            anyhow::bail!("speed.step must be in [0.05, 0.5], got {}", speed.step);
+        }
+        let g = &self.gamepad;
+        let buttons = [&g.deadman_button, &g.faster_button, &g.slower_button];
+        for (i, name) in buttons.iter().enumerate() {
+            crate::input::pad::PadButton::parse(name)?;
+            if buttons[..i].contains(name) {
+                anyhow::bail!("gamepad: {name:?} is given two jobs (deadman, faster, slower)");
+            }
+        }
         let r = &self.ros2;
         if !(r.stale_after.is_finite() && r.stale_after > 0.0 && r.stale_after <= 5.0) {
             anyhow::bail!(
@@ -279,6 +322,15 @@ mod tests {
         assert!(bad.validate().is_err());
         let mut bad = OperatorConfig::default();
         bad.mapping.max_angular_speed = f64::NAN;
+        assert!(bad.validate().is_err());
+        let mut bad = OperatorConfig::default();
+        bad.speed.start = 0.05;
+        assert!(bad.validate().is_err());
+        let mut bad = OperatorConfig::default();
+        bad.gamepad.faster_button = "RightTrigger".into();
+        assert!(bad.validate().is_err());
+        let mut bad = OperatorConfig::default();
+        bad.gamepad.slower_button = "Triangle".into();
         assert!(bad.validate().is_err());
         assert!(toml::from_str::<OperatorConfig>("[mapping]\nangular_frame = \"flange\"").is_err());
     }

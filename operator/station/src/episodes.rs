@@ -88,7 +88,7 @@ pub fn run(
         // Wait for a fresh state from the arm at its start.
         let waiting = Instant::now();
         while station.robot_position().is_none() && waiting.elapsed() < Duration::from_secs(10) {
-            station.publish(Twist::zero(), TwistFrames::BASE, false);
+            station.publish(Twist::zero(), TwistFrames::BASE, 1.0, false);
             std::thread::sleep(period);
         }
         let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i));
@@ -127,11 +127,11 @@ pub fn run(
                         linear: velocity,
                         angular: [0.0; 3],
                     };
-                    station.publish(twist.clamped(&config.mapping), TwistFrames::BASE, deadman);
+                    station.publish(twist.clamped(&config.mapping), TwistFrames::BASE, 1.0, deadman);
                 }
                 // At the goal: let go of the stick; done once the arm has settled there.
                 _ => {
-                    station.publish(Twist::zero(), TwistFrames::BASE, false);
+                    station.publish(Twist::zero(), TwistFrames::BASE, 1.0, false);
                     let since = *settled_since.get_or_insert_with(Instant::now);
                     if since.elapsed() > Duration::from_millis(300) {
                         break;
@@ -140,7 +140,7 @@ pub fn run(
             }
             pacer.wait();
         }
-        station.publish(Twist::zero(), TwistFrames::BASE, false);
+        station.publish(Twist::zero(), TwistFrames::BASE, 1.0, false);
         if let Some(op) = operator.as_mut() {
             op.end();
         }

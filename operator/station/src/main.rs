@@ -8,6 +8,7 @@ mod episodes;
 mod input;
 mod mapping;
 mod panel;
+mod speed;
 mod station;
 
 use anyhow::{Context, Result};
@@ -229,7 +230,7 @@ fn run(
     let mut station = Station::connect(&args)?;
     let mut source: Box<dyn InputSource> = match input {
         InputChoice::Gamepad => Box::new(input::gamepad::Gamepad::open(
-            input::pad::PadButton::parse(&config.gamepad.deadman_button)?,
+            input::pad::PadButtons::from_config(&config.gamepad)?,
         )?),
         InputChoice::Keyboard => Box::new(input::keyboard::Keyboard::open()?),
         InputChoice::Simulated => {
@@ -271,6 +272,7 @@ fn run(
     let goals = watch_goals(&station, stop.clone());
     let mut pacer = node::Pacer::new(Duration::from_secs_f64(1.0 / config.rate_hz));
     let started = Instant::now();
+    let mut speed = speed::SpeedScale::new(&config.speed);
     let mut last_panel = Instant::now() - Duration::from_secs(1);
     tracing::info!(
         "operator for robot {} up: input {}, {} Hz",
@@ -316,9 +318,16 @@ fn run(
             Reading::Done => break,
         };
         // No deadman, no motion.
-        station.publish(if deadman { twist } else { Twist::zero() }, frames, deadman);
-        if let Some(request) = source.take_request() {
-            send_request(&station, request);
+        let twist = if deadman { twist } else { Twist::zero() };
+        station.publish(twist, frames, speed.value(), deadman);
+        match source.take_request() {
+            Some(request @ (input::Request::Faster | input::Request::Slower)) => {
+                if speed.step(request == input::Request::Faster) {
+                    tracing::info!("speed scale {:.0} %", speed.value() * 100.0);
+                }
+            }
+            Some(request) => send_request(&station, request),
+            None => {}
         }
         let panel_period = if interactive {
             Duration::from_millis(100)
@@ -333,6 +342,7 @@ fn run(
                 health: &health,
                 source: source.name(),
                 deadman,
+                speed_scale: speed.value(),
                 position: view.robot_position,
                 goals: &goals,
                 help: source.help(),
@@ -357,7 +367,7 @@ fn run(
         pacer.wait();
     }
     // Leave the robot at rest.
-    station.publish(Twist::zero(), TwistFrames::BASE, false);
+    station.publish(Twist::zero(), TwistFrames::BASE, speed.value(), false);
     drop(source);
     station.close();
     tracing::info!("operator stopped: deadman released, recording closed");
@@ -405,6 +415,8 @@ fn send_request(station: &Station, request: input::Request) {
             keys.planner_reset(),
             "new interaction (belief reset)",
         ),
+        // Stepped by the loop, not sent.
+        input::Request::Faster | input::Request::Slower => return,
     };
     tracing::info!("{what}…");
     let spawned = std::thread::Builder::new()

@@ -20,6 +20,8 @@ pub struct PanelInput<'a> {
     pub health: &'a Health,
     pub source: &'a str,
     pub deadman: bool,
+    /// The operator's speed scale (0.1–1).
+    pub speed_scale: f64,
     /// The arm's end-effector position, if a fresh state arrived.
     pub position: Option<Vector>,
     /// Each task's name and goal, if known.
@@ -43,13 +45,14 @@ pub fn render(input: &PanelInput) -> Vec<String> {
     };
     let convention = s.convention.as_ref().map(|c| c.name()).unwrap_or("?");
     lines.push(format!(
-        "convey operator [{}]  robot {}  condition {}  convention {}  ε {:.3} m/s  human share {:.2}  deadman {}",
+        "convey operator [{}]  robot {}  condition {}  convention {}  ε {:.3} m/s  human share {:.2}  speed {:.0} %  deadman {}",
         input.source,
         s.robot_id,
         s.condition,
         convention,
         s.epsilon,
         s.human_share,
+        input.speed_scale * 100.0,
         if input.deadman { "held" } else { "released" }
     ));
     let stale = health.status_age.is_some_and(|age| age > STALE_AFTER);
@@ -231,6 +234,7 @@ mod tests {
             health,
             source: "keyboard",
             deadman: true,
+            speed_scale: 0.6,
             position: Some(Vector::new3(0.5, 0.0, 0.4)),
             goals: &[("soup_can".into(), Vector::new3(0.5, 0.1, 0.4))],
             help: Some("keys: …"),
@@ -244,6 +248,7 @@ mod tests {
         let fresh = text(&s, &health(40, true));
         assert!(!fresh.contains("STALE"), "{fresh}");
         assert!(fresh.contains("10.0 cm"), "{fresh}");
+        assert!(fresh.contains("speed 60 %"), "{fresh}");
         let silent = text(&s, &health(3_000, true));
         assert!(
             silent.contains("STALE") && silent.contains("3.0 s old"),

@@ -228,8 +228,8 @@ impl Station {
     }
 
     /// Sends one operator command: `twist` in `frames` (zero while the deadman is
-    /// released, as the caller makes it).
-    pub fn publish(&mut self, twist: Twist, frames: TwistFrames, deadman: bool) {
+    /// released, as the caller makes it) at the operator's speed scale.
+    pub fn publish(&mut self, twist: Twist, frames: TwistFrames, speed_scale: f64, deadman: bool) {
         self.seq += 1;
         let command = OperatorCommand {
             header: Header {
@@ -239,6 +239,7 @@ impl Station {
             },
             linear: twist.linear.to_array3(),
             angular: twist.angular,
+            speed_scale,
             frames,
             deadman,
         };
@@ -252,6 +253,7 @@ impl Station {
                 seq: command.header.seq,
                 linear: command.linear,
                 angular: command.angular,
+                speed_scale,
                 linear_in_tool: frames.linear == Frame::Tool,
                 angular_in_tool: frames.angular == Frame::Tool,
                 deadman,

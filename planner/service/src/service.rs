@@ -101,6 +101,8 @@ struct Decisions {
     /// The station session the operator measures (adaptive ε, fighting) belong to: a
     /// new station is a new operator, measured from scratch.
     measured_station: Option<u32>,
+    /// The followed station's speed scale, from its latest command.
+    speed_scale: Option<f64>,
     hint: String,
     /// The last tick's decision as ROS 2 messages (for `--ros2` and `--record`).
     decided: crate::ros2_out::Decided,
@@ -297,6 +299,7 @@ impl Service {
             },
             linear: sent.linear.to_array3(),
             angular: sent.angular,
+            speed_scale: sent.speed_scale,
             operator_seq: answers.map_or(0, |h| h.seq),
             operator_stamp_ns: answers.map_or(0, |h| h.stamp_ns),
             engaged: sent.engaged,
@@ -311,6 +314,9 @@ struct Sent {
     linear: Vector,
     /// The operator's angular velocity, passed through (rad/s, base frame).
     angular: [f64; 3],
+    /// The operator's speed scale: both velocities are scaled by it already, and the
+    /// executor scales its speed limits by it.
+    speed_scale: f64,
     /// Whether the executor may move.
     engaged: bool,
 }
@@ -321,6 +327,7 @@ impl Sent {
         Sent {
             linear: Vector::zeros(3),
             angular: [0.0; 3],
+            speed_scale: 1.0,
             engaged: false,
         }
     }
@@ -449,6 +456,7 @@ pub async fn start(
             executor_follows: None,
             last_operator: None,
             measured_station: None,
+            speed_scale: None,
             hint: String::new(),
             decided: crate::ros2_out::Decided::new(),
         }),
@@ -782,6 +790,7 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
         }
     }
     Counters::bump(&counters.operator_commands);
+    d.speed_scale = Some(command.speed_scale);
     if d.measured_station != Some(command.header.session) {
         d.measured_station = Some(command.header.session);
         d.planner.set_measures(OperatorMeasures::default());
@@ -837,10 +846,14 @@ fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64
                 .refused_updates
                 .store(d.planner.refused_updates(), Ordering::Relaxed);
             d.last_tick = Some(out);
-            let sent = if command.deadman {
-                out.blended
+            // The speed scale slows what is sent, operator and assistance alike; the
+            // tick (inference, eq. (opt)) sees the operator's input as given, so what
+            // the robot reads does not change with the speed.
+            let scale = command.speed_scale;
+            let (sent, angular) = if command.deadman {
+                (out.blended * scale, angular.map(|w| w * scale))
             } else {
-                Vector::zeros(3)
+                (Vector::zeros(3), [0.0; 3])
             };
             let ros2 = service.ros2.get();
             if ros2.is_some() || service.bag.is_some() {
@@ -871,6 +884,7 @@ fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64
             Sent {
                 linear: sent,
                 angular,
+                speed_scale: scale,
                 engaged: command.deadman,
             }
         }
@@ -1022,6 +1036,7 @@ fn build_status(
         status.robot_action = out.robot_action.to_array3();
         status.blended = out.blended.to_array3();
     }
+    status.speed_scale = d.speed_scale;
     if let Some(l) = &d.robot {
         status.robot_position = Some(l.state.position);
         status.robot_motion_refused = l.state.flags & flags::MOTION_REFUSED != 0;

@@ -60,7 +60,13 @@ impl Sweep {
         };
         let step = self
             .controller
-            .step(&measured, Motion::Follow { linear, angular }, DT);
+            .step(&measured, Motion::Follow {
+                    linear,
+                    angular,
+                    speed_scale: 1.0,
+                },
+                DT,
+            );
         self.qd = step.qd;
         for i in 0..DOF {
             self.q[i] += self.qd[i] * DT;

@@ -14,9 +14,14 @@ use nalgebra::{UnitQuaternion, Vector3};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Motion {
     /// Move the end effector with this twist (base frame): linear (m/s) and angular
-    /// (rad/s) velocity.
+    /// (rad/s) velocity, with the linear and angular speed limits scaled by
+    /// `speed_scale` (the operator's, 0.1–1).
     #[allow(missing_docs)] // named above
-    Follow { linear: Vector, angular: [f64; 3] },
+    Follow {
+        linear: Vector,
+        angular: [f64; 3],
+        speed_scale: f64,
+    },
     /// Come to rest.
     Rest,
     /// Move the joints back to the home pose.
@@ -125,10 +130,16 @@ impl ArmController {
         let position = Vector::new3(tip.x, tip.y, tip.z);
         let velocity = linear_velocity(&self.chain, &frames, &measured.qd);
         let turning = angular_velocity(&self.chain, &frames, &measured.qd);
-        let (target, target_angular) = match motion {
-            Motion::Follow { linear, angular } => (linear, angular),
-            _ => (Vector::zeros(3), [0.0; 3]),
+        let (target, target_angular, speed_scale) = match motion {
+            Motion::Follow {
+                linear,
+                angular,
+                speed_scale,
+            } => (linear, angular, speed_scale),
+            _ => (Vector::zeros(3), [0.0; 3], 1.0),
         };
+        // The operator's speed scale lowers the speed limits (never raises them).
+        let limits = self.cartesian.scaled(speed_scale);
         let stopping = !matches!(motion, Motion::Follow { .. })
             || (target.norm() == 0.0 && target_angular == [0.0; 3]);
         let mut manipulability = f64::NAN;
@@ -137,9 +148,8 @@ impl ArmController {
             Motion::Home => (self.homing_velocity(q), false),
             Motion::Rest | Motion::Follow { .. } => {
                 let (cartesian, linear_limited) =
-                    self.cartesian
-                        .apply(target, self.cartesian_velocity, position, dt, stopping);
-                let (angular, angular_limited) = self.cartesian.apply_angular(
+                    limits.apply(target, self.cartesian_velocity, position, dt, stopping);
+                let (angular, angular_limited) = limits.apply_angular(
                     target_angular,
                     self.angular_velocity,
                     dt,
@@ -288,6 +298,7 @@ mod tests {
         let turn = Motion::Follow {
             linear: Vector::zeros(3),
             angular: [0.0, 0.0, 0.4],
+            speed_scale: 1.0,
         };
         // 1 s at 0.4 rad/s, then 1 s of rest.
         for i in 0..1000 {
@@ -339,6 +350,7 @@ mod tests {
                     Motion::Follow {
                         linear: (error * 3.0).clamp_norm(0.25),
                         angular: [0.0; 3],
+                        speed_scale: 1.0,
                     },
                     dt,
                 );
@@ -384,15 +396,19 @@ mod tests {
         /// angular speed limits and the box.
         #[test]
         fn random_commands_never_break_a_limit(
-            commands in prop::collection::vec((prop::array::uniform3(-3.0f64..3.0), prop::array::uniform3(-4.0f64..4.0), any::<bool>(), 1usize..400), 1..10),
+            commands in prop::collection::vec((prop::array::uniform3(-3.0f64..3.0), prop::array::uniform3(-4.0f64..4.0), any::<bool>(), 0.1f64..=1.0, 1usize..400), 1..10),
         ) {
             let (mut c, home) = controller();
             let (mut q, mut qd) = (home, [0.0; DOF]);
             let dt = 0.002;
             let jl = c.joint_limits;
-            for (v, w, turning, ticks) in commands {
+            // The speed bounds: a lowered scale is reached by braking at the
+            // acceleration limit, so each falls by at most that per tick.
+            let (mut linear_bound, mut angular_bound) = (c.cartesian.max_speed, c.cartesian.max_angular_speed);
+            for (v, w, turning, speed_scale, ticks) in commands {
+                let speed_scale: f64 = speed_scale;
                 let w = if turning { w } else { [0.0; 3] };
-                let motion = Motion::Follow { linear: Vector::from(v), angular: w };
+                let motion = Motion::Follow { linear: Vector::from(v), angular: w, speed_scale };
                 // A zero command is a stop, which may use the stronger deceleration.
                 let rate = if v == [0.0; 3] && w == [0.0; 3] { jl.stop_deceleration } else { jl.max_acceleration };
                 for _ in 0..ticks {
@@ -407,9 +423,11 @@ mod tests {
                     let frames = c.chain.forward(&q);
                     let tip = frames.tip.translation.vector;
                     let v = linear_velocity(&c.chain, &frames, &qd);
-                    prop_assert!(v.norm() <= c.cartesian.max_speed * 1.05 + 1e-9, "speed {}", v.norm());
+                    linear_bound = (c.cartesian.max_speed * speed_scale).max(linear_bound - c.cartesian.max_acceleration * dt);
+                    angular_bound = (c.cartesian.max_angular_speed * speed_scale).max(angular_bound - c.cartesian.max_angular_acceleration * dt);
+                    prop_assert!(v.norm() <= linear_bound * 1.05 + 1e-9, "speed {} above {linear_bound}", v.norm());
                     let turn = Vector::from(angular_velocity(&c.chain, &frames, &qd)).norm();
-                    prop_assert!(turn <= c.cartesian.max_angular_speed * 1.05 + 1e-9, "angular speed {turn}");
+                    prop_assert!(turn <= angular_bound * 1.05 + 1e-9, "angular speed {turn} above {angular_bound}");
                     // The box is enforced on the Cartesian command; see BOX_OVERSHOOT.
                     for k in 0..3 {
                         prop_assert!(tip[k] >= c.cartesian.workspace_min[k] - BOX_OVERSHOOT && tip[k] <= c.cartesian.workspace_max[k] + BOX_OVERSHOOT, "tip {tip} cart {:?} w {} s {}", step.linear_velocity, step.manipulability, step.singularity_scale);

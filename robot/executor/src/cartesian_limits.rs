@@ -4,6 +4,7 @@
 //! leave.
 
 use convey_math::Vector;
+use convey_protocol::wire::SPEED_SCALE_MIN;
 
 /// The box's braking profile plans with this share of the deceleration, so that the
 /// joints (whose own acceleration limits have precedence) can always follow it.
@@ -93,6 +94,22 @@ impl CartesianLimits {
 }
 
 impl CartesianLimits {
+    /// These limits with the linear and angular speed scaled by `scale` (the
+    /// operator's speed scale, clamped to [`SPEED_SCALE_MIN`, 1]; a non-finite one
+    /// counts as the slowest): never faster than unscaled.
+    pub fn scaled(&self, scale: f64) -> CartesianLimits {
+        let scale = if scale.is_finite() {
+            scale.clamp(SPEED_SCALE_MIN, 1.0)
+        } else {
+            SPEED_SCALE_MIN
+        };
+        CartesianLimits {
+            max_speed: self.max_speed * scale,
+            max_angular_speed: self.max_angular_speed * scale,
+            ..*self
+        }
+    }
+
     /// The angular velocity to apply this tick (rad/s, base frame), moving from
     /// `current` toward `target` within the angular speed and acceleration (or stop
     /// deceleration), and whether a limit changed it.

@@ -65,6 +65,7 @@ impl std::fmt::Display for Rejection {
 struct Latest {
     linear: Vector,
     angular: [f64; 3],
+    speed_scale: f64,
     engaged: bool,
     seq: u64,
     received: Instant,
@@ -103,11 +104,13 @@ pub struct Watchdog {
 /// What the control loop should do now.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Target {
-    /// Follow this twist (base frame: m/s and rad/s; command `seq`).
+    /// Follow this twist (base frame: m/s and rad/s) with the speed limits scaled by
+    /// `speed_scale` (command `seq`).
     #[allow(missing_docs)] // named above
     Follow {
         linear: Vector,
         angular: [f64; 3],
+        speed_scale: f64,
         seq: u64,
     },
     /// Come to rest: no fresh command (watchdog) or the operator is not engaged.
@@ -173,6 +176,7 @@ impl CommandGate {
         inbox.mailbox.write(Some(Latest {
             linear: Vector::from(command.linear),
             angular: command.angular,
+            speed_scale: command.speed_scale,
             engaged: command.engaged,
             seq: command.header.seq,
             received: now,
@@ -229,6 +233,7 @@ impl Watchdog {
             Some(l) => Target::Follow {
                 linear: l.linear,
                 angular: l.angular,
+                speed_scale: l.speed_scale,
                 seq: l.seq,
             },
         }
@@ -253,6 +258,7 @@ mod tests {
             },
             linear: [0.1, 0.0, 0.0],
             angular: [0.0, 0.0, 0.2],
+            speed_scale: 1.0,
             operator_seq: seq,
             operator_stamp_ns: stamp_ns,
             engaged: true,

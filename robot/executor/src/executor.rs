@@ -258,8 +258,17 @@ impl Executor {
             Target::Follow {
                 linear,
                 angular,
+                speed_scale,
                 seq,
-            } => (Motion::Follow { linear, angular }, false, seq),
+            } => (
+                Motion::Follow {
+                    linear,
+                    angular,
+                    speed_scale,
+                },
+                false,
+                seq,
+            ),
             Target::Rest { watchdog, last_seq } => (Motion::Rest, watchdog, last_seq),
         };
         if measured.refused != state.last_refusal {

@@ -102,6 +102,7 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
             },
             linear: [0.0, 0.15 * (t * 0.8).sin(), 0.05 * (t * 0.5).cos()],
             angular: [0.0, 0.0, 0.2 * (t * 0.6).sin()],
+            speed_scale: 1.0,
             operator_seq: seq,
             operator_stamp_ns: wire::now_ns(),
             engaged: true,

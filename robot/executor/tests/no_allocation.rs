@@ -80,6 +80,7 @@ fn command(seq: u64, stamp_ns: u64, engaged: bool) -> [u8; EXECUTOR_COMMAND_LEN]
         },
         linear: [0.05, 0.02, -0.01],
         angular: [0.0, 0.1, 0.0],
+        speed_scale: 1.0,
         operator_seq: seq,
         operator_stamp_ns: stamp_ns,
         engaged,

@@ -53,6 +53,7 @@ fn each_pooled_arm_follows_its_own_commands_and_all_stop_at_rest() {
                 },
                 linear: [0.05, 0.0, 0.0],
                 angular: [0.0; 3],
+                speed_scale: 1.0,
                 operator_seq: seq,
                 operator_stamp_ns: now,
                 engaged: true,

@@ -29,6 +29,8 @@ pub struct OperatorCommand {
     pub linear_in_tool: bool,
     /// The angular velocity is in the tool frame.
     pub angular_in_tool: bool,
+    /// The operator's speed scale (0.1–1).
+    pub speed_scale: f64,
     /// Whether the deadman is held.
     pub deadman: bool,
 }
@@ -36,9 +38,9 @@ pub struct OperatorCommand {
 impl Message for OperatorCommand {
     const NAME: &'static str = "convey_msgs/msg/OperatorCommand";
     const HASH: &'static str =
-        "RIHS01_e9d18100be9d3b3a90a2fb9f75de19855bb3562492010b37350b362fb668622c";
+        "RIHS01_a6bb451fd6a2ea8443917a2371a91cb8f4ee83d6418e8ef81af41d703ae7bfd2";
     const DEFINITION: &'static str = concat!(
-        "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nbool deadman\n",
+        "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\n",
         super::dependency!("builtin_interfaces/Time", crate::time_fields!())
     );
 
@@ -51,6 +53,7 @@ impl Message for OperatorCommand {
         }
         w.bool(self.linear_in_tool);
         w.bool(self.angular_in_tool);
+        w.f64(self.speed_scale);
         w.bool(self.deadman);
     }
 
@@ -63,6 +66,7 @@ impl Message for OperatorCommand {
             angular: r.f64_array("angular")?,
             linear_in_tool: r.bool("linear_in_tool")?,
             angular_in_tool: r.bool("angular_in_tool")?,
+            speed_scale: r.f64("speed_scale")?,
             deadman: r.bool("deadman")?,
         })
     }

@@ -1,10 +1,10 @@
 //! A gamepad through gilrs, hot-plug aware: with no gamepad connected the station
 //! says so and commands nothing until one appears. gilrs' events become the station's
 //! own [`PadEvent`]s; what they mean (deadman, sticks, which pad) is [`PadState`]'s.
-//! Axes: left stick (x, y) and right stick y; the deadman button is configurable.
+//! Axes: both sticks and the D-pad; the deadman and the speed buttons are configurable.
 
-use super::pad::{PadAxis, PadButton, PadChange, PadEvent, PadState};
-use super::{InputSource, Reading, View};
+use super::pad::{PadAxis, PadButton, PadButtons, PadChange, PadEvent, PadState};
+use super::{InputSource, Reading, Request, View};
 use anyhow::Result;
 use gilrs::{Axis, Button, EventType, Gilrs};
 use std::time::{Duration, Instant};
@@ -12,12 +12,13 @@ use std::time::{Duration, Instant};
 pub struct Gamepad {
     gilrs: Gilrs,
     state: PadState,
-    deadman: PadButton,
+    buttons: PadButtons,
+    request: Option<Request>,
     last_notice: Option<Instant>,
 }
 
 impl Gamepad {
-    pub fn open(deadman: PadButton) -> Result<Self> {
+    pub fn open(buttons: PadButtons) -> Result<Self> {
         let gilrs =
             Gilrs::new().map_err(|e| anyhow::anyhow!("gamepad support unavailable: {e}"))?;
         let mut state = PadState::default();
@@ -33,7 +34,8 @@ impl Gamepad {
         Ok(Gamepad {
             gilrs,
             state,
-            deadman,
+            buttons,
+            request: None,
             last_notice: None,
         })
     }
@@ -107,6 +109,9 @@ impl InputSource for Gamepad {
             let Some(pad_event) = pad_event(event.id, &event.event) else {
                 continue;
             };
+            if let Some(request) = self.state.request(&pad_event, &self.buttons) {
+                self.request = Some(request);
+            }
             match self.state.apply(pad_event) {
                 Some(PadChange::Following(_)) => tracing::info!(
                     "gamepad followed: {} (hold the deadman to move)",
@@ -127,6 +132,10 @@ impl InputSource for Gamepad {
                 self.last_notice = Some(Instant::now());
             }
         }
-        self.state.reading(self.deadman)
+        self.state.reading(self.buttons.deadman)
+    }
+
+    fn take_request(&mut self) -> Option<Request> {
+        self.request.take()
     }
 }

@@ -1,8 +1,8 @@
 //! The keyboard in the terminal (raw mode): W/S forward/back, A/D left/right, R/F
 //! up/down; J/L, I/K and U/O turn the tool (the rotation axes a pad's right stick x,
 //! D-pad up/down and D-pad right/left drive: yaw, pitch, roll with the default
-//! mapping); H homes the arm, N starts a new interaction (the belief back to the
-//! prior), Q or Esc quits. The deadman is "a movement key is held".
+//! mapping); + and − step the speed scale, H homes the arm, N starts a new
+//! interaction (the belief back to the prior), Q or Esc quits. The deadman is "a movement key is held".
 //!
 //! Where the terminal reports key releases (the kitty keyboard protocol: kitty, foot,
 //! WezTerm, Ghostty, Alacritty ≥ 0.13; crossterm asks for it), a key is held from its
@@ -30,7 +30,7 @@ pub const REPEAT_HOLD: Duration = Duration::from_millis(150);
 /// The key help shown on the panel.
 pub const HELP: &str = "  keys: W/S forward/back  A/D left/right  R/F up/down  \
                         J/L yaw  I/K pitch  U/O roll  (held = deadman)  \
-                        H home the arm  N new interaction  Q quit";
+                        +/- speed  H home the arm  N new interaction  Q quit";
 
 /// One movement key's state.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -116,6 +116,8 @@ impl Keyboard {
         match code {
             KeyCode::Char('h') => self.request = Some(Request::Home),
             KeyCode::Char('n') => self.request = Some(Request::NewInteraction),
+            KeyCode::Char('+') | KeyCode::Char('=') => self.request = Some(Request::Faster),
+            KeyCode::Char('-') => self.request = Some(Request::Slower),
             KeyCode::Char('q') | KeyCode::Esc => self.quit = true,
             KeyCode::Char('c') if modifiers.contains(KeyModifiers::CONTROL) => self.quit = true,
             _ => {}
@@ -257,6 +259,10 @@ mod tests {
         assert_eq!(k.take_request(), None);
         k.on_key(KeyCode::Char('n'), KeyEventKind::Press, NONE, t0);
         assert_eq!(k.take_request(), Some(Request::NewInteraction));
+        k.on_key(KeyCode::Char('+'), KeyEventKind::Press, NONE, t0);
+        assert_eq!(k.take_request(), Some(Request::Faster));
+        k.on_key(KeyCode::Char('-'), KeyEventKind::Press, NONE, t0);
+        assert_eq!(k.take_request(), Some(Request::Slower));
         assert!(!k.quit);
         k.on_key(KeyCode::Char('q'), KeyEventKind::Press, NONE, t0);
         assert!(k.quit);

@@ -42,6 +42,10 @@ pub enum Request {
     Home,
     /// Start a new interaction: the planner's belief back to the prior (`planner/reset`).
     NewInteraction,
+    /// One step up the speed scale.
+    Faster,
+    /// One step down the speed scale.
+    Slower,
 }
 
 /// What the station knows when it asks a source.

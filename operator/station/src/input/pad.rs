@@ -8,7 +8,8 @@
 //! face button (A on an Xbox pad, × on a PlayStation pad), `LeftTrigger` the left
 //! shoulder button (LB / L1), `LeftTrigger2` the left trigger (LT / L2).
 
-use super::Reading;
+use super::{Reading, Request};
+use crate::config::GamepadConfig;
 use strum::{EnumCount, EnumIter, EnumString, IntoEnumIterator, IntoStaticStr};
 
 /// A gamepad button, by its place on a standard pad.
@@ -49,6 +50,25 @@ impl PadButton {
 
     fn bit(self) -> u32 {
         1 << self as u32
+    }
+}
+
+/// The buttons with a job: the deadman (held to move) and the speed steps (pressed).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PadButtons {
+    pub deadman: PadButton,
+    pub faster: PadButton,
+    pub slower: PadButton,
+}
+
+impl PadButtons {
+    /// The configured buttons (`[gamepad]`), each checked by name.
+    pub fn from_config(config: &GamepadConfig) -> anyhow::Result<PadButtons> {
+        Ok(PadButtons {
+            deadman: PadButton::parse(&config.deadman_button)?,
+            faster: PadButton::parse(&config.faster_button)?,
+            slower: PadButton::parse(&config.slower_button)?,
+        })
     }
 }
 
@@ -155,6 +175,27 @@ impl PadState {
         self.followed = pad;
         self.axes = [0.0; PadAxis::COUNT];
         self.buttons = 0;
+    }
+
+    /// The request `event` makes, if it presses a speed button on the followed pad
+    /// (ask before [`PadState::apply`]ing it: a press is a change from released).
+    pub fn request(&self, event: &PadEvent, buttons: &PadButtons) -> Option<Request> {
+        match *event {
+            PadEvent::Button {
+                pad,
+                button,
+                pressed: true,
+            } if self.followed == Some(pad) && !self.held(button) => {
+                if button == buttons.faster {
+                    Some(Request::Faster)
+                } else if button == buttons.slower {
+                    Some(Request::Slower)
+                } else {
+                    None
+                }
+            }
+            _ => None,
+        }
     }
 
     /// Whether a pad is followed.
@@ -350,6 +391,27 @@ mod tests {
         state.apply(press(0, PadButton::DPadRight, false));
         state.apply(press(0, PadButton::DPadLeft, false));
         assert_eq!(twist(&state).0, Twist::zero());
+    }
+
+    /// The speed buttons: a press on the followed pad is one request (holding it, or
+    /// the driver repeating the press, is not another); a spare pad's are ignored.
+    #[test]
+    fn the_speed_buttons_step_once_per_press_on_the_followed_pad_only() {
+        let buttons = PadButtons::from_config(&GamepadConfig::default()).unwrap();
+        let mut state = run(&[PadEvent::Connected { pad: 0 }, PadEvent::Connected { pad: 1 }]);
+        let mut requests = Vec::new();
+        for event in [
+            press(0, PadButton::North, true),
+            press(0, PadButton::North, true),
+            press(0, PadButton::North, false),
+            press(0, PadButton::West, true),
+            press(1, PadButton::North, true),
+            press(0, PadButton::South, true),
+        ] {
+            requests.extend(state.request(&event, &buttons));
+            state.apply(event);
+        }
+        assert_eq!(requests, [Request::Faster, Request::Slower]);
     }
 
     #[test]

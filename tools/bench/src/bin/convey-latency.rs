@@ -209,6 +209,7 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
             },
             linear: [0.2, 0.05 * ((i as f64) * 0.01).sin(), 0.0],
             angular: [0.0; 3],
+            speed_scale: 1.0,
             frames: TwistFrames::BASE,
             deadman: true,
         };

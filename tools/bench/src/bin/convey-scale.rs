@@ -360,6 +360,7 @@ impl RelayCells {
                             },
                             linear: op.linear,
                             angular: [0.0; 3],
+                            speed_scale: 1.0,
                             operator_seq: op.header.seq,
                             operator_stamp_ns: op.header.stamp_ns,
                             engaged: op.deadman,
@@ -661,6 +662,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
                 },
                 linear: [x, 0.0, 0.0],
                 angular: [0.0; 3],
+                speed_scale: 1.0,
                 frames: TwistFrames::BASE,
                 deadman: true,
             };
