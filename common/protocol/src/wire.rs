@@ -341,13 +341,14 @@ impl OperatorCommand {
         let (mut r, header) = Reader::open(buf, Kind::OperatorCommand, OPERATOR_COMMAND_LEN)?;
         let linear = r.vec("linear")?;
         let angular = r.vec("angular")?;
+        let speed_scale = r.speed_scale()?;
         let frames =
             TwistFrames::from_bits(r.take::<1>()[0]).ok_or(DecodeError::Invalid("frames"))?;
         Ok(OperatorCommand {
             header,
             linear,
             angular,
-            speed_scale: 1.0,
+            speed_scale,
             frames,
             deadman: r.bool("deadman")?,
         })

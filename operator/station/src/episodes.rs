@@ -127,7 +127,12 @@ pub fn run(
                         linear: velocity,
                         angular: [0.0; 3],
                     };
-                    station.publish(twist.clamped(&config.mapping), TwistFrames::BASE, 1.0, deadman);
+                    station.publish(
+                        twist.clamped(&config.mapping),
+                        TwistFrames::BASE,
+                        1.0,
+                        deadman,
+                    );
                 }
                 // At the goal: let go of the stick; done once the arm has settled there.
                 _ => {

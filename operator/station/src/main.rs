@@ -321,13 +321,13 @@ fn run(
         let twist = if deadman { twist } else { Twist::zero() };
         station.publish(twist, frames, speed.value(), deadman);
         match source.take_request() {
-            Some(request @ (input::Request::Faster | input::Request::Slower)) => {
-                if speed.step(request == input::Request::Faster) {
-                    tracing::info!("speed scale {:.0} %", speed.value() * 100.0);
-                }
+            Some(request @ (input::Request::Faster | input::Request::Slower))
+                if speed.step(request == input::Request::Faster) =>
+            {
+                tracing::info!("speed scale {:.0} %", speed.value() * 100.0);
             }
+            Some(input::Request::Faster | input::Request::Slower) | None => {}
             Some(request) => send_request(&station, request),
-            None => {}
         }
         let panel_period = if interactive {
             Duration::from_millis(100)

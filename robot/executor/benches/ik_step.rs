@@ -58,15 +58,15 @@ impl Sweep {
             qd: self.qd,
             refused: None,
         };
-        let step = self
-            .controller
-            .step(&measured, Motion::Follow {
-                    linear,
-                    angular,
-                    speed_scale: 1.0,
-                },
-                DT,
-            );
+        let step = self.controller.step(
+            &measured,
+            Motion::Follow {
+                linear,
+                angular,
+                speed_scale: 1.0,
+            },
+            DT,
+        );
         self.qd = step.qd;
         for i in 0..DOF {
             self.q[i] += self.qd[i] * DT;

@@ -398,7 +398,10 @@ mod tests {
     #[test]
     fn the_speed_buttons_step_once_per_press_on_the_followed_pad_only() {
         let buttons = PadButtons::from_config(&GamepadConfig::default()).unwrap();
-        let mut state = run(&[PadEvent::Connected { pad: 0 }, PadEvent::Connected { pad: 1 }]);
+        let mut state = run(&[
+            PadEvent::Connected { pad: 0 },
+            PadEvent::Connected { pad: 1 },
+        ]);
         let mut requests = Vec::new();
         for event in [
             press(0, PadButton::North, true),

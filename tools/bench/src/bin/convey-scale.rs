@@ -360,7 +360,7 @@ impl RelayCells {
                             },
                             linear: op.linear,
                             angular: [0.0; 3],
-                            speed_scale: 1.0,
+                            speed_scale: op.speed_scale,
                             operator_seq: op.header.seq,
                             operator_stamp_ns: op.header.stamp_ns,
                             engaged: op.deadman,
