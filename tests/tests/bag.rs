@@ -44,10 +44,21 @@ fn a_recorded_run_replays_exactly_and_reads_in_independent_tools() {
     let mut robot = topology
         .start_robot(&["--record", &arg(&robot_bag)])
         .unwrap();
+    // At a 60 % speed scale, so that the replay is exact with what the scale changed.
+    let operator_config = dir.join("operator.toml");
+    std::fs::write(&operator_config, "[speed]\nstart = 0.6\n").unwrap();
     let mut operator = NodeProcess::spawn(
         "operator",
         "convey-operator",
-        &topology.operator_args("episodes", &["--record", &arg(&operator_bag)]),
+        &topology.operator_args(
+            "episodes",
+            &[
+                "--record",
+                &arg(&operator_bag),
+                "--config",
+                &arg(&operator_config),
+            ],
+        ),
         false,
     )
     .unwrap();

@@ -16,7 +16,7 @@ ts = get_typestore(Stores.ROS2_JAZZY)
 # convey's own two messages, registered from their .msg text.
 CONVEY = {
     "convey_msgs/msg/OperatorCommand": "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\n",
-    "convey_msgs/msg/TickInput": "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nbool deadman\n",
+    "convey_msgs/msg/TickInput": "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nfloat64 speed_scale\nbool deadman\n",
 }
 for name, text in CONVEY.items():
     ts.register(get_types_from_msg(text, name))
@@ -68,6 +68,7 @@ messages = {
         dt=0.01,
         position=np.array([0.5, 0.0, 0.4], dtype=np.float64),
         human_action=np.array([0.0, 0.25, 0.0], dtype=np.float64),
+        speed_scale=0.5,
         deadman=False,
     ),
 }

@@ -138,6 +138,7 @@ fn tick_input() {
         dt: 0.01,
         position: [0.5, 0.0, 0.4],
         human_action: [0.0, 0.25, 0.0],
+        speed_scale: 0.5,
         deadman: false,
     });
 }

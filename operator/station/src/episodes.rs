@@ -88,7 +88,7 @@ pub fn run(
         // Wait for a fresh state from the arm at its start.
         let waiting = Instant::now();
         while station.robot_position().is_none() && waiting.elapsed() < Duration::from_secs(10) {
-            station.publish(Twist::zero(), TwistFrames::BASE, 1.0, false);
+            station.publish(Twist::zero(), TwistFrames::BASE, config.speed.start, false);
             std::thread::sleep(period);
         }
         let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i));
@@ -130,13 +130,13 @@ pub fn run(
                     station.publish(
                         twist.clamped(&config.mapping),
                         TwistFrames::BASE,
-                        1.0,
+                        config.speed.start,
                         deadman,
                     );
                 }
                 // At the goal: let go of the stick; done once the arm has settled there.
                 _ => {
-                    station.publish(Twist::zero(), TwistFrames::BASE, 1.0, false);
+                    station.publish(Twist::zero(), TwistFrames::BASE, config.speed.start, false);
                     let since = *settled_since.get_or_insert_with(Instant::now);
                     if since.elapsed() > Duration::from_millis(300) {
                         break;
@@ -145,7 +145,7 @@ pub fn run(
             }
             pacer.wait();
         }
-        station.publish(Twist::zero(), TwistFrames::BASE, 1.0, false);
+        station.publish(Twist::zero(), TwistFrames::BASE, config.speed.start, false);
         if let Some(op) = operator.as_mut() {
             op.end();
         }

@@ -156,7 +156,7 @@ fn replay(recorded: &Recorded, set: Option<&str>) -> Result<Replay> {
                     continue;
                 };
                 let sent = if input.deadman {
-                    tick.blended
+                    tick.blended * input.speed_scale
                 } else {
                     Vector::zeros(3)
                 };

@@ -834,6 +834,7 @@ fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64
             dt,
             position: position.to_array3(),
             human_action: human.to_array3(),
+            speed_scale: command.speed_scale,
             deadman: command.deadman,
         };
         bag.tick_input(&input, now);

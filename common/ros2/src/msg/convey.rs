@@ -83,6 +83,8 @@ pub struct TickInput {
     pub position: [f64; 3],
     /// The operator's input as the tick took it (zero with the deadman released).
     pub human_action: [f64; 3],
+    /// The operator's speed scale: what the tick decided was sent scaled by it.
+    pub speed_scale: f64,
     /// Whether the deadman was held.
     pub deadman: bool,
 }
@@ -90,9 +92,9 @@ pub struct TickInput {
 impl Message for TickInput {
     const NAME: &'static str = "convey_msgs/msg/TickInput";
     const HASH: &'static str =
-        "RIHS01_73e02b21c0ad4669a633b3bfcb6a40bd87b52c164c6e15bceec1e3e7735248b6";
+        "RIHS01_a260db778dfdef2b6b74e4e3909259530f582320ae85cbe627c3b4f89be17b39";
     const DEFINITION: &'static str = concat!(
-        "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nbool deadman\n",
+        "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nfloat64 speed_scale\nbool deadman\n",
         super::dependency!("builtin_interfaces/Time", crate::time_fields!())
     );
 
@@ -102,6 +104,7 @@ impl Message for TickInput {
         for v in self.position.iter().chain(&self.human_action) {
             w.f64(*v);
         }
+        w.f64(self.speed_scale);
         w.bool(self.deadman);
     }
 
@@ -111,6 +114,7 @@ impl Message for TickInput {
             dt: r.f64("dt")?,
             position: r.f64_array("position")?,
             human_action: r.f64_array("human_action")?,
+            speed_scale: r.f64("speed_scale")?,
             deadman: r.bool("deadman")?,
         })
     }
