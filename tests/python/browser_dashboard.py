@@ -22,7 +22,9 @@ from selenium.webdriver.common.by import By
 
 page, grpc_port, screenshot = sys.argv[1], sys.argv[2], sys.argv[3]
 LOAD_LIMIT = 180.0  # seconds: the wasm compiles slowly on a busy 2-core machine
-REACH_LIMIT = 120.0  # seconds for the viewer to catch up with the asked time
+REACH_LIMIT = 240.0  # seconds for the viewer to catch up with the asked time: it replays the
+# whole run from the start, at about a third of real time when swiftshader shares the
+# two cores with the rest of CI (41 s of a 55 s backlog in 120 s, seen once)
 
 
 def fail(why, console):

@@ -257,7 +257,7 @@ fn a_browser_shows_the_served_dashboard_live() {
         format!("{}\n", shown.as_nanos()).as_bytes(),
     )
     .unwrap();
-    let report = match lines.recv_timeout(Duration::from_secs(180)) {
+    let report = match lines.recv_timeout(Duration::from_secs(300)) {
         Ok(line) => line,
         Err(_) => browser_failed("no report after the screenshot"),
     };
