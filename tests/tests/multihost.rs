@@ -32,6 +32,8 @@ const STATE_PERIOD_S: f64 = TICK_S;
 const SCHEDULING_SLACK_S: f64 = 0.010;
 /// The executor's joint stop deceleration (its default config), rad/s².
 const JOINT_STOP_DECELERATION: f64 = 20.0;
+/// The executor's default joint jerk bound (rad/s³): a stop's deceleration ramps in and out.
+const JOINT_MAX_JERK: f64 = 1000.0;
 /// The link lease of every node and the router: a silent link is dropped after it.
 const LEASE_MS: u32 = 1000;
 /// Where the executor listens on its own host for the local monitor.
@@ -337,8 +339,8 @@ fn cut_and_check(site: &Site, probe: &Mutex<Vec<RobotState>>, cut: Duration) -> 
         "the watchdog stopped the arm {watchdog_after:.3} s after the last command"
     );
     // Then braking: each joint at the joint stop deceleration from the speed it had
-    // (from the two states before the stop), to within a tick and the granularity of
-    // the state stream at both ends.
+    // (from the two states before the stop), ramped in and out at the joint jerk
+    // bound, to within a tick and the granularity of the state stream at both ends.
     let at = states
         .iter()
         .position(|s| s.header.stamp_ns == stopping.header.stamp_ns)
@@ -349,7 +351,7 @@ fn cut_and_check(site: &Site, probe: &Mutex<Vec<RobotState>>, cut: Duration) -> 
         .map(|i| (before.joints[i] - prev.joints[i]).abs() / dt)
         .fold(0.0, f64::max);
     let allowed =
-        joint_speed / JOINT_STOP_DECELERATION + TICK_S + 2.0 * STATE_PERIOD_S + SCHEDULING_SLACK_S;
+        jerk_limited_stop_s(joint_speed) + TICK_S + 2.0 * STATE_PERIOD_S + SCHEDULING_SLACK_S;
     assert!(
         braking <= allowed,
         "braking took {braking:.3} s (allowed {allowed:.3} s from {joint_speed:.2} rad/s)"
@@ -687,4 +689,16 @@ fn each_node_killed_and_restarted_is_seen_gone_and_the_others_recover() {
         "router restarted: everyone reconnected and the arm moves again after {:.1} s",
         restarted.elapsed().as_secs_f64()
     );
+}
+
+/// How long the fastest stop from `speed` (rad/s) takes at the joint stop deceleration
+/// and jerk bound: a trapezoid in acceleration, or a triangle when the speed is too low
+/// to reach the full deceleration.
+fn jerk_limited_stop_s(speed: f64) -> f64 {
+    let (d, j) = (JOINT_STOP_DECELERATION, JOINT_MAX_JERK);
+    if speed * j > d * d {
+        speed / d + d / j
+    } else {
+        2.0 * (speed / j).sqrt()
+    }
 }

@@ -322,7 +322,9 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
     });
     // On the executor's own clock: from the first state that reported the last command
     // it ever got, to rest, at most the watchdog timeout (100 ms) + one operator tick
-    // (10 ms) + one state period (4 ms) of reporting granularity.
+    // (10 ms) + one state period (4 ms) of reporting granularity + the stop itself,
+    // whose deceleration ramps in and out at the joint jerk bound (60 ms from the
+    // speeds of a reach; the step response takes 50 ms from 0.25 m/s).
     let states = observer.states.lock().unwrap().clone();
     let last_command = rest.last_command_seq;
     let first_with_last = states
@@ -335,7 +337,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
         stopped_after * 1e3
     );
     assert!(
-        stopped_after <= 0.100 + 0.010 + 0.004 + 0.004,
+        stopped_after <= 0.100 + 0.010 + 0.004 + 0.004 + 0.060,
         "at rest {stopped_after:.3} s after the last command"
     );
     assert_ne!(rest.flags & wire::flags::WATCHDOG, 0);

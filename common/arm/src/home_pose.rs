@@ -94,13 +94,12 @@ pub fn solve_pose(
 mod tests {
     use super::*;
     use crate::ArmModel;
-    use nalgebra::Vector3;
 
     #[test]
     fn reaches_a_pose_and_refuses_one_out_of_reach() {
         let chain = ArmModel::Ur10.chain().unwrap();
-        let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-        let seed = [2.8, -1.46, 1.9, 1.13, 1.57, 1.24];
+        let down = tool_down();
+        let seed = DEFAULT_HOME_SEED;
         let target = Point3::new(0.3, 0.0, 0.4);
         let q = solve_pose(&chain, &seed, &target, &down).unwrap();
         let tip = chain.forward(&q).tip;

@@ -1,19 +1,21 @@
 //! The arms convey drives: their URDFs, the serial chain read from them (forward
 //! kinematics, Jacobian), and the kinematics of control — velocity IK with orientation
-//! hold and singularity slow-down, joint limits, and the IK that finds the home pose.
+//! hold and singularity slow-down, joint limits with jerk (S-curve closed forms), and the IK that finds the home pose.
 //! Shared by the executor's control loop, the UR controller simulator and the
 //! dashboards.
 
 mod chain;
 mod home_pose;
 mod joint_limits;
+mod s_curve;
 mod velocity_ik;
 
 pub use chain::{Chain, ChainError, DOF, Frames, JointSpec, Joints};
 pub use home_pose::{
     DEFAULT_HOME_POSITION, DEFAULT_HOME_SEED, HomePoseError, home_joints, solve_pose, tool_down,
 };
-pub use joint_limits::JointLimits;
+pub use joint_limits::{JointLimits, JointRates};
+pub use s_curve::{approach_acceleration, braking_speed, stopping_distance};
 pub use velocity_ik::{IkStep, VelocityIk, manipulability};
 
 use serde::{Deserialize, Serialize};

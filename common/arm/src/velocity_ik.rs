@@ -116,8 +116,16 @@ impl VelocityIk {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{ArmModel, solve_pose};
+    use crate::{ArmModel, DEFAULT_HOME_SEED, solve_pose, tool_down};
     use nalgebra::{Point3, Vector3};
+
+    /// The UR10, the tool pointing down, and the joints that put its tip at `start`.
+    fn arm_at(start: Point3<f64>) -> (Chain, UnitQuaternion<f64>, Joints) {
+        let chain = ArmModel::Ur10.chain().unwrap();
+        let down = tool_down();
+        let q = solve_pose(&chain, &DEFAULT_HOME_SEED, &start, &down).unwrap();
+        (chain, down, q)
+    }
 
     fn ik() -> VelocityIk {
         VelocityIk {
@@ -134,11 +142,8 @@ mod tests {
     /// moves along it and the orientation stays put.
     #[test]
     fn commanded_velocity_is_tracked_away_from_singularities() {
-        let chain = ArmModel::Ur10.chain().unwrap();
-        let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-        let seed = [2.8, -1.46, 1.9, 1.13, 1.57, 1.24];
         let start = Point3::new(0.5, 0.1, 0.4);
-        let mut q = solve_pose(&chain, &seed, &start, &down).unwrap();
+        let (chain, down, mut q) = arm_at(start);
         let dt = 0.002;
         for v in [
             Vector3::new(0.2, 0.0, 0.0),
@@ -166,10 +171,7 @@ mod tests {
 
     #[test]
     fn motion_into_a_singularity_stops_and_motion_out_of_it_does_not() {
-        let chain = ArmModel::Ur10.chain().unwrap();
-        let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-        let seed = [2.8, -1.46, 1.9, 1.13, 1.57, 1.24];
-        let mut q = solve_pose(&chain, &seed, &Point3::new(0.6, 0.15, 0.3), &down).unwrap();
+        let (chain, down, mut q) = arm_at(Point3::new(0.6, 0.15, 0.3));
         // Stretch outward (elbow singularity at full reach) for 10 s at 0.2 m/s.
         let outward = Vector3::new(0.2, 0.0, 0.0);
         let mut last_w = f64::INFINITY;
@@ -196,11 +198,8 @@ mod tests {
     /// while the tip stays put, as long as the held orientation turns with it.
     #[test]
     fn commanded_angular_velocity_is_tracked() {
-        let chain = ArmModel::Ur10.chain().unwrap();
-        let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-        let seed = [2.8, -1.46, 1.9, 1.13, 1.57, 1.24];
         let start = Point3::new(0.5, 0.1, 0.4);
-        let mut q = solve_pose(&chain, &seed, &start, &down).unwrap();
+        let (chain, down, mut q) = arm_at(start);
         let dt = 0.002;
         let mut hold = down;
         for w in [

@@ -263,6 +263,9 @@ impl Station {
         }
         // The ROS twist is in the base frame: tool-frame parts are turned with the
         // tool's latest orientation, and without one nothing is published.
+        if self.ros2_command.is_none() {
+            return;
+        }
         let tool = self.robot_orientation();
         if let Some((publisher, message)) = self.ros2_command.as_mut() {
             let needs_tool = frames != TwistFrames::BASE;

@@ -1,12 +1,13 @@
 //! One control tick from the wanted motion to joint velocities: Cartesian limits on the
-//! end effector's twist, velocity IK tracking a held orientation that turns at the
-//! commanded angular rate (the home orientation to start with), the table plane for the
-//! elbow and wrists, then the joint limits. Homing is a joint-space move through the
-//! same joint limits. Fixed-size throughout: nothing allocates per tick.
+//! end effector's twist (an S-curve: acceleration and jerk bounded), velocity IK
+//! tracking a held orientation that turns at the commanded angular rate (the home
+//! orientation to start with), the table plane for the elbow and wrists, then the joint
+//! limits, jerk included. Homing is a joint-space move through the same joint limits.
+//! Fixed-size throughout: nothing allocates per tick.
 
 use crate::backend::Measured;
 use crate::cartesian_limits::CartesianLimits;
-use convey_arm::{Chain, DOF, Frames, JointLimits, Joints, VelocityIk};
+use convey_arm::{Chain, DOF, Frames, JointLimits, JointRates, Joints, VelocityIk};
 use convey_math::Vector;
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -69,14 +70,19 @@ pub struct ArmController {
     pub homing_speed: f64,
     hold: UnitQuaternion<f64>,
     cartesian_velocity: Vector,
+    cartesian_acceleration: Vector,
     angular_velocity: [f64; 3],
-    qd: Joints,
+    angular_acceleration: [f64; 3],
+    rates: JointRates,
 }
 
 /// The held orientation is kept within this angle of the measured one (rad): where the
 /// joints cannot follow a turn (a limit, a singularity, the table), the hold waits for
 /// the tool instead of running ahead and snapping it round later.
 const MAX_HOLD_LAG: f64 = 0.05;
+
+/// How far the Cartesian S-curve's own twist may lead the joints' (m/s, rad/s).
+const CARTESIAN_LEAD: (f64, f64) = (0.02, 0.01);
 
 /// The table guard brakes with this share of the Cartesian deceleration.
 const TABLE_BRAKING_SHARE: f64 = 0.5;
@@ -106,8 +112,10 @@ impl ArmController {
             homing_speed,
             hold,
             cartesian_velocity: Vector::zeros(3),
+            cartesian_acceleration: Vector::zeros(3),
             angular_velocity: [0.0; 3],
-            qd: [0.0; DOF],
+            angular_acceleration: [0.0; 3],
+            rates: JointRates::REST,
         }
     }
 
@@ -117,12 +125,20 @@ impl ArmController {
     }
 
     /// Forgets the commanded motion (after the controller refused motion, the arm is
-    /// wherever the controller stopped it).
+    /// wherever the controller stopped it, moving as measured, and the acceleration
+    /// that brought it there is not known: it is taken as zero).
     pub fn reset_to(&mut self, measured: &Measured) {
-        self.qd = measured.qd;
+        self.rates = JointRates::moving(measured.qd);
         let frames = self.chain.forward(&measured.q);
         self.cartesian_velocity = linear_velocity(&self.chain, &frames, &measured.qd);
+        self.cartesian_acceleration = Vector::zeros(3);
         self.angular_velocity = angular_velocity(&self.chain, &frames, &measured.qd);
+        self.angular_acceleration = [0.0; 3];
+    }
+
+    /// The joint velocities and accelerations commanded last tick.
+    pub fn rates(&self) -> JointRates {
+        self.rates
     }
 
     /// One tick of `dt` toward `motion` from `measured`.
@@ -150,10 +166,30 @@ impl ArmController {
         let (wanted, mut limited) = match motion {
             Motion::Home => (self.homing_velocity(q), false),
             Motion::Rest | Motion::Follow { .. } => {
-                let (cartesian, linear_limited) =
-                    limits.apply(target, self.cartesian_velocity, position, dt, stopping);
-                let (angular, angular_limited) =
-                    limits.apply_angular(target_angular, self.angular_velocity, dt, stopping);
+                self.stay_near_the_joints(&frames);
+                let (cartesian, linear_limited) = limits.apply(
+                    target,
+                    self.cartesian_velocity,
+                    self.cartesian_acceleration,
+                    position,
+                    dt,
+                    stopping,
+                );
+                let (angular, angular_limited) = limits.apply_angular(
+                    target_angular,
+                    self.angular_velocity,
+                    self.angular_acceleration,
+                    dt,
+                    stopping,
+                );
+                // The Cartesian S-curve runs on its own state (kept near the joints'
+                // twist by `stay_near_the_joints`).
+                self.cartesian_acceleration = (cartesian - self.cartesian_velocity) * (1.0 / dt);
+                self.cartesian_velocity = cartesian;
+                self.angular_acceleration =
+                    ((Vector::from(angular) - Vector::from(self.angular_velocity)) * (1.0 / dt))
+                        .to_array3();
+                self.angular_velocity = angular;
                 let angular = Vector3::from(angular);
                 self.turn_hold(&frames.tip.rotation, &angular, dt);
                 let linear = Vector3::new(cartesian.get(0), cartesian.get(1), cartesian.get(2));
@@ -184,16 +220,24 @@ impl ArmController {
                 )
             }
         };
-        let (qd, joint_limited) =
-            self.joint_limits
-                .apply(q, &wanted, &self.qd, dt, stopping && motion != Motion::Home);
+        let (rates, joint_limited) = self.joint_limits.apply(
+            q,
+            &wanted,
+            &self.rates,
+            dt,
+            stopping && motion != Motion::Home,
+        );
         limited |= joint_limited;
-        self.qd = qd;
-        self.cartesian_velocity = linear_velocity(&self.chain, &frames, &qd);
-        self.angular_velocity = angular_velocity(&self.chain, &frames, &qd);
+        self.rates = rates;
+        let qd = rates.qd;
         if motion == Motion::Home {
-            // Homing moves the joints, not the hold: the tool ends where home puts it.
+            // Homing moves the joints, not the hold: the tool ends where home puts it,
+            // and the Cartesian state follows the joints.
             self.hold = frames.tip.rotation;
+            self.cartesian_velocity = linear_velocity(&self.chain, &frames, &qd);
+            self.cartesian_acceleration = Vector::zeros(3);
+            self.angular_velocity = angular_velocity(&self.chain, &frames, &qd);
+            self.angular_acceleration = [0.0; 3];
         }
         let at_home = motion == Motion::Home
             && (0..DOF).all(|i| (self.home[i] - q[i]).abs() < 2e-3)
@@ -209,6 +253,26 @@ impl ArmController {
             manipulability,
             singularity_scale,
             at_home,
+        }
+    }
+
+    /// Keeps the Cartesian S-curve's own twist within [`CARTESIAN_LEAD`] of the twist
+    /// the commanded joint velocities give at the measured joints. Fed back in full,
+    /// the joints' small tracking lag would slow the S-curve (each tick would start
+    /// from a little less than it asked); left free, the S-curve could run ahead of
+    /// joints held back by their acceleration or jerk bounds (near a stretched elbow,
+    /// a turn of the tip needs fast changes of joint speed), and the tip then overshoots
+    /// the speed limit while the joints catch up.
+    fn stay_near_the_joints(&mut self, frames: &Frames) {
+        let joints = linear_velocity(&self.chain, frames, &self.rates.qd);
+        let lead = self.cartesian_velocity - joints;
+        if lead.norm() > CARTESIAN_LEAD.0 {
+            self.cartesian_velocity = joints + lead.clamp_norm(CARTESIAN_LEAD.0);
+        }
+        let turning = Vector::from(angular_velocity(&self.chain, frames, &self.rates.qd));
+        let lead = Vector::from(self.angular_velocity) - turning;
+        if lead.norm() > CARTESIAN_LEAD.1 {
+            self.angular_velocity = (turning + lead.clamp_norm(CARTESIAN_LEAD.1)).to_array3();
         }
     }
 
@@ -476,7 +540,8 @@ mod tests {
     const BOX_OVERSHOOT: f64 = 0.005;
 
     /// Runs `commands` (twist, ticks) from home; checks after every tick the joint
-    /// limits (position, speed, acceleration: hard, the joint limiter's) and the table,
+    /// limits (position, speed, acceleration, jerk: hard, the joint limiter's) and the
+    /// table,
     /// and hands each tick's pose and joint velocities to `check`.
     fn drive(
         commands: &[([f64; 3], [f64; 3], usize)],
@@ -489,6 +554,7 @@ mod tests {
     ) -> Result<(), TestCaseError> {
         let (mut c, home) = controller();
         let (mut q, mut qd) = (home, [0.0; DOF]);
+        let mut qdd: Joints = [0.0; DOF];
         let dt = 0.002;
         let jl = c.joint_limits;
         for &(v, w, ticks) in commands {
@@ -506,8 +572,24 @@ mod tests {
             for _ in 0..ticks {
                 let step = c.step(&measured(q, qd), motion, dt);
                 for i in 0..DOF {
-                    prop_assert!(step.qd[i].abs() <= jl.max_speed[i] + 1e-12);
-                    prop_assert!((step.qd[i] - qd[i]).abs() <= rate * dt + 1e-9);
+                    prop_assert!(step.qd[i].abs() <= jl.max_speed[i] + 1e-9);
+                    let acceleration = (step.qd[i] - qd[i]) / dt;
+                    // After a stop's harder deceleration the acceleration eases back
+                    // at the jerk bound, so it may stay above the following limit for
+                    // a few ticks, falling.
+                    prop_assert!(
+                        acceleration.abs() <= rate + 1e-6
+                            || acceleration.abs() < qdd[i].abs()
+                                && acceleration.abs() <= jl.stop_deceleration + 1e-6,
+                        "joint {i}: {} -> {acceleration} rad/s²",
+                        qdd[i]
+                    );
+                    prop_assert!(
+                        (acceleration - qdd[i]).abs() <= jl.max_jerk * dt + 1e-6,
+                        "joint {i}: jerk {} rad/s³",
+                        (acceleration - qdd[i]) / dt
+                    );
+                    qdd[i] = acceleration;
                     q[i] += step.qd[i] * dt;
                     prop_assert!(q[i] >= jl.lower[i] - 1e-9 && q[i] <= jl.upper[i] + 1e-9);
                 }
@@ -548,18 +630,25 @@ mod tests {
         }
 
         /// Under random twists, half of them turning (absurd rates included), every
-        /// joint limit and the table hold. The Cartesian speeds and the box are not
-        /// asserted here: where a joint brakes alone along its position limit, or the
-        /// damped IK works near a singularity, the turning tool can exceed the angular
-        /// limit (0.88 rad/s against 0.8 seen) and carry the tip past the box face
-        /// (1 cm seen at the top, stretched toward the elbow singularity); keeping the
-        /// twist's direction there needs synchronised limiting, not done yet.
+        /// joint limit (jerk included) and the table hold, and the tool stays within
+        /// 5 % of its linear and 10 % of its angular speed limit. The Cartesian limits
+        /// are not hard here: where a joint brakes alone along its position limit, or
+        /// near a singularity, the joints cannot follow the twist's direction exactly
+        /// (1.038 and 1.071 times the limits seen over 4000 cases). The box is not
+        /// asserted: the damped IK stretched toward the elbow singularity carried the
+        /// tip up to 1 cm past the top face before this change.
         #[test]
         fn random_twists_keep_every_joint_limit_and_the_table(
             commands in prop::collection::vec((prop::array::uniform3(-3.0f64..3.0), prop::array::uniform3(-4.0f64..4.0), any::<bool>(), 1usize..400), 1..10),
         ) {
             let commands: Vec<_> = commands.into_iter().map(|(v, w, turning, ticks)| (v, if turning { w } else { [0.0; 3] }, ticks)).collect();
-            drive(&commands, |_, _, _, _| Ok(()))?;
+            drive(&commands, |c, frames, qd, _| {
+                let v = linear_velocity(&c.chain, frames, qd).norm();
+                let w = Vector::from(angular_velocity(&c.chain, frames, qd)).norm();
+                prop_assert!(v <= c.cartesian.max_speed * 1.05, "speed {v}");
+                prop_assert!(w <= c.cartesian.max_angular_speed * 1.10, "angular speed {w}");
+                Ok(())
+            })?;
         }
     }
 }

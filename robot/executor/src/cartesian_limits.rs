@@ -1,8 +1,9 @@
 //! Cartesian safety limits applied to every command before the backend sees it:
 //! linear and angular speed, linear and angular acceleration (or the stronger stop
-//! deceleration when coming to rest), and a workspace box the end effector may not
-//! leave.
+//! deceleration when coming to rest), jerk while following (the acceleration eases in
+//! and out: an S-curve), and a workspace box the end effector may not leave.
 
+use convey_arm::approach_acceleration;
 use convey_math::Vector;
 use convey_protocol::wire::SPEED_SCALE_MIN;
 
@@ -29,15 +30,21 @@ pub struct CartesianLimits {
     pub max_angular_acceleration: f64,
     /// Angular deceleration when coming to rest (rad/s²).
     pub angular_stop_deceleration: f64,
+    /// Jerk while following (m/s³); a stop is held to the joints' jerk bound only.
+    pub max_jerk: f64,
+    /// Angular jerk while following (rad/s³).
+    pub max_angular_jerk: f64,
 }
 
 impl CartesianLimits {
-    /// The velocity to apply this tick, moving from `current` toward `target`, and
-    /// whether a limit changed it. `stopping` selects the stop deceleration.
+    /// The velocity to apply this tick, moving from `current` (reached with
+    /// `acceleration`) toward `target`, and whether a limit changed it. `stopping`
+    /// selects the stop deceleration.
     pub fn apply(
         &self,
         target: Vector,
         current: Vector,
+        acceleration: Vector,
         position: Vector,
         dt: f64,
         stopping: bool,
@@ -65,13 +72,15 @@ impl CartesianLimits {
             }
         }
         wanted = Vector::from(coords);
-        let change = wanted - current;
-        let max_change = rate * dt;
-        let applied = if change.norm() > max_change {
-            limited |= !stopping;
-            current + change.clamp_norm(max_change)
+        let applied = if stopping {
+            current + (wanted - current).clamp_norm(rate * dt)
         } else {
-            wanted
+            // The speed limit is kept even where easing the acceleration would pass
+            // it (a turn at full speed): the joints' own jerk bound still holds.
+            let applied = jerk_limited(wanted, current, acceleration, rate, self.max_jerk, dt)
+                .clamp_norm(self.max_speed);
+            limited |= applied != wanted;
+            applied
         };
         // Position before acceleration: a turn that used up the acceleration budget
         // must not cost the braking toward a face. The discrete braking speed falls
@@ -117,6 +126,7 @@ impl CartesianLimits {
         &self,
         target: [f64; 3],
         current: [f64; 3],
+        acceleration: [f64; 3],
         dt: f64,
         stopping: bool,
     ) -> ([f64; 3], bool) {
@@ -129,15 +139,46 @@ impl CartesianLimits {
             self.max_angular_acceleration
         };
         let current = Vector::from(current);
-        let change = wanted - current;
-        let applied = if change.norm() > rate * dt {
-            limited |= !stopping;
-            current + change.clamp_norm(rate * dt)
+        let applied = if stopping {
+            current + (wanted - current).clamp_norm(rate * dt)
         } else {
-            wanted
+            let acceleration = Vector::from(acceleration);
+            let applied = jerk_limited(
+                wanted,
+                current,
+                acceleration,
+                rate,
+                self.max_angular_jerk,
+                dt,
+            )
+            .clamp_norm(self.max_angular_speed);
+            limited |= applied != wanted;
+            applied
         };
         (applied.to_array3(), limited)
     }
+}
+
+/// One tick of an S-curve from `current` (reached with `acceleration`) toward
+/// `wanted`: the acceleration turns toward the one that arrives without passing the
+/// target (at most `rate`), by at most `jerk`·dt.
+fn jerk_limited(
+    wanted: Vector,
+    current: Vector,
+    acceleration: Vector,
+    rate: f64,
+    jerk: f64,
+    dt: f64,
+) -> Vector {
+    let error = wanted - current;
+    let distance = error.norm();
+    let heading = if distance > 0.0 {
+        error * (rate.min(approach_acceleration(distance, jerk, dt)) / distance)
+    } else {
+        Vector::zeros(3)
+    };
+    let next = acceleration + (heading - acceleration).clamp_norm(jerk * dt);
+    current + next * dt
 }
 
 /// The fastest speed toward a face `room` away that still stops before it at
@@ -164,48 +205,79 @@ mod tests {
             max_angular_speed: 0.8,
             max_angular_acceleration: 3.0,
             angular_stop_deceleration: 20.0,
+            max_jerk: 20.0,
+            max_angular_jerk: 30.0,
         }
     }
 
     proptest! {
         /// Under arbitrary commands the end effector never exceeds the speed limit or
-        /// the acceleration limit on any axis, and never leaves the workspace.
+        /// the acceleration limit on any axis, and never leaves the workspace; away
+        /// from the workspace's faces (where braking for a face comes first) its
+        /// acceleration changes by at most the jerk limit.
         #[test]
-        fn limits_are_never_exceeded(commands in prop::collection::vec((-5.0f64..5.0, -5.0f64..5.0, -5.0f64..5.0), 1..400)) {
+        fn limits_are_never_exceeded(commands in prop::collection::vec((-5.0f64..5.0, -5.0f64..5.0, -5.0f64..5.0, 1usize..60), 1..40)) {
             let l = limits();
             let dt = 0.002;
             let mut p = Vector::new3(0.0, 0.0, 0.5);
             let mut v = Vector::zeros(3);
-            for (x, y, z) in commands {
-                let (next, _) = l.apply(Vector::new3(x, y, z), v, p, dt, false);
+            let mut a = Vector::zeros(3);
+            for (x, y, z, ticks) in commands {
+              for _ in 0..ticks {
+                let (next, _) = l.apply(Vector::new3(x, y, z), v, a, p, dt, false);
                 prop_assert!(next.norm() <= l.max_speed + 1e-12);
                 for i in 0..3 {
                     prop_assert!((next.get(i) - v.get(i)).abs() <= l.max_acceleration * dt + 1e-12);
                 }
+                let next_a = (next - v) * (1.0 / dt);
+                let clear = (0..3).all(|i| {
+                    p.get(i) - l.workspace_min[i] > 0.3 && l.workspace_max[i] - p.get(i) > 0.3
+                });
+                // On the speed limit's sphere a turn is held to the speed first.
+                if clear && next.norm() < l.max_speed - 1e-9 {
+                    prop_assert!((next_a - a).norm() <= l.max_jerk * dt + 1e-9,
+                        "jerk {} m/s³", (next_a - a).norm() / dt);
+                }
+                a = next_a;
                 v = next;
                 p += v * dt;
                 for i in 0..3 {
                     prop_assert!(p.get(i) <= l.workspace_max[i] + 1e-12);
                     prop_assert!(p.get(i) >= l.workspace_min[i] - 1e-12);
                 }
+              }
             }
         }
     }
 
     proptest! {
         /// Under arbitrary angular commands the tool never turns faster than its
-        /// angular speed limit or changes its rate faster than its acceleration.
+        /// angular speed limit or changes its rate faster than its acceleration, and
+        /// while following (not stopping) its angular acceleration changes by at most
+        /// the jerk limit.
         #[test]
-        fn angular_limits_are_never_exceeded(commands in prop::collection::vec((prop::array::uniform3(-9.0f64..9.0), any::<bool>()), 1..400)) {
+        fn angular_limits_are_never_exceeded(commands in prop::collection::vec((prop::array::uniform3(-9.0f64..9.0), any::<bool>(), 1usize..60), 1..40)) {
             let l = limits();
             let dt = 0.002;
             let mut w = [0.0; 3];
-            for (target, stopping) in commands {
-                let (next, _) = l.apply_angular(target, w, dt, stopping);
+            let mut a = [0.0; 3];
+            for (target, stopping, ticks) in commands {
+              for _ in 0..ticks {
+                let (next, _) = l.apply_angular(target, w, a, dt, stopping);
                 let rate = if stopping { l.angular_stop_deceleration } else { l.max_angular_acceleration };
                 prop_assert!(Vector::from(next).norm() <= l.max_angular_speed + 1e-12);
-                prop_assert!((Vector::from(next) - Vector::from(w)).norm() <= rate * dt + 1e-12);
+                let change = Vector::from(next) - Vector::from(w);
+                // After a stop's harder deceleration the acceleration eases back at the
+                // jerk bound, so it may be above the following limit for a few ticks.
+                let eased = Vector::from(a).norm() * dt + l.max_angular_jerk * dt * dt;
+                prop_assert!(change.norm() <= (rate * dt).max(eased) + 1e-12);
+                let next_a = change * (1.0 / dt);
+                if !stopping && Vector::from(next).norm() < l.max_angular_speed - 1e-9 {
+                    prop_assert!((next_a - Vector::from(a)).norm() <= l.max_angular_jerk * dt + 1e-9);
+                }
+                a = next_a.to_array3();
                 w = next;
+              }
             }
         }
     }
@@ -216,6 +288,7 @@ mod tests {
         let (v, _) = l.apply(
             Vector::zeros(3),
             Vector::new3(0.25, 0.0, 0.0),
+            Vector::zeros(3),
             Vector::zeros(3),
             0.002,
             true,

@@ -41,6 +41,11 @@ pub struct RobotConfig {
     pub max_angular_acceleration: f64,
     /// Angular deceleration when coming to rest (rad/s²).
     pub angular_stop_deceleration: f64,
+    /// Jerk limit of the end effector while following commands (m/s³): the
+    /// acceleration eases in and out over max_acceleration / max_jerk.
+    pub max_jerk: f64,
+    /// Angular jerk limit of the tool while following commands (rad/s³).
+    pub max_angular_jerk: f64,
     /// The end effector is kept inside this box (robot base frame, m): its lower
     /// corner …
     pub workspace_min: [f64; 3],
@@ -59,6 +64,8 @@ pub struct RobotConfig {
     pub joint_max_acceleration: f64,
     /// Joint deceleration when stopping (rad/s²).
     pub joint_stop_deceleration: f64,
+    /// Joint jerk limit, always, stops included (rad/s³).
+    pub joint_max_jerk: f64,
     /// Joint speed cap while homing (rad/s).
     pub homing_speed: f64,
     /// Below this manipulability |det J| (m³) the arm slows down.
@@ -119,6 +126,8 @@ impl Default for RobotConfig {
             max_angular_speed: 0.8,
             max_angular_acceleration: 3.0,
             angular_stop_deceleration: 20.0,
+            max_jerk: 20.0,
+            max_angular_jerk: 30.0,
             workspace_min: [-1.2, -1.2, -0.05],
             workspace_max: [1.2, 1.2, 1.2],
             start: convey_arm::DEFAULT_HOME_POSITION,
@@ -127,6 +136,7 @@ impl Default for RobotConfig {
             joint_limit_margin: 0.05,
             joint_max_acceleration: 8.0,
             joint_stop_deceleration: 20.0,
+            joint_max_jerk: 1000.0,
             homing_speed: 1.0,
             singularity_slow_below: 0.02,
             singularity_stop_below: 0.004,
@@ -157,6 +167,9 @@ impl RobotConfig {
         positive("angular_stop_deceleration", self.angular_stop_deceleration)?;
         positive("joint_max_acceleration", self.joint_max_acceleration)?;
         positive("joint_stop_deceleration", self.joint_stop_deceleration)?;
+        positive("max_jerk", self.max_jerk)?;
+        positive("max_angular_jerk", self.max_angular_jerk)?;
+        positive("joint_max_jerk", self.joint_max_jerk)?;
         positive("homing_speed", self.homing_speed)?;
         positive("singularity_stop_below", self.singularity_stop_below)?;
         positive("rtde.program_timeout_ms", self.rtde.program_timeout_ms)?;
@@ -236,6 +249,7 @@ impl RobotConfig {
             self.joint_limit_margin,
             self.joint_max_acceleration,
             self.joint_stop_deceleration,
+            self.joint_max_jerk,
         );
         let ik = VelocityIk {
             orientation_gain: 4.0,
@@ -254,6 +268,8 @@ impl RobotConfig {
             max_angular_speed: self.max_angular_speed,
             max_angular_acceleration: self.max_angular_acceleration,
             angular_stop_deceleration: self.angular_stop_deceleration,
+            max_jerk: self.max_jerk,
+            max_angular_jerk: self.max_angular_jerk,
         };
         ArmController::new(
             chain,

@@ -10,3 +10,4 @@ pub mod executor;
 pub mod loop_bench;
 pub mod rtde_backend;
 pub mod sim;
+pub mod step_response;

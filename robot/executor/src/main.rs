@@ -62,6 +62,9 @@ enum Command {
     /// Run the control loop for a while with an in-process command stream and count
     /// deadline misses (sim backend, or a UR controller with --controller).
     LoopBench(convey_robot::loop_bench::LoopBenchArgs),
+    /// Simulate the control tick's response to a step in the commanded speed, then a
+    /// stop, on the kinematic arm; write it as an SVG figure (and CSV).
+    StepResponse(convey_robot::step_response::StepResponseArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -110,6 +113,7 @@ fn main() -> std::process::ExitCode {
             }
         }
         Command::LoopBench(args) => convey_robot::loop_bench::run(args),
+        Command::StepResponse(args) => convey_robot::step_response::run(args),
     };
     node::exit_with(
         "convey-robot",
