@@ -5,6 +5,7 @@
 //! dashboards.
 
 mod chain;
+pub mod collision;
 mod home_pose;
 mod joint_limits;
 mod s_curve;

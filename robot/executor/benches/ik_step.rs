@@ -1,12 +1,14 @@
 //! The executor's per-tick kinematics on the UR10: velocity IK alone (FK, Jacobian and
-//! 6×6 damped least squares) and the whole control tick (Cartesian limits, IK,
-//! table plane, joint limits). Criterion measures the medians; a second pass times
+//! 6×6 damped least squares), the collision guard's clearances alone (FK, the links'
+//! capsules against the table and each other, with their closing speeds) and the
+//! whole control tick (Cartesian limits, IK, collision guard, joint limits). Criterion measures the medians; a second pass times
 //! single calls along a reach to report p50/p99/max, which criterion does not. The
 //! baseline in the same run is bare forward kinematics.
 //!
 //! `cargo bench -p convey-robot --bench ik_step` (`-- --percentiles` for the table only)
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_arm::collision::{self, ABOVE_TABLE, SELF_PAIRS, UR_CAPSULES};
 use convey_arm::tool_down;
 use convey_arm::{DOF, Joints};
 use convey_math::Vector;
@@ -89,6 +91,29 @@ impl Sweep {
         step.qd[0]
     }
 
+    fn clearances(&self) -> f64 {
+        let c = &self.controller;
+        let frames = c.chain.forward(&self.q);
+        let mut least = f64::INFINITY;
+        for i in ABOVE_TABLE {
+            let table = c.table_z;
+            let clearance =
+                collision::above_plane(&c.chain, &frames, &UR_CAPSULES[i], table, &self.qd);
+            least = least.min(clearance.distance - clearance.closing_speed * DT);
+        }
+        for (i, j) in SELF_PAIRS {
+            let clearance = collision::between(
+                &c.chain,
+                &frames,
+                &UR_CAPSULES[i],
+                &UR_CAPSULES[j],
+                &self.qd,
+            );
+            least = least.min(clearance.distance - clearance.closing_speed * DT);
+        }
+        least
+    }
+
     fn fk(&self) -> f64 {
         self.controller
             .chain
@@ -114,6 +139,12 @@ fn criterion_benches(c: &mut Criterion) {
             black_box(sweep.ik())
         })
     });
+    c.bench_function("capsule clearances (FK, table, 8 pairs)", |b| {
+        b.iter(|| {
+            sweep.step();
+            black_box(sweep.clearances())
+        })
+    });
     c.bench_function("control tick", |b| b.iter(|| sweep.step()));
 }
 
@@ -129,9 +160,10 @@ fn percentiles() {
         "what", "p50", "p90", "p99", "max"
     );
     type Call = fn(&mut Sweep) -> f64;
-    let calls: [(&str, Call); 3] = [
+    let calls: [(&str, Call); 4] = [
         ("forward kinematics", |s| s.fk()),
         ("velocity IK (DLS, 6-DoF)", |s| s.ik()),
+        ("capsule clearances", |s| s.clearances()),
         ("control tick", |s| {
             s.step();
             0.0

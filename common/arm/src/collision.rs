@@ -1,0 +1,339 @@
+//! The arm's own geometry as capsules along its kinematic chain (one per link, on the
+//! line between successive joint origins), their clearance to the table plane and to
+//! each other, and how fast each clearance closes for given joint velocities: what a
+//! collision guard needs to slow motion that closes a clearance toward its margin and
+//! stop it there while leaving motion that opens it alone. The executor does not use
+//! it yet (its table guard still keeps the joint origins above the plane); the
+//! executor benchmark measures its cost.
+//!
+//! The capsules follow the DH centre lines of the chain read from the URDF (the
+//! shipped URDFs have no collision shapes), with radii that cover a UR10's links. The
+//! real upper arm and forearm sit a little off those lines (the shoulder offset that
+//! the DH model folds into d4), which the radii and the margin have to absorb.
+
+use crate::{Chain, DOF, Frames, Joints};
+use nalgebra::{Point3, Vector3};
+
+/// One end of a capsule's segment: the base origin, a joint's origin or the flange.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Anchor {
+    /// The base frame's origin (on the table).
+    Base,
+    /// Joint `i`'s origin.
+    Joint(usize),
+    /// The flange.
+    Tip,
+}
+
+/// A capsule: the points within `radius` of the segment between two anchors, moving
+/// with link `link` (the joint whose motion, with those before it, moves it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Capsule {
+    /// Its name in messages and tests.
+    pub name: &'static str,
+    /// The link it moves with (0-based joint index).
+    pub link: usize,
+    /// One end of its segment.
+    pub from: Anchor,
+    /// The other end.
+    pub to: Anchor,
+    /// Its radius (m).
+    pub radius: f64,
+}
+
+/// How many capsules the arm is made of.
+pub const CAPSULES: usize = 6;
+
+/// The UR10's and UR10e's links (the same radii serve both).
+pub const UR_CAPSULES: [Capsule; CAPSULES] = [
+    Capsule {
+        name: "base",
+        link: 0,
+        from: Anchor::Base,
+        to: Anchor::Joint(1),
+        radius: 0.09,
+    },
+    Capsule {
+        name: "upper arm",
+        link: 1,
+        from: Anchor::Joint(1),
+        to: Anchor::Joint(2),
+        radius: 0.075,
+    },
+    Capsule {
+        name: "forearm",
+        link: 2,
+        from: Anchor::Joint(2),
+        to: Anchor::Joint(3),
+        radius: 0.06,
+    },
+    Capsule {
+        name: "wrist 1",
+        link: 3,
+        from: Anchor::Joint(3),
+        to: Anchor::Joint(4),
+        radius: 0.055,
+    },
+    Capsule {
+        name: "wrist 2",
+        link: 4,
+        from: Anchor::Joint(4),
+        to: Anchor::Joint(5),
+        radius: 0.055,
+    },
+    Capsule {
+        name: "flange",
+        link: 5,
+        from: Anchor::Joint(5),
+        to: Anchor::Tip,
+        radius: 0.04,
+    },
+];
+
+/// The capsule pairs that can meet. Neighbours touch at their shared joint, and two
+/// pairs keep the same distance in every pose (forearm and wrist 2: 0.049 m; wrist 1
+/// and flange: 0.021 m, over 200 000 random poses), so those are left out, as an SRDF
+/// would leave them out.
+pub const SELF_PAIRS: [(usize, usize); 8] = [
+    (0, 2),
+    (0, 3),
+    (0, 4),
+    (0, 5),
+    (1, 3),
+    (1, 4),
+    (1, 5),
+    (2, 5),
+];
+
+/// The capsules that are kept above the table (all but the base, which stands on it).
+pub const ABOVE_TABLE: [usize; 5] = [1, 2, 3, 4, 5];
+
+/// A clearance and how fast it closes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Clearance {
+    /// Surface-to-surface distance (m; negative when they overlap).
+    pub distance: f64,
+    /// How fast it shrinks for the joint velocities given (m/s; negative: it opens).
+    pub closing_speed: f64,
+}
+
+/// The segment of `capsule` in the base frame.
+pub fn segment(frames: &Frames, capsule: &Capsule) -> (Point3<f64>, Point3<f64>) {
+    (anchor(frames, capsule.from), anchor(frames, capsule.to))
+}
+
+fn anchor(frames: &Frames, anchor: Anchor) -> Point3<f64> {
+    match anchor {
+        Anchor::Base => Point3::origin(),
+        Anchor::Joint(i) => frames.joint[i.min(DOF - 1)].translation.vector.into(),
+        Anchor::Tip => frames.tip.translation.vector.into(),
+    }
+}
+
+/// The clearance between capsules `a` and `b` and how fast it closes under `qd`.
+pub fn between(chain: &Chain, frames: &Frames, a: &Capsule, b: &Capsule, qd: &Joints) -> Clearance {
+    let (a0, a1) = segment(frames, a);
+    let (b0, b1) = segment(frames, b);
+    let (pa, pb) = closest_points(&a0, &a1, &b0, &b1);
+    let gap = pb - pa;
+    let centre_distance = gap.norm();
+    let distance = centre_distance - a.radius - b.radius;
+    if centre_distance < 1e-9 {
+        // Axes crossing: no direction to open along; count it as closing.
+        return Clearance {
+            distance,
+            closing_speed: f64::INFINITY,
+        };
+    }
+    let normal = gap / centre_distance;
+    let va = chain.point_velocity(frames, a.link, &pa, qd);
+    let vb = chain.point_velocity(frames, b.link, &pb, qd);
+    Clearance {
+        distance,
+        closing_speed: -normal.dot(&(vb - va)),
+    }
+}
+
+/// The clearance between `capsule` and the plane z = `table_z`, and how fast it closes.
+pub fn above_plane(
+    chain: &Chain,
+    frames: &Frames,
+    capsule: &Capsule,
+    table_z: f64,
+    qd: &Joints,
+) -> Clearance {
+    let (p0, p1) = segment(frames, capsule);
+    let low = if p0.z <= p1.z { p0 } else { p1 };
+    let v = chain.point_velocity(frames, capsule.link, &low, qd);
+    Clearance {
+        distance: low.z - capsule.radius - table_z,
+        closing_speed: -v.z,
+    }
+}
+
+/// The closest points of segments p0–p1 and q0–q1 (clamped to both segments;
+/// degenerate segments are points).
+pub fn closest_points(
+    p0: &Point3<f64>,
+    p1: &Point3<f64>,
+    q0: &Point3<f64>,
+    q1: &Point3<f64>,
+) -> (Point3<f64>, Point3<f64>) {
+    let d1: Vector3<f64> = p1 - p0;
+    let d2: Vector3<f64> = q1 - q0;
+    let r = p0 - q0;
+    let a = d1.norm_squared();
+    let e = d2.norm_squared();
+    let f = d2.dot(&r);
+    const TINY: f64 = 1e-12;
+    let (s, t) = if a <= TINY && e <= TINY {
+        (0.0, 0.0)
+    } else if a <= TINY {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(&r);
+        if e <= TINY {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(&d2);
+            let denominator = a * e - b * b;
+            // Parallel segments: any s; take 0 and let t follow.
+            let mut s = if denominator > TINY {
+                ((b * f - c * e) / denominator).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    (p0 + d1 * s, q0 + d2 * t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{ArmModel, DEFAULT_HOME_POSITION, DEFAULT_HOME_SEED, home_joints};
+    use proptest::prelude::*;
+
+    fn point(v: [f64; 3]) -> Point3<f64> {
+        Point3::from(v)
+    }
+
+    #[test]
+    fn closest_points_of_known_segments() {
+        // Crossing at right angles 1 apart.
+        let (a, b) = closest_points(
+            &point([-1.0, 0.0, 0.0]),
+            &point([1.0, 0.0, 0.0]),
+            &point([0.0, -1.0, 1.0]),
+            &point([0.0, 1.0, 1.0]),
+        );
+        assert!((a - point([0.0, 0.0, 0.0])).norm() < 1e-12);
+        assert!((b - point([0.0, 0.0, 1.0])).norm() < 1e-12);
+        // Parallel, overlapping: distance 2.
+        let (a, b) = closest_points(
+            &point([0.0, 0.0, 0.0]),
+            &point([2.0, 0.0, 0.0]),
+            &point([1.0, 2.0, 0.0]),
+            &point([3.0, 2.0, 0.0]),
+        );
+        assert!(((b - a).norm() - 2.0).abs() < 1e-12);
+        // End to end.
+        let (a, b) = closest_points(
+            &point([0.0, 0.0, 0.0]),
+            &point([1.0, 0.0, 0.0]),
+            &point([2.0, 0.0, 0.0]),
+            &point([3.0, 1.0, 0.0]),
+        );
+        assert!((a - point([1.0, 0.0, 0.0])).norm() < 1e-12);
+        assert!((b - point([2.0, 0.0, 0.0])).norm() < 1e-12);
+    }
+
+    proptest! {
+        /// No pair of points on the two segments is closer than the closest points.
+        #[test]
+        fn the_closest_points_are_closest(
+            ends in prop::array::uniform4(prop::array::uniform3(-1.0f64..1.0)),
+            samples in prop::collection::vec((0.0f64..1.0, 0.0f64..1.0), 50),
+        ) {
+            let [p0, p1, q0, q1] = ends.map(point);
+            let (a, b) = closest_points(&p0, &p1, &q0, &q1);
+            let best = (b - a).norm();
+            for (s, t) in samples {
+                let x = p0 + (p1 - p0) * s;
+                let y = q0 + (q1 - q0) * t;
+                prop_assert!((y - x).norm() >= best - 1e-9);
+            }
+        }
+
+        /// The closing speed is the clearance's rate of change.
+        #[test]
+        fn the_closing_speed_is_the_rate_of_change(
+            q in prop::array::uniform6(-3.0f64..3.0),
+            qd in prop::array::uniform6(-1.0f64..1.0),
+        ) {
+            let chain = ArmModel::Ur10.chain().unwrap();
+            let frames = chain.forward(&q);
+            let h = 1e-6;
+            let mut later = q;
+            for i in 0..DOF {
+                later[i] += qd[i] * h;
+            }
+            let after = chain.forward(&later);
+            for (i, j) in SELF_PAIRS {
+                let (a, b) = (&UR_CAPSULES[i], &UR_CAPSULES[j]);
+                let now = between(&chain, &frames, a, b, &qd);
+                let next = between(&chain, &after, a, b, &qd);
+                let rate = -(next.distance - now.distance) / h;
+                // Where the closest points jump (segments nearly parallel) the rate
+                // is not defined; skip those.
+                if now.closing_speed.is_finite() && (rate - now.closing_speed).abs() > 1e-3 {
+                    let (a0, a1) = segment(&frames, a);
+                    let (b0, b1) = segment(&frames, b);
+                    let parallel = (a1 - a0).normalize().cross(&(b1 - b0).normalize()).norm() < 1e-3;
+                    prop_assert!(parallel, "{} / {}: {rate} vs {}", a.name, b.name, now.closing_speed);
+                }
+            }
+        }
+    }
+
+    /// At home every checked pair and the table are clear by more than the margins the
+    /// executor keeps (0.02 m by default), so the guard starts free.
+    #[test]
+    fn home_is_clear() {
+        for model in [ArmModel::Ur10, ArmModel::Ur10e] {
+            let chain = model.chain().unwrap();
+            let q = home_joints(&chain, &DEFAULT_HOME_SEED, DEFAULT_HOME_POSITION).unwrap();
+            let frames = chain.forward(&q);
+            let still = [0.0; DOF];
+            for (i, j) in SELF_PAIRS {
+                let c = between(&chain, &frames, &UR_CAPSULES[i], &UR_CAPSULES[j], &still);
+                assert!(
+                    c.distance > 0.05,
+                    "{model:?}: {} / {} {}",
+                    UR_CAPSULES[i].name,
+                    UR_CAPSULES[j].name,
+                    c.distance
+                );
+            }
+            for i in ABOVE_TABLE {
+                let c = above_plane(&chain, &frames, &UR_CAPSULES[i], 0.02, &still);
+                // The upper arm's shoulder end sits 0.127 m up, on the base.
+                assert!(
+                    c.distance > 0.03,
+                    "{model:?}: {} {}",
+                    UR_CAPSULES[i].name,
+                    c.distance
+                );
+            }
+        }
+    }
+}
