@@ -1,10 +1,8 @@
 //! The arm's own geometry as capsules along its kinematic chain (one per link, on the
 //! line between successive joint origins), their clearance to the table plane and to
-//! each other, and how fast each clearance closes for given joint velocities: what a
-//! collision guard needs to slow motion that closes a clearance toward its margin and
-//! stop it there while leaving motion that opens it alone. The executor does not use
-//! it yet (its table guard still keeps the joint origins above the plane); the
-//! executor benchmark measures its cost.
+//! each other, and how fast each clearance closes for given joint velocities. The
+//! executor's collision guard slows motion that closes a clearance toward its margin
+//! and stops it there, while motion that opens it is left alone.
 //!
 //! The capsules follow the DH centre lines of the chain read from the URDF (the
 //! shipped URDFs have no collision shapes), with radii that cover a UR10's links. The
@@ -154,7 +152,8 @@ pub fn between(chain: &Chain, frames: &Frames, a: &Capsule, b: &Capsule, qd: &Jo
     }
 }
 
-/// The clearance between `capsule` and the plane z = `table_z`, and how fast it closes.
+/// The clearance between `capsule` and the plane z = `table_z`, and how fast it closes
+/// (at its lower end).
 pub fn above_plane(
     chain: &Chain,
     frames: &Frames,
@@ -162,13 +161,25 @@ pub fn above_plane(
     table_z: f64,
     qd: &Joints,
 ) -> Clearance {
+    let [a, b] = ends_above_plane(chain, frames, capsule, table_z, qd);
+    if a.distance <= b.distance { a } else { b }
+}
+
+/// The clearance of each end of `capsule` above the plane z = `table_z` and how fast it
+/// closes. A guard watches both: the lower end can change over (an upper arm passing
+/// the horizontal), and the end that is about to be the lower one may be closing fast.
+pub fn ends_above_plane(
+    chain: &Chain,
+    frames: &Frames,
+    capsule: &Capsule,
+    table_z: f64,
+    qd: &Joints,
+) -> [Clearance; 2] {
     let (p0, p1) = segment(frames, capsule);
-    let low = if p0.z <= p1.z { p0 } else { p1 };
-    let v = chain.point_velocity(frames, capsule.link, &low, qd);
-    Clearance {
-        distance: low.z - capsule.radius - table_z,
-        closing_speed: -v.z,
-    }
+    [p0, p1].map(|end| Clearance {
+        distance: end.z - capsule.radius - table_z,
+        closing_speed: -chain.point_velocity(frames, capsule.link, &end, qd).z,
+    })
 }
 
 /// The closest points of segments p0–p1 and q0–q1 (clamped to both segments;

@@ -96,7 +96,7 @@ impl Sweep {
         let frames = c.chain.forward(&self.q);
         let mut least = f64::INFINITY;
         for i in ABOVE_TABLE {
-            let table = c.table_z;
+            let table = c.clearances.table_z;
             let clearance =
                 collision::above_plane(&c.chain, &frames, &UR_CAPSULES[i], table, &self.qd);
             least = least.min(clearance.distance - clearance.closing_speed * DT);

@@ -1,12 +1,13 @@
 //! One control tick from the wanted motion to joint velocities: Cartesian limits on the
 //! end effector's twist (an S-curve: acceleration and jerk bounded), velocity IK
 //! tracking a held orientation that turns at the commanded angular rate (the home
-//! orientation to start with), the table plane for the elbow and wrists, then the joint
-//! limits, jerk included. Homing is a joint-space move through the same joint limits.
+//! orientation to start with), the collision guard (the links' capsules against the
+//! table plane and each other), then the joint limits, jerk included. Homing is a joint-space move through the same joint limits.
 //! Fixed-size throughout: nothing allocates per tick.
 
 use crate::backend::Measured;
 use crate::cartesian_limits::CartesianLimits;
+use convey_arm::collision::{self, ABOVE_TABLE, SELF_PAIRS, UR_CAPSULES};
 use convey_arm::{Chain, DOF, Frames, JointLimits, JointRates, Joints, VelocityIk};
 use convey_math::Vector;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -62,8 +63,8 @@ pub struct ArmController {
     pub joint_limits: JointLimits,
     /// End-effector speed, acceleration and workspace limits.
     pub cartesian: CartesianLimits,
-    /// Joint-frame origins (elbow, wrists) are kept above this plane (m).
-    pub table_z: f64,
+    /// How far the links' capsules are kept from the table and from each other.
+    pub clearances: Clearances,
     /// The home joints.
     pub home: Joints,
     /// Cap on joint speed while homing (rad/s).
@@ -84,11 +85,25 @@ const MAX_HOLD_LAG: f64 = 0.05;
 /// How far the Cartesian S-curve's own twist may lead the joints' (m/s, rad/s).
 const CARTESIAN_LEAD: (f64, f64) = (0.02, 0.01);
 
-/// The table guard brakes with this share of the Cartesian deceleration.
-const TABLE_BRAKING_SHARE: f64 = 0.5;
+/// How far the links' capsules are kept from the table and from each other.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Clearances {
+    /// Every capsule is kept above this plane (m, base frame).
+    pub table_z: f64,
+    /// Two capsules are kept this far apart (m).
+    pub between_links: f64,
+}
 
-/// Links whose frame origins must stay above the table: elbow and the three wrists.
-const GUARDED_LINKS: [usize; 4] = [2, 3, 4, 5];
+/// The collision guard plans its braking to start this long after it asks for it (s):
+/// the joints take up a change of the wanted velocity within about a tick plus their
+/// jerk-limited ramp (8 rad/s² at 1000 rad/s³: 8 ms).
+const COLLISION_LOOKAHEAD: f64 = 0.01;
+
+/// The collision guard tries scales in steps of 1/this.
+const COLLISION_SCALE_STEPS: usize = 20;
+
+/// The collision guard brakes with this share of the Cartesian (and joint) deceleration.
+const COLLISION_BRAKING_SHARE: f64 = 0.5;
 
 impl ArmController {
     /// A controller starting at rest at the measured joints `q`.
@@ -97,7 +112,7 @@ impl ArmController {
         ik: VelocityIk,
         joint_limits: JointLimits,
         cartesian: CartesianLimits,
-        table_z: f64,
+        clearances: Clearances,
         home: Joints,
         homing_speed: f64,
     ) -> Self {
@@ -107,7 +122,7 @@ impl ArmController {
             ik,
             joint_limits,
             cartesian,
-            table_z,
+            clearances,
             home,
             homing_speed,
             hold,
@@ -210,7 +225,7 @@ impl ArmController {
                 if stopping && cartesian.norm() == 0.0 && angular.norm() == 0.0 {
                     wanted = [0.0; DOF];
                 }
-                let table = self.table_scale(&frames, &wanted);
+                let table = self.collision_scale(&frames, &wanted);
                 for v in &mut wanted {
                     *v *= table;
                 }
@@ -304,24 +319,82 @@ impl ArmController {
         qd
     }
 
-    /// The factor that keeps every guarded joint origin above the table: downward
-    /// speed at most what the Cartesian stop deceleration can brake before the plane.
-    fn table_scale(&self, frames: &Frames, qd: &Joints) -> f64 {
+    /// The factor on `wanted` that keeps the links' capsules above the table and
+    /// apart. For each clearance the wanted motion closes, the room left before its
+    /// margin has to hold what the arm covers: first while the joints change over from
+    /// what they do now to the scaled wanted motion (at half their deceleration, after
+    /// a lookahead), at the faster of the two closing speeds; then the stop from the
+    /// scaled wanted motion. The largest scale (in steps of 1/20) that fits is taken;
+    /// where none fits (the motion under way is already too close) the one that
+    /// covers least. A clearance the wanted motion opens is not limited, as with the
+    /// singularity guard.
+    fn collision_scale(&self, frames: &Frames, wanted: &Joints) -> f64 {
+        let now = self.rates.qd;
+        let braking = COLLISION_BRAKING_SHARE * self.joint_limits.max_acceleration;
+        let cartesian_braking = COLLISION_BRAKING_SHARE * self.cartesian.max_acceleration;
+        let lag = COLLISION_LOOKAHEAD;
+        let fastest = wanted.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         let mut scale: f64 = 1.0;
-        for link in GUARDED_LINKS {
-            let origin = frames.joint[link].translation.vector.into();
-            let vz = self.chain.point_velocity(frames, link, &origin, qd).z;
-            if vz < 0.0 {
-                let room = (frames.joint[link].translation.vector.z - self.table_z).max(0.0);
-                // Planned with half the deceleration, as the box is: the joints, whose
-                // own limits come after, can then always follow the braking (a tilting
-                // tool swings the wrists down faster than the tip moves).
-                let allowed =
-                    (2.0 * TABLE_BRAKING_SHARE * self.cartesian.max_acceleration * room).sqrt();
-                if -vz > allowed {
-                    scale = scale.min(allowed / -vz);
+        let mut keep = |wanted_closing: f64, now_closing: f64, distance: f64, margin: f64| {
+            if wanted_closing <= 0.0 {
+                return;
+            }
+            let room = (distance - margin).max(0.0);
+            // As for the box: v·lag + v²/2a ≤ room at the Cartesian braking.
+            let allowed =
+                cartesian_braking * (-lag + (lag * lag + 2.0 * room / cartesian_braking).sqrt());
+            scale = scale.min(allowed / wanted_closing);
+            let cover = |s: f64| {
+                let mut change: f64 = 0.0;
+                for i in 0..DOF {
+                    change = change.max((s * wanted[i] - now[i]).abs());
+                }
+                let during =
+                    now_closing.max(s * wanted_closing).max(0.0) * (change / braking + lag);
+                during + s * wanted_closing * s * fastest / (2.0 * braking)
+            };
+            let mut least = (f64::INFINITY, 0.0);
+            for step in (0..=COLLISION_SCALE_STEPS).rev() {
+                let s = step as f64 / COLLISION_SCALE_STEPS as f64;
+                if s > scale {
+                    continue;
+                }
+                let covered = cover(s);
+                if covered <= room {
+                    least = (covered, s);
+                    break;
+                }
+                if covered < least.0 {
+                    least = (covered, s);
                 }
             }
+            scale = scale.min(least.1);
+        };
+        let still = now;
+        for i in ABOVE_TABLE {
+            let capsule = &UR_CAPSULES[i];
+            let z = self.clearances.table_z;
+            let ahead = collision::ends_above_plane(&self.chain, frames, capsule, z, wanted);
+            let under_way = collision::ends_above_plane(&self.chain, frames, capsule, z, &still);
+            for (ahead, under_way) in ahead.iter().zip(under_way) {
+                keep(
+                    ahead.closing_speed,
+                    under_way.closing_speed,
+                    ahead.distance,
+                    0.0,
+                );
+            }
+        }
+        for (i, j) in SELF_PAIRS {
+            let (a, b) = (&UR_CAPSULES[i], &UR_CAPSULES[j]);
+            let ahead = collision::between(&self.chain, frames, a, b, wanted);
+            let under_way = collision::between(&self.chain, frames, a, b, &still);
+            keep(
+                ahead.closing_speed,
+                under_way.closing_speed,
+                ahead.distance,
+                self.clearances.between_links,
+            );
         }
         scale
     }
@@ -397,6 +470,62 @@ mod tests {
         );
         assert!(qd.iter().all(|v| *v == 0.0));
         assert!(end.rotation.angle_to(&c.hold()) < 2e-2);
+    }
+
+    /// Folding the wrist onto the forearm: the guard lets the flange close in while
+    /// it is clear of the margin (slower as it nears it), stops it at the margin, and
+    /// lets it unfold at once.
+    #[test]
+    fn closing_on_the_arm_itself_slows_then_stops_and_opening_is_free() {
+        let (c, home) = controller();
+        let (forearm, flange) = (&UR_CAPSULES[2], &UR_CAPSULES[5]);
+        let margin = c.clearances.between_links;
+        // The wrist joint (3 or 4) that closes the gap fastest, and that speed.
+        let folding = |q: &Joints| {
+            let frames = c.chain.forward(q);
+            let mut best = ([0.0; DOF], f64::NEG_INFINITY, 0.0);
+            for joint in [3, 4] {
+                for sign in [1.0, -1.0] {
+                    let mut qd = [0.0; DOF];
+                    qd[joint] = sign;
+                    let clearance = collision::between(&c.chain, &frames, forearm, flange, &qd);
+                    if clearance.closing_speed > best.1 {
+                        best = (qd, clearance.closing_speed, clearance.distance);
+                    }
+                }
+            }
+            best
+        };
+        // Wrist 1 and wrist 2 from home, on a grid: one pose inside the margin, one
+        // 2–4 cm outside it, each with a wrist motion that closes the gap.
+        let (mut inside, mut near) = (None, None);
+        for a in 0..160 {
+            for b in 0..80 {
+                let mut q = home;
+                q[3] += -3.1 + a as f64 * 0.039;
+                q[4] += -3.1 + b as f64 * 0.078;
+                let (qd, closing, distance) = folding(&q);
+                if closing <= 0.05 {
+                    continue;
+                }
+                if inside.is_none() && (0.0..margin).contains(&distance) {
+                    inside = Some((q, qd));
+                }
+                if near.is_none() && (margin + 0.02..margin + 0.04).contains(&distance) {
+                    near = Some((q, qd));
+                }
+            }
+        }
+        let (q, qd) = inside.expect("the wrist folds the flange onto the forearm");
+        let frames = c.chain.forward(&q);
+        assert_eq!(c.collision_scale(&frames, &qd), 0.0);
+        assert_eq!(c.collision_scale(&frames, &qd.map(|v| -v)), 1.0);
+        // Outside the margin a fast fold is slowed to what can still brake there.
+        let (q, qd) = near.expect("a pose 2-4 cm outside the margin");
+        let frames = c.chain.forward(&q);
+        let scale = c.collision_scale(&frames, &qd.map(|v| 10.0 * v));
+        assert!(0.0 < scale && scale < 1.0, "scale {scale}");
+        assert_eq!(c.collision_scale(&frames, &qd.map(|v| -v)), 1.0);
     }
 
     /// The operator's speed scale caps the arm's linear and angular speed: full-speed
@@ -534,6 +663,12 @@ mod tests {
         }
     }
 
+    /// How far a capsule may pass its margin: the joints follow the guard's braking
+    /// within their acceleration and jerk limits (2.6 mm past the table plane and
+    /// 0.8 mm into the links' margin seen over 6000 cases); the old table guard's test
+    /// gave the joint origins 1 cm.
+    const COLLISION_LAG: f64 = 0.01;
+
     /// How far the end effector may lag the box face: the joints follow the braking
     /// Cartesian command within their acceleration limits, and near a singularity the
     /// damped IK tracks it less exactly (2.1 mm seen once in CI; 5 mm held over 5000 cases).
@@ -595,10 +730,36 @@ mod tests {
                 }
                 qd = step.qd;
                 let frames = c.chain.forward(&q);
-                for link in GUARDED_LINKS {
+                let still = [0.0; DOF];
+                for i in ABOVE_TABLE {
+                    let clearance = collision::above_plane(
+                        &c.chain,
+                        &frames,
+                        &UR_CAPSULES[i],
+                        c.clearances.table_z,
+                        &still,
+                    );
                     prop_assert!(
-                        frames.joint[link].translation.vector.z >= c.table_z - 0.01,
-                        "link {link} below the table"
+                        clearance.distance >= -COLLISION_LAG,
+                        "{} {} m below the table",
+                        UR_CAPSULES[i].name,
+                        -clearance.distance
+                    );
+                }
+                for (i, j) in SELF_PAIRS {
+                    let clearance = collision::between(
+                        &c.chain,
+                        &frames,
+                        &UR_CAPSULES[i],
+                        &UR_CAPSULES[j],
+                        &still,
+                    );
+                    prop_assert!(
+                        clearance.distance >= c.clearances.between_links - COLLISION_LAG,
+                        "{} and {} {} m apart",
+                        UR_CAPSULES[i].name,
+                        UR_CAPSULES[j].name,
+                        clearance.distance
                     );
                 }
                 check(&c, &frames, &qd, &step)?;

@@ -1,6 +1,6 @@
 //! The executor's configuration (TOML; `convey-robot run --show-default-config`).
 
-use crate::arm_control::ArmController;
+use crate::arm_control::{ArmController, Clearances};
 use crate::cartesian_limits::CartesianLimits;
 use anyhow::Context;
 use convey_arm::{ArmModel, Chain, JointLimits, Joints, VelocityIk};
@@ -56,8 +56,11 @@ pub struct RobotConfig {
     pub start: [f64; 3],
     /// Joint configuration that selects the IK branch of the home pose (rad).
     pub home_seed: Joints,
-    /// The elbow and wrist joint origins are kept above this plane (m).
+    /// The links (capsules along the arm) are kept above this plane (m).
     pub table_z: f64,
+    /// Two links of the arm are kept this far apart (m): motion that closes the gap
+    /// slows, then stops at it; motion that opens it is free.
+    pub link_clearance: f64,
     /// Joint position limits are pulled in by this margin (rad).
     pub joint_limit_margin: f64,
     /// Joint acceleration limit while following commands (rad/s²).
@@ -133,6 +136,7 @@ impl Default for RobotConfig {
             start: convey_arm::DEFAULT_HOME_POSITION,
             home_seed: convey_arm::DEFAULT_HOME_SEED,
             table_z: 0.02,
+            link_clearance: 0.02,
             joint_limit_margin: 0.05,
             joint_max_acceleration: 8.0,
             joint_stop_deceleration: 20.0,
@@ -170,6 +174,7 @@ impl RobotConfig {
         positive("max_jerk", self.max_jerk)?;
         positive("max_angular_jerk", self.max_angular_jerk)?;
         positive("joint_max_jerk", self.joint_max_jerk)?;
+        positive("link_clearance", self.link_clearance)?;
         positive("homing_speed", self.homing_speed)?;
         positive("singularity_stop_below", self.singularity_stop_below)?;
         positive("rtde.program_timeout_ms", self.rtde.program_timeout_ms)?;
@@ -276,7 +281,10 @@ impl RobotConfig {
             ik,
             joint_limits,
             cartesian,
-            self.table_z,
+            Clearances {
+                table_z: self.table_z,
+                between_links: self.link_clearance,
+            },
             home,
             self.homing_speed,
         )
