@@ -152,6 +152,11 @@ pub fn between(chain: &Chain, frames: &Frames, a: &Capsule, b: &Capsule, qd: &Jo
     }
 }
 
+/// The clearance of the self pair `(i, j)` of [`UR_CAPSULES`] and how fast it closes.
+pub fn of_pair(chain: &Chain, frames: &Frames, (i, j): (usize, usize), qd: &Joints) -> Clearance {
+    between(chain, frames, &UR_CAPSULES[i], &UR_CAPSULES[j], qd)
+}
+
 /// The clearance between `capsule` and the plane z = `table_z`, and how fast it closes
 /// (at its lower end).
 pub fn above_plane(

@@ -101,14 +101,8 @@ impl Sweep {
                 collision::above_plane(&c.chain, &frames, &UR_CAPSULES[i], table, &self.qd);
             least = least.min(clearance.distance - clearance.closing_speed * DT);
         }
-        for (i, j) in SELF_PAIRS {
-            let clearance = collision::between(
-                &c.chain,
-                &frames,
-                &UR_CAPSULES[i],
-                &UR_CAPSULES[j],
-                &self.qd,
-            );
+        for pair in SELF_PAIRS {
+            let clearance = collision::of_pair(&c.chain, &frames, pair, &self.qd);
             least = least.min(clearance.distance - clearance.closing_speed * DT);
         }
         least

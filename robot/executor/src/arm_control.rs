@@ -747,13 +747,7 @@ mod tests {
                     );
                 }
                 for (i, j) in SELF_PAIRS {
-                    let clearance = collision::between(
-                        &c.chain,
-                        &frames,
-                        &UR_CAPSULES[i],
-                        &UR_CAPSULES[j],
-                        &still,
-                    );
+                    let clearance = collision::of_pair(&c.chain, &frames, (i, j), &still);
                     prop_assert!(
                         clearance.distance >= c.clearances.between_links - COLLISION_LAG,
                         "{} and {} {} m apart",
