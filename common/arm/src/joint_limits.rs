@@ -34,8 +34,6 @@ pub struct JointRates {
     pub qd: Joints,
     /// The acceleration of the last tick, (qd − previous qd)/dt (rad/s²).
     pub qdd: Joints,
-    /// The wanted velocities of the last tick, after the speed and position shaping.
-    pub target: Joints,
 }
 
 impl JointRates {
@@ -43,7 +41,6 @@ impl JointRates {
     pub const REST: JointRates = JointRates {
         qd: [0.0; DOF],
         qdd: [0.0; DOF],
-        target: [0.0; DOF],
     };
 
     /// Moving at `qd` with no acceleration.
@@ -51,7 +48,6 @@ impl JointRates {
         JointRates {
             qd,
             qdd: [0.0; DOF],
-            target: qd,
         }
     }
 }
@@ -153,10 +149,7 @@ impl JointLimits {
             most = most.min(b);
         }
         if most >= least && most > 0.0 {
-            let mut next = JointRates {
-                target,
-                ..JointRates::REST
-            };
+            let mut next = JointRates::REST;
             for i in 0..DOF {
                 let change = most * (target[i] - current.qd[i]);
                 next.qd[i] = current.qd[i] + change;
@@ -194,17 +187,13 @@ impl JointLimits {
             let mut next = JointRates {
                 qd: target,
                 qdd: [0.0; DOF],
-                target,
             };
             for i in 0..DOF {
                 next.qdd[i] = (target[i] - current.qd[i]) / dt;
             }
             return (next, limited);
         }
-        let mut next = JointRates {
-            target,
-            ..JointRates::REST
-        };
+        let mut next = JointRates::REST;
         for i in 0..DOF {
             let (lo, hi) = bounds[i];
             let from = current.qdd[i];
