@@ -151,11 +151,6 @@ impl ArmController {
         self.angular_acceleration = [0.0; 3];
     }
 
-    /// The joint velocities and accelerations commanded last tick.
-    pub fn rates(&self) -> JointRates {
-        self.rates
-    }
-
     /// One tick of `dt` toward `motion` from `measured`.
     pub fn step(&mut self, measured: &Measured, motion: Motion, dt: f64) -> ControlStep {
         let q = &measured.q;
@@ -370,12 +365,11 @@ impl ArmController {
             }
             scale = scale.min(least.1);
         };
-        let still = now;
         for i in ABOVE_TABLE {
             let capsule = &UR_CAPSULES[i];
             let z = self.clearances.table_z;
             let ahead = collision::ends_above_plane(&self.chain, frames, capsule, z, wanted);
-            let under_way = collision::ends_above_plane(&self.chain, frames, capsule, z, &still);
+            let under_way = collision::ends_above_plane(&self.chain, frames, capsule, z, &now);
             for (ahead, under_way) in ahead.iter().zip(under_way) {
                 keep(
                     ahead.closing_speed,
@@ -388,7 +382,7 @@ impl ArmController {
         for (i, j) in SELF_PAIRS {
             let (a, b) = (&UR_CAPSULES[i], &UR_CAPSULES[j]);
             let ahead = collision::between(&self.chain, frames, a, b, wanted);
-            let under_way = collision::between(&self.chain, frames, a, b, &still);
+            let under_way = collision::between(&self.chain, frames, a, b, &now);
             keep(
                 ahead.closing_speed,
                 under_way.closing_speed,
