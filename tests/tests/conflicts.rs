@@ -94,6 +94,7 @@ fn command(session: u32, seq: u64, vx: f64) -> Vec<u8> {
         operator_seq: seq,
         operator_stamp_ns: wire::now_ns(),
         engaged: true,
+        gripper: convey_protocol::wire::GripperRequest::default(),
     }
     .encode()
     .to_vec()

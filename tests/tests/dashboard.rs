@@ -81,6 +81,7 @@ fn a_fleet_dashboard_shows_every_robot_and_counts_what_it_cannot_read() {
             joints: [0.0, -1.57, 1.57, -1.57, -1.57, 0.0],
             flags: 0,
             last_command_seq: 0,
+            gripper: convey_protocol::wire::GripperState::Absent,
         };
         session
             .put("convey/cell-b/robot/state", state.encode().to_vec())

@@ -68,6 +68,7 @@ impl Operators {
                         speed_scale: 1.0,
                         frames: TwistFrames::BASE,
                         deadman: true,
+                        gripper: convey_protocol::wire::GripperRequest::default(),
                     };
                     let _ = publisher.put(command.encode().to_vec()).wait();
                 }

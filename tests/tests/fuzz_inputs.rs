@@ -74,6 +74,7 @@ fn wire_seeds() -> Vec<Vec<u8>> {
             speed_scale: 1.0,
             frames: TwistFrames::BASE,
             deadman: true,
+            gripper: convey_protocol::wire::GripperRequest::default(),
         }
         .encode()
         .to_vec(),
@@ -85,6 +86,7 @@ fn wire_seeds() -> Vec<Vec<u8>> {
             operator_seq: 9,
             operator_stamp_ns: 900,
             engaged: true,
+            gripper: convey_protocol::wire::GripperRequest::default(),
         }
         .encode()
         .to_vec(),
@@ -97,6 +99,7 @@ fn wire_seeds() -> Vec<Vec<u8>> {
             joints: [0.1; 6],
             flags: 0,
             last_command_seq: 2,
+            gripper: convey_protocol::wire::GripperState::Absent,
         }
         .encode()
         .to_vec(),

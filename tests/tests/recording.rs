@@ -56,8 +56,8 @@ fn a_demo_run_records_the_whole_dashboard() {
     let rows = rows_per_entity(&rrd);
     let count = |entity: &str| rows.get(entity).copied().unwrap_or(0);
     eprintln!("{rows:#?}");
-    // Two reaches of ~3 s each, status at 25 Hz.
-    for task in ["soup_can", "notepad"] {
+    // The demo's grasp layout: two skills of ~5 s each, status at 25 Hz.
+    for task in ["soup_can", "drawer"] {
         assert!(
             count(&format!("belief/{task}")) >= 50,
             "belief/{task}: {} rows",
@@ -78,6 +78,12 @@ fn a_demo_run_records_the_whole_dashboard() {
         count("world/trajectory")
     );
     assert!(count("world/goals") >= 1 && count("world/table") >= 1);
+    // The gripper at the flange, with the arm (50 Hz) and on each change.
+    assert!(
+        count("world/gripper") >= 50,
+        "world/gripper: {} rows",
+        count("world/gripper")
+    );
     assert!(
         count("planner/theta_star") >= 2,
         "θ* should change at least once per reach"

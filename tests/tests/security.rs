@@ -154,6 +154,7 @@ fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operat
             operator_seq: seq,
             operator_stamp_ns: header.stamp_ns,
             engaged: true,
+            gripper: convey_protocol::wire::GripperRequest::default(),
         };
         let op = OperatorCommand {
             header,
@@ -162,6 +163,7 @@ fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operat
             speed_scale: 1.0,
             frames: TwistFrames::BASE,
             deadman: true,
+            gripper: convey_protocol::wire::GripperRequest::default(),
         };
         let _ = session
             .put(keys.executor_command(), exec.encode().to_vec())

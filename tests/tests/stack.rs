@@ -85,6 +85,87 @@ fn simulated_operator_reaches_every_goal_and_the_planner_infers_it() {
     assert!(exit.success());
 }
 
+/// The grasp layout end to end, with a gripper on the simulated arm's tool output: the
+/// simulated operator picks up the soup can and opens the drawer (each closes the
+/// gripper at the object, holds it to the goal, and opens it again). Then a station
+/// asks to close the gripper while it drives the arm: refused and counted, the
+/// gripper stays open; asked again with the arm at rest, it closes.
+#[test]
+fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
+    let _serial = serial();
+    let topology = Topology::new(&unique("grasp")).unwrap();
+    let config = std::env::temp_dir().join(format!("{}-robot.toml", topology.robot_id));
+    std::fs::write(&config, "[gripper]\ndriver = \"tool_digital_output\"\n").unwrap();
+    let config_arg = config.display().to_string();
+    let _planner = topology.start_planner(&["--layout", "grasp"]).unwrap();
+    let _robot = topology.start_robot(&["--config", &config_arg]).unwrap();
+    let observer = observer(&topology);
+    let (exit, results) = run_episodes(&topology, &[], Duration::from_secs(150));
+    let _ = std::fs::remove_file(&config);
+    assert_eq!(results.len(), 2, "{results:?}");
+    for r in &results {
+        assert_eq!(r["reached"], true, "{r}");
+        assert_eq!(r["grasped"], true, "{r}");
+        assert_eq!(r["theta_star"], r["task"], "{r}");
+    }
+    assert!(exit.success());
+    let gripper = |o: &Observer| o.robot_status().map(|s| s["gripper"].clone());
+    let after = observer.wait_for("the gripper open again", Duration::from_secs(5), |o| {
+        gripper(o).filter(|g| g["state"] == "open" && g["done"] == 4)
+    });
+    assert_eq!(after["refused_moving"], 0, "{after}");
+    assert_eq!(after["driver"], "tool digital output 0", "{after}");
+    // A new station (the episodes' one has gone quiet, so the planner takes it up).
+    std::thread::sleep(Duration::from_millis(1200));
+    let mut seq = 0;
+    let mut send = |linear: [f64; 3], deadman: bool, id: u16, ms: u64| {
+        for _ in 0..ms / 10 {
+            seq += 1;
+            let command = OperatorCommand {
+                header: Header {
+                    session: 0x5eed,
+                    seq,
+                    stamp_ns: wire::now_ns(),
+                },
+                linear,
+                angular: [0.0; 3],
+                speed_scale: 1.0,
+                frames: TwistFrames::BASE,
+                deadman,
+                gripper: convey_protocol::wire::GripperRequest { id, close: id > 0 },
+            };
+            observer
+                .session
+                .put(observer.keys.operator_command(), command.encode().to_vec())
+                .wait()
+                .unwrap();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    send([0.0, 0.1, 0.0], true, 0, 400);
+    send([0.0, 0.1, 0.0], true, 1, 400);
+    send([0.0; 3], false, 1, 500);
+    let refused = observer.wait_for("the refusal counted", Duration::from_secs(5), |o| {
+        gripper(o).filter(|g| g["refused_moving"] == 1)
+    });
+    assert_eq!(refused["state"], "open", "{refused}");
+    assert_eq!(refused["done"], 4, "{refused}");
+    assert!(
+        refused["last_refusal"]
+            .as_str()
+            .is_some_and(|why| why.contains("moving")),
+        "{refused}"
+    );
+    // At rest, asked again (a new request): closed.
+    send([0.0; 3], false, 2, 1000);
+    let closed = observer.wait_for("the gripper closed", Duration::from_secs(5), |o| {
+        gripper(o).filter(|g| g["state"] == "closed")
+    });
+    assert_eq!(closed["done"], 5, "{closed}");
+    let state = observer.wait_for("robot state", Duration::from_secs(5), |o| o.last_state());
+    assert_eq!(state.gripper, convey_protocol::wire::GripperState::Closed);
+}
+
 /// A study operator model drives the real stack and learns across reaches.
 #[test]
 fn a_mimic_operator_model_drives_the_stack_reach_after_reach() {
@@ -406,6 +487,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         operator_seq: 1,
         operator_stamp_ns: 0,
         engaged: true,
+        gripper: convey_protocol::wire::GripperRequest::default(),
     }
     .encode()
     .to_vec();
@@ -417,6 +499,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         speed_scale: 1.0,
         frames: TwistFrames::BASE,
         deadman: true,
+        gripper: convey_protocol::wire::GripperRequest::default(),
     }
     .encode()
     .to_vec();
@@ -429,6 +512,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         operator_seq: 1,
         operator_stamp_ns: 0,
         engaged: true,
+        gripper: convey_protocol::wire::GripperRequest::default(),
     }
     .encode()
     .to_vec();
@@ -490,6 +574,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         operator_seq: 1,
         operator_stamp_ns: 0,
         engaged: true,
+        gripper: convey_protocol::wire::GripperRequest::default(),
     };
     observer
         .session

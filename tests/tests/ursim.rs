@@ -226,6 +226,7 @@ impl Stack {
             operator_seq: self.seq,
             operator_stamp_ns: wire::now_ns(),
             engaged: true,
+            gripper: convey_protocol::wire::GripperRequest::default(),
         };
         self.session
             .put(self.keys.executor_command(), c.encode().to_vec())

@@ -8,6 +8,7 @@
 //! - `world/arrows/{human,robot,blended}`: a_H, a_R and the blended command at the
 //!   end effector
 //! - `world/arm/<link>`: each link's pose; `world/arm/<link>/visual_<i>`: its geometry
+//! - `world/gripper`: the gripper at the flange, labelled and coloured by its state
 
 /// Parent of the belief series.
 pub const BELIEF: &str = "belief";
@@ -43,6 +44,8 @@ pub const ARROW_ROBOT: &str = "world/arrows/robot";
 pub const ARROW_BLENDED: &str = "world/arrows/blended";
 /// Parent of the arm links.
 pub const ARM: &str = "world/arm";
+/// The gripper at the flange (absent without one).
+pub const GRIPPER: &str = "world/gripper";
 
 /// Timeline: the planner's tick count.
 pub const TICK_TIMELINE: &str = "tick";

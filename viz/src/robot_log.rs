@@ -1,12 +1,13 @@
 //! `RobotState` → rerun: the end-effector trajectory as a growing line strip, the
-//! arm's link poses, and watchdog / refused-motion changes in the text log. Robot
+//! arm's link poses, the gripper at the flange (coloured and labelled by its state),
+//! and watchdog / refused-motion / gripper changes in the text log. Robot
 //! states arrive at up to 500 Hz; the strip is re-logged at 10 Hz and the arm at
 //! 50 Hz, which is what a viewer can show.
 
 use crate::arm_log::ArmViz;
 use crate::entities;
 use crate::scope::Scope;
-use convey_protocol::wire::{RobotState, flags};
+use convey_protocol::wire::{GripperState, RobotState, flags};
 
 const STRIP_PERIOD_NS: u64 = 100_000_000;
 const ARM_PERIOD_NS: u64 = 20_000_000;
@@ -21,6 +22,7 @@ pub struct RobotLog {
     arm_logged_ns: u64,
     dirty: bool,
     flags: u8,
+    gripper: GripperState,
 }
 
 impl RobotLog {
@@ -32,6 +34,7 @@ impl RobotLog {
             arm_logged_ns: 0,
             dirty: false,
             flags: 0,
+            gripper: GripperState::Absent,
         }
     }
 
@@ -54,9 +57,19 @@ impl RobotLog {
             self.log_strip(scope)?;
             self.strip_logged_ns = now;
         }
-        if now.saturating_sub(self.arm_logged_ns) >= ARM_PERIOD_NS {
+        let gripper_changed = s.gripper != self.gripper;
+        if now.saturating_sub(self.arm_logged_ns) >= ARM_PERIOD_NS || gripper_changed {
             self.arm.log_pose(scope, &s.joints)?;
+            self.log_gripper(scope, s)?;
             self.arm_logged_ns = now;
+        }
+        if gripper_changed {
+            scope.log(
+                entities::LOG,
+                &rerun::TextLog::new(format!("gripper {}", s.gripper.as_str()))
+                    .with_level(rerun::TextLogLevel::INFO),
+            )?;
+            self.gripper = s.gripper;
         }
         for (flag, on, off) in [
             (
@@ -81,6 +94,28 @@ impl RobotLog {
         }
         self.flags = s.flags;
         Ok(())
+    }
+
+    /// The gripper as a labelled point at the flange: green open, amber while it
+    /// moves, red closed; nothing without one.
+    fn log_gripper(
+        &self,
+        scope: &Scope<'_>,
+        s: &RobotState,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let colour = match s.gripper {
+            GripperState::Absent => return Ok(()),
+            GripperState::Open => rerun::Color::from_rgb(60, 200, 90),
+            GripperState::Closing | GripperState::Opening => rerun::Color::from_rgb(240, 170, 40),
+            GripperState::Closed => rerun::Color::from_rgb(220, 50, 50),
+        };
+        scope.log(
+            entities::GRIPPER,
+            &rerun::Points3D::new([s.position.map(|c| c as f32)])
+                .with_radii([0.025])
+                .with_colors([colour])
+                .with_labels([format!("gripper {}", s.gripper.as_str())]),
+        )
     }
 
     fn log_strip(&mut self, scope: &Scope<'_>) -> Result<(), rerun::RecordingStreamError> {

@@ -19,6 +19,11 @@ pub struct Task {
     pub name: String,
     /// What doing it means.
     pub kind: TaskKind,
+    /// The task ends with a grasp: the gripper closes at the goal (a reach: to pick
+    /// the object up) or at the handle (an axis skill: held through the pull). The
+    /// planner's inference and assistance do not change with it; the operator (or a
+    /// simulated one) works the gripper.
+    pub grasp: bool,
 }
 
 /// What a task asks of the end effector.
@@ -133,7 +138,17 @@ impl Task {
         Task {
             name: name.into(),
             kind: TaskKind::Reach { goal },
+            grasp: false,
         }
+    }
+
+    /// Where the grasp happens, for a task that ends with one: the goal of a reach,
+    /// the handle of a skill.
+    pub fn grasp_point(&self) -> Option<Vector> {
+        self.grasp.then_some(match self.kind {
+            TaskKind::Reach { goal } => goal,
+            TaskKind::Axis { handle, .. } => handle,
+        })
     }
 
     /// The dimension of the task's points.
@@ -262,6 +277,9 @@ pub struct TaskSpec {
     /// An axis skill's capture radius (m; default [`DEFAULT_CAPTURE_RADIUS`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub capture_radius: Option<f64>,
+    /// Grasp at the goal (a reach) or the handle (a skill); default false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub grasp: bool,
 }
 
 /// The kinds a task file names.
@@ -315,6 +333,7 @@ impl TryFrom<TaskSpec> for Task {
         Ok(Task {
             name: spec.name,
             kind,
+            grasp: spec.grasp,
         })
     }
 }
@@ -329,6 +348,7 @@ impl From<Task> for TaskSpec {
             axis: None,
             stroke: None,
             capture_radius: None,
+            grasp: task.grasp,
         };
         match task.kind {
             TaskKind::Reach { goal } => spec.goal = Some(goal),
@@ -380,6 +400,7 @@ mod tests {
                 stroke: 0.3,
                 capture_radius: 0.02,
             },
+            grasp: false,
         }
     }
 

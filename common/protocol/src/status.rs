@@ -217,6 +217,28 @@ pub struct RobotStatus {
     pub following_planner: Option<String>,
     /// The nodes it sees.
     pub peers: Peers,
+    /// The gripper and what became of the operator's requests.
+    pub gripper: GripperStatus,
+}
+
+/// The gripper as the executor reports it in `robot/status`.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct GripperStatus {
+    /// How the executor drives it (e.g. "tool digital output 0"), or "none".
+    pub driver: String,
+    /// Its state (`absent`, `open`, `closing`, `closed`, `opening`).
+    pub state: String,
+    /// Requests carried out.
+    pub done: u64,
+    /// Requests refused because the arm was moving or was asked to move.
+    pub refused_moving: u64,
+    /// Requests refused because the controller refuses motion (a stop, a fault).
+    pub refused_stopped: u64,
+    /// Requests refused because the arm has no gripper configured.
+    pub refused_absent: u64,
+    /// Why the latest refused request was refused, in words.
+    pub last_refusal: Option<String>,
 }
 
 /// What the executor did with the executor commands it received.

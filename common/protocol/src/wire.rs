@@ -6,10 +6,12 @@
 //! body:              kind-specific, `len` bytes
 //! ```
 //!
-//! Version 2 carries the whole twist: linear and angular velocity, with the frame each
+//! Version 2 carried the whole twist: linear and angular velocity, with the frame each
 //! is meant in for operator commands, and the tool's orientation and angular velocity
-//! in the robot state. A version-1 message (translation only) is refused as
-//! [`DecodeError::Version`] whatever its length, so receivers count it as such.
+//! in the robot state. Version 3 adds the gripper: the operator's latest request in
+//! both commands, the gripper's state in the robot state. A message of another version
+//! is refused as [`DecodeError::Version`] whatever its length, so receivers count old
+//! senders as such.
 //!
 //! `session` is random per sending process, so a restarted sender's sequence numbers
 //! are not mistaken for replays; `stamp_ns` is the sender's wall clock (ns since the
@@ -22,7 +24,7 @@ use thiserror::Error;
 /// The first two bytes of every message.
 pub const MAGIC: [u8; 2] = *b"CV";
 /// The wire version this build speaks; any other is refused.
-pub const VERSION: u8 = 2;
+pub const VERSION: u8 = 3;
 /// Bytes of the header in front of every body.
 pub const HEADER_LEN: usize = 28;
 
@@ -119,6 +121,69 @@ impl TwistFrames {
     }
 }
 
+/// The operator's latest request for the gripper. Every command repeats it, so a lost
+/// message loses nothing; `id` tells a new request from a repeated one, and the
+/// receiver acts once per `id`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GripperRequest {
+    /// 0 before the sender's first request, then one more per request (wrapping past
+    /// 0 to 1).
+    pub id: u16,
+    /// Close (true) or open the gripper.
+    pub close: bool,
+}
+
+impl GripperRequest {
+    /// The request after this one, asking to `close` (or open).
+    pub fn next(self, close: bool) -> GripperRequest {
+        GripperRequest {
+            id: self.id.checked_add(1).unwrap_or(1),
+            close,
+        }
+    }
+
+    /// Whether a request has been made at all.
+    pub fn made(&self) -> bool {
+        self.id != 0
+    }
+}
+
+/// What the gripper is doing, as the executor reports it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, strum::IntoStaticStr, strum::EnumIter)]
+#[strum(serialize_all = "snake_case")]
+#[repr(u8)]
+pub enum GripperState {
+    /// The arm has no gripper configured.
+    #[default]
+    Absent = 0,
+    /// Open.
+    Open = 1,
+    /// Told to close, not yet closed.
+    Closing = 2,
+    /// Closed.
+    Closed = 3,
+    /// Told to open, not yet open.
+    Opening = 4,
+}
+
+impl GripperState {
+    /// Its name in statuses and on the panel (`open`, `closing`, …).
+    pub fn as_str(self) -> &'static str {
+        self.into()
+    }
+
+    /// Closed or closing: what it was last told is to close.
+    pub fn closing_or_closed(self) -> bool {
+        matches!(self, GripperState::Closing | GripperState::Closed)
+    }
+
+    /// The state of a wire code (`state as u8`), if it is one.
+    pub fn from_code(code: u8) -> Option<GripperState> {
+        use strum::IntoEnumIterator;
+        GripperState::iter().find(|s| *s as u8 == code)
+    }
+}
+
 /// Operator → planner, at the operator's publish rate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OperatorCommand {
@@ -136,6 +201,8 @@ pub struct OperatorCommand {
     pub speed_scale: f64,
     /// The enable (deadman) button is held.
     pub deadman: bool,
+    /// The operator's latest gripper request.
+    pub gripper: GripperRequest,
 }
 
 /// The lowest speed scale a command may carry (10 %); decoding refuses a scale below it
@@ -160,6 +227,9 @@ pub struct ExecutorCommand {
     pub operator_stamp_ns: u64,
     /// False when the operator's deadman is released: the executor must stop.
     pub engaged: bool,
+    /// The latest gripper request passed on from the operator, numbered by the
+    /// planner (its own ids: one per new operator request).
+    pub gripper: GripperRequest,
 }
 
 /// Executor state flags.
@@ -192,11 +262,15 @@ pub struct RobotState {
     pub flags: u8,
     /// Sequence number of the last executor command applied (0 = none).
     pub last_command_seq: u64,
+    /// The gripper's state.
+    pub gripper: GripperState,
 }
 
-const OPERATOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 1 + 1;
-const EXECUTOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 8 + 8 + 1;
-const STATE_BODY: usize = 3 * 8 + 4 * 8 + 3 * 8 + 3 * 8 + 6 * 8 + 1 + 8;
+/// A [`GripperRequest`] on the wire: id u16, close u8.
+const GRIPPER_REQUEST: usize = 2 + 1;
+const OPERATOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 1 + 1 + GRIPPER_REQUEST;
+const EXECUTOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 8 + 8 + 1 + GRIPPER_REQUEST;
+const STATE_BODY: usize = 3 * 8 + 4 * 8 + 3 * 8 + 3 * 8 + 6 * 8 + 1 + 8 + 1;
 
 /// Bytes of an encoded [`OperatorCommand`].
 pub const OPERATOR_COMMAND_LEN: usize = HEADER_LEN + OPERATOR_BODY;
@@ -229,6 +303,10 @@ impl<const N: usize> Writer<N> {
         for x in v {
             self.bytes(&x.to_le_bytes());
         }
+    }
+    fn gripper(&mut self, request: &GripperRequest) {
+        self.bytes(&request.id.to_le_bytes());
+        self.bytes(&[request.close as u8]);
     }
 }
 
@@ -316,6 +394,16 @@ impl<'a> Reader<'a> {
         }
     }
 
+    /// A gripper request; "close" before any request (id 0) is refused.
+    fn gripper(&mut self) -> Result<GripperRequest, DecodeError> {
+        let id = u16::from_le_bytes(self.take());
+        let close = self.bool("gripper")?;
+        if id == 0 && close {
+            return Err(DecodeError::Invalid("gripper"));
+        }
+        Ok(GripperRequest { id, close })
+    }
+
     fn bool(&mut self, field: &'static str) -> Result<bool, DecodeError> {
         match self.take::<1>()[0] {
             0 => Ok(false),
@@ -333,6 +421,7 @@ impl OperatorCommand {
         w.f64s(&self.angular);
         w.f64s(&[self.speed_scale]);
         w.bytes(&[self.frames.bits(), self.deadman as u8]);
+        w.gripper(&self.gripper);
         w.buf
     }
 
@@ -351,6 +440,7 @@ impl OperatorCommand {
             speed_scale,
             frames,
             deadman: r.bool("deadman")?,
+            gripper: r.gripper()?,
         })
     }
 }
@@ -396,6 +486,7 @@ impl ExecutorCommand {
         w.bytes(&self.operator_seq.to_le_bytes());
         w.bytes(&self.operator_stamp_ns.to_le_bytes());
         w.bytes(&[self.engaged as u8]);
+        w.gripper(&self.gripper);
         w.buf
     }
 
@@ -410,6 +501,7 @@ impl ExecutorCommand {
             operator_seq: u64::from_le_bytes(r.take()),
             operator_stamp_ns: u64::from_le_bytes(r.take()),
             engaged: r.bool("engaged")?,
+            gripper: r.gripper()?,
         })
     }
 }
@@ -425,6 +517,7 @@ impl RobotState {
         w.f64s(&self.joints);
         w.bytes(&[self.flags]);
         w.bytes(&self.last_command_seq.to_le_bytes());
+        w.bytes(&[self.gripper as u8]);
         w.buf
     }
 
@@ -453,6 +546,8 @@ impl RobotState {
             joints,
             flags,
             last_command_seq: u64::from_le_bytes(r.take()),
+            gripper: GripperState::from_code(r.take::<1>()[0])
+                .ok_or(DecodeError::Invalid("gripper"))?,
         })
     }
 }
@@ -575,6 +670,10 @@ mod tests {
                 speed_scale: 0.3,
                 frames,
                 deadman: true,
+                gripper: GripperRequest {
+                    id: 513,
+                    close: true,
+                },
             };
             assert_eq!(OperatorCommand::decode(&op.encode()), Ok(op));
         }
@@ -586,10 +685,17 @@ mod tests {
             operator_seq: 9,
             operator_stamp_ns: 5,
             engaged: false,
+            gripper: GripperRequest {
+                id: 7,
+                close: false,
+            },
         };
         assert_eq!(ExecutorCommand::decode(&ex.encode()), Ok(ex));
-        let st = state();
-        assert_eq!(RobotState::decode(&st.encode()), Ok(st));
+        use strum::IntoEnumIterator;
+        for gripper in GripperState::iter() {
+            let st = RobotState { gripper, ..state() };
+            assert_eq!(RobotState::decode(&st.encode()), Ok(st));
+        }
     }
 
     fn state() -> RobotState {
@@ -602,6 +708,7 @@ mod tests {
             joints: [0.5; 6],
             flags: flags::WATCHDOG,
             last_command_seq: 3,
+            gripper: GripperState::Closing,
         }
     }
 
@@ -613,32 +720,36 @@ mod tests {
             speed_scale: 1.0,
             frames: TwistFrames::BASE,
             deadman: true,
+            gripper: GripperRequest::default(),
         }
     }
 
-    /// A version-1 message (translation only, shorter) is a version error, not a
-    /// length error or garbage, so that receivers count old senders as such.
+    /// A version-1 (translation only) or version-2 (no gripper) message, each of its
+    /// own length, is a version error, not a length error or garbage, so that
+    /// receivers count old senders as such.
     #[test]
-    fn version_one_messages_are_refused_as_another_version() {
-        // The version-1 layouts: header, then the translation-only bodies.
-        let v1 = |kind: Kind, body: usize| {
+    fn older_versions_are_refused_as_another_version() {
+        // The older layouts: header, then their bodies.
+        let old = |version: u8, kind: Kind, body: usize| {
             let mut bytes = vec![0u8; HEADER_LEN + body];
-            bytes[..4].copy_from_slice(&[b'C', b'V', 1, kind as u8]);
+            bytes[..4].copy_from_slice(&[b'C', b'V', version, kind as u8]);
             bytes[24..28].copy_from_slice(&(body as u32).to_le_bytes());
             bytes
         };
-        assert_eq!(
-            OperatorCommand::decode(&v1(Kind::OperatorCommand, 25)),
-            Err(DecodeError::Version(1))
-        );
-        assert_eq!(
-            ExecutorCommand::decode(&v1(Kind::ExecutorCommand, 41)),
-            Err(DecodeError::Version(1))
-        );
-        assert_eq!(
-            RobotState::decode(&v1(Kind::RobotState, 105)),
-            Err(DecodeError::Version(1))
-        );
+        for (version, operator, executor, state) in [(1, 25, 41, 105), (2, 58, 73, 161)] {
+            assert_eq!(
+                OperatorCommand::decode(&old(version, Kind::OperatorCommand, operator)),
+                Err(DecodeError::Version(version))
+            );
+            assert_eq!(
+                ExecutorCommand::decode(&old(version, Kind::ExecutorCommand, executor)),
+                Err(DecodeError::Version(version))
+            );
+            assert_eq!(
+                RobotState::decode(&old(version, Kind::RobotState, state)),
+                Err(DecodeError::Version(version))
+            );
+        }
         assert!(matches!(
             OperatorCommand::decode(b"CV"),
             Err(DecodeError::Length { .. })
@@ -692,10 +803,41 @@ mod tests {
         assert!(OperatorCommand::decode(&op.encode()).is_ok());
     }
 
+    /// A request to close before any request was made (id 0), a close byte other
+    /// than 0 or 1, and a gripper state no executor sends are refused.
+    #[test]
+    fn refuses_bad_gripper_fields() {
+        let mut op = operator_command();
+        op.gripper = GripperRequest { id: 0, close: true };
+        assert_eq!(
+            OperatorCommand::decode(&op.encode()),
+            Err(DecodeError::Invalid("gripper"))
+        );
+        let mut bytes = operator_command().encode();
+        bytes[OPERATOR_COMMAND_LEN - 1] = 2;
+        assert_eq!(
+            OperatorCommand::decode(&bytes),
+            Err(DecodeError::Invalid("gripper"))
+        );
+        let mut bytes = state().encode();
+        bytes[ROBOT_STATE_LEN - 1] = 5;
+        assert_eq!(
+            RobotState::decode(&bytes),
+            Err(DecodeError::Invalid("gripper"))
+        );
+        // Ids wrap past 0 to 1: 0 stays "no request yet".
+        let last = GripperRequest {
+            id: u16::MAX,
+            close: false,
+        };
+        assert_eq!(last.next(true), GripperRequest { id: 1, close: true });
+        assert!(!GripperRequest::default().made() && last.made());
+    }
+
     #[test]
     fn refuses_bad_frames_and_orientations() {
         let mut bytes = operator_command().encode();
-        bytes[OPERATOR_COMMAND_LEN - 2] = 4;
+        bytes[OPERATOR_COMMAND_LEN - 2 - GRIPPER_REQUEST] = 4;
         assert_eq!(
             OperatorCommand::decode(&bytes),
             Err(DecodeError::Invalid("frames"))
@@ -744,7 +886,7 @@ mod tests {
         bad[2] = 9;
         assert_eq!(OperatorCommand::decode(&bad), Err(DecodeError::Version(9)));
         let mut bad = bytes;
-        bad[OPERATOR_COMMAND_LEN - 1] = 2;
+        bad[OPERATOR_COMMAND_LEN - 1 - GRIPPER_REQUEST] = 2;
         assert_eq!(
             OperatorCommand::decode(&bad),
             Err(DecodeError::Invalid("deadman"))

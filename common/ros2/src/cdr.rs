@@ -38,6 +38,12 @@ impl<'a> Writer<'a> {
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
 
+    /// A `uint16`.
+    pub fn u16(&mut self, v: u16) {
+        self.align(2);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+
     /// A `uint32`.
     pub fn u32(&mut self, v: u32) {
         self.align(4);
@@ -189,6 +195,11 @@ impl<'a> Reader<'a> {
             *v = self.f64(field)?;
         }
         Ok(out)
+    }
+
+    /// A `uint16`.
+    pub fn u16(&mut self, field: &'static str) -> Result<u16, Ros2Error> {
+        self.array::<2>(field).map(u16::from_le_bytes)
     }
 
     /// A `uint32`.

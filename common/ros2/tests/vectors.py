@@ -15,7 +15,7 @@ from rosbags.typesys import get_types_from_msg
 ts = get_typestore(Stores.ROS2_JAZZY)
 # convey's own two messages, registered from their .msg text.
 CONVEY = {
-    "convey_msgs/msg/OperatorCommand": "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\n",
+    "convey_msgs/msg/OperatorCommand": "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\nuint16 gripper_request\nbool gripper_close\n",
     "convey_msgs/msg/TickInput": "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nfloat64 speed_scale\nbool deadman\n",
 }
 for name, text in CONVEY.items():
@@ -62,6 +62,8 @@ messages = {
         angular_in_tool=True,
         speed_scale=0.6,
         deadman=True,
+        gripper_request=513,
+        gripper_close=True,
     ),
     "convey_msgs/msg/TickInput": T["convey_msgs/msg/TickInput"](
         stamp=Time(sec=1765800000, nanosec=123456789),

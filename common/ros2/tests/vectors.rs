@@ -128,6 +128,8 @@ fn operator_command() {
         angular_in_tool: true,
         speed_scale: 0.6,
         deadman: true,
+        gripper_request: 513,
+        gripper_close: true,
     });
 }
 

@@ -13,6 +13,7 @@ pub struct OperatorConfig {
     pub rate_hz: f64,
     pub mapping: Mapping,
     pub speed: SpeedConfig,
+    pub gripper: GripperConfig,
     pub gamepad: GamepadConfig,
     pub ros2: Ros2InputConfig,
     pub simulated: SimulatedConfig,
@@ -112,6 +113,31 @@ pub struct AxisMap {
     pub invert: bool,
 }
 
+/// How the gripper button works.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GripperMode {
+    /// Each press asks for the opposite of the gripper's reported state.
+    Toggle,
+    /// Closed while the button is held, opened when it is let go.
+    Hold,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GripperConfig {
+    /// "toggle" or "hold" (the keyboard's key always toggles).
+    pub mode: GripperMode,
+}
+
+impl Default for GripperConfig {
+    fn default() -> Self {
+        GripperConfig {
+            mode: GripperMode::Toggle,
+        }
+    }
+}
+
 /// The speed scale the operator steps on the fly: everything the robot is sent, and
 /// the executor's speed limits, are scaled by it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -141,6 +167,8 @@ pub struct GamepadConfig {
     /// Buttons that step the speed scale up and down.
     pub faster_button: String,
     pub slower_button: String,
+    /// The button that opens and closes the gripper.
+    pub gripper_button: String,
 }
 
 /// The simulated operator: points at its goal with noise.
@@ -162,6 +190,7 @@ impl Default for OperatorConfig {
             rate_hz: 100.0,
             mapping: Mapping::default(),
             speed: SpeedConfig::default(),
+            gripper: GripperConfig::default(),
             gamepad: GamepadConfig::default(),
             ros2: Ros2InputConfig::default(),
             simulated: SimulatedConfig::default(),
@@ -198,6 +227,7 @@ impl Default for GamepadConfig {
             deadman_button: "RightTrigger".into(),
             faster_button: "North".into(),
             slower_button: "West".into(),
+            gripper_button: "South".into(),
         }
     }
 }
@@ -270,11 +300,18 @@ impl OperatorConfig {
             anyhow::bail!("speed.step must be in [0.05, 0.5], got {}", speed.step);
         }
         let g = &self.gamepad;
-        let buttons = [&g.deadman_button, &g.faster_button, &g.slower_button];
+        let buttons = [
+            &g.deadman_button,
+            &g.faster_button,
+            &g.slower_button,
+            &g.gripper_button,
+        ];
         for (i, name) in buttons.iter().enumerate() {
             crate::input::pad::PadButton::parse(name)?;
             if buttons[..i].contains(name) {
-                anyhow::bail!("gamepad: {name:?} is given two jobs (deadman, faster, slower)");
+                anyhow::bail!(
+                    "gamepad: {name:?} is given two jobs (deadman, faster, slower, gripper)"
+                );
             }
         }
         let r = &self.ros2;
@@ -332,6 +369,10 @@ mod tests {
         let mut bad = OperatorConfig::default();
         bad.gamepad.slower_button = "Triangle".into();
         assert!(bad.validate().is_err());
+        let mut bad = OperatorConfig::default();
+        bad.gamepad.gripper_button = "RightTrigger".into();
+        assert!(bad.validate().is_err());
+        assert!(toml::from_str::<OperatorConfig>("[gripper]\nmode = \"pulse\"").is_err());
         assert!(toml::from_str::<OperatorConfig>("[mapping]\nangular_frame = \"flange\"").is_err());
     }
 }

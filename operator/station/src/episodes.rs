@@ -4,6 +4,7 @@
 //! The operator is the plain simulated one, or a study model that learns from reach
 //! to reach (`--model`).
 
+use crate::gripper::{GripperButton, GripperInput};
 use crate::input::model::ModelOperator;
 use crate::input::simulated::Simulated;
 use crate::input::{InputSource, Reading, View};
@@ -14,7 +15,7 @@ use crate::{load, planner_setup, stop_flag};
 use anyhow::Result;
 use convey_node as node;
 use convey_protocol::keys::Node;
-use convey_protocol::wire::TwistFrames;
+use convey_protocol::wire::{GripperState, TwistFrames};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -34,6 +35,112 @@ pub struct Episode {
     pub theta_star: String,
     pub belief_in_task: f64,
     pub final_distance: f64,
+    /// For a task that ends with a grasp: whether the gripper closed at the grasp
+    /// point and still held at the goal.
+    pub grasped: Option<bool>,
+}
+
+/// What one reach drives with: the station, the clock, the gripper.
+struct Drive<'a> {
+    station: &'a mut Station,
+    config: &'a crate::config::OperatorConfig,
+    period: Duration,
+    deadline: Instant,
+    stop: &'a std::sync::atomic::AtomicBool,
+    gripper: &'a mut GripperButton,
+    /// Commands sent with the stick pushed.
+    pushed: u64,
+}
+
+impl Drive<'_> {
+    fn out_of_time(&self) -> bool {
+        Instant::now() >= self.deadline || self.stop.load(Ordering::Relaxed)
+    }
+
+    /// Sends what `read` says (given the arm's position, the view and the planner's
+    /// status) until it is done and the arm has settled, or time runs out; whether it
+    /// got done.
+    fn run(
+        &mut self,
+        mut read: impl FnMut(
+            Option<convey_math::Vector>,
+            &View,
+            Option<&convey_protocol::status::PlannerStatus>,
+        ) -> Reading,
+    ) -> bool {
+        let started = Instant::now();
+        let mut pacer = node::Pacer::new(self.period);
+        let mut settled_since: Option<Instant> = None;
+        while !self.out_of_time() {
+            let position = self.station.robot_position();
+            let view = View {
+                elapsed: started.elapsed().as_secs_f64(),
+                robot_position: position,
+            };
+            let status = self.station.status();
+            match read(position, &view, status.as_ref()) {
+                Reading::Velocity { velocity, deadman } => {
+                    settled_since = None;
+                    if deadman && velocity.norm() > 0.0 {
+                        self.pushed += 1;
+                    }
+                    let twist = Twist {
+                        linear: velocity,
+                        angular: [0.0; 3],
+                    };
+                    self.station.publish(
+                        twist.clamped(&self.config.mapping),
+                        TwistFrames::BASE,
+                        self.config.speed.start,
+                        deadman,
+                        self.gripper.request(),
+                    );
+                }
+                // There: let go of the stick; done once the arm has settled.
+                _ => {
+                    self.rest();
+                    let since = *settled_since.get_or_insert_with(Instant::now);
+                    if since.elapsed() > Duration::from_millis(300) {
+                        return true;
+                    }
+                }
+            }
+            pacer.wait();
+        }
+        false
+    }
+
+    /// One command with the deadman released (the arm rests).
+    fn rest(&mut self) {
+        self.station.publish(
+            Twist::zero(),
+            TwistFrames::BASE,
+            self.config.speed.start,
+            false,
+            self.gripper.request(),
+        );
+    }
+
+    /// With the deadman released (the arm still), asks the gripper to close (or open)
+    /// and waits until the robot reports it done; whether it got there in time.
+    fn grip(&mut self, close: bool) -> bool {
+        self.gripper
+            .on(GripperInput::Set { close }, self.station.gripper_state());
+        let want = if close {
+            GripperState::Closed
+        } else {
+            GripperState::Open
+        };
+        let mut pacer = node::Pacer::new(self.period);
+        while !self.out_of_time() {
+            self.rest();
+            if self.station.gripper_state() == Some(want) {
+                return true;
+            }
+            pacer.wait();
+        }
+        false
+    }
 }
 
 pub fn run(
@@ -65,6 +172,8 @@ pub fn run(
         )
     });
     let goals = setup.goals;
+    let setup_grasps = setup.grasps;
+    let mut gripper = GripperButton::new(config.gripper.mode);
     let mut results = Vec::new();
     let reaches = (0..rounds).flat_map(|round| goals.iter().map(move |g| (round, g)));
     for (i, (round, (task, goal))) in reaches.enumerate() {
@@ -88,10 +197,25 @@ pub fn run(
         // Wait for a fresh state from the arm at its start.
         let waiting = Instant::now();
         while station.robot_position().is_none() && waiting.elapsed() < Duration::from_secs(10) {
-            station.publish(Twist::zero(), TwistFrames::BASE, config.speed.start, false);
+            station.publish(
+                Twist::zero(),
+                TwistFrames::BASE,
+                config.speed.start,
+                false,
+                gripper.request(),
+            );
             std::thread::sleep(period);
         }
-        let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i));
+        let grasp = setup_grasps
+            .iter()
+            .find(|(name, _)| name == task)
+            .map(|(_, point)| *point);
+        if grasp.is_some() && operator.is_some() {
+            tracing::warn!(
+                "{task}: the study's operator models do not grasp; driving to the goal only"
+            );
+        }
+        let grasp = grasp.filter(|_| operator.is_none());
         if let Some(op) = operator.as_mut() {
             // Under Written, or once the planner has added the hint for this operator,
             // the operator reads it before every reach.
@@ -104,55 +228,59 @@ pub fn run(
             op.begin(task, *goal);
         }
         let started = Instant::now();
-        let mut pushed = 0u64;
-        let mut pacer = node::Pacer::new(period);
-        let mut settled_since: Option<Instant> = None;
-        while started.elapsed().as_secs_f64() < timeout && !stop.load(Ordering::Relaxed) {
-            let position = station.robot_position();
-            let view = View {
-                elapsed: started.elapsed().as_secs_f64(),
-                robot_position: position,
-            };
-            let reading = match operator.as_mut() {
-                Some(op) => op.read_with(position, station.status().as_ref()),
-                None => simulated.read(&view),
-            };
-            match reading {
-                Reading::Velocity { velocity, deadman } => {
-                    settled_since = None;
-                    if deadman && velocity.norm() > 0.0 {
-                        pushed += 1;
-                    }
-                    let twist = Twist {
-                        linear: velocity,
-                        angular: [0.0; 3],
-                    };
-                    station.publish(
-                        twist.clamped(&config.mapping),
-                        TwistFrames::BASE,
-                        config.speed.start,
-                        deadman,
-                    );
-                }
-                // At the goal: let go of the stick; done once the arm has settled there.
-                _ => {
-                    station.publish(Twist::zero(), TwistFrames::BASE, config.speed.start, false);
-                    let since = *settled_since.get_or_insert_with(Instant::now);
-                    if since.elapsed() > Duration::from_millis(300) {
-                        break;
-                    }
-                }
-            }
-            pacer.wait();
+        let mut drive = Drive {
+            station: &mut station,
+            config: &config,
+            period,
+            deadline: started + Duration::from_secs_f64(timeout),
+            stop: &stop,
+            gripper: &mut gripper,
+            pushed: 0,
+        };
+        // A grasp task: to the grasp point, close there, then on to the goal (lift the
+        // can, pull the drawer) holding it.
+        let mut grasped = None;
+        if let Some(point) = grasp {
+            let mut to_grasp = Simulated::new(point, seeded(&config.simulated, i));
+            let there = drive.run(|_, view, _| to_grasp.read(view));
+            grasped = Some(there && drive.grip(true));
         }
-        station.publish(Twist::zero(), TwistFrames::BASE, config.speed.start, false);
+        if grasped != Some(false) {
+            let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i + 1000));
+            drive.run(|position, view, status| match operator.as_mut() {
+                Some(op) => op.read_with(position, status),
+                None => simulated.read(view),
+            });
+        }
+        let pushed = drive.pushed;
+        drive.station.publish(
+            Twist::zero(),
+            TwistFrames::BASE,
+            config.speed.start,
+            false,
+            drive.gripper.request(),
+        );
         if let Some(op) = operator.as_mut() {
             op.end();
         }
         let seconds = started.elapsed().as_secs_f64();
         std::thread::sleep(Duration::from_millis(100));
-        let position = station.robot_position();
+        let position = drive.station.robot_position();
         let final_distance = position.map(|p| p.distance(goal)).unwrap_or(f64::INFINITY);
+        // Still holding it at the goal?
+        let held = grasped.map(|g| {
+            g && drive
+                .station
+                .gripper_state()
+                .is_some_and(|s| s == GripperState::Closed)
+        });
+        if grasped.is_some() {
+            // Let go before the next reach (and before homing).
+            drive.deadline = Instant::now() + Duration::from_secs(5);
+            if !drive.grip(false) {
+                tracing::warn!("{task}: the gripper did not open after the reach");
+            }
+        }
         let status = station.status();
         let (theta_star, belief_in_task) = status
             .map(|s| {
@@ -165,7 +293,8 @@ pub fn run(
         let episode = Episode {
             task: task.clone(),
             round,
-            reached: final_distance <= 2.0 * tolerance,
+            reached: final_distance <= 2.0 * tolerance && held != Some(false),
+            grasped: held,
             seconds,
             pushed_commands: pushed,
             pushed_seconds: pushed as f64 * period.as_secs_f64(),
@@ -177,14 +306,19 @@ pub fn run(
         results.push(episode);
     }
     println!(
-        "{:<14} {:>8} {:>8} {:>9} {:>14} {:>10}",
-        "task", "reached", "time s", "pushed s", "θ* (final)", "b(task)"
+        "{:<14} {:>8} {:>8} {:>8} {:>9} {:>14} {:>10}",
+        "task", "reached", "grasped", "time s", "pushed s", "θ* (final)", "b(task)"
     );
     for e in &results {
         println!(
-            "{:<14} {:>8} {:>8.2} {:>9.2} {:>14} {:>10.3}",
+            "{:<14} {:>8} {:>8} {:>8.2} {:>9.2} {:>14} {:>10.3}",
             e.task,
             if e.reached { "yes" } else { "NO" },
+            match e.grasped {
+                None => "-",
+                Some(true) => "yes",
+                Some(false) => "NO",
+            },
             e.seconds,
             e.pushed_seconds,
             e.theta_star,

@@ -5,6 +5,7 @@
 
 mod config;
 mod episodes;
+mod gripper;
 mod input;
 mod mapping;
 mod panel;
@@ -169,6 +170,8 @@ pub fn stop_flag() -> Result<Arc<AtomicBool>> {
 pub struct PlannerSetup {
     /// Each task's name and final point.
     pub goals: Vec<(String, Vector)>,
+    /// The tasks that end with a grasp, and where (the goal, or a skill's handle).
+    pub grasps: Vec<(String, Vector)>,
     /// The robot's largest share of the blended command.
     pub max_robot_share: f64,
 }
@@ -200,6 +203,10 @@ fn planner_setup_over(
         serde_json::from_value(value.get("blend").cloned().unwrap_or_default())
             .context("planner config blend")?;
     Ok(PlannerSetup {
+        grasps: tasks
+            .iter()
+            .filter_map(|t| Some((t.name.clone(), t.grasp_point()?)))
+            .collect(),
         goals: tasks
             .into_iter()
             .map(|t| (t.name.clone(), t.final_point()))
@@ -273,6 +280,7 @@ fn run(
     let mut pacer = node::Pacer::new(Duration::from_secs_f64(1.0 / config.rate_hz));
     let started = Instant::now();
     let mut speed = speed::SpeedScale::new(&config.speed);
+    let mut gripper = gripper::GripperButton::new(config.gripper.mode);
     let mut last_panel = Instant::now() - Duration::from_secs(1);
     tracing::info!(
         "operator for robot {} up: input {}, {} Hz",
@@ -319,7 +327,6 @@ fn run(
         };
         // No deadman, no motion.
         let twist = if deadman { twist } else { Twist::zero() };
-        station.publish(twist, frames, speed.value(), deadman);
         match source.take_request() {
             Some(request @ (input::Request::Faster | input::Request::Slower))
                 if speed.step(request == input::Request::Faster) =>
@@ -327,8 +334,18 @@ fn run(
                 tracing::info!("speed scale {:.0} %", speed.value() * 100.0);
             }
             Some(input::Request::Faster | input::Request::Slower) | None => {}
+            Some(input::Request::Gripper(press)) => {
+                if gripper.on(press, station.gripper_state()) {
+                    let close = gripper.request().close;
+                    tracing::info!(
+                        "gripper: asking to {}",
+                        if close { "close" } else { "open" }
+                    );
+                }
+            }
             Some(request) => send_request(&station, request),
         }
+        station.publish(twist, frames, speed.value(), deadman, gripper.request());
         let panel_period = if interactive {
             Duration::from_millis(100)
         } else {
@@ -367,7 +384,13 @@ fn run(
         pacer.wait();
     }
     // Leave the robot at rest.
-    station.publish(Twist::zero(), TwistFrames::BASE, speed.value(), false);
+    station.publish(
+        Twist::zero(),
+        TwistFrames::BASE,
+        speed.value(),
+        false,
+        gripper.request(),
+    );
     drop(source);
     station.close();
     tracing::info!("operator stopped: deadman released, recording closed");
@@ -415,8 +438,8 @@ fn send_request(station: &Station, request: input::Request) {
             keys.planner_reset(),
             "new interaction (belief reset)",
         ),
-        // Stepped by the loop, not sent.
-        input::Request::Faster | input::Request::Slower => return,
+        // Taken by the loop, not sent.
+        input::Request::Faster | input::Request::Slower | input::Request::Gripper(_) => return,
     };
     tracing::info!("{what}…");
     let spawned = std::thread::Builder::new()

@@ -161,6 +161,9 @@ fn problems(input: &PanelInput) -> Vec<String> {
             slider * 100.0
         ));
     }
+    if let Some(g) = &health.gripper {
+        lines.extend(gripper_line(g));
+    }
     let planner_wrong_version = input.status.map_or(0, |s| s.counters.wrong_version);
     if planner_wrong_version > 0 || health.executor_wrong_version > 0 {
         lines.push(format!(
@@ -177,6 +180,28 @@ fn problems(input: &PanelInput) -> Vec<String> {
         _ => {}
     }
     lines
+}
+
+/// The gripper's line: its state and what became of the requests; for an arm without
+/// one, a line only once a request was refused.
+fn gripper_line(g: &convey_protocol::status::GripperStatus) -> Option<String> {
+    let refused = g.refused_moving + g.refused_stopped + g.refused_absent;
+    if g.driver == "none" || g.driver.is_empty() {
+        return (refused > 0).then(|| {
+            format!("  this robot has no gripper configured: {refused} gripper requests refused")
+        });
+    }
+    let mut line = format!(
+        "  gripper {} ({}): {} requests carried out",
+        g.state, g.driver, g.done
+    );
+    if refused > 0 {
+        line.push_str(&format!(", {refused} refused"));
+        if let Some(why) = &g.last_refusal {
+            line.push_str(&format!(" (last: {why})"));
+        }
+    }
+    Some(line)
 }
 
 /// Redraws the panel at the top of the terminal (raw mode safe: explicit `\r\n`).
@@ -213,6 +238,7 @@ mod tests {
             followed: Some(Followed::This),
             motion_refused: None,
             speed_slider: None,
+            gripper: None,
             executor_wrong_version: 0,
         }
     }
@@ -292,6 +318,25 @@ mod tests {
         let t = text(&s, &h);
         assert!(t.contains("refuses motion: controller disconnected"), "{t}");
         assert!(!t.contains("protective stop"), "{t}");
+        h.gripper = Some(convey_protocol::status::GripperStatus {
+            driver: "tool digital output 0".into(),
+            state: "open".into(),
+            done: 2,
+            refused_moving: 1,
+            last_refusal: Some("the arm was moving".into()),
+            ..Default::default()
+        });
+        let t = text(&s, &h);
+        assert!(
+            t.contains("gripper open (tool digital output 0): 2 requests carried out, 1 refused (last: the arm was moving)"),
+            "{t}"
+        );
+        h.gripper = Some(convey_protocol::status::GripperStatus {
+            driver: "none".into(),
+            refused_absent: 4,
+            ..Default::default()
+        });
+        assert!(text(&s, &h).contains("no gripper configured: 4 gripper requests refused"));
         h.followed = Some(Followed::Other("0badf00d".into()));
         h.conflict = Some("more than one planner on robot ur10".into());
         let t = text(&s, &h);

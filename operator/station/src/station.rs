@@ -9,7 +9,9 @@ use convey_math::Vector;
 use convey_node::{self as node, NodeArgs, PeerWatch};
 use convey_protocol::keys::{Keys, Node};
 use convey_protocol::status::{self, PlannerStatus, RobotStatus};
-use convey_protocol::wire::{self, Frame, Header, OperatorCommand, RobotState, TwistFrames};
+use convey_protocol::wire::{
+    self, Frame, GripperRequest, GripperState, Header, OperatorCommand, RobotState, TwistFrames,
+};
 use convey_ros2::Qos;
 use convey_ros2::msg::{self as ros2_msg, TwistStamped};
 use convey_viz::{Event, Recorder, RecorderHandle};
@@ -228,8 +230,16 @@ impl Station {
     }
 
     /// Sends one operator command: `twist` in `frames` (zero while the deadman is
-    /// released, as the caller makes it) at the operator's speed scale.
-    pub fn publish(&mut self, twist: Twist, frames: TwistFrames, speed_scale: f64, deadman: bool) {
+    /// released, as the caller makes it) at the operator's speed scale, with the
+    /// latest gripper request.
+    pub fn publish(
+        &mut self,
+        twist: Twist,
+        frames: TwistFrames,
+        speed_scale: f64,
+        deadman: bool,
+        gripper: GripperRequest,
+    ) {
         self.seq += 1;
         let command = OperatorCommand {
             header: Header {
@@ -242,6 +252,7 @@ impl Station {
             speed_scale,
             frames,
             deadman,
+            gripper,
         };
         if let Err(e) = self.publisher.put(command.encode()).wait() {
             tracing::debug!("operator command not sent: {e}");
@@ -257,6 +268,8 @@ impl Station {
                 linear_in_tool: frames.linear == Frame::Tool,
                 angular_in_tool: frames.angular == Frame::Tool,
                 deadman,
+                gripper_request: gripper.id,
+                gripper_close: gripper.close,
             };
             bag.commands
                 .write(&message, command.header.stamp_ns, command.header.stamp_ns);
@@ -291,6 +304,13 @@ impl Station {
         let r = self.robot.lock().ok()?;
         let (state, at) = r.as_ref()?;
         (at.elapsed() < Duration::from_millis(200)).then_some(state.orientation)
+    }
+
+    /// The gripper's state, if a robot state arrived in the last 200 ms.
+    pub fn gripper_state(&self) -> Option<GripperState> {
+        let r = self.robot.lock().ok()?;
+        let (state, at) = r.as_ref()?;
+        (at.elapsed() < Duration::from_millis(200)).then_some(state.gripper)
     }
 
     /// The end-effector position, if a robot state arrived in the last 200 ms.
@@ -333,6 +353,7 @@ impl Station {
             }),
             motion_refused: robot.and_then(|(s, _)| s.motion_refused.clone()),
             speed_slider: robot.and_then(|(s, _)| s.speed_slider),
+            gripper: robot.map(|(s, _)| s.gripper.clone()),
             executor_wrong_version: robot.map_or(0, |(s, _)| s.counters.wrong_version),
         }
     }
@@ -404,6 +425,8 @@ pub struct Health {
     pub motion_refused: Option<String>,
     /// A UR controller's speed slider (0–1).
     pub speed_slider: Option<f64>,
+    /// The gripper as the robot reports it.
+    pub gripper: Option<convey_protocol::status::GripperStatus>,
     /// Executor commands of another wire version the executor refused.
     pub executor_wrong_version: u64,
 }

@@ -210,6 +210,7 @@ fn recorder_overhead() {
                 joints: [2.8, -1.46, 1.9, 1.13, 1.57, 1.24],
                 flags: 0,
                 last_command_seq: logged.tick as u64,
+                gripper: convey_protocol::wire::GripperState::Absent,
             }));
             if logged.tick.is_multiple_of(4) {
                 let belief = tasks

@@ -185,8 +185,18 @@ mod tests {
             "/../../deploy/scenes/paper.toml"
         );
         let scene = Scene::load(Path::new(path)).unwrap();
-        assert_eq!(scene.layouts.len(), 3);
+        assert_eq!(scene.layouts.len(), 4);
         assert!(scene.layout("near").is_ok());
+        // The grasp layout: both tasks end with a grasp, at the can and the handle.
+        let grasp = scene.layout("grasp").unwrap();
+        let points: Vec<_> = grasp.tasks.iter().map(|t| t.grasp_point()).collect();
+        assert_eq!(
+            points,
+            [
+                Some(Vector::new3(0.75, 0.35, 0.10)),
+                Some(Vector::new3(0.80, -0.35, 0.15))
+            ]
+        );
         assert!(
             scene
                 .layout("nowhere")

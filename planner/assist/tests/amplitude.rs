@@ -25,6 +25,7 @@ fn tasks() -> Vec<Task> {
                 stroke: 0.10,
                 capture_radius: 0.03,
             },
+            grasp: false,
         },
         Task::reach("soup_can", Vector::new2(0.90, -0.04)),
     ]

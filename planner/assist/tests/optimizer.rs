@@ -342,6 +342,7 @@ fn drawer_case() -> impl Strategy<Value = Case> {
                     stroke: 0.3,
                     capture_radius: 0.03,
                 },
+                grasp: false,
             };
             let tasks = vec![drawer, Task::reach("soup_can", Vector::new2(-0.2, 0.4))];
             let spec = match kind {

@@ -29,7 +29,8 @@ use convey_protocol::status::{
     self as status_msg, AdaptationStatus, Peers, PlannerCounters, PlannerStatus, RobotStatus,
 };
 use convey_protocol::wire::{
-    self, Admission, ExecutorCommand, Header, OperatorCommand, RobotState, SenderGate, flags,
+    self, Admission, ExecutorCommand, GripperRequest, Header, OperatorCommand, RobotState,
+    SenderGate, flags,
 };
 use convey_ros2::msg::TickInput;
 use convey_viz::{Event, GoalMarker, Recorder, RecorderHandle};
@@ -103,6 +104,8 @@ struct Decisions {
     measured_station: Option<u32>,
     /// The followed station's speed scale, from its latest command.
     speed_scale: Option<f64>,
+    /// The operator's gripper requests, renumbered for the executor.
+    gripper: GripperRelay,
     hint: String,
     /// The last tick's decision as ROS 2 messages (for `--ros2` and `--record`).
     decided: crate::ros2_out::Decided,
@@ -111,6 +114,27 @@ struct Decisions {
 struct LatestState {
     state: RobotState,
     received: Instant,
+}
+
+/// Passes the operator's gripper requests on to the executor under this planner's own
+/// numbering: one new id per new request of a station, so that a restarted station
+/// (whose ids start again at 1) is not taken for a repeat.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct GripperRelay {
+    /// The station session and request id last passed on.
+    heard: Option<(u32, u16)>,
+    /// What every executor command carries.
+    sent: GripperRequest,
+}
+
+impl GripperRelay {
+    /// Takes the gripper request of an accepted operator command from `station`.
+    fn hear(&mut self, station: u32, request: GripperRequest) {
+        if request.made() && self.heard != Some((station, request.id)) {
+            self.heard = Some((station, request.id));
+            self.sent = self.sent.next(request.close);
+        }
+    }
 }
 
 /// The counters of `planner/status`, updated without a lock.
@@ -303,6 +327,7 @@ impl Service {
             operator_seq: answers.map_or(0, |h| h.seq),
             operator_stamp_ns: answers.map_or(0, |h| h.stamp_ns),
             engaged: sent.engaged,
+            gripper: sent.gripper,
         }
     }
 }
@@ -319,6 +344,9 @@ struct Sent {
     speed_scale: f64,
     /// Whether the executor may move.
     engaged: bool,
+    /// The operator's latest gripper request, as relayed (the executor refuses it
+    /// unless engaged and at rest).
+    gripper: GripperRequest,
 }
 
 impl Sent {
@@ -329,6 +357,7 @@ impl Sent {
             angular: [0.0; 3],
             speed_scale: 1.0,
             engaged: false,
+            gripper: GripperRequest::default(),
         }
     }
 }
@@ -457,6 +486,7 @@ pub async fn start(
             last_operator: None,
             measured_station: None,
             speed_scale: None,
+            gripper: GripperRelay::default(),
             hint: String::new(),
             decided: crate::ros2_out::Decided::new(),
         }),
@@ -804,7 +834,11 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
         .map_or(0.01, |t| now.duration_since(t).as_secs_f64())
         .clamp(0.001, 0.1);
     d.last_operator = Some(now);
-    let sent = tick(service, &mut d, &command, dt);
+    d.gripper.hear(command.header.session, command.gripper);
+    let sent = Sent {
+        gripper: d.gripper.sent,
+        ..tick(service, &mut d, &command, dt)
+    };
     drop(d);
     Some(service.executor_command(sent, Some(&command.header)))
 }
@@ -887,6 +921,7 @@ fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64
                 angular,
                 speed_scale: scale,
                 engaged: command.deadman,
+                gripper: GripperRequest::default(),
             }
         }
         Err(e) => {
@@ -1084,5 +1119,23 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    /// Each new request of a station is one new id toward the executor; repeats are
+    /// not; a restarted station's ids (from 1 again) are new requests, not repeats.
+    #[test]
+    fn the_gripper_relay_renumbers_requests_once_each() {
+        let mut relay = GripperRelay::default();
+        let request = |id, close| GripperRequest { id, close };
+        relay.hear(7, GripperRequest::default());
+        assert!(!relay.sent.made());
+        relay.hear(7, request(1, true));
+        relay.hear(7, request(1, true));
+        assert_eq!(relay.sent, request(1, true));
+        relay.hear(7, request(2, false));
+        assert_eq!(relay.sent, request(2, false));
+        // The station restarts (a new session): its id 1 is a new request.
+        relay.hear(8, request(1, true));
+        assert_eq!(relay.sent, request(3, true));
     }
 }

@@ -210,6 +210,7 @@ impl Default for StudyConfig {
                                 stroke: 0.10,
                                 capture_radius: 0.03,
                             },
+                            grasp: false,
                         },
                         reach("soup_can", 0.90, -0.04),
                     ],
@@ -372,8 +373,14 @@ mod tests {
         .unwrap();
         assert_eq!(scene.start, SCENE_START);
         let config = StudyConfig::default();
-        assert_eq!(config.part1.layouts.len(), scene.layouts.len());
-        for (study, scene_layout) in config.part1.layouts.iter().zip(&scene.layouts) {
+        // The reaching layouts (the grasp layout is the demo's, not part 1's).
+        let reaching: Vec<_> = scene
+            .layouts
+            .iter()
+            .filter(|l| l.tasks.iter().all(|t| !t.grasp))
+            .collect();
+        assert_eq!(config.part1.layouts.len(), reaching.len());
+        for (study, scene_layout) in config.part1.layouts.iter().zip(reaching) {
             assert_eq!(study.name, scene_layout.name);
             for (planar, spatial) in study.tasks.iter().zip(&scene_layout.tasks) {
                 assert_eq!(planar.name, spatial.name);

@@ -106,6 +106,14 @@ pub trait ArmBackend: Send {
     fn speed_slider(&self) -> Option<f64> {
         None
     }
+    /// Drives the gripper's output to close (true) or open, from the next command on;
+    /// a backend without a gripper output ignores it.
+    fn set_gripper(&mut self, _close: bool) {}
+    /// The gripper output as the controller reports it as of the last `read`
+    /// (`Some(true)`: at the closing level); `None` without one, or while not known.
+    fn gripper_output(&self) -> Option<bool> {
+        None
+    }
 }
 
 #[cfg(test)]

@@ -10,7 +10,7 @@
 
 use convey_math::Vector;
 use convey_protocol::status::CommandCounters;
-use convey_protocol::wire::{self, Admission, ExecutorCommand, SenderGate};
+use convey_protocol::wire::{self, Admission, ExecutorCommand, GripperRequest, SenderGate};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -68,6 +68,8 @@ struct Latest {
     speed_scale: f64,
     engaged: bool,
     seq: u64,
+    /// The sending planner's session and its gripper request.
+    gripper: (u32, GripperRequest),
     received: Instant,
 }
 
@@ -105,17 +107,24 @@ pub struct Watchdog {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Target {
     /// Follow this twist (base frame: m/s and rad/s) with the speed limits scaled by
-    /// `speed_scale` (command `seq`).
+    /// `speed_scale` (command `seq`); `gripper`: the sending planner's session and its
+    /// gripper request.
     #[allow(missing_docs)] // named above
     Follow {
         linear: Vector,
         angular: [f64; 3],
         speed_scale: f64,
         seq: u64,
+        gripper: (u32, GripperRequest),
     },
-    /// Come to rest: no fresh command (watchdog) or the operator is not engaged.
+    /// Come to rest: no fresh command (watchdog; no gripper request either) or the
+    /// operator is not engaged (the fresh command's gripper request).
     #[allow(missing_docs)] // named above
-    Rest { watchdog: bool, last_seq: u64 },
+    Rest {
+        watchdog: bool,
+        last_seq: u64,
+        gripper: Option<(u32, GripperRequest)>,
+    },
 }
 
 impl CommandGate {
@@ -179,6 +188,7 @@ impl CommandGate {
             speed_scale: command.speed_scale,
             engaged: command.engaged,
             seq: command.header.seq,
+            gripper: (command.header.session, command.gripper),
             received: now,
         }));
         bump(&self.counters.accepted);
@@ -221,20 +231,24 @@ impl Watchdog {
             None => Target::Rest {
                 watchdog: true,
                 last_seq: 0,
+                gripper: None,
             },
             Some(l) if now.saturating_duration_since(l.received) > self.timeout => Target::Rest {
                 watchdog: true,
                 last_seq: l.seq,
+                gripper: None,
             },
             Some(l) if !l.engaged => Target::Rest {
                 watchdog: false,
                 last_seq: l.seq,
+                gripper: Some(l.gripper),
             },
             Some(l) => Target::Follow {
                 linear: l.linear,
                 angular: l.angular,
                 speed_scale: l.speed_scale,
                 seq: l.seq,
+                gripper: l.gripper,
             },
         }
     }
@@ -262,6 +276,7 @@ mod tests {
             operator_seq: seq,
             operator_stamp_ns: stamp_ns,
             engaged: true,
+            gripper: GripperRequest { id: 4, close: true },
         }
         .encode()
         .to_vec()
@@ -278,6 +293,14 @@ mod tests {
         ));
         gate.offer(&command(1, now_ns), now_ns, t0).unwrap();
         assert!(matches!(watchdog.target(t0), Target::Follow { seq: 1, .. }));
+        // The gripper request travels with its sender's session.
+        assert!(matches!(
+            watchdog.target(t0),
+            Target::Follow {
+                gripper: (1, GripperRequest { id: 4, close: true }),
+                ..
+            }
+        ));
         // Replay and reordering are dropped.
         assert!(gate.offer(&command(1, now_ns), now_ns, t0).is_err());
         // A command stamped 200 ms ago is stale.
@@ -290,7 +313,8 @@ mod tests {
             watchdog.target(t0 + Duration::from_millis(101)),
             Target::Rest {
                 watchdog: true,
-                last_seq: 1
+                last_seq: 1,
+                gripper: None,
             }
         ));
         assert!(gate.offer(b"garbage", now_ns, t0).is_err());

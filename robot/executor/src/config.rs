@@ -77,6 +77,81 @@ pub struct RobotConfig {
     pub singularity_stop_below: f64,
     /// The real or simulated UR controller (`--backend rtde`).
     pub rtde: RtdeConfig,
+    /// The gripper, if the arm has one.
+    pub gripper: GripperConfig,
+}
+
+/// How the gripper is driven.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GripperDriver {
+    /// No gripper: requests are refused and counted.
+    #[default]
+    None,
+    /// A gripper wired to one of the UR tool flange's digital outputs.
+    ToolDigitalOutput,
+}
+
+/// The gripper (`[gripper]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GripperConfig {
+    /// How it is driven.
+    pub driver: GripperDriver,
+    /// The tool digital output (0 or 1).
+    pub pin: u8,
+    /// The output level that closes the gripper (true: high closes).
+    pub close_level: bool,
+    /// The output gives no feedback: the gripper counts as closed (or open) this long
+    /// after its output changed (s).
+    pub actuation_s: f64,
+    /// A request is carried out only while the flange is slower than this (m/s) …
+    pub still_speed: f64,
+    /// … and turns slower than this (rad/s), and the command asks for no motion.
+    pub still_angular_speed: f64,
+}
+
+impl Default for GripperConfig {
+    fn default() -> Self {
+        GripperConfig {
+            driver: GripperDriver::None,
+            pin: 0,
+            close_level: true,
+            actuation_s: 0.5,
+            still_speed: 0.005,
+            still_angular_speed: 0.02,
+        }
+    }
+}
+
+/// The tool output a gripper is wired to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ToolOutput {
+    /// The tool digital output (0 or 1): bit 16 + pin of `actual_digital_output_bits`.
+    pub pin: u8,
+    /// The level that closes the gripper.
+    pub close_level: bool,
+}
+
+impl GripperConfig {
+    /// The tool output it drives, if any.
+    pub fn tool_output(&self) -> Option<ToolOutput> {
+        match self.driver {
+            GripperDriver::None => None,
+            GripperDriver::ToolDigitalOutput => Some(ToolOutput {
+                pin: self.pin,
+                close_level: self.close_level,
+            }),
+        }
+    }
+
+    /// How the status names the driver.
+    pub fn describe(&self) -> String {
+        match self.driver {
+            GripperDriver::None => "none".into(),
+            GripperDriver::ToolDigitalOutput => format!("tool digital output {}", self.pin),
+        }
+    }
 }
 
 /// How to reach the UR controller.
@@ -145,6 +220,7 @@ impl Default for RobotConfig {
             singularity_slow_below: 0.02,
             singularity_stop_below: 0.004,
             rtde: RtdeConfig::default(),
+            gripper: GripperConfig::default(),
         }
     }
 }
@@ -180,6 +256,18 @@ impl RobotConfig {
         positive("rtde.program_timeout_ms", self.rtde.program_timeout_ms)?;
         positive("rtde.speedj_acceleration", self.rtde.speedj_acceleration)?;
         positive("rtde.connect_timeout_ms", self.rtde.connect_timeout_ms)?;
+        positive("gripper.actuation_s", self.gripper.actuation_s)?;
+        positive("gripper.still_speed", self.gripper.still_speed)?;
+        positive(
+            "gripper.still_angular_speed",
+            self.gripper.still_angular_speed,
+        )?;
+        if self.gripper.pin > 1 {
+            anyhow::bail!(
+                "gripper.pin must be 0 or 1 (a UR tool flange has two digital outputs), got {}",
+                self.gripper.pin
+            );
+        }
         if self
             .singularity_slow_below
             .partial_cmp(&self.singularity_stop_below)
@@ -326,5 +414,18 @@ mod tests {
             ..Default::default()
         };
         assert!(bad.validate().is_err());
+        let mut bad = RobotConfig::default();
+        bad.gripper.pin = 2;
+        assert!(bad.validate().is_err());
+        assert!(toml::from_str::<RobotConfig>("[gripper]\ndriver = \"robotiq\"").is_err());
+        let wired: RobotConfig =
+            toml::from_str("[gripper]\ndriver = \"tool_digital_output\"\npin = 1").unwrap();
+        assert_eq!(
+            wired.gripper.tool_output(),
+            Some(ToolOutput {
+                pin: 1,
+                close_level: true
+            })
+        );
     }
 }

@@ -2,13 +2,15 @@
 //! rest, or homing), run the control tick, command the backend, hand the robot state
 //! on. It shares no lock with the network (commands arrive through the watchdog's
 //! wait-free mailbox, reports leave as atomics), allocates nothing per tick and logs
-//! only changes. On shutdown it brings the arm to rest before returning.
+//! only changes. On shutdown it brings the arm to rest before returning. The
+//! gripper's requests are decided on the same tick, from the same command.
 
 use crate::arm_control::{ArmController, Motion};
 use crate::backend::{ArmBackend, Refusal};
 use crate::command_gate::{Target, Watchdog};
+use crate::gripper::{ArmSituation, GripperControl, GripperDecision, GripperRefusal};
 use convey_node::Pacer;
-use convey_protocol::wire::{self, Header, RobotState, flags};
+use convey_protocol::wire::{self, GripperState, Header, RobotState, flags};
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
@@ -18,6 +20,8 @@ pub struct Executor {
     pub backend: Box<dyn ArmBackend>,
     /// The control tick.
     pub controller: ArmController,
+    /// The gripper's requests and state.
+    pub gripper: GripperControl,
     /// Control rate (Hz).
     pub rate_hz: f64,
     /// Robot state publish rate (Hz).
@@ -69,6 +73,56 @@ pub struct LoopReport {
     refusal: AtomicU8,
     manipulability_bits: AtomicU64,
     speed_slider_bits: AtomicU64,
+    /// The gripper: what became of the requests, and its state.
+    pub gripper: GripperReport,
+}
+
+/// The gripper's counters and state for the status publisher.
+#[derive(Default)]
+pub struct GripperReport {
+    /// Requests carried out.
+    pub done: AtomicU64,
+    /// Requests refused, by reason (see [`GripperRefusal`]).
+    pub refused_moving: AtomicU64,
+    #[allow(missing_docs)]
+    pub refused_stopped: AtomicU64,
+    #[allow(missing_docs)]
+    pub refused_absent: AtomicU64,
+    /// The latest refusal: 0 none, else 1 + its place in [`GRIPPER_REFUSALS`].
+    last_refusal: AtomicU8,
+    state: AtomicU8,
+}
+
+/// The refusals in the order of their codes.
+const GRIPPER_REFUSALS: [GripperRefusal; 3] = [
+    GripperRefusal::Moving,
+    GripperRefusal::Stopped,
+    GripperRefusal::Absent,
+];
+
+impl GripperReport {
+    fn refused(&self, why: GripperRefusal) {
+        let counter = match why {
+            GripperRefusal::Moving => &self.refused_moving,
+            GripperRefusal::Stopped => &self.refused_stopped,
+            GripperRefusal::Absent => &self.refused_absent,
+        };
+        counter.fetch_add(1, Ordering::Relaxed);
+        let code = GRIPPER_REFUSALS.iter().position(|r| *r == why).unwrap_or(0) as u8 + 1;
+        self.last_refusal.store(code, Ordering::Relaxed);
+    }
+
+    /// Why the latest refused request was refused.
+    pub fn last_refusal(&self) -> Option<GripperRefusal> {
+        let code = self.last_refusal.load(Ordering::Relaxed);
+        code.checked_sub(1)
+            .and_then(|i| GRIPPER_REFUSALS.get(usize::from(i)).copied())
+    }
+
+    /// The gripper's state at the last published robot state.
+    pub fn state(&self) -> GripperState {
+        GripperState::from_code(self.state.load(Ordering::Relaxed)).unwrap_or_default()
+    }
 }
 
 impl Default for LoopReport {
@@ -82,6 +136,7 @@ impl Default for LoopReport {
             refusal: AtomicU8::new(0),
             manipulability_bits: AtomicU64::new(f64::NAN.to_bits()),
             speed_slider_bits: AtomicU64::new(f64::NAN.to_bits()),
+            gripper: GripperReport::default(),
         }
     }
 }
@@ -147,6 +202,8 @@ pub struct LoopState {
     seq: u64,
     last_refusal: Option<Refusal>,
     backend_failing: bool,
+    /// Seconds since the loop started (the gripper's clock).
+    elapsed_s: f64,
 }
 
 impl Executor {
@@ -231,6 +288,7 @@ impl Executor {
             seq: 0,
             last_refusal,
             backend_failing: false,
+            elapsed_s: 0.0,
         }
     }
 
@@ -251,15 +309,23 @@ impl Executor {
         let shutting_down = requests.shutdown.load(Ordering::Relaxed);
         let measured = self.backend.read();
         let homing = requests.home.load(Ordering::Relaxed);
-        let (motion, watchdog_fired, last_seq) = match watchdog.target(now) {
+        let target = watchdog.target(now);
+        let gripper_request = match target {
+            Target::Follow { gripper, .. } => Some(gripper),
+            Target::Rest { gripper, .. } => gripper,
+        };
+        let (motion, watchdog_fired, last_seq) = match target {
             _ if shutting_down || measured.refused.is_some() => (Motion::Rest, false, 0),
-            Target::Rest { watchdog, last_seq } if homing => (Motion::Home, watchdog, last_seq),
+            Target::Rest {
+                watchdog, last_seq, ..
+            } if homing => (Motion::Home, watchdog, last_seq),
             Target::Follow { seq, .. } if homing => (Motion::Home, false, seq),
             Target::Follow {
                 linear,
                 angular,
                 speed_scale,
                 seq,
+                ..
             } => (
                 Motion::Follow {
                     linear,
@@ -269,7 +335,9 @@ impl Executor {
                 false,
                 seq,
             ),
-            Target::Rest { watchdog, last_seq } => (Motion::Rest, watchdog, last_seq),
+            Target::Rest {
+                watchdog, last_seq, ..
+            } => (Motion::Rest, watchdog, last_seq),
         };
         if measured.refused != state.last_refusal {
             match measured.refused {
@@ -294,6 +362,40 @@ impl Executor {
         } else {
             self.controller.step(&measured, motion, dt)
         };
+        let motion_wanted = match motion {
+            Motion::Home => true,
+            Motion::Follow {
+                linear, angular, ..
+            } => linear.norm() > 0.0 || angular.iter().any(|w| *w != 0.0),
+            Motion::Rest => false,
+        };
+        let situation = ArmSituation {
+            motion_refused: measured.refused.is_some(),
+            speed: step.linear_velocity.norm(),
+            angular_speed: step
+                .angular_velocity
+                .iter()
+                .map(|w| w * w)
+                .sum::<f64>()
+                .sqrt(),
+            motion_wanted,
+        };
+        match self.gripper.decide(gripper_request, &situation) {
+            GripperDecision::Nothing => {}
+            GripperDecision::Carry { close } => {
+                self.backend.set_gripper(close);
+                report.gripper.done.fetch_add(1, Ordering::Relaxed);
+                tracing::info!(
+                    "{}: gripper {}",
+                    self.backend.name(),
+                    if close { "closing" } else { "opening" }
+                );
+            }
+            GripperDecision::Refuse(why) => {
+                report.gripper.refused(why);
+                tracing::warn!("gripper request refused: {}", why.as_str());
+            }
+        }
         match self.backend.command(&step.qd, dt) {
             Ok(()) if state.backend_failing => {
                 tracing::info!(
@@ -319,6 +421,10 @@ impl Executor {
             requests.home.store(false, Ordering::Relaxed);
         }
         let at_rest = step.qd.iter().all(|v| *v == 0.0);
+        state.elapsed_s += dt;
+        let gripper = self
+            .gripper
+            .state(self.backend.gripper_output(), state.elapsed_s);
         if state.tick.is_multiple_of(state.publish_every) || (shutting_down && at_rest) {
             state.seq += 1;
             let mut f = 0;
@@ -344,7 +450,9 @@ impl Executor {
                 joints: measured.q,
                 flags: f,
                 last_command_seq: last_seq,
+                gripper,
             });
+            report.gripper.state.store(gripper as u8, Ordering::Relaxed);
             report
                 .manipulability_bits
                 .store(step.manipulability.to_bits(), Ordering::Relaxed);

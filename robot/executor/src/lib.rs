@@ -7,6 +7,7 @@ pub mod cartesian_limits;
 pub mod command_gate;
 pub mod config;
 pub mod executor;
+pub mod gripper;
 pub mod loop_bench;
 pub mod rtde_backend;
 pub mod sim;

@@ -47,8 +47,12 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
     let chain = config.chain()?;
     let home = config.home_joints(&chain)?;
     let backend: Box<dyn ArmBackend> = match &args.controller {
-        None => Box::new(SimArm::new(&chain, home)),
-        Some(_) => Box::new(RtdeArm::start(&config.rtde, &chain)?),
+        None => Box::new(SimArm::new(&chain, home).with_gripper(config.gripper.tool_output())),
+        Some(_) => Box::new(RtdeArm::start(
+            &config.rtde,
+            &chain,
+            config.gripper.tool_output(),
+        )?),
     };
     let name = backend.name();
     let (gate, watchdog) =
@@ -56,6 +60,7 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
     let executor = Executor {
         backend,
         controller: config.controller(chain, home),
+        gripper: crate::gripper::GripperControl::new(&config.gripper),
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
         session: 1,
@@ -106,6 +111,7 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
             operator_seq: seq,
             operator_stamp_ns: wire::now_ns(),
             engaged: true,
+            gripper: convey_protocol::wire::GripperRequest::default(),
         };
         if let Err(e) = gate.offer(&command.encode(), wire::now_ns(), Instant::now()) {
             tracing::warn!("bench command refused: {e}");

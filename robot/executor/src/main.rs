@@ -226,21 +226,30 @@ async fn serve(
     let chain = config.chain()?;
     let home = config.home_joints(&chain)?;
     let arm: Box<dyn ArmBackend> = match backend {
-        BackendKind::Sim => Box::new(sim::SimArm::new(&chain, home)),
-        BackendKind::Rtde => Box::new(RtdeArm::start(&config.rtde, &chain)?),
+        BackendKind::Sim => {
+            Box::new(sim::SimArm::new(&chain, home).with_gripper(config.gripper.tool_output()))
+        }
+        BackendKind::Rtde => Box::new(RtdeArm::start(
+            &config.rtde,
+            &chain,
+            config.gripper.tool_output(),
+        )?),
     };
     let backend_name = arm.name();
+    let gripper_driver = config.gripper.describe();
     tracing::info!(
-        "robot {} up: backend {}, {} Hz control, {} Hz state, watchdog {} ms",
+        "robot {} up: backend {}, {} Hz control, {} Hz state, watchdog {} ms, gripper: {}",
         args.robot_id,
         arm.name(),
         config.rate_hz,
         config.state_rate_hz,
-        config.watchdog_timeout_ms
+        config.watchdog_timeout_ms,
+        gripper_driver
     );
     let executor = Executor {
         backend: arm,
         controller: config.controller(chain, home),
+        gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
         session: node::new_session_id(),
@@ -311,7 +320,7 @@ async fn serve(
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-            _ = status_timer.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers, &report, backend_name).await,
+            _ = status_timer.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers, &report, ArmNames { backend: backend_name, gripper: &gripper_driver }).await,
             query = home.recv_async() => {
                 let Ok(query) = query else { break };
                 // Answered by its own task: the loop keeps publishing status and
@@ -496,6 +505,30 @@ async fn answer_home(query: zenoh::query::Query, requests: Arc<Requests>, key: S
     }
 }
 
+/// How `robot/status` names the arm's backend and its gripper's driver.
+#[derive(Clone, Copy)]
+pub(crate) struct ArmNames<'a> {
+    pub backend: &'a str,
+    pub gripper: &'a str,
+}
+
+/// The gripper's part of `robot/status`.
+fn gripper_status(
+    report: &convey_robot::executor::GripperReport,
+    driver: &str,
+) -> convey_protocol::status::GripperStatus {
+    let get = |c: &std::sync::atomic::AtomicU64| c.load(Ordering::Relaxed);
+    convey_protocol::status::GripperStatus {
+        driver: driver.to_string(),
+        state: report.state().as_str().to_string(),
+        done: get(&report.done),
+        refused_moving: get(&report.refused_moving),
+        refused_stopped: get(&report.refused_stopped),
+        refused_absent: get(&report.refused_absent),
+        last_refusal: report.last_refusal().map(|r| r.as_str().to_string()),
+    }
+}
+
 async fn publish_status(
     session: &zenoh::Session,
     key: &str,
@@ -503,14 +536,14 @@ async fn publish_status(
     gate: &CommandGate,
     peers: &PeerWatch,
     report: &LoopReport,
-    backend: &str,
+    arm: ArmNames<'_>,
 ) {
     let refusal = report.refusal().map(|r| r.as_str());
     let manipulability = report.manipulability();
     let status = RobotStatus {
         robot_id: robot.to_string(),
         stamp_ns: wire::now_ns(),
-        backend: backend.to_string(),
+        backend: arm.backend.to_string(),
         motion_refused: refusal.map(str::to_string),
         manipulability: manipulability.is_finite().then_some(manipulability),
         speed_slider: report.speed_slider(),
@@ -523,6 +556,7 @@ async fn publish_status(
             .following(Instant::now())
             .map(convey_protocol::status::session_text),
         peers: peers.peers(),
+        gripper: gripper_status(&report.gripper, arm.gripper),
     };
     if let Err(e) = session.put(key, status.encode()).await {
         tracing::debug!("robot status not sent: {e}");

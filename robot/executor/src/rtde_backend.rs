@@ -1,10 +1,12 @@
 //! The `rtde` backend: a real UR controller (or the simulator). A connection thread
 //! keeps an RTDE session, uploads the control program and keeps the latest joint
 //! state and safety words; the control loop reads that state and writes joint
-//! velocities into the program's input registers.
+//! velocities into the program's input registers. A gripper on a tool digital output
+//! is set in the same input package (`tool_digital_output_mask` /
+//! `tool_digital_output`) and read back from `actual_digital_output_bits`.
 
 use crate::backend::{ArmBackend, BackendError, Measured, Refusal};
-use crate::config::RtdeConfig;
+use crate::config::{RtdeConfig, ToolOutput};
 use convey_arm::{Chain, DOF, Joints};
 use convey_ur_protocol::client::{ControllerVersion, Recipe, RtdeClient};
 use convey_ur_protocol::control_program::{self as program, ControlProgram};
@@ -15,7 +17,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-const OUTPUTS: [&str; 11] = [
+const OUTPUTS: [&str; 12] = [
     "timestamp",
     "actual_q",
     "actual_qd",
@@ -27,7 +29,12 @@ const OUTPUTS: [&str; 11] = [
     "output_int_register_24",
     "actual_TCP_pose",
     "target_speed_fraction",
+    "actual_digital_output_bits",
 ];
+
+/// The tool digital outputs' place in `actual_digital_output_bits` (0–7 standard,
+/// 8–15 configurable, 16–17 tool).
+const TOOL_OUTPUT_BIT: u32 = 16;
 
 /// The controller state the executor needs, decoded from each data package.
 #[derive(Clone, Copy, Debug, Default)]
@@ -44,6 +51,8 @@ struct ControllerState {
     tcp: [f64; 3],
     /// The speed slider (0–1): the controller scales the arm's motion by it.
     speed_slider: Option<f64>,
+    /// The digital outputs as the controller reports them.
+    digital_outputs: Option<u64>,
     received: Option<Instant>,
 }
 
@@ -105,6 +114,11 @@ pub struct RtdeArm {
     freshness: Duration,
     /// The speed slider as of the last `read` (no second lock per tick).
     speed_slider: Option<f64>,
+    /// The gripper's tool output, its commanded level (close: true) and its
+    /// read-back as of the last `read`.
+    gripper: Option<ToolOutput>,
+    gripper_close: bool,
+    gripper_read_back: Option<bool>,
     beat: i32,
     package: Vec<u8>,
     payload: Vec<u8>,
@@ -114,7 +128,11 @@ pub struct RtdeArm {
 impl RtdeArm {
     /// Connects (and keeps reconnecting) in the background. Fails only if the
     /// controller address does not resolve.
-    pub fn start(config: &RtdeConfig, chain: &Chain) -> anyhow::Result<RtdeArm> {
+    pub fn start(
+        config: &RtdeConfig,
+        chain: &Chain,
+        gripper: Option<ToolOutput>,
+    ) -> anyhow::Result<RtdeArm> {
         let resolve = |port: u16| -> anyhow::Result<SocketAddr> {
             (config.host.as_str(), port)
                 .to_socket_addrs()?
@@ -131,6 +149,7 @@ impl RtdeArm {
                 acceleration: config.speedj_acceleration,
             },
             timeout: Duration::from_secs_f64(config.connect_timeout_ms / 1000.0),
+            gripper,
         };
         let shared = Arc::new(Shared {
             state: Mutex::new(ControllerState::default()),
@@ -146,6 +165,9 @@ impl RtdeArm {
             // A CB3 streams at 125 Hz: allow a few missed packages.
             freshness: Duration::from_millis(50),
             speed_slider: None,
+            gripper,
+            gripper_close: false,
+            gripper_read_back: None,
             beat: 0,
             package: Vec::with_capacity(128),
             payload: Vec::with_capacity(128),
@@ -168,6 +190,12 @@ impl RtdeArm {
         for v in qd {
             Value::Double(*v).encode(&mut self.payload);
         }
+        if let Some(tool) = self.gripper {
+            let bit = 1u8 << tool.pin;
+            let high = self.gripper_close == tool.close_level;
+            Value::Uint8(bit).encode(&mut self.payload);
+            Value::Uint8(if high { bit } else { 0 }).encode(&mut self.payload);
+        }
         protocol::frame(DATA_PACKAGE, &self.payload, &mut self.package);
         stream.write_all(&self.package)?;
         Ok(())
@@ -182,6 +210,10 @@ impl ArmBackend for RtdeArm {
     fn read(&mut self) -> Measured {
         let state = self.shared.state.lock().map(|s| *s).unwrap_or_default();
         self.speed_slider = state.speed_slider;
+        self.gripper_read_back = self.gripper.zip(state.digital_outputs).map(|(tool, bits)| {
+            let high = bits & (1 << (TOOL_OUTPUT_BIT + u32::from(tool.pin))) != 0;
+            high == tool.close_level
+        });
         Measured {
             q: state.q,
             qd: state.qd,
@@ -195,6 +227,14 @@ impl ArmBackend for RtdeArm {
 
     fn speed_slider(&self) -> Option<f64> {
         self.speed_slider
+    }
+
+    fn set_gripper(&mut self, close: bool) {
+        self.gripper_close = close;
+    }
+
+    fn gripper_output(&self) -> Option<bool> {
+        self.gripper_read_back
     }
 
     fn finish(&mut self) {
@@ -221,6 +261,8 @@ struct Link {
     dashboard: SocketAddr,
     program: ControlProgram,
     timeout: Duration,
+    /// A gripper's tool output, set through the input recipe.
+    gripper: Option<ToolOutput>,
 }
 
 impl Link {
@@ -263,6 +305,12 @@ impl Link {
         inputs.extend(
             (0..DOF).map(|i| format!("input_double_register_{}", program::VELOCITY_REGISTERS + i)),
         );
+        if self.gripper.is_some() {
+            inputs.extend([
+                "tool_digital_output_mask".into(),
+                "tool_digital_output".into(),
+            ]);
+        }
         let input_names: Vec<&str> = inputs.iter().map(String::as_str).collect();
         let input_recipe = client.setup_inputs(&input_names)?;
         convey_ur_protocol::dashboard::report(self.dashboard, self.timeout);
@@ -350,6 +398,7 @@ fn decode_state(recipe: &Recipe, payload: &[u8]) -> Result<ControllerState, Prot
             ("target_speed_fraction", Value::Double(v)) if (0.0..=1.0).contains(&v) => {
                 s.speed_slider = Some(v)
             }
+            ("actual_digital_output_bits", Value::Uint64(v)) => s.digital_outputs = Some(v),
             _ => {}
         }
     }

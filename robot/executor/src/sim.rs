@@ -1,7 +1,9 @@
 //! The kinematic arm: integrates joint velocities at the control rate and never
-//! lets a joint past its URDF limit or speed.
+//! lets a joint past its URDF limit or speed. With a gripper, its tool output reads
+//! back as it was set.
 
 use crate::backend::{ArmBackend, BackendError, Measured};
+use crate::config::ToolOutput;
 use convey_arm::{Chain, DOF, Joints};
 
 /// A kinematic arm integrating joint velocities.
@@ -11,6 +13,9 @@ pub struct SimArm {
     lower: Joints,
     upper: Joints,
     max_speed: Joints,
+    gripper: Option<ToolOutput>,
+    /// The gripper output's level, as closing (true) or opening.
+    gripper_close: bool,
 }
 
 impl SimArm {
@@ -22,6 +27,8 @@ impl SimArm {
             lower: [0.0; DOF],
             upper: [0.0; DOF],
             max_speed: [0.0; DOF],
+            gripper: None,
+            gripper_close: false,
         };
         for (i, spec) in chain.joints.iter().enumerate() {
             arm.lower[i] = spec.lower;
@@ -29,6 +36,12 @@ impl SimArm {
             arm.max_speed[i] = spec.max_speed;
         }
         arm
+    }
+
+    /// This arm with a gripper on `tool` (or none).
+    pub fn with_gripper(mut self, tool: Option<ToolOutput>) -> Self {
+        self.gripper = tool;
+        self
     }
 }
 
@@ -56,5 +69,13 @@ impl ArmBackend for SimArm {
             self.qd[i] = v;
         }
         Ok(())
+    }
+
+    fn set_gripper(&mut self, close: bool) {
+        self.gripper_close = close;
+    }
+
+    fn gripper_output(&self) -> Option<bool> {
+        self.gripper.map(|_| self.gripper_close)
     }
 }

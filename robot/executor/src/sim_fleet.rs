@@ -36,6 +36,7 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
     let session = zenoh.open().await?;
     let chain = config.chain()?;
     let home = config.home_joints(&chain)?;
+    let gripper_driver = config.gripper.describe();
     let timeout = Duration::from_secs_f64(config.watchdog_timeout_ms / 1000.0);
     let mut arms = Vec::new();
     let mut loops = Vec::new();
@@ -76,8 +77,11 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
         let report = Arc::new(LoopReport::default());
         loops.push(PooledArm {
             executor: Executor {
-                backend: Box::new(SimArm::new(&chain, home)),
+                backend: Box::new(
+                    SimArm::new(&chain, home).with_gripper(config.gripper.tool_output()),
+                ),
                 controller: config.controller(chain.clone(), home),
+                gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
                 rate_hz: config.rate_hz,
                 state_rate_hz: config.state_rate_hz,
                 session: node::new_session_id(),
@@ -136,7 +140,7 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
             _ = &mut shutdown => break,
             _ = status_timer.tick() => {
                 for arm in &arms {
-                    publish_status(&session, &arm.keys.robot_status(), &arm.robot_id, &arm.gate, &arm.peers, &arm.report, "sim").await;
+                    publish_status(&session, &arm.keys.robot_status(), &arm.robot_id, &arm.gate, &arm.peers, &arm.report, crate::ArmNames { backend: "sim", gripper: &gripper_driver }).await;
                 }
             }
         }

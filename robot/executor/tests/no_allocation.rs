@@ -7,7 +7,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_arm::Joints;
-use convey_protocol::wire::{EXECUTOR_COMMAND_LEN, ExecutorCommand, Header};
+use convey_protocol::wire::{EXECUTOR_COMMAND_LEN, ExecutorCommand, GripperRequest, Header};
 use convey_robot::backend::{ArmBackend, BackendError, Measured, Refusal};
 use convey_robot::command_gate::CommandGate;
 use convey_robot::config::RobotConfig;
@@ -64,6 +64,7 @@ fn executor(backend: Box<dyn ArmBackend>, config: &RobotConfig, home: Joints) ->
     Executor {
         backend,
         controller: config.controller(config.chain().unwrap(), home),
+        gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
         session: 7,
@@ -84,19 +85,27 @@ fn command(seq: u64, stamp_ns: u64, engaged: bool) -> [u8; EXECUTOR_COMMAND_LEN]
         operator_seq: seq,
         operator_stamp_ns: stamp_ns,
         engaged,
+        // A new gripper request every 50 commands: carried out or refused, both
+        // without allocating.
+        gripper: GripperRequest {
+            id: (seq / 50 % 1000) as u16 + 1,
+            close: (seq / 50).is_multiple_of(2),
+        },
     }
     .encode()
 }
 
 #[test]
 fn control_ticks_do_not_allocate() {
-    let config = RobotConfig::default();
+    let mut config = RobotConfig::default();
+    config.gripper.driver = convey_robot::config::GripperDriver::ToolDigitalOutput;
     let chain = config.chain().unwrap();
     let home = config.home_joints(&chain).unwrap();
     for (name, backend) in [
         (
             "sim, following",
-            Box::new(SimArm::new(&chain, home)) as Box<dyn ArmBackend>,
+            Box::new(SimArm::new(&chain, home).with_gripper(config.gripper.tool_output()))
+                as Box<dyn ArmBackend>,
         ),
         ("controller gone", Box::new(GoneController { q: home })),
     ] {
@@ -133,5 +142,13 @@ fn control_ticks_do_not_allocate() {
             assert_eq!(report.refusal(), Some(Refusal::Disconnected));
         }
         assert!(published > 0, "{name}: no state published");
+        let gripper = &report.gripper;
+        let decided = gripper.done.load(Ordering::Relaxed)
+            + gripper.refused_moving.load(Ordering::Relaxed)
+            + gripper.refused_stopped.load(Ordering::Relaxed);
+        assert!(
+            decided >= 10,
+            "{name}: only {decided} gripper requests decided"
+        );
     }
 }

@@ -26,6 +26,7 @@ fn each_pooled_arm_follows_its_own_commands_and_all_stop_at_rest() {
             executor: Executor {
                 backend: Box::new(SimArm::new(&chain, home)),
                 controller: config.controller(chain.clone(), home),
+                gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
                 rate_hz: config.rate_hz,
                 state_rate_hz: config.state_rate_hz,
                 session,
@@ -57,6 +58,7 @@ fn each_pooled_arm_follows_its_own_commands_and_all_stop_at_rest() {
                 operator_seq: seq,
                 operator_stamp_ns: now,
                 engaged: true,
+                gripper: convey_protocol::wire::GripperRequest::default(),
             };
             feeder_gate
                 .offer(&command.encode(), now, Instant::now())

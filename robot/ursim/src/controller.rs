@@ -79,6 +79,12 @@ pub struct Controller {
     /// the commanded speed whatever the slider says.
     pub speed_slider: f64,
     speed_slider_mask: u32,
+    /// The digital outputs (`actual_digital_output_bits`: 0–7 standard, 8–15
+    /// configurable, 16–17 tool), set over RTDE with a mask and a value per group. A
+    /// gripper on a tool output is simulated by this read-back alone.
+    pub digital_outputs: u64,
+    /// Each group's latest mask (standard, configurable, tool).
+    output_masks: [u8; 3],
     /// ur-rtde command ids this simulator does not execute, reported once each.
     unsupported_reported: Vec<i32>,
 }
@@ -104,6 +110,8 @@ impl Controller {
             out_bits: 0,
             speed_slider: 1.0,
             speed_slider_mask: 0,
+            digital_outputs: 0,
+            output_masks: [0; 3],
             unsupported_reported: Vec::new(),
         }
     }
@@ -389,6 +397,7 @@ impl Controller {
             "actual_joint_voltage" => Value::Vector6d([48.0; 6]),
             "joint_temperatures" => Value::Vector6d([30.0; 6]),
             "tool_temperature" => Value::Double(30.0),
+            "actual_digital_output_bits" => Value::Uint64(self.digital_outputs),
             _ => self.register(name).unwrap_or(Value::zero(t)),
         };
         Some(value)
@@ -417,7 +426,33 @@ impl Controller {
         None
     }
 
-    /// Writes an RTDE input variable (registers; other inputs are accepted and ignored).
+    /// A digital output group's mask or value: the value sets the masked outputs (the
+    /// mask and the value of one package apply together whatever their order in the
+    /// recipe: each write reapplies the group's latest value under its latest mask).
+    fn set_digital_outputs(&mut self, name: &str, v: u8) {
+        const GROUPS: [&str; 3] = ["standard", "configurable", "tool"];
+        let Some((group, mask)) = GROUPS.iter().enumerate().find_map(|(i, g)| {
+            let rest = name.strip_suffix("_digital_output_mask");
+            if rest == Some(g) {
+                return Some((i, true));
+            }
+            (name.strip_suffix("_digital_output") == Some(g)).then_some((i, false))
+        }) else {
+            return;
+        };
+        // Only two tool outputs exist.
+        let width = if group == 2 { 0b11 } else { 0xff };
+        let shift = 8 * group as u32;
+        if mask {
+            self.output_masks[group] = v & width;
+        } else {
+            let m = u64::from(self.output_masks[group]) << shift;
+            self.digital_outputs = (self.digital_outputs & !m) | ((u64::from(v) << shift) & m);
+        }
+    }
+
+    /// Writes an RTDE input variable (registers, the speed slider, digital outputs;
+    /// other inputs are accepted and ignored).
     pub fn set_input(&mut self, name: &str, value: Value) {
         match (name, value) {
             ("speed_slider_mask", Value::Uint32(mask)) => {
@@ -432,6 +467,10 @@ impl Controller {
                 return;
             }
             _ => {}
+        }
+        if let Value::Uint8(v) = value {
+            self.set_digital_outputs(name, v);
+            return;
         }
         match value {
             Value::Int32(v) => {
@@ -502,6 +541,25 @@ mod tests {
             "{elapsed}"
         );
         assert_eq!(c.out_int[24], convey::STATE_TIMED_OUT);
+    }
+
+    /// Tool output 0 set and cleared under its mask, read back at bit 16; a write
+    /// without the mask changes nothing, and other groups are left alone.
+    #[test]
+    fn digital_outputs_follow_their_masks() {
+        let mut c = controller();
+        c.set_input("tool_digital_output", Value::Uint8(1));
+        assert_eq!(c.digital_outputs, 0);
+        c.set_input("tool_digital_output_mask", Value::Uint8(1));
+        c.set_input("tool_digital_output", Value::Uint8(3));
+        assert_eq!(
+            c.output("actual_digital_output_bits"),
+            Some(Value::Uint64(1 << 16))
+        );
+        c.set_input("standard_digital_output_mask", Value::Uint8(0x80));
+        c.set_input("standard_digital_output", Value::Uint8(0xff));
+        c.set_input("tool_digital_output", Value::Uint8(0));
+        assert_eq!(c.digital_outputs, 0x80);
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! The one-command demo: starts the planner, the simulated arm and the simulated
 //! operator as three processes on this machine, runs one reach per task of the
-//! shipped scene under `ours`, prints a summary and exits 0 when every reach got to
-//! its goal with the planner inferring the right task. Its children are stopped on
+//! shipped scene under `ours` (by default the `grasp` layout: pick up the soup can,
+//! open the drawer, with a gripper on the arm's tool output), prints a summary and
+//! exits 0 when every reach got to its goal — grasp tasks holding what they grasped —
+//! with the planner inferring the right task. Its children are stopped on
 //! any exit — an error, SIGINT or SIGTERM — and a child that dies is reported at once.
 //!
 //! `bash tools/demo.sh` (builds the stack's programs, then runs this)
@@ -20,8 +22,9 @@ use std::time::{Duration, Instant};
     about = "Run the full convey stack on this machine: one reach per task"
 )]
 struct Args {
-    /// Layout of the shipped scene.
-    #[arg(long, default_value = "far", value_parser = ["far", "middle", "near"])]
+    /// Layout of the shipped scene: `grasp` (pick up the soup can, open the drawer) or
+    /// the paper's reaching layouts `far`, `middle`, `near`.
+    #[arg(long, default_value = "grasp", value_parser = ["grasp", "far", "middle", "near"])]
     layout: String,
     /// Condition.
     #[arg(long, default_value = "ours", value_parser = ["ours", "no-assist", "written", "teleop"])]
@@ -132,26 +135,34 @@ fn run() -> Result<bool> {
     )?;
     planner.wait_listening(topology.planner_port, Duration::from_secs(20), &stop)?;
     let mut ursim = None;
+    // The arm carries a gripper on tool digital output 0 (simulated by the kinematic
+    // arm, or by the controller simulator over RTDE).
     let robot_config = runs.join("demo-robot.toml");
+    std::fs::write(
+        &robot_config,
+        format!(
+            "arm = \"{}\"\n[gripper]\ndriver = \"tool_digital_output\"\npin = 0\n",
+            args.arm
+        ),
+    )?;
+    let robot_config_arg = robot_config.display().to_string();
     let robot_args = if args.backend == "ursim" {
         let (process, host) = spawn_ursim(&args.arm)?;
         println!("UR controller simulator ({}) on {host}", args.arm);
         ursim = Some(process);
-        std::fs::write(&robot_config, format!("arm = \"{}\"\n", args.arm))?;
         let host = host.to_string();
-        let config_arg = robot_config.display().to_string();
         topology.robot_args(&[
             "--backend",
             "rtde",
             "--controller",
             &host,
             "--config",
-            &config_arg,
+            &robot_config_arg,
             "--record",
             &robot_bag_arg,
         ])
     } else {
-        topology.robot_args(&["--record", &robot_bag_arg])
+        topology.robot_args(&["--config", &robot_config_arg, "--record", &robot_bag_arg])
     };
     let mut robot = NodeProcess::spawn("robot", "convey-robot", &robot_args, false)?;
     robot.wait_listening(topology.robot_port, Duration::from_secs(20), &stop)?;
@@ -204,7 +215,7 @@ fn run() -> Result<bool> {
     println!(
         "{}",
         if ok {
-            "demo: every reach got to its goal and the planner inferred the task"
+            "demo: every reach got to its goal (holding what it grasped) and the planner inferred the task"
         } else {
             "demo: FAILED (see above)"
         }

@@ -140,6 +140,7 @@ mod tests {
                     stroke: 0.2,
                     capture_radius: 0.05,
                 },
+                grasp: false,
             },
         ]
     }

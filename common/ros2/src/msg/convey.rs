@@ -33,14 +33,18 @@ pub struct OperatorCommand {
     pub speed_scale: f64,
     /// Whether the deadman is held.
     pub deadman: bool,
+    /// The latest gripper request's number (0: none yet) …
+    pub gripper_request: u16,
+    /// … and whether it asks to close (else open).
+    pub gripper_close: bool,
 }
 
 impl Message for OperatorCommand {
     const NAME: &'static str = "convey_msgs/msg/OperatorCommand";
     const HASH: &'static str =
-        "RIHS01_a6bb451fd6a2ea8443917a2371a91cb8f4ee83d6418e8ef81af41d703ae7bfd2";
+        "RIHS01_8d8527293a133586f208e123f24ffd98cbb8c8d51e78569eb3d1849e6fd8b4a6";
     const DEFINITION: &'static str = concat!(
-        "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\n",
+        "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\nuint16 gripper_request\nbool gripper_close\n",
         super::dependency!("builtin_interfaces/Time", crate::time_fields!())
     );
 
@@ -55,6 +59,8 @@ impl Message for OperatorCommand {
         w.bool(self.angular_in_tool);
         w.f64(self.speed_scale);
         w.bool(self.deadman);
+        w.u16(self.gripper_request);
+        w.bool(self.gripper_close);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, Ros2Error> {
@@ -68,6 +74,8 @@ impl Message for OperatorCommand {
             angular_in_tool: r.bool("angular_in_tool")?,
             speed_scale: r.f64("speed_scale")?,
             deadman: r.bool("deadman")?,
+            gripper_request: r.u16("gripper_request")?,
+            gripper_close: r.bool("gripper_close")?,
         })
     }
 }

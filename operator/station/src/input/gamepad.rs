@@ -1,7 +1,8 @@
 //! A gamepad through gilrs, hot-plug aware: with no gamepad connected the station
 //! says so and commands nothing until one appears. gilrs' events become the station's
 //! own [`PadEvent`]s; what they mean (deadman, sticks, which pad) is [`PadState`]'s.
-//! Axes: both sticks and the D-pad; the deadman and the speed buttons are configurable.
+//! Axes: both sticks and the D-pad; the deadman, the speed and the gripper buttons are
+//! configurable.
 
 use super::pad::{PadAxis, PadButton, PadButtons, PadChange, PadEvent, PadState};
 use super::{InputSource, Reading, Request, View};
@@ -13,7 +14,8 @@ pub struct Gamepad {
     gilrs: Gilrs,
     state: PadState,
     buttons: PadButtons,
-    request: Option<Request>,
+    /// Requests not taken yet, oldest first (a press and a release may come in one read).
+    requests: std::collections::VecDeque<Request>,
     last_notice: Option<Instant>,
 }
 
@@ -35,7 +37,7 @@ impl Gamepad {
             gilrs,
             state,
             buttons,
-            request: None,
+            requests: std::collections::VecDeque::new(),
             last_notice: None,
         })
     }
@@ -110,7 +112,7 @@ impl InputSource for Gamepad {
                 continue;
             };
             if let Some(request) = self.state.request(&pad_event, &self.buttons) {
-                self.request = Some(request);
+                self.requests.push_back(request);
             }
             match self.state.apply(pad_event) {
                 Some(PadChange::Following(_)) => tracing::info!(
@@ -136,6 +138,6 @@ impl InputSource for Gamepad {
     }
 
     fn take_request(&mut self) -> Option<Request> {
-        self.request.take()
+        self.requests.pop_front()
     }
 }

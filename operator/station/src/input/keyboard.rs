@@ -30,7 +30,7 @@ pub const REPEAT_HOLD: Duration = Duration::from_millis(150);
 /// The key help shown on the panel.
 pub const HELP: &str = "  keys: W/S forward/back  A/D left/right  R/F up/down  \
                         J/L yaw  I/K pitch  U/O roll  (held = deadman)  \
-                        +/- speed  H home the arm  N new interaction  Q quit";
+                        +/- speed  G gripper  H home the arm  N new interaction  Q quit";
 
 /// One movement key's state.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -118,6 +118,9 @@ impl Keyboard {
             KeyCode::Char('n') => self.request = Some(Request::NewInteraction),
             KeyCode::Char('+') | KeyCode::Char('=') => self.request = Some(Request::Faster),
             KeyCode::Char('-') => self.request = Some(Request::Slower),
+            KeyCode::Char('g') => {
+                self.request = Some(Request::Gripper(crate::gripper::GripperInput::Toggle));
+            }
             KeyCode::Char('q') | KeyCode::Esc => self.quit = true,
             KeyCode::Char('c') if modifiers.contains(KeyModifiers::CONTROL) => self.quit = true,
             _ => {}
@@ -193,6 +196,21 @@ mod tests {
             request: None,
             quit: false,
         }
+    }
+
+    /// The gripper key is a toggle request and no motion; its release is nothing.
+    #[test]
+    fn the_gripper_key_toggles_without_motion() {
+        let t0 = Instant::now();
+        let mut k = keyboard(true);
+        k.on_key(KeyCode::Char('g'), KeyEventKind::Press, NONE, t0);
+        k.on_key(KeyCode::Char('g'), KeyEventKind::Release, NONE, t0);
+        assert_eq!(
+            k.take_request(),
+            Some(Request::Gripper(crate::gripper::GripperInput::Toggle))
+        );
+        assert_eq!(k.take_request(), None);
+        assert_eq!(k.axes(t0), ([0.0; DEVICE_AXES], false));
     }
 
     const NONE: KeyModifiers = KeyModifiers::NONE;

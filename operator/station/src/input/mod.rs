@@ -46,6 +46,8 @@ pub enum Request {
     Faster,
     /// One step down the speed scale.
     Slower,
+    /// The gripper button or key.
+    Gripper(crate::gripper::GripperInput),
 }
 
 /// What the station knows when it asks a source.

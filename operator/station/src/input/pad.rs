@@ -10,6 +10,7 @@
 
 use super::{Reading, Request};
 use crate::config::GamepadConfig;
+use crate::gripper::GripperInput;
 use strum::{EnumCount, EnumIter, EnumString, IntoEnumIterator, IntoStaticStr};
 
 /// A gamepad button, by its place on a standard pad.
@@ -53,12 +54,14 @@ impl PadButton {
     }
 }
 
-/// The buttons with a job: the deadman (held to move) and the speed steps (pressed).
+/// The buttons with a job: the deadman (held to move), the speed steps (pressed) and
+/// the gripper (pressed, and released in hold mode).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PadButtons {
     pub deadman: PadButton,
     pub faster: PadButton,
     pub slower: PadButton,
+    pub gripper: PadButton,
 }
 
 impl PadButtons {
@@ -68,6 +71,7 @@ impl PadButtons {
             deadman: PadButton::parse(&config.deadman_button)?,
             faster: PadButton::parse(&config.faster_button)?,
             slower: PadButton::parse(&config.slower_button)?,
+            gripper: PadButton::parse(&config.gripper_button)?,
         })
     }
 }
@@ -177,21 +181,27 @@ impl PadState {
         self.buttons = 0;
     }
 
-    /// The request `event` makes, if it presses a speed button on the followed pad
-    /// (ask before [`PadState::apply`]ing it: a press is a change from released).
+    /// The request `event` makes, if it presses a speed button or presses or
+    /// releases the gripper button on the followed pad (ask before
+    /// [`PadState::apply`]ing it: a press is a change from released, a release from
+    /// held).
     pub fn request(&self, event: &PadEvent, buttons: &PadButtons) -> Option<Request> {
         match *event {
             PadEvent::Button {
                 pad,
                 button,
-                pressed: true,
-            } if self.followed == Some(pad) && !self.held(button) => {
-                if button == buttons.faster {
-                    Some(Request::Faster)
-                } else if button == buttons.slower {
-                    Some(Request::Slower)
-                } else {
-                    None
+                pressed,
+            } if self.followed == Some(pad) && self.held(button) != pressed => {
+                match (pressed, button) {
+                    (true, b) if b == buttons.faster => Some(Request::Faster),
+                    (true, b) if b == buttons.slower => Some(Request::Slower),
+                    (true, b) if b == buttons.gripper => {
+                        Some(Request::Gripper(GripperInput::Pressed))
+                    }
+                    (false, b) if b == buttons.gripper => {
+                        Some(Request::Gripper(GripperInput::Released))
+                    }
+                    _ => None,
                 }
             }
             _ => None,
@@ -395,26 +405,59 @@ mod tests {
 
     /// The speed buttons: a press on the followed pad is one request (holding it, or
     /// the driver repeating the press, is not another); a spare pad's are ignored.
-    #[test]
-    fn the_speed_buttons_step_once_per_press_on_the_followed_pad_only() {
+    /// The requests `events` make with the default buttons, pads 0 and 1 connected
+    /// (0 followed).
+    fn requests_of(events: &[PadEvent]) -> Vec<Request> {
         let buttons = PadButtons::from_config(&GamepadConfig::default()).unwrap();
         let mut state = run(&[
             PadEvent::Connected { pad: 0 },
             PadEvent::Connected { pad: 1 },
         ]);
         let mut requests = Vec::new();
-        for event in [
+        for event in events {
+            requests.extend(state.request(event, &buttons));
+            state.apply(*event);
+        }
+        requests
+    }
+
+    #[test]
+    fn the_speed_buttons_step_once_per_press_on_the_followed_pad_only() {
+        let requests = requests_of(&[
             press(0, PadButton::North, true),
             press(0, PadButton::North, true),
             press(0, PadButton::North, false),
             press(0, PadButton::West, true),
             press(1, PadButton::North, true),
-            press(0, PadButton::South, true),
-        ] {
-            requests.extend(state.request(&event, &buttons));
-            state.apply(event);
-        }
+            press(0, PadButton::East, true),
+        ]);
         assert_eq!(requests, [Request::Faster, Request::Slower]);
+    }
+
+    /// The gripper button: a press and a release each once, on the followed pad only;
+    /// unplugging the pad while it is held is no release (its state is forgotten, and
+    /// the next pad starts with nothing held).
+    #[test]
+    fn the_gripper_button_reports_presses_and_releases_of_the_followed_pad() {
+        let requests = requests_of(&[
+            press(0, PadButton::South, true),
+            press(0, PadButton::South, true),
+            press(1, PadButton::South, true),
+            press(0, PadButton::South, false),
+            press(0, PadButton::South, false),
+            press(0, PadButton::South, true),
+            PadEvent::Disconnected { pad: 0 },
+            press(1, PadButton::South, false),
+        ]);
+        use GripperInput::{Pressed, Released};
+        assert_eq!(
+            requests,
+            [
+                Request::Gripper(Pressed),
+                Request::Gripper(Released),
+                Request::Gripper(Pressed)
+            ]
+        );
     }
 
     #[test]

@@ -1,11 +1,13 @@
-//! A script of timed inputs, one per line: `t a0 a1 a2 a3 a4 a5 deadman` — time in
-//! seconds, the six device axes in [−1, 1] (mapped like a gamepad's: three for
-//! translation, three for rotation), deadman 0 or 1; `t a0 a1 a2 deadman`, without
-//! the rotation axes, is read as no rotation. `#` starts a comment. Each line holds
-//! until the next; the script ends after its last line.
+//! A script of timed inputs, one per line: `t a0 a1 a2 a3 a4 a5 deadman [gripper]` —
+//! time in seconds, the six device axes in [−1, 1] (mapped like a gamepad's: three for
+//! translation, three for rotation), deadman 0 or 1, and optionally the gripper 0
+//! (open) or 1 (closed): a change from the line before is a request. `t a0 a1 a2
+//! deadman`, without the rotation axes, is read as no rotation. `#` starts a comment.
+//! Each line holds until the next; the script ends after its last line.
 
-use super::{InputSource, Reading, View};
+use super::{InputSource, Reading, Request, View};
 use crate::config::DEVICE_AXES;
+use crate::gripper::GripperInput;
 use anyhow::{Context, Result, bail};
 use std::path::Path;
 
@@ -14,11 +16,16 @@ pub struct Step {
     pub time: f64,
     pub axes: [f64; DEVICE_AXES],
     pub deadman: bool,
+    /// The gripper closed (true) or open, if the line says.
+    pub gripper: Option<bool>,
 }
 
 pub struct Script {
     steps: Vec<Step>,
     next: usize,
+    /// The gripper as the lines so far asked for it, and a request not taken yet.
+    gripper: Option<bool>,
+    request: Option<Request>,
 }
 
 impl Script {
@@ -38,10 +45,10 @@ impl Script {
             let fields: Vec<&str> = line.split_whitespace().collect();
             let axis_count = match fields.len() {
                 5 => 3,
-                8 => DEVICE_AXES,
+                8 | 9 => DEVICE_AXES,
                 got => bail!(
-                    "line {}: expected `t a0 a1 a2 a3 a4 a5 deadman` (or `t a0 a1 a2 deadman`), \
-                     got {got} fields",
+                    "line {}: expected `t a0 a1 a2 a3 a4 a5 deadman [gripper]` (or \
+                     `t a0 a1 a2 deadman`), got {got} fields",
                     n + 1
                 ),
             };
@@ -62,10 +69,15 @@ impl Script {
             if axes.iter().any(|a| a.abs() > 1.0) {
                 bail!("line {}: axes must be in [-1, 1]", n + 1);
             }
-            let deadman = match fields[1 + axis_count] {
-                "0" => false,
-                "1" => true,
-                other => bail!("line {}: deadman must be 0 or 1, got {other:?}", n + 1),
+            let flag = |i: usize, what: &str| match fields[i] {
+                "0" => Ok(false),
+                "1" => Ok(true),
+                other => bail!("line {}: {what} must be 0 or 1, got {other:?}", n + 1),
+            };
+            let deadman = flag(1 + axis_count, "deadman")?;
+            let gripper = match fields.len() {
+                9 => Some(flag(8, "gripper")?),
+                _ => None,
             };
             if steps.last().is_some_and(|s| s.time >= time) || time < 0.0 {
                 bail!("line {}: times must increase from 0", n + 1);
@@ -74,12 +86,18 @@ impl Script {
                 time,
                 axes,
                 deadman,
+                gripper,
             });
         }
         if steps.is_empty() {
             bail!("the script has no inputs");
         }
-        Ok(Script { steps, next: 0 })
+        Ok(Script {
+            steps,
+            next: 0,
+            gripper: None,
+            request: None,
+        })
     }
 }
 
@@ -102,10 +120,24 @@ impl InputSource for Script {
         if self.next + 1 == self.steps.len() && view.elapsed > step.time + 0.05 {
             return Reading::Done;
         }
+        // The first line saying closed (or a change after it) asks for it; a first
+        // line saying open asks for nothing (the gripper starts open).
+        if let Some(close) = step.gripper
+            && self.gripper.unwrap_or(false) != close
+        {
+            self.request = Some(Request::Gripper(GripperInput::Set { close }));
+        }
+        if step.gripper.is_some() {
+            self.gripper = step.gripper;
+        }
         Reading::Axes {
             axes: step.axes,
             deadman: step.deadman,
         }
+    }
+
+    fn take_request(&mut self) -> Option<Request> {
+        self.request.take()
     }
 }
 
@@ -128,5 +160,31 @@ mod tests {
         assert!(Script::parse("1 0 0 0 1\n0.5 0 0 0 1").is_err());
         assert!(Script::parse("0 0 0 0 yes").is_err());
         assert!(Script::parse("").is_err());
+        assert!(Script::parse("0 0 0 0 0 0 0 1 2").is_err());
+    }
+
+    /// The gripper column: a change is one request, a repeat nothing.
+    #[test]
+    fn the_gripper_column_makes_a_request_per_change() {
+        let mut s = Script::parse(
+            "0 0 0 0 0 0 0 1 0\n0.1 0 0 0 0 0 0 1 1\n0.2 0 0 0 0 0 0 1 1\n0.3 0 0 0 0 0 0 1 0\n",
+        )
+        .unwrap();
+        let mut requests = Vec::new();
+        for t in 0..35 {
+            let view = View {
+                elapsed: t as f64 * 0.01,
+                robot_position: None,
+            };
+            s.read(&view);
+            requests.extend(s.take_request());
+        }
+        assert_eq!(
+            requests,
+            [
+                Request::Gripper(GripperInput::Set { close: true }),
+                Request::Gripper(GripperInput::Set { close: false })
+            ]
+        );
     }
 }

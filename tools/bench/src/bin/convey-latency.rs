@@ -198,6 +198,7 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
                 joints: [0.0; 6],
                 flags: 0,
                 last_command_seq: 0,
+                gripper: convey_protocol::wire::GripperState::Absent,
             };
             state.put(s.encode()).wait().map_err(err)?;
         }
@@ -212,6 +213,7 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
             speed_scale: 1.0,
             frames: TwistFrames::BASE,
             deadman: true,
+            gripper: convey_protocol::wire::GripperRequest::default(),
         };
         operator.put(command.encode()).wait().map_err(err)?;
         next += period;

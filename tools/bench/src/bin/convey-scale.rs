@@ -364,6 +364,7 @@ impl RelayCells {
                             operator_seq: op.header.seq,
                             operator_stamp_ns: op.header.stamp_ns,
                             engaged: op.deadman,
+                            gripper: convey_protocol::wire::GripperRequest::default(),
                         };
                         let _ = publisher.put(command.encode()).wait();
                     })
@@ -414,6 +415,7 @@ impl RelayCells {
                         joints: [0.0; 6],
                         flags: 0,
                         last_command_seq: seq,
+                        gripper: convey_protocol::wire::GripperState::Absent,
                     };
                     let _ = publisher.put(state.encode()).wait();
                 }
@@ -665,6 +667,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
                 speed_scale: 1.0,
                 frames: TwistFrames::BASE,
                 deadman: true,
+                gripper: convey_protocol::wire::GripperRequest::default(),
             };
             publisher.put(command.encode()).wait().map_err(err)?;
             if measured_from.is_some() {
