@@ -34,6 +34,8 @@ pub struct Ros2InputConfig {
     pub joy_axes: [AxisMap; DEVICE_AXES],
     /// The `Joy.buttons` entry that must be held for the robot to move.
     pub joy_deadman_button: usize,
+    /// The `Joy.buttons` entry that works the gripper (as the gamepad's button).
+    pub joy_gripper_button: usize,
 }
 
 impl Default for Ros2InputConfig {
@@ -52,6 +54,7 @@ impl Default for Ros2InputConfig {
                 axis(6, true),
             ],
             joy_deadman_button: 4,
+            joy_gripper_button: 0,
         }
     }
 }
@@ -315,6 +318,12 @@ impl OperatorConfig {
             }
         }
         let r = &self.ros2;
+        if r.joy_gripper_button == r.joy_deadman_button {
+            anyhow::bail!(
+                "ros2: joy button {} is both the deadman and the gripper",
+                r.joy_deadman_button
+            );
+        }
         if !(r.stale_after.is_finite() && r.stale_after > 0.0 && r.stale_after <= 5.0) {
             anyhow::bail!(
                 "ros2.stale_after must be in (0, 5] s, got {}",

@@ -4,10 +4,12 @@
 //! `geometry_msgs/Twist` or `TwistStamped` from `teleop_twist_joy` (or any teleop
 //! node) is a twist in the mapping's frames (`mapping.linear_frame`,
 //! `angular_frame`), clamped to the station's speeds. Silence, or
-//! a stamp older than `ros2.stale_after`, is zero command.
+//! a stamp older than `ros2.stale_after`, is zero command. A Joy button
+//! (`ros2.joy_gripper_button`) works the gripper like the gamepad's.
 
-use super::{InputSource, Reading, View};
+use super::{InputSource, Reading, Request, View};
 use crate::config::{AxisMap, DEVICE_AXES, Ros2InputConfig};
+use crate::gripper::GripperInput;
 use anyhow::Result;
 use convey_node::ros2::{Accepted, Incoming, Ros2Node, Ros2Subscription};
 use convey_protocol::wire;
@@ -37,7 +39,8 @@ impl Ros2Kind {
 static JOY: [Accepted; 1] = [Accepted::of::<Joy>()];
 static TWISTS: [Accepted; 2] = [Accepted::of::<Twist>(), Accepted::of::<TwistStamped>()];
 
-type Slot = Arc<Mutex<Option<(Reading, Instant)>>>;
+/// The latest reading, whether its gripper button is held (Joy only), and when it came.
+type Slot = Arc<Mutex<Option<(Reading, Option<bool>, Instant)>>>;
 
 pub struct Ros2Input {
     kind: Ros2Kind,
@@ -47,6 +50,9 @@ pub struct Ros2Input {
     subscription: Ros2Subscription,
     started: Instant,
     last_notice: Option<Instant>,
+    /// The gripper button as last read, and a press or release not taken yet.
+    gripper_held: bool,
+    request: Option<Request>,
 }
 
 static STALE: convey_node::RateLimitedWarning = convey_node::RateLimitedWarning::new(
@@ -80,7 +86,8 @@ impl Ros2Input {
                 if let Some(joy) = m.decode::<Joy>()
                     && fresh(&m, joy.header.stamp, stale_after)
                 {
-                    put(&slot, joy_reading(&joy, &config));
+                    let (reading, gripper) = joy_reading(&joy, &config);
+                    put(&slot, reading, gripper);
                 }
             })?,
             Ros2Kind::Twist => node.subscribe(&topic, &TWISTS, Qos::default(), move |m| {
@@ -105,6 +112,7 @@ impl Ros2Input {
                         angular,
                         deadman: true,
                     },
+                    None,
                 );
             })?,
         };
@@ -124,13 +132,15 @@ impl Ros2Input {
             subscription,
             started: Instant::now(),
             last_notice: None,
+            gripper_held: false,
+            request: None,
         })
     }
 }
 
-fn put(slot: &Slot, reading: Reading) {
+fn put(slot: &Slot, reading: Reading, gripper: Option<bool>) {
     if let Ok(mut s) = slot.lock() {
-        *s = Some((reading, Instant::now()));
+        *s = Some((reading, gripper, Instant::now()));
     }
 }
 
@@ -154,8 +164,9 @@ fn fresh(m: &Incoming<'_>, stamp: Time, stale_after: Duration) -> bool {
     }
 }
 
-/// Joy → the gamepad's six device axes and deadman.
-fn joy_reading(joy: &Joy, config: &Ros2InputConfig) -> Reading {
+/// Joy → the gamepad's six device axes and deadman, and whether the gripper button
+/// is held (a missing button is released).
+fn joy_reading(joy: &Joy, config: &Ros2InputConfig) -> (Reading, Option<bool>) {
     let axis = |m: AxisMap| match joy.axes.get(m.axis) {
         Some(&v) => {
             let v = f64::from(v);
@@ -178,7 +189,11 @@ fn joy_reading(joy: &Joy, config: &Ros2InputConfig) -> Reading {
             false
         }
     };
-    Reading::Axes { axes, deadman }
+    let gripper = joy.buttons.get(config.joy_gripper_button).map(|b| *b != 0);
+    (
+        Reading::Axes { axes, deadman },
+        Some(gripper.unwrap_or(false)),
+    )
 }
 
 impl InputSource for Ros2Input {
@@ -193,12 +208,30 @@ impl InputSource for Ros2Input {
         self.subscription.drops.total()
     }
 
+    fn take_request(&mut self) -> Option<Request> {
+        self.request.take()
+    }
+
     fn read(&mut self, _: &View) -> Reading {
         let latest = self.latest.lock().ok().and_then(|s| *s);
         match latest {
-            Some((reading, at)) if at.elapsed() <= self.stale_after => reading,
+            Some((reading, gripper, at)) if at.elapsed() <= self.stale_after => {
+                // A press or a release of the gripper button; a silent stream makes
+                // neither (the gripper is not opened because the topic went quiet).
+                if let Some(held) = gripper
+                    && held != self.gripper_held
+                {
+                    self.gripper_held = held;
+                    self.request = Some(Request::Gripper(if held {
+                        GripperInput::Pressed
+                    } else {
+                        GripperInput::Released
+                    }));
+                }
+                reading
+            }
             _ => {
-                let quiet_since = latest.map_or(self.started, |(_, at)| at);
+                let quiet_since = latest.map_or(self.started, |(_, _, at)| at);
                 let due = self
                     .last_notice
                     .is_none_or(|t| t.elapsed() > Duration::from_secs(10));
@@ -235,19 +268,28 @@ mod tests {
         // right/left axis, D-pad down (−1) is −1 on the up/down axis.
         assert_eq!(
             joy_reading(&joy, &config),
-            Reading::Axes {
-                axes: [-0.5, -0.25, 1.0, -0.75, -1.0, -1.0],
-                deadman: true
-            }
+            (
+                Reading::Axes {
+                    axes: [-0.5, -0.25, 1.0, -0.75, -1.0, -1.0],
+                    deadman: true
+                },
+                Some(false)
+            )
         );
+        joy.buttons[0] = 1;
+        assert_eq!(joy_reading(&joy, &config).1, Some(true));
         joy.axes.truncate(2);
         joy.buttons.truncate(3);
+        joy.buttons[0] = 0;
         assert_eq!(
             joy_reading(&joy, &config),
-            Reading::Axes {
-                axes: [-0.5, -0.25, 0.0, 0.0, 0.0, 0.0],
-                deadman: false
-            }
+            (
+                Reading::Axes {
+                    axes: [-0.5, -0.25, 0.0, 0.0, 0.0, 0.0],
+                    deadman: false
+                },
+                Some(false)
+            )
         );
     }
 }
