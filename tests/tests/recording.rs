@@ -78,6 +78,10 @@ fn a_demo_run_records_the_whole_dashboard() {
         count("world/trajectory")
     );
     assert!(count("world/goals") >= 1 && count("world/table") >= 1);
+    // The layout's objects on the table.
+    for object in ["soup_can", "cabinet"] {
+        assert!(count(&format!("world/objects/{object}")) >= 1, "{object}");
+    }
     // The gripper at the flange, with the arm (50 Hz) and on each change.
     assert!(
         count("world/gripper") >= 50,

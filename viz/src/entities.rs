@@ -4,7 +4,8 @@
 //! - `belief/<task>`: belief per task (one series each, one colour per task)
 //! - `planner/{confidence,epsilon,human_share}`: scalars; `planner/theta_star`,
 //!   `planner/convention`: text on change; `log`: swaps and warnings
-//! - `world/table`, `world/goals`: the scene; `world/trajectory`: the end effector
+//! - `world/table`, `world/goals`, `world/objects/<name>`: the scene;
+//!   `world/trajectory`: the end effector
 //! - `world/arrows/{human,robot,blended}`: a_H, a_R and the blended command at the
 //!   end effector
 //! - `world/arm/<link>`: each link's pose; `world/arm/<link>/visual_<i>`: its geometry
@@ -34,6 +35,8 @@ pub const LOG: &str = "log";
 pub const TABLE: &str = "world/table";
 /// The goals as labelled points.
 pub const GOALS: &str = "world/goals";
+/// Parent of the objects on the table (capsules).
+pub const OBJECTS: &str = "world/objects";
 /// The end effector's path.
 pub const TRAJECTORY: &str = "world/trajectory";
 /// a_H at the end effector.

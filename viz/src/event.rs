@@ -1,5 +1,5 @@
 //! What nodes hand the recorder: their status, the robot's state, the goals of the
-//! task set, and notable events for the text log.
+//! task set and the objects on the table, and notable events for the text log.
 
 use convey_protocol::status::PlannerStatus;
 use convey_protocol::wire::RobotState;
@@ -22,6 +22,8 @@ pub enum Event {
     Robot(RobotState),
     /// The goals of a (new) task set.
     Goals(Vec<GoalMarker>),
+    /// The objects on the table, as capsules.
+    Objects(Vec<convey_arm::collision::Obstacle>),
     /// A swap, warning or other notable event for the text log.
     Message {
         /// Logged as a warning.

@@ -102,6 +102,10 @@ impl FleetLog {
                 self.views(robot_id)?;
                 scene_log::log_goals(&Scope::robot(&rec, robot_id), &goals)?;
             }
+            Event::Objects(objects) => {
+                self.views(robot_id)?;
+                scene_log::log_objects(&Scope::robot(&rec, robot_id), &objects)?;
+            }
             Event::Message { warning, text } => {
                 self.views(robot_id)?;
                 let level = if warning {

@@ -29,3 +29,30 @@ pub fn log_goals(
             .with_radii([0.025]),
     )
 }
+
+/// The objects on the table as capsules under `world/objects/<name>`, labelled; a
+/// graspable one in the colour of an object to pick, the others grey.
+pub fn log_objects(
+    scope: &Scope<'_>,
+    objects: &[convey_arm::collision::Obstacle],
+) -> Result<(), rerun::RecordingStreamError> {
+    for object in objects {
+        let path = format!("{}/{}", entities::OBJECTS, entities::escape(&object.name));
+        let colour = if object.graspable {
+            rerun::Color::from_rgb(90, 160, 230)
+        } else {
+            rerun::Color::from_rgb(150, 150, 150)
+        };
+        scope.log(
+            path.as_str(),
+            &rerun::Capsules3D::from_endpoints_and_radii(
+                [object.from.map(|c| c as f32)],
+                [object.to.map(|c| c as f32)],
+                [object.radius as f32],
+            )
+            .with_colors([colour])
+            .with_labels([object.name.clone()]),
+        )?;
+    }
+    Ok(())
+}

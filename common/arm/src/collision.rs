@@ -1,6 +1,7 @@
 //! The arm's own geometry as capsules along its kinematic chain (one per link, on the
-//! line between successive joint origins), their clearance to the table plane and to
-//! each other, and how fast each clearance closes for given joint velocities. The
+//! line between successive joint origins), their clearance to the table plane, to
+//! each other and to fixed objects in the workspace (capsules too), and how fast each
+//! clearance closes for given joint velocities. The
 //! executor's collision guard slows motion that closes a clearance toward its margin
 //! and stops it there, while motion that opens it is left alone.
 //!
@@ -11,6 +12,7 @@
 
 use crate::{Chain, DOF, Frames, Joints};
 use nalgebra::{Point3, Vector3};
+use serde::{Deserialize, Serialize};
 
 /// One end of a capsule's segment: the base origin, a joint's origin or the flange.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -106,6 +108,118 @@ pub const SELF_PAIRS: [(usize, usize); 8] = [
 /// The capsules that are kept above the table (all but the base, which stands on it).
 pub const ABOVE_TABLE: [usize; 5] = [1, 2, 3, 4, 5];
 
+/// The capsules that are kept clear of objects: all but the base, which does not move
+/// (an object is placed clear of it).
+pub const MOVING: [usize; 5] = ABOVE_TABLE;
+
+/// The capsule that may touch an object to grasp (the flange: what carries the tool).
+pub const GRASPING: usize = CAPSULES - 1;
+
+/// A fixed object in the workspace, as a capsule: the points within `radius` of the
+/// segment `from`–`to` (base frame, m; `from` = `to` is a sphere, a vertical segment a
+/// can with rounded ends).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacle {
+    /// Its name in messages.
+    pub name: String,
+    /// One end of its segment.
+    pub from: [f64; 3],
+    /// The other end.
+    pub to: [f64; 3],
+    /// Its radius (m).
+    pub radius: f64,
+    /// An object to grasp: the flange may reach it, the other links are kept clear.
+    #[serde(default)]
+    pub graspable: bool,
+}
+
+impl Obstacle {
+    /// A fixed object that is not to be grasped.
+    pub fn fixed(name: &str, from: [f64; 3], to: [f64; 3], radius: f64) -> Obstacle {
+        Obstacle {
+            name: name.into(),
+            from,
+            to,
+            radius,
+            graspable: false,
+        }
+    }
+
+    /// This object, to be grasped (the flange may reach it).
+    pub fn to_grasp(self) -> Obstacle {
+        Obstacle {
+            graspable: true,
+            ..self
+        }
+    }
+
+    /// Why it is not a usable shape (non-finite, or not a positive radius), if it is not.
+    pub fn check(&self) -> Result<(), String> {
+        if !self.from.iter().chain(&self.to).all(|v| v.is_finite()) {
+            return Err(format!(
+                "obstacle {:?}: from and to must be finite",
+                self.name
+            ));
+        }
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return Err(format!(
+                "obstacle {:?}: radius must be > 0, got {}",
+                self.name, self.radius
+            ));
+        }
+        Ok(())
+    }
+
+    /// Whether capsule `i` of [`UR_CAPSULES`] is kept clear of it.
+    pub fn guards(&self, i: usize) -> bool {
+        MOVING.contains(&i) && !(self.graspable && i == GRASPING)
+    }
+}
+
+/// The clearance between `capsule` and the fixed `obstacle`, and how fast it closes
+/// under `qd`.
+pub fn to_obstacle(
+    chain: &Chain,
+    frames: &Frames,
+    capsule: &Capsule,
+    obstacle: &Obstacle,
+    qd: &Joints,
+) -> Clearance {
+    let (a0, a1) = segment(frames, capsule);
+    let ends = (Point3::from(obstacle.from), Point3::from(obstacle.to));
+    let radii = capsule.radius + obstacle.radius;
+    clearance_of((a0, a1), ends, radii, |pa, _| {
+        chain.point_velocity(frames, capsule.link, pa, qd)
+    })
+}
+
+/// The clearance between two capsules given by their segments and summed radii, and
+/// how fast it closes: `approach(pa, pb)` is the velocity of the first capsule's
+/// closest point relative to the second's (toward the second closes the gap).
+fn clearance_of(
+    a: (Point3<f64>, Point3<f64>),
+    b: (Point3<f64>, Point3<f64>),
+    radii: f64,
+    approach: impl FnOnce(&Point3<f64>, &Point3<f64>) -> Vector3<f64>,
+) -> Clearance {
+    let (pa, pb) = closest_points(&a.0, &a.1, &b.0, &b.1);
+    let gap = pb - pa;
+    let centre_distance = gap.norm();
+    let distance = centre_distance - radii;
+    if centre_distance < 1e-9 {
+        // Axes crossing: no direction to open along; count it as closing.
+        return Clearance {
+            distance,
+            closing_speed: f64::INFINITY,
+        };
+    }
+    Clearance {
+        distance,
+        closing_speed: (gap / centre_distance).dot(&approach(&pa, &pb)),
+    }
+}
+
 /// A clearance and how fast it closes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Clearance {
@@ -130,26 +244,10 @@ fn anchor(frames: &Frames, anchor: Anchor) -> Point3<f64> {
 
 /// The clearance between capsules `a` and `b` and how fast it closes under `qd`.
 pub fn between(chain: &Chain, frames: &Frames, a: &Capsule, b: &Capsule, qd: &Joints) -> Clearance {
-    let (a0, a1) = segment(frames, a);
-    let (b0, b1) = segment(frames, b);
-    let (pa, pb) = closest_points(&a0, &a1, &b0, &b1);
-    let gap = pb - pa;
-    let centre_distance = gap.norm();
-    let distance = centre_distance - a.radius - b.radius;
-    if centre_distance < 1e-9 {
-        // Axes crossing: no direction to open along; count it as closing.
-        return Clearance {
-            distance,
-            closing_speed: f64::INFINITY,
-        };
-    }
-    let normal = gap / centre_distance;
-    let va = chain.point_velocity(frames, a.link, &pa, qd);
-    let vb = chain.point_velocity(frames, b.link, &pb, qd);
-    Clearance {
-        distance,
-        closing_speed: -normal.dot(&(vb - va)),
-    }
+    let radii = a.radius + b.radius;
+    clearance_of(segment(frames, a), segment(frames, b), radii, |pa, pb| {
+        chain.point_velocity(frames, a.link, pa, qd) - chain.point_velocity(frames, b.link, pb, qd)
+    })
 }
 
 /// The clearance of the self pair `(i, j)` of [`UR_CAPSULES`] and how fast it closes.
@@ -318,7 +416,52 @@ mod tests {
                     prop_assert!(parallel, "{} / {}: {rate} vs {}", a.name, b.name, now.closing_speed);
                 }
             }
+            // The same for a fixed object.
+            let object = Obstacle::fixed("can", [0.6, 0.3, 0.0], [0.6, 0.3, 0.1], 0.04);
+            for i in MOVING {
+                let capsule = &UR_CAPSULES[i];
+                let now = to_obstacle(&chain, &frames, capsule, &object, &qd);
+                let next = to_obstacle(&chain, &after, capsule, &object, &qd);
+                let rate = -(next.distance - now.distance) / h;
+                if now.closing_speed.is_finite() && (rate - now.closing_speed).abs() > 1e-3 {
+                    let (a0, a1) = segment(&frames, capsule);
+                    let vertical = (a1 - a0).normalize().cross(&Vector3::z()).norm() < 1e-3;
+                    prop_assert!(vertical, "{}: {rate} vs {}", capsule.name, now.closing_speed);
+                }
+            }
         }
+    }
+
+    /// An object's clearance: surface to surface, from the nearest points; the flange
+    /// alone may reach an object to grasp; bad shapes are named.
+    #[test]
+    fn objects_are_capsules_and_only_the_flange_may_reach_one_to_grasp() {
+        let chain = ArmModel::Ur10.chain().unwrap();
+        let q = home_joints(&chain, &DEFAULT_HOME_SEED, DEFAULT_HOME_POSITION).unwrap();
+        let frames = chain.forward(&q);
+        let tip: [f64; 3] = frames.tip.translation.vector.into();
+        // A ball 0.2 m below the flange: the flange capsule's lower end is the tip.
+        let below = [tip[0], tip[1], tip[2] - 0.2];
+        let ball = Obstacle::fixed("ball", below, below, 0.05).to_grasp();
+        let c = to_obstacle(&chain, &frames, &UR_CAPSULES[GRASPING], &ball, &[0.0; DOF]);
+        assert!((c.distance - (0.2 - 0.05 - 0.04)).abs() < 1e-9, "{c:?}");
+        assert!(!ball.guards(GRASPING) && ball.guards(GRASPING - 1) && !ball.guards(0));
+        let fixed = Obstacle {
+            graspable: false,
+            ..ball.clone()
+        };
+        assert!(fixed.guards(GRASPING));
+        assert!(ball.check().is_ok());
+        let flat = Obstacle {
+            radius: 0.0,
+            ..ball.clone()
+        };
+        assert!(flat.check().unwrap_err().contains("ball"));
+        let lost = Obstacle {
+            to: [f64::NAN, 0.0, 0.0],
+            ..ball
+        };
+        assert!(lost.check().is_err());
     }
 
     /// At home every checked pair and the table are clear by more than the margins the

@@ -1,7 +1,9 @@
 //! Scenes: task sets in the robot base frame, read from TOML (`deploy/scenes/`). A
 //! scene has a start (home) position, the operator's frame (which base-frame
 //! directions the operator calls forward, left and up — used for written hints) and
-//! one or more layouts of tasks.
+//! one or more layouts of tasks, each with the objects on the table (capsules: the
+//! dashboard draws them, and the executor keeps the arm clear of them when given them
+//! as `[[obstacles]]`, as the demo does).
 
 use anyhow::{Context, Result, bail};
 use convey_math::task::validate_tasks;
@@ -60,6 +62,10 @@ pub struct Layout {
     pub name: String,
     /// Its tasks.
     pub tasks: Vec<Task>,
+    /// The objects on the table (base frame): graspable ones may be reached by the
+    /// flange, the others are kept clear of the whole arm.
+    #[serde(default)]
+    pub objects: Vec<convey_arm::collision::Obstacle>,
 }
 
 impl Scene {
@@ -119,6 +125,11 @@ impl Scene {
                 .map_err(|e| anyhow::anyhow!("layouts[{i}] ({}): {e}", layout.name))?;
             if self.layouts[..i].iter().any(|l| l.name == layout.name) {
                 bail!("layouts[{i}]: duplicate layout name {:?}", layout.name);
+            }
+            for object in &layout.objects {
+                object
+                    .check()
+                    .map_err(|e| anyhow::anyhow!("layouts[{i}] ({}): {e}", layout.name))?;
             }
         }
         for (name, v) in [
@@ -197,6 +208,17 @@ mod tests {
                 Some(Vector::new3(0.80, -0.35, 0.15))
             ]
         );
+        // Every layout has its objects; the soup can may be grasped, the cabinet not.
+        for layout in &scene.layouts {
+            let can = layout.objects.iter().find(|o| o.name == "soup_can");
+            assert!(can.is_some_and(|c| c.graspable), "{}", layout.name);
+        }
+        assert!(
+            grasp
+                .objects
+                .iter()
+                .any(|o| o.name == "cabinet" && !o.graspable)
+        );
         assert!(
             scene
                 .layout("nowhere")
@@ -205,6 +227,13 @@ mod tests {
                 .contains("far")
         );
         let text = std::fs::read_to_string(path).unwrap();
+        let flat = text.replacen("radius = 0.035", "radius = 0.0", 1);
+        assert!(
+            Scene::parse(&flat)
+                .unwrap_err()
+                .to_string()
+                .contains("soup_can")
+        );
         assert!(
             Scene::parse(&text.replacen("name = \"paper\"", "name = \"paper\"\ncolour = 1", 1))
                 .is_err()

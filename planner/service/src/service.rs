@@ -198,6 +198,8 @@ pub struct Service {
     executor_seq: AtomicU64,
     start: Vector,
     frame: OperatorFrame,
+    /// The layout's objects on the table, for the recording.
+    objects: Vec<convey_arm::collision::Obstacle>,
     stale: Duration,
     /// `--ros2`: the blended command and the belief on ROS 2 topics, set once up.
     ros2: OnceLock<Mutex<crate::ros2_out::Ros2Out>>,
@@ -289,6 +291,9 @@ impl Service {
 
     fn record_goals(&self, planner: &SharedAutonomy) {
         self.record(|| Event::Goals(planner.tasks().iter().map(goal_of).collect()));
+        if !self.objects.is_empty() {
+            self.record(|| Event::Objects(self.objects.clone()));
+        }
     }
 
     fn hint_for(&self, planner: &SharedAutonomy) -> String {
@@ -496,6 +501,7 @@ pub async fn start(
         executor_seq: AtomicU64::new(0),
         start: scene.start(),
         frame: scene.operator_frame.clone(),
+        objects: layout.objects.clone(),
         stale: Duration::from_secs_f64(config.stale_after_ms.max(1.0) / 1000.0),
         ros2: OnceLock::new(),
         bag: bag

@@ -1,14 +1,15 @@
 //! The executor's per-tick kinematics on the UR10: velocity IK alone (FK, Jacobian and
 //! 6×6 damped least squares), the collision guard's clearances alone (FK, the links'
 //! capsules against the table and each other, with their closing speeds) and the
-//! whole control tick (Cartesian limits, IK, collision guard, joint limits). Criterion measures the medians; a second pass times
+//! whole control tick (Cartesian limits, IK, collision guard, joint limits), also with
+//! four objects on the table (the guard then checks five links against each). Criterion measures the medians; a second pass times
 //! single calls along a reach to report p50/p99/max, which criterion does not. The
 //! baseline in the same run is bare forward kinematics.
 //!
 //! `cargo bench -p convey-robot --bench ik_step` (`-- --percentiles` for the table only)
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
-use convey_arm::collision::{self, ABOVE_TABLE, SELF_PAIRS, UR_CAPSULES};
+use convey_arm::collision::{self, ABOVE_TABLE, Obstacle, SELF_PAIRS, UR_CAPSULES};
 use convey_arm::tool_down;
 use convey_arm::{DOF, Joints};
 use convey_math::Vector;
@@ -31,7 +32,23 @@ struct Sweep {
     tick: u64,
 }
 
+/// A busy table: the scene's soup can and notepad, the drawer's cabinet and a post.
+fn objects() -> Vec<Obstacle> {
+    vec![
+        Obstacle::fixed("soup_can", [0.75, 0.35, 0.035], [0.75, 0.35, 0.065], 0.035).to_grasp(),
+        Obstacle::fixed("notepad", [0.70, -0.35, 0.005], [0.80, -0.35, 0.005], 0.005),
+        Obstacle::fixed("cabinet", [1.0, -0.5, 0.15], [1.0, -0.2, 0.15], 0.05),
+        Obstacle::fixed("post", [0.3, 0.45, 0.0], [0.3, 0.45, 0.6], 0.04),
+    ]
+}
+
 impl Sweep {
+    fn with_objects() -> Sweep {
+        let mut sweep = Sweep::new();
+        sweep.controller = sweep.controller.with_obstacles(objects());
+        sweep
+    }
+
     fn new() -> Sweep {
         let config = RobotConfig::default();
         let chain = config.chain().expect("built-in URDF");
@@ -140,6 +157,8 @@ fn criterion_benches(c: &mut Criterion) {
         })
     });
     c.bench_function("control tick", |b| b.iter(|| sweep.step()));
+    let mut busy = Sweep::with_objects();
+    c.bench_function("control tick, 4 objects", |b| b.iter(|| busy.step()));
 }
 
 fn percentile(sorted: &[u64], p: f64) -> f64 {
@@ -154,17 +173,20 @@ fn percentiles() {
         "what", "p50", "p90", "p99", "max"
     );
     type Call = fn(&mut Sweep) -> f64;
-    let calls: [(&str, Call); 4] = [
-        ("forward kinematics", |s| s.fk()),
-        ("velocity IK (DLS, 6-DoF)", |s| s.ik()),
-        ("capsule clearances", |s| s.clearances()),
-        ("control tick", |s| {
-            s.step();
-            0.0
-        }),
+    type Make = fn() -> Sweep;
+    let tick: Call = |s| {
+        s.step();
+        0.0
+    };
+    let calls: [(&str, Call, Make); 5] = [
+        ("forward kinematics", |s| s.fk(), Sweep::new),
+        ("velocity IK (DLS, 6-DoF)", |s| s.ik(), Sweep::new),
+        ("capsule clearances", |s| s.clearances(), Sweep::new),
+        ("control tick", tick, Sweep::new),
+        ("control tick, 4 objects", tick, Sweep::with_objects),
     ];
-    for (name, call) in calls {
-        let mut sweep = Sweep::new();
+    for (name, call, make) in calls {
+        let mut sweep = make();
         let mut record = Vec::with_capacity(20_000);
         for k in 0..21_000 {
             sweep.step();

@@ -2,12 +2,13 @@
 //! end effector's twist (an S-curve: acceleration and jerk bounded), velocity IK
 //! tracking a held orientation that turns at the commanded angular rate (the home
 //! orientation to start with), the collision guard (the links' capsules against the
-//! table plane and each other), then the joint limits, jerk included. Homing is a joint-space move through the same joint limits.
+//! table plane, each other and the workspace's objects), then the joint limits, jerk
+//! included. Homing is a joint-space move through the same joint limits.
 //! Fixed-size throughout: nothing allocates per tick.
 
 use crate::backend::Measured;
 use crate::cartesian_limits::CartesianLimits;
-use convey_arm::collision::{self, ABOVE_TABLE, SELF_PAIRS, UR_CAPSULES};
+use convey_arm::collision::{self, ABOVE_TABLE, MOVING, Obstacle, SELF_PAIRS, UR_CAPSULES};
 use convey_arm::{Chain, DOF, Frames, JointLimits, JointRates, Joints, VelocityIk};
 use convey_math::Vector;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -65,6 +66,8 @@ pub struct ArmController {
     pub cartesian: CartesianLimits,
     /// How far the links' capsules are kept from the table and from each other.
     pub clearances: Clearances,
+    /// Fixed objects in the workspace the links are kept clear of.
+    pub obstacles: Vec<Obstacle>,
     /// The home joints.
     pub home: Joints,
     /// Cap on joint speed while homing (rad/s).
@@ -85,13 +88,16 @@ const MAX_HOLD_LAG: f64 = 0.05;
 /// How far the Cartesian S-curve's own twist may lead the joints' (m/s, rad/s).
 const CARTESIAN_LEAD: (f64, f64) = (0.02, 0.01);
 
-/// How far the links' capsules are kept from the table and from each other.
+/// How far the links' capsules are kept from the table, from each other and from the
+/// workspace's objects.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Clearances {
     /// Every capsule is kept above this plane (m, base frame).
     pub table_z: f64,
     /// Two capsules are kept this far apart (m).
     pub between_links: f64,
+    /// A capsule is kept this far from an object (m).
+    pub to_objects: f64,
 }
 
 /// The collision guard plans its braking to start this long after it asks for it (s):
@@ -123,6 +129,7 @@ impl ArmController {
             joint_limits,
             cartesian,
             clearances,
+            obstacles: Vec::new(),
             home,
             homing_speed,
             hold,
@@ -132,6 +139,13 @@ impl ArmController {
             angular_acceleration: [0.0; 3],
             rates: JointRates::REST,
         }
+    }
+
+    /// This controller keeping the links clear of `obstacles` too (each checked with
+    /// [`Obstacle::check`] by the caller).
+    pub fn with_obstacles(mut self, obstacles: Vec<Obstacle>) -> Self {
+        self.obstacles = obstacles;
+        self
     }
 
     /// The tool orientation being held (it turns with the commanded angular velocity).
@@ -390,6 +404,23 @@ impl ArmController {
                 self.clearances.between_links,
             );
         }
+        for obstacle in &self.obstacles {
+            for i in MOVING {
+                if !obstacle.guards(i) {
+                    continue;
+                }
+                let capsule = &UR_CAPSULES[i];
+                let ahead = collision::to_obstacle(&self.chain, frames, capsule, obstacle, wanted);
+                let under_way =
+                    collision::to_obstacle(&self.chain, frames, capsule, obstacle, &now);
+                keep(
+                    ahead.closing_speed,
+                    under_way.closing_speed,
+                    ahead.distance,
+                    self.clearances.to_objects,
+                );
+            }
+        }
         scale
     }
 }
@@ -416,6 +447,86 @@ mod tests {
         let chain = config.chain().unwrap();
         let home = config.home_joints(&chain).unwrap();
         (config.controller(chain, home), home)
+    }
+
+    /// A workcell for the random-command tests: the scene's soup can (to grasp), a
+    /// post beside the start and a ball in front of it, all within reach of random
+    /// motion from home.
+    fn workcell() -> Vec<Obstacle> {
+        vec![
+            Obstacle::fixed("soup_can", [0.75, 0.35, 0.035], [0.75, 0.35, 0.065], 0.035).to_grasp(),
+            Obstacle::fixed("post", [0.45, 0.3, 0.0], [0.45, 0.3, 0.6], 0.04),
+            Obstacle::fixed("ball", [0.7, -0.15, 0.35], [0.7, -0.15, 0.35], 0.06),
+        ]
+    }
+
+    /// The smallest clearance of any guarded capsule to any of `obstacles`.
+    fn nearest_object(c: &ArmController, frames: &Frames) -> (f64, String) {
+        let mut nearest = (f64::INFINITY, String::new());
+        for obstacle in &c.obstacles {
+            for i in MOVING.into_iter().filter(|i| obstacle.guards(*i)) {
+                let d = collision::to_obstacle(
+                    &c.chain,
+                    frames,
+                    &UR_CAPSULES[i],
+                    obstacle,
+                    &[0.0; DOF],
+                )
+                .distance;
+                if d < nearest.0 {
+                    nearest = (d, format!("{} / {}", UR_CAPSULES[i].name, obstacle.name));
+                }
+            }
+        }
+        nearest
+    }
+
+    #[test]
+    fn the_test_workcell_is_clear_at_home() {
+        let (c, home) = controller();
+        let c = c.with_obstacles(workcell());
+        let (d, which) = nearest_object(&c, &c.chain.forward(&home));
+        assert!(d > 0.05, "{which}: {d}");
+    }
+
+    /// Driving the tip straight at the post: slowed, stopped at the margin (within the
+    /// guard's lag), and free to back away.
+    #[test]
+    fn motion_into_an_object_stops_at_its_margin_and_backing_off_is_free() {
+        let (c, home) = controller();
+        let mut c = c.with_obstacles(workcell());
+        let (mut q, mut qd) = (home, [0.0; DOF]);
+        let dt = 0.002;
+        let toward = |x: f64, y: f64| Motion::Follow {
+            linear: Vector::new3(x, y, 0.0),
+            angular: [0.0; 3],
+            speed_scale: 1.0,
+        };
+        let advance = |c: &mut ArmController, q: &mut Joints, qd: &mut Joints, motion| {
+            let step = c.step(&measured(*q, *qd), motion, dt);
+            for (q, v) in q.iter_mut().zip(step.qd) {
+                *q += v * dt;
+            }
+            *qd = step.qd;
+            step
+        };
+        for _ in 0..1500 {
+            advance(&mut c, &mut q, &mut qd, toward(-0.05, 0.3));
+        }
+        let (d, which) = nearest_object(&c, &c.chain.forward(&q));
+        assert!(which.ends_with("post"), "{which}");
+        assert!(
+            d >= c.clearances.to_objects - COLLISION_LAG && d < c.clearances.to_objects + 0.01,
+            "{which}: {d}"
+        );
+        assert!(qd.iter().all(|v| v.abs() < 1e-3), "still moving: {qd:?}");
+        // Away from it: moves.
+        let mut last = None;
+        for _ in 0..200 {
+            last = Some(advance(&mut c, &mut q, &mut qd, toward(0.05, -0.3)));
+        }
+        assert!(last.unwrap().linear_velocity.norm() > 0.1);
+        assert!(nearest_object(&c, &c.chain.forward(&q)).0 > d + 0.02);
     }
 
     fn measured(q: Joints, qd: Joints) -> Measured {
@@ -668,9 +779,9 @@ mod tests {
     /// damped IK tracks it less exactly (2.1 mm seen once in CI; 5 mm held over 5000 cases).
     const BOX_OVERSHOOT: f64 = 0.005;
 
-    /// Runs `commands` (twist, ticks) from home; checks after every tick the joint
-    /// limits (position, speed, acceleration, jerk: hard, the joint limiter's) and the
-    /// table,
+    /// Runs `commands` (twist, ticks) from home in the test [`workcell`]; checks after
+    /// every tick the joint limits (position, speed, acceleration, jerk: hard, the joint
+    /// limiter's), the table, the links' and the objects' margins,
     /// and hands each tick's pose and joint velocities to `check`.
     fn drive(
         commands: &[([f64; 3], [f64; 3], usize)],
@@ -681,7 +792,8 @@ mod tests {
             &ControlStep,
         ) -> Result<(), TestCaseError>,
     ) -> Result<(), TestCaseError> {
-        let (mut c, home) = controller();
+        let (c, home) = controller();
+        let mut c = c.with_obstacles(workcell());
         let (mut q, mut qd) = (home, [0.0; DOF]);
         let mut qdd: Joints = [0.0; DOF];
         let dt = 0.002;
@@ -750,6 +862,11 @@ mod tests {
                         clearance.distance
                     );
                 }
+                let (nearest, which) = nearest_object(&c, &frames);
+                prop_assert!(
+                    nearest >= c.clearances.to_objects - COLLISION_LAG,
+                    "{which} {nearest} m apart"
+                );
                 check(&c, &frames, &qd, &step)?;
             }
         }

@@ -61,6 +61,11 @@ pub struct RobotConfig {
     /// Two links of the arm are kept this far apart (m): motion that closes the gap
     /// slows, then stops at it; motion that opens it is free.
     pub link_clearance: f64,
+    /// The links are kept this far from the workspace's objects (m).
+    pub object_clearance: f64,
+    /// Fixed objects in the workspace, as capsules (`[[obstacles]]`: name, from, to,
+    /// radius, graspable).
+    pub obstacles: Vec<convey_arm::collision::Obstacle>,
     /// Joint position limits are pulled in by this margin (rad).
     pub joint_limit_margin: f64,
     /// Joint acceleration limit while following commands (rad/s²).
@@ -212,6 +217,8 @@ impl Default for RobotConfig {
             home_seed: convey_arm::DEFAULT_HOME_SEED,
             table_z: 0.02,
             link_clearance: 0.02,
+            object_clearance: 0.02,
+            obstacles: Vec::new(),
             joint_limit_margin: 0.05,
             joint_max_acceleration: 8.0,
             joint_stop_deceleration: 20.0,
@@ -251,6 +258,12 @@ impl RobotConfig {
         positive("max_angular_jerk", self.max_angular_jerk)?;
         positive("joint_max_jerk", self.joint_max_jerk)?;
         positive("link_clearance", self.link_clearance)?;
+        positive("object_clearance", self.object_clearance)?;
+        for obstacle in &self.obstacles {
+            obstacle
+                .check()
+                .map_err(|e| anyhow::anyhow!("obstacles: {e}"))?;
+        }
         positive("homing_speed", self.homing_speed)?;
         positive("singularity_stop_below", self.singularity_stop_below)?;
         positive("rtde.program_timeout_ms", self.rtde.program_timeout_ms)?;
@@ -372,10 +385,12 @@ impl RobotConfig {
             Clearances {
                 table_z: self.table_z,
                 between_links: self.link_clearance,
+                to_objects: self.object_clearance,
             },
             home,
             self.homing_speed,
         )
+        .with_obstacles(self.obstacles.clone())
     }
 }
 
@@ -414,6 +429,16 @@ mod tests {
             ..Default::default()
         };
         assert!(bad.validate().is_err());
+        let obstacle =
+            "[[obstacles]]\nname = \"can\"\nfrom = [0.7, 0.3, 0.0]\nto = [0.7, 0.3, 0.1]\n";
+        let can: RobotConfig = toml::from_str(&format!("{obstacle}radius = 0.04")).unwrap();
+        can.validate().unwrap();
+        assert_eq!(can.obstacles[0].name, "can");
+        let bad: RobotConfig = toml::from_str(&format!("{obstacle}radius = -1")).unwrap();
+        assert!(bad.validate().unwrap_err().to_string().contains("can"));
+        assert!(
+            toml::from_str::<RobotConfig>(&format!("{obstacle}radius = 0.04\nheight = 1")).is_err()
+        );
         let mut bad = RobotConfig::default();
         bad.gripper.pin = 2;
         assert!(bad.validate().is_err());

@@ -136,15 +136,10 @@ fn run() -> Result<bool> {
     planner.wait_listening(topology.planner_port, Duration::from_secs(20), &stop)?;
     let mut ursim = None;
     // The arm carries a gripper on tool digital output 0 (simulated by the kinematic
-    // arm, or by the controller simulator over RTDE).
+    // arm, or by the controller simulator over RTDE), and is kept clear of the layout's
+    // objects.
     let robot_config = runs.join("demo-robot.toml");
-    std::fs::write(
-        &robot_config,
-        format!(
-            "arm = \"{}\"\n[gripper]\ndriver = \"tool_digital_output\"\npin = 0\n",
-            args.arm
-        ),
-    )?;
+    std::fs::write(&robot_config, robot_config_text(&args.arm, &args.layout)?)?;
     let robot_config_arg = robot_config.display().to_string();
     let robot_args = if args.backend == "ursim" {
         let (process, host) = spawn_ursim(&args.arm)?;
@@ -221,6 +216,23 @@ fn run() -> Result<bool> {
         }
     );
     Ok(ok)
+}
+
+/// The executor's configuration for the demo: the arm, a gripper on tool digital
+/// output 0, and the objects of the shipped scene's `layout` as its obstacles.
+fn robot_config_text(arm: &str, layout: &str) -> Result<String> {
+    #[derive(serde::Serialize)]
+    struct Obstacles<'a> {
+        obstacles: &'a [convey_arm::collision::Obstacle],
+    }
+    let scene =
+        convey_assist::scene::Scene::load(&workspace_root().join("deploy/scenes/paper.toml"))?;
+    let objects = &scene.layout(layout)?.objects;
+    Ok(format!(
+        "arm = \"{arm}\"\n{}\n[gripper]\ndriver = \"tool_digital_output\"\npin = 0\n",
+        toml::to_string(&Obstacles { obstacles: objects })
+            .context("the scene's objects as TOML")?
+    ))
 }
 
 /// Waits for the operator to finish, reporting at once a planner or robot that dies

@@ -47,7 +47,7 @@ impl Pace {
         let stream = match &event {
             Event::Status(_) => Stream::Status,
             Event::Robot(_) => Stream::State,
-            Event::Goals(_) | Event::Message { .. } => return Some(event),
+            Event::Goals(_) | Event::Objects(_) | Event::Message { .. } => return Some(event),
         };
         let period = self.period;
         let slot = match self.slots.get_mut(&(robot_id.to_string(), stream)) {
