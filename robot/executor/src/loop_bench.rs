@@ -30,6 +30,10 @@ pub struct LoopBenchArgs {
     /// Run the control thread at this SCHED_FIFO priority (1–99).
     #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
     pub priority: Option<i32>,
+    /// The executor's configuration (e.g. with `[[obstacles]]` and a gripper); `--arm`
+    /// and `--controller` override its arm and controller address.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<std::path::PathBuf>,
 }
 
 /// Runs the loop with an in-process command stream and reports deadline misses.
@@ -37,10 +41,9 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         anyhow::bail!("--seconds must be > 0");
     }
-    let mut config = RobotConfig {
-        arm: args.arm,
-        ..Default::default()
-    };
+    let mut config: RobotConfig = convey_node::load_config(args.config.as_deref())?;
+    config.validate()?;
+    config.arm = args.arm;
     if let Some(host) = &args.controller {
         config.rtde.host = host.clone();
     }
