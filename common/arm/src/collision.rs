@@ -14,8 +14,9 @@ use crate::{Chain, DOF, Frames, Joints};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// One end of a capsule's segment: the base origin, a joint's origin or the flange.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// One end of a capsule's segment: the base origin, a joint's origin, the flange, or a
+/// point on the flange's axis beyond it (a tool's end).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Anchor {
     /// The base frame's origin (on the table).
     Base,
@@ -23,6 +24,8 @@ pub enum Anchor {
     Joint(usize),
     /// The flange.
     Tip,
+    /// This far (m) from the flange along its z axis (out of the flange).
+    AlongTool(f64),
 }
 
 /// A capsule: the points within `radius` of the segment between two anchors, moving
@@ -114,6 +117,35 @@ pub const MOVING: [usize; 5] = ABOVE_TABLE;
 
 /// The capsule that may touch an object to grasp (the flange: what carries the tool).
 pub const GRASPING: usize = CAPSULES - 1;
+
+/// A tool on the flange (a gripper): a capsule from the flange `length` m out along
+/// its axis. It moves with the last joint, is kept above the table and clear of the
+/// links it can meet ([`TOOL_PAIRS`]) and of objects, but an object to grasp.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tool {
+    /// How far it reaches beyond the flange (m).
+    pub length: f64,
+    /// Its radius (m).
+    pub radius: f64,
+}
+
+impl Tool {
+    /// Its capsule.
+    pub fn capsule(&self) -> Capsule {
+        Capsule {
+            name: "tool",
+            link: DOF - 1,
+            from: Anchor::Tip,
+            to: Anchor::AlongTool(self.length),
+            radius: self.radius,
+        }
+    }
+}
+
+/// The links a tool can meet: those the flange can, and wrist 1 (the flange's distance
+/// to it is fixed, a tool's is not: it swings with wrist 2).
+pub const TOOL_PAIRS: [usize; 4] = [0, 1, 2, 3];
 
 /// A fixed object in the workspace, as a capsule: the points within `radius` of the
 /// segment `from`–`to` (base frame, m; `from` = `to` is a sphere, a vertical segment a
@@ -239,6 +271,10 @@ fn anchor(frames: &Frames, anchor: Anchor) -> Point3<f64> {
         Anchor::Base => Point3::origin(),
         Anchor::Joint(i) => frames.joint[i.min(DOF - 1)].translation.vector.into(),
         Anchor::Tip => frames.tip.translation.vector.into(),
+        Anchor::AlongTool(length) => {
+            let out = frames.tip.rotation * Vector3::z() * length;
+            (frames.tip.translation.vector + out).into()
+        }
     }
 }
 

@@ -2,7 +2,8 @@
 //! 6×6 damped least squares), the collision guard's clearances alone (FK, the links'
 //! capsules against the table and each other, with their closing speeds) and the
 //! whole control tick (Cartesian limits, IK, collision guard, joint limits), also with
-//! four objects on the table (the guard then checks five links against each). Criterion measures the medians; a second pass times
+//! a 15 cm tool on the flange and four objects on the table (the guard then checks six
+//! capsules against each, and the tool against the table and four links). Criterion measures the medians; a second pass times
 //! single calls along a reach to report p50/p99/max, which criterion does not. The
 //! baseline in the same run is bare forward kinematics.
 //!
@@ -43,9 +44,17 @@ fn objects() -> Vec<Obstacle> {
 }
 
 impl Sweep {
+    /// With a 15 cm gripper on the flange and [`objects`] on the table.
     fn with_objects() -> Sweep {
         let mut sweep = Sweep::new();
-        sweep.controller = sweep.controller.with_obstacles(objects());
+        let gripper = collision::Tool {
+            length: 0.15,
+            radius: 0.045,
+        };
+        sweep.controller = sweep
+            .controller
+            .with_obstacles(objects())
+            .with_tool(Some(gripper));
         sweep
     }
 
@@ -158,7 +167,7 @@ fn criterion_benches(c: &mut Criterion) {
     });
     c.bench_function("control tick", |b| b.iter(|| sweep.step()));
     let mut busy = Sweep::with_objects();
-    c.bench_function("control tick, 4 objects", |b| b.iter(|| busy.step()));
+    c.bench_function("control tick, tool, 4 objects", |b| b.iter(|| busy.step()));
 }
 
 fn percentile(sorted: &[u64], p: f64) -> f64 {
@@ -183,7 +192,7 @@ fn percentiles() {
         ("velocity IK (DLS, 6-DoF)", |s| s.ik(), Sweep::new),
         ("capsule clearances", |s| s.clearances(), Sweep::new),
         ("control tick", tick, Sweep::new),
-        ("control tick, 4 objects", tick, Sweep::with_objects),
+        ("control tick, tool, 4 objects", tick, Sweep::with_objects),
     ];
     for (name, call, make) in calls {
         let mut sweep = make();

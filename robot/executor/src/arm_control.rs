@@ -1,14 +1,16 @@
 //! One control tick from the wanted motion to joint velocities: Cartesian limits on the
 //! end effector's twist (an S-curve: acceleration and jerk bounded), velocity IK
 //! tracking a held orientation that turns at the commanded angular rate (the home
-//! orientation to start with), the collision guard (the links' capsules against the
-//! table plane, each other and the workspace's objects), then the joint limits, jerk
+//! orientation to start with), the collision guard (the links' and a tool's capsules
+//! against the table plane, each other and the workspace's objects), then the joint limits, jerk
 //! included. Homing is a joint-space move through the same joint limits.
 //! Fixed-size throughout: nothing allocates per tick.
 
 use crate::backend::Measured;
 use crate::cartesian_limits::CartesianLimits;
-use convey_arm::collision::{self, ABOVE_TABLE, MOVING, Obstacle, SELF_PAIRS, UR_CAPSULES};
+use convey_arm::collision::{
+    self, ABOVE_TABLE, Capsule, MOVING, Obstacle, SELF_PAIRS, TOOL_PAIRS, Tool, UR_CAPSULES,
+};
 use convey_arm::{Chain, DOF, Frames, JointLimits, JointRates, Joints, VelocityIk};
 use convey_math::Vector;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -68,6 +70,8 @@ pub struct ArmController {
     pub clearances: Clearances,
     /// Fixed objects in the workspace the links are kept clear of.
     pub obstacles: Vec<Obstacle>,
+    /// A tool on the flange, kept clear like a link.
+    pub tool: Option<Capsule>,
     /// The home joints.
     pub home: Joints,
     /// Cap on joint speed while homing (rad/s).
@@ -130,6 +134,7 @@ impl ArmController {
             cartesian,
             clearances,
             obstacles: Vec::new(),
+            tool: None,
             home,
             homing_speed,
             hold,
@@ -145,6 +150,12 @@ impl ArmController {
     /// [`Obstacle::check`] by the caller).
     pub fn with_obstacles(mut self, obstacles: Vec<Obstacle>) -> Self {
         self.obstacles = obstacles;
+        self
+    }
+
+    /// This controller with `tool` on the flange (or none).
+    pub fn with_tool(mut self, tool: Option<Tool>) -> Self {
+        self.tool = tool.map(|t| t.capsule());
         self
     }
 
@@ -379,9 +390,9 @@ impl ArmController {
             }
             scale = scale.min(least.1);
         };
-        for i in ABOVE_TABLE {
-            let capsule = &UR_CAPSULES[i];
-            let z = self.clearances.table_z;
+        let tool = self.tool.as_ref();
+        let z = self.clearances.table_z;
+        for capsule in ABOVE_TABLE.iter().map(|i| &UR_CAPSULES[*i]).chain(tool) {
             let ahead = collision::ends_above_plane(&self.chain, frames, capsule, z, wanted);
             let under_way = collision::ends_above_plane(&self.chain, frames, capsule, z, &now);
             for (ahead, under_way) in ahead.iter().zip(under_way) {
@@ -393,8 +404,14 @@ impl ArmController {
                 );
             }
         }
-        for (i, j) in SELF_PAIRS {
-            let (a, b) = (&UR_CAPSULES[i], &UR_CAPSULES[j]);
+        let tool_pairs = tool
+            .into_iter()
+            .flat_map(|t| TOOL_PAIRS.iter().map(move |i| (&UR_CAPSULES[*i], t)));
+        let pairs = SELF_PAIRS
+            .iter()
+            .map(|(i, j)| (&UR_CAPSULES[*i], &UR_CAPSULES[*j]))
+            .chain(tool_pairs);
+        for (a, b) in pairs {
             let ahead = collision::between(&self.chain, frames, a, b, wanted);
             let under_way = collision::between(&self.chain, frames, a, b, &now);
             keep(
@@ -405,11 +422,13 @@ impl ArmController {
             );
         }
         for obstacle in &self.obstacles {
-            for i in MOVING {
-                if !obstacle.guards(i) {
-                    continue;
-                }
-                let capsule = &UR_CAPSULES[i];
+            // The links it guards, and the tool unless it is to be grasped.
+            let links = MOVING
+                .iter()
+                .filter(|i| obstacle.guards(**i))
+                .map(|i| &UR_CAPSULES[*i]);
+            let tool = tool.filter(|_| !obstacle.graspable);
+            for capsule in links.chain(tool) {
                 let ahead = collision::to_obstacle(&self.chain, frames, capsule, obstacle, wanted);
                 let under_way =
                     collision::to_obstacle(&self.chain, frames, capsule, obstacle, &now);
@@ -464,21 +483,71 @@ mod tests {
     fn nearest_object(c: &ArmController, frames: &Frames) -> (f64, String) {
         let mut nearest = (f64::INFINITY, String::new());
         for obstacle in &c.obstacles {
-            for i in MOVING.into_iter().filter(|i| obstacle.guards(*i)) {
-                let d = collision::to_obstacle(
-                    &c.chain,
-                    frames,
-                    &UR_CAPSULES[i],
-                    obstacle,
-                    &[0.0; DOF],
-                )
-                .distance;
+            let links = MOVING
+                .into_iter()
+                .filter(|i| obstacle.guards(*i))
+                .map(|i| &UR_CAPSULES[i]);
+            let tool = c.tool.as_ref().filter(|_| !obstacle.graspable);
+            for capsule in links.chain(tool) {
+                let d = collision::to_obstacle(&c.chain, frames, capsule, obstacle, &[0.0; DOF])
+                    .distance;
                 if d < nearest.0 {
-                    nearest = (d, format!("{} / {}", UR_CAPSULES[i].name, obstacle.name));
+                    nearest = (d, format!("{} / {}", capsule.name, obstacle.name));
                 }
             }
         }
         nearest
+    }
+
+    /// The tool the random-command tests carry: a 10 cm gripper.
+    const TEST_TOOL: Tool = Tool {
+        length: 0.10,
+        radius: 0.045,
+    };
+
+    /// With a 15 cm tool, driving the flange down stops it with the tool's end at the
+    /// table (within the guard's lag), 15 cm higher than without a tool.
+    #[test]
+    fn a_tool_is_kept_above_the_table() {
+        let lowest = |tool: Option<Tool>| {
+            let (c, home) = controller();
+            let mut c = c.with_tool(tool);
+            let (mut q, mut qd) = (home, [0.0; DOF]);
+            let down = Motion::Follow {
+                linear: Vector::new3(0.0, 0.0, -0.25),
+                angular: [0.0; 3],
+                speed_scale: 1.0,
+            };
+            for _ in 0..2000 {
+                let step = c.step(&measured(q, qd), down, 0.002);
+                for (q, v) in q.iter_mut().zip(step.qd) {
+                    *q += v * 0.002;
+                }
+                qd = step.qd;
+            }
+            let frames = c.chain.forward(&q);
+            let table = c.clearances.table_z;
+            let tool_end = c
+                .tool
+                .map(|t| collision::above_plane(&c.chain, &frames, &t, table, &[0.0; DOF]));
+            (frames.tip.translation.vector.z, tool_end)
+        };
+        let tool = Tool {
+            length: 0.15,
+            radius: 0.045,
+        };
+        let (bare, _) = lowest(None);
+        let (with_tool, end) = lowest(Some(tool));
+        let end = end.unwrap();
+        assert!(
+            end.distance >= -COLLISION_LAG && end.distance < 0.01,
+            "the tool's end {} m above the table",
+            end.distance
+        );
+        assert!(
+            with_tool > bare + 0.1,
+            "flange at {with_tool} m with the tool, {bare} m without"
+        );
     }
 
     #[test]
@@ -793,7 +862,7 @@ mod tests {
         ) -> Result<(), TestCaseError>,
     ) -> Result<(), TestCaseError> {
         let (c, home) = controller();
-        let mut c = c.with_obstacles(workcell());
+        let mut c = c.with_obstacles(workcell()).with_tool(Some(TEST_TOOL));
         let (mut q, mut qd) = (home, [0.0; DOF]);
         let mut qdd: Joints = [0.0; DOF];
         let dt = 0.002;
@@ -837,28 +906,36 @@ mod tests {
                 qd = step.qd;
                 let frames = c.chain.forward(&q);
                 let still = [0.0; DOF];
-                for i in ABOVE_TABLE {
+                let tool = c.tool.as_ref();
+                for capsule in ABOVE_TABLE.iter().map(|i| &UR_CAPSULES[*i]).chain(tool) {
                     let clearance = collision::above_plane(
                         &c.chain,
                         &frames,
-                        &UR_CAPSULES[i],
+                        capsule,
                         c.clearances.table_z,
                         &still,
                     );
                     prop_assert!(
                         clearance.distance >= -COLLISION_LAG,
                         "{} {} m below the table",
-                        UR_CAPSULES[i].name,
+                        capsule.name,
                         -clearance.distance
                     );
                 }
-                for (i, j) in SELF_PAIRS {
-                    let clearance = collision::of_pair(&c.chain, &frames, (i, j), &still);
+                let tool_pairs = tool
+                    .into_iter()
+                    .flat_map(|t| TOOL_PAIRS.iter().map(move |i| (&UR_CAPSULES[*i], t)));
+                for (a, b) in SELF_PAIRS
+                    .iter()
+                    .map(|(i, j)| (&UR_CAPSULES[*i], &UR_CAPSULES[*j]))
+                    .chain(tool_pairs)
+                {
+                    let clearance = collision::between(&c.chain, &frames, a, b, &still);
                     prop_assert!(
                         clearance.distance >= c.clearances.between_links - COLLISION_LAG,
                         "{} and {} {} m apart",
-                        UR_CAPSULES[i].name,
-                        UR_CAPSULES[j].name,
+                        a.name,
+                        b.name,
                         clearance.distance
                     );
                 }

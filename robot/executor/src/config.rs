@@ -66,6 +66,9 @@ pub struct RobotConfig {
     /// Fixed objects in the workspace, as capsules (`[[obstacles]]`: name, from, to,
     /// radius, graspable).
     pub obstacles: Vec<convey_arm::collision::Obstacle>,
+    /// A tool on the flange (a gripper), as a capsule along the flange's axis
+    /// (`[tool] length, radius`); none by default.
+    pub tool: Option<convey_arm::collision::Tool>,
     /// Joint position limits are pulled in by this margin (rad).
     pub joint_limit_margin: f64,
     /// Joint acceleration limit while following commands (rad/s²).
@@ -219,6 +222,7 @@ impl Default for RobotConfig {
             link_clearance: 0.02,
             object_clearance: 0.02,
             obstacles: Vec::new(),
+            tool: None,
             joint_limit_margin: 0.05,
             joint_max_acceleration: 8.0,
             joint_stop_deceleration: 20.0,
@@ -263,6 +267,12 @@ impl RobotConfig {
             obstacle
                 .check()
                 .map_err(|e| anyhow::anyhow!("obstacles: {e}"))?;
+        }
+        if let Some(tool) = &self.tool {
+            if !(tool.length.is_finite() && (0.0..=0.5).contains(&tool.length)) {
+                anyhow::bail!("tool.length must be in [0, 0.5] m, got {}", tool.length);
+            }
+            positive("tool.radius", tool.radius)?;
         }
         positive("homing_speed", self.homing_speed)?;
         positive("singularity_stop_below", self.singularity_stop_below)?;
@@ -391,6 +401,7 @@ impl RobotConfig {
             self.homing_speed,
         )
         .with_obstacles(self.obstacles.clone())
+        .with_tool(self.tool)
     }
 }
 
@@ -439,6 +450,11 @@ mod tests {
         assert!(
             toml::from_str::<RobotConfig>(&format!("{obstacle}radius = 0.04\nheight = 1")).is_err()
         );
+        let tool: RobotConfig = toml::from_str("[tool]\nlength = 0.15\nradius = 0.045").unwrap();
+        tool.validate().unwrap();
+        let bad: RobotConfig = toml::from_str("[tool]\nlength = 2.0\nradius = 0.045").unwrap();
+        assert!(bad.validate().is_err());
+        assert!(toml::from_str::<RobotConfig>("[tool]\nlength = 0.1").is_err());
         let mut bad = RobotConfig::default();
         bad.gripper.pin = 2;
         assert!(bad.validate().is_err());
