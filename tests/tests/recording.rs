@@ -78,10 +78,14 @@ fn a_demo_run_records_the_whole_dashboard() {
         count("world/trajectory")
     );
     assert!(count("world/goals") >= 1 && count("world/table") >= 1);
-    // The layout's objects on the table.
-    for object in ["soup_can", "cabinet"] {
-        assert!(count(&format!("world/objects/{object}")) >= 1, "{object}");
-    }
+    // The layout's objects on the table; the soup can carried with the gripper while
+    // it holds it (about a second at 50 Hz), then set down.
+    assert!(count("world/objects/cabinet") >= 1);
+    assert!(
+        count("world/objects/soup_can") >= 20,
+        "world/objects/soup_can: {} rows",
+        count("world/objects/soup_can")
+    );
     // The gripper at the flange, with the arm (50 Hz) and on each change.
     assert!(
         count("world/gripper") >= 50,

@@ -103,8 +103,10 @@ impl FleetLog {
                 scene_log::log_goals(&Scope::robot(&rec, robot_id), &goals)?;
             }
             Event::Objects(objects) => {
-                self.views(robot_id)?;
-                scene_log::log_objects(&Scope::robot(&rec, robot_id), &objects)?;
+                let views = self.views(robot_id)?;
+                views
+                    .robot
+                    .set_objects(&Scope::robot(&rec, robot_id), objects)?;
             }
             Event::Message { warning, text } => {
                 self.views(robot_id)?;

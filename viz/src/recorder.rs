@@ -276,7 +276,7 @@ fn record(rec: RecordingStream, node: &str, arm: ArmViz, rx: Receiver<Message>) 
                     robot.log(&scope, &state)?;
                 }
                 Event::Goals(goals) => scene_log::log_goals(&scope, &goals)?,
-                Event::Objects(objects) => scene_log::log_objects(&scope, &objects)?,
+                Event::Objects(objects) => robot.set_objects(&scope, objects)?,
                 Event::Message { warning, text } => {
                     let level = if warning {
                         rerun::TextLogLevel::WARN

@@ -1,16 +1,23 @@
 //! `RobotState` → rerun: the end-effector trajectory as a growing line strip, the
 //! arm's link poses, the gripper at the flange (coloured and labelled by its state),
-//! and watchdog / refused-motion / gripper changes in the text log. Robot
+//! the objects on the table — an object to grasp carried with the flange while the
+//! gripper holds it, and set down on the table where it is let go — and watchdog /
+//! refused-motion / gripper changes in the text log. Robot
 //! states arrive at up to 500 Hz; the strip is re-logged at 10 Hz and the arm at
 //! 50 Hz, which is what a viewer can show.
 
 use crate::arm_log::ArmViz;
 use crate::entities;
+use crate::scene_log;
 use crate::scope::Scope;
+use convey_arm::collision::Obstacle;
 use convey_protocol::wire::{GripperState, RobotState, flags};
 
 const STRIP_PERIOD_NS: u64 = 100_000_000;
 const ARM_PERIOD_NS: u64 = 20_000_000;
+/// The gripper takes an object to grasp whose surface is this close to the flange (m)
+/// when it closes.
+const GRASP_REACH: f64 = 0.05;
 /// A new trajectory point once the end effector moved this far (m).
 const POINT_SPACING: f32 = 0.002;
 const MAX_POINTS: usize = 100_000;
@@ -23,6 +30,10 @@ pub struct RobotLog {
     dirty: bool,
     flags: u8,
     gripper: GripperState,
+    /// The objects on the table, as last drawn.
+    objects: Vec<Obstacle>,
+    /// The object the gripper holds: its index and its ends relative to the flange.
+    held: Option<(usize, [f64; 3], [f64; 3])>,
 }
 
 impl RobotLog {
@@ -35,6 +46,8 @@ impl RobotLog {
             dirty: false,
             flags: 0,
             gripper: GripperState::Absent,
+            objects: Vec::new(),
+            held: None,
         }
     }
 
@@ -58,9 +71,13 @@ impl RobotLog {
             self.strip_logged_ns = now;
         }
         let gripper_changed = s.gripper != self.gripper;
+        if gripper_changed {
+            self.grasp_or_release(scope, s)?;
+        }
         if now.saturating_sub(self.arm_logged_ns) >= ARM_PERIOD_NS || gripper_changed {
             self.arm.log_pose(scope, &s.joints)?;
             self.log_gripper(scope, s)?;
+            self.carry(scope, s)?;
             self.arm_logged_ns = now;
         }
         if gripper_changed {
@@ -94,6 +111,80 @@ impl RobotLog {
         }
         self.flags = s.flags;
         Ok(())
+    }
+
+    /// The objects on the table (a new layout): drawn, none held.
+    pub fn set_objects(
+        &mut self,
+        scope: &Scope<'_>,
+        objects: Vec<Obstacle>,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        self.objects = objects;
+        self.held = None;
+        scene_log::log_objects(scope, &self.objects)
+    }
+
+    /// On a gripper change: closing takes the nearest object to grasp within
+    /// [`GRASP_REACH`] of the flange; opening sets the held one down on the table
+    /// below where it is (the scene does not simulate its fall).
+    fn grasp_or_release(
+        &mut self,
+        scope: &Scope<'_>,
+        s: &RobotState,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let flange = s.position;
+        match s.gripper {
+            GripperState::Closing | GripperState::Closed if self.held.is_none() => {
+                let nearest = self
+                    .objects
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, o)| o.graspable)
+                    .map(|(i, o)| (i, distance_to_segment(flange, o.from, o.to) - o.radius))
+                    .filter(|(_, d)| *d <= GRASP_REACH)
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
+                if let Some((i, _)) = nearest {
+                    let o = &self.objects[i];
+                    self.held = Some((i, minus(o.from, flange), minus(o.to, flange)));
+                    scope.log(
+                        entities::LOG,
+                        &rerun::TextLog::new(format!("gripper holds {}", o.name)),
+                    )?;
+                }
+            }
+            GripperState::Opening | GripperState::Open | GripperState::Absent => {
+                if let Some((i, _, _)) = self.held.take() {
+                    let o = &mut self.objects[i];
+                    let drop = o.from[2].min(o.to[2]) - o.radius;
+                    o.from[2] -= drop;
+                    o.to[2] -= drop;
+                    scene_log::log_objects(scope, std::slice::from_ref(o))?;
+                    scope.log(
+                        entities::LOG,
+                        &rerun::TextLog::new(format!("{} set down", o.name)),
+                    )?;
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// The held object moved with the flange (translation only).
+    fn carry(
+        &mut self,
+        scope: &Scope<'_>,
+        s: &RobotState,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let Some((i, from, to)) = self.held else {
+            return Ok(());
+        };
+        let Some(o) = self.objects.get_mut(i) else {
+            return Ok(());
+        };
+        o.from = plus(s.position, from);
+        o.to = plus(s.position, to);
+        scene_log::log_objects(scope, std::slice::from_ref(o))
     }
 
     /// The gripper as a labelled point at the flange: green open, amber while it
@@ -133,4 +224,27 @@ impl RobotLog {
         }
         Ok(())
     }
+}
+
+fn minus(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn plus(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// The distance from `p` to the segment `a`–`b`.
+fn distance_to_segment(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
+    let ab = minus(b, a);
+    let ap = minus(p, a);
+    let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+    let length = dot(ab, ab);
+    let t = if length > 0.0 {
+        (dot(ap, ab) / length).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let closest = plus(a, ab.map(|c| c * t));
+    dot(minus(p, closest), minus(p, closest)).sqrt()
 }
