@@ -135,6 +135,13 @@ fn a_fleet_dashboard_shows_every_robot_and_counts_what_it_cannot_read() {
         );
     }
     assert!(count(&format!("{cell}/world/goals")) >= 1, "{rows:#?}");
+    // The layout's objects, from the planner's config reply.
+    for object in ["soup_can", "notepad"] {
+        assert!(
+            count(&format!("{cell}/world/objects/{object}")) >= 1,
+            "{object}: {rows:#?}"
+        );
+    }
     assert!(count(&format!("{cell}/world/table")) >= 1);
     // Garbage: counted and shown, never a robot of its own.
     assert!(count("dashboard/log") >= 1, "{rows:#?}");

@@ -97,6 +97,10 @@ pub struct LiveConfig {
     pub assistance: AssistanceConfig,
     /// The task set.
     pub tasks: Vec<Task>,
+    /// The objects on the table of the layout the planner runs (for dashboards; not
+    /// changed live, not taken over by a standby, which reads its own scene).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub objects: Vec<convey_arm::collision::Obstacle>,
 }
 
 impl ConfigRequest {
@@ -173,6 +177,7 @@ pub fn live_config(planner: &SharedAutonomy) -> LiveConfig {
     LiveConfig {
         assistance: planner.config().clone(),
         tasks: planner.tasks().to_vec(),
+        objects: Vec::new(),
     }
 }
 

@@ -1011,7 +1011,11 @@ fn configure(service: &Service, payload: &[u8]) -> Result<String, String> {
             });
         }
     }
-    serde_json::to_string(&live_config(&d.planner)).map_err(|e| e.to_string())
+    let reply = convey_assist::live_config::LiveConfig {
+        objects: service.objects.clone(),
+        ..live_config(&d.planner)
+    };
+    serde_json::to_string(&reply).map_err(|e| e.to_string())
 }
 
 fn one_line(s: &str) -> String {

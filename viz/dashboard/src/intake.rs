@@ -244,7 +244,11 @@ fn ask_goals(session: &zenoh::Session, robot_id: &RobotId, sink: &Sink) {
                 None,
                 Duration::from_secs(5),
             );
-            let goals = reply.ok().and_then(|text| goals_of(&text));
+            let text = reply.ok();
+            let goals = text.as_deref().and_then(goals_of);
+            if let Some(objects) = text.as_deref().and_then(objects_of) {
+                sink.robot(robot_id.clone(), Event::Objects(objects));
+            }
             match goals {
                 Some(goals) => sink.robot(robot_id, Event::Goals(goals)),
                 None => sink.send(Incoming::Note {
@@ -259,6 +263,14 @@ fn ask_goals(session: &zenoh::Session, robot_id: &RobotId, sink: &Sink) {
 }
 
 /// The goals in a planner's configuration reply.
+/// The objects on the table in a planner config reply (none if it lists none).
+fn objects_of(text: &str) -> Option<Vec<convey_arm::collision::Obstacle>> {
+    let value: serde_json::Value = serde_json::from_str(text).ok()?;
+    let objects: Vec<convey_arm::collision::Obstacle> =
+        serde_json::from_value(value.get("objects")?.clone()).ok()?;
+    (!objects.is_empty()).then_some(objects)
+}
+
 fn goals_of(text: &str) -> Option<Vec<GoalMarker>> {
     let value: serde_json::Value = serde_json::from_str(text).ok()?;
     let tasks: Vec<convey_math::Task> = serde_json::from_value(value.get("tasks")?.clone()).ok()?;
