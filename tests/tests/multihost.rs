@@ -345,16 +345,43 @@ fn cut_and_check(site: &Site, probe: &Mutex<Vec<RobotState>>, cut: Duration) -> 
         .iter()
         .position(|s| s.header.stamp_ns == stopping.header.stamp_ns)
         .expect("the stopping state");
-    let (before, prev) = (states[at.saturating_sub(1)], states[at.saturating_sub(2)]);
-    let dt = (before.header.stamp_ns - prev.header.stamp_ns).max(1) as f64 * 1e-9;
+    let (before, prev, earlier) = (
+        states[at.saturating_sub(1)],
+        states[at.saturating_sub(2)],
+        states[at.saturating_sub(3)],
+    );
+    let velocity = |a: &RobotState, b: &RobotState, i: usize| {
+        let dt = (a.header.stamp_ns - b.header.stamp_ns).max(1) as f64 * 1e-9;
+        ((a.joints[i] - b.joints[i]) / dt, dt)
+    };
     let joint_speed = (0..6)
-        .map(|i| (before.joints[i] - prev.joints[i]).abs() / dt)
+        .map(|i| velocity(&before, &prev, i).0.abs())
         .fold(0.0, f64::max);
-    let allowed =
-        jerk_limited_stop_s(joint_speed) + TICK_S + 2.0 * STATE_PERIOD_S + SCHEDULING_SLACK_S;
+    // A joint still accelerating when the stop begins first ramps its acceleration
+    // down at the jerk bound, and gains speed meanwhile.
+    let joint_acceleration = (0..6)
+        .map(|i| {
+            let ((now, dt), (then, _)) =
+                (velocity(&before, &prev, i), velocity(&prev, &earlier, i));
+            ((now - then) / dt).abs()
+        })
+        .fold(0.0, f64::max)
+        .min(JOINT_STOP_DECELERATION);
+    let ramp_down = joint_acceleration / JOINT_MAX_JERK;
+    let gained = joint_acceleration * joint_acceleration / (2.0 * JOINT_MAX_JERK);
+    let allowed = ramp_down
+        + jerk_limited_stop_s(joint_speed + gained)
+        + TICK_S
+        + 2.0 * STATE_PERIOD_S
+        + SCHEDULING_SLACK_S;
+    eprintln!(
+        "  joints at the stop: {joint_speed:.3} rad/s, {joint_acceleration:.2} rad/s²; allowed {:.1} ms",
+        allowed * 1e3
+    );
     assert!(
         braking <= allowed,
-        "braking took {braking:.3} s (allowed {allowed:.3} s from {joint_speed:.2} rad/s)"
+        "braking took {braking:.3} s (allowed {allowed:.3} s from {joint_speed:.2} rad/s at \
+         {joint_acceleration:.1} rad/s²)"
     );
     let moved = states.iter().any(|s| {
         s.header.stamp_ns > rest.header.stamp_ns
