@@ -10,8 +10,9 @@ use crate::arm_log::ArmViz;
 use crate::entities;
 use crate::scene_log;
 use crate::scope::Scope;
-use convey_arm::collision::Obstacle;
+use convey_arm::collision::{self, Obstacle};
 use convey_protocol::wire::{GripperState, RobotState, flags};
+use nalgebra::{Point3, Vector3};
 
 const STRIP_PERIOD_NS: u64 = 100_000_000;
 const ARM_PERIOD_NS: u64 = 20_000_000;
@@ -33,7 +34,7 @@ pub struct RobotLog {
     /// The objects on the table, as last drawn.
     objects: Vec<Obstacle>,
     /// The object the gripper holds: its index and its ends relative to the flange.
-    held: Option<(usize, [f64; 3], [f64; 3])>,
+    held: Option<(usize, Vector3<f64>, Vector3<f64>)>,
 }
 
 impl RobotLog {
@@ -132,7 +133,7 @@ impl RobotLog {
         scope: &Scope<'_>,
         s: &RobotState,
     ) -> Result<(), rerun::RecordingStreamError> {
-        let flange = s.position;
+        let flange = Point3::from(s.position);
         match s.gripper {
             GripperState::Closing | GripperState::Closed if self.held.is_none() => {
                 let nearest = self
@@ -140,12 +141,20 @@ impl RobotLog {
                     .iter()
                     .enumerate()
                     .filter(|(_, o)| o.graspable)
-                    .map(|(i, o)| (i, distance_to_segment(flange, o.from, o.to) - o.radius))
+                    .map(|(i, o)| {
+                        let (from, to) = (Point3::from(o.from), Point3::from(o.to));
+                        let (_, nearest) = collision::closest_points(&flange, &flange, &from, &to);
+                        (i, (nearest - flange).norm() - o.radius)
+                    })
                     .filter(|(_, d)| *d <= GRASP_REACH)
                     .min_by(|a, b| a.1.total_cmp(&b.1));
                 if let Some((i, _)) = nearest {
                     let o = &self.objects[i];
-                    self.held = Some((i, minus(o.from, flange), minus(o.to, flange)));
+                    self.held = Some((
+                        i,
+                        Point3::from(o.from) - flange,
+                        Point3::from(o.to) - flange,
+                    ));
                     scope.log(
                         entities::LOG,
                         &rerun::TextLog::new(format!("gripper holds {}", o.name)),
@@ -182,8 +191,9 @@ impl RobotLog {
         let Some(o) = self.objects.get_mut(i) else {
             return Ok(());
         };
-        o.from = plus(s.position, from);
-        o.to = plus(s.position, to);
+        let flange = Point3::from(s.position);
+        o.from = (flange + from).into();
+        o.to = (flange + to).into();
         scene_log::log_objects(scope, std::slice::from_ref(o))
     }
 
@@ -224,27 +234,4 @@ impl RobotLog {
         }
         Ok(())
     }
-}
-
-fn minus(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn plus(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-/// The distance from `p` to the segment `a`–`b`.
-fn distance_to_segment(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
-    let ab = minus(b, a);
-    let ap = minus(p, a);
-    let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
-    let length = dot(ab, ab);
-    let t = if length > 0.0 {
-        (dot(ap, ab) / length).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let closest = plus(a, ab.map(|c| c * t));
-    dot(minus(p, closest), minus(p, closest)).sqrt()
 }

@@ -299,25 +299,26 @@ impl Station {
         }
     }
 
-    /// The tool's orientation, if a robot state arrived in the last 200 ms.
-    fn robot_orientation(&self) -> Option<[f64; 4]> {
+    /// The latest robot state, if it arrived in the last 200 ms.
+    fn fresh_robot_state(&self) -> Option<RobotState> {
         let r = self.robot.lock().ok()?;
         let (state, at) = r.as_ref()?;
-        (at.elapsed() < Duration::from_millis(200)).then_some(state.orientation)
+        (at.elapsed() < Duration::from_millis(200)).then_some(*state)
+    }
+
+    /// The tool's orientation, if a robot state arrived in the last 200 ms.
+    fn robot_orientation(&self) -> Option<[f64; 4]> {
+        self.fresh_robot_state().map(|s| s.orientation)
     }
 
     /// The gripper's state, if a robot state arrived in the last 200 ms.
     pub fn gripper_state(&self) -> Option<GripperState> {
-        let r = self.robot.lock().ok()?;
-        let (state, at) = r.as_ref()?;
-        (at.elapsed() < Duration::from_millis(200)).then_some(state.gripper)
+        self.fresh_robot_state().map(|s| s.gripper)
     }
 
     /// The end-effector position, if a robot state arrived in the last 200 ms.
     pub fn robot_position(&self) -> Option<Vector> {
-        let r = self.robot.lock().ok()?;
-        let (state, at) = r.as_ref()?;
-        (at.elapsed() < Duration::from_millis(200)).then(|| Vector::from(state.position))
+        self.fresh_robot_state().map(|s| Vector::from(s.position))
     }
 
     /// How many statuses (planner's or robot's) did not decode so far.

@@ -159,6 +159,36 @@ impl ArmController {
         self
     }
 
+    /// The capsules kept above the table: every link but the base, and the tool.
+    pub fn above_table(&self) -> impl Iterator<Item = &Capsule> {
+        ABOVE_TABLE
+            .iter()
+            .map(|i| &UR_CAPSULES[*i])
+            .chain(self.tool.as_ref())
+    }
+
+    /// The capsule pairs kept `between_links` apart: the links' own, and the tool's.
+    pub fn pairs(&self) -> impl Iterator<Item = (&Capsule, &Capsule)> {
+        let tool_pairs = self
+            .tool
+            .iter()
+            .flat_map(|t| TOOL_PAIRS.iter().map(move |i| (&UR_CAPSULES[*i], t)));
+        SELF_PAIRS
+            .iter()
+            .map(|(i, j)| (&UR_CAPSULES[*i], &UR_CAPSULES[*j]))
+            .chain(tool_pairs)
+    }
+
+    /// The capsules kept clear of `obstacle`: the links it guards, and the tool unless
+    /// the object is to be grasped.
+    pub fn clear_of<'a>(&'a self, obstacle: &'a Obstacle) -> impl Iterator<Item = &'a Capsule> {
+        let links = MOVING
+            .iter()
+            .filter(|i| obstacle.guards(**i))
+            .map(|i| &UR_CAPSULES[*i]);
+        links.chain(self.tool.as_ref().filter(|_| !obstacle.graspable))
+    }
+
     /// The tool orientation being held (it turns with the commanded angular velocity).
     pub fn hold(&self) -> UnitQuaternion<f64> {
         self.hold
@@ -390,9 +420,8 @@ impl ArmController {
             }
             scale = scale.min(least.1);
         };
-        let tool = self.tool.as_ref();
         let z = self.clearances.table_z;
-        for capsule in ABOVE_TABLE.iter().map(|i| &UR_CAPSULES[*i]).chain(tool) {
+        for capsule in self.above_table() {
             let ahead = collision::ends_above_plane(&self.chain, frames, capsule, z, wanted);
             let under_way = collision::ends_above_plane(&self.chain, frames, capsule, z, &now);
             for (ahead, under_way) in ahead.iter().zip(under_way) {
@@ -404,14 +433,7 @@ impl ArmController {
                 );
             }
         }
-        let tool_pairs = tool
-            .into_iter()
-            .flat_map(|t| TOOL_PAIRS.iter().map(move |i| (&UR_CAPSULES[*i], t)));
-        let pairs = SELF_PAIRS
-            .iter()
-            .map(|(i, j)| (&UR_CAPSULES[*i], &UR_CAPSULES[*j]))
-            .chain(tool_pairs);
-        for (a, b) in pairs {
+        for (a, b) in self.pairs() {
             let ahead = collision::between(&self.chain, frames, a, b, wanted);
             let under_way = collision::between(&self.chain, frames, a, b, &now);
             keep(
@@ -422,13 +444,7 @@ impl ArmController {
             );
         }
         for obstacle in &self.obstacles {
-            // The links it guards, and the tool unless it is to be grasped.
-            let links = MOVING
-                .iter()
-                .filter(|i| obstacle.guards(**i))
-                .map(|i| &UR_CAPSULES[*i]);
-            let tool = tool.filter(|_| !obstacle.graspable);
-            for capsule in links.chain(tool) {
+            for capsule in self.clear_of(obstacle) {
                 let ahead = collision::to_obstacle(&self.chain, frames, capsule, obstacle, wanted);
                 let under_way =
                     collision::to_obstacle(&self.chain, frames, capsule, obstacle, &now);
@@ -483,12 +499,7 @@ mod tests {
     fn nearest_object(c: &ArmController, frames: &Frames) -> (f64, String) {
         let mut nearest = (f64::INFINITY, String::new());
         for obstacle in &c.obstacles {
-            let links = MOVING
-                .into_iter()
-                .filter(|i| obstacle.guards(*i))
-                .map(|i| &UR_CAPSULES[i]);
-            let tool = c.tool.as_ref().filter(|_| !obstacle.graspable);
-            for capsule in links.chain(tool) {
+            for capsule in c.clear_of(obstacle) {
                 let d = collision::to_obstacle(&c.chain, frames, capsule, obstacle, &[0.0; DOF])
                     .distance;
                 if d < nearest.0 {
@@ -906,8 +917,7 @@ mod tests {
                 qd = step.qd;
                 let frames = c.chain.forward(&q);
                 let still = [0.0; DOF];
-                let tool = c.tool.as_ref();
-                for capsule in ABOVE_TABLE.iter().map(|i| &UR_CAPSULES[*i]).chain(tool) {
+                for capsule in c.above_table() {
                     let clearance = collision::above_plane(
                         &c.chain,
                         &frames,
@@ -922,14 +932,7 @@ mod tests {
                         -clearance.distance
                     );
                 }
-                let tool_pairs = tool
-                    .into_iter()
-                    .flat_map(|t| TOOL_PAIRS.iter().map(move |i| (&UR_CAPSULES[*i], t)));
-                for (a, b) in SELF_PAIRS
-                    .iter()
-                    .map(|(i, j)| (&UR_CAPSULES[*i], &UR_CAPSULES[*j]))
-                    .chain(tool_pairs)
-                {
+                for (a, b) in c.pairs() {
                     let clearance = collision::between(&c.chain, &frames, a, b, &still);
                     prop_assert!(
                         clearance.distance >= c.clearances.between_links - COLLISION_LAG,
