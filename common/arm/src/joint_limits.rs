@@ -206,6 +206,30 @@ impl JointLimits {
         (next, limited)
     }
 
+    /// The joint whose position limit slows `wanted` most at `q` (its index, whether
+    /// it is the upper limit, and the share of `wanted` it leaves), if one does: for
+    /// saying why the arm does not follow.
+    pub fn position_bound(&self, q: &Joints, wanted: &Joints) -> Option<(usize, bool, f64)> {
+        let mut worst: Option<(usize, bool, f64)> = None;
+        for i in 0..DOF {
+            if wanted[i] == 0.0 {
+                continue;
+            }
+            let upper = wanted[i] > 0.0;
+            let room = if upper {
+                self.upper[i] - q[i]
+            } else {
+                q[i] - self.lower[i]
+            };
+            let allowed = braking_speed(room, self.max_jerk, self.max_acceleration);
+            let share = (allowed / wanted[i].abs()).min(1.0);
+            if share < 1.0 && worst.is_none_or(|(_, _, least)| share < least) {
+                worst = Some((i, upper, share));
+            }
+        }
+        worst
+    }
+
     /// `wanted` scaled as a whole so that no joint exceeds its speed limit or the
     /// speed from which a jerk-limited stop just fits before its position limit.
     fn shaped_target(&self, q: &Joints, wanted: &Joints) -> Joints {

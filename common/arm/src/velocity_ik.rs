@@ -41,6 +41,10 @@ pub struct IkStep {
     pub manipulability: f64,
     /// 1 away from singularities, down to 0 at `stop_below`.
     pub singularity_scale: f64,
+    /// The angular velocity (rad/s, base frame) the solution adds to the commanded one
+    /// to turn the tool toward the held orientation (after the caps): a caller that
+    /// keeps its own record of the commanded rate tells the two apart with it.
+    pub correction: Vector3<f64>,
 }
 
 impl VelocityIk {
@@ -67,7 +71,9 @@ impl VelocityIk {
         let mut angular = angular + correction;
         let total = angular.norm();
         if total > self.max_angular_speed {
-            angular *= self.max_angular_speed / total;
+            let cap = self.max_angular_speed / total;
+            angular *= cap;
+            correction *= cap;
         }
         let twist = Vector6::new(
             linear.x, linear.y, linear.z, angular.x, angular.y, angular.z,
@@ -94,6 +100,7 @@ impl VelocityIk {
             qd: out,
             manipulability: w,
             singularity_scale: scale,
+            correction: correction * scale,
         }
     }
 

@@ -197,6 +197,11 @@ pub struct RobotStatus {
     /// Why the arm refuses motion ("protective stop", "controller disconnected", …),
     /// or `None` while it may move.
     pub motion_refused: Option<String>,
+    /// Why the arm did not follow a command that asked it to move, in words ("joint
+    /// limit: wrist 2 is at its upper limit", "collision guard: …", "singularity: …",
+    /// "workspace box: …", "homing: …"), seen within the last 0.5 s; `None` while it
+    /// follows.
+    pub not_following: Option<String>,
     /// |det J| of the arm's Jacobian (m³); `None` before the first tick.
     pub manipulability: Option<f64>,
     /// A UR controller's speed slider (`target_speed_fraction`, 0–1): the controller

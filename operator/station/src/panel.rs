@@ -179,6 +179,13 @@ fn problems(input: &PanelInput) -> Vec<String> {
         }
         _ => {}
     }
+    if let Some(why) = health
+        .not_following
+        .as_ref()
+        .filter(|_| health.motion_refused.is_none())
+    {
+        lines.push(format!("  the arm does not follow: {why}"));
+    }
     lines
 }
 
@@ -237,6 +244,7 @@ mod tests {
             conflict: None,
             followed: Some(Followed::This),
             motion_refused: None,
+            not_following: None,
             speed_slider: None,
             gripper: None,
             executor_wrong_version: 0,
@@ -337,6 +345,16 @@ mod tests {
             ..Default::default()
         });
         assert!(text(&s, &h).contains("no gripper configured: 4 gripper requests refused"));
+        // Why the arm does not follow, unless it refuses motion altogether.
+        h.not_following = Some("joint limit: wrist 2 is at its upper limit".into());
+        assert!(!text(&s, &h).contains("does not follow"));
+        h.motion_refused = None;
+        let t = text(&s, &h);
+        assert!(
+            t.contains("the arm does not follow: joint limit: wrist 2 is at its upper limit"),
+            "{t}"
+        );
+        h.motion_refused = Some("controller disconnected".into());
         h.followed = Some(Followed::Other("0badf00d".into()));
         h.conflict = Some("more than one planner on robot ur10".into());
         let t = text(&s, &h);

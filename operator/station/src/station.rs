@@ -353,6 +353,7 @@ impl Station {
                 Some(session) => Followed::Other(session.clone()),
             }),
             motion_refused: robot.and_then(|(s, _)| s.motion_refused.clone()),
+            not_following: robot.and_then(|(s, _)| s.not_following.clone()),
             speed_slider: robot.and_then(|(s, _)| s.speed_slider),
             gripper: robot.map(|(s, _)| s.gripper.clone()),
             executor_wrong_version: robot.map_or(0, |(s, _)| s.counters.wrong_version),
@@ -424,6 +425,8 @@ pub struct Health {
     pub followed: Option<Followed>,
     /// The robot's own reason for refusing motion.
     pub motion_refused: Option<String>,
+    /// Why the arm does not follow the commands now (a limit, the collision guard, …).
+    pub not_following: Option<String>,
     /// A UR controller's speed slider (0–1).
     pub speed_slider: Option<f64>,
     /// The gripper as the robot reports it.

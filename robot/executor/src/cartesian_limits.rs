@@ -103,6 +103,39 @@ impl CartesianLimits {
 }
 
 impl CartesianLimits {
+    /// The face of the workspace box that slows `target` most at `position` (its axis
+    /// and whether it is the upper one), with the share of the commanded speed toward
+    /// it that is left — for saying why the arm does not follow; `None` where no face
+    /// slows it.
+    pub fn face_in_the_way(
+        &self,
+        target: Vector,
+        position: Vector,
+    ) -> Option<(crate::holdback::Holdback, f64)> {
+        let mut worst: Option<(crate::holdback::Holdback, f64)> = None;
+        for (i, c) in target.to_array3().iter().enumerate() {
+            if c.abs() < 1e-9 {
+                continue;
+            }
+            let upper = *c > 0.0;
+            let room = if upper {
+                self.workspace_max[i] - position.get(i)
+            } else {
+                position.get(i) - self.workspace_min[i]
+            };
+            let allowed = (2.0 * BOX_BRAKING_SHARE * self.max_acceleration * room.max(0.0)).sqrt();
+            let share = (allowed / c.abs()).min(1.0);
+            if share < 1.0 && worst.is_none_or(|(_, least)| share < least) {
+                let face = crate::holdback::Holdback::Workspace {
+                    axis: i as u8,
+                    upper,
+                };
+                worst = Some((face, share));
+            }
+        }
+        worst
+    }
+
     /// These limits with the linear and angular speed scaled by `scale` (the
     /// operator's speed scale, clamped to [`SPEED_SCALE_MIN`, 1]; a non-finite one
     /// counts as the slowest): never faster than unscaled.

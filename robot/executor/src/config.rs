@@ -56,6 +56,9 @@ pub struct RobotConfig {
     pub start: [f64; 3],
     /// Joint configuration that selects the IK branch of the home pose (rad).
     pub home_seed: Joints,
+    /// Where the simulated arm (`--backend sim`) starts, if not at home (rad).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sim_start_joints: Option<Joints>,
     /// The links (capsules along the arm) are kept above this plane (m).
     pub table_z: f64,
     /// Two links of the arm are kept this far apart (m): motion that closes the gap
@@ -218,6 +221,7 @@ impl Default for RobotConfig {
             workspace_max: [1.2, 1.2, 1.2],
             start: convey_arm::DEFAULT_HOME_POSITION,
             home_seed: convey_arm::DEFAULT_HOME_SEED,
+            sim_start_joints: None,
             table_z: 0.02,
             link_clearance: 0.02,
             object_clearance: 0.02,
@@ -311,6 +315,18 @@ impl RobotConfig {
             .all(|v| v.is_finite())
         {
             anyhow::bail!("home_seed and table_z must be finite");
+        }
+        if let Some(q) = &self.sim_start_joints {
+            let chain = self.chain()?;
+            for (i, (v, joint)) in q.iter().zip(&chain.joints).enumerate() {
+                if !(v.is_finite() && (joint.lower..=joint.upper).contains(v)) {
+                    anyhow::bail!(
+                        "sim_start_joints[{i}] = {v} is outside the joint's limits [{}, {}]",
+                        joint.lower,
+                        joint.upper
+                    );
+                }
+            }
         }
         if !(100.0..=500.0).contains(&self.state_rate_hz) {
             anyhow::bail!(

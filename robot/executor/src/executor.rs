@@ -9,6 +9,7 @@ use crate::arm_control::{ArmController, Motion};
 use crate::backend::{ArmBackend, Refusal};
 use crate::command_gate::{Target, Watchdog};
 use crate::gripper::{ArmSituation, GripperControl, GripperDecision, GripperRefusal};
+use crate::holdback::Holdback;
 use convey_node::Pacer;
 use convey_protocol::wire::{self, GripperState, Header, RobotState, flags};
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
@@ -73,6 +74,9 @@ pub struct LoopReport {
     refusal: AtomicU8,
     manipulability_bits: AtomicU64,
     speed_slider_bits: AtomicU64,
+    /// The latest [`Holdback`] (its code) and the tick it was last seen on.
+    holdback: AtomicU64,
+    holdback_tick: AtomicU64,
     /// The gripper: what became of the requests, and its state.
     pub gripper: GripperReport,
 }
@@ -136,6 +140,8 @@ impl Default for LoopReport {
             refusal: AtomicU8::new(0),
             manipulability_bits: AtomicU64::new(f64::NAN.to_bits()),
             speed_slider_bits: AtomicU64::new(f64::NAN.to_bits()),
+            holdback: AtomicU64::new(0),
+            holdback_tick: AtomicU64::new(0),
             gripper: GripperReport::default(),
         }
     }
@@ -156,6 +162,21 @@ impl LoopReport {
     pub fn speed_slider(&self) -> Option<f64> {
         let v = f64::from_bits(self.speed_slider_bits.load(Ordering::Relaxed));
         v.is_finite().then_some(v)
+    }
+
+    /// What held a fresh command back within the last `within` ticks, if anything.
+    pub fn holdback(&self, within: u64) -> Option<Holdback> {
+        let seen = self.holdback_tick.load(Ordering::Relaxed);
+        let now = self.ticks.load(Ordering::Relaxed);
+        if now.saturating_sub(seen) > within {
+            return None;
+        }
+        Holdback::from_code(self.holdback.load(Ordering::Relaxed))
+    }
+
+    fn note_holdback(&self, holdback: Holdback, tick: u64) {
+        self.holdback.store(holdback.code(), Ordering::Relaxed);
+        self.holdback_tick.store(tick, Ordering::Relaxed);
     }
 
     /// Counts a tick that ended `late` past its deadline (nothing if not late).
@@ -279,8 +300,11 @@ impl Executor {
     /// The loop's state before the first tick.
     pub fn start(&mut self, report: &LoopReport) -> LoopState {
         // The state at start-up (e.g. not yet connected) is not news; changes are.
-        let last_refusal = self.backend.read().refused;
+        let measured = self.backend.read();
+        let last_refusal = measured.refused;
         report.set_refusal(last_refusal);
+        // The arm is wherever it is: hold the orientation it has.
+        self.controller.reset_to(&measured);
         LoopState {
             dt: 1.0 / self.rate_hz,
             publish_every: (self.rate_hz / self.state_rate_hz).round().max(1.0) as u64,
@@ -369,6 +393,25 @@ impl Executor {
             } => linear.norm() > 0.0 || angular.iter().any(|w| *w != 0.0),
             Motion::Rest => false,
         };
+        // Why a fresh command that asks for motion is not followed, if it is not.
+        let commanded = matches!(target, Target::Follow { linear, angular, .. }
+            if linear.norm() > 0.0 || angular.iter().any(|w| *w != 0.0));
+        if commanded && !shutting_down {
+            let slowed = self
+                .backend
+                .speed_slider()
+                .is_some_and(|slider| slider < 0.5);
+            let why = if measured.refused.is_some() {
+                Some(Holdback::Refused)
+            } else if homing {
+                Some(Holdback::Homing)
+            } else {
+                step.holdback.or(slowed.then_some(Holdback::SpeedSlider))
+            };
+            if let Some(why) = why {
+                report.note_holdback(why, state.tick);
+            }
+        }
         let situation = ArmSituation {
             motion_refused: measured.refused.is_some(),
             speed: step.linear_velocity.norm(),

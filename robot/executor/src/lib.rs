@@ -8,6 +8,7 @@ pub mod command_gate;
 pub mod config;
 pub mod executor;
 pub mod gripper;
+pub mod holdback;
 pub mod loop_bench;
 pub mod rtde_backend;
 pub mod sim;

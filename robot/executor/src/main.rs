@@ -226,9 +226,10 @@ async fn serve(
     let chain = config.chain()?;
     let home = config.home_joints(&chain)?;
     let arm: Box<dyn ArmBackend> = match backend {
-        BackendKind::Sim => {
-            Box::new(sim::SimArm::new(&chain, home).with_gripper(config.gripper.tool_output()))
-        }
+        BackendKind::Sim => Box::new(
+            sim::SimArm::new(&chain, config.sim_start_joints.unwrap_or(home))
+                .with_gripper(config.gripper.tool_output()),
+        ),
         BackendKind::Rtde => Box::new(RtdeArm::start(
             &config.rtde,
             &chain,
@@ -237,6 +238,9 @@ async fn serve(
     };
     let backend_name = arm.name();
     let gripper_driver = config.gripper.describe();
+    let object_names: Vec<String> = config.obstacles.iter().map(|o| o.name.clone()).collect();
+    // A holdback stays in robot/status for 0.5 s after it was last seen.
+    let holdback_ticks = (config.rate_hz * 0.5).round() as u64;
     tracing::info!(
         "robot {} up: backend {}, {} Hz control, {} Hz state, watchdog {} ms, gripper: {}",
         args.robot_id,
@@ -320,7 +324,7 @@ async fn serve(
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-            _ = status_timer.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers, &report, ArmNames { backend: backend_name, gripper: &gripper_driver }).await,
+            _ = status_timer.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers, &report, ArmNames { backend: backend_name, gripper: &gripper_driver, objects: &object_names, holdback_ticks }).await,
             query = home.recv_async() => {
                 let Ok(query) = query else { break };
                 // Answered by its own task: the loop keeps publishing status and
@@ -510,6 +514,10 @@ async fn answer_home(query: zenoh::query::Query, requests: Arc<Requests>, key: S
 pub(crate) struct ArmNames<'a> {
     pub backend: &'a str,
     pub gripper: &'a str,
+    /// The workspace objects' names, in the config's order.
+    pub objects: &'a [String],
+    /// How many control ticks a holdback stays reported after it was last seen.
+    pub holdback_ticks: u64,
 }
 
 /// The gripper's part of `robot/status`.
@@ -545,6 +553,9 @@ async fn publish_status(
         stamp_ns: wire::now_ns(),
         backend: arm.backend.to_string(),
         motion_refused: refusal.map(str::to_string),
+        not_following: report
+            .holdback(arm.holdback_ticks)
+            .map(|why| why.describe(arm.objects)),
         manipulability: manipulability.is_finite().then_some(manipulability),
         speed_slider: report.speed_slider(),
         control_ticks: report.ticks.load(Ordering::Relaxed),

@@ -132,6 +132,8 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
             });
         })
         .context("starting the control thread")?;
+    let object_names: Vec<String> = config.obstacles.iter().map(|o| o.name.clone()).collect();
+    let holdback_ticks = (config.rate_hz * 0.5).round() as u64;
     let mut status_timer = tokio::time::interval(Duration::from_millis(200));
     let shutdown = node::shutdown_signal();
     tokio::pin!(shutdown);
@@ -140,7 +142,7 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
             _ = &mut shutdown => break,
             _ = status_timer.tick() => {
                 for arm in &arms {
-                    publish_status(&session, &arm.keys.robot_status(), &arm.robot_id, &arm.gate, &arm.peers, &arm.report, crate::ArmNames { backend: "sim", gripper: &gripper_driver }).await;
+                    publish_status(&session, &arm.keys.robot_status(), &arm.robot_id, &arm.gate, &arm.peers, &arm.report, crate::ArmNames { backend: "sim", gripper: &gripper_driver, objects: &object_names, holdback_ticks }).await;
                 }
             }
         }

@@ -24,9 +24,9 @@ pub struct UrSimArgs {
     /// Address to listen on (any loopback address works for parallel simulators).
     #[arg(long, default_value = "127.0.0.1")]
     pub host: IpAddr,
-    /// Initial joint positions (rad), six values separated by commas; default: the
-    /// executor's default home pose.
-    #[arg(long, value_delimiter = ',', num_args = 6)]
+    /// Initial joint positions (rad), six values separated by commas (e.g.
+    /// `--joints=-2.5,-1.2,1.6,1.4,1.3,0.8`); default: the executor's default home pose.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub joints: Option<Vec<f64>>,
     /// RTDE port.
     #[arg(long, default_value_t = 30004)]
@@ -44,7 +44,12 @@ pub fn run(args: UrSimArgs) -> Result<()> {
     let chain = args.arm.chain()?;
     let joints: Joints = match &args.joints {
         Some(v) => {
-            let q: Joints = v.as_slice().try_into().context("--joints needs 6 values")?;
+            let q: Joints = v.as_slice().try_into().map_err(|_| {
+                anyhow::anyhow!(
+                    "--joints needs 6 values separated by commas, got {}",
+                    v.len()
+                )
+            })?;
             if !q.iter().all(|x| x.is_finite()) {
                 anyhow::bail!("--joints must be finite");
             }
@@ -117,4 +122,33 @@ pub fn run(args: UrSimArgs) -> Result<()> {
     runtime.block_on(convey_node::shutdown_signal());
     tracing::info!("ursim stopping");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        ursim: UrSimArgs,
+    }
+
+    /// `--joints` takes six comma-separated values, negative ones first included,
+    /// with or without `=`.
+    #[test]
+    fn joints_are_six_values_separated_by_commas() {
+        let q = [2.55, -1.25, 1.65, 1.45, 1.35, 0.85];
+        for args in [
+            vec!["ursim", "--joints", "2.55,-1.25,1.65,1.45,1.35,0.85"],
+            vec!["ursim", "--joints=2.55,-1.25,1.65,1.45,1.35,0.85"],
+        ] {
+            let cli = Cli::try_parse_from(args).unwrap();
+            assert_eq!(cli.ursim.joints.as_deref(), Some(&q[..]));
+        }
+        let cli = Cli::try_parse_from(["ursim", "--joints", "-2.5,-1.2,1.6,1.4,1.3,0.8"]).unwrap();
+        assert_eq!(cli.ursim.joints.map(|v| v[0]), Some(-2.5));
+        assert!(Cli::try_parse_from(["ursim", "--joints", "1,x,3,4,5,6"]).is_err());
+    }
 }

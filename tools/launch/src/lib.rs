@@ -117,18 +117,26 @@ pub fn private_loopback() -> Result<std::net::IpAddr> {
 
 /// `convey-ursim` on a private loopback address, once it accepts RTDE clients.
 pub fn spawn_ursim(arm: &str) -> Result<(NodeProcess, std::net::IpAddr)> {
+    spawn_ursim_at(arm, None)
+}
+
+/// [`spawn_ursim`] with the simulated arm starting at `joints` (rad) instead of home.
+pub fn spawn_ursim_at(
+    arm: &str,
+    joints: Option<[f64; 6]>,
+) -> Result<(NodeProcess, std::net::IpAddr)> {
     let host = private_loopback()?;
-    let process = NodeProcess::spawn(
-        "ursim",
-        "convey-ursim",
-        &[
-            "--arm".into(),
-            arm.into(),
-            "--host".into(),
-            host.to_string(),
-        ],
-        false,
-    )?;
+    let mut args = vec![
+        "--arm".to_string(),
+        arm.into(),
+        "--host".into(),
+        host.to_string(),
+    ];
+    if let Some(q) = joints {
+        let list: Vec<String> = q.iter().map(|v| format!("{v}")).collect();
+        args.push(format!("--joints={}", list.join(",")));
+    }
+    let process = NodeProcess::spawn("ursim", "convey-ursim", &args, false)?;
     let rtde = std::net::SocketAddr::new(host, 30004);
     if !wait_for_address(rtde, Duration::from_secs(20)) {
         anyhow::bail!("ursim did not start listening on {rtde} within 20 s");
