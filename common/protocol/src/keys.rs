@@ -219,6 +219,13 @@ impl Keys {
         format!("{}/planner/config/change", self.root)
     }
 
+    /// The commanding planner's live configuration (JSON, as `planner/config` replies
+    /// it, with its generation), published at each change and every second: how a
+    /// standby planner keeps it.
+    pub fn planner_config_live(&self) -> String {
+        format!("{}/planner/config/live", self.root)
+    }
+
     /// Planner queryable: start a new interaction (belief back to the prior).
     pub fn planner_reset(&self) -> String {
         format!("{}/planner/reset", self.root)
@@ -230,8 +237,9 @@ impl Keys {
         format!("{}/alive/{}/*", self.root, node.name())
     }
 
-    /// The liveliness token of one node: its kind and its instance (the zenoh session
-    /// id), so that two nodes of one kind on one robot id are told apart.
+    /// The liveliness token of one node: its kind and its instance (an
+    /// [`Instance`]'s key chunk), so that two nodes of one kind on one robot id are
+    /// told apart, and ranked.
     pub fn alive_instance(&self, node: Node, instance: &str) -> String {
         format!("{}/alive/{}/{instance}", self.root, node.name())
     }
@@ -252,9 +260,94 @@ impl Keys {
     }
 }
 
+/// A node's instance in its liveliness key: when it declared itself (ns since the
+/// Unix epoch, on its host's clock) and its zenoh session id, written
+/// `<since as 16 hex digits>-<zid>`. Instances rank by `since`, then by zid, so every
+/// node that sees two of a kind agrees which came first: one arm takes one planner
+/// and one executor, and the later one gives way. A key chunk of another form (an
+/// older release's bare zid) reads as `since` 0: it ranks first.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Instance {
+    /// When the node declared itself (ns since the Unix epoch).
+    pub since_ns: u64,
+    /// Its zenoh session id.
+    pub zid: String,
+}
+
+impl Instance {
+    /// The instance of session `zid` declaring itself at `since_ns`.
+    pub fn new(since_ns: u64, zid: impl Into<String>) -> Instance {
+        Instance {
+            since_ns,
+            zid: zid.into(),
+        }
+    }
+
+    /// Its chunk of the liveliness key.
+    pub fn key_chunk(&self) -> String {
+        format!("{:016x}-{}", self.since_ns, self.zid)
+    }
+
+    /// Reads a key chunk (never fails: see the type).
+    pub fn parse(chunk: &str) -> Instance {
+        chunk
+            .split_once('-')
+            .filter(|(since, _)| since.len() == 16)
+            .and_then(|(since, zid)| Some(Instance::new(u64::from_str_radix(since, 16).ok()?, zid)))
+            .unwrap_or_else(|| Instance::new(0, chunk))
+    }
+}
+
+impl std::fmt::Display for Instance {
+    /// The zid and, when known, the UTC time of day it declared itself.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.since_ns == 0 {
+            return write!(f, "{}", self.zid);
+        }
+        let ms = self.since_ns / 1_000_000;
+        let (h, m, s, ms) = (
+            (ms / 3_600_000) % 24,
+            (ms / 60_000) % 60,
+            (ms / 1000) % 60,
+            ms % 1000,
+        );
+        write!(
+            f,
+            "{} (up since {h:02}:{m:02}:{s:02}.{ms:03} UTC)",
+            self.zid
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn instances_rank_by_when_they_declared_themselves_then_by_zid() {
+        let a = Instance::new(1_700_000_000_000_000_000, "f00d");
+        let b = Instance::new(1_700_000_000_000_000_001, "0001");
+        let c = Instance::new(1_700_000_000_000_000_001, "0002");
+        assert!(a < b && b < c);
+        for i in [&a, &b, &c] {
+            assert_eq!(Instance::parse(&i.key_chunk()), *i);
+        }
+        // The chunks sort as the instances do.
+        assert!(a.key_chunk() < b.key_chunk() && b.key_chunk() < c.key_chunk());
+        // An older release's bare zid ranks first.
+        let old = Instance::parse("a1b2c3");
+        assert_eq!(old, Instance::new(0, "a1b2c3"));
+        assert!(old < a);
+        assert_eq!(Instance::parse("xyz-123").since_ns, 0);
+        assert!(a.to_string().starts_with("f00d (up since "), "{a}");
+        let keys = Keys::new(&RobotId::new("ur10").unwrap());
+        let key = keys.alive_instance(Node::Planner, &a.key_chunk());
+        assert_eq!(
+            keys.node_of_alive_key(&key)
+                .map(|(n, i)| (n, Instance::parse(i))),
+            Some((Node::Planner, a))
+        );
+    }
 
     #[test]
     fn a_watcher_takes_one_robot_or_all_and_reads_the_robot_of_a_key() {

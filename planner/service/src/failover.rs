@@ -6,9 +6,11 @@
 //! `alive/standby` token) and claims a robot once no planner token has been seen for
 //! it: it declares the planner token, waits [`SETTLE`] for a rival claim, and then
 //! commands with a fresh belief ([`Service::take_command`]). Two simultaneous claims
-//! are settled by rank — the lower zenoh session id keeps the robot, the other
-//! yields — before either has commanded. A planner never pre-empts a live one: a
-//! standby that arrives, or returns, waits for the robot to lose its planner.
+//! are settled by rank — the planner token declared first (then the lower zenoh
+//! session id, [`Instance`]) keeps the robot, the other yields — before either has
+//! commanded; the rank is the one every exclusive planner uses, so a claim and a
+//! planner started by hand settle the same way. A planner never pre-empts a live
+//! one: a standby that arrives, or returns, waits for the robot to lose its planner.
 //!
 //! A planner that dies loses its token when its zenoh session does: at once when the
 //! process exits or is killed (its connections close), after zenoh's lease (10 s by
@@ -19,7 +21,7 @@
 use crate::service::Service;
 use anyhow::Result;
 use convey_node::PeerView;
-use convey_protocol::keys::{Keys, Node};
+use convey_protocol::keys::{Instance, Keys, Node};
 use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -53,19 +55,23 @@ enum Action {
     Yield,
 }
 
-/// One step of a claim: `seen` are the planner instances of the robot (this one's,
-/// `own`, is not a rival); `settled` whether [`SETTLE`] has passed since the claim
-/// (Claiming only), and `discovered` whether start-up discovery is over.
+/// One step of a claim: `seen` are the planner instances of the robot (key chunks;
+/// this one's claim, `own`, is not a rival); `settled` whether [`SETTLE`] has passed
+/// since the claim (Claiming only), and `discovered` whether start-up discovery is
+/// over.
 fn decide(
     claim: Claim,
-    own: &str,
+    own: Option<&str>,
     seen: &BTreeSet<String>,
     settled: bool,
     discovered: bool,
 ) -> Action {
-    let mut rivals = seen.iter().filter(|instance| *instance != own);
+    let mut rivals = seen
+        .iter()
+        .filter(|instance| Some(instance.as_str()) != own);
     let alone = rivals.clone().next().is_none();
-    let outranked = rivals.any(|other| other.as_str() < own);
+    let mine = own.map(Instance::parse);
+    let outranked = rivals.any(|other| mine.as_ref().is_some_and(|m| Instance::parse(other) < *m));
     match claim {
         Claim::Standby if alone && discovered => Action::Claim,
         Claim::Standby => Action::Wait,
@@ -83,6 +89,9 @@ struct Robot {
     /// When it was added (its watch's history arrives after).
     added: Instant,
     claim: Claim,
+    /// The instance (key chunk) of this planner's planner token while it claims or
+    /// commands the robot.
+    claimed_as: Option<String>,
     /// This planner's token for the robot: `standby` while standing by, `planner`
     /// while claiming or commanding.
     token: Option<zenoh::liveliness::LivelinessToken>,
@@ -91,7 +100,8 @@ struct Robot {
 /// The claims of every robot this process serves with `--failover`.
 pub struct Failover {
     session: zenoh::Session,
-    own: String,
+    /// This process's zenoh session id.
+    zid: String,
     robots: Vec<Robot>,
 }
 
@@ -100,27 +110,37 @@ impl Failover {
     pub fn new(session: &zenoh::Session) -> Failover {
         Failover {
             session: session.clone(),
-            own: session.zid().to_string(),
+            zid: session.zid().to_string(),
             robots: Vec::new(),
         }
     }
 
-    /// Adds a robot whose planner stands by, with the commanding planner's live
-    /// configuration if one answers; `peers` is what its planner's liveliness watch
-    /// sees.
+    /// Adds a robot whose planner stands by: it takes the commanding planner's live
+    /// configuration (if the robot has one), then declares its standby token. The
+    /// planner follows `planner/config/live` from before it asks (see
+    /// `crate::service`), so a change made at any time after the token is up is one it
+    /// has. `peers` is what its planner's liveliness watch sees.
     pub async fn add(&mut self, service: Arc<Service>, peers: PeerView) -> Result<()> {
         let keys = Keys::new(service.robot_id());
-        let token = token(&self.session, &self.own, &keys, Node::Standby).await?;
-        take_live_config(&self.session, &keys, &service).await;
+        let added = Instant::now();
+        take_live_config(&self.session, &keys, &service, &peers).await;
+        let token = token(&self.session, &self.instance(), &keys, Node::Standby).await?;
         self.robots.push(Robot {
             keys,
             service,
             peers,
-            added: Instant::now(),
+            added,
             claim: Claim::Standby,
+            claimed_as: None,
             token: Some(token),
         });
         Ok(())
+    }
+
+    /// A fresh instance of this process's planner: the key chunk of a token declared
+    /// now (see [`Instance`]).
+    fn instance(&self) -> String {
+        instance_now(&self.zid)
     }
 
     /// How many robots this process commands, of how many it serves.
@@ -142,8 +162,9 @@ impl Failover {
             let discovered = now.duration_since(robot.added) >= DISCOVERY;
             // Decided on the watch's set in place (no copy every step), not across the
             // awaits below.
+            let own = robot.claimed_as.as_deref();
             let (action, outranking) = robot.peers.with_instances(Node::Planner, |instances| {
-                let action = decide(robot.claim, &self.own, instances, settled, discovered);
+                let action = decide(robot.claim, own, instances, settled, discovered);
                 let outranking = (action == Action::Yield)
                     .then(|| instances.iter().next().cloned())
                     .flatten();
@@ -152,13 +173,15 @@ impl Failover {
             match action {
                 Action::Wait => {}
                 Action::Claim => {
-                    match token(&self.session, &self.own, &robot.keys, Node::Planner).await {
+                    let instance = instance_now(&self.zid);
+                    match token(&self.session, &instance, &robot.keys, Node::Planner).await {
                         Ok(token) => {
                             tracing::info!(
                                 "robot {} has no planner: claiming it",
                                 robot.service.robot_id()
                             );
                             robot.token = Some(token);
+                            robot.claimed_as = Some(instance);
                             robot.claim = Claim::Claiming(now);
                         }
                         Err(e) => tracing::warn!("{e:#}"),
@@ -170,16 +193,21 @@ impl Failover {
                 }
                 Action::Yield => {
                     robot.service.yield_command();
-                    robot.token = token(&self.session, &self.own, &robot.keys, Node::Standby)
+                    let mine = robot.claimed_as.take().map(|i| Instance::parse(&i));
+                    take_live_config(&self.session, &robot.keys, &robot.service, &robot.peers)
+                        .await;
+                    let standby = instance_now(&self.zid);
+                    robot.token = token(&self.session, &standby, &robot.keys, Node::Standby)
                         .await
                         .inspect_err(|e| tracing::warn!("{e:#}"))
                         .ok();
-                    take_live_config(&self.session, &robot.keys, &robot.service).await;
                     tracing::warn!(
-                        "robot {}: planner {} outranks this one ({}); standing by",
+                        "robot {}: planner {} came up before this one ({}); standing by",
                         robot.service.robot_id(),
-                        outranking.as_deref().unwrap_or("?"),
-                        self.own
+                        outranking
+                            .as_deref()
+                            .map_or_else(|| "?".to_string(), |i| Instance::parse(i).to_string()),
+                        mine.map_or_else(|| self.zid.clone(), |m| m.to_string())
                     );
                     robot.claim = Claim::Standby;
                 }
@@ -188,36 +216,62 @@ impl Failover {
     }
 }
 
-/// How long a standby waits for the commanding planner's configuration.
-const CONFIG_WAIT: Duration = Duration::from_secs(1);
+/// The key chunk of a token of session `zid` declared now (see [`Instance`]).
+fn instance_now(zid: &str) -> String {
+    Instance::new(convey_protocol::wire::now_ns(), zid).key_chunk()
+}
 
-/// Asks the robot's commanding planner for its live configuration and takes it (no
-/// commanding planner, no reply: the standby keeps its own). Live changes after this
-/// reach the standby directly.
-async fn take_live_config(session: &zenoh::Session, keys: &Keys, service: &Service) {
-    let Ok(replies) = session
-        .get(keys.planner_config())
-        .timeout(CONFIG_WAIT)
-        .await
-    else {
-        return;
-    };
-    // The standby's own queryable drops the query unanswered; only a commander replies.
-    while let Ok(reply) = replies.recv_async().await {
-        let Ok(sample) = reply.result() else { continue };
-        let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();
-        match service.adopt_config(&text) {
-            Ok(()) => tracing::info!(
-                "robot {}: took the commanding planner's live configuration",
-                keys.robot_id()
-            ),
-            Err(e) => tracing::warn!(
-                "robot {}: the commanding planner's configuration was not taken: {e}",
-                keys.robot_id()
-            ),
+/// How long a standby asks the commanding planner for its configuration.
+const CONFIG_WAIT: Duration = Duration::from_secs(2);
+
+/// How long to wait before asking again when nobody answered.
+const CONFIG_RETRY: Duration = Duration::from_millis(50);
+
+/// Asks the robot's commanding planner for its live configuration and takes it. While
+/// the robot has a planner (its token is seen) the standby asks again until it
+/// answers — its queryable may reach this session after its token — for up to
+/// [`CONFIG_WAIT`]; with no planner seen once [`DISCOVERY`] is over, it keeps its
+/// own. Live changes after this reach it on `planner/config/live`.
+async fn take_live_config(
+    session: &zenoh::Session,
+    keys: &Keys,
+    service: &Service,
+    peers: &PeerView,
+) {
+    let started = Instant::now();
+    while started.elapsed() < CONFIG_WAIT {
+        let left = CONFIG_WAIT.saturating_sub(started.elapsed());
+        if let Ok(replies) = session.get(keys.planner_config()).timeout(left).await {
+            // A standby's own queryable drops the query unanswered; only a commander
+            // replies.
+            while let Ok(reply) = replies.recv_async().await {
+                let Ok(sample) = reply.result() else { continue };
+                let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();
+                match service.adopt_config(&text) {
+                    Ok(_) => tracing::info!(
+                        "robot {}: took the commanding planner's live configuration",
+                        keys.robot_id()
+                    ),
+                    Err(e) => tracing::warn!(
+                        "robot {}: the commanding planner's configuration was not taken: {e}",
+                        keys.robot_id()
+                    ),
+                }
+                return;
+            }
         }
-        return;
+        let planner_seen = peers.with_instances(Node::Planner, |i| !i.is_empty());
+        if !planner_seen && started.elapsed() >= DISCOVERY {
+            return;
+        }
+        tokio::time::sleep(CONFIG_RETRY).await;
     }
+    tracing::warn!(
+        "robot {}: its planner did not send its configuration within {} s; standing by with \
+         this one's own",
+        keys.robot_id(),
+        CONFIG_WAIT.as_secs()
+    );
 }
 
 /// Declares `own`'s token of kind `node` for the robot of `keys`.
@@ -252,50 +306,80 @@ mod tests {
     fn a_standby_claims_only_a_robot_without_a_planner_once_discovery_is_over() {
         let claiming = Claim::Claiming(Instant::now());
         assert_eq!(
-            decide(Claim::Standby, "b", &set(&[]), false, false),
+            decide(Claim::Standby, Some("b"), &set(&[]), false, false),
             Action::Wait
         );
         assert_eq!(
-            decide(Claim::Standby, "b", &set(&[]), false, true),
+            decide(Claim::Standby, Some("b"), &set(&[]), false, true),
             Action::Claim
         );
         // Whoever holds the robot, higher rank or lower, is never pre-empted.
         assert_eq!(
-            decide(Claim::Standby, "b", &set(&["c"]), false, true),
+            decide(Claim::Standby, Some("b"), &set(&["c"]), false, true),
             Action::Wait
         );
         assert_eq!(
-            decide(Claim::Standby, "b", &set(&["a"]), false, true),
+            decide(Claim::Standby, Some("b"), &set(&["a"]), false, true),
             Action::Wait
         );
-        assert_eq!(decide(claiming, "b", &set(&[]), false, true), Action::Wait);
         assert_eq!(
-            decide(claiming, "b", &set(&[]), true, true),
+            decide(claiming, Some("b"), &set(&[]), false, true),
+            Action::Wait
+        );
+        assert_eq!(
+            decide(claiming, Some("b"), &set(&[]), true, true),
             Action::Command
         );
     }
 
+    /// Claims rank by when their tokens were declared, then by session id: the
+    /// rank every exclusive planner uses.
     #[test]
-    fn of_two_claims_the_lower_session_keeps_the_robot() {
+    fn of_two_claims_the_one_declared_first_keeps_the_robot() {
+        let early = Instance::new(1_000, "ffff").key_chunk();
+        let late = Instance::new(2_000, "0000").key_chunk();
         let claiming = Claim::Claiming(Instant::now());
         assert_eq!(
-            decide(claiming, "b", &set(&["a"]), false, true),
+            decide(claiming, Some(&late), &set(&[&early, &late]), true, true),
             Action::Yield
         );
         assert_eq!(
-            decide(claiming, "b", &set(&["a"]), true, true),
-            Action::Yield
-        );
-        assert_eq!(
-            decide(claiming, "a", &set(&["b"]), true, true),
+            decide(claiming, Some(&early), &set(&[&early, &late]), true, true),
             Action::Command
         );
         assert_eq!(
-            decide(Claim::Commanding, "b", &set(&["a"]), true, true),
+            decide(
+                Claim::Commanding,
+                Some(&early),
+                &set(&[&early, &late]),
+                true,
+                true
+            ),
+            Action::Wait
+        );
+    }
+
+    #[test]
+    fn of_two_claims_declared_together_the_lower_session_keeps_the_robot() {
+        let claiming = Claim::Claiming(Instant::now());
+        assert_eq!(
+            decide(claiming, Some("b"), &set(&["a"]), false, true),
             Action::Yield
         );
         assert_eq!(
-            decide(Claim::Commanding, "a", &set(&["b"]), true, true),
+            decide(claiming, Some("b"), &set(&["a"]), true, true),
+            Action::Yield
+        );
+        assert_eq!(
+            decide(claiming, Some("a"), &set(&["b"]), true, true),
+            Action::Command
+        );
+        assert_eq!(
+            decide(Claim::Commanding, Some("b"), &set(&["a"]), true, true),
+            Action::Yield
+        );
+        assert_eq!(
+            decide(Claim::Commanding, Some("a"), &set(&["b"]), true, true),
             Action::Wait
         );
     }

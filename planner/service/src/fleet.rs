@@ -249,12 +249,23 @@ async fn serve(
                 }
             }
             Some(done) = tasks.join_next(), if !tasks.is_empty() => {
-                // A robot's planner ended on its own: an error worth stopping for.
+                // A robot's planner ended on its own: an error worth stopping for —
+                // unless it gave way to a planner of that robot that came up first
+                // while this process serves others: they are served on.
                 let error = match done {
                     Ok(Ok(())) => anyhow::anyhow!("a robot's planner stopped"),
                     Ok(Err(e)) => e,
                     Err(e) => anyhow::anyhow!("a robot's planner failed: {e}"),
                 };
+                let gave_way = matches!(
+                    error.downcast_ref::<convey_node::PeerError>(),
+                    Some(convey_node::PeerError::Outranked { .. })
+                );
+                if gave_way && !tasks.is_empty() {
+                    served -= 1;
+                    tracing::warn!("serving {served} robots: {error}");
+                    continue;
+                }
                 failed = Some(error);
                 break;
             }

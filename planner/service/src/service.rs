@@ -6,8 +6,10 @@
 //!
 //! One [`RobotPlanner`] serves one robot id; a process runs many on one session
 //! (`crate::fleet`). With `--failover` it starts as a standby: it follows the robot's
-//! states and live config changes but commands nothing, publishes no status and
-//! answers no query until `crate::failover` gives it command.
+//! states and the commanding planner's live configuration (`planner/config/live`,
+//! published at each change and every second) but commands nothing, publishes no
+//! status, applies no change request and answers no query until `crate::failover`
+//! gives it command.
 //!
 //! What the planner decides from lives behind one lock ([`Decisions`]); counters are
 //! atomics and the recorder a non-blocking handle, so nothing else is shared. Nothing
@@ -82,6 +84,13 @@ static BAD_ROBOT_STATUS: RateLimitedWarning =
     RateLimitedWarning::new("robot status ignored", Duration::from_secs(5));
 static FAILED_TICK: RateLimitedWarning =
     RateLimitedWarning::new("planner tick failed; the arm rests", Duration::from_secs(2));
+static BAD_LIVE_CONFIG: RateLimitedWarning = RateLimitedWarning::new(
+    "the commanding planner's live configuration was not taken",
+    Duration::from_secs(5),
+);
+
+/// How often the commanding planner publishes its live configuration unchanged.
+const LIVE_CONFIG_EVERY: Duration = Duration::from_secs(1);
 
 /// How long a followed operator station or executor must have been silent before a
 /// second one's stream is taken up (both send at 100 Hz or more).
@@ -109,6 +118,12 @@ struct Decisions {
     hint: String,
     /// The last tick's decision as ROS 2 messages (for `--ros2` and `--record`).
     decided: crate::ros2_out::Decided,
+    /// Live changes the configuration has been through (carried over from the
+    /// planner a standby took it from).
+    generation: u64,
+    /// A standby: the planner session and generation of the configuration it took
+    /// last.
+    adopted: Option<(String, u64)>,
 }
 
 struct LatestState {
@@ -248,15 +263,26 @@ impl Service {
     }
 
     /// Takes the commanding planner's whole live configuration (`planner/config`'s
-    /// reply), so that a standby that started after a live change takes over with it.
-    pub fn adopt_config(&self, text: &str) -> Result<(), String> {
+    /// reply, or a `planner/config/live` publication), so that a standby takes over
+    /// with it — unless it is one taken already (the same planner's, not a later
+    /// generation). Returns whether it was taken.
+    pub fn adopt_config(&self, text: &str) -> Result<bool, String> {
         let live = convey_assist::live_config::LiveConfig::parse(text)?;
         let Some(mut d) = self.decisions() else {
             return Err("the planner's state was lost in an earlier failure".into());
         };
+        if let Some((session, generation)) = &d.adopted
+            && *session == live.session
+            && *generation >= live.generation
+        {
+            return Ok(false);
+        }
+        let from = (live.session.clone(), live.generation);
         live.adopt(&mut d.planner)?;
+        d.generation = from.1;
+        d.adopted = Some(from);
         self.configured(&mut d, wire::now_ns());
-        Ok(())
+        Ok(true)
     }
 
     /// After the configuration was set: the hint for it, the bag's copy of it, the
@@ -391,6 +417,7 @@ struct Declared {
     _states: zenoh::pubsub::Subscriber<()>,
     _robot_status: zenoh::pubsub::Subscriber<()>,
     _operator: zenoh::pubsub::Subscriber<()>,
+    _live_config: zenoh::pubsub::Subscriber<()>,
     config: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
     change: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
     reset: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
@@ -432,7 +459,10 @@ impl RobotPlanner {
     }
 
     /// Serves until `stop` turns true (or its sender is gone), then tells the
-    /// executor to rest (if commanding) and writes out the recordings.
+    /// executor to rest (if commanding) and writes out the recordings. Ends with an
+    /// error if another planner of the robot that came up first turns up (see
+    /// `convey_node::PeerWatch::outranked`): this one then stops at once, sending
+    /// nothing more.
     pub async fn run(self, stop: tokio::sync::watch::Receiver<bool>) -> Result<()> {
         let RobotPlanner {
             service,
@@ -440,8 +470,12 @@ impl RobotPlanner {
             recorder,
             status_rate_hz,
         } = self;
-        serve(&service, &declared, status_rate_hz, stop).await;
-        shut_down(&service, declared, recorder).await
+        let served = serve(&service, &declared, status_rate_hz, stop).await;
+        if served.is_err() {
+            service.yield_command();
+        }
+        shut_down(&service, declared, recorder).await?;
+        served
     }
 }
 
@@ -494,6 +528,8 @@ pub async fn start(
             gripper: GripperRelay::default(),
             hint: String::new(),
             decided: crate::ros2_out::Decided::new(),
+            generation: 0,
+            adopted: None,
         }),
         counters: Counters::default(),
         recorder: OnceLock::new(),
@@ -591,6 +627,28 @@ async fn declare(
         })
         .await
         .map_err(err)?;
+    // A standby takes every configuration the commanding planner publishes; this is
+    // declared before the standby asks for the configuration (`crate::failover`), so
+    // no change falls between the two.
+    let on_live = service.clone();
+    let live_config = session
+        .declare_subscriber(keys.planner_config_live())
+        .callback(move |sample| {
+            if on_live.commanding() {
+                return;
+            }
+            let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();
+            match on_live.adopt_config(&text) {
+                Ok(true) => tracing::info!(
+                    "robot {}: took the commanding planner's live configuration (standing by)",
+                    on_live.robot_id
+                ),
+                Ok(false) => {}
+                Err(e) => BAD_LIVE_CONFIG.warn(&e),
+            }
+        })
+        .await
+        .map_err(err)?;
     let config = session
         .declare_queryable(keys.planner_config())
         .await
@@ -611,30 +669,46 @@ async fn declare(
         _states: states,
         _robot_status: robot_status,
         _operator: operator,
+        _live_config: live_config,
         config,
         change,
         reset,
     })
 }
 
-/// Publishes the status and answers the queryables until `stop`. A standby publishes
-/// nothing and answers nothing, but applies every valid config change as the
-/// commanding planner does, so that it takes over with the live configuration.
+/// Publishes the status and the live configuration and answers the queryables until
+/// `stop`. A standby publishes nothing and answers nothing: it takes the commanding
+/// planner's live configuration as published (see [`declare`]).
 async fn serve(
     service: &Service,
     declared: &Declared,
     status_rate_hz: f64,
     mut stop: tokio::sync::watch::Receiver<bool>,
-) {
+) -> Result<()> {
     let keys = &declared.keys;
     let robot_id = &service.robot_id;
     let status_key = keys.planner_status();
     let mut status_timer = tokio::time::interval(Duration::from_secs_f64(1.0 / status_rate_hz));
     status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut status_seq: u64 = 0;
+    let live_key = keys.planner_config_live();
+    let mut live_timer = tokio::time::interval(LIVE_CONFIG_EVERY);
+    live_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
         tokio::select! {
             _ = stop.changed() => break, // only ever set to stop (or the sender is gone)
+            outranked = declared.peers.outranked() => {
+                tracing::error!("{outranked}");
+                return Err(outranked.into());
+            }
+            _ = live_timer.tick() => {
+                if service.commanding()
+                    && let Ok(json) = configure(service, &[])
+                    && let Err(e) = declared.session.put(&live_key, json).await
+                {
+                    tracing::debug!("live configuration not sent: {e}");
+                }
+            }
             _ = status_timer.tick() => {
                 if !service.commanding() {
                     continue;
@@ -668,10 +742,17 @@ async fn serve(
                 answer_config(service, &query, &keys.planner_config(), reply).await;
             }
             Ok(query) = declared.change.recv_async() => {
+                if !service.commanding() {
+                    continue; // dropped unanswered: the commanding planner answers
+                }
                 let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
                 let reply = configure(service, &payload);
-                if !service.commanding() {
-                    continue;
+                // Published before the reply: whoever heard the change was made can
+                // count on the standbys having it.
+                if let Ok(json) = &reply
+                    && let Err(e) = declared.session.put(&live_key, json.clone()).await
+                {
+                    tracing::warn!("live configuration not sent to the standbys: {e}");
                 }
                 answer_config(service, &query, &keys.planner_config_change(), reply).await;
             }
@@ -694,6 +775,7 @@ async fn serve(
             }
         }
     }
+    Ok(())
 }
 
 /// Tells the executor to rest (if this planner commands it) and writes out the
@@ -986,6 +1068,7 @@ fn configure(service: &Service, payload: &[u8]) -> Result<String, String> {
                 return refuse(one_line(&e));
             }
             Counters::bump(&service.counters.config_changes);
+            d.generation += 1;
             let now = wire::now_ns();
             if let Some(bag) = &service.bag {
                 bag.change(text, now);
@@ -1013,6 +1096,8 @@ fn configure(service: &Service, payload: &[u8]) -> Result<String, String> {
     }
     let reply = convey_assist::live_config::LiveConfig {
         objects: service.objects.clone(),
+        session: status_msg::session_text(service.session_id),
+        generation: d.generation,
         ..live_config(&d.planner)
     };
     serde_json::to_string(&reply).map_err(|e| e.to_string())

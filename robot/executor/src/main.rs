@@ -321,9 +321,16 @@ async fn serve(
     let mut status_timer = tokio::time::interval(Duration::from_millis(200));
     let shutdown = node::shutdown_signal();
     tokio::pin!(shutdown);
+    // Set if an executor of this robot that came up first turns up: this one stops.
+    let mut gave_way = None;
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
+            outranked = peers.outranked() => {
+                tracing::error!("{outranked}");
+                gave_way = Some(outranked);
+                break;
+            }
             _ = status_timer.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers, &report, ArmNames { backend: backend_name, gripper: &gripper_driver, objects: &object_names, holdback_ticks }).await,
             query = home.recv_async() => {
                 let Ok(query) = query else { break };
@@ -356,7 +363,7 @@ async fn serve(
         c.refused_foreign
     );
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(())
+    gave_way.map_or(Ok(()), |e| Err(e.into()))
 }
 
 /// Hands an executor command from the network to the gate; a refusal is logged

@@ -42,13 +42,27 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
     let mut loops = Vec::new();
     let mut state_publishers = Vec::new();
     let runtime = tokio::runtime::Handle::current();
-    for robot_id in ids {
+    // Every arm's liveliness at once: each waits out its settle time, side by side.
+    let mut watches = tokio::task::JoinSet::new();
+    for (index, robot_id) in ids.into_iter().enumerate() {
         let keys = Keys::new(&robot_id);
         let (gate, watchdog) = CommandGate::new(timeout);
         let gate = Arc::new(gate);
-        let peers = watch_peers(&session, &keys, &gate)
-            .await
-            .with_context(|| format!("robot {robot_id}"))?;
+        let session = session.clone();
+        watches.spawn(async move {
+            let peers = watch_peers(&session, &keys, &gate)
+                .await
+                .with_context(|| format!("robot {robot_id}"));
+            (index, robot_id, keys, gate, watchdog, peers)
+        });
+    }
+    let mut watched = Vec::new();
+    while let Some(done) = watches.join_next().await {
+        watched.push(done.context("an arm's liveliness watch")?);
+    }
+    watched.sort_by_key(|w| w.0);
+    for (_, robot_id, keys, gate, watchdog, peers) in watched {
+        let peers = peers?;
         let offered = gate.clone();
         let commands = session
             .declare_subscriber(keys.executor_command())
