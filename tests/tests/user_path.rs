@@ -7,6 +7,7 @@
 //! status tells what was sent.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_protocol::status::PlannerStatus;
 use convey_protocol::wire::{self, RobotState};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, spawn_ursim_at};
@@ -117,6 +118,57 @@ impl Cell {
     fn states(&self) -> Vec<RobotState> {
         lock(&self.observer.states).clone()
     }
+
+    fn statuses(&self) -> Vec<PlannerStatus> {
+        lock(&self.observer.statuses).clone()
+    }
+
+    /// A live change on the planner; panics if it is refused.
+    fn change(&self, json: &str) {
+        self.observer
+            .query(&self.observer.keys.planner_config_change(), Some(json))
+            .unwrap_or_else(|e| panic!("{json}: {e}"));
+    }
+
+    /// A new interaction (the belief back to a tie).
+    fn reset(&self) {
+        self.observer
+            .query(&self.observer.keys.planner_reset(), None)
+            .unwrap();
+    }
+
+    fn position(&self) -> [f64; 3] {
+        self.observer.last_state().expect("robot states").position
+    }
+}
+
+/// A station script line at `t` moving the flange at `v` (m/s, base frame) with the
+/// default mapping (full deflection 0.25 m/s: x from axis 1, y from axis 0 inverted, z
+/// from axis 2), the deadman as given, and the gripper column if any.
+fn line(t: f64, v: [f64; 3], deadman: bool, gripper: Option<bool>) -> String {
+    let axis = |c: f64| (c / 0.25).clamp(-1.0, 1.0);
+    let mut l = format!(
+        "{t:.3} {:.4} {:.4} {:.4} 0 0 0 {}",
+        -axis(v[1]),
+        axis(v[0]),
+        axis(v[2]),
+        u8::from(deadman)
+    );
+    if let Some(g) = gripper {
+        l.push_str(if g { " 1" } else { " 0" });
+    }
+    l + "\n"
+}
+
+/// `speed` m/s from `from` toward `to` (unit direction times speed).
+fn toward(from: [f64; 3], to: [f64; 3], speed: f64) -> [f64; 3] {
+    let d: Vec<f64> = (0..3).map(|i| to[i] - from[i]).collect();
+    let n = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+    [d[0] / n * speed, d[1] / n * speed, d[2] / n * speed]
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
 }
 
 /// Joints away from home (rad): the pan, shoulder and elbow moved, the wrists
@@ -131,6 +183,9 @@ const NOT_HOME: [f64; 6] = [2.55, -1.25, 1.65, 1.45, 1.35, 0.85];
 fn over_rtde_from_anywhere_a_push_turns_no_wrist_and_a_blocked_push_says_why() {
     let _serial = serial();
     let cell = Cell::start("rtde-anywhere", &[], "arm = \"ur10\"\n", Some(NOT_HOME));
+    // The planner passes the operator through (teleop): what holds the arm back is the
+    // executor's to say.
+    cell.change(r#"{"condition": "teleop"}"#);
     let start = cell.observer.last_state().expect("robot states");
     let first_push = 0.5..2.0;
     let down = 2.5..6.5;
@@ -198,5 +253,278 @@ fn over_rtde_from_anywhere_a_push_turns_no_wrist_and_a_blocked_push_says_why() {
     assert!(
         why.contains("collision guard") || why.contains("joint limit"),
         "{why}"
+    );
+}
+
+/// The far layout's soup can and the flange's home.
+const CAN: [f64; 3] = [0.75, 0.35, 0.10];
+const HOME: [f64; 3] = [0.5, 0.0, 0.4];
+
+/// For every convention the planner offers, switched live, an operator pushes from
+/// home toward the can for 5 s — about 2 s on past arriving — as stick users do: the
+/// arm comes to rest at the can and, from 0.5 s after arrival, its flange stays
+/// within a 5 mm range, its speed toward the can never reverses and θ* stays the can.
+/// (Under cosine θ* flipped every 0.3 s and the flange swung 4–5 cm; under Boltzmann
+/// on ursim it wandered 4.5 cm.) The amplitude convention's operator wiggles at the
+/// can's amplitude on the way.
+#[test]
+fn pushing_on_past_the_goal_the_arm_holds_there_under_every_convention() {
+    let _serial = serial();
+    let cell = Cell::start("past-the-goal", &[], "", None);
+    let conventions = [
+        r#"{"convention": {"kind": "boltzmann", "beta": 100}}"#,
+        r#"{"convention": {"kind": "cosine", "beta": 8}}"#,
+        r#"{"convention": {"kind": "directional", "beta": 4, "directions": [[0, 1, 0], [0, -1, 0]]}}"#,
+        r#"{"convention": {"kind": "amplitude", "beta": 125, "axis": [0, 1, 0], "amplitudes": [0.10, 0.03], "window": 8, "period_s": 0.5}}"#,
+    ];
+    for convention in conventions {
+        let wiggles = convention.contains("amplitude");
+        cell.change(convention);
+        cell.observer
+            .query(&cell.observer.keys.robot_home(), None)
+            .unwrap();
+        cell.reset();
+        let mut script = line(0.0, [0.0; 3], false, None);
+        let v = toward(HOME, CAN, 0.2);
+        // The wiggler goes at half speed: it pushes on longer.
+        let (step, until): (f64, f64) = if wiggles { (0.02, 7.0) } else { (1.0, 5.0) };
+        for k in 0..(until / step).round() as usize {
+            let t = 0.2 + k as f64 * step;
+            let mut push = if wiggles { v.map(|c| c * 0.5) } else { v };
+            if wiggles {
+                push[1] += 0.10 * (std::f64::consts::TAU * t / 0.5).sin();
+            }
+            script += &line(t, push, true, None);
+        }
+        script += &line(until + 0.2, [0.0; 3], false, None);
+        script += &line(until + 0.5, [0.0; 3], false, None);
+        let (states_before, statuses_before) = (cell.states().len(), cell.statuses().len());
+        cell.drive(&script);
+        let statuses: Vec<PlannerStatus> = cell.statuses().split_off(statuses_before);
+        let states: Vec<RobotState> = cell.states().split_off(states_before);
+        let arrival = statuses.iter().find(|s| s.arrived).unwrap_or_else(|| {
+            panic!(
+                "{convention}: never arrived; ended at {:?}",
+                cell.position()
+            )
+        });
+        let pushed_until = statuses
+            .iter()
+            .rev()
+            .find(|s| s.human_action != [0.0; 3])
+            .map(|s| s.stamp_ns)
+            .unwrap();
+        let pushed_past = (pushed_until as f64 - arrival.stamp_ns as f64) * 1e-9;
+        assert!(
+            pushed_past > 1.5,
+            "{convention}: pushed only {pushed_past:.2} s past arriving"
+        );
+        for s in statuses
+            .iter()
+            .filter(|s| (arrival.stamp_ns..pushed_until).contains(&s.stamp_ns))
+        {
+            assert_eq!(s.theta_star, "soup_can", "{convention}: θ* left the can");
+        }
+        let held: Vec<&RobotState> = states
+            .iter()
+            .filter(|s| (arrival.stamp_ns + 500_000_000..pushed_until).contains(&s.header.stamp_ns))
+            .collect();
+        let mut range: f64 = 0.0;
+        for a in &held {
+            for b in &held {
+                range = range.max(distance(a.position, b.position));
+            }
+        }
+        let worst_reversal = states
+            .iter()
+            .filter(|s| (arrival.stamp_ns..pushed_until).contains(&s.header.stamp_ns))
+            .filter(|s| distance(s.position, CAN) > 0.003)
+            .map(|s| {
+                let u = toward(s.position, CAN, 1.0);
+                (0..3).map(|i| s.linear_velocity[i] * u[i]).sum::<f64>()
+            })
+            .fold(0.0, f64::min);
+        let off = held
+            .iter()
+            .map(|s| distance(s.position, CAN))
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{convention}: held {:.2} s past arrival, flange range {:.1} mm, up to {:.1} mm from the can, worst speed away from it {:.1} mm/s",
+            pushed_past - 0.5,
+            range * 1e3,
+            off * 1e3,
+            -worst_reversal * 1e3
+        );
+        assert!(
+            range < 0.005,
+            "{convention}: the flange wandered {range} m at the goal"
+        );
+        assert!(
+            worst_reversal > -0.005,
+            "{convention}: reversed at {worst_reversal} m/s"
+        );
+    }
+}
+
+/// After a reset (a tie), an operator who only turns the tool for 3 s gets no
+/// translation: the flange stays within 5 mm (it moved 10 cm toward the first task at
+/// 3.4 cm/s), and the status shows no blended motion.
+#[test]
+fn after_a_reset_turning_alone_translates_nothing() {
+    let _serial = serial();
+    let cell = Cell::start("turn-alone", &[], "", None);
+    cell.reset();
+    let start = cell.position();
+    let statuses_before = cell.statuses().len();
+    cell.drive("0.0 0 0 0 0 0 0 1\n0.3 0 0 0 1 0 0 1\n3.3 0 0 0 0 0 0 0\n3.6 0 0 0 0 0 0 0\n");
+    let end = cell.position();
+    let moved = distance(start, end);
+    let statuses = cell.statuses().split_off(statuses_before);
+    let blended = statuses
+        .iter()
+        .map(|s| s.blended.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    let turned = statuses.iter().filter(|s| s.certainty == 0.0).count();
+    eprintln!(
+        "turning alone: the flange moved {:.1} mm, blended up to {blended} m/s",
+        moved * 1e3
+    );
+    assert!(
+        moved < 0.005,
+        "the flange moved {moved} m with no translation asked"
+    );
+    assert!(blended < 1e-9, "the planner blended {blended} m/s");
+    assert!(turned > 10, "the belief did not stay a tie");
+}
+
+/// The grasp layout with a gripper: driven to the can and left there with the deadman
+/// held and the stick centred, the arm holds at the grasp point while the gripper is
+/// open (it lifted from z 0.096 to 0.20); the gripper closes with the deadman held;
+/// the robot lifts the can while the operator pushes toward the drawer, and the belief
+/// does not move (it went to the drawer and pulled the arm away); the gripper opens:
+/// a new interaction.
+#[test]
+fn a_grasp_holds_at_the_handle_until_the_gripper_closes_and_the_carry_is_no_evidence() {
+    let _serial = serial();
+    let cell = Cell::start(
+        "grasp",
+        &["--layout", "grasp"],
+        "[gripper]\ndriver = \"tool_digital_output\"\n",
+        None,
+    );
+    let v = toward(HOME, CAN, 0.2);
+    let drawer = [0.80, -0.35, 0.15];
+    let mut script = line(0.0, [0.0; 3], true, Some(false));
+    script += &line(0.2, v, true, Some(false));
+    script += &line(3.2, [0.0; 3], true, Some(false)); // centred, deadman held
+    script += &line(5.5, [0.0; 3], true, Some(true)); // close, deadman held
+    script += &line(7.0, toward(CAN, drawer, 0.15), true, Some(true)); // carry
+    script += &line(9.0, [0.0; 3], false, Some(true));
+    script += &line(9.5, [0.0; 3], false, Some(false)); // open
+    script += &line(11.0, [0.0; 3], false, Some(false));
+    let statuses_before = cell.statuses().len();
+    let states_before = cell.states().len();
+    cell.drive(&script);
+    let statuses = cell.statuses().split_off(statuses_before);
+    let states = cell.states().split_off(states_before);
+    let t0 = states[0].header.stamp_ns;
+    let at = |ns: u64| (ns as f64 - t0 as f64) * 1e-9;
+    // Held at the can, the gripper open: no lift.
+    let arrived = statuses
+        .iter()
+        .find(|s| s.arrived)
+        .expect("arrived at the can");
+    let arrival_z = states
+        .iter()
+        .find(|s| s.header.stamp_ns >= arrived.stamp_ns)
+        .unwrap()
+        .position[2];
+    let open_and_held = states.iter().filter(|s| {
+        s.header.stamp_ns >= arrived.stamp_ns && s.gripper != wire::GripperState::Closed
+    });
+    let closing_at = states
+        .iter()
+        .find(|s| s.gripper != wire::GripperState::Open && at(s.header.stamp_ns) > 1.0)
+        .map(|s| s.header.stamp_ns)
+        .expect("the gripper closed");
+    let highest = open_and_held
+        .filter(|s| s.header.stamp_ns < closing_at)
+        .map(|s| s.position[2])
+        .fold(f64::MIN, f64::max);
+    eprintln!(
+        "held at the can from z {arrival_z:.3}: up to z {highest:.3} before the gripper closed"
+    );
+    assert!(
+        highest <= arrival_z + 0.005,
+        "lifted to {highest} before the grasp"
+    );
+    // Carried: θ* the can, the belief fixed, lifted.
+    let carrying: Vec<&PlannerStatus> = statuses.iter().filter(|s| s.carrying.is_some()).collect();
+    assert!(
+        carrying.len() > 20,
+        "no carry ({} statuses)",
+        carrying.len()
+    );
+    let first = carrying[0].belief["soup_can"];
+    for s in &carrying {
+        assert_eq!(s.theta_star, "soup_can");
+        assert_eq!(
+            s.belief["soup_can"], first,
+            "the carry was taken as evidence"
+        );
+    }
+    let lifted = states
+        .iter()
+        .filter(|s| s.gripper == wire::GripperState::Closed)
+        .map(|s| s.position[2])
+        .fold(f64::MIN, f64::max);
+    eprintln!("carried: lifted to z {lifted:.3}");
+    assert!(lifted > arrival_z + 0.05, "not lifted: {lifted}");
+    // Opened: a new interaction.
+    let last = statuses.last().unwrap();
+    assert!(last.carrying.is_none() && last.certainty < 0.01, "{last:?}");
+}
+
+/// With the deadman released, `planner/status.blended` is what was sent: zero, as the
+/// executor commands on the wire are (it showed [0.091, −0.149, 0]); `proposed` says
+/// what would be sent.
+#[test]
+fn the_status_shows_what_was_sent() {
+    let _serial = serial();
+    let cell = Cell::start("sent", &[], "", None);
+    let v = toward(HOME, CAN, 0.2);
+    let script = line(0.0, v, true, None)
+        + &line(1.5, [0.0; 3], false, None)
+        + &line(3.0, [0.0; 3], false, None);
+    let statuses_before = cell.statuses().len();
+    let commands_before = lock(&cell.observer.commands).len();
+    cell.drive(&script);
+    let released: Vec<PlannerStatus> = cell
+        .statuses()
+        .split_off(statuses_before)
+        .into_iter()
+        .filter(|s| s.human_action == [0.0; 3] && s.counters.ticks > 0)
+        .collect();
+    assert!(released.len() > 10);
+    for s in &released[3..] {
+        assert_eq!(
+            s.blended, [0.0; 3],
+            "blended with the deadman released: {s:?}"
+        );
+    }
+    let proposed = released
+        .iter()
+        .map(|s| s.proposed.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    eprintln!("deadman released: blended 0, proposed up to {proposed:.3} m/s");
+    assert!(proposed > 0.01, "nothing proposed: the test shows nothing");
+    let commands = lock(&cell.observer.commands).split_off(commands_before);
+    let unengaged = commands.iter().filter(|c| !c.engaged).count();
+    assert!(unengaged > 50);
+    assert!(
+        commands
+            .iter()
+            .filter(|c| !c.engaged)
+            .all(|c| c.linear == [0.0; 3])
     );
 }

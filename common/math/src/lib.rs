@@ -19,7 +19,7 @@ pub mod vector;
 
 pub use action_set::ActionSet;
 pub use belief::Belief;
-pub use blend::Blend;
+pub use blend::{Blend, certainty};
 pub use convention::{Convention, ConventionSpec, Situation};
 pub use epsilon::EpsilonSchedule;
 pub use error::MathError;

@@ -21,13 +21,19 @@ pub struct Task {
     pub kind: TaskKind,
     /// The task ends with a grasp: the gripper closes at the goal (a reach: to pick
     /// the object up) or at the handle (an axis skill: held through the pull). The
-    /// planner's inference and assistance do not change with it; the operator (or a
-    /// simulated one) works the gripper.
+    /// planner holds the arm at the grasp point until the gripper reports closed, and
+    /// only then carries it (the lift, the pull); the operator (or a simulated one)
+    /// works the gripper.
     pub grasp: bool,
+    /// How near the goal (or the grasp point) the flange counts as there (m).
+    pub tolerance: f64,
 }
 
+/// How near a goal the flange counts as there when a task gives no `tolerance` (m).
+pub const DEFAULT_TOLERANCE: f64 = 0.02;
+
 /// What a task asks of the end effector.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TaskKind {
     /// Reach a goal point: `c(x) = ‖x − goal‖`.
     Reach {
@@ -139,6 +145,25 @@ impl Task {
             name: name.into(),
             kind: TaskKind::Reach { goal },
             grasp: false,
+            tolerance: DEFAULT_TOLERANCE,
+        }
+    }
+
+    /// The task as it stands before its grasp: a skill that ends with a grasp is a
+    /// reach of its handle until the gripper has closed on it (no pull yet); every
+    /// other task is itself.
+    pub fn before_grasp(&self) -> Task {
+        Task {
+            kind: self.kind_before_grasp(),
+            ..self.clone()
+        }
+    }
+
+    /// What [`Task::before_grasp`] asks of the end effector (no allocation).
+    pub fn kind_before_grasp(&self) -> TaskKind {
+        match self.kind {
+            TaskKind::Axis { handle, .. } if self.grasp => TaskKind::Reach { goal: handle },
+            kind => kind,
         }
     }
 
@@ -225,6 +250,7 @@ impl Task {
 
     /// Checks the task's own numbers and its dimension.
     pub fn validate(&self, dim: usize) -> Result<(), MathError> {
+        positive("tolerance", self.tolerance)?;
         match &self.kind {
             TaskKind::Reach { goal } => {
                 goal.expect_dim("goal", dim)?;
@@ -280,6 +306,9 @@ pub struct TaskSpec {
     /// Grasp at the goal (a reach) or the handle (a skill); default false.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub grasp: bool,
+    /// How near the goal the flange counts as there (m; default [`DEFAULT_TOLERANCE`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
 }
 
 /// The kinds a task file names.
@@ -334,6 +363,7 @@ impl TryFrom<TaskSpec> for Task {
             name: spec.name,
             kind,
             grasp: spec.grasp,
+            tolerance: spec.tolerance.unwrap_or(DEFAULT_TOLERANCE),
         })
     }
 }
@@ -349,6 +379,7 @@ impl From<Task> for TaskSpec {
             stroke: None,
             capture_radius: None,
             grasp: task.grasp,
+            tolerance: (task.tolerance != DEFAULT_TOLERANCE).then_some(task.tolerance),
         };
         match task.kind {
             TaskKind::Reach { goal } => spec.goal = Some(goal),
@@ -401,6 +432,7 @@ mod tests {
                 capture_radius: 0.02,
             },
             grasp: false,
+            tolerance: DEFAULT_TOLERANCE,
         }
     }
 

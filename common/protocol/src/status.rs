@@ -64,8 +64,20 @@ pub struct PlannerStatus {
     pub human_action: [f64; 3],
     /// The revealing + assistive action a_R (m/s).
     pub robot_action: [f64; 3],
-    /// The tick's blended command (m/s); the executor is sent it times `speed_scale`.
+    /// The linear velocity the executor was last sent (m/s, base frame): the tick's
+    /// blend times the speed scale, zero with the deadman released or the arm at rest.
     pub blended: [f64; 3],
+    /// What the tick's blend proposed (m/s), before the deadman and the speed scale:
+    /// what would be sent with the deadman held.
+    pub proposed: [f64; 3],
+    /// b(θ*) measured from the uniform belief: 0 at a tie, 1 when sure; the blend
+    /// gives the robot a share only above its threshold.
+    pub certainty: f64,
+    /// The arm is at θ*'s goal (or grasp point) and held there.
+    pub arrived: bool,
+    /// The task whose grasp the robot carries out (the gripper closed at its grasp
+    /// point), if any.
+    pub carrying: Option<String>,
     /// The followed station's speed scale (0.1–1), or `None` before its first command.
     pub speed_scale: Option<f64>,
     /// The plain-language hint (always computed; shown to the operator in `written`).

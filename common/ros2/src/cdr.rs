@@ -32,6 +32,11 @@ impl<'a> Writer<'a> {
         self.buf.push(u8::from(v));
     }
 
+    /// A `uint8`.
+    pub fn u8(&mut self, v: u8) {
+        self.buf.push(v);
+    }
+
     /// A `uint64`.
     pub fn u64(&mut self, v: u64) {
         self.align(8);
@@ -178,6 +183,17 @@ impl<'a> Reader<'a> {
             [1] => Ok(true),
             _ => Err(Ros2Error::BadBool(field)),
         }
+    }
+
+    /// A `uint8`.
+    pub fn u8(&mut self, field: &'static str) -> Result<u8, Ros2Error> {
+        self.array::<1>(field).map(|[b]| b)
+    }
+
+    /// Whether the body has been read to its end (a field an older sender did not
+    /// write yet is then absent).
+    pub fn at_end(&self) -> bool {
+        self.at >= self.body.len()
     }
 
     /// A `uint64`.

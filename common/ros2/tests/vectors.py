@@ -16,7 +16,7 @@ ts = get_typestore(Stores.ROS2_JAZZY)
 # convey's own two messages, registered from their .msg text.
 CONVEY = {
     "convey_msgs/msg/OperatorCommand": "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\nuint16 gripper_request\nbool gripper_close\n",
-    "convey_msgs/msg/TickInput": "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nfloat64 speed_scale\nbool deadman\n",
+    "convey_msgs/msg/TickInput": "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nfloat64 speed_scale\nbool deadman\nuint8 gripper\n",
 }
 for name, text in CONVEY.items():
     ts.register(get_types_from_msg(text, name))
@@ -72,6 +72,7 @@ messages = {
         human_action=np.array([0.0, 0.25, 0.0], dtype=np.float64),
         speed_scale=0.5,
         deadman=False,
+        gripper=2,
     ),
 }
 

@@ -142,7 +142,27 @@ fn tick_input() {
         human_action: [0.0, 0.25, 0.0],
         speed_scale: 0.5,
         deadman: false,
+        gripper: TickInput::GRIPPER_CLOSED,
     });
+}
+
+/// A tick input of an older bag, written before the gripper field, still reads (the
+/// gripper as unknown); a gripper byte is read as given.
+#[test]
+fn a_tick_input_without_the_gripper_field_reads_as_unknown() {
+    let message = TickInput {
+        stamp: STAMP,
+        dt: 0.01,
+        gripper: TickInput::GRIPPER_OPEN,
+        ..TickInput::default()
+    };
+    let bytes = message.encode();
+    assert_eq!(TickInput::decode(&bytes).unwrap(), message);
+    let older = &bytes[..bytes.len() - 1];
+    assert_eq!(
+        TickInput::decode(older).unwrap().gripper,
+        TickInput::GRIPPER_UNKNOWN
+    );
 }
 
 #[test]

@@ -274,6 +274,9 @@ pub fn run(
                 .gripper_state()
                 .is_some_and(|s| s == GripperState::Closed)
         });
+        // What the planner inferred, read before the gripper opens: opening ends the
+        // interaction, and the belief starts again.
+        let status = drive.station.status();
         if grasped.is_some() {
             // Let go before the next reach (and before homing).
             drive.deadline = Instant::now() + Duration::from_secs(5);
@@ -281,7 +284,6 @@ pub fn run(
                 tracing::warn!("{task}: the gripper did not open after the reach");
             }
         }
-        let status = station.status();
         let (theta_star, belief_in_task) = status
             .map(|s| {
                 (

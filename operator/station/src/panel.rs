@@ -45,12 +45,13 @@ pub fn render(input: &PanelInput) -> Vec<String> {
     };
     let convention = s.convention.as_ref().map(|c| c.name()).unwrap_or("?");
     lines.push(format!(
-        "convey operator [{}]  robot {}  condition {}  convention {}  ε {:.3} m/s  human share {:.2}  speed {:.0} %  deadman {}",
+        "convey operator [{}]  robot {}  condition {}  convention {}  ε {:.3} m/s  certainty {:.2}  human share {:.2}  speed {:.0} %  deadman {}",
         input.source,
         s.robot_id,
         s.condition,
         convention,
         s.epsilon,
+        s.certainty,
         s.human_share,
         input.speed_scale * 100.0,
         if input.deadman { "held" } else { "released" }
@@ -81,6 +82,16 @@ pub fn render(input: &PanelInput) -> Vec<String> {
             p.get(2)
         )),
         None => lines.push("  end effector  — (no fresh robot state)".into()),
+    }
+    match &s.carrying {
+        Some(task) => lines.push(format!(
+            "  carrying out {task}: the gripper holds it; open the gripper to finish"
+        )),
+        None if s.arrived => lines.push(format!(
+            "  at {}: held there (pushing on is not read; push another way, or start a new interaction)",
+            s.theta_star
+        )),
+        None => {}
     }
     let a = &s.adaptation;
     if a.adaptive_epsilon {
@@ -274,6 +285,27 @@ mod tests {
             help: Some("keys: …"),
         })
         .join("\n")
+    }
+
+    /// The hold at a goal and a carry are said on the panel, with what ends them.
+    #[test]
+    fn arrival_and_a_carry_are_shown() {
+        let mut s = status();
+        let h = health(40, true);
+        assert!(!text(&s, &h).contains("held there"));
+        s.arrived = true;
+        s.certainty = 0.97;
+        let t = text(&s, &h);
+        assert!(
+            t.contains("at soup_can: held there") && t.contains("certainty 0.97"),
+            "{t}"
+        );
+        s.carrying = Some("soup_can".into());
+        let t = text(&s, &h);
+        assert!(
+            t.contains("carrying out soup_can") && !t.contains("held there"),
+            "{t}"
+        );
     }
 
     #[test]

@@ -8,6 +8,24 @@
 //! A live convention swap re-scores the stored window of recent inputs under the new
 //! convention, starting from the prior, so the belief reflects what the operator has
 //! been doing as the new convention reads it instead of jumping back to uniform.
+//!
+//! Around Algorithm 1, what a person at the arm expects (issue 29):
+//! - **Certainty, not confidence.** The blend reads b(θ*) measured from the uniform
+//!   belief ([`convey_math::certainty`]): at a tie the robot adds nothing, so with the
+//!   stick centred the arm moves only toward a θ* that leads.
+//! - **Arrival** ([`Arrival`]). While the robot assists, the speed toward θ*'s point
+//!   (its goal; a grasp point before the grasp) is capped to `gain` × the distance
+//!   left, so the arm comes to rest there instead of passing it. Once within the task's
+//!   tolerance it holds there: the command pulls it to the point and the operator's
+//!   translation is not passed on. While the operator's input, averaged over the last
+//!   0.3 s, goes on the way they came (within 60° of that average on arrival), they
+//!   push into the goal and their inputs are not evidence;
+//!   other inputs are, and θ* leaves an arrived task only for one `switch_ratio` times
+//!   as likely. The hold ends when θ* changes or the interaction restarts.
+//! - **Grasp phases.** A task that ends with a grasp is a reach of its grasp point
+//!   until the gripper reports closed there (the robot holds at the handle: no lift,
+//!   no pull); then it is carried — θ* fixed, no input is evidence, no revealing —
+//!   and the gripper opening ends the interaction (the belief starts again).
 
 use crate::adaptation::{AdaptiveEpsilon, FightingDetector, OperatorMeasures};
 use crate::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weighting};
@@ -124,6 +142,87 @@ pub struct AssistanceConfig {
     /// Detect an operator who fights the guidance (Ours only; off when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fighting: Option<FightingDetector>,
+    /// Coming to rest at θ*'s goal and holding it.
+    #[serde(default)]
+    pub arrival: Arrival,
+}
+
+/// How the robot arrives at θ*'s point and holds it (see the module).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Arrival {
+    /// Whether the robot caps its approach and holds at the goal (the simulated study
+    /// turns it off to run the paper's loop alone).
+    pub hold: bool,
+    /// The approach's speed cap per metre left, and the hold's pull (1/s).
+    pub gain: f64,
+    /// θ* leaves an arrived task only for a task this many times as likely.
+    pub switch_ratio: f64,
+}
+
+impl Default for Arrival {
+    fn default() -> Self {
+        Arrival {
+            hold: true,
+            gain: 3.0,
+            switch_ratio: 2.0,
+        }
+    }
+}
+
+impl Arrival {
+    fn validate(&self) -> Result<(), MathError> {
+        positive("arrival.gain", self.gain)?;
+        if !(self.switch_ratio.is_finite() && self.switch_ratio >= 1.0) {
+            return Err(MathError::invalid(
+                "arrival.switch_ratio",
+                format!("must be at least 1, got {}", self.switch_ratio),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Within this distance of the point it holds, the hold commands nothing (m): a held
+/// arm is still, so the gripper may close with the deadman held.
+pub const HOLD_DEADBAND: f64 = 0.002;
+
+/// An averaged input within this cosine of the one on arrival (60°) pushes into the
+/// goal.
+const INTO_COSINE: f64 = 0.5;
+
+/// The time constant of the operator's averaged input (s).
+const PUSH_MEMORY_S: f64 = 0.3;
+
+/// What the gripper reports, for tasks that end with a grasp.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Gripper {
+    /// No gripper, or no report.
+    #[default]
+    Unknown,
+    /// Open, or not yet closed (closing, opening).
+    Open,
+    /// Closed.
+    Closed,
+}
+
+/// Where the interaction stands with a task that ends with a grasp.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GraspPhase {
+    /// No grasp has been made: a grasp task is a reach of its grasp point.
+    #[default]
+    Reaching,
+    /// The gripper closed at this task's grasp point: the task is carried out.
+    Carrying(usize),
+}
+
+/// The arm is at θ*'s point and held there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Arrived {
+    task: usize,
+    /// The way the operator came (unit: their averaged input on arrival, else the
+    /// arm's heading), if known: inputs along it push into the goal.
+    into: Option<Vector>,
 }
 
 fn default_belief_floor() -> f64 {
@@ -152,8 +251,8 @@ impl AssistanceConfig {
                 decay_distance: 0.15,
             },
             blend: Blend::Arbitrated {
-                low_confidence: 0.4,
-                high_confidence: 0.9,
+                low_certainty: convey_math::blend::DEFAULT_LOW_CERTAINTY,
+                high_certainty: 0.8,
                 min_human_share: 0.3,
             },
             weighting: Weighting::Uniform,
@@ -163,6 +262,7 @@ impl AssistanceConfig {
             rescore_window: default_rescore_window(),
             adaptive_epsilon: None,
             fighting: None,
+            arrival: Arrival::default(),
         }
     }
 
@@ -186,17 +286,27 @@ impl AssistanceConfig {
         if let Some(fighting) = &self.fighting {
             fighting.validate()?;
         }
-        Ok(())
+        self.arrival.validate()
     }
 }
 
 /// What one tick decided.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TickOutput {
-    /// θ*: the most likely task after the update.
+    /// θ*: the most likely task after the update (kept at an arrived or carried task;
+    /// see the module).
     pub theta_star: usize,
     /// b(θ*) after the update.
     pub confidence: f64,
+    /// b(θ*) measured from the uniform belief ([`convey_math::certainty`]).
+    pub certainty: f64,
+    /// The arm is at θ*'s point and held there.
+    pub arrived: bool,
+    /// Where the interaction stands with a grasp.
+    pub phase: GraspPhase,
+    /// The gripper opened after a carry: the interaction ended and the belief started
+    /// again.
+    pub interaction_ended: bool,
     /// ε in force (m/s).
     pub epsilon: f64,
     /// a_H, as the planner used it (m/s).
@@ -228,6 +338,17 @@ struct Observation {
 /// Algorithm 1's tick: belief update, θ*, eq. (opt), blend. Allocation-free in steady state.
 pub struct SharedAutonomy {
     tasks: Vec<Task>,
+    /// The tasks as they stand in the grasp phase (each grasp task a reach of its
+    /// grasp point until carried): what the conventions and eq. (opt) read.
+    working: Vec<Task>,
+    phase: GraspPhase,
+    arrived: Option<Arrived>,
+    /// The direction of the last command that moved the arm (unit), for an arrival
+    /// without operator input.
+    last_heading: Option<Vector>,
+    /// The operator's input averaged over the last [`PUSH_MEMORY_S`]: the way they
+    /// came, when they arrive (a wiggle averages out).
+    recent_push: Vector,
     config: AssistanceConfig,
     convention: Box<dyn Convention>,
     actions: ActionSet,
@@ -274,6 +395,11 @@ impl SharedAutonomy {
             measures: OperatorMeasures::default(),
             scratch: vec![0.0; n],
             convention,
+            working: tasks.iter().map(Task::before_grasp).collect(),
+            phase: GraspPhase::Reaching,
+            arrived: None,
+            last_heading: None,
+            recent_push: Vector::zeros(dim),
             tasks,
             config,
         })
@@ -316,13 +442,25 @@ impl SharedAutonomy {
         self.tasks[0].dim()
     }
 
-    /// Starts a new interaction: uniform belief, empty history.
+    /// Starts a new interaction: uniform belief, empty history, no grasp, no arrival.
     pub fn reset(&mut self) {
         self.belief = Belief::uniform(self.tasks.len()).with_floor(self.config.belief_floor);
         self.history.clear();
         self.recent.clear();
         self.last_robot_action = None;
         self.elapsed = 0.0;
+        self.phase = GraspPhase::Reaching;
+        self.arrived = None;
+        self.last_heading = None;
+        self.recent_push = Vector::zeros(self.dim());
+        for (working, task) in self.working.iter_mut().zip(&self.tasks) {
+            working.kind = task.kind_before_grasp();
+        }
+    }
+
+    /// Where the interaction stands with a grasp.
+    pub fn phase(&self) -> GraspPhase {
+        self.phase
     }
 
     /// Applies a new configuration. The convention is re-scored over the stored input
@@ -368,15 +506,29 @@ impl SharedAutonomy {
         self.log_normalizers = vec![0.0; tasks.len()];
         self.log_likelihoods = vec![0.0; tasks.len()];
         self.scratch = vec![0.0; tasks.len()];
+        self.working = tasks.iter().map(Task::before_grasp).collect();
         self.tasks = tasks;
         self.config = config;
         self.reset();
         Ok(())
     }
 
-    /// One tick of Algorithm 1. Bad input (wrong dimension, non-finite numbers,
-    /// non-positive dt) is refused and changes nothing.
+    /// One tick of Algorithm 1 without a gripper report (no grasp is ever made). Bad
+    /// input (wrong dimension, non-finite numbers, non-positive dt) is refused and
+    /// changes nothing.
     pub fn tick(&mut self, state: Vector, human: Vector, dt: f64) -> Result<TickOutput, MathError> {
+        self.tick_with_gripper(state, human, dt, Gripper::Unknown)
+    }
+
+    /// One tick of Algorithm 1 with what the gripper reports (the grasp phases; see
+    /// the module). Bad input is refused and changes nothing.
+    pub fn tick_with_gripper(
+        &mut self,
+        state: Vector,
+        human: Vector,
+        dt: f64,
+        gripper: Gripper,
+    ) -> Result<TickOutput, MathError> {
         let dim = self.dim();
         state.expect_dim("state", dim)?;
         state.expect_finite("state")?;
@@ -385,12 +537,25 @@ impl SharedAutonomy {
         positive("dt", dt)?;
         let v_max = self.config.v_max;
         let human = human.clamp_norm(v_max);
+        let arrival = self.config.arrival;
+        let interaction_ended = self.follow_the_gripper(gripper);
+        let carrying = matches!(self.phase, GraspPhase::Carrying(_));
         // Taken out for the tick so `observe` can borrow `self` mutably; moving it
         // back and forth does not allocate.
         let actions = std::mem::replace(&mut self.actions, ActionSet::Ball { v_max });
 
-        // An idle joystick says nothing about the task.
-        let observed = human.norm() > 0.0;
+        // An idle joystick says nothing about the task; nor does one pushing on into
+        // a goal reached — the operator's averaged input still the way they came (so a
+        // wiggle or a stick's noise is judged as a whole, not by its samples) — nor any
+        // while a grasped task is carried out.
+        let keep = (-dt / PUSH_MEMORY_S).exp();
+        self.recent_push = self.recent_push * keep + human * (1.0 - keep);
+        let into_the_goal = self
+            .arrived
+            .and_then(|a| a.into)
+            .zip(self.recent_push.normalized())
+            .is_some_and(|(into, u)| into.dot(&u) >= INTO_COSINE);
+        let observed = human.norm() > 0.0 && !carrying && !into_the_goal;
         let mut belief_updated = false;
         let mut fighting_detected_now = false;
         let memoryless = !self.convention.uses_history();
@@ -407,63 +572,161 @@ impl SharedAutonomy {
                 dt,
                 elapsed: self.elapsed,
             });
+        }
+        // A convention that reads a rhythm reads it in every input, evidence or not.
+        if human.norm() > 0.0 {
             self.history.push(human);
         }
         // Memoryless conventions' normalisers depend only on the state: reuse them.
         let reuse_normalizers = observed && memoryless;
 
-        let target = self.belief.most_likely();
+        let target = self.theta_star();
+        if self.arrived.is_some_and(|a| a.task != target) {
+            self.arrived = None;
+        }
         let confidence = self.belief.probability(target);
-        let distance = self.tasks[target].cost_to_go(&state);
+        let certainty = convey_math::certainty(confidence, self.tasks.len());
+        let assisting = self.config.condition != Condition::Teleop
+            && certainty >= self.config.blend.autonomy_from();
+        // The point the robot helps toward: θ*'s goal, its grasp point before the
+        // grasp, the end of its pull while carried; none once a grasped reach is done.
+        let point = match self.phase {
+            GraspPhase::Carrying(k)
+                if matches!(self.tasks[k].kind, convey_math::TaskKind::Reach { .. }) =>
+            {
+                None
+            }
+            _ => Some(self.working[target].final_point()),
+        };
+        let tolerance = self.tasks[target].tolerance;
+        if arrival.hold
+            && assisting
+            && self.arrived.is_none()
+            && point.is_some_and(|p| p.distance(&state) <= tolerance)
+        {
+            self.arrived = Some(Arrived {
+                task: target,
+                into: self.recent_push.normalized().or(self.last_heading),
+            });
+        }
+        if let (Some(_), Some(p)) = (self.arrived, point)
+            && p.distance(&state) > 3.0 * tolerance
+        {
+            self.arrived = None;
+        }
+        let held = self.arrived.is_some() && assisting;
+
+        let distance = self.working[target].cost_to_go(&state);
         let epsilon_scale = match &self.config.adaptive_epsilon {
             Some(adaptive) => self.measures.epsilon_scale(adaptive),
             None => 1.0,
         };
         let epsilon = match self.config.condition {
-            Condition::Ours => self.config.epsilon.rate(distance) * epsilon_scale,
-            Condition::NoAssist | Condition::Written | Condition::Teleop => 0.0,
+            Condition::Ours if !carrying && !held => {
+                self.config.epsilon.rate(distance) * epsilon_scale
+            }
+            _ => 0.0,
         };
-        let situation = Situation {
-            state,
-            dt,
-            elapsed: self.elapsed,
-            tasks: &self.tasks,
-            history: &self.history,
+        let (robot_action, blended, human_share, objective) = if held {
+            let hold = match point {
+                Some(p) if p.distance(&state) > HOLD_DEADBAND => {
+                    ((p - state) * arrival.gain).clamp_norm(v_max)
+                }
+                _ => Vector::zeros(dim),
+            };
+            (hold, hold, 0.0, 0.0)
+        } else if carrying && point.is_none() {
+            // A grasped reach is done: the operator carries the object alone.
+            (Vector::zeros(dim), human, 1.0, 0.0)
+        } else {
+            let situation = Situation {
+                state,
+                dt,
+                elapsed: self.elapsed,
+                tasks: &self.working,
+                history: &self.history,
+            };
+            let revealed = self.optimizer.solve(&RevealRequest {
+                convention: self.convention.as_ref(),
+                situation,
+                actions: &actions,
+                target,
+                epsilon: epsilon * dt,
+                weighting: self.config.weighting,
+                belief: Some(&self.belief),
+                warm_start: self.last_robot_action,
+                log_normalizers: reuse_normalizers.then_some(&self.log_normalizers[..]),
+            });
+            let (mut blended, share) = match self.config.condition {
+                Condition::Teleop => (human, 1.0),
+                _ => self.config.blend.apply(&human, &revealed.action, certainty),
+            };
+            if let Some(p) = point.filter(|_| arrival.hold && assisting) {
+                blended = approach(blended, p - state, arrival.gain);
+            }
+            (revealed.action, blended, share, revealed.objective)
         };
-        let revealed = self.optimizer.solve(&RevealRequest {
-            convention: self.convention.as_ref(),
-            situation,
-            actions: &actions,
-            target,
-            epsilon: epsilon * dt,
-            weighting: self.config.weighting,
-            belief: Some(&self.belief),
-            warm_start: self.last_robot_action,
-            log_normalizers: reuse_normalizers.then_some(&self.log_normalizers[..]),
-        });
         self.actions = actions;
-        self.last_robot_action = Some(revealed.action);
+        self.last_robot_action = Some(robot_action);
+        if let Some(heading) = blended.normalized() {
+            self.last_heading = Some(heading);
+        }
         self.elapsed += dt;
-        let (blended, human_share) = match self.config.condition {
-            Condition::Teleop => (human, 1.0),
-            _ => self
-                .config
-                .blend
-                .apply(&human, &revealed.action, confidence),
-        };
         Ok(TickOutput {
             theta_star: target,
             confidence,
+            certainty,
+            arrived: held,
+            phase: self.phase,
+            interaction_ended,
             epsilon,
             human_action: human,
-            robot_action: revealed.action,
+            robot_action,
             blended: blended.clamp_norm(v_max),
             human_share,
-            objective: revealed.objective,
+            objective,
             belief_updated,
             epsilon_scale,
             fighting_detected_now,
         })
+    }
+
+    /// θ*: the most likely task — but a carried task stays θ*, and an arrived one
+    /// until another is [`Arrival::switch_ratio`] times as likely.
+    fn theta_star(&self) -> usize {
+        let leader = self.belief.most_likely();
+        match (self.phase, self.arrived) {
+            (GraspPhase::Carrying(k), _) => k,
+            (_, Some(a))
+                if leader != a.task
+                    && self.belief.probability(leader)
+                        < self.config.arrival.switch_ratio * self.belief.probability(a.task) =>
+            {
+                a.task
+            }
+            _ => leader,
+        }
+    }
+
+    /// Moves the grasp phase on with the gripper's report: closed while held at θ*'s
+    /// grasp point starts the carry; anything but closed during a carry ends the
+    /// interaction (returns true: the belief started again).
+    fn follow_the_gripper(&mut self, gripper: Gripper) -> bool {
+        match self.phase {
+            GraspPhase::Carrying(_) if gripper != Gripper::Closed => {
+                self.reset();
+                true
+            }
+            GraspPhase::Reaching if gripper == Gripper::Closed => {
+                if let Some(a) = self.arrived.filter(|a| self.tasks[a.task].grasp) {
+                    self.phase = GraspPhase::Carrying(a.task);
+                    self.working[a.task].kind = self.tasks[a.task].kind;
+                    self.arrived = None;
+                }
+                false
+            }
+            _ => false,
+        }
     }
 
     /// The measures of [`crate::adaptation`] for one observed input, with the
@@ -476,7 +739,7 @@ impl SharedAutonomy {
         };
         let target = self.belief.most_likely();
         let Some(toward) =
-            (self.tasks[target].cost_shape(&state).gradient(&state) * -1.0).normalized()
+            (self.working[target].cost_shape(&state).gradient(&state) * -1.0).normalized()
         else {
             return false;
         };
@@ -485,7 +748,7 @@ impl SharedAutonomy {
             state,
             dt,
             elapsed: self.elapsed,
-            tasks: &self.tasks,
+            tasks: &self.working,
             history: &self.history,
         };
         let n = self.tasks.len() as f64;
@@ -555,7 +818,7 @@ impl SharedAutonomy {
             state,
             dt,
             elapsed,
-            tasks: &self.tasks,
+            tasks: &self.working,
             history: &self.history,
         };
         log_normalizers_into(
@@ -608,6 +871,22 @@ impl SharedAutonomy {
         for o in window {
             self.remember(o);
         }
+    }
+}
+
+/// `command` with its speed toward a point `to` away capped to `gain` × the distance
+/// (the rest of it untouched): the arm slows as it nears the point and comes to rest
+/// there, as a jerk-limited executor can follow.
+fn approach(command: Vector, to: Vector, gain: f64) -> Vector {
+    let Some(toward) = to.normalized() else {
+        return command;
+    };
+    let along = command.dot(&toward);
+    let cap = gain * to.norm();
+    if along > cap {
+        command - toward * (along - cap)
+    } else {
+        command
     }
 }
 

@@ -140,7 +140,7 @@ impl ConfigRequest {
             None => {}
         }
         if let Some(human_share) = self.human_share {
-            config.blend = Blend::Constant { human_share };
+            config.blend = Blend::constant(human_share);
         }
         if let Some(blend) = self.blend {
             config.blend = blend;
@@ -286,7 +286,7 @@ mod tests {
         assert_eq!(p.config().epsilon.decay_distance, 0.1);
         assert!(request(r#"{"beta": NaN}"#).is_err());
         request(r#"{"beta": 0.5}"#).unwrap().apply(&mut p).unwrap();
-        assert_eq!(p.config().blend, Blend::Constant { human_share: 0.5 });
+        assert_eq!(p.config().blend, Blend::constant(0.5));
         request(r#"{"tasks": [{"name": "a", "goal": [0.5, 0, 0.1]}, {"name": "b", "goal": [0.5, 0.3, 0.1]}, {"name": "c", "goal": [0.6, 0.3, 0.1]}]}"#)
             .unwrap()
             .apply(&mut p)

@@ -26,6 +26,7 @@ fn tasks() -> Vec<Task> {
                 capture_radius: 0.03,
             },
             grasp: false,
+            tolerance: convey_math::task::DEFAULT_TOLERANCE,
         },
         Task::reach("soup_can", Vector::new2(0.90, -0.04)),
     ]

@@ -343,6 +343,7 @@ fn drawer_case() -> impl Strategy<Value = Case> {
                     capture_radius: 0.03,
                 },
                 grasp: false,
+                tolerance: convey_math::task::DEFAULT_TOLERANCE,
             };
             let tasks = vec![drawer, Task::reach("soup_can", Vector::new2(-0.2, 0.4))];
             let spec = match kind {

@@ -25,6 +25,8 @@ fn real_time_iteration_tracks_the_thorough_optimum() {
         let tasks = shelf(3);
         let mut config = AssistanceConfig::paper_defaults();
         config.convention = convention.clone();
+        // Eq. (opt) all the way to the goal: no hold there, where no eq. (opt) is solved.
+        config.arrival.hold = false;
         let mut planner =
             SharedAutonomy::new(tasks.clone(), config.clone(), OptimizerSettings::REAL_TIME)
                 .unwrap();

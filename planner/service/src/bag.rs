@@ -96,3 +96,24 @@ impl PlannerBag {
         self.belief.write(&decided.belief, now_ns, now_ns);
     }
 }
+
+/// The tick input's gripper byte for what the grasp phases read.
+pub fn gripper_code(gripper: convey_assist::assistance::Gripper) -> u8 {
+    use convey_assist::assistance::Gripper;
+    match gripper {
+        Gripper::Unknown => TickInput::GRIPPER_UNKNOWN,
+        Gripper::Open => TickInput::GRIPPER_OPEN,
+        Gripper::Closed => TickInput::GRIPPER_CLOSED,
+    }
+}
+
+/// What the grasp phases read of a tick input's gripper byte (an unknown byte reads as
+/// no report).
+pub fn gripper_of_code(code: u8) -> convey_assist::assistance::Gripper {
+    use convey_assist::assistance::Gripper;
+    match code {
+        TickInput::GRIPPER_OPEN => Gripper::Open,
+        TickInput::GRIPPER_CLOSED => Gripper::Closed,
+        _ => Gripper::Unknown,
+    }
+}

@@ -151,8 +151,12 @@ fn replay(recorded: &Recorded, set: Option<&str>) -> Result<Replay> {
                 let position = Vector::from(input.position);
                 t += input.dt;
                 run_t += input.dt;
-                let Ok(tick) = planner.tick(position, Vector::from(input.human_action), input.dt)
-                else {
+                let Ok(tick) = planner.tick_with_gripper(
+                    position,
+                    Vector::from(input.human_action),
+                    input.dt,
+                    bag::gripper_of_code(input.gripper),
+                ) else {
                     continue;
                 };
                 let sent = if input.deadman {

@@ -19,7 +19,9 @@
 
 use anyhow::Result;
 use convey_assist::adaptation::OperatorMeasures;
-use convey_assist::assistance::{AssistanceConfig, Condition, SharedAutonomy, TickOutput};
+use convey_assist::assistance::{
+    AssistanceConfig, Condition, GraspPhase, Gripper, SharedAutonomy, TickOutput,
+};
 use convey_assist::hint::{HintContext, written_hint};
 use convey_assist::live_config::{ConfigRequest, live_config};
 use convey_assist::reveal::OptimizerSettings;
@@ -100,6 +102,8 @@ const SENDER_RELEASE: Duration = Duration::from_secs(1);
 struct Decisions {
     planner: SharedAutonomy,
     last_tick: Option<TickOutput>,
+    /// The linear velocity the last executor command carried (m/s, base frame).
+    last_sent: Option<Vector>,
     robot: Option<LatestState>,
     /// One executor's states and one station's commands are followed at a time.
     robot_gate: SenderGate,
@@ -518,6 +522,7 @@ pub async fn start(
         decisions: Mutex::new(Decisions {
             planner,
             last_tick: None,
+            last_sent: None,
             robot: None,
             robot_gate: SenderGate::new(SENDER_RELEASE),
             operator_gate: SenderGate::new(SENDER_RELEASE),
@@ -927,6 +932,7 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
         gripper: d.gripper.sent,
         ..tick(service, &mut d, &command, dt)
     };
+    d.last_sent = Some(sent.linear);
     drop(d);
     Some(service.executor_command(sent, Some(&command.header)))
 }
@@ -950,6 +956,7 @@ fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64
         (Vector::zeros(3), [0.0; 3])
     };
     let now = wire::now_ns();
+    let gripper = gripper_of(state.gripper);
     if let Some(bag) = &service.bag {
         let input = TickInput {
             stamp: convey_ros2::msg::Time::from_nanos(now),
@@ -958,10 +965,11 @@ fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64
             human_action: human.to_array3(),
             speed_scale: command.speed_scale,
             deadman: command.deadman,
+            gripper: crate::bag::gripper_code(gripper),
         };
         bag.tick_input(&input, now);
     }
-    match d.planner.tick(position, human, dt) {
+    match d.planner.tick_with_gripper(position, human, dt, gripper) {
         Ok(out) => {
             Counters::bump(&service.counters.ticks);
             service
@@ -991,6 +999,17 @@ fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64
                     ros2.publish(decided, now);
                 }
             }
+            if out.interaction_ended {
+                let text = "the gripper opened after a carry: new interaction (belief reset)";
+                tracing::info!("{text}");
+                if let Some(bag) = &service.bag {
+                    bag.reset(crate::bag::RESET_INTERACTION, now);
+                }
+                service.record(|| Event::Message {
+                    warning: false,
+                    text: text.into(),
+                });
+            }
             if out.fighting_detected_now {
                 // Once per operator: the detector stays fired.
                 let text = if adds_written(d.planner.config(), d.planner.measures()) {
@@ -1016,6 +1035,17 @@ fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64
             Counters::bump(&service.counters.failed_ticks);
             FAILED_TICK.warn(&e);
             Sent::rest()
+        }
+    }
+}
+
+/// The gripper as the grasp phases read it: closed only once it reports closed.
+fn gripper_of(state: wire::GripperState) -> Gripper {
+    match state {
+        wire::GripperState::Absent => Gripper::Unknown,
+        wire::GripperState::Closed => Gripper::Closed,
+        wire::GripperState::Open | wire::GripperState::Closing | wire::GripperState::Opening => {
+            Gripper::Open
         }
     }
 }
@@ -1151,9 +1181,12 @@ fn build_status(
     for (t, p) in tasks.iter().zip(planner.belief().probabilities()) {
         status.belief.insert(t.name.clone(), p);
     }
-    let star = planner.belief().most_likely();
+    let star = d
+        .last_tick
+        .map_or_else(|| planner.belief().most_likely(), |t| t.theta_star);
     status.theta_star = tasks[star].name.clone();
     status.confidence = planner.belief().probability(star);
+    status.certainty = convey_math::certainty(status.confidence, tasks.len());
     status.condition = planner.config().condition.name().into();
     status.convention = Some(planner.config().convention.clone());
     status.epsilon = match planner.config().condition {
@@ -1165,7 +1198,12 @@ fn build_status(
         status.human_share = out.human_share;
         status.human_action = out.human_action.to_array3();
         status.robot_action = out.robot_action.to_array3();
-        status.blended = out.blended.to_array3();
+        status.proposed = out.blended.to_array3();
+        status.arrived = out.arrived;
+    }
+    status.blended = d.last_sent.map_or([0.0; 3], |v| v.to_array3());
+    if let GraspPhase::Carrying(k) = planner.phase() {
+        status.carrying = Some(tasks[k].name.clone());
     }
     status.speed_scale = d.speed_scale;
     if let Some(l) = &d.robot {

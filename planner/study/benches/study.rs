@@ -24,6 +24,11 @@ fn tick_rate(actions: ActionSpace, ticks: u32) -> f64 {
         blend: config.blend,
         actions,
         v_max: config.v_max,
+        // The paper's loop alone: the interaction ends at the goal, no hold there.
+        arrival: convey_assist::assistance::Arrival {
+            hold: false,
+            ..Default::default()
+        },
         ..AssistanceConfig::paper_defaults()
     };
     let mut planner = SharedAutonomy::new(

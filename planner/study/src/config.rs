@@ -157,8 +157,8 @@ impl Default for StudyConfig {
             goal_tolerance: 0.02,
             max_seconds: 15.0,
             blend: Blend::Arbitrated {
-                low_confidence: 0.4,
-                high_confidence: 0.9,
+                low_certainty: convey_math::blend::DEFAULT_LOW_CERTAINTY,
+                high_certainty: 0.8,
                 min_human_share: 0.3,
             },
             population: Population::default().to_string(),
@@ -211,6 +211,7 @@ impl Default for StudyConfig {
                                 capture_radius: 0.03,
                             },
                             grasp: false,
+                            tolerance: convey_math::task::DEFAULT_TOLERANCE,
                         },
                         reach("soup_can", 0.90, -0.04),
                     ],

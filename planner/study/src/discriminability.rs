@@ -181,6 +181,11 @@ pub fn inputs_to_confidence(
         blend: config.blend,
         actions: config.actions.clone(),
         v_max: config.v_max,
+        // The paper's loop alone: the interaction ends at the goal, no hold there.
+        arrival: convey_assist::assistance::Arrival {
+            hold: false,
+            ..Default::default()
+        },
         ..AssistanceConfig::paper_defaults()
     };
     let mut planner =

@@ -443,6 +443,11 @@ impl Runner<'_> {
             blend: config.blend,
             actions: config.actions.clone(),
             v_max: config.v_max,
+            // The paper's loop alone: the interaction ends at the goal, no hold there.
+            arrival: convey_assist::assistance::Arrival {
+                hold: false,
+                ..Default::default()
+            },
             adaptive_epsilon: self.adaptive.then(AdaptiveEpsilon::default),
             fighting: self.detects.then(FightingDetector::default),
             ..AssistanceConfig::paper_defaults()

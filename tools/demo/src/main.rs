@@ -281,6 +281,6 @@ fn describe(exit: Option<std::process::ExitStatus>) -> &'static str {
 /// The planner's configuration for the demo (the defaults with the chosen condition).
 fn convey_planner_config(condition: &str) -> String {
     format!(
-        "[assistance]\ncondition = \"{condition}\"\nv_max = 0.25\n[assistance.convention]\nkind = \"boltzmann\"\nbeta = 100.0\n[assistance.epsilon]\nstart = 0.04\ndecay_distance = 0.15\n[assistance.blend]\nkind = \"arbitrated\"\nlow_confidence = 0.4\nhigh_confidence = 0.9\nmin_human_share = 0.3\n"
+        "[assistance]\ncondition = \"{condition}\"\nv_max = 0.25\n[assistance.convention]\nkind = \"boltzmann\"\nbeta = 100.0\n[assistance.epsilon]\nstart = 0.04\ndecay_distance = 0.15\n[assistance.blend]\nkind = \"arbitrated\"\nlow_certainty = 0.2\nhigh_certainty = 0.8\nmin_human_share = 0.3\n"
     )
 }

@@ -141,6 +141,7 @@ mod tests {
                     capture_radius: 0.05,
                 },
                 grasp: false,
+                tolerance: crate::task::DEFAULT_TOLERANCE,
             },
         ]
     }

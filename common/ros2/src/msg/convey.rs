@@ -95,14 +95,26 @@ pub struct TickInput {
     pub speed_scale: f64,
     /// Whether the deadman was held.
     pub deadman: bool,
+    /// What the gripper reported ([`TickInput::GRIPPER_UNKNOWN`], `_OPEN`, `_CLOSED`):
+    /// the grasp phases read it.
+    pub gripper: u8,
+}
+
+impl TickInput {
+    /// No gripper, or no report.
+    pub const GRIPPER_UNKNOWN: u8 = 0;
+    /// Open, or not yet closed.
+    pub const GRIPPER_OPEN: u8 = 1;
+    /// Closed.
+    pub const GRIPPER_CLOSED: u8 = 2;
 }
 
 impl Message for TickInput {
     const NAME: &'static str = "convey_msgs/msg/TickInput";
     const HASH: &'static str =
-        "RIHS01_a260db778dfdef2b6b74e4e3909259530f582320ae85cbe627c3b4f89be17b39";
+        "RIHS01_fdf2d3d698f83418e52fdb31294c63a767e28089719aa9a95135f0b5dcc2c00c";
     const DEFINITION: &'static str = concat!(
-        "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nfloat64 speed_scale\nbool deadman\n",
+        "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nfloat64 speed_scale\nbool deadman\nuint8 gripper\n",
         super::dependency!("builtin_interfaces/Time", crate::time_fields!())
     );
 
@@ -114,6 +126,7 @@ impl Message for TickInput {
         }
         w.f64(self.speed_scale);
         w.bool(self.deadman);
+        w.u8(self.gripper);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, Ros2Error> {
@@ -124,6 +137,12 @@ impl Message for TickInput {
             human_action: r.f64_array("human_action")?,
             speed_scale: r.f64("speed_scale")?,
             deadman: r.bool("deadman")?,
+            // Bags of releases before the gripper was read have no such field.
+            gripper: if r.at_end() {
+                TickInput::GRIPPER_UNKNOWN
+            } else {
+                r.u8("gripper")?
+            },
         })
     }
 }
