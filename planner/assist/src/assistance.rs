@@ -16,8 +16,9 @@
 //! - **Arrival** ([`Arrival`]). While the robot assists, the speed toward θ*'s point
 //!   (its goal; a grasp point before the grasp) is capped to `gain` × the distance
 //!   left, so the arm comes to rest there instead of passing it. Once within the task's
-//!   tolerance it holds there: the command pulls it to the point and the operator's
-//!   translation is not passed on. While the operator's input, averaged over the last
+//!   tolerance it holds there: the command pulls it to the point (never back against
+//!   its last motion: an arm that came in fast stops past the point) and the
+//!   operator's translation is not passed on. While the operator's input, averaged over the last
 //!   0.3 s, goes on the way they came (within 60° of that average on arrival), they
 //!   push into the goal and their inputs are not evidence;
 //!   other inputs are, and θ* leaves an arrived task only for one `switch_ratio` times
@@ -628,9 +629,16 @@ impl SharedAutonomy {
             _ => 0.0,
         };
         let (robot_action, blended, human_share, objective) = if held {
+            // Toward the point, but never back against the arm's last motion: an arm
+            // that came in fast (the robot took over near the goal) stops past it
+            // instead of swinging back.
             let hold = match point {
                 Some(p) if p.distance(&state) > HOLD_DEADBAND => {
-                    ((p - state) * arrival.gain).clamp_norm(v_max)
+                    let pull = ((p - state) * arrival.gain).clamp_norm(v_max);
+                    match self.last_heading {
+                        Some(heading) if pull.dot(&heading) < 0.0 => Vector::zeros(dim),
+                        _ => pull,
+                    }
                 }
                 _ => Vector::zeros(dim),
             };

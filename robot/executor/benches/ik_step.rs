@@ -85,6 +85,7 @@ impl Sweep {
             q: self.q,
             qd: self.qd,
             refused: None,
+            known: true,
         };
         let step = self.controller.step(
             &measured,

@@ -699,6 +699,7 @@ mod tests {
             q,
             qd,
             refused: None,
+            known: true,
         }
     }
 
@@ -742,7 +743,7 @@ mod tests {
             for i in 0..DOF {
                 q[i] += offsets[i];
             }
-            let unconnected = Measured { q: [0.0; DOF], qd: [0.0; DOF], refused: Some(crate::backend::Refusal::Disconnected) };
+            let unconnected = Measured { q: [0.0; DOF], qd: [0.0; DOF], refused: Some(crate::backend::Refusal::Disconnected), known: false };
             for _ in 0..50 {
                 c.reset_to(&unconnected);
                 c.step(&unconnected, Motion::Rest, 0.002);

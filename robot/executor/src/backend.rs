@@ -74,6 +74,9 @@ pub struct Measured {
     pub qd: Joints,
     /// `Some` while the controller refuses motion.
     pub refused: Option<Refusal>,
+    /// Whether the controller has reported a state at all: until it has, `q` is not
+    /// the arm's and the executor publishes no robot state.
+    pub known: bool,
 }
 
 /// Why a command did not reach the controller. Built every tick while the

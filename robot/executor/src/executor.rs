@@ -468,7 +468,10 @@ impl Executor {
         let gripper = self
             .gripper
             .state(self.backend.gripper_output(), state.elapsed_s);
-        if state.tick.is_multiple_of(state.publish_every) || (shutting_down && at_rest) {
+        // Until the controller has reported a state there is no pose to publish (an
+        // RTDE backend's joints read zero then: its FK is not where the arm is).
+        let due = state.tick.is_multiple_of(state.publish_every) || (shutting_down && at_rest);
+        if due && measured.known {
             state.seq += 1;
             let mut f = 0;
             if watchdog_fired {

@@ -218,6 +218,7 @@ impl ArmBackend for RtdeArm {
             q: state.q,
             qd: state.qd,
             refused: state.refusal(Instant::now(), self.freshness),
+            known: state.received.is_some(),
         }
     }
 

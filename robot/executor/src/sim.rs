@@ -55,6 +55,7 @@ impl ArmBackend for SimArm {
             q: self.q,
             qd: self.qd,
             refused: None,
+            known: true,
         }
     }
 

@@ -85,6 +85,7 @@ pub fn simulate(config: &RobotConfig, speed: f64) -> Result<Vec<Sample>> {
             q,
             qd,
             refused: None,
+            known: true,
         };
         let step = controller.step(&measured, motion, dt);
         let mut joint_jerk: f64 = 0.0;

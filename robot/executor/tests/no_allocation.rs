@@ -53,6 +53,7 @@ impl ArmBackend for GoneController {
             q: self.q,
             qd: [0.0; 6],
             refused: Some(Refusal::Disconnected),
+            known: true,
         }
     }
     fn command(&mut self, _qd: &Joints, _dt: f64) -> Result<(), BackendError> {

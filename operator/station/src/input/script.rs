@@ -1,9 +1,11 @@
-//! A script of timed inputs, one per line: `t a0 a1 a2 a3 a4 a5 deadman [gripper]` —
-//! time in seconds, the six device axes in [−1, 1] (mapped like a gamepad's: three for
-//! translation, three for rotation), deadman 0 or 1, and optionally the gripper 0
-//! (open) or 1 (closed): a change from the line before is a request. `t a0 a1 a2
-//! deadman`, without the rotation axes, is read as no rotation. `#` starts a comment.
-//! Each line holds until the next; the script ends after its last line.
+//! A script of timed inputs, one per line: `t a0 a1 a2 a3 a4 a5 deadman [gripper
+//! [speed]]` — time in seconds, the six device axes in [−1, 1] (mapped like a
+//! gamepad's: three for translation, three for rotation), deadman 0 or 1, optionally
+//! the gripper 0 (open) or 1 (closed): a change from the line before is a request, and
+//! then optionally a press of the speed buttons at this line: 1 one step faster, -1
+//! one step slower, 0 none. `t a0 a1 a2 deadman`, without the rotation axes, is read
+//! as no rotation. `#` starts a comment. Each line holds until the next; the script
+//! ends after its last line.
 
 use super::{InputSource, Reading, Request, View};
 use crate::config::DEVICE_AXES;
@@ -18,14 +20,18 @@ pub struct Step {
     pub deadman: bool,
     /// The gripper closed (true) or open, if the line says.
     pub gripper: Option<bool>,
+    /// A press of the speed buttons at this line: +1 faster, -1 slower, 0 none.
+    pub speed: i8,
 }
 
 pub struct Script {
     steps: Vec<Step>,
     next: usize,
-    /// The gripper as the lines so far asked for it, and a request not taken yet.
+    /// The gripper as the lines so far asked for it, the line whose speed press was
+    /// made, and the requests not taken yet.
     gripper: Option<bool>,
-    request: Option<Request>,
+    pressed: Option<usize>,
+    requests: std::collections::VecDeque<Request>,
 }
 
 impl Script {
@@ -45,9 +51,9 @@ impl Script {
             let fields: Vec<&str> = line.split_whitespace().collect();
             let axis_count = match fields.len() {
                 5 => 3,
-                8 | 9 => DEVICE_AXES,
+                8..=10 => DEVICE_AXES,
                 got => bail!(
-                    "line {}: expected `t a0 a1 a2 a3 a4 a5 deadman [gripper]` (or \
+                    "line {}: expected `t a0 a1 a2 a3 a4 a5 deadman [gripper [speed]]` (or \
                      `t a0 a1 a2 deadman`), got {got} fields",
                     n + 1
                 ),
@@ -76,8 +82,17 @@ impl Script {
             };
             let deadman = flag(1 + axis_count, "deadman")?;
             let gripper = match fields.len() {
-                9 => Some(flag(8, "gripper")?),
+                9 | 10 => Some(flag(8, "gripper")?),
                 _ => None,
+            };
+            let speed = match fields.get(9).copied() {
+                None | Some("0") => 0,
+                Some("1") => 1,
+                Some("-1") => -1,
+                Some(other) => bail!(
+                    "line {}: speed must be 1 (a step faster), -1 (slower) or 0, got {other:?}",
+                    n + 1
+                ),
             };
             if steps.last().is_some_and(|s| s.time >= time) || time < 0.0 {
                 bail!("line {}: times must increase from 0", n + 1);
@@ -87,6 +102,7 @@ impl Script {
                 axes,
                 deadman,
                 gripper,
+                speed,
             });
         }
         if steps.is_empty() {
@@ -96,7 +112,8 @@ impl Script {
             steps,
             next: 0,
             gripper: None,
-            request: None,
+            pressed: None,
+            requests: std::collections::VecDeque::new(),
         })
     }
 }
@@ -125,7 +142,16 @@ impl InputSource for Script {
         if let Some(close) = step.gripper
             && self.gripper.unwrap_or(false) != close
         {
-            self.request = Some(Request::Gripper(GripperInput::Set { close }));
+            self.requests
+                .push_back(Request::Gripper(GripperInput::Set { close }));
+        }
+        if step.speed != 0 && self.pressed != Some(self.next) {
+            self.pressed = Some(self.next);
+            self.requests.push_back(if step.speed > 0 {
+                Request::Faster
+            } else {
+                Request::Slower
+            });
         }
         if step.gripper.is_some() {
             self.gripper = step.gripper;
@@ -137,7 +163,7 @@ impl InputSource for Script {
     }
 
     fn take_request(&mut self) -> Option<Request> {
-        self.request.take()
+        self.requests.pop_front()
     }
 }
 
@@ -161,6 +187,43 @@ mod tests {
         assert!(Script::parse("0 0 0 0 yes").is_err());
         assert!(Script::parse("").is_err());
         assert!(Script::parse("0 0 0 0 0 0 0 1 2").is_err());
+        assert!(Script::parse("0 0 0 0 0 0 0 1 0 2").is_err());
+        assert!(Script::parse("0 0 0 0 0 0 0 1 0 1 0").is_err());
+    }
+
+    /// Every request the script makes over `ticks` reads 10 ms apart.
+    fn requests_over(s: &mut Script, ticks: u32) -> Vec<Request> {
+        let mut requests = Vec::new();
+        for t in 0..ticks {
+            let view = View {
+                elapsed: f64::from(t) * 0.01,
+                robot_position: None,
+            };
+            s.read(&view);
+            while let Some(r) = s.take_request() {
+                requests.push(r);
+            }
+        }
+        requests
+    }
+
+    /// The speed column: one press per line that says so, with a gripper change on
+    /// the same line kept too.
+    #[test]
+    fn the_speed_column_presses_the_speed_buttons_once_per_line() {
+        let mut s = Script::parse(
+            "0 0 0 0 0 0 0 1 0 -1\n0.1 0 0 0 0 0 0 1 1 -1\n0.2 0 0 0 0 0 0 1 1 0\n0.3 0 0 0 0 0 0 1 1 1\n",
+        )
+        .unwrap();
+        assert_eq!(
+            requests_over(&mut s, 35),
+            [
+                Request::Slower,
+                Request::Gripper(GripperInput::Set { close: true }),
+                Request::Slower,
+                Request::Faster
+            ]
+        );
     }
 
     /// The gripper column: a change is one request, a repeat nothing.
@@ -170,17 +233,8 @@ mod tests {
             "0 0 0 0 0 0 0 1 0\n0.1 0 0 0 0 0 0 1 1\n0.2 0 0 0 0 0 0 1 1\n0.3 0 0 0 0 0 0 1 0\n",
         )
         .unwrap();
-        let mut requests = Vec::new();
-        for t in 0..35 {
-            let view = View {
-                elapsed: t as f64 * 0.01,
-                robot_position: None,
-            };
-            s.read(&view);
-            requests.extend(s.take_request());
-        }
         assert_eq!(
-            requests,
+            requests_over(&mut s, 35),
             [
                 Request::Gripper(GripperInput::Set { close: true }),
                 Request::Gripper(GripperInput::Set { close: false })
