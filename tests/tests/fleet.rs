@@ -30,15 +30,15 @@ fn unique(name: &str) -> String {
     )
 }
 
-/// Operator streams at 100 Hz, one per robot, pushing along +x with the deadman
-/// held, from an in-process station, until dropped.
+/// Operator streams at 100 Hz, one per robot, pushing at `linear` (m/s) with the
+/// deadman held, from an in-process station, until dropped.
 struct Operators {
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Operators {
-    fn start(session: &zenoh::Session, robots: &[&str], vx: f64) -> Operators {
+    fn start(session: &zenoh::Session, robots: &[&str], linear: [f64; 3]) -> Operators {
         let publishers: Vec<_> = robots
             .iter()
             .map(|id| {
@@ -63,7 +63,7 @@ impl Operators {
                             seq,
                             stamp_ns: wire::now_ns(),
                         },
-                        linear: [vx, 0.0, 0.0],
+                        linear,
                         angular: [0.0; 3],
                         speed_scale: 1.0,
                         frames: TwistFrames::BASE,
@@ -127,7 +127,9 @@ fn one_planner_process_serves_several_robots_each_with_its_own_belief_config_and
     let driver = zenoh::open(topology.client_config().unwrap())
         .wait()
         .unwrap();
-    let operators = Operators::start(&driver, &[ids[0].as_str()], 0.1);
+    // Forward and toward the notepad: straight ahead is as far from both goals, so it
+    // says nothing and, at a tie, the robot adds nothing to break it.
+    let operators = Operators::start(&driver, &[ids[0].as_str()], [0.1, -0.05, 0.0]);
     let driven = observers[0].wait_for("robot a ticking", Duration::from_secs(10), |o| {
         o.last_status().filter(|s| s.counters.ticks > 100)
     });
@@ -270,7 +272,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     let driver = zenoh::open(topology.client_config().unwrap())
         .wait()
         .unwrap();
-    let operators = Operators::start(&driver, &[topology.robot_id.as_str()], 0.05);
+    let operators = Operators::start(&driver, &[topology.robot_id.as_str()], [0.05, 0.0, 0.0]);
     observer.wait_for(
         "the arm following the first",
         Duration::from_secs(10),
