@@ -724,15 +724,24 @@ fn wire_session(c: &ExecutorCommand) -> String {
 }
 
 fn seeds(default: &[u64]) -> Vec<u64> {
-    std::env::var("MONKEY_SEEDS")
-        .ok()
-        .map(|v| v.split(',').filter_map(|s| s.trim().parse().ok()).collect())
-        .unwrap_or_else(|| default.to_vec())
+    let Ok(list) = std::env::var("MONKEY_SEEDS") else {
+        return default.to_vec();
+    };
+    let seeds: Vec<u64> = list
+        .split(',')
+        .map(|s| {
+            s.trim().parse().unwrap_or_else(|_| {
+                panic!("MONKEY_SEEDS={list:?}: {s:?} is not a seed (a comma-separated list of whole numbers, e.g. 4,5,6)")
+            })
+        })
+        .collect();
+    seeds
 }
 
 /// Runs every seed; on a failure prints the seed, the script and, with
 /// `MONKEY_SHRINK=1`, the smallest script found that still fails.
 fn monkey(seeds: &[u64], seconds: f64, ursim: bool) {
+    assert!(!seeds.is_empty(), "no seed to run");
     let mut failed = Vec::new();
     for &seed in seeds {
         let plan = Plan::new(seed, seconds, !ursim || seed % 2 == 0);
@@ -761,12 +770,13 @@ fn monkey(seeds: &[u64], seconds: f64, ursim: bool) {
             if std::env::var("MONKEY_SHRINK").is_ok() {
                 shrink(plan, ursim);
             }
-            failed.push(seed);
+            failed.push(format!("seed {seed}: {}", broken.join("; ")));
         }
     }
     assert!(
         failed.is_empty(),
-        "the monkey broke an invariant with seeds {failed:?} (rerun with MONKEY_SEEDS)"
+        "the monkey broke an invariant (rerun with MONKEY_SEEDS=<seed> and --nocapture for the script):\n{}",
+        failed.join("\n")
     );
 }
 
@@ -792,7 +802,7 @@ fn shrink(mut plan: Plan, ursim: bool) {
 #[test]
 fn a_monkey_operator_on_the_sim_backend_breaks_no_invariant() {
     let _serial = serial();
-    monkey(&seeds(&[1, 2, 3]), 25.0, false);
+    monkey(&seeds(&[1, 2, 3, 6]), 25.0, false);
 }
 
 #[test]

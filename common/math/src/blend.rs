@@ -38,14 +38,17 @@ pub enum Blend {
         #[serde(default = "default_low_certainty")]
         from_certainty: f64,
     },
-    /// The human's share falls linearly with the robot's certainty.
+    /// The human's share falls linearly with the robot's certainty (each key left out
+    /// takes its default: 0.2, 0.8, 0.3).
     Arbitrated {
         /// Below this certainty the human drives alone.
+        #[serde(default = "default_low_certainty")]
         low_certainty: f64,
         /// From this certainty on the human's share is `min_human_share`.
+        #[serde(default = "default_high_certainty")]
         high_certainty: f64,
         /// The human's share at high certainty (read from `min_beta` too).
-        #[serde(alias = "min_beta")]
+        #[serde(alias = "min_beta", default = "default_min_human_share")]
         min_human_share: f64,
     },
 }
@@ -58,7 +61,25 @@ fn default_low_certainty() -> f64 {
     DEFAULT_LOW_CERTAINTY
 }
 
+fn default_high_certainty() -> f64 {
+    0.8
+}
+
+fn default_min_human_share() -> f64 {
+    0.3
+}
+
 impl Blend {
+    /// The default arbitration: the human alone below certainty 0.2, a share of 0.3
+    /// from 0.8 on.
+    pub fn arbitrated() -> Blend {
+        Blend::Arbitrated {
+            low_certainty: default_low_certainty(),
+            high_certainty: default_high_certainty(),
+            min_human_share: default_min_human_share(),
+        }
+    }
+
     /// A constant human share, from the default certainty.
     pub fn constant(human_share: f64) -> Blend {
         Blend::Constant {

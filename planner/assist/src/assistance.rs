@@ -17,7 +17,7 @@
 //!   (its goal; a grasp point before the grasp) is capped to `gain` × the distance
 //!   left, so the arm comes to rest there instead of passing it. Once within the task's
 //!   tolerance it holds there: the command pulls it to the point (never back against
-//!   its last motion: an arm that came in fast stops past the point) and the
+//!   the way it came in: an arm that came in fast stops past the point) and the
 //!   operator's translation is not passed on. While the operator's input, averaged over the last
 //!   0.3 s, goes on the way they came (within 60° of that average on arrival), they
 //!   push into the goal and their inputs are not evidence;
@@ -111,9 +111,10 @@ impl ActionSpace {
     }
 }
 
-/// Everything the planner's tick is configured with.
+/// Everything the planner's tick is configured with; a key left out takes
+/// [`AssistanceConfig::paper_defaults`]' value.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct AssistanceConfig {
     /// What the robot does.
     pub condition: Condition,
@@ -251,11 +252,7 @@ impl AssistanceConfig {
                 start: 0.04,
                 decay_distance: 0.15,
             },
-            blend: Blend::Arbitrated {
-                low_certainty: convey_math::blend::DEFAULT_LOW_CERTAINTY,
-                high_certainty: 0.8,
-                min_human_share: 0.3,
-            },
+            blend: Blend::arbitrated(),
             weighting: Weighting::Uniform,
             v_max: 0.25,
             actions: ActionSpace::Ball,
@@ -479,6 +476,9 @@ impl SharedAutonomy {
             }
             self.recent = recent;
         }
+        if !config.arrival.hold {
+            self.arrived = None;
+        }
         self.config = config;
         if convention_changed {
             self.rescore();
@@ -629,15 +629,15 @@ impl SharedAutonomy {
             _ => 0.0,
         };
         let (robot_action, blended, human_share, objective) = if held {
-            // Toward the point, but never back against the arm's last motion: an arm
-            // that came in fast (the robot took over near the goal) stops past it
-            // instead of swinging back.
+            // Toward the point, but never back against the way the arm came in (the
+            // heading is kept from before the hold): an arm that came in fast stops
+            // past the point instead of swinging back; sideways it is still pulled.
             let hold = match point {
                 Some(p) if p.distance(&state) > HOLD_DEADBAND => {
                     let pull = ((p - state) * arrival.gain).clamp_norm(v_max);
                     match self.last_heading {
-                        Some(heading) if pull.dot(&heading) < 0.0 => Vector::zeros(dim),
-                        _ => pull,
+                        Some(heading) => pull - heading * pull.dot(&heading).min(0.0),
+                        None => pull,
                     }
                 }
                 _ => Vector::zeros(dim),
@@ -676,7 +676,7 @@ impl SharedAutonomy {
         };
         self.actions = actions;
         self.last_robot_action = Some(robot_action);
-        if let Some(heading) = blended.normalized() {
+        if let Some(heading) = blended.normalized().filter(|_| !held) {
             self.last_heading = Some(heading);
         }
         self.elapsed += dt;

@@ -3,12 +3,13 @@
 //!
 //! A request is a JSON object with any of `convention`, `epsilon` (a number: the start
 //! rate in m/s, or a schedule object), `human_share` (a constant human share of the blend; `beta` is read too), `blend`,
-//! `condition`, `weighting`, `tasks`, `adaptive_epsilon` and `fighting` (each `true` for
+//! `condition`, `weighting`, `tasks`, `arrival` (an object; keys left out take their
+//! defaults), `adaptive_epsilon` and `fighting` (each `true` for
 //! the defaults, `false` to turn it off, or an object of parameters). It is applied atomically: validated as a
 //! whole against the running configuration, and on any error nothing changes.
 
 use crate::adaptation::{AdaptiveEpsilon, FightingDetector};
-use crate::assistance::{AssistanceConfig, Condition, SharedAutonomy};
+use crate::assistance::{Arrival, AssistanceConfig, Condition, SharedAutonomy};
 use crate::reveal::Weighting;
 use convey_math::{Blend, ConventionSpec, EpsilonSchedule, Task};
 use serde::{Deserialize, Serialize};
@@ -32,6 +33,8 @@ pub struct ConfigRequest {
     pub weighting: Option<Weighting>,
     /// A new task set (the belief starts again).
     pub tasks: Option<Vec<Task>>,
+    /// How the robot arrives and holds (keys left out take their defaults).
+    pub arrival: Option<Arrival>,
     /// Adaptive ε on (`true` or parameters) or off (`false`).
     pub adaptive_epsilon: Option<Toggle<AdaptiveEpsilon>>,
     /// The fighting detector on (`true` or parameters) or off (`false`).
@@ -121,6 +124,7 @@ impl ConfigRequest {
             && self.condition.is_none()
             && self.weighting.is_none()
             && self.tasks.is_none()
+            && self.arrival.is_none()
             && self.adaptive_epsilon.is_none()
             && self.fighting.is_none()
     }
@@ -150,6 +154,9 @@ impl ConfigRequest {
         }
         if let Some(weighting) = self.weighting {
             config.weighting = weighting;
+        }
+        if let Some(arrival) = self.arrival {
+            config.arrival = arrival;
         }
         if let Some(adaptive) = self.adaptive_epsilon {
             config.adaptive_epsilon = adaptive.into_option();
@@ -284,6 +291,21 @@ mod tests {
             .apply(&mut p)
             .unwrap();
         assert_eq!(p.config().epsilon.decay_distance, 0.1);
+        request(r#"{"arrival": {"hold": false}}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap();
+        assert!(!p.config().arrival.hold);
+        assert_eq!(p.config().arrival.gain, Arrival::default().gain);
+        let err = request(r#"{"arrival": {"gain": -1}}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap_err();
+        assert!(err.contains("arrival.gain"), "{err}");
+        assert!(
+            !p.config().arrival.hold,
+            "a refused change changed something"
+        );
         assert!(request(r#"{"beta": NaN}"#).is_err());
         request(r#"{"beta": 0.5}"#).unwrap().apply(&mut p).unwrap();
         assert_eq!(p.config().blend, Blend::constant(0.5));

@@ -1193,6 +1193,8 @@ fn build_status(
         Condition::Ours => planner.config().epsilon.start,
         _ => 0.0,
     };
+    // Before the first tick the robot has added nothing: the operator's share is whole.
+    status.human_share = 1.0;
     if let Some(out) = &d.last_tick {
         status.epsilon = out.epsilon;
         status.human_share = out.human_share;
@@ -1251,6 +1253,35 @@ mod tests {
                 "[assistance]\ncondition = \"ours\"\nsparkle = 1"
             )
             .is_err()
+        );
+    }
+
+    /// A config file may set one key of a section: the rest keep their defaults (the
+    /// file's header says so; `[assistance.arrival] gain = 1.5` was refused for a
+    /// missing `condition`).
+    #[test]
+    fn a_partial_assistance_section_keeps_the_other_defaults() {
+        let c: PlannerServiceConfig = toml::from_str("[assistance.arrival]\ngain = 1.5").unwrap();
+        let mut want = PlannerServiceConfig::default();
+        want.assistance.arrival.gain = 1.5;
+        assert_eq!(c, want);
+        let c: PlannerServiceConfig =
+            toml::from_str("[assistance]\ncondition = \"teleop\"").unwrap();
+        assert_eq!(
+            c.assistance.condition,
+            convey_assist::assistance::Condition::Teleop
+        );
+        assert_eq!(c.assistance.blend, want.assistance.blend);
+        let c: PlannerServiceConfig =
+            toml::from_str("[assistance.blend]\nkind = \"arbitrated\"\nlow_certainty = 0.1")
+                .unwrap();
+        assert_eq!(
+            c.assistance.blend,
+            convey_math::Blend::Arbitrated {
+                low_certainty: 0.1,
+                high_certainty: 0.8,
+                min_human_share: 0.3
+            }
         );
     }
 
