@@ -203,10 +203,23 @@ fn with_all_robots_the_planner_serves_each_executor_that_comes_up_up_to_its_limi
     let listen = args.iter().position(|a| a == "--listen").unwrap();
     args[listen + 1] = endpoint(second_port);
     let _second = NodeProcess::spawn("robots", "convey-robot", &args, false).unwrap();
-    observers[1].wait_for("b served", Duration::from_secs(10), |o| o.last_status());
+    // b and c come up together (their executors declare themselves concurrently):
+    // whichever the planner sees first is served, the other is beyond the limit.
+    let began = std::time::Instant::now();
+    let served = loop {
+        if let Some(k) = (1..3).find(|k| observers[*k].last_status().is_some()) {
+            break k;
+        }
+        assert!(
+            began.elapsed() < Duration::from_secs(10),
+            "neither b nor c was served"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let refused = 3 - served;
     std::thread::sleep(Duration::from_secs(2));
     assert!(
-        observers[2].last_status().is_none(),
+        observers[refused].last_status().is_none(),
         "a third robot was served beyond --max-robots 2"
     );
     planner.signal(libc::SIGTERM);
@@ -216,7 +229,7 @@ fn with_all_robots_the_planner_serves_each_executor_that_comes_up_up_to_its_limi
     let text = std::fs::read_to_string(&log).unwrap();
     let _ = std::fs::remove_file(&log);
     assert!(
-        text.contains("beyond --max-robots") && text.contains(&ids[2]),
+        text.contains("beyond --max-robots") && text.contains(&ids[refused]),
         "{text}"
     );
 }
