@@ -167,13 +167,10 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
 }
 
 /// A study operator model — the default one, the paper's adapting participant —
-/// drives the real stack and learns across reaches. (The `mimic` model was used here
-/// until the blend read the certainty; since then, in about half the runs, its notepad
-/// reach after the soup can's pushed for 30 s while the belief in the notepad went to
-/// 0.000 and the arm to the soup can: its pushes were evidence for the soup can. The
-/// mimic copies the style it was shown, and the soup can's demonstration most likely
-/// turns its notepad push to the soup can's side; with the robot adding nothing at a
-/// tie, nothing breaks that. Not diagnosed further; the models are issue 32's.)
+/// drives the real stack and learns across reaches. Known flaky since issue 29's last
+/// changes (both with this model and with `mimic`, used here before): in some runs the
+/// notepad reach right after the soup can's pushes for 30 s while the belief in the
+/// notepad goes to 0.000 and the arm ends at the soup can. A stack bug, not yet found.
 #[test]
 fn an_adapter_operator_model_drives_the_stack_reach_after_reach() {
     let _serial = serial();
