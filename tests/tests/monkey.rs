@@ -802,7 +802,7 @@ fn shrink(mut plan: Plan, ursim: bool) {
 #[test]
 fn a_monkey_operator_on_the_sim_backend_breaks_no_invariant() {
     let _serial = serial();
-    monkey(&seeds(&[1, 2, 3]), 25.0, false);
+    monkey(&seeds(&[1, 2, 3, 6]), 25.0, false);
 }
 
 #[test]

@@ -167,10 +167,11 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
 }
 
 /// A study operator model — the default one, the paper's adapting participant —
-/// drives the real stack and learns across reaches. Known flaky since issue 29's last
-/// changes (both with this model and with `mimic`, used here before): in some runs the
-/// notepad reach right after the soup can's pushes for 30 s while the belief in the
-/// notepad goes to 0.000 and the arm ends at the soup can. A stack bug, not yet found.
+/// drives the real stack and learns across reaches; its styles are those its seed
+/// draws (+0°, +0°, +30°, −30°), whatever the machine's timing. (They used to depend on
+/// how many ticks the reaches took: in about half the runs the notepad's was +75°,
+/// which from home points at the soup can, and a model holds its style for the whole
+/// reach — it drove the arm to the can and pushed on into it for 30 s.)
 #[test]
 fn an_adapter_operator_model_drives_the_stack_reach_after_reach() {
     let _serial = serial();

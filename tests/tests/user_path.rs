@@ -528,3 +528,73 @@ fn the_status_shows_what_was_sent() {
             .all(|c| c.linear == [0.0; 3])
     );
 }
+
+/// A change of mind at a goal, on the stack: driven to the can (pushing on 1 s past
+/// it), the stick let go, then pushed straight at the notepad, and again 20° to the
+/// side. θ* leaves the can within 1.5 s of the push and the arm is at the notepad
+/// within 8 s. (The arm stayed held at the can for the whole 15 s push: at rest 1.9 mm
+/// past it, a push straight at the notepad read as the can's best input.)
+#[test]
+fn at_a_goal_pushing_for_another_one_leaves_for_it() {
+    let _serial = serial();
+    let cell = Cell::start("change-of-mind", &[], "", None);
+    let notepad = [0.75, -0.35, 0.10];
+    for offset_deg in [0.0f64, 20.0] {
+        cell.observer
+            .query(&cell.observer.keys.robot_home(), None)
+            .unwrap();
+        cell.reset();
+        let mut script = line(0.0, [0.0; 3], false, None);
+        script += &line(0.2, toward(HOME, CAN, 0.2), true, None);
+        script += &line(4.5, [0.0; 3], false, None);
+        let v = toward(CAN, notepad, 0.2);
+        let (cos, sin) = (offset_deg.to_radians().cos(), offset_deg.to_radians().sin());
+        let v = [cos * v[0] - sin * v[1], sin * v[0] + cos * v[1], v[2]];
+        // Straight (or 20° off) from the can, as a person re-aims while the arm moves.
+        for k in 0..80 {
+            script += &line(5.0 + 0.1 * k as f64, v, true, None);
+        }
+        script += &line(13.0, [0.0; 3], false, None);
+        script += &line(13.3, [0.0; 3], false, None);
+        let (states_before, statuses_before) = (cell.states().len(), cell.statuses().len());
+        cell.drive(&script);
+        let statuses = cell.statuses().split_off(statuses_before);
+        let states = cell.states().split_off(states_before);
+        let case = format!("{offset_deg:+}°");
+        let held = statuses
+            .iter()
+            .find(|s| s.arrived && s.theta_star == "soup_can")
+            .unwrap_or_else(|| panic!("{case}: never held at the can"));
+        let pushed = statuses
+            .iter()
+            .filter(|s| s.stamp_ns > held.stamp_ns)
+            .find(|s| s.human_action[1] < -0.05)
+            .unwrap_or_else(|| panic!("{case}: no push for the notepad seen"));
+        let left = statuses
+            .iter()
+            .find(|s| s.stamp_ns > pushed.stamp_ns && s.theta_star == "notepad")
+            .map(|s| (s.stamp_ns - pushed.stamp_ns) as f64 * 1e-9)
+            .unwrap_or_else(|| {
+                panic!(
+                    "{case}: θ* never left the can; the arm at {:?}",
+                    cell.position()
+                )
+            });
+        let there = states
+            .iter()
+            .find(|s| s.header.stamp_ns > pushed.stamp_ns && distance(s.position, notepad) <= 0.02)
+            .map(|s| (s.header.stamp_ns - pushed.stamp_ns) as f64 * 1e-9)
+            .unwrap_or_else(|| {
+                panic!(
+                    "{case}: never at the notepad; the arm at {:?}",
+                    cell.position()
+                )
+            });
+        eprintln!("{case}: θ* the notepad {left:.2} s after the push, at it after {there:.2} s");
+        assert!(left < 1.5, "{case}: θ* left the can only after {left:.2} s");
+        assert!(
+            there < 8.0,
+            "{case}: at the notepad only after {there:.2} s"
+        );
+    }
+}

@@ -19,7 +19,7 @@
 //!   tolerance it holds there: the command pulls it to the point (never back against
 //!   the way it came in: an arm that came in fast stops past the point) and the
 //!   operator's translation is not passed on. While the operator's input, averaged over the last
-//!   0.3 s, goes on the way they came (within 60° of that average on arrival), they
+//!   0.3 s, goes on the way they came (within 45° of that average on arrival), they
 //!   push into the goal and their inputs are not evidence;
 //!   other inputs are, and θ* leaves an arrived task only for one `switch_ratio` times
 //!   as likely. The hold ends when θ* changes or the interaction restarts.
@@ -189,9 +189,9 @@ impl Arrival {
 /// arm is still, so the gripper may close with the deadman held.
 pub const HOLD_DEADBAND: f64 = 0.002;
 
-/// An averaged input within this cosine of the one on arrival (60°) pushes into the
+/// An averaged input within this cosine of the one on arrival (45°) pushes into the
 /// goal.
-const INTO_COSINE: f64 = 0.5;
+const INTO_COSINE: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
 /// The time constant of the operator's averaged input (s).
 const PUSH_MEMORY_S: f64 = 0.3;
@@ -560,15 +560,21 @@ impl SharedAutonomy {
         let mut belief_updated = false;
         let mut fighting_detected_now = false;
         let memoryless = !self.convention.uses_history();
+        // Held at a point, the arm is at that point as far as evidence goes: from a
+        // millimetre past it, a push that would move it back onto the point reads as
+        // the held task's best input, whichever goal the operator now pushes for.
+        let judged_at = self
+            .arrived
+            .map_or(state, |a| self.working[a.task].final_point());
         if observed {
-            belief_updated = self.observe(state, human, dt, self.elapsed, &actions);
+            belief_updated = self.observe(judged_at, human, dt, self.elapsed, &actions);
             let measuring =
                 self.config.adaptive_epsilon.is_some() || self.config.fighting.is_some();
             if belief_updated && measuring && self.config.condition == Condition::Ours {
                 fighting_detected_now = self.measure_operator(state, human, dt);
             }
             self.remember(Observation {
-                state,
+                state: judged_at,
                 human,
                 dt,
                 elapsed: self.elapsed,

@@ -311,3 +311,79 @@ fn a_grasp_holds_at_the_handle_until_the_gripper_closes_and_the_carry_is_no_evid
     assert_eq!(out.phase, GraspPhase::Reaching);
     assert_eq!(out.certainty, 0.0);
 }
+
+/// A change of mind at a goal: under every convention, an operator drives to the can,
+/// pushes on 1 s past it, lets go, then asks for the notepad as that convention reads
+/// it — pushing straight at it or 20° to either side, re-aimed as the arm moves, or
+/// (amplitude) wiggling at the notepad's amplitude. θ* leaves the can within 1.5 s
+/// and the arm is at the notepad within 8 s. (Held at the can, the arm stayed there
+/// for good: from 1.9 mm past the can, a push straight at the notepad read as the
+/// can's best input; one 20° off read as pushing on into the can.)
+#[test]
+fn at_a_goal_asking_for_another_one_leaves_for_it_under_every_convention() {
+    for (convention, person) in conventions() {
+        let name = convention.name().to_string();
+        let wiggles = matches!(convention, ConventionSpec::Amplitude { .. });
+        let offsets: &[f64] = if wiggles { &[0.0] } else { &[-20.0, 0.0, 20.0] };
+        for &offset_deg in offsets {
+            let mut p = planner(reaching(), convention.clone());
+            let (mut s, mut t) = (Vector::from(START), 0.0);
+            let mut arrived_at = None;
+            while arrived_at.is_none_or(|at| t < at + 1.0) {
+                let out = p.tick(s, person(s, t), DT).unwrap();
+                if out.arrived && arrived_at.is_none() {
+                    arrived_at = Some(t);
+                }
+                s += out.blended * DT;
+                t += DT;
+                assert!(t < 12.0, "{name}: never arrived at the can: {s:?}");
+            }
+            // At rest within the hold's deadband, on the side away from the notepad
+            // (where the stack's arm stopped: 1.9 mm past the can).
+            s = Vector::from(CAN) + Vector::new3(0.0, 0.0019, 0.0);
+            for _ in 0..50 {
+                let out = p.tick(s, Vector::zeros(3), DT).unwrap();
+                assert!(out.arrived && out.theta_star == 0, "{name}: not held");
+                assert_eq!(out.blended, Vector::zeros(3), "{name}: the hold moves");
+            }
+            let (cos, sin) = (offset_deg.to_radians().cos(), offset_deg.to_radians().sin());
+            let for_the_notepad = |s: Vector, t: f64| {
+                if wiggles {
+                    return Vector::new3(0.0, 1.0, 0.0)
+                        * (0.03 * (std::f64::consts::TAU * t / 0.5).sin());
+                }
+                let u = (Vector::from(NOTEPAD) - s).normalized().unwrap();
+                Vector::new3(
+                    cos * u.get(0) - sin * u.get(1),
+                    sin * u.get(0) + cos * u.get(1),
+                    u.get(2),
+                ) * 0.2
+            };
+            let (mut left_after, mut there_after) = (None, None);
+            let mut since = 0.0;
+            while since < 8.0 && there_after.is_none() {
+                let out = p.tick(s, for_the_notepad(s, t), DT).unwrap();
+                if out.theta_star == 1 && left_after.is_none() {
+                    left_after = Some(since);
+                }
+                s += out.blended * DT;
+                t += DT;
+                since += DT;
+                if s.distance(&Vector::from(NOTEPAD)) <= 0.02 {
+                    there_after = Some(since);
+                }
+            }
+            let case = format!("{name}, {offset_deg:+}°");
+            let left = left_after.unwrap_or_else(|| {
+                panic!(
+                    "{case}: θ* never left the can (belief {:?}, arm at {s:?})",
+                    p.belief().probabilities().collect::<Vec<_>>()
+                )
+            });
+            assert!(left < 1.5, "{case}: θ* left the can only after {left:.2} s");
+            let there = there_after
+                .unwrap_or_else(|| panic!("{case}: not at the notepad after 8 s: {s:?}"));
+            eprintln!("{case}: θ* the notepad after {left:.2} s, at it after {there:.2} s");
+        }
+    }
+}

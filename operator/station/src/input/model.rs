@@ -19,11 +19,18 @@ use rand_distr::StandardNormal;
 /// Stops pushing within this distance of the goal (m).
 const TOLERANCE: f64 = 0.02;
 
+/// Mixed into the seed for the motor noise's stream.
+const MOTOR_STREAM: u64 = 0x9e37_79b9_7f4a_7c15;
+
 pub struct ModelOperator {
     model: Box<dyn OperatorModel>,
     draw: ParticipantDraw,
     styles: StyleSpace,
+    /// The participant's choices (styles, reading a hint).
     rng: SimRng,
+    /// Their hand's noise, drawn every pushed tick: a stream of its own, so that how
+    /// many ticks a reach took (the machine's timing) does not change the choices.
+    motor: SimRng,
     /// Scene task names, for the model's per-task state.
     tasks: Vec<String>,
     /// The operator's left in the base frame (planar).
@@ -68,6 +75,7 @@ impl ModelOperator {
             draw,
             styles,
             rng,
+            motor: SimRng::seed_from_u64(seed ^ MOTOR_STREAM),
             tasks,
             left: Vector::new2(0.0, 1.0),
             max_speed,
@@ -178,7 +186,7 @@ impl ModelOperator {
                 deadman: true,
             };
         }
-        let noise: f64 = self.rng.sample(StandardNormal);
+        let noise: f64 = self.motor.sample(StandardNormal);
         let planar = rotate(
             self.styles
                 .input(reach.style, toward, self.left, reach.inputs),
@@ -296,5 +304,37 @@ mod tests {
         );
         // At the goal: done.
         assert_eq!(op.read_with(Some(goal), None), Reading::Done);
+    }
+
+    /// The styles a participant picks depend on their seed, not on how many ticks
+    /// their reaches took: the same seed, reaching with 3 or 40 pushed ticks a reach,
+    /// picks the same styles (the stack's reach after reach drew a style toward the
+    /// other goal in about half the runs, as the machine's timing changed the count).
+    #[test]
+    fn the_styles_picked_do_not_depend_on_the_ticks_a_reach_took() {
+        let tasks = vec!["soup_can".to_string(), "notepad".to_string()];
+        let goal = Vector::new3(0.75, 0.35, 0.1);
+        let start = Vector::new3(0.5, 0.0, 0.4);
+        let picks = |ticks: usize| -> Vec<usize> {
+            let mut op = ModelOperator::new(ModelKind::Mimic, tasks.clone(), 0.25, 0.7, 11);
+            (0..40)
+                .map(|k| {
+                    op.begin(&tasks[k % 2], goal);
+                    let style = op.reach.as_ref().map(|r| r.style).unwrap();
+                    for _ in 0..ticks {
+                        op.read_with(Some(start), None);
+                    }
+                    op.end();
+                    style
+                })
+                .collect()
+        };
+        let few = picks(3);
+        assert_eq!(few, picks(40));
+        let own = few[0];
+        assert!(
+            few.iter().any(|s| *s != own),
+            "every pick the same: {few:?}"
+        );
     }
 }
