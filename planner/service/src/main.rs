@@ -1,6 +1,7 @@
 //! `convey-planner`: the planner service and its tools.
 
 mod bag;
+mod command_period;
 mod config_command;
 mod failover;
 mod fleet;

@@ -17,6 +17,7 @@
 //! counted and logged (rate-limited). Without a fresh robot state, with the
 //! operator's deadman released, or when a tick fails, the executor is told to rest.
 
+use crate::command_period::CommandPeriod;
 use anyhow::Result;
 use convey_assist::adaptation::OperatorMeasures;
 use convey_assist::assistance::{
@@ -110,8 +111,8 @@ struct Decisions {
     operator_gate: SenderGate,
     /// The planner session the executor says it follows, and when it said so.
     executor_follows: Option<(Option<String>, Instant)>,
-    /// When the previous operator command arrived (for the tick's dt).
-    last_operator: Option<Instant>,
+    /// When operator commands arrive, for the tick's dt.
+    command_period: CommandPeriod,
     /// The station session the operator measures (adaptive ε, fighting) belong to: a
     /// new station is a new operator, measured from scratch.
     measured_station: Option<u32>,
@@ -244,7 +245,7 @@ impl Service {
         if let Some(mut d) = self.decisions() {
             d.planner.reset();
             d.last_tick = None;
-            d.last_operator = None;
+            d.command_period.restart();
             // The next command's station is then a new one: its measures start afresh
             // (the operator-command path resets them).
             d.measured_station = None;
@@ -527,7 +528,7 @@ pub async fn start(
             robot_gate: SenderGate::new(SENDER_RELEASE),
             operator_gate: SenderGate::new(SENDER_RELEASE),
             executor_follows: None,
-            last_operator: None,
+            command_period: CommandPeriod::default(),
             measured_station: None,
             speed_scale: None,
             gripper: GripperRelay::default(),
@@ -921,12 +922,7 @@ fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorComm
             bag.reset(crate::bag::RESET_OPERATOR, wire::now_ns());
         }
     }
-    let now = Instant::now();
-    let dt = d
-        .last_operator
-        .map_or(0.01, |t| now.duration_since(t).as_secs_f64())
-        .clamp(0.001, 0.1);
-    d.last_operator = Some(now);
+    let dt = d.command_period.next(Instant::now());
     d.gripper.hear(command.header.session, command.gripper);
     let sent = Sent {
         gripper: d.gripper.sent,
