@@ -9,7 +9,8 @@
 //!
 //! 1. the tool turns only with angular input (beyond the hold's 0.05 rad);
 //! 2. no translation while the operator gives none and the belief is near a tie;
-//! 3. no reversal at a goal while the arm is held there;
+//! 3. no reversal at a goal while the arm is held there (swinging back, or leaving; an arm
+//!    that was leaving when the hold began may come back);
 //! 4. one commander at a time: the executor never goes back to a planner it left,
 //!    and no kind is up twice for longer than the settle time;
 //! 5. a fresh command the arm does not follow is reported (`not_following`, or the
@@ -31,14 +32,7 @@ use convey_ros2::msg::{JointState, TickInput, TwistStamped};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, spawn_ursim_at};
 use std::path::PathBuf;
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
-
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 /// A small deterministic generator (xorshift64*): the seed alone fixes a run's script.
 struct Rng(u64);
@@ -554,9 +548,16 @@ fn violations(plan: &Plan, run: &Run) -> Vec<String> {
             held.push((a.stamp_ns, b.stamp_ns, point));
         }
     }
-    // A reversal: within one hold, a motion (above 5 mm/s) against an earlier one.
+    // A reversal: within one hold, a motion (above 5 mm/s) against an earlier one that
+    // swings back from the way the arm came in (the earlier motion went toward the
+    // point), or that leaves the point. An arm that was leaving when the hold began (the
+    // operator turned back to this goal) and then comes back is returning, not
+    // dithering.
+    let toward = |s: &RobotState, v: &[f64; 3], point: &[f64; 3]| -> f64 {
+        (0..3).map(|i| v[i] * (point[i] - s.position[i])).sum()
+    };
     for (a, b, point) in &held {
-        let mut first: Option<[f64; 3]> = None;
+        let mut first: Option<(RobotState, [f64; 3])> = None;
         for s in run
             .states
             .iter()
@@ -566,9 +567,11 @@ fn violations(plan: &Plan, run: &Run) -> Vec<String> {
                 continue;
             }
             let v = s.linear_velocity;
-            let earlier = *first.get_or_insert(v);
+            let (at_first, earlier) = *first.get_or_insert((*s, v));
             let against: f64 = (0..3).map(|i| v[i] * earlier[i]).sum::<f64>() / norm(&earlier);
-            if against < -0.005 {
+            let came_in = toward(&at_first, &earlier, point) > 0.0;
+            let leaves = toward(s, &v, point) < 0.0;
+            if against < -0.005 && (came_in || leaves) {
                 out.push(format!(
                     "3: held at {point:?}, the arm reversed: {:.3} m/s against its motion, {:.3} m from the point, at +{:.2} s",
                     -against,
@@ -762,8 +765,14 @@ fn monkey(seeds: &[u64], seconds: f64, ursim: bool) {
                 broken.join("; ")
             }
         );
+        // A failure's bags stay for a look (so do all with MONKEY_KEEP_BAGS=1).
+        let keep = !broken.is_empty() || std::env::var_os("MONKEY_KEEP_BAGS").is_some();
         for bag in run.planner_bags.iter().chain([&run.robot_bag]) {
-            let _ = std::fs::remove_file(bag);
+            if keep {
+                eprintln!("seed {seed}: bag kept at {}", bag.display());
+            } else {
+                let _ = std::fs::remove_file(bag);
+            }
         }
         if !broken.is_empty() {
             eprintln!("seed {seed} failed; its script:\n{}", plan.script());
@@ -801,12 +810,12 @@ fn shrink(mut plan: Plan, ursim: bool) {
 
 #[test]
 fn a_monkey_operator_on_the_sim_backend_breaks_no_invariant() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     monkey(&seeds(&[1, 2, 3, 6]), 25.0, false);
 }
 
 #[test]
 fn a_monkey_operator_over_rtde_to_ursim_breaks_no_invariant() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     monkey(&seeds(&[11, 12]), 25.0, true);
 }
