@@ -46,7 +46,7 @@ pub fn python_venv(name: &str, requirements: &[&str]) -> std::result::Result<Pat
 }
 
 /// [`python_venv`] for a test: a missing `python3-venv` fails it; pip unable to install
-/// (offline) skips it with a message saying so.
+/// fails it under CI and skips it elsewhere, saying so ([`crate::cannot_run`]).
 pub fn venv_or_skip(name: &str, requirements: &[&str]) -> Option<PathBuf> {
     match python_venv(name, requirements) {
         Ok(venv) => Some(venv),
@@ -54,7 +54,7 @@ pub fn venv_or_skip(name: &str, requirements: &[&str]) -> Option<PathBuf> {
             panic!("python3 -m venv failed: install python3-venv (.ci/run does)")
         }
         Err(VenvError::Pip(why)) => {
-            eprintln!("SKIPPED: {why}");
+            crate::cannot_run(&format!("the check with {}", requirements.join(" ")), &why);
             None
         }
     }

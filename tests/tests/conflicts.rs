@@ -7,15 +7,8 @@
 use convey_protocol::wire::{self, ExecutorCommand, Header, RobotState};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, Topology, free_port};
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 fn unique(name: &str) -> String {
     format!(
@@ -48,7 +41,7 @@ fn refused(name: &str, binary: &str, args: &[String]) -> String {
 
 #[test]
 fn a_second_planner_or_executor_on_a_taken_robot_id_refuses_to_start() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("taken")).unwrap();
     let (_planner, _robot) = start(&topology);
     let observer = Observer::new(topology.client_config().unwrap(), &topology.robot_id).unwrap();
@@ -102,7 +95,7 @@ fn command(session: u32, seq: u64, vx: f64) -> Vec<u8> {
 
 #[test]
 fn the_arm_follows_one_planner_and_refuses_the_other_until_the_first_is_gone() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("two-planners")).unwrap();
     let (_planner, _robot) = start(&topology);
     let observer = Observer::new(topology.client_config().unwrap(), &topology.robot_id).unwrap();
@@ -171,7 +164,7 @@ fn the_arm_follows_one_planner_and_refuses_the_other_until_the_first_is_gone() {
 
 #[test]
 fn the_planner_follows_one_executors_states() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("two-robots")).unwrap();
     let (_planner, _robot) = start(&topology);
     let observer = Observer::new(topology.client_config().unwrap(), &topology.robot_id).unwrap();

@@ -5,14 +5,7 @@
 
 use convey_tests::{binary, workspace_root};
 use std::process::{Command, Stdio};
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
-
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 fn recordings() -> usize {
     std::fs::read_dir(workspace_root().join("runs"))
@@ -42,7 +35,7 @@ fn a_bad_layout_or_condition_is_refused_before_anything_starts() {
 
 #[test]
 fn a_child_that_dies_at_start_is_reported_at_once_and_leaves_no_recording() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let before = recordings();
     let started = Instant::now();
     // Every node refuses a ZENOH_RUNTIME it cannot parse, at once; the demo itself
@@ -81,7 +74,7 @@ fn alive(pid: u32) -> bool {
 
 #[test]
 fn sigterm_to_the_demo_stops_its_children() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let mut demo = Command::new(binary("convey-demo").unwrap())
         .args(["--rerun", "off"])
         .stdin(Stdio::null())

@@ -11,16 +11,10 @@ use convey_protocol::status::PlannerStatus;
 use convey_protocol::wire::{self, Header, OperatorCommand, TwistFrames};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, endpoint, free_port};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 fn unique(name: &str) -> String {
     format!(
@@ -93,7 +87,7 @@ impl Drop for Operators {
 
 #[test]
 fn one_planner_process_serves_several_robots_each_with_its_own_belief_config_and_status() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let base = unique("fleet");
     let ids = [format!("{base}-a"), format!("{base}-b")];
     let topology = Topology::new(&ids[0]).unwrap();
@@ -164,7 +158,7 @@ fn one_planner_process_serves_several_robots_each_with_its_own_belief_config_and
 
 #[test]
 fn with_all_robots_the_planner_serves_each_executor_that_comes_up_up_to_its_limit() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let base = unique("seen");
     let ids = [
         format!("{base}-a"),
@@ -236,7 +230,7 @@ fn with_all_robots_the_planner_serves_each_executor_that_comes_up_up_to_its_limi
 
 #[test]
 fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("failover")).unwrap();
     let mut first = topology.start_planner(&["--failover"]).unwrap();
     let _robot = topology.start_robot(&[]).unwrap();

@@ -8,14 +8,7 @@
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, endpoint, free_port};
 use std::path::PathBuf;
-use std::sync::Mutex;
 use std::time::Duration;
-
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 fn unique(name: &str) -> String {
     format!(
@@ -82,7 +75,7 @@ impl Drop for Logged {
 /// follows the first planner. Five rounds.
 #[test]
 fn a_second_planner_started_while_the_executor_restarts_gives_way() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     for round in 0..5 {
         let topology = Topology::new(&unique(&format!("restart-{round}"))).unwrap();
         let planner = topology.start_planner(&[]).unwrap();
@@ -141,7 +134,7 @@ fn a_second_planner_started_while_the_executor_restarts_gives_way() {
 /// tries" it came up): it gives way, the first executor is untouched. Three rounds.
 #[test]
 fn a_second_executor_started_while_a_standby_comes_and_goes_gives_way() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     for round in 0..3 {
         let topology = Topology::new(&unique(&format!("standby-{round}"))).unwrap();
         let _planner = topology.start_planner(&["--failover"]).unwrap();
@@ -203,7 +196,7 @@ fn a_second_executor_started_while_a_standby_comes_and_goes_gives_way() {
 /// gave way names the kind. Three rounds.
 #[test]
 fn of_two_nodes_of_a_kind_started_together_one_stays() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     for round in 0..3 {
         let topology = Topology::new(&unique(&format!("together-{round}"))).unwrap();
         for (kind, binary, args, port) in [
@@ -251,7 +244,7 @@ fn of_two_nodes_of_a_kind_started_together_one_stays() {
 /// standby takes over with the change (it lost changes made in its first 2–3 s).
 #[test]
 fn a_standby_misses_no_live_change_made_after_it_is_up() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     for delay_ms in [0u64, 50, 200, 1000] {
         let topology = Topology::new(&unique(&format!("live-{delay_ms}"))).unwrap();
         let mut first = topology.start_planner(&["--failover"]).unwrap();

@@ -1,10 +1,9 @@
 //! A demo run writes a rerun recording; read it back and check that the dashboard is
 //! all there: a belief series per task, the trajectory, the three arrows, the goals,
-//! the table and every link of the arm, with as many rows as the run implies. When
-//! Python can install `rerun-sdk==0.36.3`, its CLI verifies the file as well.
+//! the table and every link of the arm, with as many rows as the run implies. The CLI of
+//! `rerun-sdk==0.36.3` (PyPI) verifies the file as well — under CI it must.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
-use convey_tests::{VenvError, python_venv};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -123,18 +122,11 @@ fn a_demo_run_records_the_whole_dashboard() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `rerun rrd verify` from the PyPI wheel, in a venv under target/ (skipped with a
-/// message when pip cannot install it).
+/// `rerun rrd verify` from the PyPI wheel, in a venv under target/ (pip unable to
+/// install it: fails under CI, skipped with a message elsewhere).
 fn verify_with_the_rerun_cli(rrd: &Path) {
-    let venv = match python_venv("rerun", &["rerun-sdk==0.36.3"]) {
-        Ok(venv) => venv,
-        Err(VenvError::NoVenv) => {
-            panic!("python3 -m venv failed: install python3-venv (.ci/run does)")
-        }
-        Err(VenvError::Pip(why)) => {
-            eprintln!("SKIPPED: {why}; `rerun rrd verify` did not run");
-            return;
-        }
+    let Some(venv) = convey_tests::venv_or_skip("rerun", &["rerun-sdk==0.36.3"]) else {
+        return;
     };
     let cli: PathBuf = venv.join("bin/rerun");
     // Without CI=1 the CLI may try to reach the network and hang offline.

@@ -56,9 +56,7 @@ fn moved(observer: &Observer, from_ns: u64, to_ns: u64) -> [f64; 3] {
 /// Starts planner and robot with `--ros2`, a station reading `input`, and the Python
 /// ROS 2 node in `mode`; returns its report and the observer of the stack.
 fn drive(input: &str, mode: &str) -> Option<(serde_json::Value, Observer, Stack)> {
-    let serial = SERIAL
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    let serial = convey_tests::serial();
     let venv = venv()?;
     let topology = Topology::new(&format!("ros2-{mode}-{}", std::process::id())).unwrap();
     let planner = topology.start_planner(&["--ros2"]).unwrap();
@@ -82,9 +80,6 @@ fn drive(input: &str, mode: &str) -> Option<(serde_json::Value, Observer, Stack)
     assert_eq!(report["bad"], serde_json::json!([]), "{report}");
     Some((report, observer, (vec![operator, robot, planner], serial)))
 }
-
-/// The stack tests run one at a time (each starts three 100–500 Hz processes).
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// The processes of a stack, and the turn it holds.
 type Stack = (Vec<NodeProcess>, std::sync::MutexGuard<'static, ()>);

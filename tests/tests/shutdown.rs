@@ -8,10 +8,7 @@
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, wait_for_listener};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::time::Duration;
-
-static SERIAL: Mutex<()> = Mutex::new(());
 
 /// What a recording holds, read message by message the way a viewer replays it.
 struct Recording {
@@ -206,7 +203,7 @@ fn assert_arm_at_rest(observer: &Observer, after_ns: u64) {
 
 #[test]
 fn sigint_or_sigterm_to_any_node_leaves_the_arm_at_rest_and_everything_written() {
-    let _serial = lock(&SERIAL);
+    let _serial = convey_tests::serial();
     let mut stack = Stack::start("shutdown");
 
     // The planner first, by SIGTERM (systemd stop), while the operator still drives:
@@ -241,7 +238,7 @@ fn sigint_or_sigterm_to_any_node_leaves_the_arm_at_rest_and_everything_written()
 
 #[test]
 fn a_killed_planner_loses_at_most_the_last_second_of_its_recording() {
-    let _serial = lock(&SERIAL);
+    let _serial = convey_tests::serial();
     let mut stack = Stack::start("crash");
     stack.planner.kill();
     let statuses = lock(&stack.observer.statuses).clone();
@@ -269,7 +266,7 @@ fn a_killed_planner_loses_at_most_the_last_second_of_its_recording() {
 
 #[test]
 fn a_planner_streaming_to_an_absent_viewer_warns_and_still_exits_promptly() {
-    let _serial = lock(&SERIAL);
+    let _serial = convey_tests::serial();
     // Nothing listens on this port: the recording can never be delivered.
     let port = convey_tests::free_port().unwrap();
     let url = format!("connect:rerun+http://127.0.0.1:{port}/proxy");

@@ -9,19 +9,8 @@ use convey_protocol::wire::{
 };
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, Topology};
-use std::sync::Mutex;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use zenoh::Wait;
-
-/// The stack tests run one at a time: each starts several processes with 500 Hz loops,
-/// and on a 2-core machine running them side by side would only measure the scheduler.
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
-}
 
 fn observer(topology: &Topology) -> Observer {
     Observer::new(topology.client_config().unwrap(), &topology.robot_id).unwrap()
@@ -68,7 +57,7 @@ fn run_episodes(
 
 #[test]
 fn simulated_operator_reaches_every_goal_and_the_planner_infers_it() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("episodes")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let (exit, results) = run_episodes(&topology, &[], Duration::from_secs(150));
@@ -92,7 +81,7 @@ fn simulated_operator_reaches_every_goal_and_the_planner_infers_it() {
 /// gripper stays open; asked again with the arm at rest, it closes.
 #[test]
 fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("grasp")).unwrap();
     let config = std::env::temp_dir().join(format!("{}-robot.toml", topology.robot_id));
     std::fs::write(&config, "[gripper]\ndriver = \"tool_digital_output\"\n").unwrap();
@@ -115,8 +104,8 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
     });
     assert_eq!(after["refused_moving"], 0, "{after}");
     assert_eq!(after["driver"], "tool digital output 0", "{after}");
-    // A new station (the episodes' one has gone quiet, so the planner takes it up).
-    std::thread::sleep(Duration::from_millis(1200));
+    // A new station: the planner takes it up once the episodes' one has gone quiet —
+    // until then its commands are counted as foreign.
     let mut seq = 0;
     let mut send = |linear: [f64; 3], deadman: bool, id: u16, ms: u64| {
         for _ in 0..ms / 10 {
@@ -142,6 +131,25 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
             std::thread::sleep(Duration::from_millis(10));
         }
     };
+    // The episodes' station has exited: a status from after now has counted all it sent.
+    let after = wire::now_ns() + 50_000_000;
+    let accepted_before = observer
+        .wait_for("a status after the episodes", Duration::from_secs(5), |o| {
+            o.last_status().filter(|s| s.stamp_ns > after)
+        })
+        .counters
+        .operator_commands;
+    let waiting = Instant::now();
+    while observer
+        .last_status()
+        .is_some_and(|s| s.counters.operator_commands <= accepted_before)
+    {
+        assert!(
+            waiting.elapsed() < Duration::from_secs(5),
+            "the planner did not take up the new station within 5 s"
+        );
+        send([0.0; 3], false, 0, 10);
+    }
     send([0.0, 0.1, 0.0], true, 0, 400);
     send([0.0, 0.1, 0.0], true, 1, 400);
     send([0.0; 3], false, 1, 500);
@@ -174,7 +182,7 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
 /// reach — it drove the arm to the can and pushed on into it for 30 s.)
 #[test]
 fn an_adapter_operator_model_drives_the_stack_reach_after_reach() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("adapter")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let (exit, results) = run_episodes(
@@ -196,7 +204,7 @@ fn an_adapter_operator_model_drives_the_stack_reach_after_reach() {
 /// Written + Ours — its status says so and carries the hint the station then shows.
 #[test]
 fn a_cancelling_operator_is_detected_and_given_the_hint() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("fight")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let observer = observer(&topology);
@@ -222,7 +230,7 @@ fn a_cancelling_operator_is_detected_and_given_the_hint() {
 
 #[test]
 fn an_adapting_operator_lowers_adaptive_epsilon() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("adapt")).unwrap();
     // The near layout: the goals are close, so a direct push says little and the
     // operator pushes long enough per reach for their informativeness to be measured.
@@ -303,7 +311,7 @@ fn watch_during(
 
 #[test]
 fn live_swap_through_the_config_queryable() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("swap")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let observer = observer(&topology);
@@ -378,7 +386,7 @@ fn live_swap_through_the_config_queryable() {
 
 #[test]
 fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("kill")).unwrap();
     let (mut planner, _robot) = start_planner_and_robot(&topology);
     let observer = observer(&topology);
@@ -470,7 +478,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
 
 #[test]
 fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("garbage")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let observer = observer(&topology);
@@ -624,7 +632,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
 /// reports the turn, and once the stick is let go the new orientation is held.
 #[test]
 fn the_operator_turns_the_tool_about_its_own_axis_through_the_stack() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("turn")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let observer = observer(&topology);
@@ -695,7 +703,7 @@ fn rotation_vector(to: &[f64; 4], from: &[f64; 4]) -> [f64; 3] {
 /// executor its limits.
 #[test]
 fn the_speed_scale_slows_the_arm() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let topology = Topology::new(&unique("speed")).unwrap();
     let (_planner, _robot) = start_planner_and_robot(&topology);
     let observer = observer(&topology);

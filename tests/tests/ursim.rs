@@ -13,17 +13,11 @@ use convey_ur_protocol::client::RtdeClient;
 use convey_ur_protocol::protocol::{Reader, Value};
 use std::io::{BufRead, BufReader, Write};
 use std::net::{IpAddr, SocketAddr, TcpStream};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 /// One sample of the simulated controller, as an RTDE client sees it.
 #[derive(Clone, Copy, Debug)]
@@ -257,7 +251,7 @@ impl Stack {
 /// SIGKILLed mid-motion and the control program's own read timeout stops the arm.
 #[test]
 fn killing_the_executor_mid_motion_the_program_timeout_stops_the_arm() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let mut stack = Stack::start("ursim-kill", "ur10");
     let watch = ControllerWatch::start(stack.host);
     stack.wait_status("the controller to accept motion", |s| {
@@ -315,7 +309,7 @@ fn killing_the_executor_mid_motion_the_program_timeout_stops_the_arm() {
 /// its program and follows fresh commands again.
 #[test]
 fn protective_stop_is_reported_and_motion_refused_until_it_clears() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let mut stack = Stack::start("ursim-pstop", "ur10e");
     let watch = ControllerWatch::start(stack.host);
     stack.wait_status("the controller to accept motion", |s| {
@@ -360,7 +354,7 @@ fn protective_stop_is_reported_and_motion_refused_until_it_clears() {
 /// would set it, reaches `robot/status` (and so the station's panel).
 #[test]
 fn the_controllers_speed_slider_is_reported() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let stack = Stack::start("ursim-slider", "ur10e");
     stack.wait_status("the full slider", |s| s["speed_slider"] == 1.0);
     let mut client =
@@ -394,7 +388,7 @@ fn the_controllers_speed_slider_is_reported() {
 /// controller port in between neither crashes the simulator nor disturbs it.
 #[test]
 fn controller_loss_is_reported_and_the_executor_reconnects() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let mut stack = Stack::start("ursim-reconnect", "ur10");
     stack.wait_status("the controller to accept motion", |s| {
         s["motion_refused"].is_null()
@@ -446,7 +440,7 @@ fn controller_loss_is_reported_and_the_executor_reconnects() {
 /// backend) → ursim, every goal of the shipped scene reached.
 #[test]
 fn demo_reaches_every_goal_through_the_controller_simulator() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let status = Command::new(convey_tests::binary("convey-demo").unwrap())
         .args([
             "--backend",
@@ -471,7 +465,7 @@ fn the_start_reply_precedes_the_first_data_package() {
     use convey_ur_protocol::protocol::{
         self, PAUSE, REQUEST_PROTOCOL_VERSION, SETUP_OUTPUTS, START,
     };
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let (_ursim, host) = spawn_ursim("ur10e").unwrap();
     let mut stream = TcpStream::connect((host, 30004)).unwrap();
     stream
@@ -507,27 +501,13 @@ fn the_start_reply_precedes_the_first_data_package() {
     }
 }
 
-/// The virtual environment with ur-rtde 1.6.5, made once under target/.
-fn ur_rtde_venv() -> Result<PathBuf, String> {
-    match convey_tests::python_venv("ur-rtde", &["ur-rtde==1.6.5"]) {
-        Ok(venv) => Ok(venv.join("bin/python")),
-        Err(convey_tests::VenvError::NoVenv) => {
-            panic!("python3 -m venv failed: install python3 and python3-venv (.ci/run does)")
-        }
-        Err(convey_tests::VenvError::Pip(why)) => Err(why),
-    }
-}
-
 #[test]
 fn the_ur_rtde_client_reads_and_moves_the_simulated_arm() {
-    let _serial = serial();
-    let python = match ur_rtde_venv() {
-        Ok(p) => p,
-        Err(why) => {
-            eprintln!("SKIPPED: {why}; the ur-rtde check did not run");
-            return;
-        }
+    let _serial = convey_tests::serial();
+    let Some(venv) = convey_tests::venv_or_skip("ur-rtde", &["ur-rtde==1.6.5"]) else {
+        return;
     };
+    let python = venv.join("bin/python");
     let script = workspace_root().join("tests/python/ur_rtde_check.py");
     for arm in ["ur10", "ur10e"] {
         let (_ursim, host) = spawn_ursim(arm).unwrap();

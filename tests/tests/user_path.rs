@@ -12,15 +12,7 @@ use convey_protocol::wire::{self, RobotState};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, spawn_ursim_at};
 use std::path::PathBuf;
-use std::sync::Mutex;
 use std::time::Duration;
-
-/// One at a time: each test runs three processes with 500 Hz loops.
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 fn unique(name: &str) -> String {
     format!(
@@ -181,7 +173,7 @@ const NOT_HOME: [f64; 6] = [2.55, -1.25, 1.65, 1.45, 1.35, 0.85];
 /// `robot/status.not_following` within 0.5 s (it froze with nothing said).
 #[test]
 fn over_rtde_from_anywhere_a_push_turns_no_wrist_and_a_blocked_push_says_why() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let cell = Cell::start("rtde-anywhere", &[], "arm = \"ur10\"\n", Some(NOT_HOME));
     // The planner passes the operator through (teleop): what holds the arm back is the
     // executor's to say.
@@ -269,7 +261,7 @@ const HOME: [f64; 3] = [0.5, 0.0, 0.4];
 /// can's amplitude on the way.
 #[test]
 fn pushing_on_past_the_goal_the_arm_holds_there_under_every_convention() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let cell = Cell::start("past-the-goal", &[], "", None);
     let conventions = [
         r#"{"convention": {"kind": "boltzmann", "beta": 100}}"#,
@@ -371,7 +363,7 @@ fn pushing_on_past_the_goal_the_arm_holds_there_under_every_convention() {
 /// 3.4 cm/s), and the status shows no blended motion.
 #[test]
 fn after_a_reset_turning_alone_translates_nothing() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let cell = Cell::start("turn-alone", &[], "", None);
     cell.reset();
     let start = cell.position();
@@ -405,7 +397,7 @@ fn after_a_reset_turning_alone_translates_nothing() {
 /// a new interaction.
 #[test]
 fn a_grasp_holds_at_the_handle_until_the_gripper_closes_and_the_carry_is_no_evidence() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let cell = Cell::start(
         "grasp",
         &["--layout", "grasp"],
@@ -490,7 +482,7 @@ fn a_grasp_holds_at_the_handle_until_the_gripper_closes_and_the_carry_is_no_evid
 /// what would be sent.
 #[test]
 fn the_status_shows_what_was_sent() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let cell = Cell::start("sent", &[], "", None);
     let v = toward(HOME, CAN, 0.2);
     let script = line(0.0, v, true, None)
@@ -536,7 +528,7 @@ fn the_status_shows_what_was_sent() {
 /// past it, a push straight at the notepad read as the can's best input.)
 #[test]
 fn at_a_goal_pushing_for_another_one_leaves_for_it() {
-    let _serial = serial();
+    let _serial = convey_tests::serial();
     let cell = Cell::start("change-of-mind", &[], "", None);
     let notepad = [0.75, -0.35, 0.10];
     for offset_deg in [0.0f64, 20.0] {
