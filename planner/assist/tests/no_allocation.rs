@@ -1,39 +1,14 @@
 //! A steady-state planner tick (belief update, eq. (opt) with clarabel, blend) does not
-//! touch the heap — except inside clarabel: its `solve()` always profiles itself, and
-//! resetting its timer tree frees and re-creates one nested map, one small allocation
-//! per solve that no setting turns off. The test allows exactly that and nothing of
-//! ours. Counted with a global allocator; this file holds one test so no other test
-//! thread allocates meanwhile.
-#![allow(unsafe_code)] // a counting global allocator
+//! touch the heap — except inside clarabel: its `solve()` profiles itself, and
+//! resetting its timer tree may free and re-create one nested map, one small
+//! allocation per solve that no setting turns off. The test allows at most that (with
+//! the clarabel in Cargo.lock it measures none) and nothing of ours. Counted on the test's own thread (`allocation-counter`).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector};
 use convey_assist::assistance::{AssistanceConfig, SharedAutonomy};
 use convey_assist::reveal::OptimizerSettings;
 use convey_math::{ConventionSpec, Task, Vector};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn steady_state_ticks_do_not_allocate() {
@@ -66,11 +41,12 @@ fn steady_state_ticks_do_not_allocate() {
         };
         run(&mut planner, 50, &mut s);
         let (solves_before, rebuilds_before) = planner.solver_counters();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        run(&mut planner, 100, &mut s);
-        let during = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let during = allocation_counter::measure(|| {
+            run(&mut planner, 100, &mut s);
+        })
+        .count_total;
         let (solves_after, rebuilds) = planner.solver_counters();
-        let clarabel_solves = (solves_after - solves_before) as usize;
+        let clarabel_solves = solves_after - solves_before;
         assert!(clarabel_solves > 0);
         assert_eq!(
             rebuilds, rebuilds_before,

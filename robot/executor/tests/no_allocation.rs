@@ -1,9 +1,7 @@
 //! The executor's control tick touches neither the heap nor a lock shared with the
 //! network: following fresh commands on the kinematic arm, resting on the watchdog,
-//! and every tick while the controller is gone (each command fails). Counted with a
-//! global allocator; this file holds one test so no other test thread allocates
-//! meanwhile.
-#![allow(unsafe_code)] // a counting global allocator
+//! and every tick while the controller is gone (each command fails). Counted on the
+//! test's own thread (`allocation-counter`).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_arm::Joints;
@@ -13,31 +11,8 @@ use convey_robot::command_gate::CommandGate;
 use convey_robot::config::RobotConfig;
 use convey_robot::executor::{Executor, LoopReport, Requests, Tick};
 use convey_robot::sim::SimArm;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 /// A UR controller that has gone away: it refuses motion and every command fails.
 struct GoneController {
@@ -130,9 +105,10 @@ fn control_ticks_do_not_allocate() {
             }
         };
         run(0, 200, &mut state, &mut executor);
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        run(200, 1000, &mut state, &mut executor);
-        let during = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let during = allocation_counter::measure(|| {
+            run(200, 1000, &mut state, &mut executor);
+        })
+        .count_total;
         assert_eq!(
             during, 0,
             "{name}: {during} allocations in 1000 control ticks"
