@@ -2,7 +2,8 @@
 //! touch the heap — except inside clarabel: its `solve()` profiles itself, and
 //! resetting its timer tree may free and re-create one nested map, one small
 //! allocation per solve that no setting turns off. The test allows at most that (with
-//! the clarabel in Cargo.lock it measures none) and nothing of ours. Counted on the test's own thread (`allocation-counter`).
+//! the clarabel in Cargo.lock it measures none) and nothing of ours. Counted on the
+//! test's own thread (`allocation-counter`).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector};
