@@ -160,6 +160,8 @@ pub struct PlannerCounters {
     /// Times this planner took command of the robot (`--failover`; its first claim
     /// counts, so a planner that took over from a dead one shows 1).
     pub takeovers: u64,
+    /// Payloads dropped because the planner's event queue was full (it fell behind).
+    pub dropped_busy: u64,
 }
 
 /// Which nodes' liveliness tokens are present.

@@ -5,7 +5,7 @@
 //! token every planner declares). A failover planner starts as a standby (an
 //! `alive/standby` token) and claims a robot once no planner token has been seen for
 //! it: it declares the planner token, waits [`SETTLE`] for a rival claim, and then
-//! commands with a fresh belief ([`Service::take_command`]). Two simultaneous claims
+//! commands with a fresh belief ([`PlannerHandle::take_command`]). Two simultaneous claims
 //! are settled by rank — the planner token declared first (then the lower zenoh
 //! session id, [`Instance`]) keeps the robot, the other yields — before either has
 //! commanded; the rank is the one every exclusive planner uses, so a claim and a
@@ -18,12 +18,11 @@
 //! soon as the token goes (see `convey-robot`), so the takeover is detection +
 //! [`SETTLE`] + at most [`STEP`].
 
-use crate::service::Service;
+use crate::service::PlannerHandle;
 use anyhow::Result;
 use convey_node::PeerView;
 use convey_protocol::keys::{Instance, Keys, Node};
 use std::collections::BTreeSet;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// How often claims are looked at.
@@ -82,7 +81,7 @@ fn decide(
 }
 
 struct Robot {
-    service: Arc<Service>,
+    service: PlannerHandle,
     keys: Keys,
     /// What the robot's planner's liveliness watch sees.
     peers: PeerView,
@@ -120,7 +119,7 @@ impl Failover {
     /// planner follows `planner/config/live` from before it asks (see
     /// `crate::service`), so a change made at any time after the token is up is one it
     /// has. `peers` is what its planner's liveliness watch sees.
-    pub async fn add(&mut self, service: Arc<Service>, peers: PeerView) -> Result<()> {
+    pub async fn add(&mut self, service: PlannerHandle, peers: PeerView) -> Result<()> {
         let keys = Keys::new(service.robot_id());
         let added = Instant::now();
         take_live_config(&self.session, &keys, &service, &peers).await;
@@ -188,11 +187,16 @@ impl Failover {
                     }
                 }
                 Action::Command => {
-                    robot.service.take_command();
+                    if let Err(e) = robot.service.take_command() {
+                        tracing::error!("{e}");
+                        continue;
+                    }
                     robot.claim = Claim::Commanding;
                 }
                 Action::Yield => {
-                    robot.service.yield_command();
+                    if let Err(e) = robot.service.yield_command() {
+                        tracing::error!("{e}");
+                    }
                     let mine = robot.claimed_as.take().map(|i| Instance::parse(&i));
                     take_live_config(&self.session, &robot.keys, &robot.service, &robot.peers)
                         .await;
@@ -235,7 +239,7 @@ const CONFIG_RETRY: Duration = Duration::from_millis(50);
 async fn take_live_config(
     session: &zenoh::Session,
     keys: &Keys,
-    service: &Service,
+    service: &PlannerHandle,
     peers: &PeerView,
 ) {
     let started = Instant::now();
@@ -247,7 +251,7 @@ async fn take_live_config(
             while let Ok(reply) = replies.recv_async().await {
                 let Ok(sample) = reply.result() else { continue };
                 let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();
-                match service.adopt_config(&text) {
+                match service.adopt_config(&text).await {
                     Ok(_) => tracing::info!(
                         "robot {}: took the commanding planner's live configuration",
                         keys.robot_id()

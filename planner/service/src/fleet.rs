@@ -183,7 +183,7 @@ async fn serve(
             .await
             .with_context(|| format!("robot {robot_id}"))?;
             if let Some(f) = failover.as_mut() {
-                f.add(planner.service().clone(), planner.peers()).await?;
+                f.add(planner.handle().clone(), planner.peers()).await?;
             }
             Ok(planner)
         };

@@ -2,9 +2,12 @@
 
 mod bag;
 mod command_period;
+mod config;
 mod config_command;
 mod failover;
 mod fleet;
+mod gripper_relay;
+mod planner_core;
 mod replay;
 mod ros2_out;
 mod service;

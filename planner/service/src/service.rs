@@ -1,78 +1,42 @@
-//! The planner service: Algorithm 1 over zenoh. Each operator command runs one tick
-//! (belief update, θ*, eq. (opt), blend) against the latest robot state and is
-//! answered at once by an executor command, inside zenoh's subscriber callback;
-//! status is published at a fixed rate; the configuration is read and changed live
-//! through queryables.
+//! The planner service: one [`PlannerCore`] per robot, fed over zenoh. Each operator
+//! command runs one tick against the latest robot state and is answered at once by an
+//! executor command; status is published at a fixed rate; the configuration is read
+//! and changed live through queryables.
+//!
+//! The core has one owner, its own thread (`planner-<robot>`), and one event stream:
+//! zenoh's callbacks only stamp what arrived with the time and push it on a bounded
+//! channel; the tokio task turns queries and timers into events as well (a change
+//! request is parsed there, off the core's thread); the thread takes the events in
+//! order, calls the core, and sends and records what it returns. No lock is shared
+//! with the core, and a change is applied between two ticks.
 //!
 //! One [`RobotPlanner`] serves one robot id; a process runs many on one session
-//! (`crate::fleet`). With `--failover` it starts as a standby: it follows the robot's
-//! states and the commanding planner's live configuration (`planner/config/live`,
-//! published at each change and every second) but commands nothing, publishes no
-//! status, applies no change request and answers no query until `crate::failover`
-//! gives it command.
-//!
-//! What the planner decides from lives behind one lock ([`Decisions`]); counters are
-//! atomics and the recorder a non-blocking handle, so nothing else is shared. Nothing
-//! is acted on that is malformed, stale, replayed or out of order: such payloads are
-//! counted and logged (rate-limited). Without a fresh robot state, with the
-//! operator's deadman released, or when a tick fails, the executor is told to rest.
+//! (`crate::fleet`). With `--failover` it starts as a standby (see
+//! [`PlannerCore`]) until `crate::failover` gives it command through its
+//! [`PlannerHandle`].
 
-use crate::command_period::CommandPeriod;
-use anyhow::Result;
-use convey_assist::adaptation::OperatorMeasures;
-use convey_assist::assistance::{
-    AssistanceConfig, Condition, GraspPhase, Gripper, SharedAutonomy, TickOutput,
+pub use crate::config::{ANNOTATED_DEFAULT, PlannerServiceConfig};
+use crate::planner_core::{
+    ChangeRequest, CoreSetup, Now, Output, Outputs, PlannerCore, ResetCause,
 };
-use convey_assist::hint::{HintContext, written_hint};
-use convey_assist::live_config::{ConfigRequest, live_config};
+use anyhow::{Context, Result};
+use convey_assist::assistance::SharedAutonomy;
+use convey_assist::live_config::{LiveConfig, live_config};
 use convey_assist::reveal::OptimizerSettings;
-use convey_assist::scene::{OperatorFrame, Scene};
-use convey_math::{ActionSet, Task, Vector};
+use convey_assist::scene::Scene;
+use convey_math::Task;
 use convey_node::{self as node, PeerWatch, RateLimitedWarning};
 use convey_protocol::keys::{Keys, Node, RobotId};
-use convey_protocol::status::{
-    self as status_msg, AdaptationStatus, Peers, PlannerCounters, PlannerStatus, RobotStatus,
-};
-use convey_protocol::wire::{
-    self, Admission, ExecutorCommand, GripperRequest, Header, OperatorCommand, RobotState,
-    SenderGate, flags,
-};
-use convey_ros2::msg::TickInput;
-use convey_viz::{Event, GoalMarker, Recorder, RecorderHandle};
-use serde::{Deserialize, Serialize};
+use convey_protocol::status::Peers;
+use convey_viz::{Event as Recorded, GoalMarker, Recorder, RecorderHandle};
+use crossbeam_channel::{Receiver, Sender, TrySendError};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
-use std::time::{Duration, Instant};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+use tokio::sync::oneshot;
 use zenoh::Wait;
-
-/// The default configuration with each key's meaning and unit (`--show-default-config`).
-pub const ANNOTATED_DEFAULT: &str = include_str!("../../../deploy/config/planner.toml");
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlannerServiceConfig {
-    /// Scene file (TOML) and the layout to use.
-    pub scene: PathBuf,
-    pub layout: String,
-    /// Status publish rate (Hz, at least 20).
-    pub status_rate_hz: f64,
-    /// Operator commands and robot states older than this are not acted on (ms).
-    pub stale_after_ms: f64,
-    pub assistance: AssistanceConfig,
-}
-
-impl Default for PlannerServiceConfig {
-    fn default() -> Self {
-        PlannerServiceConfig {
-            scene: PathBuf::from("deploy/scenes/paper.toml"),
-            layout: "far".into(),
-            status_rate_hz: 25.0,
-            stale_after_ms: 100.0,
-            assistance: AssistanceConfig::paper_defaults(),
-        }
-    }
-}
+use zenoh::bytes::ZBytes;
 
 static BAD_OPERATOR: RateLimitedWarning =
     RateLimitedWarning::new("operator command refused", Duration::from_secs(2));
@@ -91,341 +55,140 @@ static BAD_LIVE_CONFIG: RateLimitedWarning = RateLimitedWarning::new(
     "the commanding planner's live configuration was not taken",
     Duration::from_secs(5),
 );
+static BUSY: RateLimitedWarning = RateLimitedWarning::new(
+    "the planner fell behind: its event queue is full, payloads dropped",
+    Duration::from_secs(2),
+);
 
 /// How often the commanding planner publishes its live configuration unchanged.
 const LIVE_CONFIG_EVERY: Duration = Duration::from_secs(1);
 
-/// How long a followed operator station or executor must have been silent before a
-/// second one's stream is taken up (both send at 100 Hz or more).
-const SENDER_RELEASE: Duration = Duration::from_secs(1);
+/// Events waiting for the core at most: a second of 500 Hz commands and states; a
+/// core that far behind has stalled. (Every event is small: the rare large ones are
+/// boxed.)
+const EVENT_QUEUE: usize = 1024;
 
-/// Everything the planner decides from, behind the service's one lock.
-struct Decisions {
-    planner: SharedAutonomy,
-    last_tick: Option<TickOutput>,
-    /// The linear velocity the last executor command carried (m/s, base frame).
-    last_sent: Option<Vector>,
-    robot: Option<LatestState>,
-    /// One executor's states and one station's commands are followed at a time.
-    robot_gate: SenderGate,
-    operator_gate: SenderGate,
-    /// The planner session the executor says it follows, and when it said so.
-    executor_follows: Option<(Option<String>, Instant)>,
-    /// When operator commands arrive, for the tick's dt.
-    command_period: CommandPeriod,
-    /// The station session the operator measures (adaptive ε, fighting) belong to: a
-    /// new station is a new operator, measured from scratch.
-    measured_station: Option<u32>,
-    /// The followed station's speed scale, from its latest command.
-    speed_scale: Option<f64>,
-    /// The operator's gripper requests, renumbered for the executor.
-    gripper: GripperRelay,
-    hint: String,
-    /// The last tick's decision as ROS 2 messages (for `--ros2` and `--record`).
-    decided: crate::ros2_out::Decided,
-    /// Live changes the configuration has been through (carried over from the
-    /// planner a standby took it from).
-    generation: u64,
-    /// A standby: the planner session and generation of the configuration it took
-    /// last.
-    adopted: Option<(String, u64)>,
+/// How long a query, a timer or the failover waits for room in a full queue.
+const CONTROL_WAIT: Duration = Duration::from_millis(200);
+
+/// One input to the core, stamped when it arrived.
+enum Event {
+    Operator {
+        payload: ZBytes,
+        at: Now,
+    },
+    RobotState {
+        payload: ZBytes,
+        at: Now,
+    },
+    RobotStatus {
+        payload: ZBytes,
+        at: Now,
+    },
+    ConfigRead {
+        has_payload: bool,
+        reply: oneshot::Sender<Option<Result<String, String>>>,
+    },
+    ConfigChange {
+        request: Box<Result<Option<ChangeRequest>, String>>,
+        reply: oneshot::Sender<Option<Result<String, String>>>,
+    },
+    Reset {
+        reply: oneshot::Sender<bool>,
+    },
+    /// The commanding planner's live configuration (`planner/config/live`, or its
+    /// reply to a standby asking); `reply` if someone waits for the outcome.
+    LiveConfig {
+        live: Box<Result<LiveConfig, String>>,
+        reply: Option<oneshot::Sender<Result<bool, String>>>,
+    },
+    TakeCommand,
+    Yield,
+    /// Time for a status; what the liveliness watch sees.
+    StatusTimer(Box<(Peers, Option<String>)>),
+    LiveConfigTimer,
+    /// Send the final rest (if commanding) and end the thread.
+    Stop,
 }
 
-struct LatestState {
-    state: RobotState,
-    received: Instant,
-}
+/// The core's thread is gone (it panicked): nothing reaches the arm any more, and the
+/// executor's watchdog rests it.
+#[derive(Debug, thiserror::Error)]
+#[error("robot {0}: the planner's core stopped; the arm rests on the executor's watchdog")]
+pub struct CoreGone(RobotId);
 
-/// Passes the operator's gripper requests on to the executor under this planner's own
-/// numbering: one new id per new request of a station, so that a restarted station
-/// (whose ids start again at 1) is not taken for a repeat.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct GripperRelay {
-    /// The station session and request id last passed on.
-    heard: Option<(u32, u16)>,
-    /// What every executor command carries.
-    sent: GripperRequest,
-}
-
-impl GripperRelay {
-    /// Takes the gripper request of an accepted operator command from `station`.
-    fn hear(&mut self, station: u32, request: GripperRequest) {
-        if request.made() && self.heard != Some((station, request.id)) {
-            self.heard = Some((station, request.id));
-            self.sent = self.sent.next(request.close);
-        }
-    }
-}
-
-/// The counters of `planner/status`, updated without a lock.
-#[derive(Default)]
-struct Counters {
-    ticks: AtomicU64,
-    failed_ticks: AtomicU64,
-    operator_commands: AtomicU64,
-    robot_states: AtomicU64,
-    bad_payloads: AtomicU64,
-    wrong_version: AtomicU64,
-    dropped_stale: AtomicU64,
-    dropped_out_of_order: AtomicU64,
-    refused_updates: AtomicU64,
-    config_changes: AtomicU64,
-    config_rejections: AtomicU64,
-    foreign_operator_commands: AtomicU64,
-    foreign_robot_states: AtomicU64,
-    takeovers: AtomicU64,
-}
-
-impl Counters {
-    fn bump(counter: &AtomicU64) {
-        counter.fetch_add(1, Ordering::Relaxed);
-    }
-
-    fn snapshot(&self) -> PlannerCounters {
-        let get = |c: &AtomicU64| c.load(Ordering::Relaxed);
-        PlannerCounters {
-            ticks: get(&self.ticks),
-            failed_ticks: get(&self.failed_ticks),
-            operator_commands: get(&self.operator_commands),
-            robot_states: get(&self.robot_states),
-            bad_payloads: get(&self.bad_payloads),
-            wrong_version: get(&self.wrong_version),
-            dropped_stale: get(&self.dropped_stale),
-            dropped_out_of_order: get(&self.dropped_out_of_order),
-            refused_updates: get(&self.refused_updates),
-            config_changes: get(&self.config_changes),
-            config_rejections: get(&self.config_rejections),
-            foreign_operator_commands: get(&self.foreign_operator_commands),
-            foreign_robot_states: get(&self.foreign_robot_states),
-            takeovers: get(&self.takeovers),
-        }
-    }
-}
-
-/// What the zenoh callbacks and the service loop share.
-pub struct Service {
+/// What reaches one robot's core: cloneable, for the callbacks, the tokio task and the
+/// failover.
+#[derive(Clone)]
+pub struct PlannerHandle {
     robot_id: RobotId,
-    /// Whether this planner commands the robot: always without `--failover`; with
-    /// it, while it holds the robot's planner token (`crate::failover`).
-    commanding: AtomicBool,
-    decisions: Mutex<Decisions>,
-    counters: Counters,
-    /// Set once, when the planner is up.
-    recorder: OnceLock<RecorderHandle>,
-    /// This planner's executor command stream: its session and last sequence number
-    /// (outside the lock, so that a rest can always be sent).
-    session_id: u32,
-    executor_seq: AtomicU64,
-    start: Vector,
-    frame: OperatorFrame,
-    /// The layout's objects on the table, for the recording.
-    objects: Vec<convey_arm::collision::Obstacle>,
-    stale: Duration,
-    /// `--ros2`: the blended command and the belief on ROS 2 topics, set once up.
-    ros2: OnceLock<Mutex<crate::ros2_out::Ros2Out>>,
-    /// `--record`: the run as an MCAP bag.
-    bag: Option<crate::bag::PlannerBag>,
+    events: Sender<Event>,
+    /// Payloads dropped on a full queue (reported in the status's counters).
+    dropped_busy: Arc<AtomicU64>,
 }
 
-impl Service {
+impl PlannerHandle {
     /// The robot this planner serves.
     pub fn robot_id(&self) -> &RobotId {
         &self.robot_id
     }
 
-    /// Whether this planner commands the robot now.
-    pub fn commanding(&self) -> bool {
-        self.commanding.load(Ordering::Acquire)
+    /// A payload from a callback: dropped (counted) if the core is that far behind,
+    /// and quietly once the core has stopped.
+    fn offer(&self, event: Event) {
+        if let Err(TrySendError::Full(_)) = self.events.try_send(event) {
+            self.dropped_busy.fetch_add(1, Ordering::Relaxed);
+            BUSY.warn(&format_args!("robot {}", self.robot_id));
+        }
     }
 
-    /// Takes command of the robot (`--failover`, its planner is gone): a fresh belief
-    /// and fresh operator measures, the station followed anew; only operator commands
-    /// that arrive from now on are acted on.
-    pub fn take_command(&self) {
-        if let Some(mut d) = self.decisions() {
-            d.planner.reset();
-            d.last_tick = None;
-            d.command_period.restart();
-            // The next command's station is then a new one: its measures start afresh
-            // (the operator-command path resets them).
-            d.measured_station = None;
-            d.operator_gate = SenderGate::new(SENDER_RELEASE);
-            if let Some(bag) = &self.bag {
-                bag.reset(crate::bag::RESET_INTERACTION, wire::now_ns());
+    /// An event that must not be dropped: waits a little for room.
+    fn control(&self, event: Event) -> Result<(), CoreGone> {
+        match self.events.send_timeout(event, CONTROL_WAIT) {
+            Ok(()) => Ok(()),
+            Err(crossbeam_channel::SendTimeoutError::Timeout(_)) => {
+                self.dropped_busy.fetch_add(1, Ordering::Relaxed);
+                BUSY.warn(&format_args!("robot {}", self.robot_id));
+                Ok(())
+            }
+            Err(crossbeam_channel::SendTimeoutError::Disconnected(_)) => {
+                Err(CoreGone(self.robot_id.clone()))
             }
         }
-        Counters::bump(&self.counters.takeovers);
-        self.commanding.store(true, Ordering::Release);
-        let text = format!(
-            "commanding robot {}: it had no planner (fresh belief)",
-            self.robot_id
-        );
-        tracing::warn!("{text}");
-        self.record(|| Event::Message {
-            warning: true,
-            text,
-        });
     }
 
-    /// Takes the commanding planner's whole live configuration (`planner/config`'s
-    /// reply, or a `planner/config/live` publication), so that a standby takes over
-    /// with it — unless it is one taken already (the same planner's, not a later
-    /// generation). Returns whether it was taken.
-    pub fn adopt_config(&self, text: &str) -> Result<bool, String> {
-        let live = convey_assist::live_config::LiveConfig::parse(text)?;
-        let Some(mut d) = self.decisions() else {
-            return Err("the planner's state was lost in an earlier failure".into());
-        };
-        if let Some((session, generation)) = &d.adopted
-            && *session == live.session
-            && *generation >= live.generation
-        {
-            return Ok(false);
-        }
-        let from = (live.session.clone(), live.generation);
-        live.adopt(&mut d.planner)?;
-        d.generation = from.1;
-        d.adopted = Some(from);
-        self.configured(&mut d, wire::now_ns());
-        Ok(true)
+    /// Takes command of the robot (its planner is gone): see
+    /// [`PlannerCore::take_command`].
+    pub fn take_command(&self) -> Result<(), CoreGone> {
+        self.control(Event::TakeCommand)
     }
 
-    /// After the configuration was set: the hint for it, the bag's copy of it, the
-    /// goals drawn.
-    fn configured(&self, d: &mut Decisions, now_ns: u64) {
-        d.hint = self.hint_for(&d.planner);
-        if let Some(bag) = &self.bag
-            && let Ok(json) = serde_json::to_string(&live_config(&d.planner))
-        {
-            bag.config(&json, now_ns);
-        }
-        self.record_goals(&d.planner);
+    /// Gives up command at once (another planner outranks this one).
+    pub fn yield_command(&self) -> Result<(), CoreGone> {
+        self.control(Event::Yield)
     }
 
-    /// Gives up command (another planner outranks this one): stops acting at once.
-    pub fn yield_command(&self) {
-        self.commanding.store(false, Ordering::Release);
+    /// Takes the commanding planner's configuration as `planner/config` replied it, if
+    /// standing by; whether it was taken.
+    pub async fn adopt_config(&self, text: &str) -> Result<bool, String> {
+        let (reply, answer) = oneshot::channel();
+        let live = Box::new(LiveConfig::parse(text));
+        self.control(Event::LiveConfig {
+            live,
+            reply: Some(reply),
+        })
+        .map_err(|e| e.to_string())?;
+        answer
+            .await
+            .map_err(|_| CoreGone(self.robot_id.clone()).to_string())?
     }
 
-    /// The decisions, or `None` if a tick panicked while holding them: the planner's
-    /// state is then unknown, so every later command is answered with rest (counted
-    /// and logged by the command path).
-    fn decisions(&self) -> Option<MutexGuard<'_, Decisions>> {
-        self.decisions.lock().ok()
+    /// Asks the core and waits for its answer (`None` if the core is gone).
+    async fn ask<T>(&self, event: impl FnOnce(oneshot::Sender<T>) -> Event) -> Option<T> {
+        let (reply, answer) = oneshot::channel();
+        self.control(event(reply)).ok()?;
+        answer.await.ok()
     }
-
-    fn record(&self, event: impl FnOnce() -> Event) {
-        if let Some(r) = self.recorder.get() {
-            r.send(event());
-        }
-    }
-
-    fn record_goals(&self, planner: &SharedAutonomy) {
-        self.record(|| Event::Goals(planner.tasks().iter().map(goal_of).collect()));
-        if !self.objects.is_empty() {
-            self.record(|| Event::Objects(self.objects.clone()));
-        }
-    }
-
-    fn hint_for(&self, planner: &SharedAutonomy) -> String {
-        let config = planner.config();
-        let actions =
-            config
-                .actions
-                .build(planner.dim(), config.v_max)
-                .unwrap_or(ActionSet::Ball {
-                    v_max: config.v_max,
-                });
-        written_hint(
-            &config.convention,
-            planner.tasks(),
-            &HintContext {
-                start: self.start,
-                dt: HINT_DT,
-                actions: &actions,
-                v_max: config.v_max,
-                frame: &self.frame,
-            },
-        )
-    }
-
-    /// The next executor command of this planner's stream.
-    fn executor_command(&self, sent: Sent, answers: Option<&Header>) -> ExecutorCommand {
-        ExecutorCommand {
-            header: Header {
-                session: self.session_id,
-                seq: self.executor_seq.fetch_add(1, Ordering::Relaxed) + 1,
-                stamp_ns: wire::now_ns(),
-            },
-            linear: sent.linear.to_array3(),
-            angular: sent.angular,
-            speed_scale: sent.speed_scale,
-            operator_seq: answers.map_or(0, |h| h.seq),
-            operator_stamp_ns: answers.map_or(0, |h| h.stamp_ns),
-            engaged: sent.engaged,
-            gripper: sent.gripper,
-        }
-    }
-}
-
-/// What one operator command is answered with.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Sent {
-    /// The blended linear velocity (m/s, base frame).
-    linear: Vector,
-    /// The operator's angular velocity, passed through (rad/s, base frame).
-    angular: [f64; 3],
-    /// The operator's speed scale: both velocities are scaled by it already, and the
-    /// executor scales its speed limits by it.
-    speed_scale: f64,
-    /// Whether the executor may move.
-    engaged: bool,
-    /// The operator's latest gripper request, as relayed (the executor refuses it
-    /// unless engaged and at rest).
-    gripper: GripperRequest,
-}
-
-impl Sent {
-    /// Rest: the executor stops.
-    fn rest() -> Sent {
-        Sent {
-            linear: Vector::zeros(3),
-            angular: [0.0; 3],
-            speed_scale: 1.0,
-            engaged: false,
-            gripper: GripperRequest::default(),
-        }
-    }
-}
-
-/// The point drawn for a task: its goal, or the handle of an axis skill.
-/// The control period a hint is worked out for: the station's 100 Hz command rate.
-const HINT_DT: f64 = 0.01;
-
-fn goal_of(task: &Task) -> GoalMarker {
-    let p = match &task.kind {
-        convey_math::TaskKind::Reach { goal } => *goal,
-        convey_math::TaskKind::Axis { handle, .. } => *handle,
-    };
-    GoalMarker {
-        name: task.name.clone(),
-        position: p.to_array3(),
-    }
-}
-
-/// The zenoh entities the service answers on; dropping them undeclares them.
-struct Declared {
-    session: zenoh::Session,
-    keys: Keys,
-    peers: PeerWatch,
-    executor: Arc<zenoh::pubsub::Publisher<'static>>,
-    _states: zenoh::pubsub::Subscriber<()>,
-    _robot_status: zenoh::pubsub::Subscriber<()>,
-    _operator: zenoh::pubsub::Subscriber<()>,
-    _live_config: zenoh::pubsub::Subscriber<()>,
-    config: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
-    change: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
-    reset: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
 }
 
 /// One robot as a planner process serves it.
@@ -446,16 +209,17 @@ pub struct RobotSetup {
 
 /// One robot's planner, up on the process's session.
 pub struct RobotPlanner {
-    service: Arc<Service>,
+    handle: PlannerHandle,
     declared: Declared,
     recorder: Option<Recorder>,
     status_rate_hz: f64,
+    core: std::thread::JoinHandle<CoreIo>,
 }
 
 impl RobotPlanner {
-    /// What the failover shares with the callbacks.
-    pub fn service(&self) -> &Arc<Service> {
-        &self.service
+    /// What the failover gives and takes command through.
+    pub fn handle(&self) -> &PlannerHandle {
+        &self.handle
     }
 
     /// What its liveliness watch sees (the failover claims from it).
@@ -467,19 +231,57 @@ impl RobotPlanner {
     /// executor to rest (if commanding) and writes out the recordings. Ends with an
     /// error if another planner of the robot that came up first turns up (see
     /// `convey_node::PeerWatch::outranked`): this one then stops at once, sending
-    /// nothing more.
+    /// nothing more — or if the core stopped.
     pub async fn run(self, stop: tokio::sync::watch::Receiver<bool>) -> Result<()> {
         let RobotPlanner {
-            service,
+            handle,
             declared,
             recorder,
             status_rate_hz,
+            core,
         } = self;
-        let served = serve(&service, &declared, status_rate_hz, stop).await;
+        let served = serve(
+            &handle,
+            &declared,
+            recorder.as_ref().map(Recorder::handle),
+            status_rate_hz,
+            stop,
+        )
+        .await;
         if served.is_err() {
-            service.yield_command();
+            let _ = handle.yield_command();
         }
-        shut_down(&service, declared, recorder).await?;
+        // Stop waits for room whatever it takes: the thread ends only on it.
+        let events = handle.events.clone();
+        let io = tokio::task::spawn_blocking(move || {
+            let _ = events.send(Event::Stop);
+            core.join()
+        })
+        .await
+        .ok()
+        .and_then(Result::ok);
+        tracing::info!("planner for robot {} stopped", handle.robot_id);
+        // Undeclare the subscribers first: no callback records after the recording
+        // closes.
+        drop(declared);
+        if let Some(mut recorder) = recorder {
+            recorder.finish();
+            if recorder.dropped() > 0 {
+                tracing::warn!(
+                    "rerun: {} events dropped (the recording fell behind)",
+                    recorder.dropped()
+                );
+            }
+        }
+        match io {
+            Some(io) => {
+                if let Some(bag) = &io.bag {
+                    bag.recorder.close();
+                }
+            }
+            None if served.is_ok() => return Err(CoreGone(handle.robot_id.clone()).into()),
+            None => {}
+        }
         served
     }
 }
@@ -517,56 +319,51 @@ pub async fn start(
         OptimizerSettings::REAL_TIME,
     )
     .map_err(|e| anyhow::anyhow!("invalid planner config: {e}"))?;
-    let service = Service {
+    let keys = Keys::new(&robot_id);
+    let core = PlannerCore::new(
+        planner,
+        CoreSetup {
+            session_id: node::new_session_id(),
+            stale: Duration::from_secs_f64(config.stale_after_ms.max(1.0) / 1000.0),
+            start: scene.start(),
+            frame: scene.operator_frame.clone(),
+            objects: layout.objects.clone(),
+            change_key: keys.planner_config_change(),
+            keep_decided: ros2.ros2 || bag.is_some(),
+            standby: failover,
+        },
+    );
+    let bag = bag
+        .as_deref()
+        .map(crate::bag::PlannerBag::create)
+        .transpose()?;
+    let (events, inbox) = crossbeam_channel::bounded(EVENT_QUEUE);
+    let handle = PlannerHandle {
         robot_id: robot_id.clone(),
-        commanding: AtomicBool::new(!failover),
-        decisions: Mutex::new(Decisions {
-            planner,
-            last_tick: None,
-            last_sent: None,
-            robot: None,
-            robot_gate: SenderGate::new(SENDER_RELEASE),
-            operator_gate: SenderGate::new(SENDER_RELEASE),
-            executor_follows: None,
-            command_period: CommandPeriod::default(),
-            measured_station: None,
-            speed_scale: None,
-            gripper: GripperRelay::default(),
-            hint: String::new(),
-            decided: crate::ros2_out::Decided::new(),
-            generation: 0,
-            adopted: None,
-        }),
-        counters: Counters::default(),
-        recorder: OnceLock::new(),
-        session_id: node::new_session_id(),
-        executor_seq: AtomicU64::new(0),
-        start: scene.start(),
-        frame: scene.operator_frame.clone(),
-        objects: layout.objects.clone(),
-        stale: Duration::from_secs_f64(config.stale_after_ms.max(1.0) / 1000.0),
-        ros2: OnceLock::new(),
-        bag: bag
-            .as_deref()
-            .map(crate::bag::PlannerBag::create)
-            .transpose()?,
+        events,
+        dropped_busy: Arc::new(AtomicU64::new(0)),
     };
-    if let Ok(mut d) = service.decisions.lock() {
-        service.configured(&mut d, wire::now_ns());
-    }
-    let service = Arc::new(service);
-    let declared = declare(&service, session, failover).await?;
-    if ros2.ros2 {
-        let out = crate::ros2_out::Ros2Out::declare(&declared.session, &ros2)?;
-        let _ = service.ros2.set(Mutex::new(out));
-    }
+    let declared = declare(&handle, session, &keys, failover).await?;
+    let ros2 = ros2
+        .ros2
+        .then(|| crate::ros2_out::Ros2Out::declare(&declared.session, &ros2))
+        .transpose()?;
     let recorder = start_recording()?;
-    if let Some(handle) = recorder.as_ref().map(Recorder::handle) {
-        let _ = service.recorder.set(handle);
-    }
-    if let Some(d) = service.decisions() {
-        service.record_goals(&d.planner);
-    }
+    let io = CoreIo {
+        robot_id: robot_id.clone(),
+        session: declared.session.clone(),
+        executor: declared.executor.clone(),
+        status_key: keys.planner_status(),
+        recorder: recorder.as_ref().map(Recorder::handle),
+        bag,
+        ros2,
+        objects: layout.objects.clone(),
+        dropped_busy: handle.dropped_busy.clone(),
+    };
+    let core = std::thread::Builder::new()
+        .name(format!("planner-{robot_id}"))
+        .spawn(move || run_core(core, io, inbox))
+        .context("starting the planner's thread")?;
     tracing::info!(
         "planner for robot {robot_id} up{}: scene {} layout {} ({} tasks), condition {}, convention {}",
         if failover { ", standing by" } else { "" },
@@ -577,81 +374,85 @@ pub async fn start(
         config.assistance.convention.name()
     );
     Ok(RobotPlanner {
-        service,
+        handle,
         declared,
         recorder,
         status_rate_hz: config.status_rate_hz,
+        core,
     })
 }
 
+/// The zenoh entities the service answers on; dropping them undeclares them.
+struct Declared {
+    session: zenoh::Session,
+    keys: Keys,
+    peers: PeerWatch,
+    executor: Arc<zenoh::pubsub::Publisher<'static>>,
+    _states: zenoh::pubsub::Subscriber<()>,
+    _robot_status: zenoh::pubsub::Subscriber<()>,
+    _operator: zenoh::pubsub::Subscriber<()>,
+    _live_config: zenoh::pubsub::Subscriber<()>,
+    config: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+    change: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+    reset: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+}
+
 /// Declares the liveliness token (the planner's, or a standby's with `failover`), the
-/// subscribers (robot states; operator commands, answered in the callback) and the
-/// queryables.
+/// subscribers (each pushes what arrives on the core's stream) and the queryables.
 async fn declare(
-    service: &Arc<Service>,
+    handle: &PlannerHandle,
     session: &zenoh::Session,
+    keys: &Keys,
     failover: bool,
 ) -> Result<Declared> {
     let err = |e: zenoh::Error| anyhow::anyhow!("{e}");
-    let keys = Keys::new(&service.robot_id);
     let session = session.clone();
     let peers = if failover {
         // The failover declares this planner's token: standby, then planner.
-        PeerWatch::watch(&session, &keys).await?
+        PeerWatch::watch(&session, keys).await?
     } else {
-        PeerWatch::start(&session, &keys, Node::Planner, true).await?
+        PeerWatch::start(&session, keys, Node::Planner, true).await?
     };
     let executor = Arc::new(
         node::control_publisher(&session, keys.executor_command())
             .await
             .map_err(err)?,
     );
-    let on_state = service.clone();
-    let states = session
-        .declare_subscriber(keys.robot_state())
-        .callback(move |sample| on_robot_state(&on_state, &sample.payload().to_bytes()))
-        .await
-        .map_err(err)?;
-    let on_status = service.clone();
-    let robot_status = session
-        .declare_subscriber(keys.robot_status())
-        .callback(move |sample| on_robot_status(&on_status, &sample.payload().to_bytes()))
-        .await
-        .map_err(err)?;
-    // The command path runs in the subscriber callback itself: decode, check, tick,
-    // publish — no hand-over to another thread between joystick and executor.
-    let on_command = service.clone();
-    let command_publisher = executor.clone();
-    let operator = session
-        .declare_subscriber(keys.operator_command())
-        .callback(move |sample| {
-            if let Some(out) = on_operator_command(&on_command, &sample.payload().to_bytes())
-                && let Err(e) = command_publisher.put(out.encode()).wait()
-            {
-                tracing::debug!("executor command not sent: {e}");
-            }
-        })
-        .await
-        .map_err(err)?;
+    let subscribe = async |key: String, event: fn(ZBytes, Now) -> Event| {
+        let handle = handle.clone();
+        session
+            .declare_subscriber(key)
+            .callback(move |sample| handle.offer(event(sample.payload().clone(), Now::read())))
+            .await
+            .map_err(err)
+    };
+    let states = subscribe(keys.robot_state(), |payload, at| Event::RobotState {
+        payload,
+        at,
+    })
+    .await?;
+    let robot_status = subscribe(keys.robot_status(), |payload, at| Event::RobotStatus {
+        payload,
+        at,
+    })
+    .await?;
+    let operator = subscribe(keys.operator_command(), |payload, at| Event::Operator {
+        payload,
+        at,
+    })
+    .await?;
     // A standby takes every configuration the commanding planner publishes; this is
     // declared before the standby asks for the configuration (`crate::failover`), so
     // no change falls between the two.
-    let on_live = service.clone();
+    let on_live = handle.clone();
     let live_config = session
         .declare_subscriber(keys.planner_config_live())
         .callback(move |sample| {
-            if on_live.commanding() {
-                return;
-            }
             let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();
-            match on_live.adopt_config(&text) {
-                Ok(true) => tracing::info!(
-                    "robot {}: took the commanding planner's live configuration (standing by)",
-                    on_live.robot_id
-                ),
-                Ok(false) => {}
-                Err(e) => BAD_LIVE_CONFIG.warn(&e),
-            }
+            on_live.offer(Event::LiveConfig {
+                live: Box::new(LiveConfig::parse(&text)),
+                reply: None,
+            });
         })
         .await
         .map_err(err)?;
@@ -669,7 +470,7 @@ async fn declare(
         .map_err(err)?;
     Ok(Declared {
         session,
-        keys,
+        keys: keys.clone(),
         peers,
         executor,
         _states: states,
@@ -682,21 +483,19 @@ async fn declare(
     })
 }
 
-/// Publishes the status and the live configuration and answers the queryables until
-/// `stop`. A standby publishes nothing and answers nothing: it takes the commanding
-/// planner's live configuration as published (see [`declare`]).
+/// Turns the timers and the queries into events and answers the queries until `stop`.
+/// A standby's core answers nothing: its queries are dropped unanswered (the
+/// commanding planner answers).
 async fn serve(
-    service: &Service,
+    handle: &PlannerHandle,
     declared: &Declared,
+    recorder: Option<RecorderHandle>,
     status_rate_hz: f64,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<()> {
     let keys = &declared.keys;
-    let robot_id = &service.robot_id;
-    let status_key = keys.planner_status();
     let mut status_timer = tokio::time::interval(Duration::from_secs_f64(1.0 / status_rate_hz));
     status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let mut status_seq: u64 = 0;
     let live_key = keys.planner_config_live();
     let mut live_timer = tokio::time::interval(LIVE_CONFIG_EVERY);
     live_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -707,52 +506,25 @@ async fn serve(
                 tracing::error!("{outranked}");
                 return Err(outranked.into());
             }
-            _ = live_timer.tick() => {
-                if service.commanding()
-                    && let Ok(json) = configure(service, &[])
-                    && let Err(e) = declared.session.put(&live_key, json).await
-                {
-                    tracing::debug!("live configuration not sent: {e}");
-                }
-            }
+            _ = live_timer.tick() => handle.control(Event::LiveConfigTimer)?,
             _ = status_timer.tick() => {
-                if !service.commanding() {
-                    continue;
-                }
-                status_seq += 1;
+                let peers = declared.peers.peers();
                 let conflict = declared.peers.conflict();
-                let status = build_status(service, robot_id, status_seq, declared.peers.peers(), conflict);
-                if let Some(conflict) = &status.conflict {
-                    CONFLICT.warn(conflict);
-                }
-                let json = status.encode();
-                if let Some(bag) = &service.bag {
-                    bag.status(&json, wire::now_ns());
-                }
-                service.record(|| Event::Status(Box::new(status)));
-                if let Err(e) = declared.session.put(&status_key, json).await {
-                    tracing::debug!("status not sent: {e}");
-                }
+                handle.control(Event::StatusTimer(Box::new((peers, conflict))))?;
             }
             Ok(query) = declared.config.recv_async() => {
-                if !service.commanding() {
-                    continue; // dropped unanswered: the commanding planner answers
-                }
                 let has_payload = query.payload().is_some_and(|p| !p.is_empty());
-                let reply = if has_payload {
-                    Counters::bump(&service.counters.config_rejections);
-                    Err(format!("planner/config only reads; send changes to {}", keys.planner_config_change()))
-                } else {
-                    configure(service, &[])
-                };
-                answer_config(service, &query, &keys.planner_config(), reply).await;
+                if let Some(Some(reply)) = handle.ask(|reply| Event::ConfigRead { has_payload, reply }).await {
+                    answer_config(recorder.as_ref(), &query, &keys.planner_config(), reply).await;
+                }
             }
             Ok(query) = declared.change.recv_async() => {
-                if !service.commanding() {
-                    continue; // dropped unanswered: the commanding planner answers
-                }
-                let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
-                let reply = configure(service, &payload);
+                let request = Box::new(query
+                    .payload()
+                    .map_or(Ok(None), |p| ChangeRequest::parse(&p.to_bytes())));
+                let Some(Some(reply)) = handle.ask(|reply| Event::ConfigChange { request, reply }).await else {
+                    continue;
+                };
                 // Published before the reply: whoever heard the change was made can
                 // count on the standbys having it.
                 if let Ok(json) = &reply
@@ -760,22 +532,12 @@ async fn serve(
                 {
                     tracing::warn!("live configuration not sent to the standbys: {e}");
                 }
-                answer_config(service, &query, &keys.planner_config_change(), reply).await;
+                answer_config(recorder.as_ref(), &query, &keys.planner_config_change(), reply).await;
             }
             Ok(query) = declared.reset.recv_async() => {
-                if !service.commanding() {
-                    continue;
-                }
-                if let Some(mut d) = service.decisions() {
-                    d.planner.reset();
-                    d.last_tick = None;
-                    if let Some(bag) = &service.bag {
-                        bag.reset(crate::bag::RESET_INTERACTION, wire::now_ns());
-                    }
-                }
-                tracing::info!("new interaction: belief reset");
-                service.record(|| Event::Message { warning: false, text: "new interaction: belief reset".into() });
-                if let Err(e) = query.reply(keys.planner_reset(), r#"{"reset":true}"#).await {
+                if handle.ask(|reply| Event::Reset { reply }).await == Some(true)
+                    && let Err(e) = query.reply(keys.planner_reset(), r#"{"reset":true}"#).await
+                {
                     tracing::warn!("reset reply failed: {e}");
                 }
             }
@@ -784,271 +546,9 @@ async fn serve(
     Ok(())
 }
 
-/// Tells the executor to rest (if this planner commands it) and writes out the
-/// recordings (bounded in time whatever their sinks do); the fleet closes the session.
-async fn shut_down(
-    service: &Service,
-    declared: Declared,
-    recorder: Option<Recorder>,
-) -> Result<()> {
-    if service.commanding() {
-        let rest = service.executor_command(Sent::rest(), None);
-        if let Err(e) = declared.executor.put(rest.encode()).await {
-            tracing::warn!("the final rest was not sent: {e}");
-        }
-    }
-    tracing::info!("planner for robot {} stopped", service.robot_id);
-    // Undeclare the subscribers first: no callback records after the recording closes.
-    drop(declared);
-    if let Some(mut recorder) = recorder {
-        recorder.finish();
-        if recorder.dropped() > 0 {
-            tracing::warn!(
-                "rerun: {} events dropped (the recording fell behind)",
-                recorder.dropped()
-            );
-        }
-    }
-    if let Some(bag) = &service.bag {
-        bag.recorder.close();
-    }
-    Ok(())
-}
-
-fn on_robot_state(service: &Service, payload: &[u8]) {
-    let counters = &service.counters;
-    let state = match RobotState::decode(payload) {
-        Ok(state) => state,
-        Err(e) => {
-            count_refused(counters, e);
-            BAD_STATE.warn(&e);
-            return;
-        }
-    };
-    let Some(mut d) = service.decisions() else {
-        return;
-    };
-    match d.robot_gate.admit(&state.header, Instant::now()) {
-        Admission::Accepted => {}
-        Admission::OutOfOrder => {
-            Counters::bump(&counters.dropped_out_of_order);
-            return;
-        }
-        Admission::Foreign { following } => {
-            drop(d);
-            Counters::bump(&counters.foreign_robot_states);
-            FOREIGN_SENDER.warn(&format_args!(
-                "robot states of a second executor (session {:08x}) ignored; following executor {following:08x}",
-                state.header.session
-            ));
-            return;
-        }
-    }
-    d.robot = Some(LatestState {
-        state,
-        received: Instant::now(),
-    });
-    drop(d);
-    Counters::bump(&counters.robot_states);
-    service.record(|| Event::Robot(state));
-}
-
-/// Counts a payload that did not decode: another wire version apart from the rest.
-fn count_refused(counters: &Counters, e: wire::DecodeError) {
-    match e {
-        wire::DecodeError::Version(_) => Counters::bump(&counters.wrong_version),
-        _ => Counters::bump(&counters.bad_payloads),
-    }
-}
-
-/// Notes which planner the executor follows (its `robot/status`).
-fn on_robot_status(service: &Service, payload: &[u8]) {
-    match RobotStatus::decode(payload) {
-        Ok(status) => {
-            if let Some(mut d) = service.decisions() {
-                d.executor_follows = Some((status.following_planner, Instant::now()));
-            }
-        }
-        Err(e) => BAD_ROBOT_STATUS.warn(&e),
-    }
-}
-
-/// Checks one operator command (well formed, fresh, in order) and answers it with an
-/// executor command, or with nothing if it must not be acted on.
-fn on_operator_command(service: &Service, payload: &[u8]) -> Option<ExecutorCommand> {
-    if !service.commanding() {
-        return None;
-    }
-    let counters = &service.counters;
-    let command = match OperatorCommand::decode(payload) {
-        Ok(command) => command,
-        Err(e) => {
-            count_refused(counters, e);
-            BAD_OPERATOR.warn(&e);
-            return None;
-        }
-    };
-    if wire::age_s(command.header.stamp_ns, wire::now_ns()).abs() > service.stale.as_secs_f64() {
-        Counters::bump(&counters.dropped_stale);
-        return None;
-    }
-    let Some(mut d) = service.decisions() else {
-        Counters::bump(&counters.failed_ticks);
-        FAILED_TICK.warn(&"the planner's state was lost in an earlier failure");
-        return Some(service.executor_command(Sent::rest(), Some(&command.header)));
-    };
-    match d.operator_gate.admit(&command.header, Instant::now()) {
-        Admission::Accepted => {}
-        Admission::OutOfOrder => {
-            Counters::bump(&counters.dropped_out_of_order);
-            return None;
-        }
-        Admission::Foreign { following } => {
-            drop(d);
-            Counters::bump(&counters.foreign_operator_commands);
-            FOREIGN_SENDER.warn(&format_args!(
-                "operator commands of a second station (session {:08x}) ignored; following station {following:08x}",
-                command.header.session
-            ));
-            return None;
-        }
-    }
-    Counters::bump(&counters.operator_commands);
-    d.speed_scale = Some(command.speed_scale);
-    if d.measured_station != Some(command.header.session) {
-        d.measured_station = Some(command.header.session);
-        d.planner.set_measures(OperatorMeasures::default());
-        if let Some(bag) = &service.bag {
-            bag.reset(crate::bag::RESET_OPERATOR, wire::now_ns());
-        }
-    }
-    let dt = d.command_period.next(Instant::now());
-    d.gripper.hear(command.header.session, command.gripper);
-    let sent = Sent {
-        gripper: d.gripper.sent,
-        ..tick(service, &mut d, &command, dt)
-    };
-    d.last_sent = Some(sent.linear);
-    drop(d);
-    Some(service.executor_command(sent, Some(&command.header)))
-}
-
-/// One tick for one operator command: what to send the executor. Inference and the
-/// blend are on translation (the tasks are positions); the operator's angular velocity
-/// passes through as teleoperation, resolved into the base frame like the linear one.
-fn tick(service: &Service, d: &mut Decisions, command: &OperatorCommand, dt: f64) -> Sent {
-    let state = d.robot.as_ref().and_then(|l| {
-        (l.received.elapsed() <= service.stale && l.state.flags & flags::MOTION_REFUSED == 0)
-            .then_some(l.state)
-    });
-    let Some(state) = state else {
-        return Sent::rest();
-    };
-    let position = Vector::from(state.position);
-    let (linear, angular) = command.in_base(&state.orientation);
-    let (human, angular) = if command.deadman {
-        (Vector::from(linear), angular)
-    } else {
-        (Vector::zeros(3), [0.0; 3])
-    };
-    let now = wire::now_ns();
-    let gripper = gripper_of(state.gripper);
-    if let Some(bag) = &service.bag {
-        let input = TickInput {
-            stamp: convey_ros2::msg::Time::from_nanos(now),
-            dt,
-            position: position.to_array3(),
-            human_action: human.to_array3(),
-            speed_scale: command.speed_scale,
-            deadman: command.deadman,
-            gripper: crate::bag::gripper_code(gripper),
-        };
-        bag.tick_input(&input, now);
-    }
-    match d.planner.tick_with_gripper(position, human, dt, gripper) {
-        Ok(out) => {
-            Counters::bump(&service.counters.ticks);
-            service
-                .counters
-                .refused_updates
-                .store(d.planner.refused_updates(), Ordering::Relaxed);
-            d.last_tick = Some(out);
-            // The speed scale slows what is sent, operator and assistance alike; the
-            // tick (inference, eq. (opt)) sees the operator's input as given, so what
-            // the robot reads does not change with the speed.
-            let scale = command.speed_scale;
-            let (sent, angular) = if command.deadman {
-                (out.blended * scale, angular.map(|w| w * scale))
-            } else {
-                (Vector::zeros(3), [0.0; 3])
-            };
-            let ros2 = service.ros2.get();
-            if ros2.is_some() || service.bag.is_some() {
-                let Decisions {
-                    decided, planner, ..
-                } = d;
-                decided.update(&sent, &angular, planner, now);
-                if let Some(bag) = &service.bag {
-                    bag.decided(decided, now);
-                }
-                if let Some(Ok(mut ros2)) = ros2.map(Mutex::lock) {
-                    ros2.publish(decided, now);
-                }
-            }
-            if out.interaction_ended {
-                let text = "the gripper opened after a carry: new interaction (belief reset)";
-                tracing::info!("{text}");
-                if let Some(bag) = &service.bag {
-                    bag.reset(crate::bag::RESET_INTERACTION, now);
-                }
-                service.record(|| Event::Message {
-                    warning: false,
-                    text: text.into(),
-                });
-            }
-            if out.fighting_detected_now {
-                // Once per operator: the detector stays fired.
-                let text = if adds_written(d.planner.config(), d.planner.measures()) {
-                    "the operator pushes against the guidance: switched to Written + Ours (the hint is shown)"
-                } else {
-                    "the operator pushes against the guidance (switching to Written + Ours is off)"
-                };
-                tracing::warn!("{text}");
-                service.record(|| Event::Message {
-                    warning: true,
-                    text: text.into(),
-                });
-            }
-            Sent {
-                linear: sent,
-                angular,
-                speed_scale: scale,
-                engaged: command.deadman,
-                gripper: GripperRequest::default(),
-            }
-        }
-        Err(e) => {
-            Counters::bump(&service.counters.failed_ticks);
-            FAILED_TICK.warn(&e);
-            Sent::rest()
-        }
-    }
-}
-
-/// The gripper as the grasp phases read it: closed only once it reports closed.
-fn gripper_of(state: wire::GripperState) -> Gripper {
-    match state {
-        wire::GripperState::Absent => Gripper::Unknown,
-        wire::GripperState::Closed => Gripper::Closed,
-        wire::GripperState::Open | wire::GripperState::Closing | wire::GripperState::Opening => {
-            Gripper::Open
-        }
-    }
-}
-
 /// Replies to a config query, logging and recording a refusal.
 async fn answer_config(
-    service: &Service,
+    recorder: Option<&RecorderHandle>,
     query: &zenoh::query::Query,
     key: &str,
     reply: Result<String, String>,
@@ -1057,10 +557,12 @@ async fn answer_config(
         Ok(json) => query.reply(key, json).await,
         Err(reason) => {
             tracing::warn!("config request refused: {reason}");
-            service.record(|| Event::Message {
-                warning: true,
-                text: format!("config request refused: {reason}"),
-            });
+            if let Some(r) = recorder {
+                r.send(Recorded::Message {
+                    warning: true,
+                    text: format!("config request refused: {reason}"),
+                });
+            }
             query.reply_err(reason).await
         }
     };
@@ -1069,233 +571,267 @@ async fn answer_config(
     }
 }
 
-/// Handles one config request: an empty one reads, any other changes.
-fn configure(service: &Service, payload: &[u8]) -> Result<String, String> {
-    let refuse = |reason: String| {
-        Counters::bump(&service.counters.config_rejections);
-        Err(reason)
-    };
-    let Some(mut d) = service.decisions() else {
-        return Err("the planner's state was lost in an earlier failure".into());
-    };
-    if !payload.iter().all(|b| b.is_ascii_whitespace()) {
-        let Ok(text) = std::str::from_utf8(payload) else {
-            return refuse("request is not UTF-8 text".into());
-        };
-        if text.len() > 1 << 20 {
-            return refuse("request larger than 1 MiB".into());
-        }
-        let request: ConfigRequest = match convey_assist::json_input::parse(text) {
-            Ok(r) => r,
-            Err(e) => return refuse(one_line(&e.to_string())),
-        };
-        if !request.is_empty() {
-            if let Err(e) = request.apply(&mut d.planner) {
-                return refuse(one_line(&e));
+/// What the core's thread sends and records through.
+struct CoreIo {
+    robot_id: RobotId,
+    session: zenoh::Session,
+    executor: Arc<zenoh::pubsub::Publisher<'static>>,
+    status_key: String,
+    recorder: Option<RecorderHandle>,
+    /// `--record`: the run as an MCAP bag.
+    bag: Option<crate::bag::PlannerBag>,
+    /// `--ros2`: the blended command and the belief on ROS 2 topics.
+    ros2: Option<crate::ros2_out::Ros2Out>,
+    /// The layout's objects on the table, for the recording.
+    objects: Vec<convey_arm::collision::Obstacle>,
+    dropped_busy: Arc<AtomicU64>,
+}
+
+/// The core's thread: takes the events in order until told to stop (or every sender
+/// is gone), and hands back what it sent through.
+fn run_core(mut core: PlannerCore, mut io: CoreIo, inbox: Receiver<Event>) -> CoreIo {
+    let mut out = Outputs::default();
+    io.configured(&core, Now::read());
+    while let Ok(event) = inbox.recv() {
+        match event {
+            Event::Operator { payload, at } => {
+                if let Some(command) = core.on_operator_command(&payload.to_bytes(), at, &mut out)
+                    && let Err(e) = io.executor.put(command.encode()).wait()
+                {
+                    tracing::debug!("executor command not sent: {e}");
+                }
             }
-            Counters::bump(&service.counters.config_changes);
-            d.generation += 1;
-            let now = wire::now_ns();
-            if let Some(bag) = &service.bag {
-                bag.change(text, now);
+            Event::RobotState { payload, at } => {
+                core.on_robot_state(&payload.to_bytes(), at, &mut out);
             }
-            service.configured(&mut d, now);
-            let config = d.planner.config();
-            let text = format!(
-                "robot {}: config changed{}: condition {}, convention {}, ε {} m/s",
-                service.robot_id,
-                if service.commanding() {
-                    ""
-                } else {
-                    " (standing by)"
-                },
-                config.condition.name(),
-                config.convention.name(),
-                config.epsilon.start
-            );
-            tracing::info!("{text}");
-            service.record(|| Event::Message {
-                warning: false,
-                text,
-            });
+            Event::RobotStatus { payload, at } => {
+                core.on_robot_status(&payload.to_bytes(), at, &mut out);
+            }
+            Event::ConfigRead { has_payload, reply } => {
+                let _ = reply.send(core.on_config_read(has_payload));
+            }
+            Event::ConfigChange { request, reply } => {
+                let text = match &*request {
+                    Ok(Some(change)) => Some(change.text.clone()),
+                    _ => None,
+                };
+                let answer = core.on_config_change(*request, &mut out);
+                if let (Some(text), true) = (text, out.contains(&Output::Configured)) {
+                    if let Some(bag) = &io.bag {
+                        bag.change(&text, Now::read().wall_ns);
+                    }
+                    io.changed(&core);
+                }
+                let _ = reply.send(answer);
+            }
+            Event::Reset { reply } => {
+                let _ = reply.send(core.on_reset(&mut out));
+            }
+            Event::LiveConfig { live, reply } => {
+                let taken = (*live).and_then(|live| core.on_live_config(live, &mut out));
+                match (&taken, reply) {
+                    (_, Some(reply)) => {
+                        let _ = reply.send(taken);
+                    }
+                    (Ok(true), None) => tracing::info!(
+                        "robot {}: took the commanding planner's live configuration (standing by)",
+                        io.robot_id
+                    ),
+                    (Ok(false), None) => {}
+                    (Err(e), None) => BAD_LIVE_CONFIG.warn(e),
+                }
+            }
+            Event::TakeCommand => {
+                if !core.commanding() {
+                    core.take_command(&mut out);
+                    let text = format!(
+                        "commanding robot {}: it had no planner (fresh belief)",
+                        io.robot_id
+                    );
+                    tracing::warn!("{text}");
+                    io.record(|| Recorded::Message {
+                        warning: true,
+                        text,
+                    });
+                }
+            }
+            Event::Yield => core.yield_command(),
+            Event::StatusTimer(seen) => {
+                let (peers, conflict) = *seen;
+                let now = Now::read();
+                if let Some(mut status) =
+                    core.on_status_timer(io.robot_id.as_str(), peers, conflict, now)
+                {
+                    status.counters.dropped_busy = io.dropped_busy.load(Ordering::Relaxed);
+                    if let Some(conflict) = &status.conflict {
+                        CONFLICT.warn(conflict);
+                    }
+                    let json = status.encode();
+                    if let Some(bag) = &io.bag {
+                        bag.status(&json, now.wall_ns);
+                    }
+                    io.record(|| Recorded::Status(Box::new(status)));
+                    if let Err(e) = io.session.put(io.status_key.as_str(), json).wait() {
+                        tracing::debug!("status not sent: {e}");
+                    }
+                }
+            }
+            Event::LiveConfigTimer => {
+                if let Some(json) = core.on_live_config_timer() {
+                    let key = Keys::new(&io.robot_id).planner_config_live();
+                    if let Err(e) = io.session.put(key, json).wait() {
+                        tracing::debug!("live configuration not sent: {e}");
+                    }
+                }
+            }
+            Event::Stop => {
+                if let Some(rest) = core.on_stop(Now::read())
+                    && let Err(e) = io.executor.put(rest.encode()).wait()
+                {
+                    tracing::warn!("the final rest was not sent: {e}");
+                }
+                break;
+            }
+        }
+        io.report(&core, &out);
+        out.clear();
+    }
+    io
+}
+
+impl CoreIo {
+    fn record(&self, event: impl FnOnce() -> Recorded) {
+        if let Some(r) = &self.recorder {
+            r.send(event());
         }
     }
-    let reply = convey_assist::live_config::LiveConfig {
-        objects: service.objects.clone(),
-        session: status_msg::session_text(service.session_id),
-        generation: d.generation,
-        ..live_config(&d.planner)
-    };
-    serde_json::to_string(&reply).map_err(|e| e.to_string())
+
+    /// After the configuration was set: the bag's copy of it, the goals drawn.
+    fn configured(&self, core: &PlannerCore, now: Now) {
+        if let Some(bag) = &self.bag
+            && let Ok(json) = serde_json::to_string(&live_config(core.planner()))
+        {
+            bag.config(&json, now.wall_ns);
+        }
+        let planner = core.planner();
+        self.record(|| Recorded::Goals(planner.tasks().iter().map(goal_of).collect()));
+        if !self.objects.is_empty() {
+            self.record(|| Recorded::Objects(self.objects.clone()));
+        }
+    }
+
+    /// A live change was applied: said in the log and the recording.
+    fn changed(&self, core: &PlannerCore) {
+        let config = core.planner().config();
+        let text = format!(
+            "robot {}: config changed: condition {}, convention {}, ε {} m/s",
+            self.robot_id,
+            config.condition.name(),
+            config.convention.name(),
+            config.epsilon.start
+        );
+        tracing::info!("{text}");
+        self.record(|| Recorded::Message {
+            warning: false,
+            text,
+        });
+    }
+
+    /// Sends and records what an input produced, in its order.
+    fn report(&mut self, core: &PlannerCore, out: &Outputs) {
+        let now = || Now::read().wall_ns;
+        for output in out.iter() {
+            match output {
+                Output::RobotState(state) => self.record(|| Recorded::Robot(*state)),
+                Output::TickInput { input, at_ns } => {
+                    if let Some(bag) = &self.bag {
+                        bag.tick_input(input, *at_ns);
+                    }
+                }
+                Output::Decided { at_ns } => {
+                    let decided = core.decided();
+                    let at = *at_ns;
+                    if let Some(bag) = &self.bag {
+                        bag.decided(decided, at);
+                    }
+                    if let Some(ros2) = &mut self.ros2 {
+                        ros2.publish(decided, at);
+                    }
+                }
+                Output::OperatorRefused(e) => BAD_OPERATOR.warn(e),
+                Output::StateRefused(e) => BAD_STATE.warn(e),
+                Output::RobotStatusRefused(e) => BAD_ROBOT_STATUS.warn(e),
+                Output::ForeignStation { sender, following } => FOREIGN_SENDER.warn(&format_args!(
+                    "operator commands of a second station (session {sender:08x}) ignored; following station {following:08x}"
+                )),
+                Output::ForeignExecutor { sender, following } => FOREIGN_SENDER.warn(&format_args!(
+                    "robot states of a second executor (session {sender:08x}) ignored; following executor {following:08x}"
+                )),
+                Output::TickFailed(e) => FAILED_TICK.warn(e),
+                Output::BeliefReset(cause) => {
+                    if let Some(bag) = &self.bag {
+                        bag.reset(crate::bag::RESET_INTERACTION, now());
+                    }
+                    let text = match cause {
+                        ResetCause::Requested => "new interaction: belief reset",
+                        ResetCause::InteractionEnded => {
+                            "the gripper opened after a carry: new interaction (belief reset)"
+                        }
+                        ResetCause::TookCommand => continue, // said with the takeover
+                    };
+                    tracing::info!("{text}");
+                    self.record(|| Recorded::Message {
+                        warning: false,
+                        text: text.into(),
+                    });
+                }
+                Output::NewOperator => {
+                    if let Some(bag) = &self.bag {
+                        bag.reset(crate::bag::RESET_OPERATOR, now());
+                    }
+                }
+                Output::Fighting { written_added } => {
+                    let text = if *written_added {
+                        "the operator pushes against the guidance: switched to Written + Ours (the hint is shown)"
+                    } else {
+                        "the operator pushes against the guidance (switching to Written + Ours is off)"
+                    };
+                    tracing::warn!("{text}");
+                    self.record(|| Recorded::Message {
+                        warning: true,
+                        text: text.into(),
+                    });
+                }
+                Output::Configured => self.configured(core, Now::read()),
+            }
+        }
+    }
 }
 
-fn one_line(s: &str) -> String {
-    s.lines().next().unwrap_or("").to_string()
-}
-
-/// Whether the fighting detector has switched this operator to Written + Ours.
-fn adds_written(config: &AssistanceConfig, measures: &OperatorMeasures) -> bool {
-    config.condition == Condition::Ours
-        && measures.fighting_detected
-        && config.fighting.is_some_and(|f| f.switch_to_written)
-}
-
-fn build_status(
-    service: &Service,
-    robot_id: &RobotId,
-    seq: u64,
-    peers: Peers,
-    conflict: Option<String>,
-) -> PlannerStatus {
-    let own = status_msg::session_text(service.session_id);
-    let mut status = PlannerStatus {
-        robot_id: robot_id.to_string(),
-        seq,
-        stamp_ns: wire::now_ns(),
-        peers,
-        counters: service.counters.snapshot(),
-        session: own.clone(),
-        conflict,
-        ..PlannerStatus::default()
+/// The point drawn for a task: its goal, or the handle of an axis skill.
+fn goal_of(task: &Task) -> GoalMarker {
+    let p = match &task.kind {
+        convey_math::TaskKind::Reach { goal } => *goal,
+        convey_math::TaskKind::Axis { handle, .. } => *handle,
     };
-    let Some(d) = service.decisions() else {
-        return status;
-    };
-    // The executor names the planner it follows; if that is not this one, this
-    // planner's commands are refused — say so whatever the liveliness tokens show.
-    if let Some((Some(followed), at)) = &d.executor_follows
-        && at.elapsed() < Duration::from_secs(1)
-        && *followed != own
-    {
-        status.conflict = Some(format!(
-            "the arm follows another planner (session {followed}); this planner's ({own}) commands are refused"
-        ));
+    GoalMarker {
+        name: task.name.clone(),
+        position: p.to_array3(),
     }
-    let planner = &d.planner;
-    let tasks: &[Task] = planner.tasks();
-    status.tasks = tasks.iter().map(|t| t.name.clone()).collect();
-    for (t, p) in tasks.iter().zip(planner.belief().probabilities()) {
-        status.belief.insert(t.name.clone(), p);
-    }
-    let star = d
-        .last_tick
-        .map_or_else(|| planner.belief().most_likely(), |t| t.theta_star);
-    status.theta_star = tasks[star].name.clone();
-    status.confidence = planner.belief().probability(star);
-    status.certainty = convey_math::certainty(status.confidence, tasks.len());
-    status.condition = planner.config().condition.name().into();
-    status.convention = Some(planner.config().convention.clone());
-    status.epsilon = match planner.config().condition {
-        Condition::Ours => planner.config().epsilon.start,
-        _ => 0.0,
-    };
-    // Before the first tick the robot has added nothing: the operator's share is whole.
-    status.human_share = 1.0;
-    if let Some(out) = &d.last_tick {
-        status.epsilon = out.epsilon;
-        status.human_share = out.human_share;
-        status.human_action = out.human_action.to_array3();
-        status.robot_action = out.robot_action.to_array3();
-        status.proposed = out.blended.to_array3();
-        status.arrived = out.arrived;
-    }
-    status.blended = d.last_sent.map_or([0.0; 3], |v| v.to_array3());
-    if let GraspPhase::Carrying(k) = planner.phase() {
-        status.carrying = Some(tasks[k].name.clone());
-    }
-    status.speed_scale = d.speed_scale;
-    if let Some(l) = &d.robot {
-        status.robot_position = Some(l.state.position);
-        status.robot_motion_refused = l.state.flags & flags::MOTION_REFUSED != 0;
-    }
-    let config = planner.config();
-    let measures = planner.measures();
-    status.adaptation = AdaptationStatus {
-        adaptive_epsilon: config.adaptive_epsilon.is_some(),
-        epsilon_scale: d.last_tick.map_or(1.0, |t| t.epsilon_scale),
-        informativeness: (measures.informativeness_inputs > 0).then_some(measures.informativeness),
-        detector: config.fighting.is_some(),
-        fighting: measures.fighting,
-        fighting_detected: measures.fighting_detected,
-        written_added: adds_written(config, measures),
-    };
-    status.following_operator = d
-        .operator_gate
-        .following(Instant::now())
-        .map(status_msg::session_text);
-    status.hint = d.hint.clone();
-    status
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// Every event waits in a queue of [`EVENT_QUEUE`] slots per robot, allocated up
+    /// front: the rare large ones are boxed so that a slot stays small.
     #[test]
-    fn the_annotated_default_is_the_default() {
-        convey_node::check_annotated_default::<PlannerServiceConfig>(ANNOTATED_DEFAULT).unwrap();
-    }
-
-    #[test]
-    fn default_round_trips_through_toml_and_unknown_keys_are_rejected() {
-        let text = toml::to_string_pretty(&PlannerServiceConfig::default()).unwrap();
-        let back: PlannerServiceConfig = toml::from_str(&text).unwrap();
-        assert_eq!(back, PlannerServiceConfig::default());
+    fn an_event_is_small() {
         assert!(
-            toml::from_str::<PlannerServiceConfig>("layout = \"far\"\nlayuot = \"near\"").is_err()
+            std::mem::size_of::<Event>() <= 64,
+            "{} bytes",
+            std::mem::size_of::<Event>()
         );
-        assert!(
-            toml::from_str::<PlannerServiceConfig>(
-                "[assistance]\ncondition = \"ours\"\nsparkle = 1"
-            )
-            .is_err()
-        );
-    }
-
-    /// A config file may set one key of a section: the rest keep their defaults (the
-    /// file's header says so; `[assistance.arrival] gain = 1.5` was refused for a
-    /// missing `condition`).
-    #[test]
-    fn a_partial_assistance_section_keeps_the_other_defaults() {
-        let c: PlannerServiceConfig = toml::from_str("[assistance.arrival]\ngain = 1.5").unwrap();
-        let mut want = PlannerServiceConfig::default();
-        want.assistance.arrival.gain = 1.5;
-        assert_eq!(c, want);
-        let c: PlannerServiceConfig =
-            toml::from_str("[assistance]\ncondition = \"teleop\"").unwrap();
-        assert_eq!(
-            c.assistance.condition,
-            convey_assist::assistance::Condition::Teleop
-        );
-        assert_eq!(c.assistance.blend, want.assistance.blend);
-        let c: PlannerServiceConfig =
-            toml::from_str("[assistance.blend]\nkind = \"arbitrated\"\nlow_certainty = 0.1")
-                .unwrap();
-        assert_eq!(
-            c.assistance.blend,
-            convey_math::Blend::Arbitrated {
-                low_certainty: 0.1,
-                high_certainty: 0.8,
-                min_human_share: 0.3
-            }
-        );
-    }
-
-    /// Each new request of a station is one new id toward the executor; repeats are
-    /// not; a restarted station's ids (from 1 again) are new requests, not repeats.
-    #[test]
-    fn the_gripper_relay_renumbers_requests_once_each() {
-        let mut relay = GripperRelay::default();
-        let request = |id, close| GripperRequest { id, close };
-        relay.hear(7, GripperRequest::default());
-        assert!(!relay.sent.made());
-        relay.hear(7, request(1, true));
-        relay.hear(7, request(1, true));
-        assert_eq!(relay.sent, request(1, true));
-        relay.hear(7, request(2, false));
-        assert_eq!(relay.sent, request(2, false));
-        // The station restarts (a new session): its id 1 is a new request.
-        relay.hear(8, request(1, true));
-        assert_eq!(relay.sent, request(3, true));
     }
 }
