@@ -350,6 +350,78 @@ fn protective_stop_is_reported_and_motion_refused_until_it_clears() {
     );
 }
 
+/// A controller that stops reading its RTDE socket (`simulate input stall`: the
+/// executor's input packages pile up until the socket is full) stalls nothing but the
+/// executor's writer: the control loop keeps its rate, says "controller not taking
+/// commands", and the program's own timeout stops the arm although commands keep
+/// coming; once the controller reads again, motion resumes.
+#[test]
+fn a_controller_that_stops_reading_stalls_only_the_executors_writer() {
+    let _serial = convey_tests::serial();
+    let mut stack = Stack::start("ursim-stall", "ur10e");
+    let watch = ControllerWatch::start(stack.host);
+    stack.wait_status("the controller to accept motion", |s| {
+        s["motion_refused"].is_null()
+    });
+    let ticks = |stack: &Stack| stack.status().unwrap()["control_ticks"].as_u64().unwrap();
+    // The loop's rate before the stall, measured here, is the baseline.
+    let (t0, before) = (Instant::now(), ticks(&stack));
+    stack.drive([0.0, 0.1, 0.0], Duration::from_secs(1));
+    let rate_before = (ticks(&stack) - before) as f64 / t0.elapsed().as_secs_f64();
+    watch.wait_for("motion", Duration::from_secs(5), |s| speed(s) > 0.01);
+    assert_eq!(
+        dashboard(stack.host, "simulate input stall 12000"),
+        "RTDE input stalled for 12000 ms (ursim)"
+    );
+    let stalled = Instant::now();
+    let mut said = None;
+    while said.is_none() && stalled.elapsed() < Duration::from_secs(11) {
+        stack.drive([0.0, 0.1, 0.0], Duration::from_millis(50));
+        said = stack
+            .status()
+            .filter(|s| s["motion_refused"] == "controller not taking commands")
+            .map(|_| stalled.elapsed());
+    }
+    let said = said.unwrap_or_else(|| {
+        panic!(
+            "the stall was never reported; last status {:?}",
+            stack.status()
+        )
+    });
+    // The socket is full now, and the loop still runs at its rate.
+    let (t1, during) = (Instant::now(), ticks(&stack));
+    stack.drive([0.0, 0.1, 0.0], Duration::from_secs(1));
+    let rate_during = (ticks(&stack) - during) as f64 / t1.elapsed().as_secs_f64();
+    eprintln!(
+        "stall reported {:.1} s in; control loop {rate_before:.0} Hz before, {rate_during:.0} Hz with the socket full",
+        said.as_secs_f64()
+    );
+    assert!(
+        rate_during >= 0.5 * rate_before,
+        "the control loop slowed to {rate_during:.0} Hz from {rate_before:.0} Hz on a stalled socket"
+    );
+    let state = *stack.states.lock().unwrap().last().unwrap();
+    assert!(state.flags & flags::MOTION_REFUSED != 0);
+    // The controller read no heartbeat since the stall began: its program stopped the
+    // arm on its own timeout while commands kept coming.
+    let rest = watch.last().unwrap();
+    assert_eq!(
+        speed(&rest),
+        0.0,
+        "the arm moves during the stall: {rest:?}"
+    );
+    assert_eq!(rest.program_state, 2, "the program should have timed out");
+    // Once the controller reads again, the executor sends its program again and the
+    // arm follows fresh commands.
+    stack.wait_status("motion to be accepted after the stall", |s| {
+        s["motion_refused"].is_null()
+    });
+    stack.drive([0.0, 0.1, 0.0], Duration::from_millis(600));
+    watch.wait_for("motion after the stall", Duration::from_secs(5), |s| {
+        speed(s) > 0.01
+    });
+}
+
 /// The controller's speed slider, set over RTDE as a teach pendant or the UR driver
 /// would set it, reaches `robot/status` (and so the station's panel).
 #[test]

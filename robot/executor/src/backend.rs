@@ -22,10 +22,13 @@ pub enum Refusal {
     ProgramStopped,
     /// No connection to the controller.
     Disconnected,
+    /// The controller has not taken our commands for a while (its socket is full);
+    /// its program's timeout stops the arm.
+    CommandsStalled,
 }
 
 impl Refusal {
-    const ALL: [Refusal; 7] = [
+    const ALL: [Refusal; 8] = [
         Refusal::ProtectiveStop,
         Refusal::EmergencyStop,
         Refusal::SafeguardStop,
@@ -33,6 +36,7 @@ impl Refusal {
         Refusal::NotRunning,
         Refusal::ProgramStopped,
         Refusal::Disconnected,
+        Refusal::CommandsStalled,
     ];
 
     /// A one-byte code for an atomic: 0 for none, 1 + the position in `ALL`.
@@ -61,6 +65,7 @@ impl Refusal {
             Refusal::NotRunning => "robot not running",
             Refusal::ProgramStopped => "control program not running",
             Refusal::Disconnected => "controller disconnected",
+            Refusal::CommandsStalled => "controller not taking commands",
         }
     }
 }
@@ -89,9 +94,9 @@ pub enum BackendError {
     /// No connection to the controller now.
     #[error("not connected to the controller")]
     NotConnected,
-    /// The connection's writer failed earlier and is gone.
-    #[error("the connection's writer failed earlier")]
-    WriterLost,
+    /// The controller has not taken the last input package yet (its socket is full).
+    #[error("the controller is not taking commands")]
+    Stalled,
 }
 
 /// An arm the executor drives.

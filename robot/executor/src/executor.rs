@@ -1,7 +1,8 @@
 //! The control loop: at a fixed rate, read the arm, take the watchdog's target (or
 //! rest, or homing), run the control tick, command the backend, hand the robot state
 //! on. It shares no lock with the network (commands arrive through the watchdog's
-//! wait-free mailbox, reports leave as atomics), allocates nothing per tick and logs
+//! wait-free mailbox, reports leave as atomics; the RTDE backend hands its state and
+//! its input packages through triple buffers too), allocates nothing per tick and logs
 //! only changes. On shutdown it brings the arm to rest before returning. The
 //! gripper's requests are decided on the same tick, from the same command.
 

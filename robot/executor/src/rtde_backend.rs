@@ -1,8 +1,12 @@
 //! The `rtde` backend: a real UR controller (or the simulator). A connection thread
-//! keeps an RTDE session, uploads the control program and keeps the latest joint
-//! state and safety words; the control loop reads that state and writes joint
-//! velocities into the program's input registers. A gripper on a tool digital output
-//! is set in the same input package (`tool_digital_output_mask` /
+//! keeps an RTDE session, uploads the control program and hands each data package's
+//! joint state and safety words to the control loop; the control loop hands the joint
+//! velocities for the program's input registers to a writer thread, which sends them.
+//! Both hand-offs are lock-free latest-value slots (triple buffers), so the control
+//! thread takes no lock and never waits on the network: a controller that stops
+//! reading its socket blocks only the writer, the loop reports it ("controller not
+//! taking commands") and the program's own timeout stops the arm. A gripper on a tool
+//! digital output is set in the same input package (`tool_digital_output_mask` /
 //! `tool_digital_output`) and read back from `actual_digital_output_bits`.
 
 use crate::backend::{ArmBackend, BackendError, Measured, Refusal};
@@ -13,7 +17,7 @@ use convey_ur_protocol::control_program::{self as program, ControlProgram};
 use convey_ur_protocol::protocol::{self, DATA_PACKAGE, ProtocolError, Reader, Value};
 use std::io::Write;
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -60,12 +64,17 @@ const ROBOT_MODE_RUNNING: i32 = 7;
 const RUNTIME_PLAYING: u32 = 2;
 
 impl ControllerState {
-    fn refusal(&self, now: Instant, freshness: Duration) -> Option<Refusal> {
+    /// Why the controller will not move the arm now; `stalled`: it has not taken our
+    /// last input package for a while.
+    fn refusal(&self, now: Instant, freshness: Duration, stalled: bool) -> Option<Refusal> {
         let fresh = self
             .received
             .is_some_and(|t| now.duration_since(t) < freshness);
         if !fresh {
             return Some(Refusal::Disconnected);
+        }
+        if stalled {
+            return Some(Refusal::CommandsStalled);
         }
         let bits = self.safety_bits;
         if self.safety_mode == 3 || bits & (1 << 2) != 0 {
@@ -101,18 +110,57 @@ impl ControllerState {
     }
 }
 
+/// What the control thread and the two network threads share: flags and clocks only.
 struct Shared {
-    state: Mutex<ControllerState>,
-    /// The session's socket and input recipe id, while connected.
-    writer: Mutex<Option<(TcpStream, u8)>>,
     stop: AtomicBool,
+    /// Whether a session streams (the control thread's "connected").
+    connected: AtomicBool,
+    /// The session's socket and input recipe id, for the writer (taken by the
+    /// connection and writer threads, never by the control thread).
+    session: Mutex<Option<(TcpStream, u8)>>,
+    /// Bumped at each session's start and end, so the writer takes up the new socket.
+    generation: AtomicU64,
+    /// When the write in progress began (ns since `epoch`, plus one), 0 if none.
+    writing_since: AtomicU64,
+    epoch: Instant,
 }
+
+impl Shared {
+    fn since_epoch(&self, at: Instant) -> u64 {
+        at.saturating_duration_since(self.epoch).as_nanos() as u64 + 1
+    }
+
+    /// Whether a write has been waiting on the socket for longer than `limit`.
+    fn stalled(&self, now: Instant, limit: Duration) -> bool {
+        let since = self.writing_since.load(Ordering::Acquire);
+        since != 0 && self.since_epoch(now).saturating_sub(since) > limit.as_nanos() as u64
+    }
+}
+
+/// One input package's values, as the control thread hands them to the writer.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Inputs {
+    beat: i32,
+    mode: i32,
+    qd: Joints,
+    /// The gripper's tool output: its bit and whether it is driven high.
+    tool: Option<(u8, bool)>,
+}
+
+/// How much the kernel may queue toward the controller: about 0.1 s of input
+/// packages at 500 Hz. More would only hold commands that are stale by the time a
+/// slow controller reads them.
+const SEND_BUFFER: usize = 4096;
 
 /// A UR controller over RTDE, with convey's control program on it.
 pub struct RtdeArm {
     shared: Arc<Shared>,
     freshness: Duration,
-    /// The speed slider as of the last `read` (no second lock per tick).
+    /// The connection thread's latest controller state.
+    state: triple_buffer::Output<ControllerState>,
+    /// The latest input package's values, for the writer thread.
+    inputs: triple_buffer::Input<Inputs>,
+    /// The speed slider as of the last `read`.
     speed_slider: Option<f64>,
     /// The gripper's tool output, its commanded level (close: true) and its
     /// read-back as of the last `read`.
@@ -120,9 +168,8 @@ pub struct RtdeArm {
     gripper_close: bool,
     gripper_read_back: Option<bool>,
     beat: i32,
-    package: Vec<u8>,
-    payload: Vec<u8>,
-    thread: Option<std::thread::JoinHandle<()>>,
+    connection: Option<std::thread::JoinHandle<()>>,
+    writer: Option<std::thread::JoinHandle<()>>,
 }
 
 impl RtdeArm {
@@ -152,54 +199,117 @@ impl RtdeArm {
             gripper,
         };
         let shared = Arc::new(Shared {
-            state: Mutex::new(ControllerState::default()),
-            writer: Mutex::new(None),
             stop: AtomicBool::new(false),
+            connected: AtomicBool::new(false),
+            session: Mutex::new(None),
+            generation: AtomicU64::new(0),
+            writing_since: AtomicU64::new(0),
+            epoch: Instant::now(),
         });
+        let (state_in, state) = triple_buffer::triple_buffer(&ControllerState::default());
+        let (inputs, inputs_out) = triple_buffer::triple_buffer(&Inputs::default());
         let thread_shared = shared.clone();
-        let thread = std::thread::Builder::new()
+        let connection = std::thread::Builder::new()
             .name("rtde".into())
-            .spawn(move || link.run(&thread_shared))?;
+            .spawn(move || link.run(&thread_shared, state_in))?;
+        let thread_shared = shared.clone();
+        let writer = std::thread::Builder::new()
+            .name("rtde-writer".into())
+            .spawn(move || write_inputs(&thread_shared, inputs_out))?;
         Ok(RtdeArm {
             shared,
             // A CB3 streams at 125 Hz: allow a few missed packages.
             freshness: Duration::from_millis(50),
+            state,
+            inputs,
             speed_slider: None,
             gripper,
             gripper_close: false,
             gripper_read_back: None,
             beat: 0,
-            package: Vec::with_capacity(128),
-            payload: Vec::with_capacity(128),
-            thread: Some(thread),
+            connection: Some(connection),
+            writer: Some(writer),
         })
     }
 
+    /// Hands the next input package to the writer: no lock, no wait.
     fn send_inputs(&mut self, mode: i32, qd: &Joints) -> Result<(), BackendError> {
-        let Ok(mut writer) = self.shared.writer.lock() else {
-            return Err(BackendError::WriterLost);
-        };
-        let Some((stream, recipe)) = writer.as_mut() else {
+        if !self.shared.connected.load(Ordering::Acquire) {
             return Err(BackendError::NotConnected);
-        };
+        }
         self.beat = self.beat.wrapping_add(1);
-        self.payload.clear();
-        self.payload.push(*recipe);
-        Value::Int32(self.beat).encode(&mut self.payload);
-        Value::Int32(mode).encode(&mut self.payload);
-        for v in qd {
-            Value::Double(*v).encode(&mut self.payload);
-        }
-        if let Some(tool) = self.gripper {
+        let tool = self.gripper.map(|tool| {
             let bit = 1u8 << tool.pin;
-            let high = self.gripper_close == tool.close_level;
-            Value::Uint8(bit).encode(&mut self.payload);
-            Value::Uint8(if high { bit } else { 0 }).encode(&mut self.payload);
+            (bit, self.gripper_close == tool.close_level)
+        });
+        self.inputs.write(Inputs {
+            beat: self.beat,
+            mode,
+            qd: *qd,
+            tool,
+        });
+        if let Some(writer) = &self.writer {
+            writer.thread().unpark();
         }
-        protocol::frame(DATA_PACKAGE, &self.payload, &mut self.package);
-        stream.write_all(&self.package)?;
+        if self.shared.stalled(Instant::now(), self.freshness) {
+            return Err(BackendError::Stalled);
+        }
         Ok(())
     }
+}
+
+/// The writer thread: sends the latest input package whenever the control thread
+/// hands one over. A write that blocks (the controller stopped reading) blocks only
+/// this thread, and the newest package is the next one sent.
+fn write_inputs(shared: &Shared, mut inputs: triple_buffer::Output<Inputs>) {
+    let mut socket: Option<(u64, TcpStream, u8)> = None;
+    let mut payload = Vec::with_capacity(128);
+    let mut package = Vec::with_capacity(128);
+    while !shared.stop.load(Ordering::Relaxed) {
+        if !inputs.updated() {
+            std::thread::park_timeout(Duration::from_millis(100));
+            continue;
+        }
+        let values = *inputs.read();
+        let generation = shared.generation.load(Ordering::Acquire);
+        if socket.as_ref().map(|(g, _, _)| *g) != Some(generation) {
+            socket = shared.session.lock().ok().and_then(|session| {
+                let (stream, recipe) = session.as_ref()?;
+                Some((generation, stream.try_clone().ok()?, *recipe))
+            });
+        }
+        let Some((_, stream, recipe)) = socket.as_mut() else {
+            continue;
+        };
+        payload.clear();
+        payload.push(*recipe);
+        Value::Int32(values.beat).encode(&mut payload);
+        Value::Int32(values.mode).encode(&mut payload);
+        for v in values.qd {
+            Value::Double(v).encode(&mut payload);
+        }
+        if let Some((bit, high)) = values.tool {
+            Value::Uint8(bit).encode(&mut payload);
+            Value::Uint8(if high { bit } else { 0 }).encode(&mut payload);
+        }
+        protocol::frame(DATA_PACKAGE, &payload, &mut package);
+        shared
+            .writing_since
+            .store(shared.since_epoch(Instant::now()), Ordering::Release);
+        let written = stream.write_all(&package);
+        shared.writing_since.store(0, Ordering::Release);
+        if let Err(e) = written {
+            // The session is unusable: end it (the connection thread reconnects).
+            tracing::warn!("the UR controller did not take an input package: {e}");
+            let _ = stream.shutdown(std::net::Shutdown::Both);
+            socket = None;
+        }
+    }
+}
+
+/// Caps the kernel's send queue of `stream` (see [`SEND_BUFFER`]).
+fn limit_send_buffer(stream: &TcpStream) -> std::io::Result<()> {
+    socket2::SockRef::from(stream).set_send_buffer_size(SEND_BUFFER)
 }
 
 impl ArmBackend for RtdeArm {
@@ -208,7 +318,9 @@ impl ArmBackend for RtdeArm {
     }
 
     fn read(&mut self) -> Measured {
-        let state = self.shared.state.lock().map(|s| *s).unwrap_or_default();
+        let state = *self.state.read();
+        let now = Instant::now();
+        let stalled = self.shared.stalled(now, self.freshness);
         self.speed_slider = state.speed_slider;
         self.gripper_read_back = self.gripper.zip(state.digital_outputs).map(|(tool, bits)| {
             let high = bits & (1 << (TOOL_OUTPUT_BIT + u32::from(tool.pin))) != 0;
@@ -217,7 +329,7 @@ impl ArmBackend for RtdeArm {
         Measured {
             q: state.q,
             qd: state.qd,
-            refused: state.refusal(Instant::now(), self.freshness),
+            refused: state.refusal(now, self.freshness, stalled),
             known: state.received.is_some(),
         }
     }
@@ -239,17 +351,36 @@ impl ArmBackend for RtdeArm {
     }
 
     fn finish(&mut self) {
-        if let Err(e) = self.send_inputs(program::MODE_STOP, &[0.0; DOF]) {
-            tracing::warn!("could not ask the control program to stop: {e}");
+        match self.send_inputs(program::MODE_STOP, &[0.0; DOF]) {
+            Ok(()) => {
+                // The writer sends it within a moment, unless the controller stalls.
+                let asked = Instant::now();
+                while !self.inputs.consumed()
+                    || self.shared.writing_since.load(Ordering::Acquire) != 0
+                {
+                    if asked.elapsed() > self.freshness {
+                        tracing::warn!(
+                            "could not ask the control program to stop: the controller does not take commands"
+                        );
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+            }
+            Err(e) => tracing::warn!("could not ask the control program to stop: {e}"),
         }
         self.shared.stop.store(true, Ordering::Relaxed);
-        if let Ok(mut w) = self.shared.writer.lock()
-            && let Some((stream, _)) = w.take()
+        if let Ok(mut session) = self.shared.session.lock()
+            && let Some((stream, _)) = session.take()
         {
             let _ = stream.shutdown(std::net::Shutdown::Both);
         }
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
+        for thread in [self.writer.take(), self.connection.take()]
+            .into_iter()
+            .flatten()
+        {
+            thread.thread().unpark();
+            let _ = thread.join();
         }
     }
 }
@@ -267,11 +398,11 @@ struct Link {
 }
 
 impl Link {
-    fn run(&self, shared: &Shared) {
+    fn run(&self, shared: &Shared, mut state: triple_buffer::Input<ControllerState>) {
         let mut warned = false;
         while !shared.stop.load(Ordering::Relaxed) {
             let mut streamed = false;
-            match self.session(shared, &mut streamed) {
+            match self.session(shared, &mut state, &mut streamed) {
                 Ok(()) => {}
                 Err(e) if shared.stop.load(Ordering::Relaxed) => {
                     tracing::debug!("rtde session ended: {e}")
@@ -286,14 +417,21 @@ impl Link {
                 }
                 Err(e) => tracing::debug!("UR controller at {}: {e}", self.rtde),
             }
-            if let Ok(mut w) = shared.writer.lock() {
-                *w = None;
+            shared.connected.store(false, Ordering::Release);
+            if let Ok(mut session) = shared.session.lock() {
+                *session = None;
             }
+            shared.generation.fetch_add(1, Ordering::AcqRel);
             std::thread::sleep(Duration::from_secs(1));
         }
     }
 
-    fn session(&self, shared: &Shared, streamed: &mut bool) -> Result<(), ProtocolError> {
+    fn session(
+        &self,
+        shared: &Shared,
+        state_out: &mut triple_buffer::Input<ControllerState>,
+        streamed: &mut bool,
+    ) -> Result<(), ProtocolError> {
         let mut client = RtdeClient::connect(self.rtde, self.timeout)?;
         client.negotiate_protocol_version()?;
         let version: ControllerVersion = client.controller_version()?;
@@ -321,9 +459,15 @@ impl Link {
             "UR controller {} (URControl {version}) streaming at {frequency} Hz",
             self.rtde
         );
-        if let Ok(mut w) = shared.writer.lock() {
-            *w = Some((client.stream().try_clone()?, input_recipe.id));
+        let writer = client.stream().try_clone()?;
+        if let Err(e) = limit_send_buffer(&writer) {
+            tracing::debug!("the controller socket keeps its send buffer: {e}");
         }
+        if let Ok(mut session) = shared.session.lock() {
+            *session = Some((writer, input_recipe.id));
+        }
+        shared.generation.fetch_add(1, Ordering::AcqRel);
+        shared.connected.store(true, Ordering::Release);
         let mut last_upload: Option<Instant> = None;
         let mut model_checked = false;
         while !shared.stop.load(Ordering::Relaxed) {
@@ -336,9 +480,7 @@ impl Link {
                 model_checked = true;
                 self.check_model(&state);
             }
-            if let Ok(mut s) = shared.state.lock() {
-                *s = state;
-            }
+            state_out.write(state);
             // (Re)start the program whenever the controller can run it: at
             // connect, after its timeout, after a protective stop was cleared.
             let due = last_upload.is_none_or(|t| t.elapsed() > Duration::from_secs(2));

@@ -87,6 +87,9 @@ pub struct Controller {
     output_masks: [u8; 3],
     /// ur-rtde command ids this simulator does not execute, reported once each.
     unsupported_reported: Vec<i32>,
+    /// Until when the RTDE connections read nothing (`simulate input stall` on the
+    /// dashboard): a controller whose socket fills, for the executor's tests.
+    pub input_stall_until: Option<std::time::Instant>,
 }
 
 impl Controller {
@@ -113,6 +116,7 @@ impl Controller {
             digital_outputs: 0,
             output_masks: [0; 3],
             unsupported_reported: Vec::new(),
+            input_stall_until: None,
         }
     }
 

@@ -1,7 +1,8 @@
 //! The simulator's dashboard server (port 29999): the line protocol of the real
 //! one for the commands clients use (versions, modes, program state, stop,
-//! unlocking a protective stop), plus `simulate protective stop`, which only the
-//! simulator understands, so tests can trip one.
+//! unlocking a protective stop), plus `simulate protective stop` and `simulate input
+//! stall MS` (the RTDE connections read nothing for MS ms), which only the simulator
+//! understands, so tests can trip them.
 
 use super::controller::{Controller, RUNTIME_PLAYING, SAFETY_PROTECTIVE_STOP};
 use convey_arm::ArmModel;
@@ -96,6 +97,17 @@ fn answer(c: &mut Controller, command: &str) -> String {
             "Protective stop triggered (ursim)".into()
         }
         "quit" => "Disconnected".into(),
+        _ if lower.starts_with("simulate input stall ") => {
+            match lower["simulate input stall ".len()..].trim().parse::<u64>() {
+                Ok(ms) if ms <= 60_000 => {
+                    c.input_stall_until =
+                        Some(std::time::Instant::now() + std::time::Duration::from_millis(ms));
+                    tracing::warn!("RTDE input stalled for {ms} ms (simulated on request)");
+                    format!("RTDE input stalled for {ms} ms (ursim)")
+                }
+                _ => format!("could not understand: '{command}' (a stall of 0–60000 ms)"),
+            }
+        }
         _ => format!("could not understand: '{command}'"),
     }
 }

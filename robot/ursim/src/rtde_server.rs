@@ -16,11 +16,20 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+/// The kernel's receive buffer of an RTDE connection: fixed (Linux would grow it to
+/// megabytes), so that a simulated input stall fills it within about a second.
+const RECEIVE_BUFFER: usize = 16 * 1024;
+
 /// Which connection owns which input variable (a second writer gets `IN_USE`).
 pub type InputOwners = Mutex<HashMap<String, u64>>;
 
 pub fn serve(listener: TcpListener, controller: Arc<Mutex<Controller>>, owners: Arc<InputOwners>) {
     static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+    // Set on the listener, so that each connection starts with it (and its window is
+    // negotiated for it).
+    if let Err(e) = socket2::SockRef::from(&listener).set_recv_buffer_size(RECEIVE_BUFFER) {
+        tracing::warn!("RTDE connections keep the kernel's receive buffer: {e}");
+    }
     for stream in listener.incoming() {
         let Ok(stream) = stream else { continue };
         let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
@@ -111,9 +120,24 @@ impl Connection {
         Ok(())
     }
 
+    /// Reads nothing while a simulated input stall lasts: the client's packages pile
+    /// up in the socket, as with a controller that stopped reading it.
+    fn wait_out_a_stall(&self) {
+        let until = self
+            .controller
+            .lock()
+            .ok()
+            .and_then(|c| c.input_stall_until);
+        if let Some(left) = until.and_then(|t| t.checked_duration_since(std::time::Instant::now()))
+        {
+            std::thread::sleep(left);
+        }
+    }
+
     fn run(&mut self) -> Result<(), ProtocolError> {
         let mut buf = Vec::with_capacity(1024);
         loop {
+            self.wait_out_a_stall();
             let kind = protocol::read_package(&mut self.stream, &mut buf)?;
             let mut r = Reader::new(kind, &buf);
             match kind {
