@@ -4,6 +4,7 @@
 //! count.
 
 mod args;
+mod clock;
 mod config_file;
 mod pacing;
 mod peers;
@@ -13,6 +14,7 @@ pub mod ros2;
 mod zenoh_runtime;
 
 pub use args::{Mode, NodeArgs, ZenohArgs};
+pub use clock::Now;
 pub use config_file::{
     AnnotatedDefaultError, check_annotated_default, load_config, show_default_config,
 };

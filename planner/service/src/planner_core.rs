@@ -25,6 +25,7 @@ use convey_assist::hint::{HintContext, written_hint};
 use convey_assist::live_config::{ConfigRequest, LiveConfig, live_config};
 use convey_assist::scene::OperatorFrame;
 use convey_math::{ActionSet, Task, Vector};
+pub use convey_node::Now;
 use convey_protocol::status::{
     self as status_msg, AdaptationStatus, Peers, PlannerCounters, PlannerStatus, RobotStatus,
 };
@@ -47,24 +48,6 @@ const HINT_DT: f64 = 0.01;
 
 /// The largest change request taken.
 pub const MAX_REQUEST: usize = 1 << 20;
-
-/// A moment as the core reads it: the monotonic clock (freshness, rates, sender
-/// release) and the wall clock (wire stamps, ns since the Unix epoch).
-#[derive(Clone, Copy, Debug)]
-pub struct Now {
-    pub instant: Instant,
-    pub wall_ns: u64,
-}
-
-impl Now {
-    /// The machine's clocks now (the adapter's; the core never reads them).
-    pub fn read() -> Now {
-        Now {
-            instant: Instant::now(),
-            wall_ns: wire::now_ns(),
-        }
-    }
-}
 
 /// What does not change while a planner runs.
 pub struct CoreSetup {

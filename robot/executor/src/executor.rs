@@ -6,15 +6,15 @@
 //! only changes. On shutdown it brings the arm to rest before returning. The
 //! gripper's requests are decided on the same tick, from the same command.
 
-use crate::arm_control::{ArmController, Motion};
-use crate::backend::{ArmBackend, Refusal};
+use crate::arm_control::{ArmController, ControlStep, Motion};
+use crate::backend::{ArmBackend, Measured, Refusal};
 use crate::command_gate::{Target, Watchdog};
 use crate::gripper::{ArmSituation, GripperControl, GripperDecision, GripperRefusal};
 use crate::holdback::Holdback;
-use convey_node::Pacer;
-use convey_protocol::wire::{self, GripperState, Header, RobotState, flags};
+use convey_node::{Now, Pacer};
+use convey_protocol::wire::{GripperState, Header, RobotState, flags};
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The control loop and everything it drives.
 pub struct Executor {
@@ -216,6 +216,25 @@ pub enum Tick {
     Done,
 }
 
+/// What a tick reads: the arm, the watchdog's target, the other threads' requests.
+#[derive(Clone, Copy, Debug)]
+struct Sensed {
+    measured: Measured,
+    target: Target,
+    shutting_down: bool,
+    homing: bool,
+}
+
+/// What a tick decided: the control step, what the published state says of it, and
+/// the gripper's request.
+#[derive(Clone, Copy, Debug)]
+struct Decided {
+    step: ControlStep,
+    watchdog_fired: bool,
+    last_seq: u64,
+    gripper: GripperDecision,
+}
+
 /// The loop's own state between ticks.
 pub struct LoopState {
     dt: f64,
@@ -249,7 +268,14 @@ impl Executor {
         }
         let mut state = self.start(report);
         let mut pacer = Pacer::new(Duration::from_secs_f64(state.dt));
-        while self.tick(&mut state, &mut watchdog, requests, report, &mut publish) == Tick::Continue
+        while self.tick(
+            Now::read(),
+            &mut state,
+            &mut watchdog,
+            requests,
+            report,
+            &mut publish,
+        ) == Tick::Continue
         {
             report.note_lateness(pacer.wait());
         }
@@ -271,6 +297,7 @@ impl Executor {
         let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
         loop {
             let mut running = false;
+            let now = Now::read();
             for (i, (arm, (state, done))) in arms.iter_mut().zip(&mut states).enumerate() {
                 if *done {
                     continue;
@@ -282,7 +309,8 @@ impl Executor {
                     requests,
                     report,
                 } = arm;
-                *done = executor.tick(state, watchdog, requests, report, &mut one) == Tick::Done;
+                *done =
+                    executor.tick(now, state, watchdog, requests, report, &mut one) == Tick::Done;
                 running |= !*done;
             }
             if !running {
@@ -317,24 +345,48 @@ impl Executor {
         }
     }
 
-    /// One control tick: read the arm, take the watchdog's target (or rest, or
-    /// homing), run the control step, command the backend, publish the state every
-    /// `publish_every` ticks. Allocates nothing and logs only on changes; the
-    /// caller paces it.
+    /// One control tick at `now`: [`read`](Self::read) the arm and the target,
+    /// [`decide`](Self::decide) the motion, [`actuate`](Self::actuate) it, and
+    /// [`report`](Self::report) the state (published every `publish_every` ticks).
+    /// Allocates nothing and logs only on changes; the caller paces it and reads the
+    /// clock.
     pub fn tick(
         &mut self,
+        now: Now,
         state: &mut LoopState,
         watchdog: &mut Watchdog,
         requests: &Requests,
         report: &LoopReport,
         publish: &mut impl FnMut(&RobotState),
     ) -> Tick {
+        let sensed = self.read(now, watchdog, requests);
+        let decided = self.decide(&sensed, state, report);
+        self.actuate(&decided, state, report);
+        self.report(now, &sensed, &decided, state, requests, report, publish)
+    }
+
+    /// What the tick starts from: the arm as measured, the watchdog's target, the
+    /// other threads' requests.
+    fn read(&mut self, now: Now, watchdog: &mut Watchdog, requests: &Requests) -> Sensed {
+        Sensed {
+            measured: self.backend.read(),
+            target: watchdog.target(now.instant),
+            shutting_down: requests.shutdown.load(Ordering::Relaxed),
+            homing: requests.home.load(Ordering::Relaxed),
+        }
+    }
+
+    /// The motion for this tick: rest, home or the target, through the control step
+    /// and its limits; why a fresh command is held back; what becomes of a gripper
+    /// request. Touches no backend.
+    fn decide(&mut self, sensed: &Sensed, state: &mut LoopState, report: &LoopReport) -> Decided {
         let dt = state.dt;
-        let now = Instant::now();
-        let shutting_down = requests.shutdown.load(Ordering::Relaxed);
-        let measured = self.backend.read();
-        let homing = requests.home.load(Ordering::Relaxed);
-        let target = watchdog.target(now);
+        let Sensed {
+            measured,
+            target,
+            shutting_down,
+            homing,
+        } = *sensed;
         let gripper_request = match target {
             Target::Follow { gripper, .. } => Some(gripper),
             Target::Rest { gripper, .. } => gripper,
@@ -424,7 +476,18 @@ impl Executor {
                 .sqrt(),
             motion_wanted,
         };
-        match self.gripper.decide(gripper_request, &situation) {
+        let gripper = self.gripper.decide(gripper_request, &situation);
+        Decided {
+            step,
+            watchdog_fired,
+            last_seq,
+            gripper,
+        }
+    }
+
+    /// Drives the arm: the gripper's output if it was decided, the joint velocities.
+    fn actuate(&mut self, decided: &Decided, state: &mut LoopState, report: &LoopReport) {
+        match decided.gripper {
             GripperDecision::Nothing => {}
             GripperDecision::Carry { close } => {
                 self.backend.set_gripper(close);
@@ -440,7 +503,7 @@ impl Executor {
                 tracing::warn!("gripper request refused: {}", why.as_str());
             }
         }
-        match self.backend.command(&step.qd, dt) {
+        match self.backend.command(&decided.step.qd, state.dt) {
             Ok(()) if state.backend_failing => {
                 tracing::info!(
                     "{}: commands reach the controller again",
@@ -460,18 +523,41 @@ impl Executor {
                 }
             }
         }
-        if homing && step.at_home {
+    }
+
+    /// Hands the tick's outcome on: homing done, the robot state when one is due (and
+    /// the figures the status shows), the tick count; whether the loop goes on.
+    #[allow(clippy::too_many_arguments)] // the tick's stages share its inputs
+    fn report(
+        &mut self,
+        now: Now,
+        sensed: &Sensed,
+        decided: &Decided,
+        state: &mut LoopState,
+        requests: &Requests,
+        report: &LoopReport,
+        publish: &mut impl FnMut(&RobotState),
+    ) -> Tick {
+        let Decided {
+            step,
+            watchdog_fired,
+            last_seq,
+            ..
+        } = *decided;
+        let measured = &sensed.measured;
+        if sensed.homing && step.at_home {
             tracing::info!("{} arm homed", self.backend.name());
             requests.home.store(false, Ordering::Relaxed);
         }
         let at_rest = step.qd.iter().all(|v| *v == 0.0);
-        state.elapsed_s += dt;
+        state.elapsed_s += state.dt;
         let gripper = self
             .gripper
             .state(self.backend.gripper_output(), state.elapsed_s);
         // Until the controller has reported a state there is no pose to publish (an
         // RTDE backend's joints read zero then: its FK is not where the arm is).
-        let due = state.tick.is_multiple_of(state.publish_every) || (shutting_down && at_rest);
+        let due =
+            state.tick.is_multiple_of(state.publish_every) || (sensed.shutting_down && at_rest);
         if due && measured.known {
             state.seq += 1;
             let mut f = 0;
@@ -488,7 +574,7 @@ impl Executor {
                 header: Header {
                     session: self.session,
                     seq: state.seq,
-                    stamp_ns: wire::now_ns(),
+                    stamp_ns: now.wall_ns,
                 },
                 position: step.position.to_array3(),
                 orientation: step.orientation,
@@ -508,7 +594,7 @@ impl Executor {
                 .speed_slider_bits
                 .store(slider.to_bits(), Ordering::Relaxed);
         }
-        if shutting_down && at_rest {
+        if sensed.shutting_down && at_rest {
             return Tick::Done;
         }
         state.tick += 1;

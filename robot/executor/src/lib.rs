@@ -9,7 +9,5 @@ pub mod config;
 pub mod executor;
 pub mod gripper;
 pub mod holdback;
-pub mod loop_bench;
 pub mod rtde_backend;
 pub mod sim;
-pub mod step_response;

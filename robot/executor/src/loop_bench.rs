@@ -3,14 +3,14 @@
 //! send), counting ticks that missed their deadline. No network between planner and
 //! executor, so what is measured is the loop and its backend.
 
-use crate::backend::ArmBackend;
-use crate::command_gate::CommandGate;
-use crate::config::RobotConfig;
-use crate::executor::{Executor, LoopReport, Requests};
-use crate::rtde_backend::RtdeArm;
-use crate::sim::SimArm;
 use anyhow::Result;
 use convey_protocol::wire::{self, ExecutorCommand, Header};
+use convey_robot::backend::ArmBackend;
+use convey_robot::command_gate::CommandGate;
+use convey_robot::config::RobotConfig;
+use convey_robot::executor::{Executor, LoopReport, Requests};
+use convey_robot::rtde_backend::RtdeArm;
+use convey_robot::sim::SimArm;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
@@ -63,7 +63,7 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
     let executor = Executor {
         backend,
         controller: config.controller(chain, home),
-        gripper: crate::gripper::GripperControl::new(&config.gripper),
+        gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
         session: 1,

@@ -2,6 +2,9 @@
 //! from the planner, enforces the watchdog and the Cartesian limits, drives the
 //! backend and publishes the robot state.
 
+mod loop_bench;
+mod step_response;
+
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use convey_node::{self as node, NodeArgs, PeerWatch, RateLimitedWarning};
@@ -61,10 +64,10 @@ enum Command {
     },
     /// Run the control loop for a while with an in-process command stream and count
     /// deadline misses (sim backend, or a UR controller with --controller).
-    LoopBench(convey_robot::loop_bench::LoopBenchArgs),
+    LoopBench(loop_bench::LoopBenchArgs),
     /// Simulate the control tick's response to a step in the commanded speed, then a
     /// stop, on the kinematic arm; write it as an SVG figure (and CSV).
-    StepResponse(convey_robot::step_response::StepResponseArgs),
+    StepResponse(step_response::StepResponseArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -112,8 +115,8 @@ fn main() -> std::process::ExitCode {
                 run_simulated_fleet(node, &recording, &ros2, &bag, backend, controller, robots)
             }
         }
-        Command::LoopBench(args) => convey_robot::loop_bench::run(args),
-        Command::StepResponse(args) => convey_robot::step_response::run(args),
+        Command::LoopBench(args) => loop_bench::run(args),
+        Command::StepResponse(args) => step_response::run(args),
     };
     node::exit_with(
         "convey-robot",

@@ -4,12 +4,12 @@
 //! speed and acceleration and the joints' largest jerk over time, as CSV and as an
 //! SVG figure (the README's).
 
-use crate::arm_control::Motion;
-use crate::backend::Measured;
-use crate::config::RobotConfig;
 use anyhow::{Context, Result, anyhow};
 use convey_arm::{DOF, Joints};
 use convey_math::Vector;
+use convey_robot::arm_control::Motion;
+use convey_robot::backend::Measured;
+use convey_robot::config::RobotConfig;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -61,7 +61,7 @@ pub fn simulate(config: &RobotConfig, speed: f64) -> Result<Vec<Sample>> {
     let dt = 1.0 / config.rate_hz;
     let (mut q, mut qd): (Joints, Joints) = (home, [0.0; DOF]);
     let mut qdd = [0.0; DOF];
-    let tip = |c: &crate::arm_control::ArmController, q: &Joints| {
+    let tip = |c: &convey_robot::arm_control::ArmController, q: &Joints| {
         let p = c.chain.forward(q).tip.translation.vector;
         Vector::new3(p.x, p.y, p.z)
     };

@@ -5,6 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_arm::Joints;
+use convey_node::Now;
 use convey_protocol::wire::{EXECUTOR_COMMAND_LEN, ExecutorCommand, GripperRequest, Header};
 use convey_robot::backend::{ArmBackend, BackendError, Measured, Refusal};
 use convey_robot::command_gate::CommandGate;
@@ -91,16 +92,22 @@ fn control_ticks_do_not_allocate() {
         let mut published = 0u64;
         let mut publish = |_: &convey_protocol::wire::RobotState| published += 1;
         let mut state = executor.start(&report);
-        let base_ns: u64 = 1_000_000_000_000;
+        // The ticks run on a made-up clock, 2 ms apart, however fast they run here.
+        let (base, base_ns) = (Instant::now(), 1_000_000_000_000u64);
+        let at = |i: u64| Now {
+            instant: base + Duration::from_millis(2 * i),
+            wall_ns: base_ns + i * 2_000_000,
+        };
         let mut run = |from: u64, ticks: u64, state: &mut _, executor: &mut Executor| {
             for i in from..from + ticks {
+                let now = at(i);
                 // Commands for the first half, then silence: the watchdog fires.
                 if i < from + ticks / 2 {
-                    let stamp = base_ns + i * 2_000_000;
-                    let bytes = command(i + 1, stamp, true);
-                    gate.offer(&bytes, stamp, Instant::now()).unwrap();
+                    let bytes = command(i + 1, now.wall_ns, true);
+                    gate.offer(&bytes, now.wall_ns, now.instant).unwrap();
                 }
-                let tick = executor.tick(state, &mut watchdog, &requests, &report, &mut publish);
+                let tick =
+                    executor.tick(now, state, &mut watchdog, &requests, &report, &mut publish);
                 assert_eq!(tick, Tick::Continue);
             }
         };

@@ -4,6 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_arm::Joints;
+use convey_node::Now;
 use convey_protocol::wire::RobotState;
 use convey_robot::backend::{ArmBackend, BackendError, Measured, Refusal};
 use convey_robot::command_gate::CommandGate;
@@ -67,9 +68,14 @@ fn no_robot_state_is_published_before_the_controller_reports_one() {
     let mut state = executor.start(&report);
     for _ in 0..600 {
         let at = *reads.lock().unwrap() + 1;
-        executor.tick(&mut state, &mut watchdog, &requests, &report, &mut |s| {
-            published.push((at, *s))
-        });
+        executor.tick(
+            Now::read(),
+            &mut state,
+            &mut watchdog,
+            &requests,
+            &report,
+            &mut |s| published.push((at, *s)),
+        );
     }
     let (first_at, first) = published
         .first()
