@@ -76,6 +76,7 @@ fn the_watchdog_and_the_stamps_count_on_the_ticks_clock() {
         .expect("the watchdog never fired on the tick's clock");
     let silent_ms = (first - last_command) * period_ms;
     let publish_ms = (1000.0 / config.state_rate_hz) as u64;
+    eprintln!("the watchdog fired {silent_ms} ms after the last command, on the tick's clock");
     assert!(
         silent_ms > timeout.as_millis() as u64
             && silent_ms <= timeout.as_millis() as u64 + publish_ms + period_ms,
