@@ -4,7 +4,7 @@
 
 use anyhow::Result;
 use convey_protocol::keys::{Keys, RobotId};
-use convey_protocol::status::PlannerStatus;
+use convey_protocol::status::{PlannerStatus, RobotStatus};
 use convey_protocol::wire::{ExecutorCommand, RobotState};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
@@ -29,8 +29,8 @@ pub struct Observer {
     pub states: Log<RobotState>,
     /// Every executor command.
     pub commands: Log<ExecutorCommand>,
-    /// Every robot status (JSON) with the time it arrived here.
-    pub robot_statuses: Log<(Instant, serde_json::Value)>,
+    /// Every robot status with the time it arrived here.
+    pub robot_statuses: Log<(Instant, RobotStatus)>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
@@ -62,7 +62,7 @@ impl Observer {
         let statuses: Log<PlannerStatus> = Arc::default();
         let states: Log<RobotState> = Arc::default();
         let commands: Log<ExecutorCommand> = Arc::default();
-        let robot_statuses: Log<(Instant, serde_json::Value)> = Arc::default();
+        let robot_statuses: Log<(Instant, RobotStatus)> = Arc::default();
         let subs = vec![
             subscribe(
                 &session,
@@ -85,11 +85,7 @@ impl Observer {
             subscribe(
                 &session,
                 keys.robot_status(),
-                |p| {
-                    serde_json::from_slice::<serde_json::Value>(p)
-                        .ok()
-                        .map(|v| (Instant::now(), v))
-                },
+                |p| RobotStatus::decode(p).ok().map(|v| (Instant::now(), v)),
                 robot_statuses.clone(),
             )?,
         ];
@@ -125,8 +121,8 @@ impl Observer {
         lock(&self.states).last().copied()
     }
 
-    /// The latest robot status, as JSON (tests index it by field).
-    pub fn robot_status(&self) -> Option<serde_json::Value> {
+    /// The latest robot status.
+    pub fn robot_status(&self) -> Option<RobotStatus> {
         lock(&self.robot_statuses).last().map(|(_, v)| v.clone())
     }
 

@@ -121,10 +121,13 @@ fn the_arm_follows_one_planner_and_refuses_the_other_until_the_first_is_gone() {
         std::thread::sleep(Duration::from_millis(10));
     }
     let status = observer.wait_for("the executor's report", Duration::from_secs(2), |o| {
-        o.robot_status()
-            .filter(|v| v["counters"]["refused_foreign"].as_u64() > Some(50))
+        o.robot_status().filter(|v| v.counters.refused_foreign > 50)
     });
-    assert_eq!(status["following_planner"], "0000000a", "{status}");
+    assert_eq!(
+        status.following_planner.as_deref(),
+        Some("0000000a"),
+        "{status:?}"
+    );
     let moved = observer.last_state().unwrap().position[0] - start_x;
     assert!(
         moved > 0.02,
@@ -149,12 +152,9 @@ fn the_arm_follows_one_planner_and_refuses_the_other_until_the_first_is_gone() {
     }
     let status = observer.wait_for("the hand-over", Duration::from_secs(2), |o| {
         o.robot_status()
-            .filter(|v| v["following_planner"] == "0000000b")
+            .filter(|v| v.following_planner.as_deref() == Some("0000000b"))
     });
-    assert!(
-        status["counters"]["accepted"].as_u64().unwrap() > 100,
-        "{status}"
-    );
+    assert!(status.counters.accepted > 100, "{status:?}");
     let back = x_before - observer.last_state().unwrap().position[0];
     assert!(
         back > 0.02,

@@ -265,16 +265,9 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     let status = observer.wait_for(
         "the executor seeing the standby",
         Duration::from_secs(20),
-        |o| {
-            o.robot_status()
-                .filter(|v| v["peers"]["standby"].as_u64() == Some(1))
-        },
+        |o| o.robot_status().filter(|v| v.peers.standby == 1),
     );
-    assert_eq!(
-        status["peers"]["duplicated"],
-        serde_json::json!([]),
-        "{status}"
-    );
+    assert_eq!(status.peers.duplicated, Vec::<String>::new(), "{status:?}");
     // The operator drives; the first planner commands, the standby is silent.
     let driver = zenoh::open(topology.client_config().unwrap())
         .wait()
@@ -285,8 +278,8 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
         Duration::from_secs(10),
         |o| {
             o.robot_status().filter(|v| {
-                v["following_planner"] == commander.session.as_str()
-                    && v["counters"]["accepted"].as_u64() > Some(100)
+                v.following_planner.as_deref() == Some(commander.session.as_str())
+                    && v.counters.accepted > 100
             })
         },
     );
@@ -334,7 +327,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
         |o| {
             lock(&o.robot_statuses)
                 .iter()
-                .find(|(_, v)| v["following_planner"] == taken.session.as_str())
+                .find(|(_, v)| v.following_planner.as_deref() == Some(taken.session.as_str()))
                 .map(|(at, _)| *at)
         },
     );
@@ -371,9 +364,9 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     );
     let robot = observer.wait_for("the executor's counters", Duration::from_secs(2), |o| {
         o.robot_status()
-            .filter(|v| v["following_planner"] == taken.session.as_str())
+            .filter(|v| v.following_planner.as_deref() == Some(taken.session.as_str()))
     });
-    assert_eq!(robot["counters"]["refused_foreign"], 0, "{robot}");
+    assert_eq!(robot.counters.refused_foreign, 0, "{robot:?}");
     // Both live changes made before the kill hold.
     let config = observer
         .query(&observer.keys.planner_config(), None)

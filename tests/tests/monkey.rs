@@ -25,7 +25,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_arm::collision::{self, SELF_PAIRS, UR_CAPSULES};
-use convey_protocol::status::PlannerStatus;
+use convey_protocol::status::{PlannerStatus, RobotStatus};
 use convey_protocol::wire::{self, ExecutorCommand, GripperState, RobotState};
 use convey_ros2::Message;
 use convey_ros2::msg::{JointState, TickInput, TwistStamped};
@@ -309,7 +309,7 @@ struct Run {
     statuses: Vec<PlannerStatus>,
     states: Vec<RobotState>,
     commands: Vec<ExecutorCommand>,
-    robot_statuses: Vec<serde_json::Value>,
+    robot_statuses: Vec<RobotStatus>,
     /// When the test asked for homing and when it was answered (ns).
     homing: Vec<(u64, u64)>,
     planner_bags: Vec<PathBuf>,
@@ -358,7 +358,7 @@ fn run(plan: &Plan, ursim: bool) -> Run {
     let observer = Observer::new(topology.client_config().unwrap(), &topology.robot_id).unwrap();
     observer.wait_for("the arm to accept motion", Duration::from_secs(30), |o| {
         o.robot_status()
-            .filter(|s| s["motion_refused"].is_null() && s["control_ticks"].as_u64() > Some(0))
+            .filter(|s| s.motion_refused.is_none() && s.control_ticks > 0)
     });
     let script = temp(&format!("{name}.txt"));
     std::fs::write(&script, plan.script()).unwrap();
@@ -585,7 +585,7 @@ fn violations(plan: &Plan, run: &Run) -> Vec<String> {
     // 4. One commander at a time.
     let mut followed: Vec<String> = Vec::new();
     for s in &run.robot_statuses {
-        if let Some(p) = s["following_planner"].as_str()
+        if let Some(p) = s.following_planner.as_deref()
             && followed.last().map(String::as_str) != Some(p)
         {
             if followed.iter().any(|f| f == p) {
@@ -615,14 +615,14 @@ fn violations(plan: &Plan, run: &Run) -> Vec<String> {
     let following_at = |t: u64| {
         run.robot_statuses
             .iter()
-            .rfind(|s| s["stamp_ns"].as_u64().is_some_and(|st| st <= t))
-            .and_then(|s| s["following_planner"].as_str().map(String::from))
+            .rfind(|s| s.stamp_ns <= t)
+            .and_then(|s| s.following_planner.clone())
     };
     let mut reported: Vec<u64> = run
         .robot_statuses
         .iter()
-        .filter(|s| !s["not_following"].is_null() || !s["motion_refused"].is_null())
-        .filter_map(|s| s["stamp_ns"].as_u64())
+        .filter(|s| s.not_following.is_some() || s.motion_refused.is_some())
+        .map(|s| s.stamp_ns)
         .collect();
     reported.sort();
     let mut k = 0;

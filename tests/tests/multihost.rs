@@ -486,7 +486,16 @@ fn a_cut_link_stops_the_arm_and_only_fresh_commands_move_it_again() {
 }
 
 fn robot_counter(observer: &Observer, name: &str) -> Option<u64> {
-    observer.robot_status()?["counters"][name].as_u64()
+    let counters = observer.robot_status()?.counters;
+    Some(match name {
+        "accepted" => counters.accepted,
+        "bad_payloads" => counters.bad_payloads,
+        "wrong_version" => counters.wrong_version,
+        "dropped_stale" => counters.dropped_stale,
+        "dropped_out_of_order" => counters.dropped_out_of_order,
+        "refused_foreign" => counters.refused_foreign,
+        other => panic!("no robot counter {other}"),
+    })
 }
 
 #[test]
@@ -627,7 +636,15 @@ fn seen(observer: &Observer, by: &str, node: &str) -> Option<bool> {
                 _ => p.planner,
             })
         }
-        _ => observer.robot_status()?["peers"][node].as_bool(),
+        _ => {
+            let peers = observer.robot_status()?.peers;
+            Some(match node {
+                "operator" => peers.operator,
+                "planner" => peers.planner,
+                "robot" => peers.robot,
+                other => panic!("no peer kind {other}"),
+            })
+        }
     }
 }
 

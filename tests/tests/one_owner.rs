@@ -113,13 +113,9 @@ fn a_second_planner_started_while_the_executor_restarts_gives_way() {
         let after = convey_protocol::wire::now_ns();
         let status = observer.wait_for("the new executor's status", Duration::from_secs(20), |o| {
             o.robot_status()
-                .filter(|s| s["stamp_ns"].as_u64() > Some(after) && s["peers"]["planner"] == true)
+                .filter(|s| s.stamp_ns > after && s.peers.planner)
         });
-        assert_eq!(
-            status["peers"]["duplicated"],
-            serde_json::json!([]),
-            "{status}"
-        );
+        assert_eq!(status.peers.duplicated, Vec::<String>::new(), "{status:?}");
         let last = observer.last_status().unwrap();
         assert_eq!(
             last.session, first.session,
@@ -154,8 +150,7 @@ fn a_second_executor_started_while_a_standby_comes_and_goes_gives_way() {
             ),
         );
         observer.wait_for("the standby up", Duration::from_secs(20), |o| {
-            o.robot_status()
-                .filter(|v| v["peers"]["standby"].as_u64() == Some(1))
+            o.robot_status().filter(|v| v.peers.standby == 1)
         });
         standby.process.signal(libc::SIGTERM);
         let mut second = Logged::spawn(
@@ -182,11 +177,7 @@ fn a_second_executor_started_while_a_standby_comes_and_goes_gives_way() {
                 let heard = lock(&o.robot_statuses).len();
                 (heard > before + 2).then(|| o.robot_status()).flatten()
             });
-        assert_eq!(
-            status["peers"]["duplicated"],
-            serde_json::json!([]),
-            "{status}"
-        );
+        assert_eq!(status.peers.duplicated, Vec::<String>::new(), "{status:?}");
         drop(standby);
     }
 }
@@ -268,8 +259,7 @@ fn a_standby_misses_no_live_change_made_after_it_is_up() {
             ),
         );
         observer.wait_for("the standby up", Duration::from_secs(20), |o| {
-            o.robot_status()
-                .filter(|v| v["peers"]["standby"].as_u64() == Some(1))
+            o.robot_status().filter(|v| v.peers.standby == 1)
         });
         std::thread::sleep(Duration::from_millis(delay_ms));
         let epsilon = 0.011 + delay_ms as f64 * 1e-5;

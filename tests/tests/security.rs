@@ -287,7 +287,7 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
     });
     let accepted = || {
         observer.wait_for("a robot status", Duration::from_secs(5), |o| {
-            o.robot_status()?["counters"]["accepted"].as_u64()
+            o.robot_status().map(|s| s.counters.accepted)
         })
     };
     let accepted_at_rest = accepted();
@@ -419,13 +419,10 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
     let later = poll_until(Duration::from_secs(2), || {
         observer
             .robot_status()
-            .filter(|v| v["stamp_ns"].as_u64().unwrap_or(0) > wire::now_ns() - 100_000_000)
+            .filter(|v| v.stamp_ns > wire::now_ns() - 100_000_000)
     })
     .expect("a fresh robot status");
-    assert_eq!(
-        later["counters"]["accepted"].as_u64(),
-        Some(accepted_at_rest)
-    );
+    assert_eq!(later.counters.accepted, accepted_at_rest);
     // `query` reads again when a read finds no queryable (see above).
     let config = observer
         .query(&observer.keys.planner_config(), None)

@@ -98,12 +98,12 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
         assert_eq!(r["theta_star"], r["task"], "{r}");
     }
     assert!(exit.success());
-    let gripper = |o: &Observer| o.robot_status().map(|s| s["gripper"].clone());
+    let gripper = |o: &Observer| o.robot_status().map(|s| s.gripper);
     let after = observer.wait_for("the gripper open again", Duration::from_secs(5), |o| {
-        gripper(o).filter(|g| g["state"] == "open" && g["done"] == 4)
+        gripper(o).filter(|g| g.state == "open" && g.done == 4)
     });
-    assert_eq!(after["refused_moving"], 0, "{after}");
-    assert_eq!(after["driver"], "tool digital output 0", "{after}");
+    assert_eq!(after.refused_moving, 0, "{after:?}");
+    assert_eq!(after.driver, "tool digital output 0", "{after:?}");
     // A new station: the planner takes it up once the episodes' one has gone quiet —
     // until then its commands are counted as foreign.
     let mut seq = 0;
@@ -154,22 +154,23 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
     send([0.0, 0.1, 0.0], true, 1, 400);
     send([0.0; 3], false, 1, 500);
     let refused = observer.wait_for("the refusal counted", Duration::from_secs(5), |o| {
-        gripper(o).filter(|g| g["refused_moving"] == 1)
+        gripper(o).filter(|g| g.refused_moving == 1)
     });
-    assert_eq!(refused["state"], "open", "{refused}");
-    assert_eq!(refused["done"], 4, "{refused}");
+    assert_eq!(refused.state, "open", "{refused:?}");
+    assert_eq!(refused.done, 4, "{refused:?}");
     assert!(
-        refused["last_refusal"]
-            .as_str()
+        refused
+            .last_refusal
+            .as_deref()
             .is_some_and(|why| why.contains("moving")),
-        "{refused}"
+        "{refused:?}"
     );
     // At rest, asked again (a new request): closed.
     send([0.0; 3], false, 2, 1000);
     let closed = observer.wait_for("the gripper closed", Duration::from_secs(5), |o| {
-        gripper(o).filter(|g| g["state"] == "closed")
+        gripper(o).filter(|g| g.state == "closed")
     });
-    assert_eq!(closed["done"], 5, "{closed}");
+    assert_eq!(closed.done, 5, "{closed:?}");
     let state = observer.wait_for("robot state", Duration::from_secs(5), |o| o.last_state());
     assert_eq!(state.gripper, convey_protocol::wire::GripperState::Closed);
 }
@@ -451,7 +452,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
     observer.wait_for(
         "the robot to report the planner gone",
         Duration::from_secs(10),
-        |o| o.robot_status().filter(|v| v["peers"]["planner"] == false),
+        |o| o.robot_status().filter(|v| !v.peers.planner),
     );
     // ...and a restarted planner is picked up without restarting anything else: the
     // still-running operator's fresh commands move the arm again.
@@ -465,7 +466,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
     observer.wait_for(
         "the robot to see the planner again",
         Duration::from_secs(20),
-        |o| o.robot_status().filter(|v| v["peers"]["planner"] == true),
+        |o| o.robot_status().filter(|v| v.peers.planner),
     );
     let resumed_from = observer.states.lock().unwrap().len();
     observer.wait_for("motion to resume", Duration::from_secs(20), |o| {
@@ -610,16 +611,12 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     assert_eq!(planner.counters.wrong_version, 2, "{:?}", planner.counters);
     let robot = observer.wait_for("robot counters", Duration::from_secs(15), |o| {
         o.robot_status().filter(|v| {
-            v["counters"]["bad_payloads"].as_u64().unwrap_or(0) >= payloads.len() as u64 - 1
-                && v["counters"]["wrong_version"].as_u64().unwrap_or(0) >= 1
+            v.counters.bad_payloads >= payloads.len() as u64 - 1 && v.counters.wrong_version >= 1
         })
     });
-    assert_eq!(robot["counters"]["accepted"], 0, "{robot}");
-    assert_eq!(robot["counters"]["wrong_version"], 1, "{robot}");
-    assert!(
-        robot["counters"]["dropped_stale"].as_u64().unwrap() >= 1,
-        "{robot}"
-    );
+    assert_eq!(robot.counters.accepted, 0, "{robot:?}");
+    assert_eq!(robot.counters.wrong_version, 1, "{robot:?}");
+    assert!(robot.counters.dropped_stale >= 1, "{robot:?}");
     std::thread::sleep(Duration::from_millis(300));
     let now = observer.last_state().unwrap();
     assert_eq!(now.position, start.position, "the arm moved");

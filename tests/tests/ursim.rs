@@ -5,6 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_protocol::keys::{Keys, RobotId};
+use convey_protocol::status::RobotStatus;
 use convey_protocol::wire::{self, ExecutorCommand, Header, RobotState, flags};
 use convey_tests::{
     NodeProcess, Topology, poll_until, spawn_ursim, wait_for_listener, workspace_root,
@@ -134,7 +135,7 @@ struct Stack {
     session: zenoh::Session,
     keys: Keys,
     states: Arc<Mutex<Vec<RobotState>>>,
-    robot_status: Arc<Mutex<Option<serde_json::Value>>>,
+    robot_status: Arc<Mutex<Option<RobotStatus>>>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     seq: u64,
 }
@@ -185,7 +186,7 @@ impl Stack {
             session
                 .declare_subscriber(keys.robot_status())
                 .callback(move |s| {
-                    if let Ok(v) = serde_json::from_slice(&s.payload().to_bytes()) {
+                    if let Ok(v) = RobotStatus::decode(&s.payload().to_bytes()) {
                         *b.lock().unwrap() = Some(v);
                     }
                 })
@@ -237,11 +238,11 @@ impl Stack {
         }
     }
 
-    fn status(&self) -> Option<serde_json::Value> {
+    fn status(&self) -> Option<RobotStatus> {
         self.robot_status.lock().unwrap().clone()
     }
 
-    fn wait_status(&self, what: &str, f: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
+    fn wait_status(&self, what: &str, f: impl Fn(&RobotStatus) -> bool) -> RobotStatus {
         poll_until(Duration::from_secs(20), || self.status().filter(|s| f(s)))
             .unwrap_or_else(|| panic!("timed out waiting for {what}; last {:?}", self.status()))
     }
@@ -255,7 +256,7 @@ fn killing_the_executor_mid_motion_the_program_timeout_stops_the_arm() {
     let mut stack = Stack::start("ursim-kill", "ur10");
     let watch = ControllerWatch::start(stack.host);
     stack.wait_status("the controller to accept motion", |s| {
-        s["motion_refused"].is_null()
+        s.motion_refused.is_none()
     });
     stack.drive([0.0, 0.15, 0.0], Duration::from_millis(800));
     let moving = watch.wait_for("motion", Duration::from_secs(5), |s| speed(s) > 0.05);
@@ -313,14 +314,14 @@ fn protective_stop_is_reported_and_motion_refused_until_it_clears() {
     let mut stack = Stack::start("ursim-pstop", "ur10e");
     let watch = ControllerWatch::start(stack.host);
     stack.wait_status("the controller to accept motion", |s| {
-        s["motion_refused"].is_null()
+        s.motion_refused.is_none()
     });
     assert_eq!(
         dashboard(stack.host, "simulate protective stop"),
         "Protective stop triggered (ursim)"
     );
     stack.wait_status("the protective stop", |s| {
-        s["motion_refused"] == "protective stop"
+        s.motion_refused.as_deref() == Some("protective stop")
     });
     let start = watch.last().unwrap();
     stack.drive([0.1, 0.0, 0.0], Duration::from_millis(500));
@@ -340,7 +341,7 @@ fn protective_stop_is_reported_and_motion_refused_until_it_clears() {
         "Protective stop releasing"
     );
     stack.wait_status("motion to be accepted again", |s| {
-        s["motion_refused"].is_null()
+        s.motion_refused.is_none()
     });
     stack.drive([0.1, 0.0, 0.0], Duration::from_millis(600));
     watch.wait_for(
@@ -361,9 +362,9 @@ fn a_controller_that_stops_reading_stalls_only_the_executors_writer() {
     let mut stack = Stack::start("ursim-stall", "ur10e");
     let watch = ControllerWatch::start(stack.host);
     stack.wait_status("the controller to accept motion", |s| {
-        s["motion_refused"].is_null()
+        s.motion_refused.is_none()
     });
-    let ticks = |stack: &Stack| stack.status().unwrap()["control_ticks"].as_u64().unwrap();
+    let ticks = |stack: &Stack| stack.status().unwrap().control_ticks;
     // The loop's rate before the stall, measured here, is the baseline.
     let (t0, before) = (Instant::now(), ticks(&stack));
     stack.drive([0.0, 0.1, 0.0], Duration::from_secs(1));
@@ -379,7 +380,7 @@ fn a_controller_that_stops_reading_stalls_only_the_executors_writer() {
         stack.drive([0.0, 0.1, 0.0], Duration::from_millis(50));
         said = stack
             .status()
-            .filter(|s| s["motion_refused"] == "controller not taking commands")
+            .filter(|s| s.motion_refused.as_deref() == Some("controller not taking commands"))
             .map(|_| stalled.elapsed());
     }
     let said = said.unwrap_or_else(|| {
@@ -414,7 +415,7 @@ fn a_controller_that_stops_reading_stalls_only_the_executors_writer() {
     // Once the controller reads again, the executor sends its program again and the
     // arm follows fresh commands.
     stack.wait_status("motion to be accepted after the stall", |s| {
-        s["motion_refused"].is_null()
+        s.motion_refused.is_none()
     });
     stack.drive([0.0, 0.1, 0.0], Duration::from_millis(600));
     watch.wait_for("motion after the stall", Duration::from_secs(5), |s| {
@@ -428,7 +429,7 @@ fn a_controller_that_stops_reading_stalls_only_the_executors_writer() {
 fn the_controllers_speed_slider_is_reported() {
     let _serial = convey_tests::serial();
     let stack = Stack::start("ursim-slider", "ur10e");
-    stack.wait_status("the full slider", |s| s["speed_slider"] == 1.0);
+    stack.wait_status("the full slider", |s| s.speed_slider == Some(1.0));
     let mut client =
         RtdeClient::connect(SocketAddr::new(stack.host, 30004), Duration::from_secs(5)).unwrap();
     client.negotiate_protocol_version().unwrap();
@@ -444,14 +445,14 @@ fn the_controllers_speed_slider_is_reported() {
         client.stream().write_all(&package).unwrap();
     };
     set(&mut client, 1, 0.3);
-    stack.wait_status("the slider at 30 %", |s| s["speed_slider"] == 0.3);
+    stack.wait_status("the slider at 30 %", |s| s.speed_slider == Some(0.3));
     // Without the mask, or out of range, the slider stays where it is.
     set(&mut client, 0, 0.8);
     set(&mut client, 1, 1.7);
     std::thread::sleep(Duration::from_millis(600));
-    assert_eq!(stack.status().unwrap()["speed_slider"], 0.3);
+    assert_eq!(stack.status().unwrap().speed_slider, Some(0.3));
     set(&mut client, 1, 1.0);
-    stack.wait_status("the slider back at 100 %", |s| s["speed_slider"] == 1.0);
+    stack.wait_status("the slider back at 100 %", |s| s.speed_slider == Some(1.0));
 }
 
 /// The controller going away is reported as "controller disconnected" and refuses
@@ -463,11 +464,11 @@ fn controller_loss_is_reported_and_the_executor_reconnects() {
     let _serial = convey_tests::serial();
     let mut stack = Stack::start("ursim-reconnect", "ur10");
     stack.wait_status("the controller to accept motion", |s| {
-        s["motion_refused"].is_null()
+        s.motion_refused.is_none()
     });
     stack.ursim.kill();
     stack.wait_status("the controller loss", |s| {
-        s["motion_refused"] == "controller disconnected"
+        s.motion_refused.as_deref() == Some("controller disconnected")
     });
     let state = *stack.states.lock().unwrap().last().unwrap();
     assert!(state.flags & flags::MOTION_REFUSED != 0);
@@ -497,7 +498,7 @@ fn controller_loss_is_reported_and_the_executor_reconnects() {
     }
     // An unknown program replaces ours, as on a controller; the executor re-sends it.
     std::thread::sleep(Duration::from_millis(500));
-    stack.wait_status("the reconnection", |s| s["motion_refused"].is_null());
+    stack.wait_status("the reconnection", |s| s.motion_refused.is_none());
     let watch = ControllerWatch::start(stack.host);
     stack.drive([0.0, 0.1, 0.0], Duration::from_millis(600));
     watch.wait_for(

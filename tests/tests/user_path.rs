@@ -77,9 +77,8 @@ impl Cell {
         };
         cell.observer
             .wait_for("the arm to accept motion", Duration::from_secs(30), |o| {
-                o.robot_status().filter(|s| {
-                    s["motion_refused"].is_null() && s["control_ticks"].as_u64() > Some(0)
-                })
+                o.robot_status()
+                    .filter(|s| s.motion_refused.is_none() && s.control_ticks > 0)
             });
         cell
     }
@@ -224,8 +223,8 @@ fn over_rtde_from_anywhere_a_push_turns_no_wrist_and_a_blocked_push_says_why() {
         .iter()
         .map(|(_, s)| {
             (
-                (s["stamp_ns"].as_u64().unwrap() as f64 - stopped as f64) * 1e-9,
-                s["not_following"].as_str().map(String::from),
+                (s.stamp_ns as f64 - stopped as f64) * 1e-9,
+                s.not_following.clone(),
             )
         })
         .filter(|(t, _)| *t >= 0.0 && *t < (down.end - down.start) - 1.5)
