@@ -33,7 +33,7 @@ pub enum VizError {
 
 const QUEUE: usize = 4096;
 
-/// How long [`Recorder::finish`] waits for the recording to be written out. A sink
+/// How long [`RerunRecorder::finish`] waits for the recording to be written out. A sink
 /// that cannot take it (a viewer that is not there) must not keep a node from exiting.
 pub const FINISH_DEADLINE: Duration = Duration::from_secs(2);
 
@@ -44,20 +44,20 @@ enum Message {
 }
 
 /// The recording: its thread, and the handles nodes send events through.
-pub struct Recorder {
-    handle: RecorderHandle,
+pub struct RerunRecorder {
+    handle: RerunHandle,
     thread: Option<std::thread::JoinHandle<()>>,
     done: Receiver<()>,
 }
 
 /// Where events go: cloneable, shareable across threads, never blocks.
 #[derive(Clone)]
-pub struct RecorderHandle {
+pub struct RerunHandle {
     tx: SyncSender<Message>,
     dropped: Arc<AtomicU64>,
 }
 
-/// How [`Recorder::finish`] ended.
+/// How [`RerunRecorder::finish`] ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Finished {
     /// Everything queued was handed to the sink.
@@ -67,7 +67,7 @@ pub enum Finished {
     TimedOut,
 }
 
-impl Recorder {
+impl RerunRecorder {
     /// Opens the recording `target` (`None` for `off`). `recording_id` lets several
     /// nodes streaming to one viewer land in one recording.
     pub fn start(
@@ -75,7 +75,7 @@ impl Recorder {
         node: &str,
         recording_id: &str,
         arm: ArmModel,
-    ) -> Result<Option<Recorder>, VizError> {
+    ) -> Result<Option<RerunRecorder>, VizError> {
         let builder = RecordingStreamBuilder::new("convey").recording_id(recording_id);
         let Some(stream) = open_stream(builder, target)? else {
             return Ok(None);
@@ -88,7 +88,7 @@ impl Recorder {
         stream: RecordingStream,
         node: &str,
         arm: ArmModel,
-    ) -> Result<Recorder, VizError> {
+    ) -> Result<RerunRecorder, VizError> {
         let arm = ArmViz::new(arm).map_err(VizError::Arm)?;
         let (tx, rx) = sync_channel(QUEUE);
         let (done_tx, done) = sync_channel(1);
@@ -99,8 +99,8 @@ impl Recorder {
                 record(stream, &node, arm, rx);
                 let _ = done_tx.send(());
             })?;
-        Ok(Recorder {
-            handle: RecorderHandle {
+        Ok(RerunRecorder {
+            handle: RerunHandle {
                 tx,
                 dropped: Arc::new(AtomicU64::new(0)),
             },
@@ -110,7 +110,7 @@ impl Recorder {
     }
 
     /// A handle to send events through, from any thread.
-    pub fn handle(&self) -> RecorderHandle {
+    pub fn handle(&self) -> RerunHandle {
         self.handle.clone()
     }
 
@@ -160,13 +160,13 @@ impl Recorder {
     }
 }
 
-impl Drop for Recorder {
+impl Drop for RerunRecorder {
     fn drop(&mut self) {
         self.finish();
     }
 }
 
-impl RecorderHandle {
+impl RerunHandle {
     /// Queues an event; never blocks.
     pub fn send(&self, event: Event) {
         // After `finish` the channel is closed: a late event is not one the recording

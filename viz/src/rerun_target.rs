@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 /// `--rerun`: taken by every node that records.
 #[derive(Clone, Debug, Default, clap::Args)]
-pub struct RecordingArgs {
+pub struct RerunArgs {
     /// rerun recording: off, save:PATH (an .rrd file), spawn (a viewer),
     /// connect[:URL] (a running viewer, default rerun+http://127.0.0.1:9876/proxy) or
     /// serve[:ADDR:PORT] (host a gRPC server any number of viewers connect to,

@@ -1,6 +1,6 @@
 //! Runs as MCAP bags, in the format `ros2 bag` writes by default: one channel per
 //! topic with its ROS 2 message schema (`ros2msg`) and CDR payloads, chunked and
-//! indexed. [`Recorder`] writes from a thread of its own behind a bounded queue (a
+//! indexed. [`BagRecorder`] writes from a thread of its own behind a bounded queue (a
 //! node never waits for the disk; what the queue cannot take is counted) and closes a
 //! chunk every second, so a node killed mid-run loses at most its last second.
 //! [`read`] reads a bag back in log-time order, and a bag cut short up to its last
@@ -10,7 +10,7 @@ mod reader;
 mod recorder;
 
 pub use reader::{BagMessage, Contents, read};
-pub use recorder::{BagArgs, Channel, Recorder};
+pub use recorder::{BagArgs, BagRecorder, Channel};
 
 /// What can go wrong with a bag.
 #[derive(Debug, thiserror::Error)]

@@ -76,7 +76,7 @@ pub fn read(path: &Path) -> Result<Contents, BagError> {
 
 #[cfg(test)]
 mod tests {
-    use crate::Recorder;
+    use crate::BagRecorder;
     use convey_ros2::Message;
     use convey_ros2::msg::StringMessage;
 
@@ -90,7 +90,7 @@ mod tests {
     fn a_bag_reads_back_and_a_bag_cut_mid_chunk_reads_up_to_the_cut() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("run.mcap");
-        let bag = Recorder::create(&path).unwrap();
+        let bag = BagRecorder::create(&path).unwrap();
         let channel = bag.channel::<StringMessage>("/convey/config");
         // Fewer than the recorder's queue holds: none is dropped however late its
         // writer thread runs (on a loaded machine 5000 lost some, by design).

@@ -49,9 +49,9 @@ enum Record {
 }
 
 /// A bag being written; cloned handles share it. The bag is finished (summary and
-/// indexes written) when [`Recorder::finish`] is called or every handle is dropped.
+/// indexes written) when [`BagRecorder::finish`] is called or every handle is dropped.
 #[derive(Clone)]
-pub struct Recorder {
+pub struct BagRecorder {
     inner: Arc<Inner>,
 }
 
@@ -67,7 +67,7 @@ struct Inner {
 /// One topic of the bag, for messages of type `M`.
 pub struct Channel<M> {
     id: u16,
-    recorder: Recorder,
+    recorder: BagRecorder,
     _message: PhantomData<fn(M)>,
 }
 
@@ -81,9 +81,9 @@ impl<M> Clone for Channel<M> {
     }
 }
 
-impl Recorder {
+impl BagRecorder {
     /// Creates the bag at `path` (its directory must exist) and starts its writer.
-    pub fn create(path: &Path) -> Result<Recorder, BagError> {
+    pub fn create(path: &Path) -> Result<BagRecorder, BagError> {
         let file = std::fs::File::create(path).map_err(|source| BagError::Io {
             path: path.display().to_string(),
             source,
@@ -109,7 +109,7 @@ impl Recorder {
                 path: path.display().to_string(),
                 source,
             })?;
-        Ok(Recorder {
+        Ok(BagRecorder {
             inner: Arc::new(Inner {
                 tx: Mutex::new(Some(tx)),
                 spare,
@@ -155,7 +155,7 @@ impl Recorder {
         self.inner.dropped.load(Ordering::Relaxed)
     }
 
-    /// [`Recorder::finish`], and says in the log what the bag holds.
+    /// [`BagRecorder::finish`], and says in the log what the bag holds.
     pub fn close(&self) {
         let path = self.path().display();
         match self.finish() {
@@ -310,7 +310,7 @@ mod tests {
     #[test]
     fn written_buffers_come_back_for_reuse() {
         let dir = tempfile::tempdir().unwrap();
-        let bag = Recorder::create(&dir.path().join("reuse.mcap")).unwrap();
+        let bag = BagRecorder::create(&dir.path().join("reuse.mcap")).unwrap();
         let channel = bag.channel::<StringMessage>("/t");
         let message = StringMessage {
             data: "x".repeat(100),

@@ -14,7 +14,7 @@ use convey_protocol::wire::{
 };
 use convey_ros2::Qos;
 use convey_ros2::msg::{self as ros2_msg, TwistStamped};
-use convey_viz::{Event, Recorder, RecorderHandle};
+use convey_viz::{Event, RerunHandle, RerunRecorder};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -33,7 +33,7 @@ pub struct Station {
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     peers: PeerWatch,
     /// The rerun recording of what the station sees, if `--rerun` asked for one.
-    recorder: Option<Recorder>,
+    recorder: Option<RerunRecorder>,
     /// Planner statuses that did not decode.
     bad_statuses: Arc<AtomicU64>,
     session_id: u32,
@@ -48,7 +48,7 @@ pub struct Station {
 }
 
 struct StationBag {
-    recorder: convey_bag::Recorder,
+    recorder: convey_bag::BagRecorder,
     commands: convey_bag::Channel<ros2_msg::OperatorCommand>,
 }
 
@@ -65,7 +65,7 @@ pub struct StationArgs {
     #[command(flatten)]
     pub node: NodeArgs,
     #[command(flatten)]
-    pub recording: convey_viz::RecordingArgs,
+    pub recording: convey_viz::RerunArgs,
     #[command(flatten)]
     pub drawn_arm: convey_viz::DrawnArmArgs,
     #[command(flatten)]
@@ -81,7 +81,7 @@ fn store<T>(slot: &Latest<T>, value: T) {
     }
 }
 
-fn record(recorder: &Option<RecorderHandle>, event: impl FnOnce() -> Event) {
+fn record(recorder: &Option<RerunHandle>, event: impl FnOnce() -> Event) {
     if let Some(r) = recorder {
         r.send(event());
     }
@@ -101,13 +101,13 @@ impl Station {
         let publisher = node::control_publisher(&session, keys.operator_command())
             .wait()
             .map_err(err)?;
-        let recorder = Recorder::start(
+        let recorder = RerunRecorder::start(
             &station_args.recording.rerun,
             "operator",
             &convey_viz::recording_id(&args.robot_id),
             station_args.drawn_arm.rerun_arm,
         )?;
-        let handle = || recorder.as_ref().map(Recorder::handle);
+        let handle = || recorder.as_ref().map(RerunRecorder::handle);
         let robot: Latest<RobotState> = Arc::default();
         let (robot_slot, robot_recorder) = (robot.clone(), handle());
         let robot_sub = session
@@ -140,7 +140,7 @@ impl Station {
             .bag
             .record
             .as_deref()
-            .map(convey_bag::Recorder::create)
+            .map(convey_bag::BagRecorder::create)
             .transpose()
             .context("starting the MCAP bag")?;
         let status_bag = bag

@@ -166,12 +166,12 @@ fn percentiles() {
 fn recorder_overhead() {
     use convey_protocol::status::PlannerStatus;
     use convey_protocol::wire::{Header, RobotState};
-    use convey_viz::{Event, Recorder};
+    use convey_viz::{Event, RerunRecorder};
     let rec = rerun::RecordingStreamBuilder::new("bench")
         .buffered()
         .expect("a buffered recording");
     let recorder =
-        Recorder::with_stream(rec, "bench", convey_arm::ArmModel::Ur10).expect("recorder");
+        RerunRecorder::with_stream(rec, "bench", convey_arm::ArmModel::Ur10).expect("recorder");
     let mut plain = Driver::new(8, ConventionSpec::Boltzmann { beta: 100.0 });
     let mut logged = Driver::new(8, ConventionSpec::Boltzmann { beta: 100.0 });
     let (mut a, mut b) = (Vec::with_capacity(40_000), Vec::with_capacity(40_000));

@@ -16,7 +16,7 @@
 
 use crate::ros2_out::Decided;
 use anyhow::{Context, Result};
-use convey_bag::{Channel, Recorder};
+use convey_bag::{BagRecorder, Channel};
 use convey_ros2::msg::{JointState, StringMessage, TickInput, TwistStamped};
 use std::path::Path;
 
@@ -35,7 +35,7 @@ pub const RESET_INTERACTION: &str = "interaction";
 pub const RESET_OPERATOR: &str = "operator";
 
 pub struct PlannerBag {
-    pub recorder: Recorder,
+    pub recorder: BagRecorder,
     config: Channel<StringMessage>,
     change: Channel<StringMessage>,
     reset: Channel<StringMessage>,
@@ -47,7 +47,7 @@ pub struct PlannerBag {
 
 impl PlannerBag {
     pub fn create(path: &Path) -> Result<PlannerBag> {
-        let recorder = Recorder::create(path).context("starting the MCAP bag")?;
+        let recorder = BagRecorder::create(path).context("starting the MCAP bag")?;
         tracing::info!("recording the planner's run to {}", path.display());
         Ok(PlannerBag {
             config: recorder.channel(CONFIG),

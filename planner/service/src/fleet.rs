@@ -47,7 +47,7 @@ pub struct Setup {
     pub per_robot: BTreeMap<RobotId, PlannerServiceConfig>,
     pub scene: Option<PathBuf>,
     pub layout: Option<String>,
-    pub recording: convey_viz::RecordingArgs,
+    pub recording: convey_viz::RerunArgs,
     pub drawn_arm: convey_viz::DrawnArmArgs,
     pub ros2: node::ros2::Ros2Args,
     pub bag: Option<PathBuf>,
@@ -163,30 +163,31 @@ async fn serve(
     let mut tried = BTreeSet::new();
     let mut served = 0;
     // Starts a robot's planner, standing by with `--failover`.
-    let start_one =
-        async |robot_id: RobotId, failover: &mut Option<Failover>| -> Result<RobotPlanner> {
-            let rerun = setup.rerun_for(&robot_id);
-            let arm = setup.drawn_arm.rerun_arm;
-            let recording_id = convey_viz::recording_id(&robot_id);
-            let planner = service::start(session, setup.for_robot(&robot_id, several), move || {
-                let recorder = convey_viz::Recorder::start(&rerun, "planner", &recording_id, arm)
-                    .context("starting the rerun recording")?;
-                if let RerunTarget::Save(path) = &rerun {
-                    tracing::info!(
-                        "rerun recording to {} (open it with: rerun {})",
-                        path.display(),
-                        path.display()
-                    );
-                }
-                Ok(recorder)
-            })
-            .await
-            .with_context(|| format!("robot {robot_id}"))?;
-            if let Some(f) = failover.as_mut() {
-                f.add(planner.handle().clone(), planner.peers()).await?;
+    let start_one = async |robot_id: RobotId,
+                           failover: &mut Option<Failover>|
+           -> Result<RobotPlanner> {
+        let rerun = setup.rerun_for(&robot_id);
+        let arm = setup.drawn_arm.rerun_arm;
+        let recording_id = convey_viz::recording_id(&robot_id);
+        let planner = service::start(session, setup.for_robot(&robot_id, several), move || {
+            let recorder = convey_viz::RerunRecorder::start(&rerun, "planner", &recording_id, arm)
+                .context("starting the rerun recording")?;
+            if let RerunTarget::Save(path) = &rerun {
+                tracing::info!(
+                    "rerun recording to {} (open it with: rerun {})",
+                    path.display(),
+                    path.display()
+                );
             }
-            Ok(planner)
-        };
+            Ok(recorder)
+        })
+        .await
+        .with_context(|| format!("robot {robot_id}"))?;
+        if let Some(f) = failover.as_mut() {
+            f.add(planner.handle().clone(), planner.peers()).await?;
+        }
+        Ok(planner)
+    };
     let mut seen_rx = None;
     let mut _executors = None;
     match robots {
@@ -316,7 +317,7 @@ mod tests {
             per_robot: BTreeMap::new(),
             scene: None,
             layout: None,
-            recording: convey_viz::RecordingArgs::default(),
+            recording: convey_viz::RerunArgs::default(),
             drawn_arm: convey_viz::DrawnArmArgs::default(),
             ros2: node::ros2::Ros2Args::default(),
             bag: None,

@@ -40,7 +40,7 @@ enum Command {
         #[command(flatten)]
         node: convey_node::NodeArgs,
         #[command(flatten)]
-        recording: convey_viz::RecordingArgs,
+        recording: convey_viz::RerunArgs,
         #[command(flatten)]
         drawn_arm: convey_viz::DrawnArmArgs,
         #[command(flatten)]
@@ -142,7 +142,7 @@ fn main() -> ExitCode {
 #[allow(clippy::too_many_arguments)] // the run command's argument groups, once
 fn run(
     node: convey_node::NodeArgs,
-    recording: convey_viz::RecordingArgs,
+    recording: convey_viz::RerunArgs,
     drawn_arm: convey_viz::DrawnArmArgs,
     ros2: convey_node::ros2::Ros2Args,
     bag: convey_bag::BagArgs,

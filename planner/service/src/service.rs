@@ -28,7 +28,7 @@ use convey_math::Task;
 use convey_node::{self as node, PeerWatch, RateLimitedWarning};
 use convey_protocol::keys::{Keys, Node, RobotId};
 use convey_protocol::status::Peers;
-use convey_viz::{Event as Recorded, GoalMarker, Recorder, RecorderHandle};
+use convey_viz::{Event as Recorded, GoalMarker, RerunHandle, RerunRecorder};
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -211,7 +211,7 @@ pub struct RobotSetup {
 pub struct RobotPlanner {
     handle: PlannerHandle,
     declared: Declared,
-    recorder: Option<Recorder>,
+    recorder: Option<RerunRecorder>,
     status_rate_hz: f64,
     core: std::thread::JoinHandle<CoreIo>,
 }
@@ -243,7 +243,7 @@ impl RobotPlanner {
         let served = serve(
             &handle,
             &declared,
-            recorder.as_ref().map(Recorder::handle),
+            recorder.as_ref().map(RerunRecorder::handle),
             status_rate_hz,
             stop,
         )
@@ -291,7 +291,7 @@ impl RobotPlanner {
 pub async fn start(
     session: &zenoh::Session,
     setup: RobotSetup,
-    start_recording: impl FnOnce() -> Result<Option<Recorder>>,
+    start_recording: impl FnOnce() -> Result<Option<RerunRecorder>>,
 ) -> Result<RobotPlanner> {
     let RobotSetup {
         robot_id,
@@ -354,7 +354,7 @@ pub async fn start(
         session: declared.session.clone(),
         executor: declared.executor.clone(),
         status_key: keys.planner_status(),
-        recorder: recorder.as_ref().map(Recorder::handle),
+        recorder: recorder.as_ref().map(RerunRecorder::handle),
         bag,
         ros2,
         objects: layout.objects.clone(),
@@ -489,7 +489,7 @@ async fn declare(
 async fn serve(
     handle: &PlannerHandle,
     declared: &Declared,
-    recorder: Option<RecorderHandle>,
+    recorder: Option<RerunHandle>,
     status_rate_hz: f64,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<()> {
@@ -548,7 +548,7 @@ async fn serve(
 
 /// Replies to a config query, logging and recording a refusal.
 async fn answer_config(
-    recorder: Option<&RecorderHandle>,
+    recorder: Option<&RerunHandle>,
     query: &zenoh::query::Query,
     key: &str,
     reply: Result<String, String>,
@@ -577,7 +577,7 @@ struct CoreIo {
     session: zenoh::Session,
     executor: Arc<zenoh::pubsub::Publisher<'static>>,
     status_key: String,
-    recorder: Option<RecorderHandle>,
+    recorder: Option<RerunHandle>,
     /// `--record`: the run as an MCAP bag.
     bag: Option<crate::bag::PlannerBag>,
     /// `--ros2`: the blended command and the belief on ROS 2 topics.

@@ -46,7 +46,7 @@ enum Command {
         #[command(flatten)]
         node: NodeArgs,
         #[command(flatten)]
-        recording: convey_viz::RecordingArgs,
+        recording: convey_viz::RerunArgs,
         #[command(flatten)]
         ros2: node::ros2::Ros2Args,
         #[command(flatten)]
@@ -126,7 +126,7 @@ fn main() -> std::process::ExitCode {
 
 fn run(
     args: NodeArgs,
-    recording: convey_viz::RecordingArgs,
+    recording: convey_viz::RerunArgs,
     ros2: node::ros2::Ros2Args,
     bag: convey_bag::BagArgs,
     backend: Option<BackendKind>,
@@ -148,7 +148,7 @@ fn run(
 /// `--robots`: several simulated arms in this process.
 fn run_simulated_fleet(
     args: NodeArgs,
-    recording: &convey_viz::RecordingArgs,
+    recording: &convey_viz::RerunArgs,
     ros2: &node::ros2::Ros2Args,
     bag: &convey_bag::BagArgs,
     backend: Option<BackendKind>,
@@ -193,7 +193,7 @@ fn backend_for(backend: Option<BackendKind>, controller: Option<&str>) -> Result
 
 async fn serve(
     args: NodeArgs,
-    recording: convey_viz::RecordingArgs,
+    recording: convey_viz::RerunArgs,
     ros2: node::ros2::Ros2Args,
     bag: convey_bag::BagArgs,
     backend: BackendKind,
@@ -264,7 +264,7 @@ async fn serve(
     };
     let requests = Arc::new(Requests::default());
     let report = Arc::new(LoopReport::default());
-    let recorder = convey_viz::Recorder::start(
+    let recorder = convey_viz::RerunRecorder::start(
         &recording.rerun,
         "robot",
         &convey_viz::recording_id(&args.robot_id),
@@ -275,7 +275,7 @@ async fn serve(
     // The control thread hands each state to the publisher thread through a bounded
     // queue (try_send: a slow network drops a state, it never delays a tick).
     let (states_tx, states_rx) = std::sync::mpsc::sync_channel::<wire::RobotState>(STATE_QUEUE);
-    let recorder_handle = recorder.as_ref().map(convey_viz::Recorder::handle);
+    let recorder_handle = recorder.as_ref().map(convey_viz::RerunRecorder::handle);
     let mut joint_states = ros2
         .ros2
         .then(|| JointStates::declare(&session, &ros2))
@@ -457,7 +457,7 @@ fn fill_joint_state(message: &mut JointState, state: &wire::RobotState) {
 /// included), with their stamps.
 #[derive(Clone)]
 struct RobotBag {
-    recorder: convey_bag::Recorder,
+    recorder: convey_bag::BagRecorder,
     joints: convey_bag::Channel<JointState>,
     commands: convey_bag::Channel<convey_ros2::msg::TwistStamped>,
     /// Refilled for each command (its frame name allocated once).
@@ -466,7 +466,7 @@ struct RobotBag {
 
 impl RobotBag {
     fn create(path: &std::path::Path) -> Result<RobotBag> {
-        let recorder = convey_bag::Recorder::create(path).context("starting the MCAP bag")?;
+        let recorder = convey_bag::BagRecorder::create(path).context("starting the MCAP bag")?;
         tracing::info!("recording the executor's run to {}", path.display());
         Ok(RobotBag {
             joints: recorder.channel("/joint_states"),
