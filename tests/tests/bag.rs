@@ -201,7 +201,7 @@ fn a_killed_node_loses_at_most_its_last_second() {
         .start_robot(&["--record", &bag.display().to_string()])
         .unwrap();
     std::thread::sleep(Duration::from_secs(4));
-    let killed_at = convey_protocol::wire::now_ns();
+    let killed_at = convey_protocol::clock::now_ns();
     robot.kill();
     let contents = convey_bag::read(&bag).unwrap();
     let last = contents.messages.last().expect("messages before the kill");

@@ -4,7 +4,7 @@
 //! planner follows one executor's states and says when the arm follows someone else.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
-use convey_protocol::wire::{self, ExecutorCommand, Header, RobotState};
+use convey_protocol::wire::{ExecutorCommand, Header, RobotState};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, Topology, free_port};
 use std::time::{Duration, Instant};
@@ -14,7 +14,7 @@ fn unique(name: &str) -> String {
     format!(
         "{name}-{}-{}",
         std::process::id(),
-        wire::now_ns() % 1_000_000
+        convey_protocol::clock::now_ns() % 1_000_000
     )
 }
 
@@ -79,13 +79,13 @@ fn command(session: u32, seq: u64, vx: f64) -> Vec<u8> {
         header: Header {
             session,
             seq,
-            stamp_ns: wire::now_ns(),
+            stamp_ns: convey_protocol::clock::now_ns(),
         },
         linear: [vx, 0.0, 0.0],
         angular: [0.0; 3],
         speed_scale: 1.0,
         operator_seq: seq,
-        operator_stamp_ns: wire::now_ns(),
+        operator_stamp_ns: convey_protocol::clock::now_ns(),
         engaged: true,
         gripper: convey_protocol::wire::GripperRequest::default(),
     }
@@ -180,7 +180,7 @@ fn the_planner_follows_one_executors_states() {
             header: Header {
                 session: 0x0bad_0bad,
                 seq,
-                stamp_ns: wire::now_ns(),
+                stamp_ns: convey_protocol::clock::now_ns(),
             },
             position: [9.0, 9.0, 9.0],
             ..real

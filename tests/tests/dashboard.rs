@@ -67,7 +67,7 @@ fn a_fleet_dashboard_shows_every_robot_and_counts_what_it_cannot_read() {
     let mut seq = 0;
     while started.elapsed() < Duration::from_secs(3) {
         seq += 1;
-        let stamp_ns = convey_protocol::wire::now_ns();
+        let stamp_ns = convey_protocol::clock::now_ns();
         let state = RobotState {
             header: Header {
                 session: 7,
@@ -79,7 +79,7 @@ fn a_fleet_dashboard_shows_every_robot_and_counts_what_it_cannot_read() {
             linear_velocity: [0.0; 3],
             angular_velocity: [0.0; 3],
             joints: [0.0, -1.57, 1.57, -1.57, -1.57, 0.0],
-            flags: 0,
+            flags: convey_protocol::wire::StateFlags::empty(),
             last_command_seq: 0,
             gripper: convey_protocol::wire::GripperState::Absent,
         };

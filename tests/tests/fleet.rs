@@ -8,7 +8,7 @@
 
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::status::PlannerStatus;
-use convey_protocol::wire::{self, Header, OperatorCommand, TwistFrames};
+use convey_protocol::wire::{Header, OperatorCommand, TwistFrames};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, endpoint, free_port};
 use std::sync::Arc;
@@ -20,7 +20,7 @@ fn unique(name: &str) -> String {
     format!(
         "{name}-{}-{}",
         std::process::id(),
-        wire::now_ns() % 1_000_000
+        convey_protocol::clock::now_ns() % 1_000_000
     )
 }
 
@@ -55,7 +55,7 @@ impl Operators {
                         header: Header {
                             session,
                             seq,
-                            stamp_ns: wire::now_ns(),
+                            stamp_ns: convey_protocol::clock::now_ns(),
                         },
                         linear,
                         angular: [0.0; 3],
@@ -304,7 +304,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     let ticks_before = observer.last_status().unwrap().counters.ticks;
     assert!(ticks_before > 100, "{ticks_before}");
 
-    let killed_ns = wire::now_ns();
+    let killed_ns = convey_protocol::clock::now_ns();
     let killed = Instant::now();
     first.signal(libc::SIGKILL);
     let _ = first.wait(Duration::from_secs(5));

@@ -97,7 +97,7 @@ fn wire_seeds() -> Vec<Vec<u8>> {
             linear_velocity: [0.0; 3],
             angular_velocity: [0.0; 3],
             joints: [0.1; 6],
-            flags: 0,
+            flags: convey_protocol::wire::StateFlags::empty(),
             last_command_seq: 2,
             gripper: convey_protocol::wire::GripperState::Absent,
         }

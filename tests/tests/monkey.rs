@@ -26,7 +26,7 @@
 
 use convey_arm::collision::{self, SELF_PAIRS, UR_CAPSULES};
 use convey_protocol::status::{PlannerStatus, RobotStatus};
-use convey_protocol::wire::{self, ExecutorCommand, GripperState, RobotState};
+use convey_protocol::wire::{ExecutorCommand, GripperState, RobotState};
 use convey_ros2::Message;
 use convey_ros2::msg::{JointState, TickInput, TwistStamped};
 use convey_tests::observer::{Observer, lock};
@@ -410,9 +410,9 @@ fn run(plan: &Plan, ursim: bool) -> Run {
                     let _ = observer.query(&observer.keys.planner_reset(), None);
                 }
                 Event::Home => {
-                    let asked = wire::now_ns();
+                    let asked = convey_protocol::clock::now_ns();
                     let _ = observer.query(&observer.keys.robot_home(), None);
-                    homing.push((asked, wire::now_ns()));
+                    homing.push((asked, convey_protocol::clock::now_ns()));
                 }
             }
             events.next();

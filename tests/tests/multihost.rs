@@ -12,7 +12,7 @@
 //! sleeps.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
-use convey_protocol::wire::{self, RobotState, flags};
+use convey_protocol::wire::{RobotState, StateFlags};
 use convey_tests::netns::{self, Lab};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, poll_until, workspace_root};
@@ -277,7 +277,10 @@ fn acceptances(states: &[RobotState], observer: &Observer) -> Vec<(u64, f64)> {
         if s.last_command_seq != last && s.last_command_seq != 0 {
             last = s.last_command_seq;
             if let Some(sent) = stamp_of(last) {
-                out.push((s.header.stamp_ns, wire::age_s(sent, s.header.stamp_ns)));
+                out.push((
+                    s.header.stamp_ns,
+                    convey_protocol::clock::age_s(sent, s.header.stamp_ns),
+                ));
             }
         }
     }
@@ -315,21 +318,21 @@ fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
 fn cut_and_check(site: &Site, probe: &Mutex<Vec<RobotState>>, cut: Duration) -> u64 {
     moving_for(
         probe,
-        wire::now_ns(),
+        convey_protocol::clock::now_ns(),
         Duration::from_secs(1),
         "motion before the cut",
     );
-    let cut_ns = wire::now_ns();
+    let cut_ns = convey_protocol::clock::now_ns();
     site.lab.set_link("robot", false).expect("cutting the link");
     std::thread::sleep(cut);
-    let heal_ns = wire::now_ns();
+    let heal_ns = convey_protocol::clock::now_ns();
     site.lab.set_link("robot", true).expect("healing the link");
 
     let states = lock(probe).clone();
     let slack = scheduling_slack(&states, &format!("cut {:.1} s", cut.as_secs_f64()));
     let after_cut = || states.iter().filter(|s| s.header.stamp_ns > cut_ns);
     let stopping = after_cut()
-        .find(|s| s.flags & flags::WATCHDOG != 0)
+        .find(|s| s.flags.contains(StateFlags::WATCHDOG))
         .copied()
         .expect("the watchdog engaged after the cut");
     let rest = after_cut()
@@ -347,7 +350,7 @@ fn cut_and_check(site: &Site, probe: &Mutex<Vec<RobotState>>, cut: Duration) -> 
          ({:.1} ms after the cut), braked from {:.3} m/s to rest in {:.1} ms",
         cut.as_secs_f64(),
         watchdog_after * 1e3,
-        wire::age_s(cut_ns, stopping.header.stamp_ns) * 1e3,
+        convey_protocol::clock::age_s(cut_ns, stopping.header.stamp_ns) * 1e3,
         speed(&stopping),
         braking * 1e3
     );
@@ -514,7 +517,7 @@ fn a_lossy_late_link_never_executes_an_old_command() {
 
     let accepted_before = robot_counter(&observer, "accepted").unwrap_or(0);
     let stale_before = robot_counter(&observer, "dropped_stale").unwrap_or(0);
-    let start_ns = wire::now_ns();
+    let start_ns = convey_protocol::clock::now_ns();
     let start = Instant::now();
     site.lab
         .impair("robot", "loss 20% delay 50ms 20ms")
@@ -524,7 +527,7 @@ fn a_lossy_late_link_never_executes_an_old_command() {
         .impair("robot", "clear")
         .expect("clearing the impairment");
     let end = Instant::now();
-    let end_ns = wire::now_ns();
+    let end_ns = convey_protocol::clock::now_ns();
     std::thread::sleep(Duration::from_millis(500));
 
     // Nothing older than the timeout was executed.
@@ -568,8 +571,9 @@ fn a_lossy_late_link_never_executes_an_old_command() {
             last = s.last_command_seq;
             taken_at = s.header.stamp_ns;
         }
-        if s.linear_velocity != [0.0; 3] && s.flags & flags::WATCHDOG == 0 && taken_at > 0 {
-            let held = wire::age_s(taken_at, s.header.stamp_ns);
+        if s.linear_velocity != [0.0; 3] && !s.flags.contains(StateFlags::WATCHDOG) && taken_at > 0
+        {
+            let held = convey_protocol::clock::age_s(taken_at, s.header.stamp_ns);
             assert!(
                 held <= TIMEOUT_S + 2.0 * STATE_PERIOD_S + slack,
                 "the arm followed a command {held:.3} s after taking it"
@@ -689,7 +693,7 @@ fn each_node_killed_and_restarted_is_seen_gone_and_the_others_recover() {
         );
         if name != "robot" {
             // Without that node nothing fresh reaches the arm: it rests.
-            let killed_ns = wire::now_ns();
+            let killed_ns = convey_protocol::clock::now_ns();
             observer.wait_for("the arm at rest", Duration::from_secs(5), |o| {
                 lock(&o.states)
                     .iter()
@@ -698,7 +702,7 @@ fn each_node_killed_and_restarted_is_seen_gone_and_the_others_recover() {
             });
         }
         nodes[i].1 = site.start(name);
-        let restarted_ns = wire::now_ns();
+        let restarted_ns = convey_protocol::clock::now_ns();
         for by in &watchers {
             observer.wait_for(
                 &format!("the {by} to see the {name} again"),
@@ -725,7 +729,7 @@ fn each_node_killed_and_restarted_is_seen_gone_and_the_others_recover() {
         "the monitor seeing motion",
     );
     site.router.kill();
-    let killed_ns = wire::now_ns();
+    let killed_ns = convey_protocol::clock::now_ns();
     let rest = poll_until(Duration::from_secs(5), || {
         lock(&probe)
             .iter()
@@ -740,7 +744,7 @@ fn each_node_killed_and_restarted_is_seen_gone_and_the_others_recover() {
     assert!(!moved, "the arm moved while the router was down");
     site.router = start_router(&site.lab);
     let restarted = Instant::now();
-    let restarted_ns = wire::now_ns();
+    let restarted_ns = convey_protocol::clock::now_ns();
     observer.wait_for(
         "the planner to see operator and robot through the new router",
         Duration::from_secs(30),

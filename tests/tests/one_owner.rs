@@ -14,7 +14,7 @@ fn unique(name: &str) -> String {
     format!(
         "{name}-{}-{}",
         std::process::id(),
-        convey_protocol::wire::now_ns() % 1_000_000
+        convey_protocol::clock::now_ns() % 1_000_000
     )
 }
 
@@ -110,7 +110,7 @@ fn a_second_planner_started_while_the_executor_restarts_gives_way() {
             "round {round}: {text}"
         );
         // The new executor follows the first planner, and nobody is up twice.
-        let after = convey_protocol::wire::now_ns();
+        let after = convey_protocol::clock::now_ns();
         let status = observer.wait_for("the new executor's status", Duration::from_secs(20), |o| {
             o.robot_status()
                 .filter(|s| s.stamp_ns > after && s.peers.planner)

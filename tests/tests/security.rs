@@ -6,7 +6,7 @@
 //! configuration does not change.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
-use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, TwistFrames};
+use convey_protocol::wire::{ExecutorCommand, Header, OperatorCommand, TwistFrames};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, free_port, poll_until, wait_for_listener, workspace_root};
 use std::path::{Path, PathBuf};
@@ -144,7 +144,7 @@ fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operat
         let header = Header {
             session: 0x5eed,
             seq,
-            stamp_ns: wire::now_ns(),
+            stamp_ns: convey_protocol::clock::now_ns(),
         };
         let exec = ExecutorCommand {
             header,
@@ -278,7 +278,7 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
     // From here on nobody legitimate drives: the arm rests.
     operator.kill();
     let _ = std::fs::remove_file(&script);
-    let stopped_ns = wire::now_ns();
+    let stopped_ns = convey_protocol::clock::now_ns();
     let rest = observer.wait_for("the arm at rest", Duration::from_secs(10), |o| {
         convey_tests::observer::lock(&o.states)
             .iter()
@@ -419,7 +419,7 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
     let later = poll_until(Duration::from_secs(2), || {
         observer
             .robot_status()
-            .filter(|v| v.stamp_ns > wire::now_ns() - 100_000_000)
+            .filter(|v| v.stamp_ns > convey_protocol::clock::now_ns() - 100_000_000)
     })
     .expect("a fresh robot status");
     assert_eq!(later.counters.accepted, accepted_at_rest);

@@ -209,7 +209,7 @@ fn sigint_or_sigterm_to_any_node_leaves_the_arm_at_rest_and_everything_written()
     // The planner first, by SIGTERM (systemd stop), while the operator still drives:
     // it tells the executor to rest, and its recording holds every status it
     // published, up to the last tick.
-    let t = convey_protocol::wire::now_ns();
+    let t = convey_protocol::clock::now_ns();
     assert_clean_exit(&mut stack.planner, libc::SIGTERM);
     let last_published = stack.observer.last_status().expect("planner status");
     assert_arm_at_rest(&stack.observer, t);
@@ -276,7 +276,7 @@ fn a_planner_streaming_to_an_absent_viewer_warns_and_still_exits_promptly() {
         log.contains("no rerun viewer is listening"),
         "no warning at start: {log}"
     );
-    let t = convey_protocol::wire::now_ns();
+    let t = convey_protocol::clock::now_ns();
     // A bounded shutdown (the recorder gives up after 2 s); before, the planner never
     // exited.
     assert_clean_exit(&mut stack.planner, libc::SIGTERM);

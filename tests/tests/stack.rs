@@ -27,7 +27,7 @@ fn unique(name: &str) -> String {
     format!(
         "{name}-{}-{}",
         std::process::id(),
-        wire::now_ns() % 1_000_000
+        convey_protocol::clock::now_ns() % 1_000_000
     )
 }
 
@@ -114,7 +114,7 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
                 header: Header {
                     session: 0x5eed,
                     seq,
-                    stamp_ns: wire::now_ns(),
+                    stamp_ns: convey_protocol::clock::now_ns(),
                 },
                 linear,
                 angular: [0.0; 3],
@@ -132,7 +132,7 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
         }
     };
     // The episodes' station has exited: a status from after now has counted all it sent.
-    let after = wire::now_ns() + 50_000_000;
+    let after = convey_protocol::clock::now_ns() + 50_000_000;
     let accepted_before = observer
         .wait_for("a status after the episodes", Duration::from_secs(5), |o| {
             o.last_status().filter(|s| s.stamp_ns > after)
@@ -406,7 +406,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
             .filter(|s| s.linear_velocity.iter().map(|v| v * v).sum::<f64>().sqrt() > 0.05)
     });
     planner.kill();
-    let killed_at = wire::now_ns();
+    let killed_at = convey_protocol::clock::now_ns();
     let rest = observer.wait_for("the arm at rest", Duration::from_secs(5), |o| {
         o.states
             .lock()
@@ -435,7 +435,7 @@ fn killing_the_planner_mid_motion_brings_the_arm_to_rest() {
         stopped_after <= 0.100 + 0.010 + 0.004 + 0.004 + 0.060,
         "at rest {stopped_after:.3} s after the last command"
     );
-    assert_ne!(rest.flags & wire::flags::WATCHDOG, 0);
+    assert!(rest.flags.contains(wire::StateFlags::WATCHDOG));
     // And it stays at rest: no commands arrive, so nothing moves.
     let count = states.len();
     std::thread::sleep(Duration::from_millis(500));
@@ -491,7 +491,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     let header = Header {
         session: 99,
         seq: 1,
-        stamp_ns: wire::now_ns(),
+        stamp_ns: convey_protocol::clock::now_ns(),
     };
     let mut nan_exec = ExecutorCommand {
         header,
@@ -557,7 +557,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         bytes[..4].copy_from_slice(&[b'C', b'V', 1, kind]);
         bytes[4..8].copy_from_slice(&97u32.to_le_bytes());
         bytes[8..16].copy_from_slice(&1u64.to_le_bytes());
-        bytes[16..24].copy_from_slice(&wire::now_ns().to_le_bytes());
+        bytes[16..24].copy_from_slice(&convey_protocol::clock::now_ns().to_le_bytes());
         bytes[24..28].copy_from_slice(&(body as u32).to_le_bytes());
         bytes[28..36].copy_from_slice(&first.to_le_bytes());
         *bytes.last_mut().unwrap() = 1;
@@ -580,7 +580,7 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
         header: Header {
             session: 98,
             seq: 5,
-            stamp_ns: wire::now_ns() - 5_000_000_000,
+            stamp_ns: convey_protocol::clock::now_ns() - 5_000_000_000,
         },
         linear: [0.3, 0.0, 0.0],
         angular: [0.0; 3],

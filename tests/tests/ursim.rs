@@ -6,7 +6,7 @@
 
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::status::RobotStatus;
-use convey_protocol::wire::{self, ExecutorCommand, Header, RobotState, flags};
+use convey_protocol::wire::{ExecutorCommand, Header, RobotState, StateFlags};
 use convey_tests::{
     NodeProcess, Topology, poll_until, spawn_ursim, wait_for_listener, workspace_root,
 };
@@ -213,13 +213,13 @@ impl Stack {
             header: Header {
                 session: 4242,
                 seq: self.seq,
-                stamp_ns: wire::now_ns(),
+                stamp_ns: convey_protocol::clock::now_ns(),
             },
             linear: velocity,
             angular: [0.0; 3],
             speed_scale: 1.0,
             operator_seq: self.seq,
-            operator_stamp_ns: wire::now_ns(),
+            operator_stamp_ns: convey_protocol::clock::now_ns(),
             engaged: true,
             gripper: convey_protocol::wire::GripperRequest::default(),
         };
@@ -326,7 +326,7 @@ fn protective_stop_is_reported_and_motion_refused_until_it_clears() {
     let start = watch.last().unwrap();
     stack.drive([0.1, 0.0, 0.0], Duration::from_millis(500));
     let state = *stack.states.lock().unwrap().last().unwrap();
-    assert!(state.flags & flags::MOTION_REFUSED != 0);
+    assert!(state.flags.contains(StateFlags::MOTION_REFUSED));
     assert_eq!(
         watch.last().unwrap().q,
         start.q,
@@ -402,7 +402,7 @@ fn a_controller_that_stops_reading_stalls_only_the_executors_writer() {
         "the control loop slowed to {rate_during:.0} Hz from {rate_before:.0} Hz on a stalled socket"
     );
     let state = *stack.states.lock().unwrap().last().unwrap();
-    assert!(state.flags & flags::MOTION_REFUSED != 0);
+    assert!(state.flags.contains(StateFlags::MOTION_REFUSED));
     // The controller read no heartbeat since the stall began: its program stopped the
     // arm on its own timeout while commands kept coming.
     let rest = watch.last().unwrap();
@@ -471,7 +471,7 @@ fn controller_loss_is_reported_and_the_executor_reconnects() {
         s.motion_refused.as_deref() == Some("controller disconnected")
     });
     let state = *stack.states.lock().unwrap().last().unwrap();
-    assert!(state.flags & flags::MOTION_REFUSED != 0);
+    assert!(state.flags.contains(StateFlags::MOTION_REFUSED));
     let restarted = NodeProcess::spawn(
         "ursim",
         "convey-ursim",

@@ -18,7 +18,7 @@ fn unique(name: &str) -> String {
     format!(
         "{name}-{}-{}",
         std::process::id(),
-        wire::now_ns() % 1_000_000
+        convey_protocol::clock::now_ns() % 1_000_000
     )
 }
 
@@ -88,7 +88,7 @@ impl Cell {
         let path = temp(&format!(
             "{}-{}.txt",
             self.topology.robot_id,
-            wire::now_ns()
+            convey_protocol::clock::now_ns()
         ));
         std::fs::write(&path, script).unwrap();
         let input = format!("script:{}", path.display());

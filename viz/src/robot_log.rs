@@ -11,7 +11,7 @@ use crate::entities;
 use crate::scene_log;
 use crate::scope::Scope;
 use convey_arm::collision::{self, Obstacle};
-use convey_protocol::wire::{GripperState, RobotState, flags};
+use convey_protocol::wire::{GripperState, RobotState, StateFlags};
 use nalgebra::{Point3, Vector3};
 
 const STRIP_PERIOD_NS: u64 = 100_000_000;
@@ -29,7 +29,7 @@ pub struct RobotLog {
     strip_logged_ns: u64,
     arm_logged_ns: u64,
     dirty: bool,
-    flags: u8,
+    flags: StateFlags,
     gripper: GripperState,
     /// The objects on the table, as last drawn.
     objects: Vec<Obstacle>,
@@ -45,7 +45,7 @@ impl RobotLog {
             strip_logged_ns: 0,
             arm_logged_ns: 0,
             dirty: false,
-            flags: 0,
+            flags: StateFlags::empty(),
             gripper: GripperState::Absent,
             objects: Vec::new(),
             held: None,
@@ -91,18 +91,18 @@ impl RobotLog {
         }
         for (flag, on, off) in [
             (
-                flags::WATCHDOG,
+                StateFlags::WATCHDOG,
                 "executor watchdog: no fresh command, arm coming to rest",
                 "executor following commands again",
             ),
             (
-                flags::MOTION_REFUSED,
+                StateFlags::MOTION_REFUSED,
                 "the controller refuses motion",
                 "the controller accepts motion again",
             ),
         ] {
             if (s.flags & flag) != (self.flags & flag) {
-                let (text, level) = if s.flags & flag != 0 {
+                let (text, level) = if s.flags.contains(flag) {
                     (on, rerun::TextLogLevel::WARN)
                 } else {
                     (off, rerun::TextLogLevel::INFO)

@@ -28,11 +28,9 @@ pub fn certainty(confidence: f64, n: usize) -> f64 {
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Blend {
     /// The human's share is `human_share` once the robot's certainty reaches
-    /// `from_certainty`; below it the human drives alone (the key was `beta` before
-    /// 0.2; it is still read).
+    /// `from_certainty`; below it the human drives alone.
     Constant {
         /// The human's share, in [0, 1].
-        #[serde(alias = "beta")]
         human_share: f64,
         /// The certainty from which the robot takes its share (default 0.2).
         #[serde(default = "default_low_certainty")]
@@ -47,8 +45,8 @@ pub enum Blend {
         /// From this certainty on the human's share is `min_human_share`.
         #[serde(default = "default_high_certainty")]
         high_certainty: f64,
-        /// The human's share at high certainty (read from `min_beta` too).
-        #[serde(alias = "min_beta", default = "default_min_human_share")]
+        /// The human's share at high certainty.
+        #[serde(default = "default_min_human_share")]
         min_human_share: f64,
     },
 }
@@ -227,14 +225,18 @@ mod tests {
     }
 
     #[test]
-    fn the_old_beta_keys_are_still_read_and_the_old_confidence_keys_are_refused() {
-        let old: Blend = serde_json::from_str(r#"{"kind":"constant","beta":0.4}"#).unwrap();
-        assert_eq!(old, Blend::constant(0.4));
-        let old: Blend = serde_json::from_str(
+    fn the_old_beta_keys_and_the_old_confidence_keys_are_refused_naming_the_new_ones() {
+        // `beta` is the conventions' sharpness; the blend's keys say what they hold.
+        let err = serde_json::from_str::<Blend>(r#"{"kind":"constant","beta":0.4}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("human_share"), "{err}");
+        let err = serde_json::from_str::<Blend>(
             r#"{"kind":"arbitrated","low_certainty":0.2,"high_certainty":0.8,"min_beta":0.3}"#,
         )
-        .unwrap();
-        assert!((old.human_share(1.0) - 0.3).abs() < 1e-12);
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("min_human_share"), "{err}");
         // Thresholds on b(θ*) meant something else: they are not read as certainties.
         let err = serde_json::from_str::<Blend>(
             r#"{"kind":"arbitrated","low_confidence":0.4,"high_confidence":0.9,"min_human_share":0.3}"#,

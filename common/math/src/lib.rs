@@ -13,6 +13,7 @@ pub mod convention;
 pub mod epsilon;
 pub mod error;
 pub mod quadrature;
+pub mod quaternion;
 pub mod ring;
 pub mod task;
 pub mod vector;

@@ -18,7 +18,7 @@ impl Now {
     pub fn read() -> Now {
         Now {
             instant: Instant::now(),
-            wall_ns: convey_protocol::wire::now_ns(),
+            wall_ns: convey_protocol::clock::now_ns(),
         }
     }
 }

@@ -123,7 +123,7 @@ pub fn stop_flag() -> std::io::Result<std::sync::Arc<std::sync::atomic::AtomicBo
 pub fn new_session_id() -> u32 {
     use std::hash::{BuildHasher, Hasher};
     let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u64(convey_protocol::wire::now_ns());
+    h.write_u64(convey_protocol::clock::now_ns());
     h.write_u32(std::process::id());
     h.finish() as u32
 }

@@ -192,7 +192,7 @@ impl PeerWatch {
             }
         }
         let own =
-            Instance::new(convey_protocol::wire::now_ns(), session.zid().to_string()).key_chunk();
+            Instance::new(convey_protocol::clock::now_ns(), session.zid().to_string()).key_chunk();
         let (outranked_tx, outranked) = watch::channel(None);
         let seen = Arc::new(Mutex::new(Seen {
             instances: BTreeMap::new(),

@@ -56,9 +56,7 @@ pub struct PlannerStatus {
     pub convention: Option<ConventionSpec>,
     /// ε in force (m/s of forgone progress).
     pub epsilon: f64,
-    /// The human's share of the last blended command (read from `beta` too, the key
-    /// before 0.2).
-    #[serde(alias = "beta")]
+    /// The human's share of the last blended command.
     pub human_share: f64,
     /// Last operator command, revealing action and blended command (m/s, base frame).
     pub human_action: [f64; 3],

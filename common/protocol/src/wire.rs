@@ -18,7 +18,6 @@
 //! Unix epoch). Decoding checks every field and never panics; non-finite numbers are
 //! refused.
 
-use std::time::{Duration, Instant};
 use thiserror::Error;
 
 /// The first two bytes of every message.
@@ -232,14 +231,17 @@ pub struct ExecutorCommand {
     pub gripper: GripperRequest,
 }
 
-/// Executor state flags.
-pub mod flags {
-    /// The watchdog is holding the arm at rest (no fresh command).
-    pub const WATCHDOG: u8 = 1;
-    /// Motion is refused (protective stop, e-stop, fault).
-    pub const MOTION_REFUSED: u8 = 2;
-    /// A limit (speed, acceleration, workspace, joint) clipped the command.
-    pub const LIMITED: u8 = 4;
+bitflags::bitflags! {
+    /// Executor state flags.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+    pub struct StateFlags: u8 {
+        /// The watchdog is holding the arm at rest (no fresh command).
+        const WATCHDOG = 1;
+        /// Motion is refused (protective stop, e-stop, fault).
+        const MOTION_REFUSED = 2;
+        /// A limit (speed, acceleration, workspace, joint) clipped the command.
+        const LIMITED = 4;
+    }
 }
 
 /// Executor → everyone.
@@ -258,8 +260,8 @@ pub struct RobotState {
     pub angular_velocity: [f64; 3],
     /// Joint positions (rad); zeros for a point-mass simulation.
     pub joints: [f64; 6],
-    /// Bit set of [`flags`].
-    pub flags: u8,
+    /// What the executor is doing about the arm.
+    pub flags: StateFlags,
     /// Sequence number of the last executor command applied (0 = none).
     pub last_command_seq: u64,
     /// The gripper's state.
@@ -451,29 +453,13 @@ impl OperatorCommand {
     pub fn in_base(&self, tool: &[f64; 4]) -> ([f64; 3], [f64; 3]) {
         let to_base = |frame: Frame, v: &[f64; 3]| match frame {
             Frame::Base => *v,
-            Frame::Tool => rotate(tool, v),
+            Frame::Tool => convey_math::quaternion::rotate(tool, v),
         };
         (
             to_base(self.frames.linear, &self.linear),
             to_base(self.frames.angular, &self.angular),
         )
     }
-}
-
-/// `v` turned by the unit quaternion `q = [x, y, z, w]`: v + 2w(u×v) + 2u×(u×v).
-pub fn rotate(q: &[f64; 4], v: &[f64; 3]) -> [f64; 3] {
-    let u = [q[0], q[1], q[2]];
-    let w = q[3];
-    let cross = |a: [f64; 3], b: [f64; 3]| {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    };
-    let t = cross(u, *v).map(|c| 2.0 * c);
-    let ut = cross(u, t);
-    [0, 1, 2].map(|i| v[i] + w * t[i] + ut[i])
 }
 
 impl ExecutorCommand {
@@ -515,7 +501,7 @@ impl RobotState {
         w.f64s(&self.linear_velocity);
         w.f64s(&self.angular_velocity);
         w.f64s(&self.joints);
-        w.bytes(&[self.flags]);
+        w.bytes(&[self.flags.bits()]);
         w.bytes(&self.last_command_seq.to_le_bytes());
         w.bytes(&[self.gripper as u8]);
         w.buf
@@ -533,10 +519,7 @@ impl RobotState {
         let linear_velocity = r.vec("linear_velocity")?;
         let angular_velocity = r.vec("angular_velocity")?;
         let joints = r.vec("joints")?;
-        let flags = r.take::<1>()[0];
-        if flags & !(flags::WATCHDOG | flags::MOTION_REFUSED | flags::LIMITED) != 0 {
-            return Err(DecodeError::Invalid("flags"));
-        }
+        let flags = StateFlags::from_bits(r.take::<1>()[0]).ok_or(DecodeError::Invalid("flags"))?;
         Ok(RobotState {
             header,
             position,
@@ -549,91 +532,6 @@ impl RobotState {
             gripper: GripperState::from_code(r.take::<1>()[0])
                 .ok_or(DecodeError::Invalid("gripper"))?,
         })
-    }
-}
-
-/// Nanoseconds since the Unix epoch on this host's clock.
-pub fn now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
-}
-
-/// Age of a stamp in seconds (negative if it is from the future: clock skew).
-pub fn age_s(stamp_ns: u64, now_ns: u64) -> f64 {
-    (now_ns as i128 - stamp_ns as i128) as f64 * 1e-9
-}
-
-/// What a [`SenderGate`] did with a message.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Admission {
-    /// From the followed sender and newer than everything before it.
-    Accepted,
-    /// A replay, or older than one already accepted from the same sender.
-    OutOfOrder,
-    /// From another sender while the followed one is still heard (e.g. a second
-    /// planner on the same arm).
-    #[allow(missing_docs)] // following: the followed sender's session
-    Foreign { following: u32 },
-}
-
-/// One stream, one sender: follows the first sender session it hears and refuses every
-/// other one until the followed sender has been silent for `release_after`; within the
-/// followed session, rejects replays and reordering. A restarted sender (a new session)
-/// is taken up once the old one has fallen silent. No allocation.
-#[derive(Clone, Copy, Debug)]
-pub struct SenderGate {
-    release_after: Duration,
-    /// The followed session, its last accepted sequence number and when it was heard.
-    followed: Option<(u32, u64, Instant)>,
-    /// Set by [`SenderGate::release`]: another session may be taken up at once.
-    released: bool,
-}
-
-impl SenderGate {
-    /// A gate that hands the stream to another sender after `release_after` of silence.
-    pub fn new(release_after: Duration) -> Self {
-        SenderGate {
-            release_after,
-            followed: None,
-            released: false,
-        }
-    }
-
-    /// Lets the next sender in at once, without waiting out `release_after` (its node
-    /// is known to be gone). The followed session's replays stay refused.
-    pub fn release(&mut self) {
-        self.released = true;
-    }
-
-    /// Decides on `header`, received at `now`, and records it if accepted.
-    pub fn admit(&mut self, header: &Header, now: Instant) -> Admission {
-        match self.followed {
-            Some((session, seq, _)) if session == header.session && header.seq <= seq => {
-                Admission::OutOfOrder
-            }
-            Some((session, _, heard))
-                if session != header.session
-                    && !self.released
-                    && now.saturating_duration_since(heard) <= self.release_after =>
-            {
-                Admission::Foreign { following: session }
-            }
-            _ => {
-                self.followed = Some((header.session, header.seq, now));
-                self.released = false;
-                Admission::Accepted
-            }
-        }
-    }
-
-    /// The session followed now, if one was heard within `release_after` of `now`.
-    pub fn following(&self, now: Instant) -> Option<u32> {
-        self.followed
-            .filter(|_| !self.released)
-            .filter(|(_, _, heard)| now.saturating_duration_since(*heard) <= self.release_after)
-            .map(|(session, _, _)| session)
     }
 }
 
@@ -706,7 +604,7 @@ mod tests {
             linear_velocity: [0.0; 3],
             angular_velocity: [0.1, 0.0, 0.0],
             joints: [0.5; 6],
-            flags: flags::WATCHDOG,
+            flags: StateFlags::WATCHDOG,
             last_command_seq: 3,
             gripper: GripperState::Closing,
         }
@@ -778,7 +676,7 @@ mod tests {
         }
         // A quarter turn about z: the tool's x is the base's y.
         let h = std::f64::consts::FRAC_1_SQRT_2;
-        let turned = rotate(&[0.0, 0.0, h, h], &[1.0, 0.0, 0.0]);
+        let turned = convey_math::quaternion::rotate(&[0.0, 0.0, h, h], &[1.0, 0.0, 0.0]);
         assert!((turned[1] - 1.0).abs() < 1e-12 && turned[0].abs() < 1e-12);
     }
 
@@ -890,62 +788,6 @@ mod tests {
         assert_eq!(
             OperatorCommand::decode(&bad),
             Err(DecodeError::Invalid("deadman"))
-        );
-    }
-
-    #[test]
-    fn sender_gate_follows_one_sender_and_takes_up_another_after_silence() {
-        let mut gate = SenderGate::new(Duration::from_millis(500));
-        let h = |session, seq| Header {
-            session,
-            seq,
-            stamp_ns: 0,
-        };
-        let t0 = Instant::now();
-        let at = |ms| t0 + Duration::from_millis(ms);
-        assert_eq!(gate.admit(&h(1, 5), at(0)), Admission::Accepted);
-        assert_eq!(gate.admit(&h(1, 5), at(1)), Admission::OutOfOrder);
-        assert_eq!(gate.admit(&h(1, 3), at(2)), Admission::OutOfOrder);
-        assert_eq!(gate.admit(&h(1, 6), at(10)), Admission::Accepted);
-        // A second sender is refused while the first is heard, however often it sends.
-        for t in 11..500 {
-            assert_eq!(
-                gate.admit(&h(2, t), at(t)),
-                Admission::Foreign { following: 1 }
-            );
-        }
-        assert_eq!(gate.following(at(500)), Some(1));
-        // Once the first has been silent for longer than the release time, the other
-        // (or the first, restarted) is taken up.
-        assert_eq!(gate.following(at(511)), None);
-        assert_eq!(gate.admit(&h(2, 0), at(511)), Admission::Accepted);
-        assert_eq!(
-            gate.admit(&h(1, 7), at(512)),
-            Admission::Foreign { following: 2 }
-        );
-    }
-
-    #[test]
-    fn a_released_gate_takes_up_another_sender_at_once_but_still_refuses_replays() {
-        let mut gate = SenderGate::new(Duration::from_secs(1));
-        let h = |session, seq| Header {
-            session,
-            seq,
-            stamp_ns: 0,
-        };
-        let t0 = Instant::now();
-        let at = |ms| t0 + Duration::from_millis(ms);
-        assert_eq!(gate.admit(&h(1, 5), at(0)), Admission::Accepted);
-        gate.release();
-        assert_eq!(gate.following(at(1)), None);
-        // The released session's old messages stay old.
-        assert_eq!(gate.admit(&h(1, 5), at(2)), Admission::OutOfOrder);
-        assert_eq!(gate.admit(&h(2, 1), at(3)), Admission::Accepted);
-        assert_eq!(gate.following(at(4)), Some(2));
-        // Following the new sender, the gate is locked again.
-        assert_eq!(
-            gate.admit(&h(1, 6), at(5)),
-            Admission::Foreign { following: 2 }
         );
     }
 

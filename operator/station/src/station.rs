@@ -10,7 +10,7 @@ use convey_node::{self as node, NodeArgs, PeerWatch};
 use convey_protocol::keys::{Keys, Node};
 use convey_protocol::status::{self, PlannerStatus, RobotStatus};
 use convey_protocol::wire::{
-    self, Frame, GripperRequest, GripperState, Header, OperatorCommand, RobotState, TwistFrames,
+    Frame, GripperRequest, GripperState, Header, OperatorCommand, RobotState, TwistFrames,
 };
 use convey_ros2::Qos;
 use convey_ros2::msg::{self as ros2_msg, TwistStamped};
@@ -155,7 +155,7 @@ impl Station {
                 match PlannerStatus::decode(&payload) {
                     Ok(s) => {
                         if let Some(channel) = &status_bag {
-                            let now = wire::now_ns();
+                            let now = convey_protocol::clock::now_ns();
                             let text = ros2_msg::StringMessage {
                                 data: String::from_utf8_lossy(&payload).into_owned(),
                             };
@@ -245,7 +245,7 @@ impl Station {
             header: Header {
                 session: self.session_id,
                 seq: self.seq,
-                stamp_ns: wire::now_ns(),
+                stamp_ns: convey_protocol::clock::now_ns(),
             },
             linear: twist.linear.to_array3(),
             angular: twist.angular,

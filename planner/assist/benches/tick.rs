@@ -208,7 +208,7 @@ fn recorder_overhead() {
                 linear_velocity: [0.0; 3],
                 angular_velocity: [0.0; 3],
                 joints: [2.8, -1.46, 1.9, 1.13, 1.57, 1.24],
-                flags: 0,
+                flags: convey_protocol::wire::StateFlags::empty(),
                 last_command_seq: logged.tick as u64,
                 gripper: convey_protocol::wire::GripperState::Absent,
             }));

@@ -2,7 +2,7 @@
 //! `planner/config/change` queryables.
 //!
 //! A request is a JSON object with any of `convention`, `epsilon` (a number: the start
-//! rate in m/s, or a schedule object), `human_share` (a constant human share of the blend; `beta` is read too), `blend`,
+//! rate in m/s, or a schedule object), `human_share` (a constant human share of the blend), `blend`,
 //! `condition`, `weighting`, `tasks`, `arrival` (an object; keys left out take their
 //! defaults), `adaptive_epsilon` and `fighting` (each `true` for
 //! the defaults, `false` to turn it off, or an object of parameters). It is applied atomically: validated as a
@@ -23,7 +23,6 @@ pub struct ConfigRequest {
     /// A new ε: a start rate or a whole schedule.
     pub epsilon: Option<EpsilonRequest>,
     /// A constant human share of the blend.
-    #[serde(alias = "beta")]
     pub human_share: Option<f64>,
     /// A new blend.
     pub blend: Option<Blend>,
@@ -306,8 +305,14 @@ mod tests {
             !p.config().arrival.hold,
             "a refused change changed something"
         );
-        assert!(request(r#"{"beta": NaN}"#).is_err());
-        request(r#"{"beta": 0.5}"#).unwrap().apply(&mut p).unwrap();
+        assert!(request(r#"{"human_share": NaN}"#).is_err());
+        // The key before 0.2 is refused, naming the one to use.
+        let err = request(r#"{"beta": 0.5}"#).unwrap_err().to_string();
+        assert!(err.contains("human_share"), "{err}");
+        request(r#"{"human_share": 0.5}"#)
+            .unwrap()
+            .apply(&mut p)
+            .unwrap();
         assert_eq!(p.config().blend, Blend::constant(0.5));
         request(r#"{"tasks": [{"name": "a", "goal": [0.5, 0, 0.1]}, {"name": "b", "goal": [0.5, 0.3, 0.1]}, {"name": "c", "goal": [0.6, 0.3, 0.1]}]}"#)
             .unwrap()

@@ -222,7 +222,7 @@ impl Failover {
 
 /// The key chunk of a token of session `zid` declared now (see [`Instance`]).
 fn instance_now(zid: &str) -> String {
-    Instance::new(convey_protocol::wire::now_ns(), zid).key_chunk()
+    Instance::new(convey_protocol::clock::now_ns(), zid).key_chunk()
 }
 
 /// How long a standby asks the commanding planner for its configuration.

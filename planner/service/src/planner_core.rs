@@ -26,12 +26,12 @@ use convey_assist::live_config::{ConfigRequest, LiveConfig, live_config};
 use convey_assist::scene::OperatorFrame;
 use convey_math::{ActionSet, Task, Vector};
 pub use convey_node::Now;
+use convey_protocol::sender_gate::{Admission, SenderGate};
 use convey_protocol::status::{
     self as status_msg, AdaptationStatus, Peers, PlannerCounters, PlannerStatus, RobotStatus,
 };
 use convey_protocol::wire::{
-    self, Admission, ExecutorCommand, GripperRequest, Header, OperatorCommand, RobotState,
-    SenderGate, flags,
+    self, ExecutorCommand, GripperRequest, Header, OperatorCommand, RobotState, StateFlags,
 };
 use convey_ros2::msg::TickInput;
 use std::time::{Duration, Instant};
@@ -328,7 +328,8 @@ impl PlannerCore {
                 return None;
             }
         };
-        if wire::age_s(command.header.stamp_ns, now.wall_ns).abs() > self.setup.stale.as_secs_f64()
+        if convey_protocol::clock::age_s(command.header.stamp_ns, now.wall_ns).abs()
+            > self.setup.stale.as_secs_f64()
         {
             self.counters.dropped_stale += 1;
             return None;
@@ -373,8 +374,8 @@ impl PlannerCore {
         let stale = self.setup.stale;
         let state = self.robot.and_then(|l| {
             (now.instant.saturating_duration_since(l.received) <= stale
-                && l.state.flags & flags::MOTION_REFUSED == 0)
-                .then_some(l.state)
+                && !l.state.flags.contains(StateFlags::MOTION_REFUSED))
+            .then_some(l.state)
         });
         let Some(state) = state else {
             return Sent::rest();
@@ -738,7 +739,7 @@ impl PlannerCore {
         status.speed_scale = self.speed_scale;
         if let Some(l) = &self.robot {
             status.robot_position = Some(l.state.position);
-            status.robot_motion_refused = l.state.flags & flags::MOTION_REFUSED != 0;
+            status.robot_motion_refused = l.state.flags.contains(StateFlags::MOTION_REFUSED);
         }
         let config = planner.config();
         let measures = planner.measures();

@@ -52,7 +52,6 @@ pub struct Part1 {
     /// ε over a reach.
     pub epsilon: EpsilonSchedule,
     /// The operators' input styles.
-    #[serde(alias = "arms")]
     pub styles: StyleSpace,
     /// Interactions per layout and task.
     pub interactions_per_layout: usize,
@@ -79,7 +78,6 @@ pub struct Part3 {
     /// ε over a reach.
     pub epsilon: EpsilonSchedule,
     /// The operators' input styles.
-    #[serde(alias = "arms")]
     pub styles: StyleSpace,
     /// Interactions per task.
     pub interactions: usize,

@@ -9,8 +9,9 @@
 //! a gap in the stream longer than the timeout means rest.
 
 use convey_math::Vector;
+use convey_protocol::sender_gate::{Admission, SenderGate};
 use convey_protocol::status::CommandCounters;
-use convey_protocol::wire::{self, Admission, ExecutorCommand, GripperRequest, SenderGate};
+use convey_protocol::wire::{self, ExecutorCommand, GripperRequest};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -161,7 +162,7 @@ impl CommandGate {
                 return Err(Rejection::Malformed(e));
             }
         };
-        let age = wire::age_s(command.header.stamp_ns, now_ns);
+        let age = convey_protocol::clock::age_s(command.header.stamp_ns, now_ns);
         if age.abs() > self.timeout.as_secs_f64() {
             bump(&self.counters.dropped_stale);
             return Err(Rejection::Stale { age_s: age });

@@ -12,7 +12,7 @@ use crate::command_gate::{Target, Watchdog};
 use crate::gripper::{ArmSituation, GripperControl, GripperDecision, GripperRefusal};
 use crate::holdback::Holdback;
 use convey_node::{Now, Pacer};
-use convey_protocol::wire::{GripperState, Header, RobotState, flags};
+use convey_protocol::wire::{GripperState, Header, RobotState, StateFlags};
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
 use std::time::Duration;
 
@@ -560,15 +560,15 @@ impl Executor {
             state.tick.is_multiple_of(state.publish_every) || (sensed.shutting_down && at_rest);
         if due && measured.known {
             state.seq += 1;
-            let mut f = 0;
+            let mut f = StateFlags::empty();
             if watchdog_fired {
-                f |= flags::WATCHDOG;
+                f |= StateFlags::WATCHDOG;
             }
             if measured.refused.is_some() {
-                f |= flags::MOTION_REFUSED;
+                f |= StateFlags::MOTION_REFUSED;
             }
             if step.limited {
-                f |= flags::LIMITED;
+                f |= StateFlags::LIMITED;
             }
             publish(&RobotState {
                 header: Header {

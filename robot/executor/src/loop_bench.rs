@@ -4,7 +4,7 @@
 //! executor, so what is measured is the loop and its backend.
 
 use anyhow::Result;
-use convey_protocol::wire::{self, ExecutorCommand, Header};
+use convey_protocol::wire::{ExecutorCommand, Header};
 use convey_robot::backend::ArmBackend;
 use convey_robot::command_gate::CommandGate;
 use convey_robot::config::RobotConfig;
@@ -106,17 +106,21 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
             header: Header {
                 session: 7,
                 seq,
-                stamp_ns: wire::now_ns(),
+                stamp_ns: convey_protocol::clock::now_ns(),
             },
             linear: [0.0, 0.15 * (t * 0.8).sin(), 0.05 * (t * 0.5).cos()],
             angular: [0.0, 0.0, 0.2 * (t * 0.6).sin()],
             speed_scale: 1.0,
             operator_seq: seq,
-            operator_stamp_ns: wire::now_ns(),
+            operator_stamp_ns: convey_protocol::clock::now_ns(),
             engaged: true,
             gripper: convey_protocol::wire::GripperRequest::default(),
         };
-        if let Err(e) = gate.offer(&command.encode(), wire::now_ns(), Instant::now()) {
+        if let Err(e) = gate.offer(
+            &command.encode(),
+            convey_protocol::clock::now_ns(),
+            Instant::now(),
+        ) {
             tracing::warn!("bench command refused: {e}");
         }
         std::thread::sleep(Duration::from_millis(10));

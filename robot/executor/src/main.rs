@@ -372,7 +372,7 @@ async fn serve(
 /// Hands an executor command from the network to the gate; a refusal is logged
 /// (rate-limited) and counted by the gate.
 fn offer_command(gate: &CommandGate, payload: &[u8]) {
-    match gate.offer(payload, wire::now_ns(), Instant::now()) {
+    match gate.offer(payload, convey_protocol::clock::now_ns(), Instant::now()) {
         Ok(()) => {}
         Err(foreign @ Rejection::Foreign { .. }) => FOREIGN_PLANNER.warn(&foreign),
         Err(rejection) => BAD_COMMANDS.warn(&rejection),
@@ -483,7 +483,7 @@ impl RobotBag {
     }
 
     fn command(&self, payload: &[u8]) {
-        let now = wire::now_ns();
+        let now = convey_protocol::clock::now_ns();
         let Ok(command) = wire::ExecutorCommand::decode(payload) else {
             return;
         };
@@ -560,7 +560,7 @@ async fn publish_status(
     let manipulability = report.manipulability();
     let status = RobotStatus {
         robot_id: robot.to_string(),
-        stamp_ns: wire::now_ns(),
+        stamp_ns: convey_protocol::clock::now_ns(),
         backend: arm.backend.to_string(),
         motion_refused: refusal.map(str::to_string),
         not_following: report

@@ -3,7 +3,7 @@
 //! rest on shutdown.
 #![allow(clippy::unwrap_used)] // tests fail loudly
 
-use convey_protocol::wire::{self, ExecutorCommand, Header, RobotState};
+use convey_protocol::wire::{ExecutorCommand, Header, RobotState};
 use convey_robot::command_gate::CommandGate;
 use convey_robot::config::RobotConfig;
 use convey_robot::executor::{Executor, LoopReport, PooledArm, Requests};
@@ -45,7 +45,7 @@ fn each_pooled_arm_follows_its_own_commands_and_all_stop_at_rest() {
         let mut seq = 0;
         while start.elapsed() < Duration::from_millis(500) {
             seq += 1;
-            let now = wire::now_ns();
+            let now = convey_protocol::clock::now_ns();
             let command = ExecutorCommand {
                 header: Header {
                     session: 5,

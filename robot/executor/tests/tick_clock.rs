@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_node::Now;
-use convey_protocol::wire::{ExecutorCommand, GripperRequest, Header, RobotState, flags};
+use convey_protocol::wire::{ExecutorCommand, GripperRequest, Header, RobotState, StateFlags};
 use convey_robot::command_gate::CommandGate;
 use convey_robot::config::RobotConfig;
 use convey_robot::executor::{Executor, LoopReport, Requests};
@@ -68,7 +68,7 @@ fn the_watchdog_and_the_stamps_count_on_the_ticks_clock() {
     for (tick, s) in &published {
         assert_eq!(s.header.stamp_ns, at(*tick).wall_ns, "tick {tick}'s stamp");
     }
-    let fired = |s: &RobotState| s.flags & flags::WATCHDOG != 0;
+    let fired = |s: &RobotState| s.flags.contains(StateFlags::WATCHDOG);
     let first = published
         .iter()
         .find(|(_, s)| fired(s))

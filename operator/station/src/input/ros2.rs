@@ -12,7 +12,6 @@ use crate::config::{AxisMap, DEVICE_AXES, Ros2InputConfig};
 use crate::gripper::GripperInput;
 use anyhow::Result;
 use convey_node::ros2::{Accepted, Incoming, Ros2Node, Ros2Subscription};
-use convey_protocol::wire;
 use convey_ros2::Qos;
 use convey_ros2::msg::{Joy, Time, Twist, TwistStamped};
 use std::sync::{Arc, Mutex};
@@ -146,7 +145,7 @@ fn put(slot: &Slot, reading: Reading, gripper: Option<bool>) {
 
 /// Whether a stamp is within `stale_after` of the station's clock (either way).
 fn fresh(m: &Incoming<'_>, stamp: Time, stale_after: Duration) -> bool {
-    let now = wire::now_ns() as f64;
+    let now = convey_protocol::clock::now_ns() as f64;
     let age = stamp.to_nanos().map(|ns| (now - ns as f64) / 1e9);
     match age {
         Some(age) if age.abs() <= stale_after.as_secs_f64() => true,

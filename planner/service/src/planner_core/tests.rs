@@ -76,7 +76,7 @@ fn state(seq: u64, at: Now, position: [f64; 3]) -> RobotState {
         linear_velocity: [0.0; 3],
         angular_velocity: [0.0; 3],
         joints: [0.0; 6],
-        flags: 0,
+        flags: StateFlags::empty(),
         last_command_seq: 0,
         gripper: GripperState::Absent,
     }
@@ -179,7 +179,7 @@ fn a_robot_state_older_than_the_limit_or_refusing_motion_rests_the_arm() {
     let sent = push(&mut core, &clock, STATION, 2, 120).unwrap();
     assert!(sent.engaged);
     let mut refused = state(3, clock.at(130), [0.3, 0.0, 0.4]);
-    refused.flags = flags::MOTION_REFUSED;
+    refused.flags = StateFlags::MOTION_REFUSED;
     give_state(&mut core, &refused, clock.at(130));
     let sent = push(&mut core, &clock, STATION, 3, 140).unwrap();
     assert!(!sent.engaged);

@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand};
 use convey_launch::{NodeProcess, Topology, endpoint};
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::wire::{
-    self, ExecutorCommand, Header, OperatorCommand, RobotState, TwistFrames,
+    ExecutorCommand, Header, OperatorCommand, RobotState, StateFlags, TwistFrames,
 };
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -146,7 +146,7 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
     let _sub = session
         .declare_subscriber(keys.executor_command())
         .callback(move |sample| {
-            let now = wire::now_ns();
+            let now = convey_protocol::clock::now_ns();
             let bytes = sample.payload().to_bytes();
             let sent = if through_planner {
                 ExecutorCommand::decode(&bytes)
@@ -189,14 +189,14 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
                 header: Header {
                     session: session_id,
                     seq: state_seq,
-                    stamp_ns: wire::now_ns(),
+                    stamp_ns: convey_protocol::clock::now_ns(),
                 },
                 position: [0.3, 0.0, 0.4],
                 orientation: [1.0, 0.0, 0.0, 0.0],
                 linear_velocity: [0.0; 3],
                 angular_velocity: [0.0; 3],
                 joints: [0.0; 6],
-                flags: 0,
+                flags: StateFlags::empty(),
                 last_command_seq: 0,
                 gripper: convey_protocol::wire::GripperState::Absent,
             };
@@ -206,7 +206,7 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
             header: Header {
                 session: session_id,
                 seq: i as u64 + 1,
-                stamp_ns: wire::now_ns(),
+                stamp_ns: convey_protocol::clock::now_ns(),
             },
             linear: [0.2, 0.05 * ((i as f64) * 0.01).sin(), 0.0],
             angular: [0.0; 3],

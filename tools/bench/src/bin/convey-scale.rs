@@ -16,7 +16,7 @@ use clap::Parser;
 use convey_launch::{NodeProcess, free_port, wait_for_listener, workspace_root};
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::wire::{
-    self, ExecutorCommand, Header, OperatorCommand, RobotState, TwistFrames,
+    ExecutorCommand, Header, OperatorCommand, RobotState, StateFlags, TwistFrames,
 };
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -356,7 +356,7 @@ impl RelayCells {
                             header: Header {
                                 session: session_id,
                                 seq: op.header.seq,
-                                stamp_ns: wire::now_ns(),
+                                stamp_ns: convey_protocol::clock::now_ns(),
                             },
                             linear: op.linear,
                             angular: [0.0; 3],
@@ -406,14 +406,14 @@ impl RelayCells {
                         header: Header {
                             session: session_id,
                             seq,
-                            stamp_ns: wire::now_ns(),
+                            stamp_ns: convey_protocol::clock::now_ns(),
                         },
                         position: [0.5, 0.0, 0.4],
                         orientation: [1.0, 0.0, 0.0, 0.0],
                         linear_velocity: [0.0; 3],
                         angular_velocity: [0.0; 3],
                         joints: [0.0; 6],
-                        flags: 0,
+                        flags: StateFlags::empty(),
                         last_command_seq: seq,
                         gripper: convey_protocol::wire::GripperState::Absent,
                     };
@@ -603,7 +603,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     let _commands = driver
         .declare_subscriber("convey/*/executor/command")
         .callback(move |sample| {
-            let now = wire::now_ns();
+            let now = convey_protocol::clock::now_ns();
             if let Ok(c) = ExecutorCommand::decode(&sample.payload().to_bytes())
                 && c.operator_stamp_ns >= window.0.load(Ordering::Relaxed)
                 && c.operator_stamp_ns < window.1.load(Ordering::Relaxed)
@@ -652,7 +652,9 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
             dashboard_cpu_from = total_cpu_seconds(dashboard.as_slice());
             nodes_cpu_from = total_cpu_seconds(&nodes);
             planners_cpu_from = total_cpu_seconds(&planners);
-            window_ns.0.store(wire::now_ns(), Ordering::Relaxed);
+            window_ns
+                .0
+                .store(convey_protocol::clock::now_ns(), Ordering::Relaxed);
             counting.store(true, Ordering::Relaxed);
         }
         for publisher in &publishers {
@@ -660,7 +662,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
                 header: Header {
                     session: session_id,
                     seq,
-                    stamp_ns: wire::now_ns(),
+                    stamp_ns: convey_protocol::clock::now_ns(),
                 },
                 linear: [x, 0.0, 0.0],
                 angular: [0.0; 3],
@@ -680,7 +682,9 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
             }
         }
     }
-    window_ns.1.store(wire::now_ns(), Ordering::Relaxed);
+    window_ns
+        .1
+        .store(convey_protocol::clock::now_ns(), Ordering::Relaxed);
     counting.store(false, Ordering::Relaxed);
     let window = measured_from
         .map(|t| t.elapsed().as_secs_f64())
