@@ -73,21 +73,15 @@ fn topology_endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
 }
 
-/// An executor command of the stand-in planner `session`.
-fn command(session: u32, seq: u64, vx: f64) -> Vec<u8> {
+/// An executor command of the stand-in planner `stream_id`.
+fn command(stream_id: u32, seq: u64, vx: f64) -> Vec<u8> {
     ExecutorCommand {
-        header: Header {
-            session,
-            seq,
-            stamp_ns: convey_protocol::clock::now_ns(),
-        },
+        header: Header::now(stream_id, seq),
         linear: [vx, 0.0, 0.0],
-        angular: [0.0; 3],
-        speed_scale: 1.0,
         operator_seq: seq,
         operator_stamp_ns: convey_protocol::clock::now_ns(),
         engaged: true,
-        gripper: convey_protocol::wire::GripperRequest::default(),
+        ..Default::default()
     }
     .encode()
     .to_vec()
@@ -178,7 +172,7 @@ fn the_planner_follows_one_executors_states() {
     for seq in 1..=100 {
         let fake = RobotState {
             header: Header {
-                session: 0x0bad_0bad,
+                stream_id: 0x0bad_0bad,
                 seq,
                 stamp_ns: convey_protocol::clock::now_ns(),
             },

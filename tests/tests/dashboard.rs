@@ -69,19 +69,13 @@ fn a_fleet_dashboard_shows_every_robot_and_counts_what_it_cannot_read() {
         seq += 1;
         let stamp_ns = convey_protocol::clock::now_ns();
         let state = RobotState {
-            header: Header {
-                session: 7,
-                seq,
-                stamp_ns,
-            },
+            header: Header::new(7, seq, stamp_ns),
             position: [0.5 + 0.001 * seq as f64, 0.0, 0.4],
             orientation: [1.0, 0.0, 0.0, 0.0],
-            linear_velocity: [0.0; 3],
-            angular_velocity: [0.0; 3],
             joints: [0.0, -1.57, 1.57, -1.57, -1.57, 0.0],
             flags: convey_protocol::wire::StateFlags::empty(),
-            last_command_seq: 0,
             gripper: convey_protocol::wire::GripperState::Absent,
+            ..Default::default()
         };
         session
             .put("convey/cell-b/robot/state", state.encode().to_vec())

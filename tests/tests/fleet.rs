@@ -8,7 +8,7 @@
 
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::status::PlannerStatus;
-use convey_protocol::wire::{Header, OperatorCommand, TwistFrames};
+use convey_protocol::wire::{Header, OperatorCommand};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, endpoint, free_port};
 use std::sync::Arc;
@@ -46,23 +46,16 @@ impl Operators {
         let stop = Arc::new(AtomicBool::new(false));
         let stopping = stop.clone();
         let thread = std::thread::spawn(move || {
-            let session = convey_node::new_session_id();
+            let stream_id = convey_node::new_stream_id();
             let mut seq = 0;
             while !stopping.load(Ordering::Relaxed) {
                 seq += 1;
                 for publisher in &publishers {
                     let command = OperatorCommand {
-                        header: Header {
-                            session,
-                            seq,
-                            stamp_ns: convey_protocol::clock::now_ns(),
-                        },
+                        header: Header::now(stream_id, seq),
                         linear,
-                        angular: [0.0; 3],
-                        speed_scale: 1.0,
-                        frames: TwistFrames::BASE,
                         deadman: true,
-                        gripper: convey_protocol::wire::GripperRequest::default(),
+                        ..Default::default()
                     };
                     let _ = publisher.put(command.encode().to_vec()).wait();
                 }
@@ -111,7 +104,7 @@ fn one_planner_process_serves_several_robots_each_with_its_own_belief_config_and
     // Both planners share the process's zenoh session, so their liveliness instance.
     let sessions: Vec<String> = observers
         .iter()
-        .map(|o| o.last_status().unwrap().session)
+        .map(|o| o.last_status().unwrap().stream_id)
         .collect();
     assert_ne!(
         sessions[0], sessions[1],
@@ -278,7 +271,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
         Duration::from_secs(10),
         |o| {
             o.robot_status().filter(|v| {
-                v.following_planner.as_deref() == Some(commander.session.as_str())
+                v.following_planner.as_deref() == Some(commander.stream_id.as_str())
                     && v.counters.accepted > 100
             })
         },
@@ -295,7 +288,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     assert_eq!(
         lock(&observer.statuses)
             .iter()
-            .filter(|s| s.session != commander.session)
+            .filter(|s| s.stream_id != commander.stream_id)
             .count(),
         0,
         "the standby published a status"
@@ -311,14 +304,14 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     let taken = observer.wait_for("the standby commanding", Duration::from_secs(10), |o| {
         lock(&o.statuses)
             .iter()
-            .find(|s| s.session != commander.session)
+            .find(|s| s.stream_id != commander.stream_id)
             .cloned()
     });
     assert_eq!(taken.counters.takeovers, 1, "{taken:?}");
     let first_command =
         observer.wait_for("the new planner's commands", Duration::from_secs(5), |o| {
             lock(&o.commands).iter().position(|c| {
-                convey_protocol::status::session_text(c.header.session) == taken.session
+                convey_protocol::status::stream_id_text(c.header.stream_id) == taken.stream_id
             })
         });
     let following = observer.wait_for(
@@ -327,7 +320,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
         |o| {
             lock(&o.robot_statuses)
                 .iter()
-                .find(|(_, v)| v.following_planner.as_deref() == Some(taken.session.as_str()))
+                .find(|(_, v)| v.following_planner.as_deref() == Some(taken.stream_id.as_str()))
                 .map(|(at, _)| *at)
         },
     );
@@ -344,7 +337,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     let commands = lock(&observer.commands)[first_command..].to_vec();
     let new: Vec<_> = commands
         .iter()
-        .filter(|c| convey_protocol::status::session_text(c.header.session) == taken.session)
+        .filter(|c| convey_protocol::status::stream_id_text(c.header.stream_id) == taken.stream_id)
         .collect();
     assert_eq!(new[0].header.seq, 1, "{:?}", new[0]);
     assert!(
@@ -354,7 +347,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     // A fresh belief: the new planner's ticks count from the takeover.
     let later = observer.wait_for("the new planner ticking", Duration::from_secs(5), |o| {
         o.last_status()
-            .filter(|s| s.session == taken.session && s.counters.ticks > 20)
+            .filter(|s| s.stream_id == taken.stream_id && s.counters.ticks > 20)
     });
     let elapsed = killed.elapsed().as_secs_f64();
     assert!(
@@ -364,7 +357,7 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     );
     let robot = observer.wait_for("the executor's counters", Duration::from_secs(2), |o| {
         o.robot_status()
-            .filter(|v| v.following_planner.as_deref() == Some(taken.session.as_str()))
+            .filter(|v| v.following_planner.as_deref() == Some(taken.stream_id.as_str()))
     });
     assert_eq!(robot.counters.refused_foreign, 0, "{robot:?}");
     // Both live changes made before the kill hold.

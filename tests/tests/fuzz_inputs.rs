@@ -13,7 +13,7 @@ use convey_assist::live_config::{ConfigRequest, live_config};
 use convey_assist::reveal::OptimizerSettings;
 use convey_assist::scenario::Scenario;
 use convey_assist::scene::Scene;
-use convey_protocol::wire::{ExecutorCommand, Header, OperatorCommand, RobotState, TwistFrames};
+use convey_protocol::wire::{ExecutorCommand, Header, OperatorCommand, RobotState};
 use convey_study::StudyConfig;
 use proptest::prelude::*;
 use proptest::test_runner::Config;
@@ -59,7 +59,7 @@ fn text(bytes: &[u8]) -> String {
 
 fn header() -> Header {
     Header {
-        session: 7,
+        stream_id: 7,
         seq: 3,
         stamp_ns: 1_000,
     }
@@ -70,23 +70,18 @@ fn wire_seeds() -> Vec<Vec<u8>> {
         OperatorCommand {
             header: header(),
             linear: [0.1, -0.2, 0.0],
-            angular: [0.0; 3],
-            speed_scale: 1.0,
-            frames: TwistFrames::BASE,
             deadman: true,
-            gripper: convey_protocol::wire::GripperRequest::default(),
+            ..Default::default()
         }
         .encode()
         .to_vec(),
         ExecutorCommand {
             header: header(),
             linear: [0.1, 0.0, 0.05],
-            angular: [0.0; 3],
-            speed_scale: 1.0,
             operator_seq: 9,
             operator_stamp_ns: 900,
             engaged: true,
-            gripper: convey_protocol::wire::GripperRequest::default(),
+            ..Default::default()
         }
         .encode()
         .to_vec(),
@@ -94,12 +89,11 @@ fn wire_seeds() -> Vec<Vec<u8>> {
             header: header(),
             position: [0.5, 0.0, 0.4],
             orientation: [1.0, 0.0, 0.0, 0.0],
-            linear_velocity: [0.0; 3],
-            angular_velocity: [0.0; 3],
             joints: [0.1; 6],
             flags: convey_protocol::wire::StateFlags::empty(),
             last_command_seq: 2,
             gripper: convey_protocol::wire::GripperState::Absent,
+            ..Default::default()
         }
         .encode()
         .to_vec(),

@@ -723,7 +723,7 @@ fn violations(plan: &Plan, run: &Run) -> Vec<String> {
 }
 
 fn wire_session(c: &ExecutorCommand) -> String {
-    convey_protocol::status::session_text(c.header.session)
+    convey_protocol::status::stream_id_text(c.header.stream_id)
 }
 
 fn seeds(default: &[u64]) -> Vec<u64> {

@@ -118,7 +118,7 @@ fn a_second_planner_started_while_the_executor_restarts_gives_way() {
         assert_eq!(status.peers.duplicated, Vec::<String>::new(), "{status:?}");
         let last = observer.last_status().unwrap();
         assert_eq!(
-            last.session, first.session,
+            last.stream_id, first.stream_id,
             "round {round}: another planner commands"
         );
         drop((new_robot, planner));
@@ -273,7 +273,7 @@ fn a_standby_misses_no_live_change_made_after_it_is_up() {
         first.kill();
         observer.wait_for("the standby commanding", Duration::from_secs(20), |o| {
             o.last_status()
-                .filter(|s| s.session != commander.session && s.counters.takeovers == 1)
+                .filter(|s| s.stream_id != commander.stream_id && s.counters.takeovers == 1)
         });
         let config: serde_json::Value = serde_json::from_str(
             &observer

@@ -6,7 +6,7 @@
 //! configuration does not change.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
-use convey_protocol::wire::{ExecutorCommand, Header, OperatorCommand, TwistFrames};
+use convey_protocol::wire::{ExecutorCommand, Header, OperatorCommand};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, free_port, poll_until, wait_for_listener, workspace_root};
 use std::path::{Path, PathBuf};
@@ -142,28 +142,23 @@ fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operat
     while start.elapsed() < run {
         seq += 1;
         let header = Header {
-            session: 0x5eed,
+            stream_id: 0x5eed,
             seq,
             stamp_ns: convey_protocol::clock::now_ns(),
         };
         let exec = ExecutorCommand {
             header,
             linear: [0.3, 0.0, 0.0],
-            angular: [0.0; 3],
-            speed_scale: 1.0,
             operator_seq: seq,
             operator_stamp_ns: header.stamp_ns,
             engaged: true,
-            gripper: convey_protocol::wire::GripperRequest::default(),
+            ..Default::default()
         };
         let op = OperatorCommand {
             header,
             linear: [0.25, 0.0, 0.0],
-            angular: [0.0; 3],
-            speed_scale: 1.0,
-            frames: TwistFrames::BASE,
             deadman: true,
-            gripper: convey_protocol::wire::GripperRequest::default(),
+            ..Default::default()
         };
         let _ = session
             .put(keys.executor_command(), exec.encode().to_vec())

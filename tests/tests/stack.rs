@@ -4,9 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_protocol::status::PlannerStatus;
-use convey_protocol::wire::{
-    self, ExecutorCommand, Header, OperatorCommand, RobotState, TwistFrames,
-};
+use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, Topology};
 use std::time::{Duration, Instant};
@@ -111,17 +109,11 @@ fn the_grasp_layout_picks_up_the_can_and_a_request_while_moving_is_refused() {
         for _ in 0..ms / 10 {
             seq += 1;
             let command = OperatorCommand {
-                header: Header {
-                    session: 0x5eed,
-                    seq,
-                    stamp_ns: convey_protocol::clock::now_ns(),
-                },
+                header: Header::now(0x5eed, seq),
                 linear,
-                angular: [0.0; 3],
-                speed_scale: 1.0,
-                frames: TwistFrames::BASE,
                 deadman,
                 gripper: convey_protocol::wire::GripperRequest { id, close: id > 0 },
+                ..Default::default()
             };
             observer
                 .session
@@ -489,19 +481,16 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     let start = observer.wait_for("robot state", Duration::from_secs(20), |o| o.last_state());
     let k = &observer.keys;
     let header = Header {
-        session: 99,
+        stream_id: 99,
         seq: 1,
         stamp_ns: convey_protocol::clock::now_ns(),
     };
     let mut nan_exec = ExecutorCommand {
         header,
         linear: [0.3, 0.0, 0.0],
-        angular: [0.0; 3],
-        speed_scale: 1.0,
         operator_seq: 1,
-        operator_stamp_ns: 0,
         engaged: true,
-        gripper: convey_protocol::wire::GripperRequest::default(),
+        ..Default::default()
     }
     .encode()
     .to_vec();
@@ -509,11 +498,8 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     let mut nan_op = OperatorCommand {
         header,
         linear: [0.2, 0.0, 0.0],
-        angular: [0.0; 3],
-        speed_scale: 1.0,
-        frames: TwistFrames::BASE,
         deadman: true,
-        gripper: convey_protocol::wire::GripperRequest::default(),
+        ..Default::default()
     }
     .encode()
     .to_vec();
@@ -521,12 +507,9 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     let valid_exec = ExecutorCommand {
         header,
         linear: [0.3, 0.0, 0.0],
-        angular: [0.0; 3],
-        speed_scale: 1.0,
         operator_seq: 1,
-        operator_stamp_ns: 0,
         engaged: true,
-        gripper: convey_protocol::wire::GripperRequest::default(),
+        ..Default::default()
     }
     .encode()
     .to_vec();
@@ -577,18 +560,11 @@ fn garbage_on_every_key_is_counted_and_never_moves_the_arm() {
     }
     // A valid-looking executor command from the past (stale) must not move the arm either.
     let stale = ExecutorCommand {
-        header: Header {
-            session: 98,
-            seq: 5,
-            stamp_ns: convey_protocol::clock::now_ns() - 5_000_000_000,
-        },
+        header: Header::new(98, 5, convey_protocol::clock::now_ns() - 5_000_000_000),
         linear: [0.3, 0.0, 0.0],
-        angular: [0.0; 3],
-        speed_scale: 1.0,
         operator_seq: 1,
-        operator_stamp_ns: 0,
         engaged: true,
-        gripper: convey_protocol::wire::GripperRequest::default(),
+        ..Default::default()
     };
     observer
         .session

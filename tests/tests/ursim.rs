@@ -210,18 +210,12 @@ impl Stack {
     fn command(&mut self, velocity: [f64; 3]) {
         self.seq += 1;
         let c = ExecutorCommand {
-            header: Header {
-                session: 4242,
-                seq: self.seq,
-                stamp_ns: convey_protocol::clock::now_ns(),
-            },
+            header: Header::now(4242, self.seq),
             linear: velocity,
-            angular: [0.0; 3],
-            speed_scale: 1.0,
             operator_seq: self.seq,
             operator_stamp_ns: convey_protocol::clock::now_ns(),
             engaged: true,
-            gripper: convey_protocol::wire::GripperRequest::default(),
+            ..Default::default()
         };
         self.session
             .put(self.keys.executor_command(), c.encode().to_vec())

@@ -136,7 +136,7 @@ impl BagRecorder {
                 id,
                 topic: topic.to_string(),
                 schema: M::NAME,
-                definition: M::DEFINITION,
+                definition: M::definition(),
             });
         }
         Channel {

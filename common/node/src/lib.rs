@@ -120,7 +120,7 @@ pub fn stop_flag() -> std::io::Result<std::sync::Arc<std::sync::atomic::AtomicBo
 }
 
 /// A random session id for this process's message streams.
-pub fn new_session_id() -> u32 {
+pub fn new_stream_id() -> u32 {
     use std::hash::{BuildHasher, Hasher};
     let mut h = std::collections::hash_map::RandomState::new().build_hasher();
     h.write_u64(convey_protocol::clock::now_ns());

@@ -4,6 +4,7 @@
 //! wire clock and the one-sender gate that readers of a stream apply.
 
 pub mod clock;
+pub mod fields;
 pub mod keys;
 pub mod sender_gate;
 pub mod status;

@@ -12,20 +12,20 @@ pub enum Admission {
     OutOfOrder,
     /// From another sender while the followed one is still heard (e.g. a second
     /// planner on the same arm).
-    #[allow(missing_docs)] // following: the followed sender's session
+    #[allow(missing_docs)] // following: the followed sender's stream
     Foreign { following: u32 },
 }
 
-/// One stream, one sender: follows the first sender session it hears and refuses every
+/// One stream, one sender: follows the first sender stream it hears and refuses every
 /// other one until the followed sender has been silent for `release_after`; within the
-/// followed session, rejects replays and reordering. A restarted sender (a new session)
+/// followed stream, rejects replays and reordering. A restarted sender (a new stream)
 /// is taken up once the old one has fallen silent. No allocation.
 #[derive(Clone, Copy, Debug)]
 pub struct SenderGate {
     release_after: Duration,
-    /// The followed session, its last accepted sequence number and when it was heard.
+    /// The followed stream, its last accepted sequence number and when it was heard.
     followed: Option<(u32, u64, Instant)>,
-    /// Set by [`SenderGate::release`]: another session may be taken up at once.
+    /// Set by [`SenderGate::release`]: another stream may be taken up at once.
     released: bool,
 }
 
@@ -40,7 +40,7 @@ impl SenderGate {
     }
 
     /// Lets the next sender in at once, without waiting out `release_after` (its node
-    /// is known to be gone). The followed session's replays stay refused.
+    /// is known to be gone). The followed stream's replays stay refused.
     pub fn release(&mut self) {
         self.released = true;
     }
@@ -48,30 +48,30 @@ impl SenderGate {
     /// Decides on `header`, received at `now`, and records it if accepted.
     pub fn admit(&mut self, header: &Header, now: Instant) -> Admission {
         match self.followed {
-            Some((session, seq, _)) if session == header.session && header.seq <= seq => {
+            Some((stream, seq, _)) if stream == header.stream_id && header.seq <= seq => {
                 Admission::OutOfOrder
             }
-            Some((session, _, heard))
-                if session != header.session
+            Some((stream, _, heard))
+                if stream != header.stream_id
                     && !self.released
                     && now.saturating_duration_since(heard) <= self.release_after =>
             {
-                Admission::Foreign { following: session }
+                Admission::Foreign { following: stream }
             }
             _ => {
-                self.followed = Some((header.session, header.seq, now));
+                self.followed = Some((header.stream_id, header.seq, now));
                 self.released = false;
                 Admission::Accepted
             }
         }
     }
 
-    /// The session followed now, if one was heard within `release_after` of `now`.
+    /// The stream followed now, if one was heard within `release_after` of `now`.
     pub fn following(&self, now: Instant) -> Option<u32> {
         self.followed
             .filter(|_| !self.released)
             .filter(|(_, _, heard)| now.saturating_duration_since(*heard) <= self.release_after)
-            .map(|(session, _, _)| session)
+            .map(|(stream, _, _)| stream)
     }
 }
 
@@ -82,8 +82,8 @@ mod tests {
     #[test]
     fn sender_gate_follows_one_sender_and_takes_up_another_after_silence() {
         let mut gate = SenderGate::new(Duration::from_millis(500));
-        let h = |session, seq| Header {
-            session,
+        let h = |stream, seq| Header {
+            stream_id: stream,
             seq,
             stamp_ns: 0,
         };
@@ -114,8 +114,8 @@ mod tests {
     #[test]
     fn a_released_gate_takes_up_another_sender_at_once_but_still_refuses_replays() {
         let mut gate = SenderGate::new(Duration::from_secs(1));
-        let h = |session, seq| Header {
-            session,
+        let h = |stream, seq| Header {
+            stream_id: stream,
             seq,
             stamp_ns: 0,
         };
@@ -124,7 +124,7 @@ mod tests {
         assert_eq!(gate.admit(&h(1, 5), at(0)), Admission::Accepted);
         gate.release();
         assert_eq!(gate.following(at(1)), None);
-        // The released session's old messages stay old.
+        // The released stream's old messages stay old.
         assert_eq!(gate.admit(&h(1, 5), at(2)), Admission::OutOfOrder);
         assert_eq!(gate.admit(&h(2, 1), at(3)), Admission::Accepted);
         assert_eq!(gate.following(at(4)), Some(2));

@@ -86,10 +86,10 @@ pub struct PlannerStatus {
     pub robot_motion_refused: bool,
     /// What the planner did with what it received.
     pub counters: PlannerCounters,
-    /// The session (8 hex digits) of this planner's executor commands; the executor's
+    /// The stream id (8 hex digits) of this planner's executor commands; the executor's
     /// `following_planner` names the planner whose commands it follows.
-    pub session: String,
-    /// The session (8 hex digits) of the operator station whose commands the planner
+    pub stream_id: String,
+    /// The stream id (8 hex digits) of the operator station whose commands the planner
     /// follows, or `None` while none is sending. Every other station's are ignored.
     pub following_operator: Option<String>,
     /// A conflict on this robot id, in words (two planners, two executors, or the arm
@@ -179,9 +179,9 @@ pub struct Peers {
     pub duplicated: Vec<String>,
 }
 
-/// The session id of a wire stream as status messages write it (8 hex digits).
-pub fn session_text(session: u32) -> String {
-    format!("{session:08x}")
+/// A wire stream's id as status messages write it (8 hex digits).
+pub fn stream_id_text(stream_id: u32) -> String {
+    format!("{stream_id:08x}")
 }
 
 impl PlannerStatus {
@@ -229,7 +229,7 @@ pub struct RobotStatus {
     pub states_dropped: u64,
     /// What the executor did with the commands it received.
     pub counters: CommandCounters,
-    /// The session (8 hex digits) of the planner whose commands the arm follows, or
+    /// The stream id (8 hex digits) of the planner whose commands the arm follows, or
     /// `None` while no planner commands it. Every other planner's commands are refused.
     pub following_planner: Option<String>,
     /// The nodes it sees.
@@ -270,7 +270,7 @@ pub struct CommandCounters {
     pub wrong_version: u64,
     /// Older than the watchdog timeout (or from the future) when they arrived.
     pub dropped_stale: u64,
-    /// Replayed or out of order within their sender's session.
+    /// Replayed or out of order within their sender's stream.
     pub dropped_out_of_order: u64,
     /// From a second planner while the followed one was commanding (refused).
     pub refused_foreign: u64,

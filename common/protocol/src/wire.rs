@@ -1,31 +1,33 @@
 //! The compact binary encoding of the high-rate messages: operator command, executor
-//! command, robot state. Little-endian, fixed size per kind:
+//! command, robot state. Little-endian, packed, fixed size per kind:
 //!
 //! ```text
-//! header (28 bytes): magic "CV" | version u8 | kind u8 | session u32 | seq u64 | stamp_ns u64 | len u32
-//! body:              kind-specific, `len` bytes
+//! frame (8 bytes): magic "CV" | version u8 | kind u8 | len u32 (the bytes after the frame)
+//! fields:          stamp_ns u64 | stream_id u32 | seq u64 | the kind's fields, in order
 //! ```
 //!
-//! Version 2 carried the whole twist: linear and angular velocity, with the frame each
-//! is meant in for operator commands, and the tool's orientation and angular velocity
-//! in the robot state. Version 3 adds the gripper: the operator's latest request in
-//! both commands, the gripper's state in the robot state. A message of another version
-//! is refused as [`DecodeError::Version`] whatever its length, so receivers count old
-//! senders as such.
+//! Each message's fields are listed once ([`Fields`]); this encoding and ROS 2's CDR
+//! (`convey-ros2`) are both derived from that list, so the two cannot disagree.
+//! Version 2 carried the whole twist, version 3 added the gripper, version 4 is the
+//! same fields in the order of their one list (the header's fields after the frame,
+//! the tool-frame flags as two bytes). A message of another version is refused as
+//! [`DecodeError::Version`] whatever its length, so receivers count old senders as
+//! such.
 //!
-//! `session` is random per sending process, so a restarted sender's sequence numbers
+//! `stream_id` is random per sending process, so a restarted sender's sequence numbers
 //! are not mistaken for replays; `stamp_ns` is the sender's wall clock (ns since the
 //! Unix epoch). Decoding checks every field and never panics; non-finite numbers are
 //! refused.
 
+use crate::fields::{FieldError, FieldReader, FieldWriter, Fields};
 use thiserror::Error;
 
 /// The first two bytes of every message.
 pub const MAGIC: [u8; 2] = *b"CV";
 /// The wire version this build speaks; any other is refused.
-pub const VERSION: u8 = 3;
-/// Bytes of the header in front of every body.
-pub const HEADER_LEN: usize = 28;
+pub const VERSION: u8 = 4;
+/// Bytes of the frame in front of every message's fields.
+pub const FRAME_LEN: usize = 8;
 
 /// Which message a payload is (the header's kind byte).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -39,12 +41,13 @@ pub enum Kind {
     RobotState = 3,
 }
 
-/// What every message starts with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// What every message starts with: which stream it belongs to, where in it, and when.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Header {
-    /// Random per sending process, so a restarted sender is not taken for a replay.
-    pub session: u32,
-    /// Increases by one per message within a session.
+    /// Random per sending process, so a restarted sender is not taken for a replay
+    /// (not a zenoh session: one process may send several streams).
+    pub stream_id: u32,
+    /// Increases by one per message within a stream.
     pub seq: u64,
     /// The sender's wall clock when it sent (ns since the Unix epoch).
     pub stamp_ns: u64,
@@ -74,6 +77,15 @@ pub enum DecodeError {
     Invalid(&'static str),
 }
 
+impl From<FieldError> for DecodeError {
+    fn from(e: FieldError) -> Self {
+        match e {
+            FieldError::NonFinite(name) => DecodeError::NonFinite(name),
+            FieldError::Invalid(name) => DecodeError::Invalid(name),
+        }
+    }
+}
+
 /// The frame a velocity is given in.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Frame {
@@ -100,24 +112,6 @@ impl TwistFrames {
         linear: Frame::Base,
         angular: Frame::Base,
     };
-
-    fn bits(self) -> u8 {
-        (self.linear == Frame::Tool) as u8 | ((self.angular == Frame::Tool) as u8) << 1
-    }
-
-    fn from_bits(bits: u8) -> Option<TwistFrames> {
-        let frame = |bit: u8| {
-            if bits & bit != 0 {
-                Frame::Tool
-            } else {
-                Frame::Base
-            }
-        };
-        (bits & !3 == 0).then(|| TwistFrames {
-            linear: frame(1),
-            angular: frame(2),
-        })
-    }
 }
 
 /// The operator's latest request for the gripper. Every command repeats it, so a lost
@@ -268,99 +262,292 @@ pub struct RobotState {
     pub gripper: GripperState,
 }
 
-/// A [`GripperRequest`] on the wire: id u16, close u8.
-const GRIPPER_REQUEST: usize = 2 + 1;
-const OPERATOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 1 + 1 + GRIPPER_REQUEST;
-const EXECUTOR_BODY: usize = 3 * 8 + 3 * 8 + 8 + 8 + 8 + 1 + GRIPPER_REQUEST;
-const STATE_BODY: usize = 3 * 8 + 4 * 8 + 3 * 8 + 3 * 8 + 6 * 8 + 1 + 8 + 1;
+impl Header {
+    /// The header of message `seq` of stream `stream_id`, sent at `stamp_ns`.
+    pub const fn new(stream_id: u32, seq: u64, stamp_ns: u64) -> Header {
+        Header {
+            stream_id,
+            seq,
+            stamp_ns,
+        }
+    }
+
+    /// The header of message `seq` of stream `stream_id`, stamped now.
+    pub fn now(stream_id: u32, seq: u64) -> Header {
+        Header::new(stream_id, seq, crate::clock::now_ns())
+    }
+}
+
+impl Default for OperatorCommand {
+    /// At rest: no velocity, both in the base frame, full speed scale, the deadman
+    /// released, no gripper request.
+    fn default() -> Self {
+        OperatorCommand {
+            header: Header::default(),
+            linear: [0.0; 3],
+            angular: [0.0; 3],
+            frames: TwistFrames::BASE,
+            speed_scale: 1.0,
+            deadman: false,
+            gripper: GripperRequest::default(),
+        }
+    }
+}
+
+impl Default for ExecutorCommand {
+    /// At rest and disengaged, at full speed scale, no gripper request.
+    fn default() -> Self {
+        ExecutorCommand {
+            header: Header::default(),
+            linear: [0.0; 3],
+            angular: [0.0; 3],
+            speed_scale: 1.0,
+            operator_seq: 0,
+            operator_stamp_ns: 0,
+            engaged: false,
+            gripper: GripperRequest::default(),
+        }
+    }
+}
+
+impl Default for RobotState {
+    /// At the origin, the tool unturned (the identity quaternion), still, no flags.
+    fn default() -> Self {
+        RobotState {
+            header: Header::default(),
+            position: [0.0; 3],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            linear_velocity: [0.0; 3],
+            angular_velocity: [0.0; 3],
+            joints: [0.0; 6],
+            flags: StateFlags::empty(),
+            last_command_seq: 0,
+            gripper: GripperState::Absent,
+        }
+    }
+}
+
+impl Fields for Header {
+    fn write_fields<W: FieldWriter>(&self, w: &mut W) {
+        w.stamp("stamp", self.stamp_ns);
+        w.u32("stream_id", self.stream_id);
+        w.u64("seq", self.seq);
+    }
+
+    fn read_fields<R: FieldReader>(r: &mut R) -> Result<Self, R::Error> {
+        let stamp_ns = r.stamp("stamp")?;
+        Ok(Header {
+            stamp_ns,
+            stream_id: r.u32("stream_id")?,
+            seq: r.u64("seq")?,
+        })
+    }
+}
+
+impl Fields for GripperRequest {
+    fn write_fields<W: FieldWriter>(&self, w: &mut W) {
+        w.u16("gripper_request", self.id);
+        w.bool("gripper_close", self.close);
+    }
+
+    /// "Close" before any request was made (id 0) is refused.
+    fn read_fields<R: FieldReader>(r: &mut R) -> Result<Self, R::Error> {
+        let id = r.u16("gripper_request")?;
+        let close = r.bool("gripper_close")?;
+        if id == 0 && close {
+            return Err(FieldError::Invalid("gripper_close").into());
+        }
+        Ok(GripperRequest { id, close })
+    }
+}
+
+/// A speed scale in [`SPEED_SCALE_MIN`, 1].
+fn read_speed_scale<R: FieldReader>(r: &mut R) -> Result<f64, R::Error> {
+    let scale = r.finite("speed_scale")?;
+    if (SPEED_SCALE_MIN..=1.0).contains(&scale) {
+        Ok(scale)
+    } else {
+        Err(FieldError::Invalid("speed_scale").into())
+    }
+}
+
+impl Fields for OperatorCommand {
+    fn write_fields<W: FieldWriter>(&self, w: &mut W) {
+        self.header.write_fields(w);
+        w.f64_array("linear", &self.linear);
+        w.f64_array("angular", &self.angular);
+        w.bool("linear_in_tool", self.frames.linear == Frame::Tool);
+        w.bool("angular_in_tool", self.frames.angular == Frame::Tool);
+        w.f64("speed_scale", self.speed_scale);
+        w.bool("deadman", self.deadman);
+        self.gripper.write_fields(w);
+    }
+
+    fn read_fields<R: FieldReader>(r: &mut R) -> Result<Self, R::Error> {
+        let frame = |tool: bool| if tool { Frame::Tool } else { Frame::Base };
+        Ok(OperatorCommand {
+            header: Header::read_fields(r)?,
+            linear: r.finite_array("linear")?,
+            angular: r.finite_array("angular")?,
+            frames: TwistFrames {
+                linear: frame(r.bool("linear_in_tool")?),
+                angular: frame(r.bool("angular_in_tool")?),
+            },
+            speed_scale: read_speed_scale(r)?,
+            deadman: r.bool("deadman")?,
+            gripper: GripperRequest::read_fields(r)?,
+        })
+    }
+}
+
+impl Fields for ExecutorCommand {
+    fn write_fields<W: FieldWriter>(&self, w: &mut W) {
+        self.header.write_fields(w);
+        w.f64_array("linear", &self.linear);
+        w.f64_array("angular", &self.angular);
+        w.f64("speed_scale", self.speed_scale);
+        w.u64("operator_seq", self.operator_seq);
+        w.stamp("operator_stamp", self.operator_stamp_ns);
+        w.bool("engaged", self.engaged);
+        self.gripper.write_fields(w);
+    }
+
+    fn read_fields<R: FieldReader>(r: &mut R) -> Result<Self, R::Error> {
+        Ok(ExecutorCommand {
+            header: Header::read_fields(r)?,
+            linear: r.finite_array("linear")?,
+            angular: r.finite_array("angular")?,
+            speed_scale: read_speed_scale(r)?,
+            operator_seq: r.u64("operator_seq")?,
+            operator_stamp_ns: r.stamp("operator_stamp")?,
+            engaged: r.bool("engaged")?,
+            gripper: GripperRequest::read_fields(r)?,
+        })
+    }
+}
+
+impl Fields for RobotState {
+    fn write_fields<W: FieldWriter>(&self, w: &mut W) {
+        self.header.write_fields(w);
+        w.f64_array("position", &self.position);
+        w.f64_array("orientation", &self.orientation);
+        w.f64_array("linear_velocity", &self.linear_velocity);
+        w.f64_array("angular_velocity", &self.angular_velocity);
+        w.f64_array("joints", &self.joints);
+        w.u8("flags", self.flags.bits());
+        w.u64("last_command_seq", self.last_command_seq);
+        w.u8("gripper", self.gripper as u8);
+    }
+
+    /// The orientation must be a unit quaternion (to 1e-6), the flags and the gripper
+    /// known codes.
+    fn read_fields<R: FieldReader>(r: &mut R) -> Result<Self, R::Error> {
+        let header = Header::read_fields(r)?;
+        let position = r.finite_array("position")?;
+        let orientation: [f64; 4] = r.finite_array("orientation")?;
+        let norm = orientation.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-6 {
+            return Err(FieldError::Invalid("orientation").into());
+        }
+        Ok(RobotState {
+            header,
+            position,
+            orientation,
+            linear_velocity: r.finite_array("linear_velocity")?,
+            angular_velocity: r.finite_array("angular_velocity")?,
+            joints: r.finite_array("joints")?,
+            flags: StateFlags::from_bits(r.u8("flags")?).ok_or(FieldError::Invalid("flags"))?,
+            last_command_seq: r.u64("last_command_seq")?,
+            gripper: GripperState::from_code(r.u8("gripper")?)
+                .ok_or(FieldError::Invalid("gripper"))?,
+        })
+    }
+}
+
+/// A message with its place on the wire: its kind byte and its fixed length.
+pub trait WireMessage: Fields {
+    /// The frame's kind byte.
+    const KIND: Kind;
+    /// Bytes of the whole message, frame included.
+    const LEN: usize;
+}
 
 /// Bytes of an encoded [`OperatorCommand`].
-pub const OPERATOR_COMMAND_LEN: usize = HEADER_LEN + OPERATOR_BODY;
+pub const OPERATOR_COMMAND_LEN: usize = FRAME_LEN + 82;
 /// Bytes of an encoded [`ExecutorCommand`].
-pub const EXECUTOR_COMMAND_LEN: usize = HEADER_LEN + EXECUTOR_BODY;
+pub const EXECUTOR_COMMAND_LEN: usize = FRAME_LEN + 96;
 /// Bytes of an encoded [`RobotState`].
-pub const ROBOT_STATE_LEN: usize = HEADER_LEN + STATE_BODY;
+pub const ROBOT_STATE_LEN: usize = FRAME_LEN + 182;
 
-struct Writer<const N: usize> {
+impl WireMessage for OperatorCommand {
+    const KIND: Kind = Kind::OperatorCommand;
+    const LEN: usize = OPERATOR_COMMAND_LEN;
+}
+
+impl WireMessage for ExecutorCommand {
+    const KIND: Kind = Kind::ExecutorCommand;
+    const LEN: usize = EXECUTOR_COMMAND_LEN;
+}
+
+impl WireMessage for RobotState {
+    const KIND: Kind = Kind::RobotState;
+    const LEN: usize = ROBOT_STATE_LEN;
+}
+
+/// Packs fields into a fixed-size buffer. `N` is the message's [`WireMessage::LEN`],
+/// which a test checks against the field list; a write past it is dropped, not a
+/// panic.
+struct PackedWriter<const N: usize> {
     buf: [u8; N],
     at: usize,
 }
 
-impl<const N: usize> Writer<N> {
-    fn new(kind: Kind, header: &Header) -> Self {
-        let mut w = Writer { buf: [0; N], at: 0 };
-        w.bytes(&MAGIC);
-        w.bytes(&[VERSION, kind as u8]);
-        w.bytes(&header.session.to_le_bytes());
-        w.bytes(&header.seq.to_le_bytes());
-        w.bytes(&header.stamp_ns.to_le_bytes());
-        w.bytes(&((N - HEADER_LEN) as u32).to_le_bytes());
-        w
-    }
+impl<const N: usize> PackedWriter<N> {
     fn bytes(&mut self, b: &[u8]) {
-        self.buf[self.at..self.at + b.len()].copy_from_slice(b);
-        self.at += b.len();
-    }
-    fn f64s(&mut self, v: &[f64]) {
-        for x in v {
-            self.bytes(&x.to_le_bytes());
+        if let Some(dst) = self.buf.get_mut(self.at..self.at + b.len()) {
+            dst.copy_from_slice(b);
         }
-    }
-    fn gripper(&mut self, request: &GripperRequest) {
-        self.bytes(&request.id.to_le_bytes());
-        self.bytes(&[request.close as u8]);
+        self.at += b.len();
     }
 }
 
-struct Reader<'a> {
+impl<const N: usize> FieldWriter for PackedWriter<N> {
+    fn f64(&mut self, _: &'static str, value: f64) {
+        self.bytes(&value.to_le_bytes());
+    }
+    fn f64_array(&mut self, _: &'static str, values: &[f64]) {
+        for value in values {
+            self.bytes(&value.to_le_bytes());
+        }
+    }
+    fn bool(&mut self, _: &'static str, value: bool) {
+        self.bytes(&[u8::from(value)]);
+    }
+    fn u8(&mut self, _: &'static str, value: u8) {
+        self.bytes(&[value]);
+    }
+    fn u16(&mut self, _: &'static str, value: u16) {
+        self.bytes(&value.to_le_bytes());
+    }
+    fn u32(&mut self, _: &'static str, value: u32) {
+        self.bytes(&value.to_le_bytes());
+    }
+    fn u64(&mut self, _: &'static str, value: u64) {
+        self.bytes(&value.to_le_bytes());
+    }
+    fn stamp(&mut self, _: &'static str, ns: u64) {
+        self.bytes(&ns.to_le_bytes());
+    }
+}
+
+/// Reads packed fields; the frame has checked the total length, and a short read
+/// yields zeros rather than a panic.
+struct PackedReader<'a> {
     buf: &'a [u8],
     at: usize,
 }
 
-impl<'a> Reader<'a> {
-    /// Checks magic, version, length, kind and body length; returns the header. The
-    /// version is checked before the length: another version's messages have other
-    /// sizes, and are to be told apart from garbage.
-    fn open(buf: &'a [u8], kind: Kind, len: usize) -> Result<(Self, Header), DecodeError> {
-        let length = || DecodeError::Length {
-            expected: len,
-            got: buf.len(),
-        };
-        let mut r = Reader { buf, at: 0 };
-        if buf.len() < 3 {
-            return Err(length());
-        }
-        if r.take::<2>() != MAGIC {
-            return Err(DecodeError::Magic);
-        }
-        let [version] = r.take::<1>();
-        if version != VERSION {
-            return Err(DecodeError::Version(version));
-        }
-        if buf.len() != len {
-            return Err(length());
-        }
-        let [got_kind] = r.take::<1>();
-        if got_kind != kind as u8 {
-            return Err(DecodeError::Kind {
-                expected: kind as u8,
-                got: got_kind,
-            });
-        }
-        let header = Header {
-            session: u32::from_le_bytes(r.take()),
-            seq: u64::from_le_bytes(r.take()),
-            stamp_ns: u64::from_le_bytes(r.take()),
-        };
-        let body = u32::from_le_bytes(r.take()) as usize;
-        if body != len - HEADER_LEN {
-            return Err(DecodeError::Invalid("len"));
-        }
-        Ok((r, header))
-    }
-
-    /// Reads `N` bytes; the caller has checked the total length, and a short read
-    /// yields zeros rather than a panic.
+impl PackedReader<'_> {
     fn take<const N: usize>(&mut self) -> [u8; N] {
         let mut out = [0; N];
         if let Some(src) = self.buf.get(self.at..self.at + N) {
@@ -369,85 +556,87 @@ impl<'a> Reader<'a> {
         self.at += N;
         out
     }
+}
 
-    fn f64(&mut self, field: &'static str) -> Result<f64, DecodeError> {
-        let v = f64::from_le_bytes(self.take());
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(DecodeError::NonFinite(field))
-        }
+impl FieldReader for PackedReader<'_> {
+    type Error = DecodeError;
+    fn raw_f64(&mut self, _: &'static str) -> Result<f64, DecodeError> {
+        Ok(f64::from_le_bytes(self.take()))
     }
+    fn u8(&mut self, _: &'static str) -> Result<u8, DecodeError> {
+        Ok(self.take::<1>()[0])
+    }
+    fn u16(&mut self, _: &'static str) -> Result<u16, DecodeError> {
+        Ok(u16::from_le_bytes(self.take()))
+    }
+    fn u32(&mut self, _: &'static str) -> Result<u32, DecodeError> {
+        Ok(u32::from_le_bytes(self.take()))
+    }
+    fn u64(&mut self, _: &'static str) -> Result<u64, DecodeError> {
+        Ok(u64::from_le_bytes(self.take()))
+    }
+    fn stamp(&mut self, _: &'static str) -> Result<u64, DecodeError> {
+        Ok(u64::from_le_bytes(self.take()))
+    }
+}
 
-    fn vec<const N: usize>(&mut self, field: &'static str) -> Result<[f64; N], DecodeError> {
-        let mut out = [0.0; N];
-        for x in &mut out {
-            *x = self.f64(field)?;
-        }
-        Ok(out)
-    }
+/// The message's bytes: the frame, then its fields packed.
+fn encode<M: WireMessage, const N: usize>(message: &M) -> [u8; N] {
+    const { assert!(N == M::LEN) };
+    let mut w = PackedWriter { buf: [0; N], at: 0 };
+    w.bytes(&MAGIC);
+    w.bytes(&[VERSION, M::KIND as u8]);
+    w.bytes(&((N - FRAME_LEN) as u32).to_le_bytes());
+    message.write_fields(&mut w);
+    w.buf
+}
 
-    fn speed_scale(&mut self) -> Result<f64, DecodeError> {
-        let scale = self.f64("speed_scale")?;
-        if (SPEED_SCALE_MIN..=1.0).contains(&scale) {
-            Ok(scale)
-        } else {
-            Err(DecodeError::Invalid("speed_scale"))
-        }
+/// Reads a message, checking the frame, then every field; never panics. The version
+/// is checked before the length: another version's messages have other sizes, and
+/// are to be told apart from garbage.
+fn decode<M: WireMessage>(buf: &[u8]) -> Result<M, DecodeError> {
+    let length = || DecodeError::Length {
+        expected: M::LEN,
+        got: buf.len(),
+    };
+    let mut r = PackedReader { buf, at: 0 };
+    if buf.len() < 3 {
+        return Err(length());
     }
-
-    /// A gripper request; "close" before any request (id 0) is refused.
-    fn gripper(&mut self) -> Result<GripperRequest, DecodeError> {
-        let id = u16::from_le_bytes(self.take());
-        let close = self.bool("gripper")?;
-        if id == 0 && close {
-            return Err(DecodeError::Invalid("gripper"));
-        }
-        Ok(GripperRequest { id, close })
+    if r.take::<2>() != MAGIC {
+        return Err(DecodeError::Magic);
     }
-
-    fn bool(&mut self, field: &'static str) -> Result<bool, DecodeError> {
-        match self.take::<1>()[0] {
-            0 => Ok(false),
-            1 => Ok(true),
-            _ => Err(DecodeError::Invalid(field)),
-        }
+    let [version] = r.take::<1>();
+    if version != VERSION {
+        return Err(DecodeError::Version(version));
     }
+    if buf.len() != M::LEN {
+        return Err(length());
+    }
+    let [kind] = r.take::<1>();
+    if kind != M::KIND as u8 {
+        return Err(DecodeError::Kind {
+            expected: M::KIND as u8,
+            got: kind,
+        });
+    }
+    if u32::from_le_bytes(r.take()) as usize != M::LEN - FRAME_LEN {
+        return Err(DecodeError::Invalid("len"));
+    }
+    M::read_fields(&mut r)
 }
 
 impl OperatorCommand {
     /// The message's bytes.
     pub fn encode(&self) -> [u8; OPERATOR_COMMAND_LEN] {
-        let mut w = Writer::<OPERATOR_COMMAND_LEN>::new(Kind::OperatorCommand, &self.header);
-        w.f64s(&self.linear);
-        w.f64s(&self.angular);
-        w.f64s(&[self.speed_scale]);
-        w.bytes(&[self.frames.bits(), self.deadman as u8]);
-        w.gripper(&self.gripper);
-        w.buf
+        encode(self)
     }
 
     /// Reads a message, checking every field; never panics.
     pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
-        let (mut r, header) = Reader::open(buf, Kind::OperatorCommand, OPERATOR_COMMAND_LEN)?;
-        let linear = r.vec("linear")?;
-        let angular = r.vec("angular")?;
-        let speed_scale = r.speed_scale()?;
-        let frames =
-            TwistFrames::from_bits(r.take::<1>()[0]).ok_or(DecodeError::Invalid("frames"))?;
-        Ok(OperatorCommand {
-            header,
-            linear,
-            angular,
-            speed_scale,
-            frames,
-            deadman: r.bool("deadman")?,
-            gripper: r.gripper()?,
-        })
+        decode(buf)
     }
-}
 
-impl OperatorCommand {
     /// The linear and angular velocity in the base frame, for a tool at orientation
     /// `tool` (a unit quaternion `[x, y, z, w]`, as [`RobotState::orientation`]).
     pub fn in_base(&self, tool: &[f64; 4]) -> ([f64; 3], [f64; 3]) {
@@ -465,73 +654,24 @@ impl OperatorCommand {
 impl ExecutorCommand {
     /// The message's bytes.
     pub fn encode(&self) -> [u8; EXECUTOR_COMMAND_LEN] {
-        let mut w = Writer::<EXECUTOR_COMMAND_LEN>::new(Kind::ExecutorCommand, &self.header);
-        w.f64s(&self.linear);
-        w.f64s(&self.angular);
-        w.f64s(&[self.speed_scale]);
-        w.bytes(&self.operator_seq.to_le_bytes());
-        w.bytes(&self.operator_stamp_ns.to_le_bytes());
-        w.bytes(&[self.engaged as u8]);
-        w.gripper(&self.gripper);
-        w.buf
+        encode(self)
     }
 
     /// Reads a message, checking every field; never panics.
     pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
-        let (mut r, header) = Reader::open(buf, Kind::ExecutorCommand, EXECUTOR_COMMAND_LEN)?;
-        Ok(ExecutorCommand {
-            header,
-            linear: r.vec("linear")?,
-            angular: r.vec("angular")?,
-            speed_scale: r.speed_scale()?,
-            operator_seq: u64::from_le_bytes(r.take()),
-            operator_stamp_ns: u64::from_le_bytes(r.take()),
-            engaged: r.bool("engaged")?,
-            gripper: r.gripper()?,
-        })
+        decode(buf)
     }
 }
 
 impl RobotState {
     /// The message's bytes.
     pub fn encode(&self) -> [u8; ROBOT_STATE_LEN] {
-        let mut w = Writer::<ROBOT_STATE_LEN>::new(Kind::RobotState, &self.header);
-        w.f64s(&self.position);
-        w.f64s(&self.orientation);
-        w.f64s(&self.linear_velocity);
-        w.f64s(&self.angular_velocity);
-        w.f64s(&self.joints);
-        w.bytes(&[self.flags.bits()]);
-        w.bytes(&self.last_command_seq.to_le_bytes());
-        w.bytes(&[self.gripper as u8]);
-        w.buf
+        encode(self)
     }
 
     /// Reads a message, checking every field (flags included); never panics.
     pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
-        let (mut r, header) = Reader::open(buf, Kind::RobotState, ROBOT_STATE_LEN)?;
-        let position = r.vec("position")?;
-        let orientation: [f64; 4] = r.vec("orientation")?;
-        let norm = orientation.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if (norm - 1.0).abs() > 1e-6 {
-            return Err(DecodeError::Invalid("orientation"));
-        }
-        let linear_velocity = r.vec("linear_velocity")?;
-        let angular_velocity = r.vec("angular_velocity")?;
-        let joints = r.vec("joints")?;
-        let flags = StateFlags::from_bits(r.take::<1>()[0]).ok_or(DecodeError::Invalid("flags"))?;
-        Ok(RobotState {
-            header,
-            position,
-            orientation,
-            linear_velocity,
-            angular_velocity,
-            joints,
-            flags,
-            last_command_seq: u64::from_le_bytes(r.take()),
-            gripper: GripperState::from_code(r.take::<1>()[0])
-                .ok_or(DecodeError::Invalid("gripper"))?,
-        })
+        decode(buf)
     }
 }
 
@@ -542,7 +682,7 @@ mod tests {
 
     fn header() -> Header {
         Header {
-            session: 7,
+            stream_id: 7,
             seq: 42,
             stamp_ns: 1_700_000_000_000_000_000,
         }
@@ -622,19 +762,21 @@ mod tests {
         }
     }
 
-    /// A version-1 (translation only) or version-2 (no gripper) message, each of its
-    /// own length, is a version error, not a length error or garbage, so that
+    /// A version-1 (translation only), version-2 (no gripper) or version-3 (the
+    /// header's old place) message, each of its own length, is a version error, not a length error or garbage, so that
     /// receivers count old senders as such.
     #[test]
     fn older_versions_are_refused_as_another_version() {
-        // The older layouts: header, then their bodies.
+        // The older layouts: a 28-byte header, then their bodies.
         let old = |version: u8, kind: Kind, body: usize| {
-            let mut bytes = vec![0u8; HEADER_LEN + body];
+            let mut bytes = vec![0u8; 28 + body];
             bytes[..4].copy_from_slice(&[b'C', b'V', version, kind as u8]);
             bytes[24..28].copy_from_slice(&(body as u32).to_le_bytes());
             bytes
         };
-        for (version, operator, executor, state) in [(1, 25, 41, 105), (2, 58, 73, 161)] {
+        for (version, operator, executor, state) in
+            [(1, 25, 41, 105), (2, 58, 73, 161), (3, 61, 76, 162)]
+        {
             assert_eq!(
                 OperatorCommand::decode(&old(version, Kind::OperatorCommand, operator)),
                 Err(DecodeError::Version(version))
@@ -709,13 +851,13 @@ mod tests {
         op.gripper = GripperRequest { id: 0, close: true };
         assert_eq!(
             OperatorCommand::decode(&op.encode()),
-            Err(DecodeError::Invalid("gripper"))
+            Err(DecodeError::Invalid("gripper_close"))
         );
         let mut bytes = operator_command().encode();
         bytes[OPERATOR_COMMAND_LEN - 1] = 2;
         assert_eq!(
             OperatorCommand::decode(&bytes),
-            Err(DecodeError::Invalid("gripper"))
+            Err(DecodeError::Invalid("gripper_close"))
         );
         let mut bytes = state().encode();
         bytes[ROBOT_STATE_LEN - 1] = 5;
@@ -734,12 +876,16 @@ mod tests {
 
     #[test]
     fn refuses_bad_frames_and_orientations() {
-        let mut bytes = operator_command().encode();
-        bytes[OPERATOR_COMMAND_LEN - 2 - GRIPPER_REQUEST] = 4;
-        assert_eq!(
-            OperatorCommand::decode(&bytes),
-            Err(DecodeError::Invalid("frames"))
-        );
+        // The tool-frame flags: linear_in_tool, angular_in_tool, then speed_scale (8),
+        // deadman (1) and the gripper request (3) at the end.
+        for (at, field) in [(14, "linear_in_tool"), (13, "angular_in_tool")] {
+            let mut bytes = operator_command().encode();
+            bytes[OPERATOR_COMMAND_LEN - at] = 4;
+            assert_eq!(
+                OperatorCommand::decode(&bytes),
+                Err(DecodeError::Invalid(field))
+            );
+        }
         let mut st = state();
         st.orientation = [0.5, 0.0, 0.0, 0.5];
         assert_eq!(
@@ -784,10 +930,50 @@ mod tests {
         bad[2] = 9;
         assert_eq!(OperatorCommand::decode(&bad), Err(DecodeError::Version(9)));
         let mut bad = bytes;
-        bad[OPERATOR_COMMAND_LEN - 1 - GRIPPER_REQUEST] = 2;
+        bad[OPERATOR_COMMAND_LEN - 4] = 2;
         assert_eq!(
             OperatorCommand::decode(&bad),
             Err(DecodeError::Invalid("deadman"))
+        );
+    }
+
+    /// Each kind's fixed length is what its one field list packs to, and the layout is
+    /// pinned: the frame, then stamp, stream id and seq, then the fields in order.
+    #[test]
+    fn lengths_and_layout_follow_the_field_list() {
+        use crate::fields::PackedLen;
+        let packed = |m: &dyn Fn(&mut PackedLen)| {
+            let mut len = PackedLen::default();
+            m(&mut len);
+            FRAME_LEN + len.0
+        };
+        assert_eq!(
+            packed(&|w| operator_command().write_fields(w)),
+            OPERATOR_COMMAND_LEN
+        );
+        assert_eq!(
+            packed(&|w| ExecutorCommand::default().write_fields(w)),
+            EXECUTOR_COMMAND_LEN
+        );
+        assert_eq!(packed(&|w| state().write_fields(w)), ROBOT_STATE_LEN);
+        let mut op = operator_command();
+        op.frames.angular = Frame::Tool;
+        op.gripper = GripperRequest {
+            id: 513,
+            close: true,
+        };
+        let bytes = op.encode();
+        assert_eq!(&bytes[..8], &[b'C', b'V', VERSION, 1, 82, 0, 0, 0]);
+        assert_eq!(&bytes[8..16], &header().stamp_ns.to_le_bytes());
+        assert_eq!(&bytes[16..20], &7u32.to_le_bytes());
+        assert_eq!(&bytes[20..28], &42u64.to_le_bytes());
+        assert_eq!(&bytes[28..36], &0.1f64.to_le_bytes());
+        assert_eq!(&bytes[76..78], &[0, 1], "linear_in_tool, angular_in_tool");
+        assert_eq!(&bytes[78..86], &1.0f64.to_le_bytes());
+        assert_eq!(
+            &bytes[86..],
+            &[1, 0x01, 0x02, 1],
+            "deadman, request 513, close"
         );
     }
 

@@ -14,6 +14,7 @@
 
 pub mod attachment;
 pub mod cdr;
+pub mod fields;
 pub mod keys;
 pub mod msg;
 
@@ -47,6 +48,9 @@ pub enum Ros2Error {
     /// A `bool` that is neither 0 nor 1.
     #[error("CDR bool {0} is neither 0 nor 1")]
     BadBool(&'static str),
+    /// A field's value is refused (not finite, out of range, an unknown code).
+    #[error(transparent)]
+    Field(#[from] convey_protocol::fields::FieldError),
     /// Bytes are left after the message.
     #[error("{0} bytes left over after the message")]
     Trailing(usize),

@@ -15,7 +15,7 @@ from rosbags.typesys import get_types_from_msg
 ts = get_typestore(Stores.ROS2_JAZZY)
 # convey's own two messages, registered from their .msg text.
 CONVEY = {
-    "convey_msgs/msg/OperatorCommand": "builtin_interfaces/Time stamp\nuint32 session\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\nuint16 gripper_request\nbool gripper_close\n",
+    "convey_msgs/msg/OperatorCommand": "builtin_interfaces/Time stamp\nuint32 stream_id\nuint64 seq\nfloat64[3] linear\nfloat64[3] angular\nbool linear_in_tool\nbool angular_in_tool\nfloat64 speed_scale\nbool deadman\nuint16 gripper_request\nbool gripper_close\n",
     "convey_msgs/msg/TickInput": "builtin_interfaces/Time stamp\nfloat64 dt\nfloat64[3] position\nfloat64[3] human_action\nfloat64 speed_scale\nbool deadman\nuint8 gripper\n",
 }
 for name, text in CONVEY.items():
@@ -54,7 +54,7 @@ messages = {
     "std_msgs/msg/String": T["std_msgs/msg/String"](data='{"convention": "boltzmann"}'),
     "convey_msgs/msg/OperatorCommand": T["convey_msgs/msg/OperatorCommand"](
         stamp=Time(sec=1765800000, nanosec=123456789),
-        session=0xDEADBEEF,
+        stream_id=0xDEADBEEF,
         seq=12345678901,
         linear=np.array([0.1, -0.2, 0.25], dtype=np.float64),
         angular=np.array([0.0, 0.5, -0.125], dtype=np.float64),

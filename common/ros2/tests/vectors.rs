@@ -48,7 +48,7 @@ fn check<M: Message + PartialEq + std::fmt::Debug>(message: M) {
     );
     assert_eq!(M::HASH, v["hash"].as_str().unwrap(), "{} hash", M::NAME);
     assert_eq!(
-        M::DEFINITION,
+        M::definition(),
         v["definition"].as_str().unwrap(),
         "{} definition",
         M::NAME
@@ -119,24 +119,30 @@ const STAMP: Time = Time {
 #[test]
 fn operator_command() {
     check(OperatorCommand {
-        stamp: STAMP,
-        session: 0xDEAD_BEEF,
-        seq: 12_345_678_901,
+        header: convey_protocol::wire::Header {
+            stamp_ns: STAMP.to_nanos().unwrap(),
+            stream_id: 0xDEAD_BEEF,
+            seq: 12_345_678_901,
+        },
         linear: [0.1, -0.2, 0.25],
         angular: [0.0, 0.5, -0.125],
-        linear_in_tool: false,
-        angular_in_tool: true,
+        frames: convey_protocol::wire::TwistFrames {
+            linear: convey_protocol::wire::Frame::Base,
+            angular: convey_protocol::wire::Frame::Tool,
+        },
         speed_scale: 0.6,
         deadman: true,
-        gripper_request: 513,
-        gripper_close: true,
+        gripper: convey_protocol::wire::GripperRequest {
+            id: 513,
+            close: true,
+        },
     });
 }
 
 #[test]
 fn tick_input() {
     check(TickInput {
-        stamp: STAMP,
+        stamp_ns: STAMP.to_nanos().unwrap(),
         dt: 0.01,
         position: [0.5, 0.0, 0.4],
         human_action: [0.0, 0.25, 0.0],
@@ -151,7 +157,7 @@ fn tick_input() {
 #[test]
 fn a_tick_input_without_the_gripper_field_reads_as_unknown() {
     let message = TickInput {
-        stamp: STAMP,
+        stamp_ns: STAMP.to_nanos().unwrap(),
         dt: 0.01,
         gripper: TickInput::GRIPPER_OPEN,
         ..TickInput::default()

@@ -10,7 +10,7 @@ use convey_node::{self as node, NodeArgs, PeerWatch};
 use convey_protocol::keys::{Keys, Node};
 use convey_protocol::status::{self, PlannerStatus, RobotStatus};
 use convey_protocol::wire::{
-    Frame, GripperRequest, GripperState, Header, OperatorCommand, RobotState, TwistFrames,
+    GripperRequest, GripperState, Header, OperatorCommand, RobotState, TwistFrames,
 };
 use convey_ros2::Qos;
 use convey_ros2::msg::{self as ros2_msg, TwistStamped};
@@ -36,7 +36,7 @@ pub struct Station {
     recorder: Option<RerunRecorder>,
     /// Planner statuses that did not decode.
     bad_statuses: Arc<AtomicU64>,
-    session_id: u32,
+    stream_id: u32,
     seq: u64,
     /// In the ROS graph (`--ros2`, or a ROS 2 input).
     pub ros2: Option<convey_node::ros2::Ros2Node>,
@@ -183,7 +183,7 @@ impl Station {
             peers,
             recorder,
             bad_statuses,
-            session_id: node::new_session_id(),
+            stream_id: node::new_stream_id(),
             seq: 0,
             ros2: None,
             ros2_command: None,
@@ -243,7 +243,7 @@ impl Station {
         self.seq += 1;
         let command = OperatorCommand {
             header: Header {
-                session: self.session_id,
+                stream_id: self.stream_id,
                 seq: self.seq,
                 stamp_ns: convey_protocol::clock::now_ns(),
             },
@@ -258,21 +258,8 @@ impl Station {
             tracing::debug!("operator command not sent: {e}");
         }
         if let Some(bag) = &self.bag {
-            let message = ros2_msg::OperatorCommand {
-                stamp: ros2_msg::Time::from_nanos(command.header.stamp_ns),
-                session: command.header.session,
-                seq: command.header.seq,
-                linear: command.linear,
-                angular: command.angular,
-                speed_scale,
-                linear_in_tool: frames.linear == Frame::Tool,
-                angular_in_tool: frames.angular == Frame::Tool,
-                deadman,
-                gripper_request: gripper.id,
-                gripper_close: gripper.close,
-            };
             bag.commands
-                .write(&message, command.header.stamp_ns, command.header.stamp_ns);
+                .write(&command, command.header.stamp_ns, command.header.stamp_ns);
         }
         // The ROS twist is in the base frame: tool-frame parts are turned with the
         // tool's latest orientation, and without one nothing is published.
@@ -342,7 +329,7 @@ impl Station {
             .as_ref()
             .and_then(|s| s.as_ref())
             .filter(|(_, at)| now.duration_since(*at) < ROBOT_STATUS_FRESH);
-        let own = status::session_text(self.session_id);
+        let own = status::stream_id_text(self.stream_id);
         Health {
             status_age: planner.map(|(_, at)| now.duration_since(*at)),
             peers: self.peers.peers(),

@@ -198,19 +198,14 @@ fn recorder_overhead() {
             let p = logged.state;
             let position = p.to_array3();
             recorder.send(Event::Robot(RobotState {
-                header: Header {
-                    session: 1,
-                    seq: logged.tick as u64,
-                    stamp_ns: logged.tick as u64 * 10_000_000,
-                },
+                header: Header::new(1, logged.tick as u64, logged.tick as u64 * 10_000_000),
                 position,
                 orientation: [1.0, 0.0, 0.0, 0.0],
-                linear_velocity: [0.0; 3],
-                angular_velocity: [0.0; 3],
                 joints: [2.8, -1.46, 1.9, 1.13, 1.57, 1.24],
                 flags: convey_protocol::wire::StateFlags::empty(),
                 last_command_seq: logged.tick as u64,
                 gripper: convey_protocol::wire::GripperState::Absent,
+                ..Default::default()
             }));
             if logged.tick.is_multiple_of(4) {
                 let belief = tasks

@@ -103,12 +103,12 @@ pub struct LiveConfig {
     /// changed live, not taken over by a standby, which reads its own scene).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub objects: Vec<convey_arm::collision::Obstacle>,
-    /// The session (8 hex digits) of the planner whose configuration this is, and how
+    /// The stream id (8 hex digits) of the planner whose configuration this is, and how
     /// many live changes it has been through (a standby takes a configuration only if
     /// it comes from another planner, or is a later generation of the same one's).
     #[serde(default)]
-    pub session: String,
-    /// See `session`.
+    pub stream_id: String,
+    /// See `stream_id`.
     #[serde(default)]
     pub generation: u64,
 }
@@ -192,7 +192,7 @@ pub fn live_config(planner: &SharedAutonomy) -> LiveConfig {
         assistance: planner.config().clone(),
         tasks: planner.tasks().to_vec(),
         objects: Vec::new(),
-        session: String::new(),
+        stream_id: String::new(),
         generation: 0,
     }
 }

@@ -8,7 +8,7 @@ use convey_protocol::wire::GripperRequest;
 /// (whose ids start again at 1) is not taken for a repeat.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GripperRelay {
-    /// The station session and request id last passed on.
+    /// The station stream and request id last passed on.
     heard: Option<(u32, u16)>,
     /// What every executor command carries.
     pub sent: GripperRequest,
@@ -41,7 +41,7 @@ mod tests {
         assert_eq!(relay.sent, request(1, true));
         relay.hear(7, request(2, false));
         assert_eq!(relay.sent, request(2, false));
-        // The station restarts (a new session): its id 1 is a new request.
+        // The station restarts (a new stream): its id 1 is a new request.
         relay.hear(8, request(1, true));
         assert_eq!(relay.sent, request(3, true));
     }

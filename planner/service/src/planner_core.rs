@@ -51,8 +51,8 @@ pub const MAX_REQUEST: usize = 1 << 20;
 
 /// What does not change while a planner runs.
 pub struct CoreSetup {
-    /// This planner's executor command stream (and its session as the status names it).
-    pub session_id: u32,
+    /// This planner's executor command stream (and its id as the status names it).
+    pub stream_id: u32,
     /// Operator commands and robot states older than this are not acted on.
     pub stale: Duration,
     /// Where the arm starts and how the operator's frame sits (for the written hint).
@@ -227,11 +227,11 @@ pub struct PlannerCore {
     /// One executor's states and one station's commands are followed at a time.
     robot_gate: SenderGate,
     operator_gate: SenderGate,
-    /// The planner session the executor says it follows, and when it said so.
+    /// The planner stream the executor says it follows, and when it said so.
     executor_follows: Option<(Option<String>, Instant)>,
     /// When operator commands arrive, for the tick's dt.
     command_period: CommandPeriod,
-    /// The station session the operator measures (adaptive ε, fighting) belong to: a
+    /// The station stream the operator measures (adaptive ε, fighting) belong to: a
     /// new station is a new operator, measured from scratch.
     measured_station: Option<u32>,
     /// The followed station's speed scale, from its latest command.
@@ -243,7 +243,7 @@ pub struct PlannerCore {
     /// Live changes the configuration has been through (carried over from the
     /// planner a standby took it from).
     generation: u64,
-    /// A standby: the planner session and generation of the configuration it took
+    /// A standby: the planner stream and generation of the configuration it took
     /// last.
     adopted: Option<(String, u64)>,
     status_seq: u64,
@@ -301,7 +301,7 @@ impl PlannerCore {
     pub fn config_reply(&self) -> Result<String, String> {
         let reply = LiveConfig {
             objects: self.setup.objects.clone(),
-            session: status_msg::session_text(self.setup.session_id),
+            stream_id: status_msg::stream_id_text(self.setup.stream_id),
             generation: self.generation,
             ..live_config(&self.planner)
         };
@@ -343,7 +343,7 @@ impl PlannerCore {
             Admission::Foreign { following } => {
                 self.counters.foreign_operator_commands += 1;
                 out.push(Output::ForeignStation {
-                    sender: command.header.session,
+                    sender: command.header.stream_id,
                     following,
                 });
                 return None;
@@ -351,13 +351,13 @@ impl PlannerCore {
         }
         self.counters.operator_commands += 1;
         self.speed_scale = Some(command.speed_scale);
-        if self.measured_station != Some(command.header.session) {
-            self.measured_station = Some(command.header.session);
+        if self.measured_station != Some(command.header.stream_id) {
+            self.measured_station = Some(command.header.stream_id);
             self.planner.set_measures(OperatorMeasures::default());
             out.push(Output::NewOperator);
         }
         let dt = self.command_period.next(now.instant);
-        self.gripper.hear(command.header.session, command.gripper);
+        self.gripper.hear(command.header.stream_id, command.gripper);
         let sent = Sent {
             gripper: self.gripper.sent,
             ..self.tick(&command, dt, now, out)
@@ -389,7 +389,7 @@ impl PlannerCore {
         };
         let gripper = gripper_of(state.gripper);
         let input = TickInput {
-            stamp: convey_ros2::msg::Time::from_nanos(now.wall_ns),
+            stamp_ns: now.wall_ns,
             dt,
             position: position.to_array3(),
             human_action: human.to_array3(),
@@ -464,7 +464,7 @@ impl PlannerCore {
             Admission::Foreign { following } => {
                 self.counters.foreign_robot_states += 1;
                 out.push(Output::ForeignExecutor {
-                    sender: state.header.session,
+                    sender: state.header.stream_id,
                     following,
                 });
                 return;
@@ -552,13 +552,13 @@ impl PlannerCore {
         if self.commanding {
             return Ok(false);
         }
-        if let Some((session, generation)) = &self.adopted
-            && *session == live.session
+        if let Some((stream_id, generation)) = &self.adopted
+            && *stream_id == live.stream_id
             && *generation >= live.generation
         {
             return Ok(false);
         }
-        let from = (live.session.clone(), live.generation);
+        let from = (live.stream_id.clone(), live.generation);
         live.adopt(&mut self.planner)?;
         self.generation = from.1;
         self.adopted = Some(from);
@@ -662,7 +662,7 @@ impl PlannerCore {
         self.executor_seq += 1;
         ExecutorCommand {
             header: Header {
-                session: self.setup.session_id,
+                stream_id: self.setup.stream_id,
                 seq: self.executor_seq,
                 stamp_ns: now.wall_ns,
             },
@@ -683,14 +683,14 @@ impl PlannerCore {
         conflict: Option<String>,
         now: Now,
     ) -> PlannerStatus {
-        let own = status_msg::session_text(self.setup.session_id);
+        let own = status_msg::stream_id_text(self.setup.stream_id);
         let mut status = PlannerStatus {
             robot_id: robot_id.to_string(),
             seq: self.status_seq,
             stamp_ns: now.wall_ns,
             peers,
             counters: self.counters.clone(),
-            session: own.clone(),
+            stream_id: own.clone(),
             conflict,
             ..PlannerStatus::default()
         };
@@ -701,7 +701,7 @@ impl PlannerCore {
             && *followed != own
         {
             status.conflict = Some(format!(
-                "the arm follows another planner (session {followed}); this planner's ({own}) commands are refused"
+                "the arm follows another planner (stream {followed}); this planner's ({own}) commands are refused"
             ));
         }
         let planner = &self.planner;
@@ -756,7 +756,7 @@ impl PlannerCore {
         status.following_operator = self
             .operator_gate
             .following(now.instant)
-            .map(status_msg::session_text);
+            .map(status_msg::stream_id_text);
         status.hint = self.hint.clone();
         status
     }

@@ -164,12 +164,7 @@ fn replay(recorded: &Recorded, set: Option<&str>) -> Result<Replay> {
                 } else {
                     Vector::zeros(3)
                 };
-                decided.update(
-                    &sent,
-                    &[0.0; 3],
-                    &planner,
-                    input.stamp.to_nanos().unwrap_or(0),
-                );
+                decided.update(&sent, &[0.0; 3], &planner, input.stamp_ns);
                 out.decided
                     .push((decided.command.clone(), decided.belief.clone()));
                 let steps = out.interactions.last_mut().context("interactions")?;

@@ -323,7 +323,7 @@ pub async fn start(
     let core = PlannerCore::new(
         planner,
         CoreSetup {
-            session_id: node::new_session_id(),
+            stream_id: node::new_stream_id(),
             stale: Duration::from_secs_f64(config.stale_after_ms.max(1.0) / 1000.0),
             start: scene.start(),
             frame: scene.operator_frame.clone(),

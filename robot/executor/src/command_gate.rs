@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 /// How long the followed planner must have been silent before another planner's
-/// commands are taken up (a restarted planner has a new session). Longer than the
+/// commands are taken up (a restarted planner has a new stream). Longer than the
 /// watchdog's timeout, so the arm is at rest by the time the stream changes hands.
 pub const PLANNER_RELEASE: Duration = Duration::from_secs(1);
 
@@ -34,7 +34,7 @@ pub enum Rejection {
     /// A replay, or older than one already taken.
     OutOfOrder,
     /// From a second planner while the followed one is still commanding.
-    #[allow(missing_docs)] // sender, following: the two planners' sessions
+    #[allow(missing_docs)] // sender, following: the two planners' streams
     Foreign { sender: u32, following: u32 },
 }
 
@@ -54,7 +54,7 @@ impl std::fmt::Display for Rejection {
             Rejection::OutOfOrder => write!(f, "replayed or out-of-order executor command"),
             Rejection::Foreign { sender, following } => write!(
                 f,
-                "executor command from a second planner (session {sender:08x}) refused: \
+                "executor command from a second planner (stream {sender:08x}) refused: \
                  the arm follows planner {following:08x}"
             ),
         }
@@ -69,7 +69,7 @@ struct Latest {
     speed_scale: f64,
     engaged: bool,
     seq: u64,
-    /// The sending planner's session and its gripper request.
+    /// The sending planner's stream and its gripper request.
     gripper: (u32, GripperRequest),
     received: Instant,
 }
@@ -108,7 +108,7 @@ pub struct Watchdog {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Target {
     /// Follow this twist (base frame: m/s and rad/s) with the speed limits scaled by
-    /// `speed_scale` (command `seq`); `gripper`: the sending planner's session and its
+    /// `speed_scale` (command `seq`); `gripper`: the sending planner's stream and its
     /// gripper request.
     #[allow(missing_docs)] // named above
     Follow {
@@ -178,7 +178,7 @@ impl CommandGate {
             Admission::Foreign { following } => {
                 bump(&self.counters.refused_foreign);
                 return Err(Rejection::Foreign {
-                    sender: command.header.session,
+                    sender: command.header.stream_id,
                     following,
                 });
             }
@@ -189,7 +189,7 @@ impl CommandGate {
             speed_scale: command.speed_scale,
             engaged: command.engaged,
             seq: command.header.seq,
-            gripper: (command.header.session, command.gripper),
+            gripper: (command.header.stream_id, command.gripper),
             received: now,
         }));
         bump(&self.counters.accepted);
@@ -218,7 +218,7 @@ impl CommandGate {
         inbox.sender.release();
     }
 
-    /// The session of the planner the arm follows now, if one is commanding.
+    /// The stream of the planner the arm follows now, if one is commanding.
     pub fn following(&self, now: Instant) -> Option<u32> {
         let inbox = self.inbox.lock().unwrap_or_else(|p| p.into_inner());
         inbox.sender.following(now)
@@ -264,10 +264,10 @@ mod tests {
         command_from(1, seq, stamp_ns)
     }
 
-    fn command_from(session: u32, seq: u64, stamp_ns: u64) -> Vec<u8> {
+    fn command_from(stream: u32, seq: u64, stamp_ns: u64) -> Vec<u8> {
         ExecutorCommand {
             header: Header {
-                session,
+                stream_id: stream,
                 seq,
                 stamp_ns,
             },
@@ -294,7 +294,7 @@ mod tests {
         ));
         gate.offer(&command(1, now_ns), now_ns, t0).unwrap();
         assert!(matches!(watchdog.target(t0), Target::Follow { seq: 1, .. }));
-        // The gripper request travels with its sender's session.
+        // The gripper request travels with its sender's stream.
         assert!(matches!(
             watchdog.target(t0),
             Target::Follow {

@@ -28,8 +28,8 @@ pub struct Executor {
     pub rate_hz: f64,
     /// Robot state publish rate (Hz).
     pub state_rate_hz: f64,
-    /// This executor's session id in the robot states it publishes.
-    pub session: u32,
+    /// This executor's stream id in the robot states it publishes.
+    pub stream_id: u32,
     /// SCHED_FIFO priority for the control thread, if any.
     pub priority: Option<i32>,
 }
@@ -572,7 +572,7 @@ impl Executor {
             }
             publish(&RobotState {
                 header: Header {
-                    session: self.session,
+                    stream_id: self.stream_id,
                     seq: state.seq,
                     stamp_ns: now.wall_ns,
                 },

@@ -68,7 +68,7 @@ pub struct GripperControl {
     actuation_s: f64,
     still_speed: f64,
     still_angular_speed: f64,
-    /// The sender session and id of the request last decided on.
+    /// The sender stream and id of the request last decided on.
     last: Option<(u32, u16)>,
     /// The level the output is driven to: close (true) or open.
     close: bool,
@@ -90,7 +90,7 @@ impl GripperControl {
         }
     }
 
-    /// Decides on the request of the command followed now (from sender `session`),
+    /// Decides on the request of the command followed now (from sender `stream`),
     /// given the arm's `situation`. A request is decided on once: its repeats, and a
     /// new sender's "no request yet", are nothing.
     pub fn decide(
@@ -98,13 +98,13 @@ impl GripperControl {
         request: Option<(u32, GripperRequest)>,
         situation: &ArmSituation,
     ) -> GripperDecision {
-        let Some((session, request)) = request else {
+        let Some((stream, request)) = request else {
             return GripperDecision::Nothing;
         };
-        if !request.made() || self.last == Some((session, request.id)) {
+        if !request.made() || self.last == Some((stream, request.id)) {
             return GripperDecision::Nothing;
         }
-        self.last = Some((session, request.id));
+        self.last = Some((stream, request.id));
         let refusal = if !self.present {
             Some(GripperRefusal::Absent)
         } else if situation.motion_refused {

@@ -66,7 +66,7 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
         gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
-        session: 1,
+        stream_id: 1,
         priority: args.priority,
     };
     let requests = Arc::new(Requests::default());
@@ -103,18 +103,13 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
         seq += 1;
         let t = start.elapsed().as_secs_f64();
         let command = ExecutorCommand {
-            header: Header {
-                session: 7,
-                seq,
-                stamp_ns: convey_protocol::clock::now_ns(),
-            },
+            header: Header::now(7, seq),
             linear: [0.0, 0.15 * (t * 0.8).sin(), 0.05 * (t * 0.5).cos()],
             angular: [0.0, 0.0, 0.2 * (t * 0.6).sin()],
-            speed_scale: 1.0,
             operator_seq: seq,
             operator_stamp_ns: convey_protocol::clock::now_ns(),
             engaged: true,
-            gripper: convey_protocol::wire::GripperRequest::default(),
+            ..Default::default()
         };
         if let Err(e) = gate.offer(
             &command.encode(),

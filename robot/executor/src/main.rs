@@ -259,7 +259,7 @@ async fn serve(
         gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
-        session: node::new_session_id(),
+        stream_id: node::new_stream_id(),
         priority: config.control_thread_priority,
     };
     let requests = Arc::new(Requests::default());
@@ -575,7 +575,7 @@ async fn publish_status(
         counters: gate.counters(),
         following_planner: gate
             .following(Instant::now())
-            .map(convey_protocol::status::session_text),
+            .map(convey_protocol::status::stream_id_text),
         peers: peers.peers(),
         gripper: gripper_status(&report.gripper, arm.gripper),
     };

@@ -98,7 +98,7 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
                 gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
                 rate_hz: config.rate_hz,
                 state_rate_hz: config.state_rate_hz,
-                session: node::new_session_id(),
+                stream_id: node::new_stream_id(),
                 priority: None,
             },
             watchdog,

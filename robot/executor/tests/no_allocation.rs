@@ -44,21 +44,16 @@ fn executor(backend: Box<dyn ArmBackend>, config: &RobotConfig, home: Joints) ->
         gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
-        session: 7,
+        stream_id: 7,
         priority: None,
     }
 }
 
 fn command(seq: u64, stamp_ns: u64, engaged: bool) -> [u8; EXECUTOR_COMMAND_LEN] {
     ExecutorCommand {
-        header: Header {
-            session: 3,
-            seq,
-            stamp_ns,
-        },
+        header: Header::new(3, seq, stamp_ns),
         linear: [0.05, 0.02, -0.01],
         angular: [0.0, 0.1, 0.0],
-        speed_scale: 1.0,
         operator_seq: seq,
         operator_stamp_ns: stamp_ns,
         engaged,
@@ -68,6 +63,7 @@ fn command(seq: u64, stamp_ns: u64, engaged: bool) -> [u8; EXECUTOR_COMMAND_LEN]
             id: (seq / 50 % 1000) as u16 + 1,
             close: (seq / 50).is_multiple_of(2),
         },
+        ..Default::default()
     }
     .encode()
 }

@@ -19,7 +19,7 @@ fn each_pooled_arm_follows_its_own_commands_and_all_stop_at_rest() {
     let home = config.home_joints(&chain).unwrap();
     let mut gates = Vec::new();
     let mut arms = Vec::new();
-    for session in [11, 22] {
+    for stream_id in [11, 22] {
         let (gate, watchdog) = CommandGate::new(Duration::from_millis(100));
         gates.push(Arc::new(gate));
         arms.push(PooledArm {
@@ -29,7 +29,7 @@ fn each_pooled_arm_follows_its_own_commands_and_all_stop_at_rest() {
                 gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
                 rate_hz: config.rate_hz,
                 state_rate_hz: config.state_rate_hz,
-                session,
+                stream_id,
                 priority: None,
             },
             watchdog,
@@ -47,18 +47,12 @@ fn each_pooled_arm_follows_its_own_commands_and_all_stop_at_rest() {
             seq += 1;
             let now = convey_protocol::clock::now_ns();
             let command = ExecutorCommand {
-                header: Header {
-                    session: 5,
-                    seq,
-                    stamp_ns: now,
-                },
+                header: Header::new(5, seq, now),
                 linear: [0.05, 0.0, 0.0],
-                angular: [0.0; 3],
-                speed_scale: 1.0,
                 operator_seq: seq,
                 operator_stamp_ns: now,
                 engaged: true,
-                gripper: convey_protocol::wire::GripperRequest::default(),
+                ..Default::default()
             };
             feeder_gate
                 .offer(&command.encode(), now, Instant::now())
@@ -79,7 +73,7 @@ fn each_pooled_arm_follows_its_own_commands_and_all_stop_at_rest() {
             "arm {i}: {} states",
             arm_states.len()
         );
-        assert!(arm_states.iter().all(|s| s.header.session == [11, 22][i]));
+        assert!(arm_states.iter().all(|s| s.header.stream_id == [11, 22][i]));
         assert!(
             arm_states
                 .windows(2)

@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_node::Now;
-use convey_protocol::wire::{ExecutorCommand, GripperRequest, Header, RobotState, StateFlags};
+use convey_protocol::wire::{ExecutorCommand, Header, RobotState, StateFlags};
 use convey_robot::command_gate::CommandGate;
 use convey_robot::config::RobotConfig;
 use convey_robot::executor::{Executor, LoopReport, Requests};
@@ -21,7 +21,7 @@ fn the_watchdog_and_the_stamps_count_on_the_ticks_clock() {
         gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
-        session: 7,
+        stream_id: 7,
         priority: None,
     };
     let timeout = Duration::from_millis(100);
@@ -40,18 +40,12 @@ fn the_watchdog_and_the_stamps_count_on_the_ticks_clock() {
         let now = at(tick);
         if tick <= last_command {
             let command = ExecutorCommand {
-                header: Header {
-                    session: 9,
-                    seq: tick + 1,
-                    stamp_ns: now.wall_ns,
-                },
+                header: Header::new(9, tick + 1, now.wall_ns),
                 linear: [0.05, 0.0, 0.0],
-                angular: [0.0; 3],
-                speed_scale: 1.0,
                 operator_seq: tick + 1,
                 operator_stamp_ns: now.wall_ns,
                 engaged: true,
-                gripper: GripperRequest::default(),
+                ..Default::default()
             };
             gate.offer(&command.encode(), now.wall_ns, now.instant)
                 .unwrap();

@@ -59,7 +59,7 @@ fn no_robot_state_is_published_before_the_controller_reports_one() {
         gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
         rate_hz: config.rate_hz,
         state_rate_hz: config.state_rate_hz,
-        session: 7,
+        stream_id: 7,
         priority: None,
     };
     let (_gate, mut watchdog) = CommandGate::new(Duration::from_millis(100));

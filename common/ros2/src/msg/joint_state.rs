@@ -26,10 +26,12 @@ impl Message for JointState {
     const NAME: &'static str = "sensor_msgs/msg/JointState";
     const HASH: &'static str =
         "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e";
-    const DEFINITION: &'static str = concat!(
-        "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n",
-        crate::header_dependencies!()
-    );
+    fn definition() -> &'static str {
+        concat!(
+            "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n",
+            crate::header_dependencies!()
+        )
+    }
 
     fn write(&self, w: &mut Writer<'_>) {
         self.header.write(w);

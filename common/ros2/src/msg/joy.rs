@@ -21,10 +21,12 @@ impl Message for Joy {
     const NAME: &'static str = "sensor_msgs/msg/Joy";
     const HASH: &'static str =
         "RIHS01_0d356c79cad3401e35ffeb75a96a96e08be3ef896b8b83841d73e890989372c5";
-    const DEFINITION: &'static str = concat!(
-        "std_msgs/Header header\nfloat32[] axes\nint32[] buttons\n",
-        crate::header_dependencies!()
-    );
+    fn definition() -> &'static str {
+        concat!(
+            "std_msgs/Header header\nfloat32[] axes\nint32[] buttons\n",
+            crate::header_dependencies!()
+        )
+    }
 
     fn write(&self, w: &mut Writer<'_>) {
         self.header.write(w);

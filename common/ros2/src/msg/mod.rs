@@ -28,7 +28,7 @@ pub trait Message: Sized {
     const HASH: &'static str;
     /// The `ros2msg` text: the type's fields, then each dependency after a line of
     /// 80 `=` and `MSG: package/Name`.
-    const DEFINITION: &'static str;
+    fn definition() -> &'static str;
 
     /// Writes the fields.
     fn write(&self, w: &mut Writer<'_>);

@@ -15,7 +15,9 @@ impl Message for StringMessage {
     const NAME: &'static str = "std_msgs/msg/String";
     const HASH: &'static str =
         "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18";
-    const DEFINITION: &'static str = "string data\n";
+    fn definition() -> &'static str {
+        "string data\n"
+    }
 
     fn write(&self, w: &mut Writer<'_>) {
         w.string(&self.data);

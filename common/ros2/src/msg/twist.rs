@@ -67,10 +67,12 @@ impl Message for Twist {
     const NAME: &'static str = "geometry_msgs/msg/Twist";
     const HASH: &'static str =
         "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a";
-    const DEFINITION: &'static str = concat!(
-        twist_fields!(),
-        super::dependency!("geometry_msgs/Vector3", vector3_fields!())
-    );
+    fn definition() -> &'static str {
+        concat!(
+            twist_fields!(),
+            super::dependency!("geometry_msgs/Vector3", vector3_fields!())
+        )
+    }
 
     fn write(&self, w: &mut Writer<'_>) {
         self.linear.write(w);
@@ -98,12 +100,14 @@ impl Message for TwistStamped {
     const NAME: &'static str = "geometry_msgs/msg/TwistStamped";
     const HASH: &'static str =
         "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64";
-    const DEFINITION: &'static str = concat!(
-        "std_msgs/Header header\ngeometry_msgs/Twist twist\n",
-        crate::header_dependencies!(),
-        super::dependency!("geometry_msgs/Twist", twist_fields!()),
-        super::dependency!("geometry_msgs/Vector3", vector3_fields!())
-    );
+    fn definition() -> &'static str {
+        concat!(
+            "std_msgs/Header header\ngeometry_msgs/Twist twist\n",
+            crate::header_dependencies!(),
+            super::dependency!("geometry_msgs/Twist", twist_fields!()),
+            super::dependency!("geometry_msgs/Vector3", vector3_fields!())
+        )
+    }
 
     fn write(&self, w: &mut Writer<'_>) {
         self.header.write(w);

@@ -2,7 +2,6 @@
 
 use super::*;
 use convey_math::Task;
-use convey_protocol::wire::{GripperState, TwistFrames};
 
 const STATION: u32 = 0x5747;
 const EXECUTOR: u32 = 0xe7ec;
@@ -48,7 +47,7 @@ fn core_with(config: AssistanceConfig, standby: bool) -> PlannerCore {
     PlannerCore::new(
         planner,
         CoreSetup {
-            session_id: 0x91a4,
+            stream_id: 0x91a4,
             stale: Duration::from_millis(100),
             start: Vector::new3(0.3, 0.0, 0.4),
             frame: OperatorFrame::default(),
@@ -66,36 +65,19 @@ fn core() -> PlannerCore {
 
 fn state(seq: u64, at: Now, position: [f64; 3]) -> RobotState {
     RobotState {
-        header: Header {
-            session: EXECUTOR,
-            seq,
-            stamp_ns: at.wall_ns,
-        },
+        header: Header::new(EXECUTOR, seq, at.wall_ns),
         position,
-        orientation: [0.0, 0.0, 0.0, 1.0],
-        linear_velocity: [0.0; 3],
-        angular_velocity: [0.0; 3],
-        joints: [0.0; 6],
-        flags: StateFlags::empty(),
-        last_command_seq: 0,
-        gripper: GripperState::Absent,
+        ..Default::default()
     }
 }
 
 /// An operator command of `station`, pushing toward the notepad from the start.
 fn command(station: u32, seq: u64, at: Now) -> OperatorCommand {
     OperatorCommand {
-        header: Header {
-            session: station,
-            seq,
-            stamp_ns: at.wall_ns,
-        },
+        header: Header::new(station, seq, at.wall_ns),
         linear: [0.16, -0.08, -0.12],
-        angular: [0.0; 3],
-        frames: TwistFrames::BASE,
-        speed_scale: 1.0,
         deadman: true,
-        gripper: GripperRequest::default(),
+        ..Default::default()
     }
 }
 
@@ -252,7 +234,7 @@ fn malformed_and_foreign_payloads_are_counted_and_change_nothing() {
     // A second executor's states are not followed.
     at_rest(&mut core, &clock, 1, 0);
     let mut other = state(7, clock.at(1), [0.9, 0.9, 0.9]);
-    other.header.session = EXECUTOR + 1;
+    other.header.stream_id = EXECUTOR + 1;
     give_state(&mut core, &other, clock.at(1));
     assert_eq!(core.counters().foreign_robot_states, 1);
     let status = core
@@ -473,7 +455,7 @@ fn the_status_says_when_the_arm_follows_another_planner() {
         "the executor's word counts for a second"
     );
     let own = RobotStatus {
-        following_planner: Some(status_msg::session_text(0x91a4)),
+        following_planner: Some(status_msg::stream_id_text(0x91a4)),
         ..RobotStatus::default()
     };
     core.on_robot_status(own.encode().as_bytes(), clock.at(1600), &mut out);
@@ -491,7 +473,7 @@ fn stopping_rests_the_arm_on_the_planners_own_stream() {
     let last = push(&mut core, &clock, STATION, 1, 1).unwrap();
     let rest = core.on_stop(clock.at(2)).unwrap();
     assert!(!rest.engaged);
-    assert_eq!(rest.header.session, last.header.session);
+    assert_eq!(rest.header.stream_id, last.header.stream_id);
     assert_eq!(rest.header.seq, last.header.seq + 1);
     assert_eq!(rest.header.stamp_ns, clock.at(2).wall_ns);
 }

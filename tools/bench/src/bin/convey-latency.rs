@@ -8,9 +8,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use convey_launch::{NodeProcess, Topology, endpoint};
 use convey_protocol::keys::{Keys, RobotId};
-use convey_protocol::wire::{
-    ExecutorCommand, Header, OperatorCommand, RobotState, StateFlags, TwistFrames,
-};
+use convey_protocol::wire::{ExecutorCommand, Header, OperatorCommand, RobotState};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -171,7 +169,7 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
     let state = convey_node::control_publisher(&session, keys.robot_state())
         .wait()
         .map_err(err)?;
-    let session_id = convey_node::new_session_id();
+    let stream_id = convey_node::new_stream_id();
     let period = Duration::from_secs_f64(1.0 / rate);
     // Let the routes settle, feeding the planner a robot state meanwhile.
     let warmup = (rate * 1.0) as usize;
@@ -186,34 +184,19 @@ fn measure(topology: &Topology, through_planner: bool, rate: f64, count: usize) 
         if i % ((rate / 250.0).ceil() as usize).max(1) == 0 {
             state_seq += 1;
             let s = RobotState {
-                header: Header {
-                    session: session_id,
-                    seq: state_seq,
-                    stamp_ns: convey_protocol::clock::now_ns(),
-                },
+                header: Header::now(stream_id, state_seq),
                 position: [0.3, 0.0, 0.4],
                 orientation: [1.0, 0.0, 0.0, 0.0],
-                linear_velocity: [0.0; 3],
-                angular_velocity: [0.0; 3],
-                joints: [0.0; 6],
-                flags: StateFlags::empty(),
-                last_command_seq: 0,
                 gripper: convey_protocol::wire::GripperState::Absent,
+                ..Default::default()
             };
             state.put(s.encode()).wait().map_err(err)?;
         }
         let command = OperatorCommand {
-            header: Header {
-                session: session_id,
-                seq: i as u64 + 1,
-                stamp_ns: convey_protocol::clock::now_ns(),
-            },
+            header: Header::now(stream_id, i as u64 + 1),
             linear: [0.2, 0.05 * ((i as f64) * 0.01).sin(), 0.0],
-            angular: [0.0; 3],
-            speed_scale: 1.0,
-            frames: TwistFrames::BASE,
             deadman: true,
-            gripper: convey_protocol::wire::GripperRequest::default(),
+            ..Default::default()
         };
         operator.put(command.encode()).wait().map_err(err)?;
         next += period;

@@ -15,9 +15,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use convey_launch::{NodeProcess, free_port, wait_for_listener, workspace_root};
 use convey_protocol::keys::{Keys, RobotId};
-use convey_protocol::wire::{
-    ExecutorCommand, Header, OperatorCommand, RobotState, StateFlags, TwistFrames,
-};
+use convey_protocol::wire::{ExecutorCommand, Header, OperatorCommand, RobotState};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -344,7 +342,7 @@ impl RelayCells {
             let publisher = convey_node::control_publisher(&planner, keys.executor_command())
                 .wait()
                 .map_err(err)?;
-            let session_id = convey_node::new_session_id();
+            let stream_id = convey_node::new_stream_id();
             subscribers.push(
                 planner
                     .declare_subscriber(keys.operator_command())
@@ -353,18 +351,13 @@ impl RelayCells {
                             return;
                         };
                         let command = ExecutorCommand {
-                            header: Header {
-                                session: session_id,
-                                seq: op.header.seq,
-                                stamp_ns: convey_protocol::clock::now_ns(),
-                            },
+                            header: Header::now(stream_id, op.header.seq),
                             linear: op.linear,
-                            angular: [0.0; 3],
                             speed_scale: op.speed_scale,
                             operator_seq: op.header.seq,
                             operator_stamp_ns: op.header.stamp_ns,
                             engaged: op.deadman,
-                            gripper: convey_protocol::wire::GripperRequest::default(),
+                            ..Default::default()
                         };
                         let _ = publisher.put(command.encode()).wait();
                     })
@@ -397,25 +390,18 @@ impl RelayCells {
         let stopping = stop.clone();
         let states = std::thread::spawn(move || {
             let mut pacer = convey_node::Pacer::new(Duration::from_millis(4));
-            let session_id = convey_node::new_session_id();
+            let stream_id = convey_node::new_stream_id();
             let mut seq = 0;
             while !stopping.load(Ordering::Relaxed) {
                 seq += 1;
                 for publisher in &state_publishers {
                     let state = RobotState {
-                        header: Header {
-                            session: session_id,
-                            seq,
-                            stamp_ns: convey_protocol::clock::now_ns(),
-                        },
+                        header: Header::now(stream_id, seq),
                         position: [0.5, 0.0, 0.4],
                         orientation: [1.0, 0.0, 0.0, 0.0],
-                        linear_velocity: [0.0; 3],
-                        angular_velocity: [0.0; 3],
-                        joints: [0.0; 6],
-                        flags: StateFlags::empty(),
                         last_command_seq: seq,
                         gripper: convey_protocol::wire::GripperState::Absent,
+                        ..Default::default()
                     };
                     let _ = publisher.put(state.encode()).wait();
                 }
@@ -628,7 +614,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     // operators would be; pushes back and forth along x so no arm hits its limits.
     let period = Duration::from_secs_f64(1.0 / args.rate);
     let slot = period / n as u32;
-    let session_id = convey_node::new_session_id();
+    let stream_id = convey_node::new_stream_id();
     let warmup = Duration::from_secs(3);
     let total = warmup + Duration::from_secs_f64(args.seconds);
     let start = Instant::now();
@@ -659,17 +645,10 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
         }
         for publisher in &publishers {
             let command = OperatorCommand {
-                header: Header {
-                    session: session_id,
-                    seq,
-                    stamp_ns: convey_protocol::clock::now_ns(),
-                },
+                header: Header::now(stream_id, seq),
                 linear: [x, 0.0, 0.0],
-                angular: [0.0; 3],
-                speed_scale: 1.0,
-                frames: TwistFrames::BASE,
                 deadman: true,
-                gripper: convey_protocol::wire::GripperRequest::default(),
+                ..Default::default()
             };
             publisher.put(command.encode()).wait().map_err(err)?;
             if measured_from.is_some() {
