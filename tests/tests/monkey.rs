@@ -17,7 +17,9 @@
 //!    controller's refusal) within 0.5 s;
 //! 6. no gripper change while the arm moves;
 //! 7. every bag reads back, and in the planner's no translation was sent at a tie
-//!    with no operator input.
+//!    with no operator input;
+//! 8. the executor's control tick never touched the heap (its allocation guard's
+//!    `tick_allocations` stays 0 through restarts, refusals, homing and the gripper).
 //!
 //! Seeded: `MONKEY_SEEDS=7,8` runs those seeds (default: a fixed few per backend); a
 //! failure prints its seed and its script. `MONKEY_SHRINK=1` then drops the script's
@@ -634,16 +636,16 @@ fn violations(plan: &Plan, run: &Run) -> Vec<String> {
             continue;
         }
         let t0 = c.header.stamp_ns;
-        let session = wire_session(c);
+        let stream = wire_stream(c);
         let mut end = k;
         while end + 1 < run.commands.len()
             && asks(&run.commands[end + 1])
-            && wire_session(&run.commands[end + 1]) == session
+            && wire_stream(&run.commands[end + 1]) == stream
         {
             end += 1;
         }
         let t1 = run.commands[end].header.stamp_ns;
-        if t1 - t0 > 700 * MS && following_at(t0 + 500 * MS).as_deref() == Some(session.as_str()) {
+        if t1 - t0 > 700 * MS && following_at(t0 + 500 * MS).as_deref() == Some(stream.as_str()) {
             let slowest = run.commands[k..=end]
                 .iter()
                 .map(|c| norm(&c.linear))
@@ -719,10 +721,17 @@ fn violations(plan: &Plan, run: &Run) -> Vec<String> {
             }
         }
     }
+    // 8. The control tick never allocated.
+    if let Some(s) = run.robot_statuses.iter().find(|s| s.tick_allocations > 0) {
+        out.push(format!(
+            "8: the control tick allocated {} times (by {})",
+            s.tick_allocations, s.stamp_ns
+        ));
+    }
     out
 }
 
-fn wire_session(c: &ExecutorCommand) -> String {
+fn wire_stream(c: &ExecutorCommand) -> String {
     convey_protocol::status::stream_id_text(c.header.stream_id)
 }
 

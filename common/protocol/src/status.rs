@@ -227,6 +227,10 @@ pub struct RobotStatus {
     pub backend_errors: u64,
     /// Robot states the publisher could not take in time (dropped, never queued).
     pub states_dropped: u64,
+    /// Heap allocations made inside control ticks: 0 unless the tick broke its
+    /// promise (counted by the executor's allocation guard, its `alloc-guard`
+    /// feature, on by default).
+    pub tick_allocations: u64,
     /// What the executor did with the commands it received.
     pub counters: CommandCounters,
     /// The stream id (8 hex digits) of the planner whose commands the arm follows, or

@@ -6,6 +6,7 @@
 //! only changes. On shutdown it brings the arm to rest before returning. The
 //! gripper's requests are decided on the same tick, from the same command.
 
+use crate::alloc_guard::tick_log;
 use crate::arm_control::{ArmController, ControlStep, Motion};
 use crate::backend::{ArmBackend, Measured, Refusal};
 use crate::command_gate::{Target, Watchdog};
@@ -32,6 +33,28 @@ pub struct Executor {
     pub stream_id: u32,
     /// SCHED_FIFO priority for the control thread, if any.
     pub priority: Option<i32>,
+}
+
+impl Executor {
+    /// The executor of `config` on `backend`, the arm's `chain` starting from `home`,
+    /// publishing robot states as stream `stream_id`.
+    pub fn from_config(
+        backend: Box<dyn ArmBackend>,
+        config: &crate::config::RobotConfig,
+        chain: convey_arm::Chain,
+        home: convey_arm::Joints,
+        stream_id: u32,
+    ) -> Executor {
+        Executor {
+            backend,
+            controller: config.controller(chain, home),
+            gripper: GripperControl::new(&config.gripper),
+            rate_hz: config.rate_hz,
+            state_rate_hz: config.state_rate_hz,
+            stream_id,
+            priority: config.control_thread_priority,
+        }
+    }
 }
 
 /// Gives the calling thread SCHED_FIFO `priority`.
@@ -72,6 +95,10 @@ pub struct LoopReport {
     pub backend_errors: AtomicU64,
     /// Robot states the publisher could not take in time (dropped, not queued).
     pub states_dropped: AtomicU64,
+    /// Heap allocations made inside ticks (see [`crate::alloc_guard`]); 0 unless a
+    /// change broke the tick's promise.
+    pub tick_allocations: AtomicU64,
+    tick_allocations_told: AtomicU64,
     refusal: AtomicU8,
     manipulability_bits: AtomicU64,
     speed_slider_bits: AtomicU64,
@@ -138,6 +165,8 @@ impl Default for LoopReport {
             worst_lateness_us: AtomicU64::new(0),
             backend_errors: AtomicU64::new(0),
             states_dropped: AtomicU64::new(0),
+            tick_allocations: AtomicU64::new(0),
+            tick_allocations_told: AtomicU64::new(0),
             refusal: AtomicU8::new(0),
             manipulability_bits: AtomicU64::new(f64::NAN.to_bits()),
             speed_slider_bits: AtomicU64::new(f64::NAN.to_bits()),
@@ -152,6 +181,14 @@ impl LoopReport {
     /// Why the controller refuses motion, if it does.
     pub fn refusal(&self) -> Option<Refusal> {
         Refusal::from_code(self.refusal.load(Ordering::Relaxed))
+    }
+
+    /// The allocations inside ticks so far, if there are more than when this was
+    /// last asked (the status publisher logs them, outside the tick).
+    pub fn tick_allocations_grew(&self) -> Option<u64> {
+        let now = self.tick_allocations.load(Ordering::Relaxed);
+        let told = self.tick_allocations_told.swap(now, Ordering::Relaxed);
+        (now > told).then_some(now)
     }
 
     /// |det J| at the last published state (NaN before the first).
@@ -348,8 +385,9 @@ impl Executor {
     /// One control tick at `now`: [`read`](Self::read) the arm and the target,
     /// [`decide`](Self::decide) the motion, [`actuate`](Self::actuate) it, and
     /// [`report`](Self::report) the state (published every `publish_every` ticks).
-    /// Allocates nothing and logs only on changes; the caller paces it and reads the
-    /// clock.
+    /// Allocates nothing (the allocation guard counts any allocation in
+    /// `tick_allocations`) and logs only on changes; the caller paces it and reads
+    /// the clock.
     pub fn tick(
         &mut self,
         now: Now,
@@ -359,10 +397,19 @@ impl Executor {
         report: &LoopReport,
         publish: &mut impl FnMut(&RobotState),
     ) -> Tick {
-        let sensed = self.read(now, watchdog, requests);
-        let decided = self.decide(&sensed, state, report);
-        self.actuate(&decided, state, report);
-        self.report(now, &sensed, &decided, state, requests, report, publish)
+        let mut outcome = Tick::Done;
+        let allocations = crate::alloc_guard::measured(|| {
+            let sensed = self.read(now, watchdog, requests);
+            let decided = self.decide(&sensed, state, report);
+            self.actuate(&decided, state, report);
+            outcome = self.report(now, &sensed, &decided, state, requests, report, publish);
+        });
+        if allocations > 0 {
+            report
+                .tick_allocations
+                .fetch_add(allocations, Ordering::Relaxed);
+        }
+        outcome
     }
 
     /// What the tick starts from: the arm as measured, the watchdog's target, the
@@ -418,15 +465,15 @@ impl Executor {
         };
         if measured.refused != state.last_refusal {
             match measured.refused {
-                Some(r) => tracing::warn!(
+                Some(r) => tick_log!(warn!(
                     "{}: the controller refuses motion ({})",
                     self.backend.name(),
                     r.as_str()
-                ),
-                None => tracing::info!(
+                )),
+                None => tick_log!(info!(
                     "{}: the controller accepts motion again",
                     self.backend.name()
-                ),
+                )),
             }
             report.set_refusal(measured.refused);
             state.last_refusal = measured.refused;
@@ -492,33 +539,33 @@ impl Executor {
             GripperDecision::Carry { close } => {
                 self.backend.set_gripper(close);
                 report.gripper.done.fetch_add(1, Ordering::Relaxed);
-                tracing::info!(
+                tick_log!(info!(
                     "{}: gripper {}",
                     self.backend.name(),
                     if close { "closing" } else { "opening" }
-                );
+                ));
             }
             GripperDecision::Refuse(why) => {
                 report.gripper.refused(why);
-                tracing::warn!("gripper request refused: {}", why.as_str());
+                tick_log!(warn!("gripper request refused: {}", why.as_str()));
             }
         }
         match self.backend.command(&decided.step.qd, state.dt) {
             Ok(()) if state.backend_failing => {
-                tracing::info!(
+                tick_log!(info!(
                     "{}: commands reach the controller again",
                     self.backend.name()
-                );
+                ));
                 state.backend_failing = false;
             }
             Ok(()) => {}
             Err(e) => {
                 report.backend_errors.fetch_add(1, Ordering::Relaxed);
                 if !state.backend_failing {
-                    tracing::warn!(
+                    tick_log!(warn!(
                         "{}: commands do not reach the controller ({e}); counting them in robot/status",
                         self.backend.name()
-                    );
+                    ));
                     state.backend_failing = true;
                 }
             }
@@ -546,7 +593,7 @@ impl Executor {
         } = *decided;
         let measured = &sensed.measured;
         if sensed.homing && step.at_home {
-            tracing::info!("{} arm homed", self.backend.name());
+            tick_log!(info!("{} arm homed", self.backend.name()));
             requests.home.store(false, Ordering::Relaxed);
         }
         let at_rest = step.qd.iter().all(|v| *v == 0.0);

@@ -1,6 +1,7 @@
 //! convey-robot: the executor next to the arm — Cartesian limits, watchdog, the control
 //! loop and its backends (a kinematic arm, a UR controller over RTDE).
 
+pub mod alloc_guard;
 pub mod arm_control;
 pub mod backend;
 pub mod cartesian_limits;

@@ -61,13 +61,8 @@ pub fn run(args: LoopBenchArgs) -> Result<()> {
     let (gate, watchdog) =
         CommandGate::new(Duration::from_secs_f64(config.watchdog_timeout_ms / 1000.0));
     let executor = Executor {
-        backend,
-        controller: config.controller(chain, home),
-        gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
-        rate_hz: config.rate_hz,
-        state_rate_hz: config.state_rate_hz,
-        stream_id: 1,
         priority: args.priority,
+        ..Executor::from_config(backend, &config, chain, home, 1)
     };
     let requests = Arc::new(Requests::default());
     let report = Arc::new(LoopReport::default());

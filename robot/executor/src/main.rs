@@ -253,15 +253,7 @@ async fn serve(
         config.watchdog_timeout_ms,
         gripper_driver
     );
-    let executor = Executor {
-        backend: arm,
-        controller: config.controller(chain, home),
-        gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
-        rate_hz: config.rate_hz,
-        state_rate_hz: config.state_rate_hz,
-        stream_id: node::new_stream_id(),
-        priority: config.control_thread_priority,
-    };
+    let executor = Executor::from_config(arm, &config, chain, home, node::new_stream_id());
     let requests = Arc::new(Requests::default());
     let report = Arc::new(LoopReport::default());
     let recorder = convey_viz::RerunRecorder::start(
@@ -572,6 +564,7 @@ async fn publish_status(
         deadline_misses: report.deadline_misses.load(Ordering::Relaxed),
         backend_errors: report.backend_errors.load(Ordering::Relaxed),
         states_dropped: report.states_dropped.load(Ordering::Relaxed),
+        tick_allocations: report.tick_allocations.load(Ordering::Relaxed),
         counters: gate.counters(),
         following_planner: gate
             .following(Instant::now())
@@ -579,6 +572,14 @@ async fn publish_status(
         peers: peers.peers(),
         gripper: gripper_status(&report.gripper, arm.gripper),
     };
+    // A bug if it ever shows: the tick must not touch the heap.
+    static TICK_ALLOCATED: RateLimitedWarning = RateLimitedWarning::new(
+        "the control tick allocated (a bug; counted in robot/status tick_allocations)",
+        Duration::from_secs(5),
+    );
+    if let Some(allocations) = report.tick_allocations_grew() {
+        TICK_ALLOCATED.warn(&format_args!("{robot}: {allocations} allocations so far"));
+    }
     if let Err(e) = session.put(key, status.encode()).await {
         tracing::debug!("robot status not sent: {e}");
     }

@@ -91,15 +91,14 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
         let report = Arc::new(LoopReport::default());
         loops.push(PooledArm {
             executor: Executor {
-                backend: Box::new(
-                    SimArm::new(&chain, home).with_gripper(config.gripper.tool_output()),
-                ),
-                controller: config.controller(chain.clone(), home),
-                gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
-                rate_hz: config.rate_hz,
-                state_rate_hz: config.state_rate_hz,
-                stream_id: node::new_stream_id(),
                 priority: None,
+                ..Executor::from_config(
+                    Box::new(SimArm::new(&chain, home).with_gripper(config.gripper.tool_output())),
+                    &config,
+                    chain.clone(),
+                    home,
+                    node::new_stream_id(),
+                )
             },
             watchdog,
             requests: requests.clone(),

@@ -38,15 +38,7 @@ impl ArmBackend for GoneController {
 }
 
 fn executor(backend: Box<dyn ArmBackend>, config: &RobotConfig, home: Joints) -> Executor {
-    Executor {
-        backend,
-        controller: config.controller(config.chain().unwrap(), home),
-        gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
-        rate_hz: config.rate_hz,
-        state_rate_hz: config.state_rate_hz,
-        stream_id: 7,
-        priority: None,
-    }
+    Executor::from_config(backend, config, config.chain().unwrap(), home, 7)
 }
 
 fn command(seq: u64, stamp_ns: u64, engaged: bool) -> [u8; EXECUTOR_COMMAND_LEN] {

@@ -24,13 +24,14 @@ fn each_pooled_arm_follows_its_own_commands_and_all_stop_at_rest() {
         gates.push(Arc::new(gate));
         arms.push(PooledArm {
             executor: Executor {
-                backend: Box::new(SimArm::new(&chain, home)),
-                controller: config.controller(chain.clone(), home),
-                gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
-                rate_hz: config.rate_hz,
-                state_rate_hz: config.state_rate_hz,
-                stream_id,
                 priority: None,
+                ..Executor::from_config(
+                    Box::new(SimArm::new(&chain, home)),
+                    &config,
+                    chain.clone(),
+                    home,
+                    stream_id,
+                )
             },
             watchdog,
             requests: Arc::new(Requests::default()),

@@ -16,13 +16,14 @@ fn the_watchdog_and_the_stamps_count_on_the_ticks_clock() {
     let chain = config.chain().unwrap();
     let home = config.home_joints(&chain).unwrap();
     let mut executor = Executor {
-        backend: Box::new(SimArm::new(&chain, home)),
-        controller: config.controller(chain.clone(), home),
-        gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
-        rate_hz: config.rate_hz,
-        state_rate_hz: config.state_rate_hz,
-        stream_id: 7,
         priority: None,
+        ..Executor::from_config(
+            Box::new(SimArm::new(&chain, home)),
+            &config,
+            chain.clone(),
+            home,
+            7,
+        )
     };
     let timeout = Duration::from_millis(100);
     let (gate, mut watchdog) = CommandGate::new(timeout);

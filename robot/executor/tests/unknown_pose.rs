@@ -50,17 +50,18 @@ fn no_robot_state_is_published_before_the_controller_reports_one() {
     q[4] -= 0.3;
     let reads = Arc::new(Mutex::new(0));
     let mut executor = Executor {
-        backend: Box::new(LateController {
-            q,
-            reads: reads.clone(),
-            answers_from: 300,
-        }),
-        controller: config.controller(chain.clone(), home),
-        gripper: convey_robot::gripper::GripperControl::new(&config.gripper),
-        rate_hz: config.rate_hz,
-        state_rate_hz: config.state_rate_hz,
-        stream_id: 7,
         priority: None,
+        ..Executor::from_config(
+            Box::new(LateController {
+                q,
+                reads: reads.clone(),
+                answers_from: 300,
+            }),
+            &config,
+            chain.clone(),
+            home,
+            7,
+        )
     };
     let (_gate, mut watchdog) = CommandGate::new(Duration::from_millis(100));
     let (requests, report) = (Requests::default(), LoopReport::default());
