@@ -63,7 +63,7 @@ impl std::fmt::Display for Rejection {
 
 /// The latest accepted command, as the control thread sees it.
 #[derive(Clone, Copy, Debug)]
-struct Latest {
+struct LatestCommand {
     linear: Vector,
     angular: [f64; 3],
     speed_scale: f64,
@@ -95,13 +95,13 @@ pub struct CommandGate {
 
 struct Inbox {
     sender: SenderGate,
-    mailbox: triple_buffer::Input<Option<Latest>>,
+    mailbox: triple_buffer::Input<Option<LatestCommand>>,
 }
 
 /// The real-time side: the reading end of the mailbox and the watchdog's timeout.
 pub struct Watchdog {
     timeout: Duration,
-    mailbox: triple_buffer::Output<Option<Latest>>,
+    mailbox: triple_buffer::Output<Option<LatestCommand>>,
 }
 
 /// What the control loop should do now.
@@ -183,7 +183,7 @@ impl CommandGate {
                 });
             }
         }
-        inbox.mailbox.write(Some(Latest {
+        inbox.mailbox.write(Some(LatestCommand {
             linear: Vector::from(command.linear),
             angular: command.angular,
             speed_scale: command.speed_scale,
