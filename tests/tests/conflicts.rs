@@ -104,7 +104,7 @@ fn the_arm_follows_one_planner_and_refuses_the_other_until_the_first_is_gone() {
     // Two stand-in planners command the arm at 100 Hz each, in opposite directions;
     // planner 0x0a speaks first.
     let (first, second) = (0x0000_000a_u32, 0x0000_000b_u32);
-    let send = |session, seq, vx| publisher.put(command(session, seq, vx)).wait().unwrap();
+    let send = |stream, seq, vx| publisher.put(command(stream, seq, vx)).wait().unwrap();
     send(first, 1, 0.05);
     let both_until = Instant::now() + Duration::from_millis(1500);
     let mut seq = 1;
@@ -133,7 +133,7 @@ fn the_arm_follows_one_planner_and_refuses_the_other_until_the_first_is_gone() {
     });
     let conflict = planner.conflict.unwrap();
     assert!(
-        conflict.contains("the arm follows another planner (session 0000000a)"),
+        conflict.contains("the arm follows another planner (stream 0000000a)"),
         "{conflict}"
     );
     // The first falls silent: after the release time the other planner is followed.

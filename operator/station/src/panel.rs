@@ -152,8 +152,8 @@ fn problems(input: &PanelInput) -> Vec<String> {
             lines.push("  no planner is up on this robot id".into());
         }
         _ => match &health.followed {
-            Some(Followed::Other(session)) => lines.push(format!(
-                "  the planner follows another station (session {session}): this station's \
+            Some(Followed::Other(stream)) => lines.push(format!(
+                "  the planner follows another station (stream {stream}): this station's \
                  commands are ignored"
             )),
             Some(Followed::NoStation) => lines.push(
@@ -391,7 +391,7 @@ mod tests {
         h.conflict = Some("more than one planner on robot ur10".into());
         let t = text(&s, &h);
         assert!(
-            t.contains("follows another station (session 0badf00d)"),
+            t.contains("follows another station (stream 0badf00d)"),
             "{t}"
         );
         assert!(t.contains("CONFLICT: more than one planner"), "{t}");

@@ -336,8 +336,8 @@ impl Station {
             conflict: self.peers.conflict(),
             followed: planner.map(|(s, _)| match &s.following_operator {
                 None => Followed::NoStation,
-                Some(session) if *session == own => Followed::This,
-                Some(session) => Followed::Other(session.clone()),
+                Some(stream) if *stream == own => Followed::This,
+                Some(stream) => Followed::Other(stream.clone()),
             }),
             motion_refused: robot.and_then(|(s, _)| s.motion_refused.clone()),
             not_following: robot.and_then(|(s, _)| s.not_following.clone()),
@@ -395,7 +395,7 @@ pub enum Followed {
     This,
     /// No station is sending.
     NoStation,
-    /// Another station's (its session): this one's commands are ignored.
+    /// Another station's (its stream id): this one's commands are ignored.
     Other(String),
 }
 

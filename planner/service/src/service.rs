@@ -762,10 +762,10 @@ impl CoreIo {
                 Output::StateRefused(e) => BAD_STATE.warn(e),
                 Output::RobotStatusRefused(e) => BAD_ROBOT_STATUS.warn(e),
                 Output::ForeignStation { sender, following } => FOREIGN_SENDER.warn(&format_args!(
-                    "operator commands of a second station (session {sender:08x}) ignored; following station {following:08x}"
+                    "operator commands of a second station (stream {sender:08x}) ignored; following station {following:08x}"
                 )),
                 Output::ForeignExecutor { sender, following } => FOREIGN_SENDER.warn(&format_args!(
-                    "robot states of a second executor (session {sender:08x}) ignored; following executor {following:08x}"
+                    "robot states of a second executor (stream {sender:08x}) ignored; following executor {following:08x}"
                 )),
                 Output::TickFailed(e) => FAILED_TICK.warn(e),
                 Output::BeliefReset(cause) => {
