@@ -12,3 +12,13 @@ mod skip;
 
 pub use python::{VenvError, python_venv, venv_or_skip};
 pub use skip::{cannot_run, in_ci, serial};
+
+/// A name no other test run uses at the same time (robot ids, files): `name`, the
+/// test process's id and the clock.
+pub fn unique(name: &str) -> String {
+    format!(
+        "{name}-{}-{}",
+        std::process::id(),
+        convey_protocol::clock::now_ns() % 1_000_000
+    )
+}

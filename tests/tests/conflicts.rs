@@ -4,19 +4,13 @@
 //! planner follows one executor's states and says when the arm follows someone else.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_tests::unique;
+
 use convey_protocol::wire::{ExecutorCommand, Header, RobotState};
 use convey_tests::observer::Observer;
 use convey_tests::{NodeProcess, Topology, free_port};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-
-fn unique(name: &str) -> String {
-    format!(
-        "{name}-{}-{}",
-        std::process::id(),
-        convey_protocol::clock::now_ns() % 1_000_000
-    )
-}
 
 fn start(topology: &Topology) -> (NodeProcess, NodeProcess) {
     (

@@ -3,18 +3,28 @@
 //! leaves no recording behind, and SIGTERM to the demo stops its children.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
-use convey_tests::{binary, workspace_root};
+use convey_tests::binary;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn recordings() -> usize {
-    std::fs::read_dir(workspace_root().join("runs"))
-        .map(|dir| {
-            dir.filter_map(Result::ok)
-                .filter(|e| e.path().extension().is_some_and(|x| x == "rrd"))
-                .count()
-        })
-        .unwrap_or(0)
+/// A fresh `--out` directory for one demo run of this test process.
+fn out_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("convey-demo-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// The `.rrd` recordings under `dir`, in the runs' directories.
+fn recordings(dir: &Path) -> usize {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .filter_map(Result::ok)
+        .flat_map(|run| std::fs::read_dir(run.path()).into_iter().flatten())
+        .filter_map(Result::ok)
+        .filter(|e| e.path().extension().is_some_and(|x| x == "rrd"))
+        .count()
 }
 
 #[test]
@@ -36,11 +46,13 @@ fn a_bad_layout_or_condition_is_refused_before_anything_starts() {
 #[test]
 fn a_child_that_dies_at_start_is_reported_at_once_and_leaves_no_recording() {
     let _serial = convey_tests::serial();
-    let before = recordings();
+    let dir = out_dir("dies");
     let started = Instant::now();
     // Every node refuses a ZENOH_RUNTIME it cannot parse, at once; the demo itself
     // does not read it.
     let out = Command::new(binary("convey-demo").unwrap())
+        .arg("--out")
+        .arg(&dir)
         .env("ZENOH_RUNTIME", "garbage")
         .stdin(Stdio::null())
         .output()
@@ -53,7 +65,7 @@ fn a_child_that_dies_at_start_is_reported_at_once_and_leaves_no_recording() {
         "took {:?}",
         started.elapsed()
     );
-    assert_eq!(recordings(), before, "a failed start left a recording");
+    assert_eq!(recordings(&dir), 0, "a failed start left a recording");
 }
 
 /// The pids of `pid`'s children.
@@ -76,6 +88,8 @@ fn alive(pid: u32) -> bool {
 fn sigterm_to_the_demo_stops_its_children() {
     let _serial = convey_tests::serial();
     let mut demo = Command::new(binary("convey-demo").unwrap())
+        .arg("--out")
+        .arg(out_dir("sigterm"))
         .args(["--rerun", "off"])
         .stdin(Stdio::null())
         .stdout(Stdio::null())

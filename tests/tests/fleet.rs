@@ -6,6 +6,8 @@
 //! acted on again.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_tests::unique;
+
 use convey_protocol::keys::{Keys, RobotId};
 use convey_protocol::status::PlannerStatus;
 use convey_protocol::wire::{Header, OperatorCommand};
@@ -15,14 +17,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-
-fn unique(name: &str) -> String {
-    format!(
-        "{name}-{}-{}",
-        std::process::id(),
-        convey_protocol::clock::now_ns() % 1_000_000
-    )
-}
 
 /// Operator streams at 100 Hz, one per robot, pushing at `linear` (m/s) with the
 /// deadman held, from an in-process station, until dropped.

@@ -5,18 +5,12 @@
 //! the standby is up.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_tests::unique;
+
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, endpoint, free_port};
 use std::path::PathBuf;
 use std::time::Duration;
-
-fn unique(name: &str) -> String {
-    format!(
-        "{name}-{}-{}",
-        std::process::id(),
-        convey_protocol::clock::now_ns() % 1_000_000
-    )
-}
 
 /// `args` (a node's, for `topology`) listening on a port of its own and connecting to
 /// `also` besides.

@@ -43,6 +43,8 @@ fn a_demo_run_records_the_whole_dashboard() {
     std::fs::create_dir_all(&dir).unwrap();
     let rrd = dir.join("demo.rrd");
     let status = Command::new(convey_tests::binary("convey-demo").unwrap())
+        .arg("--out")
+        .arg(&dir)
         .args([
             "--timeout",
             "30",

@@ -3,6 +3,8 @@
 //! issue states a deadline it is checked on the executor's own state stamps.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_tests::unique;
+
 use convey_protocol::status::PlannerStatus;
 use convey_protocol::wire::{self, ExecutorCommand, Header, OperatorCommand, RobotState};
 use convey_tests::observer::Observer;
@@ -18,14 +20,6 @@ fn start_planner_and_robot(topology: &Topology) -> (NodeProcess, NodeProcess) {
     (
         topology.start_planner(&["--layout", "middle"]).unwrap(),
         topology.start_robot(&[]).unwrap(),
-    )
-}
-
-fn unique(name: &str) -> String {
-    format!(
-        "{name}-{}-{}",
-        std::process::id(),
-        convey_protocol::clock::now_ns() % 1_000_000
     )
 }
 

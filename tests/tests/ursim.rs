@@ -508,7 +508,10 @@ fn controller_loss_is_reported_and_the_executor_reconnects() {
 #[test]
 fn demo_reaches_every_goal_through_the_controller_simulator() {
     let _serial = convey_tests::serial();
+    let out = std::env::temp_dir().join(format!("convey-demo-ursim-{}", std::process::id()));
     let status = Command::new(convey_tests::binary("convey-demo").unwrap())
+        .arg("--out")
+        .arg(&out)
         .args([
             "--backend",
             "ursim",

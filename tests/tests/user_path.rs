@@ -7,20 +7,14 @@
 //! status tells what was sent.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
+use convey_tests::unique;
+
 use convey_protocol::status::PlannerStatus;
 use convey_protocol::wire::{self, RobotState};
 use convey_tests::observer::{Observer, lock};
 use convey_tests::{NodeProcess, Topology, spawn_ursim_at};
 use std::path::PathBuf;
 use std::time::Duration;
-
-fn unique(name: &str) -> String {
-    format!(
-        "{name}-{}-{}",
-        std::process::id(),
-        convey_protocol::clock::now_ns() % 1_000_000
-    )
-}
 
 fn temp(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("convey-{name}"))

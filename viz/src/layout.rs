@@ -23,7 +23,7 @@ fn robot_views(prefix: &str, name: Option<&str>) -> ContainerLike {
         TimeSeriesView::new("Belief per task")
             .with_origin(at(entities::BELIEF))
             .into(),
-        TimeSeriesView::new("Confidence, ε, β")
+        TimeSeriesView::new("Confidence, ε, human share")
             .with_origin(at("planner"))
             .into(),
         TextLogView::new("Events")

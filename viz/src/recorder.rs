@@ -20,15 +20,25 @@ use thiserror::Error;
 /// Why a recording could not start.
 #[derive(Debug, Error)]
 pub enum VizError {
-    /// rerun refused the target.
-    #[error("rerun: {0}")]
+    /// rerun refused the target (the cause follows in the error's chain, once).
+    #[error("rerun refused the recording target")]
     Rerun(#[from] rerun::RecordingStreamError),
     /// The arm's URDF did not load.
     #[error("the arm's URDF: {0}")]
     Arm(String),
     /// The recording thread did not start.
-    #[error("starting the recording thread: {0}")]
+    #[error("starting the recording thread")]
     Thread(#[from] std::io::Error),
+    /// `--rerun serve`'s address cannot be bound (another node serves there).
+    #[error(
+        "rerun serve: cannot listen on {addr} (another node's viewer server?); give this one its own, e.g. --rerun serve:127.0.0.1:9878"
+    )]
+    ServeAddress {
+        /// The address asked for.
+        addr: std::net::SocketAddr,
+        /// Why it cannot be bound.
+        source: std::io::Error,
+    },
 }
 
 const QUEUE: usize = 4096;
@@ -221,6 +231,9 @@ pub fn serve(
     addr: std::net::SocketAddr,
     web_origins: Vec<String>,
 ) -> Result<RecordingStream, VizError> {
+    // rerun binds in a thread of its own and only logs a failure, leaving a node that
+    // serves nothing: try the address first, so a taken one is an error at start.
+    std::net::TcpListener::bind(addr).map_err(|source| VizError::ServeAddress { addr, source })?;
     let options = rerun::ServerOptions {
         memory_limit: rerun::MemoryLimit::from_bytes(1 << 30),
         cors_allowed_origins: web_origins,
@@ -233,6 +246,27 @@ pub fn serve(
         RerunTarget::viewer_url(addr)
     );
     Ok(stream)
+}
+
+#[cfg(test)]
+mod serve_tests {
+    use super::*;
+
+    /// A taken address is an error at once, naming the address and a way out.
+    #[test]
+    fn serving_on_a_taken_port_is_an_error_at_start() {
+        let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = taken.local_addr().unwrap();
+        let Err(e) = serve(RecordingStreamBuilder::new("convey-test"), addr, Vec::new()) else {
+            panic!("serving on a taken port succeeded");
+        };
+        let text = e.to_string();
+        assert!(matches!(e, VizError::ServeAddress { .. }), "{text}");
+        assert!(
+            text.contains(&addr.to_string()) && text.contains("--rerun serve:"),
+            "{text}"
+        );
+    }
 }
 
 /// rerun's default gRPC address of a local viewer.

@@ -15,8 +15,9 @@ pub use recorder::{BagArgs, BagRecorder, Channel};
 /// What can go wrong with a bag.
 #[derive(Debug, thiserror::Error)]
 pub enum BagError {
-    /// The file could not be created, opened or written.
-    #[error("{path}: {source}")]
+    /// The file could not be created, opened or written (the cause follows in the
+    /// error's chain, once).
+    #[error("bag {path}")]
     Io {
         /// The bag.
         path: String,
@@ -24,12 +25,18 @@ pub enum BagError {
         source: std::io::Error,
     },
     /// The MCAP library refused the file or a record.
-    #[error("{path}: {source}")]
+    #[error("bag {path}")]
     Mcap {
         /// The bag.
         path: String,
         /// Why.
         source: mcap::McapError,
+    },
+    /// The file is not an MCAP file at all (it lacks MCAP's opening magic bytes).
+    #[error("{path} is not an MCAP bag (it does not start with MCAP's magic bytes)")]
+    NotMcap {
+        /// The file.
+        path: String,
     },
     /// The recorder's thread is gone.
     #[error("the bag recorder stopped")]

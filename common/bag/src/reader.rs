@@ -32,6 +32,11 @@ pub fn read(path: &Path) -> Result<Contents, BagError> {
         path: path.display().to_string(),
         source,
     })?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(BagError::NotMcap {
+            path: path.display().to_string(),
+        });
+    }
     // Read record by record (not through the summary, which a killed writer never
     // wrote), so a bag ending mid-chunk still gives its earlier chunks.
     let stream =

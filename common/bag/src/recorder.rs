@@ -82,12 +82,17 @@ impl<M> Clone for Channel<M> {
 }
 
 impl BagRecorder {
-    /// Creates the bag at `path` (its directory must exist) and starts its writer.
+    /// Creates the bag at `path` (and its directory, if missing) and starts its
+    /// writer.
     pub fn create(path: &Path) -> Result<BagRecorder, BagError> {
-        let file = std::fs::File::create(path).map_err(|source| BagError::Io {
+        let io_err = |source| BagError::Io {
             path: path.display().to_string(),
             source,
-        })?;
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(io_err)?;
+        }
+        let file = std::fs::File::create(path).map_err(io_err)?;
         let mcap_err = |source| BagError::Mcap {
             path: path.display().to_string(),
             source,
@@ -306,6 +311,42 @@ fn write_all(
 mod tests {
     use super::*;
     use convey_ros2::msg::StringMessage;
+
+    /// `--record runs/{robot}.mcap` with no `runs/` yet: the directory is made. A bag
+    /// that cannot be made names its cause once, and a file that is no bag says so.
+    #[test]
+    fn a_missing_directory_is_made_and_errors_say_their_cause_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("runs/today/ur10.mcap");
+        let bag = BagRecorder::create(&path).unwrap();
+        bag.channel::<StringMessage>("/t")
+            .write(&StringMessage { data: "x".into() }, 1, 1);
+        assert_eq!(bag.finish().unwrap(), 1);
+        assert_eq!(crate::read(&path).unwrap().messages.len(), 1);
+
+        let file = dir.path().join("plain");
+        std::fs::write(&file, "not a bag\n").unwrap();
+        let Err(e) = BagRecorder::create(&file.join("x.mcap")) else {
+            panic!("a bag under a file was made");
+        };
+        let chain = error_chain(&e);
+        assert_eq!(chain.matches("(os error").count(), 1, "{chain}");
+        let e = crate::read(&file).unwrap_err();
+        assert!(matches!(e, BagError::NotMcap { .. }), "{e}");
+        assert!(error_chain(&e).contains("is not an MCAP bag"));
+    }
+
+    /// The error and its causes as `anyhow`'s `{:#}` prints them.
+    fn error_chain(e: &dyn std::error::Error) -> String {
+        let mut out = e.to_string();
+        let mut cause = e.source();
+        while let Some(c) = cause {
+            out.push_str(": ");
+            out.push_str(&c.to_string());
+            cause = c.source();
+        }
+        out
+    }
 
     #[test]
     fn written_buffers_come_back_for_reuse() {

@@ -8,15 +8,25 @@
 use crate::error::{MathError, non_negative};
 use serde::{Deserialize, Serialize};
 
-/// ε over a reach: constant, then decaying to 0 near θ*'s goal.
+/// ε over a reach: constant, then decaying to 0 near θ*'s goal. A key left out takes
+/// the default's value.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct EpsilonSchedule {
     /// ε far from the goal (m/s of forgone progress).
     pub start: f64,
     /// Distance to the goal below which ε decays linearly to 0 (m); 0 = constant ε.
-    #[serde(default)]
     pub decay_distance: f64,
+}
+
+impl Default for EpsilonSchedule {
+    /// The service's set-up: 0.04 m/s, decaying over the last 0.15 m.
+    fn default() -> Self {
+        EpsilonSchedule {
+            start: 0.04,
+            decay_distance: 0.15,
+        }
+    }
 }
 
 impl EpsilonSchedule {

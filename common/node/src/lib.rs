@@ -11,6 +11,7 @@ mod peers;
 pub mod query;
 mod report;
 pub mod ros2;
+pub mod status_watch;
 mod zenoh_runtime;
 
 pub use args::{Mode, NodeArgs, ZenohArgs};
@@ -40,6 +41,27 @@ pub fn init_logging() {
         .with_writer(std::io::stderr)
         .with_target(false)
         .try_init();
+}
+
+/// Writes `text` and a newline to standard output; a reader that has gone
+/// (`| head -2`) is not an error — the output is simply no longer wanted — where
+/// `println!` would panic.
+pub fn print_line(text: &str) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => other,
+    }
+}
+
+/// `println!` through [`print_line`]: `outln!("{x}")?` — a closed pipe is no error and
+/// no panic.
+#[macro_export]
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        $crate::print_line(&format!($($arg)*))
+    };
 }
 
 /// The process exit for a binary's result: errors as one line, `program: cause: …`.
@@ -119,7 +141,8 @@ pub fn stop_flag() -> std::io::Result<std::sync::Arc<std::sync::atomic::AtomicBo
     Ok(flag)
 }
 
-/// A random session id for this process's message streams.
+/// A random stream id for one of this process's message streams (the wire header's
+/// `stream_id`).
 pub fn new_stream_id() -> u32 {
     use std::hash::{BuildHasher, Hasher};
     let mut h = std::collections::hash_map::RandomState::new().build_hasher();

@@ -13,7 +13,9 @@ use zenoh::Wait;
 #[derive(Debug, Error)]
 pub enum QueryError {
     /// The node never showed up.
-    #[error("no {node} of robot {robot} is up (waited {waited:.1} s for it)")]
+    #[error(
+        "no {node} node for robot {robot} is up (waited {waited:.1} s for its `alive/{node}` token)"
+    )]
     NoPeer {
         node: &'static str,
         robot: String,

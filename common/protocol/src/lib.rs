@@ -8,4 +8,5 @@ pub mod fields;
 pub mod keys;
 pub mod sender_gate;
 pub mod status;
+pub mod status_line;
 pub mod wire;

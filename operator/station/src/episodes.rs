@@ -12,7 +12,7 @@ use crate::mapping::Twist;
 use crate::station::Station;
 use crate::station::StationArgs;
 use crate::{load, planner_setup, stop_flag};
-use anyhow::Result;
+use anyhow::{Context, Result};
 use convey_node as node;
 use convey_protocol::keys::Node;
 use convey_protocol::wire::{GripperState, TwistFrames};
@@ -307,12 +307,12 @@ pub fn run(
         tracing::info!("{episode:?}");
         results.push(episode);
     }
-    println!(
+    let mut table = vec![format!(
         "{:<14} {:>8} {:>8} {:>8} {:>9} {:>14} {:>10}",
         "task", "reached", "grasped", "time s", "pushed s", "θ* (final)", "b(task)"
-    );
+    )];
     for e in &results {
-        println!(
+        table.push(format!(
             "{:<14} {:>8} {:>8} {:>8.2} {:>9.2} {:>14} {:>10.3}",
             e.task,
             if e.reached { "yes" } else { "NO" },
@@ -325,8 +325,9 @@ pub fn run(
             e.pushed_seconds,
             e.theta_star,
             e.belief_in_task
-        );
+        ));
     }
+    node::print_line(&table.join("\n")).context("printing the episodes' table")?;
     if let Some(path) = summary {
         std::fs::write(&path, serde_json::to_string_pretty(&results)?)?;
     }

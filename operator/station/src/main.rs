@@ -248,7 +248,13 @@ fn run(
                 config.simulated.clone(),
             ))
         }
-        InputChoice::Script(path) => Box::new(input::script::Script::load(&path)?),
+        InputChoice::Script(path) => {
+            let script = input::script::Script::load(&path)?;
+            // A script plays once: not into nothing while no planner is up.
+            planner_setup(&station, SETUP_TIMEOUT)
+                .context("a script plays only into a running planner")?;
+            Box::new(script)
+        }
         InputChoice::Ros2(kind, topic) => Box::new(input::ros2::Ros2Input::open(
             station.ros2_node(&args.ros2)?,
             kind,

@@ -248,10 +248,7 @@ impl AssistanceConfig {
         AssistanceConfig {
             condition: Condition::Ours,
             convention: ConventionSpec::Boltzmann { beta: 100.0 },
-            epsilon: EpsilonSchedule {
-                start: 0.04,
-                decay_distance: 0.15,
-            },
+            epsilon: EpsilonSchedule::default(),
             blend: Blend::arbitrated(),
             weighting: Weighting::Uniform,
             v_max: 0.25,

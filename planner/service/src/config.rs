@@ -58,6 +58,44 @@ mod tests {
         );
     }
 
+    /// The default file's comment names every layout of the shipped scene (it once
+    /// left out `grasp`).
+    #[test]
+    fn the_default_file_names_every_shipped_layout() {
+        let scene: toml::Value =
+            toml::from_str(include_str!("../../../deploy/scenes/paper.toml")).unwrap();
+        let comment: String = ANNOTATED_DEFAULT
+            .lines()
+            .take_while(|l| !l.starts_with("layout"))
+            .collect();
+        for layout in scene["layouts"].as_array().unwrap() {
+            let name = layout["name"].as_str().unwrap();
+            assert!(comment.contains(name), "layout {name} not named: {comment}");
+        }
+    }
+
+    /// ε's schedule may set one of its keys too.
+    #[test]
+    fn a_partial_epsilon_section_keeps_the_other_default() {
+        let c: PlannerServiceConfig = toml::from_str(
+            "[assistance.epsilon]
+start = 0.05",
+        )
+        .unwrap();
+        assert_eq!(c.assistance.epsilon.start, 0.05);
+        assert_eq!(c.assistance.epsilon.decay_distance, 0.15);
+        let c: PlannerServiceConfig = toml::from_str(
+            "[assistance.epsilon]
+decay_distance = 0.1",
+        )
+        .unwrap();
+        assert_eq!(c.assistance.epsilon.decay_distance, 0.1);
+        assert_eq!(
+            c.assistance.epsilon.start,
+            PlannerServiceConfig::default().assistance.epsilon.start
+        );
+    }
+
     /// A config file may set one key of a section: the rest keep their defaults (the
     /// file's header says so; `[assistance.arrival] gain = 1.5` was refused for a
     /// missing `condition`).

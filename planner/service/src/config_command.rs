@@ -62,7 +62,7 @@ pub fn run(args: ConfigArgs) -> Result<()> {
         timeout,
     ) {
         Ok(text) => {
-            println!("{text}");
+            convey_node::outln!("{text}")?;
             Ok(())
         }
         Err(node::query::QueryError::Refused { reason, .. }) => {

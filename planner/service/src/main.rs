@@ -65,6 +65,12 @@ enum Command {
     },
     /// Read a running planner's configuration, or change it live with `--set JSON`.
     Config(config_command::ConfigArgs),
+    /// Print the running planner's status: one readable line (belief, θ*, ε, what
+    /// was sent, conflicts), `--follow` for every one, `--json` for scripts.
+    Status(convey_node::status_watch::WatchArgs),
+    /// Start a new interaction: the belief back to the prior (what the station's
+    /// reset button does).
+    Reset(convey_node::status_watch::AskArgs),
     /// Run the tick again over a recorded bag (`run --record RUN.mcap`): check it
     /// reproduces the run exactly, and compare other configurations (`--set JSON`).
     Replay(replay::ReplayArgs),
@@ -79,12 +85,12 @@ struct FleetArgs {
         long,
         value_delimiter = ',',
         value_name = "ID,...",
-        conflicts_with = "all_robots"
+        conflicts_with_all = ["all_robots", "robot_id"]
     )]
     robots: Vec<convey_protocol::keys::RobotId>,
     /// Serve every robot whose executor comes up (its liveliness token), at most
     /// --max-robots of them.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "robot_id")]
     all_robots: bool,
     /// With --all-robots: the most robots served; executors beyond are logged and
     /// left unserved.
@@ -131,6 +137,27 @@ fn main() -> ExitCode {
         } => run(node, recording, drawn_arm, ros2, bag, scene, layout, fleet),
         Command::Solve { scenarios } => solve(&scenarios),
         Command::Config(args) => config_command::run(args),
+        Command::Status(args) => {
+            let key = convey_protocol::keys::Keys::new(&args.robot_id).planner_status();
+            convey_node::status_watch::watch(&args, &key, "planner status", |payload| {
+                convey_protocol::status::PlannerStatus::decode(payload)
+                    .map(|s| s.line())
+                    .map_err(|e| e.to_string())
+            })
+        }
+        Command::Reset(args) => convey_node::status_watch::ask(
+            &args,
+            std::time::Duration::from_secs(5),
+            convey_protocol::keys::Node::Planner,
+            convey_protocol::keys::Keys::planner_reset,
+            "resetting the belief",
+        )
+        .and_then(|_| {
+            Ok(convey_node::outln!(
+                "{}: belief reset to the prior",
+                args.robot_id
+            )?)
+        }),
         Command::Replay(args) => {
             convey_node::init_logging();
             replay::run(args)
@@ -208,6 +235,6 @@ fn solve_one(path: &PathBuf) -> Result<()> {
     };
     let scenario: Scenario = json_input::parse(&text).context("invalid scenario")?;
     let solution = scenario.solve().context("invalid scenario")?;
-    println!("{}", serde_json::to_string(&solution)?);
+    convey_node::outln!("{}", serde_json::to_string(&solution)?)?;
     Ok(())
 }

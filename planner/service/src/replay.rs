@@ -370,7 +370,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
     }
     let rows: Vec<ConfigRow> = runs.iter().map(|(l, r)| summarise(l, r)).collect();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
+        convey_node::outln!("{}", serde_json::to_string_pretty(&rows)?)?;
     } else {
         print!("{}", table(&rows));
     }

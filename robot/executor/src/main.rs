@@ -59,9 +59,20 @@ enum Command {
         controller: Option<String>,
         /// Simulate these arms in this one process (in place of --robot-id; sim backend,
         /// no recordings): a stand-in for a fleet of arm PCs, e.g. for convey-scale.
-        #[arg(long, value_delimiter = ',', value_name = "ID,...")]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            value_name = "ID,...",
+            conflicts_with = "robot_id"
+        )]
         robots: Vec<RobotId>,
     },
+    /// Print the running executor's status: one readable line (whether and why the
+    /// arm does not move, the planner followed, the gripper), `--follow` for every
+    /// one, `--json` for scripts.
+    Status(node::status_watch::WatchArgs),
+    /// Send the arm home (the configured home joints) and wait until it is there.
+    Home(node::status_watch::AskArgs),
     /// Run the control loop for a while with an in-process command stream and count
     /// deadline misses (sim backend, or a UR controller with --controller).
     LoopBench(loop_bench::LoopBenchArgs),
@@ -115,6 +126,22 @@ fn main() -> std::process::ExitCode {
                 run_simulated_fleet(node, &recording, &ros2, &bag, backend, controller, robots)
             }
         }
+        Command::Status(args) => {
+            let key = Keys::new(&args.robot_id).robot_status();
+            node::status_watch::watch(&args, &key, "robot status", |payload| {
+                RobotStatus::decode(payload)
+                    .map(|s| s.line())
+                    .map_err(|e| e.to_string())
+            })
+        }
+        Command::Home(args) => node::status_watch::ask(
+            &args,
+            HOMING_TIMEOUT + Duration::from_secs(5),
+            Node::Robot,
+            Keys::robot_home,
+            "homing the arm",
+        )
+        .and_then(|_| Ok(node::outln!("{}: the arm is home", args.robot_id)?)),
         Command::LoopBench(args) => loop_bench::run(args),
         Command::StepResponse(args) => step_response::run(args),
     };

@@ -50,6 +50,30 @@ struct Args {
     /// Reaches per task.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=1000))]
     rounds: u16,
+    /// Where the run's directory is made (`DIR/<UTC timestamp>/`: summary, configs,
+    /// bags, recording); relative to the working directory.
+    #[arg(long, default_value = "runs", value_name = "DIR")]
+    out: PathBuf,
+}
+
+/// A directory of this run's own under `out` (`out/<UTC timestamp>`, `-2`, `-3`, …
+/// when that one exists): what the run writes never replaces an earlier run's files.
+fn run_directory(out: &std::path::Path) -> Result<PathBuf> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let stamp = utc_stamp();
+    for n in 1..1000 {
+        let dir = if n == 1 {
+            out.join(&stamp)
+        } else {
+            out.join(format!("{stamp}-{n}"))
+        };
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),
+        }
+    }
+    anyhow::bail!("{} holds 999 runs of {stamp} already", out.display())
 }
 
 /// Deletes a recording the run did not get to fill (a failed start), unless kept.
@@ -86,9 +110,8 @@ fn run() -> Result<bool> {
         signal_hook::flag::register(signal, stop.clone()).context("installing signal handlers")?;
     }
     let topology = Topology::new(&format!("demo-{}", std::process::id()))?;
-    let runs = workspace_root().join("runs");
-    std::fs::create_dir_all(&runs).context("creating runs/")?;
-    let config = runs.join("demo-planner.toml");
+    let runs = run_directory(&args.out)?;
+    let config = runs.join("planner.toml");
     let planner_config = format!(
         "layout = \"{}\"\n{}",
         args.layout,
@@ -100,20 +123,17 @@ fn run() -> Result<bool> {
         args.backend, topology.robot_id, args.layout, args.condition
     );
     let config_arg = config.display().to_string();
-    let rerun = args.rerun.clone().unwrap_or_else(|| {
-        format!(
-            "save:{}",
-            runs.join(format!("{}.rrd", utc_stamp())).display()
-        )
-    });
+    let rerun = args
+        .rerun
+        .clone()
+        .unwrap_or_else(|| format!("save:{}", runs.join("planner.rrd").display()));
     let mut recording = Recording {
         path: rerun.strip_prefix("save:").map(PathBuf::from),
         keep: false,
     };
     // The planner's and the executor's MCAP bags, next to the rerun recording.
-    let stamp = utc_stamp();
-    let planner_bag = runs.join(format!("{stamp}-planner.mcap"));
-    let robot_bag = runs.join(format!("{stamp}-robot.mcap"));
+    let planner_bag = runs.join("planner.mcap");
+    let robot_bag = runs.join("robot.mcap");
     let (planner_bag_arg, robot_bag_arg) = (
         planner_bag.display().to_string(),
         robot_bag.display().to_string(),
@@ -138,7 +158,7 @@ fn run() -> Result<bool> {
     // The arm carries a gripper on tool digital output 0 (simulated by the kinematic
     // arm, or by the controller simulator over RTDE), and is kept clear of the layout's
     // objects.
-    let robot_config = runs.join("demo-robot.toml");
+    let robot_config = runs.join("robot.toml");
     std::fs::write(&robot_config, robot_config_text(&args.arm, &args.layout)?)?;
     let robot_config_arg = robot_config.display().to_string();
     let robot_args = if args.backend == "ursim" {
@@ -161,7 +181,7 @@ fn run() -> Result<bool> {
     };
     let mut robot = NodeProcess::spawn("robot", "convey-robot", &robot_args, false)?;
     robot.wait_listening(topology.robot_port, Duration::from_secs(20), &stop)?;
-    let summary = runs.join("demo-summary.json");
+    let summary = runs.join("summary.json");
     let summary_arg = summary.display().to_string();
     let timeout = args.timeout.to_string();
     let rounds = args.rounds.to_string();
@@ -283,4 +303,26 @@ fn convey_planner_config(condition: &str) -> String {
     format!(
         "[assistance]\ncondition = \"{condition}\"\nv_max = 0.25\n[assistance.convention]\nkind = \"boltzmann\"\nbeta = 100.0\n[assistance.epsilon]\nstart = 0.04\ndecay_distance = 0.15\n[assistance.blend]\nkind = \"arbitrated\"\nlow_certainty = 0.2\nhigh_certainty = 0.8\nmin_human_share = 0.3\n"
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs started in the same second get directories of their own, and an earlier
+    /// run's files stay as they were.
+    #[test]
+    fn each_run_gets_a_directory_of_its_own() {
+        let out = tempfile::tempdir().unwrap();
+        let first = run_directory(out.path()).unwrap();
+        std::fs::write(first.join("summary.json"), "first").unwrap();
+        let second = run_directory(out.path()).unwrap();
+        let third = run_directory(out.path()).unwrap();
+        assert!(first != second && second != third && first != third);
+        assert_eq!(
+            std::fs::read_to_string(first.join("summary.json")).unwrap(),
+            "first"
+        );
+        assert!(first.starts_with(out.path()));
+    }
 }

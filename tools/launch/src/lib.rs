@@ -439,6 +439,12 @@ impl Topology {
 
     /// Arguments for an operator subcommand (`run`, `episodes`).
     pub fn operator_args(&self, subcommand: &str, extra: &[&str]) -> Vec<String> {
+        self.client_args(subcommand, extra)
+    }
+
+    /// Arguments for a subcommand that joins this stack without listening (the
+    /// station, `convey-planner status`, `convey-robot home`, …), then `extra`.
+    pub fn client_args(&self, subcommand: &str, extra: &[&str]) -> Vec<String> {
         let mut a = vec![subcommand.to_string()];
         a.extend(self.common());
         a.extend([
