@@ -102,7 +102,7 @@ struct FleetArgs {
     robot_configs: Vec<(convey_protocol::keys::RobotId, PathBuf)>,
     /// Share the robots with other planner processes started with --failover: each
     /// robot is commanded by one of them; the others stand by and take over, with a
-    /// fresh belief, when it dies (see the README's "Failover").
+    /// fresh belief, when it dies (see the book: docs/src/fleet.md).
     #[arg(long)]
     failover: bool,
 }
