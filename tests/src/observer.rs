@@ -49,7 +49,7 @@ fn subscribe<T: Send + 'static>(
             }
         })
         .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))
+        .map_err(convey_node::zenoh_error)
 }
 
 impl Observer {
@@ -57,7 +57,7 @@ impl Observer {
     pub fn new(config: zenoh::Config, robot_id: &str) -> Result<Self> {
         let session = zenoh::open(config)
             .wait()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(convey_node::zenoh_error)?;
         let keys = Keys::new(&RobotId::new(robot_id)?);
         let statuses: Log<PlannerStatus> = Arc::default();
         let states: Log<RobotState> = Arc::default();

@@ -84,17 +84,19 @@ fn the_fleet_command_line_serves_both_robots_with_their_own_conventions() {
     assert!(text.contains("--robots ur10-a,ur10-b"), "{text}");
     let (a, b) = (unique("fleet-a"), unique("fleet-b"));
     let topology = Topology::new(&a).unwrap();
-    let mut args = topology.planner_args(&[]);
     // The example's robots under ids of this test's own.
-    let at = args.iter().position(|x| x == "--robot-id").unwrap();
-    args.drain(at..at + 2);
-    args.extend([
-        "--robots".into(),
+    let (list, cosine, directional) = (
         format!("{a},{b}"),
-        "--robot-config".into(),
         format!("{a}={}", example("planner-cosine.toml")),
-        "--robot-config".into(),
         format!("{b}={}", example("planner-directional.toml")),
+    );
+    let args = topology.planner_args(&[
+        "--robots",
+        &list,
+        "--robot-config",
+        &cosine,
+        "--robot-config",
+        &directional,
     ]);
     let mut planner =
         convey_tests::NodeProcess::spawn("planner", "convey-planner", &args, false).unwrap();

@@ -46,7 +46,7 @@ impl ZenohArgs {
     pub fn to_config(&self) -> Result<zenoh::Config> {
         let mut config = match &self.zenoh_config {
             Some(path) => zenoh::Config::from_file(path)
-                .map_err(|e| anyhow::anyhow!("{e}"))
+                .map_err(crate::zenoh_error)
                 .with_context(|| format!("reading zenoh config {}", path.display()))?,
             None => zenoh::Config::default(),
         };
@@ -88,12 +88,30 @@ impl ZenohArgs {
         Ok(config)
     }
 
+    /// The configuration of a short-lived tool (`status`, `config`, `reset`, `home`):
+    /// [`ZenohArgs::to_config`], listening nowhere unless `--listen` (or the file, or
+    /// `--cfg`) says otherwise. The tool then connects to the nodes it scouts and they
+    /// do not connect back at the same moment — the race after which a planner logged
+    /// "Error syncing transport" for every `convey-planner config`.
+    pub fn to_tool_config(&self) -> Result<zenoh::Config> {
+        let mut config = self.to_config()?;
+        let listens = self.zenoh_config.is_some()
+            || !self.listen.is_empty()
+            || self.cfg.iter().any(|kv| kv.starts_with("listen"));
+        if !listens {
+            config
+                .insert_json5("listen/endpoints", "[]")
+                .map_err(crate::zenoh_error)?;
+        }
+        Ok(config)
+    }
+
     /// Opens a zenoh session with [`ZenohArgs::to_config`].
     pub async fn open(&self) -> Result<zenoh::Session> {
         let config = self.to_config()?;
         zenoh::open(config)
             .await
-            .map_err(|e| anyhow::anyhow!("{e}"))
+            .map_err(crate::zenoh_error)
             .context("opening the zenoh session")
     }
 }
@@ -107,11 +125,12 @@ fn parser_message(text: &str) -> String {
         return msg.replace("\\`", "`");
     }
     let first = text.lines().next().unwrap_or("");
+    let first = first.split(" at /").next().unwrap_or(first).trim();
+    // A bare serde value, e.g. `Str("unknown key")`: its words.
     first
-        .split(" at /")
-        .next()
+        .strip_prefix("Str(\"")
+        .and_then(|r| r.strip_suffix("\")"))
         .unwrap_or(first)
-        .trim()
         .to_string()
 }
 
@@ -157,6 +176,23 @@ mod tests {
             r#"zenoh refuses "sideways" for the key "mode": unknown variant `sideways`, expected one of `router`, `peer`, `client`"#
         );
         assert!(!e.contains('\n') && !e.contains(".cargo"), "{e}");
+        // A key zenoh does not have: its words, not a serde dump (`Str("unknown key")`).
+        let e = with_cfg("nosuch/key:1");
+        assert_eq!(
+            e,
+            r#"zenoh refuses 1 for the key "nosuch/key": unknown key"#
+        );
+        // A config file that is missing: the cause, not zenoh's source location.
+        let e = format!(
+            "{:#}",
+            ZenohArgs {
+                zenoh_config: Some("/nonexistent/zenoh.json5".into()),
+                ..ZenohArgs::default()
+            }
+            .to_config()
+            .unwrap_err()
+        );
+        assert!(e.contains("No such file") && !e.contains(".cargo"), "{e}");
         assert!(
             ZenohArgs {
                 cfg: vec![r#"mode:"peer""#.into()],

@@ -43,6 +43,32 @@ pub fn init_logging() {
         .try_init();
 }
 
+/// A zenoh error as a user reads it: zenoh ends its messages with where in its own
+/// source they arose (` at /…/.cargo/registry/…/zenoh-config-1.10.2/src/lib.rs:1507.`),
+/// which tells a user nothing; that part is dropped, line by line.
+pub fn zenoh_error(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("{}", without_source_location(&e.to_string()))
+}
+
+fn without_source_location(text: &str) -> String {
+    text.lines()
+        .map(|line| match line.rsplit_once(" at ") {
+            Some((message, place))
+                if place
+                    .trim_end_matches('.')
+                    .rsplit_once(".rs:")
+                    .is_some_and(|(_, n)| {
+                        !n.is_empty() && n.chars().all(|c| c.is_ascii_digit())
+                    }) =>
+            {
+                message
+            }
+            _ => line,
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// Writes `text` and a newline to standard output; a reader that has gone
 /// (`| head -2`) is not an error — the output is simply no longer wanted — where
 /// `println!` would panic.
@@ -149,4 +175,19 @@ pub fn new_stream_id() -> u32 {
     h.write_u64(convey_protocol::clock::now_ns());
     h.write_u32(std::process::id());
     h.finish() as u32
+}
+
+#[cfg(test)]
+mod zenoh_error_tests {
+    use super::*;
+
+    #[test]
+    fn zenoh_s_source_locations_are_dropped() {
+        let e = zenoh_error(
+            "No such file or directory (os error 2) at /root/.cargo/registry/src/index.crates.io-1949cf8c6b5b557f/zenoh-config-1.10.2/src/lib.rs:1507.",
+        );
+        assert_eq!(e.to_string(), "No such file or directory (os error 2)");
+        let e = zenoh_error("a plain message at noon");
+        assert_eq!(e.to_string(), "a plain message at noon");
+    }
 }

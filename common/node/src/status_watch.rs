@@ -55,9 +55,9 @@ fn timeout_of(seconds: f64) -> Result<Duration> {
 }
 
 fn open(zenoh: &ZenohArgs) -> Result<zenoh::Session> {
-    zenoh::open(zenoh.to_config()?)
+    zenoh::open(zenoh.to_tool_config()?)
         .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))
+        .map_err(crate::zenoh_error)
         .context("opening the zenoh session")
 }
 
@@ -74,14 +74,30 @@ pub fn watch(
     let timeout = timeout_of(args.timeout)?;
     let session = open(&args.zenoh)?;
     let (tx, rx) = mpsc::sync_channel::<Vec<u8>>(64);
-    let _subscriber = session
+    let subscriber = session
         .declare_subscriber(key)
         .callback(move |sample| {
             let _ = tx.try_send(sample.payload().to_bytes().into_owned());
         })
         .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))
+        .map_err(crate::zenoh_error)
         .with_context(|| format!("subscribing to {key}"))?;
+    let result = print_statuses(args, &rx, timeout, key, what, line);
+    drop(subscriber);
+    let _ = session.close().wait();
+    result
+}
+
+/// The loop of [`watch`]: each status from `rx` printed, until one has been (or the
+/// reader leaves, with `--follow`).
+fn print_statuses(
+    args: &WatchArgs,
+    rx: &mpsc::Receiver<Vec<u8>>,
+    timeout: Duration,
+    key: &str,
+    what: &str,
+    line: impl Fn(&[u8]) -> Result<String, String>,
+) -> Result<()> {
     let mut stdout = std::io::stdout().lock();
     let mut seen = 0u64;
     let mut silent = false;
@@ -141,6 +157,8 @@ pub fn ask(
     };
     let session = open(&args.zenoh)?;
     let keys = Keys::new(&args.robot_id);
-    crate::query::ask(&session, &keys, node, &key(&keys), None, timeout)
-        .with_context(|| format!("{doing} of robot {}", args.robot_id))
+    let answer = crate::query::ask(&session, &keys, node, &key(&keys), None, timeout)
+        .with_context(|| format!("{doing} of robot {}", args.robot_id));
+    let _ = session.close().wait();
+    answer
 }

@@ -48,19 +48,23 @@ pub fn run(args: ConfigArgs) -> Result<()> {
         Some(_) => keys.planner_config_change(),
         None => keys.planner_config(),
     };
-    let session = zenoh::open(args.zenoh.to_config()?)
+    let session = zenoh::open(args.zenoh.to_tool_config()?)
         .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))
+        .map_err(convey_node::zenoh_error)
         .context("opening the zenoh session")?;
     let timeout = Duration::from_secs_f64(args.timeout);
-    match node::query::ask(
+    let answer = node::query::ask(
         &session,
         &keys,
         Node::Planner,
         &key,
         request.as_deref(),
         timeout,
-    ) {
+    );
+    // Closed, not dropped at exit: the planner then sees a session end, not a broken
+    // transport (it logged "Error syncing transport" after every request).
+    let _ = session.close().wait();
+    match answer {
         Ok(text) => {
             convey_node::outln!("{text}")?;
             Ok(())

@@ -121,8 +121,8 @@ fn replay(recorded: &Recorded, set: Option<&str>) -> Result<Replay> {
     .map_err(|e| anyhow::anyhow!("the recorded configuration: {e}"))?;
     let apply = |planner: &mut SharedAutonomy, text: &str| -> Result<()> {
         let request: ConfigRequest =
-            convey_assist::json_input::parse(text).map_err(|e| anyhow::anyhow!("{e}"))?;
-        request.apply(planner).map_err(|e| anyhow::anyhow!("{e}"))
+            convey_assist::json_input::parse(text).map_err(convey_node::zenoh_error)?;
+        request.apply(planner).map_err(convey_node::zenoh_error)
     };
     if let Some(set) = set {
         apply(&mut planner, set).with_context(|| format!("--set {set}"))?;

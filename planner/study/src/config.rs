@@ -275,11 +275,11 @@ impl StudyConfig {
             self.start.dim() == 2 && self.start.is_finite(),
             "start: must be a finite [x, y]"
         );
-        self.blend.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+        self.blend.validate().map_err(convey_node::zenoh_error)?;
         self.population()?;
         self.actions
             .build(2, self.v_max)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(convey_node::zenoh_error)?;
         ensure!(
             !self.part1.layouts.is_empty(),
             "part1.layouts: at least one layout"

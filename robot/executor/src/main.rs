@@ -247,11 +247,11 @@ async fn serve(
             }
         })
         .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(convey_node::zenoh_error)?;
 
     let state_publisher = node::control_publisher(&session, keys.robot_state())
         .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(convey_node::zenoh_error)?;
 
     let chain = config.chain()?;
     let home = config.home_joints(&chain)?;
@@ -337,7 +337,7 @@ async fn serve(
     let home = session
         .declare_queryable(keys.robot_home())
         .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(convey_node::zenoh_error)?;
     let status_key = keys.robot_status();
     let robot_id = args.robot_id.clone();
     let mut status_timer = tokio::time::interval(Duration::from_millis(200));
@@ -384,7 +384,7 @@ async fn serve(
         c.dropped_out_of_order,
         c.refused_foreign
     );
-    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    session.close().await.map_err(convey_node::zenoh_error)?;
     gave_way.map_or(Ok(()), |e| Err(e.into()))
 }
 

@@ -70,11 +70,11 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
                 offer_command(&offered, &sample.payload().to_bytes());
             })
             .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(convey_node::zenoh_error)?;
         state_publishers.push(
             node::control_publisher(&session, keys.robot_state())
                 .await
-                .map_err(|e| anyhow::anyhow!("{e}"))?,
+                .map_err(convey_node::zenoh_error)?,
         );
         let requests = Arc::new(Requests::default());
         let asked = requests.clone();
@@ -87,7 +87,7 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
                 handle.spawn(answer_home(query, asked.clone(), home_key.clone()));
             })
             .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(convey_node::zenoh_error)?;
         let report = Arc::new(LoopReport::default());
         loops.push(PooledArm {
             executor: Executor {
@@ -169,6 +169,6 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
         tracing::error!("the control thread ended abnormally");
     }
     drop(arms);
-    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    session.close().await.map_err(convey_node::zenoh_error)?;
     Ok(())
 }

@@ -386,20 +386,28 @@ impl Topology {
         })
     }
 
-    fn common(&self) -> Vec<String> {
-        vec![
-            "--robot-id".into(),
-            self.robot_id.clone(),
+    /// The options every node of this topology takes; `--robot-id` unless `extra`
+    /// names the robots itself (`--robots`, `--all-robots`), which refuse it.
+    fn common(&self, extra: &[&str]) -> Vec<String> {
+        let mut a = Vec::new();
+        if !extra
+            .iter()
+            .any(|x| *x == "--robots" || *x == "--all-robots")
+        {
+            a.extend(["--robot-id".into(), self.robot_id.clone()]);
+        }
+        a.extend([
             "--no-multicast".into(),
             "--cfg".into(),
             "transport/link/tx/lease:1000".into(),
-        ]
+        ]);
+        a
     }
 
     /// `convey-planner run` arguments for this topology, then `extra`.
     pub fn planner_args(&self, extra: &[&str]) -> Vec<String> {
         let mut a = vec!["run".to_string()];
-        a.extend(self.common());
+        a.extend(self.common(extra));
         a.extend(["--listen".into(), endpoint(self.planner_port)]);
         a.extend([
             "--scene".into(),
@@ -426,7 +434,7 @@ impl Topology {
     /// `convey-robot run` arguments for this topology, then `extra`.
     pub fn robot_args(&self, extra: &[&str]) -> Vec<String> {
         let mut a = vec!["run".to_string()];
-        a.extend(self.common());
+        a.extend(self.common(extra));
         a.extend([
             "--listen".into(),
             endpoint(self.robot_port),
@@ -446,7 +454,7 @@ impl Topology {
     /// station, `convey-planner status`, `convey-robot home`, …), then `extra`.
     pub fn client_args(&self, subcommand: &str, extra: &[&str]) -> Vec<String> {
         let mut a = vec![subcommand.to_string()];
-        a.extend(self.common());
+        a.extend(self.common(extra));
         a.extend([
             "--connect".into(),
             endpoint(self.planner_port),

@@ -43,7 +43,7 @@ fn run(mut args: Args) -> Result<()> {
         session
             .close()
             .await
-            .map_err(|e| anyhow::anyhow!("{e}"))
+            .map_err(convey_node::zenoh_error)
             .context("closing the router session")
     })
 }

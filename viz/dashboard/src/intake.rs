@@ -52,7 +52,7 @@ fn subscribe(
             }
         })
         .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))
+        .map_err(convey_node::zenoh_error)
 }
 
 /// The live subscriptions (undeclared on drop) and their counters.

@@ -132,7 +132,7 @@ fn run(cli: Cli) -> Result<()> {
     }
     let session = zenoh::open(cli.zenoh.to_config()?)
         .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(convey_node::zenoh_error)?;
     // Twice the drawing rate: the pace below still finds a state newer than the
     // last drawn whenever one is due.
     let (intake, events) = intake::Intake::start(&session, &cli.robot_id, 2.0 * cli.rate)?;

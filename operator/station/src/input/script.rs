@@ -54,8 +54,13 @@ impl Script {
                 8..=10 => DEVICE_AXES,
                 got => bail!(
                     "line {}: expected `t a0 a1 a2 a3 a4 a5 deadman [gripper [speed]]` (or \
-                     `t a0 a1 a2 deadman`), got {got} fields",
-                    n + 1
+                     `t a0 a1 a2 deadman`), got {got} fields{}",
+                    n + 1,
+                    if line.contains(',') {
+                        " (the columns are separated by spaces, not commas)"
+                    } else {
+                        ""
+                    }
                 ),
             };
             let num = |i: usize, what: &str| -> Result<f64> {
@@ -189,6 +194,22 @@ mod tests {
         assert!(Script::parse("0 0 0 0 0 0 0 1 2").is_err());
         assert!(Script::parse("0 0 0 0 0 0 0 1 0 2").is_err());
         assert!(Script::parse("0 0 0 0 0 0 0 1 0 1 0").is_err());
+    }
+
+    /// A comma-separated script (as a spreadsheet writes it) is told what to change.
+    #[test]
+    fn commas_get_a_hint() {
+        let Err(e) = Script::parse("0,0.5,0,0,1\n") else {
+            panic!("a comma-separated line was read");
+        };
+        assert!(
+            e.to_string().contains("separated by spaces, not commas"),
+            "{e}"
+        );
+        let Err(e) = Script::parse("0 0.5 0 1\n") else {
+            panic!("a short line was read");
+        };
+        assert!(!e.to_string().contains("commas"), "{e}");
     }
 
     /// Every request the script makes over `ticks` reads 10 ms apart.

@@ -499,7 +499,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
     };
     match kind {
         Cells::OnePlanner | Cells::OnePlannerSimFleet => {
-            let mut planner = common(&ids[0]);
+            let mut planner = without_robot_id(common(&ids[0]));
             planner.extend([
                 "--scene".into(),
                 scene.clone(),
@@ -519,7 +519,7 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
                     nodes.push(NodeProcess::spawn("robot", "convey-robot", &robot, true)?);
                 }
             } else {
-                let mut robot = common(&ids[0]);
+                let mut robot = without_robot_id(common(&ids[0]));
                 robot.extend(["--robots".into(), ids.join(",")]);
                 robot_extra(&mut robot);
                 nodes.push(NodeProcess::spawn("robots", "convey-robot", &robot, true)?);
@@ -756,4 +756,12 @@ fn measure(n: usize, kind: Cells, args: &Args) -> Result<Row> {
 /// only reads counters).
 fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A node's arguments without `--robot-id ID`: a process given `--robots` refuses it.
+fn without_robot_id(mut args: Vec<String>) -> Vec<String> {
+    if let Some(at) = args.iter().position(|a| a == "--robot-id") {
+        args.drain(at..(at + 2).min(args.len()));
+    }
+    args
 }

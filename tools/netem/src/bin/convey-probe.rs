@@ -31,7 +31,7 @@ fn run(args: Args) -> Result<()> {
     let keys = Keys::new(&args.robot_id);
     let session = zenoh::open(args.zenoh.to_config()?)
         .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(convey_node::zenoh_error)?;
     let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
     let _states = session
         .declare_subscriber(keys.robot_state())
@@ -39,7 +39,7 @@ fn run(args: Args) -> Result<()> {
             let _ = tx.send(sample.payload().to_bytes().into_owned());
         })
         .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(convey_node::zenoh_error)?;
     println!("ready");
     let mut out = std::io::stdout().lock();
     for payload in rx {
