@@ -8,13 +8,24 @@ use std::time::{Duration, Instant};
 use thiserror::Error;
 use zenoh::Wait;
 
+/// The program that runs a node of `kind` (`alive/<kind>`).
+fn program_of(kind: &str) -> &'static str {
+    match kind {
+        "operator" => "convey-operator",
+        "robot" => "convey-robot",
+        _ => "convey-planner",
+    }
+}
+
 /// Why an answer did not come.
 #[allow(missing_docs)] // the fields are named in each variant's message
 #[derive(Debug, Error)]
 pub enum QueryError {
     /// The node never showed up.
     #[error(
-        "no {node} node for robot {robot} is up (waited {waited:.1} s for its `alive/{node}` token)"
+        "no {node} node for robot {robot} is up (waited {waited:.1} s for its `alive/{node}` token): \
+         start `{} run --robot-id {robot}`, or reach the one that runs (--connect, --mode)",
+        program_of(node)
     )]
     NoPeer {
         node: &'static str,

@@ -48,14 +48,14 @@ impl PlannerStatus {
             self.human_share,
             vector(&self.blended)
         );
-        match self.speed_scale {
-            Some(scale) => {
-                let _ = write!(out, " at speed {:.0} %", scale * 100.0);
+        match (&self.following_operator, self.speed_scale) {
+            (Some(station), Some(scale)) => {
+                let _ = write!(out, " at speed {:.0} % | station {station}", scale * 100.0);
             }
-            None => out.push_str(" | no station yet"),
-        }
-        if let Some(station) = &self.following_operator {
-            let _ = write!(out, " | station {station}");
+            (Some(station), None) => {
+                let _ = write!(out, " | station {station}");
+            }
+            (None, _) => out.push_str(" | no station commanding"),
         }
         if let Some(task) = &self.carrying {
             let _ = write!(out, " | carrying {task}");
@@ -154,6 +154,7 @@ mod tests {
             theta_star: "soup_can".into(),
             certainty: 0.5,
             speed_scale: Some(0.5),
+            following_operator: Some("5eed0001".into()),
             conflict: Some("two planners".into()),
             ..Default::default()
         };
@@ -162,12 +163,21 @@ mod tests {
             "ur10 planner 0000abcd",
             "θ* soup_can (certainty 0.50)",
             "belief soup_can 0.75, notepad 0.25",
-            "at speed 50 %",
+            "at speed 50 % | station 5eed0001",
             "no executor",
             "CONFLICT: two planners",
         ] {
             assert!(line.contains(part), "{part:?} not in {line:?}");
         }
+        let gone = PlannerStatus {
+            following_operator: None,
+            ..planner
+        };
+        assert!(
+            gone.line().contains("no station commanding"),
+            "{}",
+            gone.line()
+        );
         let robot = RobotStatus {
             robot_id: "ur10".into(),
             backend: "rtde".into(),

@@ -178,6 +178,11 @@ pub struct PlannerSetup {
 
 /// Reads the planner's live configuration, waiting up to `timeout` for a planner.
 pub fn planner_setup(station: &Station, timeout: Duration) -> Result<PlannerSetup> {
+    tracing::info!(
+        "waiting up to {:.0} s for the planner of robot {}",
+        timeout.as_secs_f64(),
+        station.keys.robot_id()
+    );
     planner_setup_over(&station.session, &station.keys, timeout)
 }
 
@@ -399,7 +404,7 @@ fn run(
     );
     drop(source);
     station.close();
-    tracing::info!("operator stopped: deadman released, recording closed");
+    tracing::info!("operator stopped: the arm was told to rest, the deadman released");
     Ok(std::process::ExitCode::SUCCESS)
 }
 

@@ -245,9 +245,15 @@ async fn take_live_config(
     let started = Instant::now();
     while started.elapsed() < CONFIG_WAIT {
         let left = CONFIG_WAIT.saturating_sub(started.elapsed());
-        if let Ok(replies) = session.get(keys.planner_config()).timeout(left).await {
-            // A standby's own queryable drops the query unanswered; only a commander
-            // replies.
+        // Asked of other sessions only: this standby's own queryable, on the same
+        // session, would drop the query unanswered — and its late final message was
+        // logged as "Received ResponseFinal for unknown Request".
+        let get = session
+            .get(keys.planner_config())
+            .allowed_destination(zenoh::sample::Locality::Remote)
+            .timeout(left);
+        if let Ok(replies) = get.await {
+            // Only a commanding planner replies.
             while let Ok(reply) = replies.recv_async().await {
                 let Ok(sample) = reply.result() else { continue };
                 let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();

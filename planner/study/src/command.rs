@@ -104,41 +104,41 @@ pub fn run(args: StudyArgs) -> Result<()> {
     let run = first.context("no seed was run")?;
     let mut table = String::new();
     crate::report::discriminability_markdown(&mut table, &run);
-    print!("{table}");
+    convey_node::outln!("{}", table.trim_end())?;
     let summary = crate::outputs::write_all(&run, &out, &across, &detections)?;
     let rate = ticks as f64 / seconds.max(1e-9);
-    println!(
+    convey_node::outln!(
         "{ticks} planner ticks in {seconds:.1} s on {threads} threads ({rate:.0} ticks/s, {:.0} per thread)",
         rate / threads as f64
-    );
+    )?;
     if across.len() == 1 {
-        println!(
+        convey_node::outln!(
             "the paper's claims (✓ only where the test is significant, p < 0.05, in the claimed direction):"
-        );
+        )?;
         for check in summary.checks() {
-            println!(
+            convey_node::outln!(
                 "{} {}: {}",
                 if check.holds { "✓" } else { "✗" },
                 check.claim,
                 check.evidence
-            );
+            )?;
         }
     } else {
-        println!(
+        convey_node::outln!(
             "the paper's claims over {} seeds (holds: p < 0.05 in the claimed direction):",
             across.len()
-        );
+        )?;
         for (i, check) in across[0].iter().enumerate() {
             let holds = across
                 .iter()
                 .filter(|s| s.get(i).is_some_and(|c| c.holds))
                 .count();
-            println!("{holds:>4}/{} {}", across.len(), check.claim);
+            convey_node::outln!("{holds:>4}/{} {}", across.len(), check.claim)?;
         }
     }
-    println!(
+    convey_node::outln!(
         "wrote {}/{{results.json,details.json,summary.md,claims.json,regret.svg,success.svg}}",
         out.display()
-    );
+    )?;
     Ok(())
 }
