@@ -1,4 +1,5 @@
 //! The core's rules, input by input, on a made-up clock.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use super::*;
 use convey_math::Task;
