@@ -368,4 +368,12 @@ fn a_standby_planner_takes_over_a_robot_when_the_commanding_one_is_killed() {
     let text = std::fs::read_to_string(&log).unwrap_or_default();
     let _ = std::fs::remove_file(&log);
     assert!(text.contains("commanding robot"), "{text}");
+    // Taking over is the one thing worth a warning: no stray zenoh query noise
+    // (`Received ResponseFinal for unknown Request`) or transport errors around it.
+    let unexpected: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains(" WARN ") || l.contains(" ERROR "))
+        .filter(|l| !l.contains("commanding robot"))
+        .collect();
+    assert!(unexpected.is_empty(), "the standby logged {unexpected:#?}");
 }

@@ -178,12 +178,29 @@ impl Drop for Stack {
     }
 }
 
-fn assert_clean_exit(process: &mut NodeProcess, signal: i32) {
+/// Signals `process`, expects a clean exit; how long it took.
+fn assert_clean_exit(process: &mut NodeProcess, signal: i32) -> Duration {
+    let started = std::time::Instant::now();
     process.signal(signal);
     let status = process
         .wait(Duration::from_secs(10))
         .unwrap_or_else(|| panic!("{} did not exit within 10 s", process.name));
+    let took = started.elapsed();
     assert!(status.success(), "{} exited with {status}", process.name);
+    eprintln!("{} exited {took:?} after the signal", process.name);
+    took
+}
+
+/// How long a node that served a session may take to exit on a signal. Nodes once
+/// took 1.7–2.2 s (zenoh's close waited on links the peers had already dropped) and
+/// now 30–80 ms; the bound is the target, 0.5 s, tripled for a loaded machine, so it
+/// catches that regression without timing the machine.
+const PROMPT_EXIT: Duration = Duration::from_millis(1500);
+
+fn assert_prompt_exit(process: &mut NodeProcess, signal: i32) {
+    let name = process.name.clone();
+    let took = assert_clean_exit(process, signal);
+    assert!(took < PROMPT_EXIT, "{name} took {took:?} to exit");
 }
 
 /// The arm is at rest now and stays so: the last states all have zero velocity.
@@ -210,7 +227,7 @@ fn sigint_or_sigterm_to_any_node_leaves_the_arm_at_rest_and_everything_written()
     // it tells the executor to rest, and its recording holds every status it
     // published, up to the last tick.
     let t = convey_protocol::clock::now_ns();
-    assert_clean_exit(&mut stack.planner, libc::SIGTERM);
+    assert_prompt_exit(&mut stack.planner, libc::SIGTERM);
     let last_published = stack.observer.last_status().expect("planner status");
     assert_arm_at_rest(&stack.observer, t);
     stack.assert_wrote_everything("planner", "planner stopped");
@@ -223,11 +240,11 @@ fn sigint_or_sigterm_to_any_node_leaves_the_arm_at_rest_and_everything_written()
     );
 
     // The operator, by SIGINT (Ctrl-C at the station): it releases the deadman.
-    assert_clean_exit(&mut stack.operator, libc::SIGINT);
+    assert_prompt_exit(&mut stack.operator, libc::SIGINT);
     stack.assert_wrote_everything("operator", "operator stopped");
 
     // The executor, by SIGTERM: it brings the arm to rest before it exits and says so.
-    assert_clean_exit(&mut stack.robot, libc::SIGTERM);
+    assert_prompt_exit(&mut stack.robot, libc::SIGTERM);
     let last = stack.observer.last_state().expect("robot state");
     assert_eq!(
         last.linear_velocity, [0.0; 3],

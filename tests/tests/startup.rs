@@ -89,4 +89,41 @@ fn command_lines_that_would_mislead_are_refused_before_anything_connects() {
         stderr.contains("unknown operator model \"wizard\""),
         "{stderr}"
     );
+    // A viewer page needs a served stream; the message quotes the target as typed.
+    let (code, stderr) = run(
+        "convey-dashboard",
+        &[
+            "--no-multicast",
+            "--web",
+            "127.0.0.1:0",
+            "--rerun",
+            "save:x.rrd",
+        ],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("not save:x.rrd"), "{stderr}");
+}
+
+#[test]
+fn a_recording_that_cannot_be_made_stops_the_node_with_each_cause_once() {
+    // A folder where the file should be: rerun's own error quotes its cause twice.
+    let folder = std::env::temp_dir().join(convey_tests::unique("a-folder"));
+    std::fs::create_dir(&folder).unwrap();
+    let target = format!("save:{}", folder.display());
+    let (code, stderr) = run(
+        "convey-planner",
+        &[
+            "run",
+            "--no-multicast",
+            "--robot-id",
+            &convey_tests::unique("unmade"),
+            "--rerun",
+            &target,
+        ],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    let last = stderr.trim().lines().last().unwrap_or_default();
+    assert!(last.starts_with("convey-planner: "), "{stderr}");
+    assert_eq!(last.matches("(os error").count(), 1, "{last}");
+    std::fs::remove_dir(&folder).unwrap();
 }

@@ -6,7 +6,7 @@
 use convey_tests::unique;
 
 use convey_protocol::status::{PlannerStatus, RobotStatus};
-use convey_tests::{Topology, binary};
+use convey_tests::{NodeProcess, Topology, binary};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -52,8 +52,30 @@ fn the_status_reset_and_home_tools_work_on_a_running_stack_and_say_when_nothing_
         eprintln!("{program} {tool}, nothing up: {}", err.trim());
     }
 
-    let _planner = topology.start_planner(&["--layout", "middle"]).unwrap();
-    let _robot = topology.start_robot(&[]).unwrap();
+    // The nodes' logs are kept: a tool's visit must leave no warning in them.
+    let planner_log = std::env::temp_dir().join(format!("{}-planner.log", topology.robot_id));
+    let robot_log = std::env::temp_dir().join(format!("{}-robot.log", topology.robot_id));
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let mut planner = NodeProcess::spawn_logged(
+        "planner",
+        "convey-planner",
+        &topology.planner_args(&["--layout", "middle"]),
+        &planner_log,
+    )
+    .unwrap();
+    planner
+        .wait_listening(topology.planner_port, Duration::from_secs(20), &never)
+        .unwrap();
+    let mut robot = NodeProcess::spawn_logged(
+        "robot",
+        "convey-robot",
+        &topology.robot_args(&[]),
+        &robot_log,
+    )
+    .unwrap();
+    robot
+        .wait_listening(topology.robot_port, Duration::from_secs(20), &never)
+        .unwrap();
 
     // One readable line each.
     let out = run("convey-planner", &arg("status", &["--timeout", "20"]));
@@ -134,6 +156,29 @@ fn the_status_reset_and_home_tools_work_on_a_running_stack_and_say_when_nothing_
         "{}",
         text(&out.stdout)
     );
+    let out = run("convey-planner", &arg("config", &[]));
+    assert!(out.status.success(), "config: {}", text(&out.stderr));
+
+    // Each tool came and went; the nodes said nothing about it (zenoh once logged
+    // `Error syncing transport with peer` after every `convey-planner config`).
+    std::thread::sleep(Duration::from_millis(500));
+    for (node, process, log) in [
+        ("planner", &mut planner, &planner_log),
+        ("robot", &mut robot, &robot_log),
+    ] {
+        process.signal(libc::SIGTERM);
+        assert!(
+            process.wait(Duration::from_secs(10)).is_some(),
+            "{node} kept running"
+        );
+        let text = std::fs::read_to_string(log).unwrap();
+        let _ = std::fs::remove_file(log);
+        let noisy: Vec<&str> = text
+            .lines()
+            .filter(|l| l.contains(" WARN ") || l.contains(" ERROR "))
+            .collect();
+        assert!(noisy.is_empty(), "the {node} logged {noisy:#?}");
+    }
 }
 
 /// `--robot-id X` with `--robots a,b` (or `--all-robots`) names two answers to one

@@ -69,6 +69,21 @@ impl RerunTarget {
     }
 }
 
+/// The command-line form: `"save:x.rrd".parse::<RerunTarget>()?.to_string()` is
+/// `save:x.rrd` again, so messages quote what the user typed.
+impl std::fmt::Display for RerunTarget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RerunTarget::Off => f.write_str("off"),
+            RerunTarget::Save(path) => write!(f, "save:{}", path.display()),
+            RerunTarget::Spawn => f.write_str("spawn"),
+            RerunTarget::Connect(None) => f.write_str("connect"),
+            RerunTarget::Connect(Some(url)) => write!(f, "connect:{url}"),
+            RerunTarget::Serve(addr) => write!(f, "serve:{addr}"),
+        }
+    }
+}
+
 impl std::str::FromStr for RerunTarget {
     type Err = String;
 
@@ -108,6 +123,21 @@ impl std::str::FromStr for RerunTarget {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_target_prints_as_it_is_typed() {
+        for typed in [
+            "off",
+            "spawn",
+            "connect",
+            "connect:rerun+http://10.0.0.2:9876/proxy",
+            "save:runs/a.rrd",
+            "serve:0.0.0.0:9000",
+        ] {
+            let target: RerunTarget = typed.parse().unwrap();
+            assert_eq!(target.to_string(), typed);
+        }
+    }
 
     #[test]
     fn targets_parse_and_bad_ones_are_refused() {

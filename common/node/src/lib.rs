@@ -6,6 +6,7 @@
 mod args;
 mod clock;
 mod config_file;
+mod error_chain;
 mod pacing;
 mod peers;
 pub mod query;
@@ -19,20 +20,23 @@ pub use clock::Now;
 pub use config_file::{
     AnnotatedDefaultError, check_annotated_default, load_config, show_default_config,
 };
+pub use error_chain::{ErrorChain, error_chain};
 pub use pacing::Pacer;
 pub use peers::{PeerError, PeerView, PeerWatch};
 pub use report::RateLimitedWarning;
 pub use zenoh_runtime::{BadRuntimeVariable, prefer_lean_runtime};
 
-/// Initialises `tracing` to stderr, filtered by `RUST_LOG` (default `info`).
+/// What a node logs unless `RUST_LOG` says otherwise: `info`, zenoh's own warnings,
+/// and not zenoh's "scouting delay elapsed", which is routine for a peer that starts
+/// first.
+pub const DEFAULT_LOG_FILTER: &str = "info,zenoh=warn,zenoh::net::runtime::orchestrator=error";
+
+/// Initialises `tracing` to stderr, filtered by `RUST_LOG` (default
+/// [`DEFAULT_LOG_FILTER`]).
 pub fn init_logging() {
     use std::io::IsTerminal;
-    // zenoh's "scouting delay elapsed" is routine for a peer that starts first.
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        tracing_subscriber::EnvFilter::new(
-            "info,zenoh=warn,zenoh::net::runtime::orchestrator=error",
-        )
-    });
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_LOG_FILTER));
     // Colour only on a terminal (and not with NO_COLOR): redirected logs stay plain text.
     let colour = std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none();
     let _ = tracing_subscriber::fmt()
@@ -98,7 +102,7 @@ pub fn exit_with(
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("{program}: {e:#}");
+            eprintln!("{program}: {}", error_chain(&e));
             std::process::ExitCode::FAILURE
         }
     }

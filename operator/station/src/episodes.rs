@@ -186,7 +186,7 @@ pub fn run(
             None,
             Duration::from_secs(5),
         ) {
-            tracing::warn!("could not home the arm: {e:#}");
+            tracing::warn!("could not home the arm: {}", convey_node::ErrorChain(&e));
         }
         station.ask(
             Node::Planner,

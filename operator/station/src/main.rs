@@ -427,7 +427,10 @@ fn watch_goals(station: &Station, stop: Arc<AtomicBool>) -> Arc<Mutex<Vec<(Strin
                         }
                         return;
                     }
-                    Err(e) => tracing::debug!("goals for the panel not read yet: {e:#}"),
+                    Err(e) => tracing::debug!(
+                        "goals for the panel not read yet: {}",
+                        convey_node::error_chain(&e)
+                    ),
                 }
                 std::thread::sleep(Duration::from_secs(1));
             }

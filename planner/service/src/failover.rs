@@ -183,7 +183,7 @@ impl Failover {
                             robot.claimed_as = Some(instance);
                             robot.claim = Claim::Claiming(now);
                         }
-                        Err(e) => tracing::warn!("{e:#}"),
+                        Err(e) => tracing::warn!("{}", convey_node::error_chain(&e)),
                     }
                 }
                 Action::Command => {
@@ -203,7 +203,7 @@ impl Failover {
                     let standby = instance_now(&self.zid);
                     robot.token = token(&self.session, &standby, &robot.keys, Node::Standby)
                         .await
-                        .inspect_err(|e| tracing::warn!("{e:#}"))
+                        .inspect_err(|e| tracing::warn!("{}", convey_node::error_chain(e)))
                         .ok();
                     tracing::warn!(
                         "robot {}: planner {} came up before this one ({}); standing by",

@@ -236,7 +236,7 @@ async fn serve(
                     }
                     // One robot that cannot be served (another planner has it, a bad
                     // config) leaves the others served, and takes no place of theirs.
-                    Err(e) => tracing::error!("{e:#}"),
+                    Err(e) => tracing::error!("{}", convey_node::error_chain(&e)),
                 }
             }
             _ = step.tick(), if failover.is_some() => {
@@ -276,7 +276,7 @@ async fn serve(
     while let Some(done) = tasks.join_next().await {
         match done {
             Ok(Ok(())) => {}
-            Ok(Err(e)) => tracing::warn!("{e:#}"),
+            Ok(Err(e)) => tracing::warn!("{}", convey_node::error_chain(&e)),
             Err(e) => tracing::warn!("a robot's planner failed: {e}"),
         }
     }

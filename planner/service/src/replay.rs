@@ -138,7 +138,10 @@ fn replay(recorded: &Recorded, set: Option<&str>) -> Result<Replay> {
         match event {
             Event::Change(text) => {
                 if let Err(e) = apply(&mut planner, text) {
-                    tracing::warn!("a recorded change does not apply here ({e:#}): skipped");
+                    tracing::warn!(
+                        "a recorded change does not apply here ({}): skipped",
+                        convey_node::error_chain(&e)
+                    );
                 }
             }
             Event::Reset(what) if what == bag::RESET_INTERACTION => {

@@ -95,7 +95,7 @@ fn main() -> std::process::ExitCode {
         Ok(true) => std::process::ExitCode::SUCCESS,
         Ok(false) => std::process::ExitCode::FAILURE,
         Err(e) => {
-            eprintln!("convey-demo: {e:#}");
+            eprintln!("convey-demo: {}", convey_node::error_chain(&e));
             std::process::ExitCode::FAILURE
         }
     }

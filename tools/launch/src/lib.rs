@@ -198,8 +198,8 @@ impl NodeProcess {
         Self::start(name, binary_name, command, quiet)
     }
 
-    /// Like [`NodeProcess::spawn`], with its log (stderr, at `info`) and stdout written
-    /// to `log`, so a test can read what the node said last.
+    /// Like [`NodeProcess::spawn`], with its log (stderr, what a node logs by default)
+    /// and stdout written to `log`, so a test can read what the node said last.
     pub fn spawn_logged(
         name: &str,
         binary_name: &str,
@@ -211,7 +211,7 @@ impl NodeProcess {
         let mut command = Command::new(binary(binary_name)?);
         command
             .args(args)
-            .env("RUST_LOG", "info,zenoh=warn")
+            .env("RUST_LOG", convey_node::DEFAULT_LOG_FILTER)
             .stdout(file.try_clone()?)
             .stderr(file);
         Self::start(name, binary_name, command, false)

@@ -96,7 +96,7 @@ fn open(cli: &Cli) -> Result<(rerun::RecordingStream, Option<String>)> {
     };
     let RerunTarget::Serve(served) = cli.rerun else {
         anyhow::bail!(
-            "--web opens a browser onto the stream this dashboard serves: it needs --rerun serve[:ADDR:PORT] (the default), not {:?}",
+            "--web opens a browser onto the stream this dashboard serves: it needs --rerun serve[:ADDR:PORT] (the default), not {}",
             cli.rerun
         );
     };

@@ -68,7 +68,7 @@ fn main() -> std::process::ExitCode {
     match run(Args::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("convey-scale: {e:#}");
+            eprintln!("convey-scale: {}", convey_node::error_chain(&e));
             std::process::ExitCode::FAILURE
         }
     }

@@ -223,7 +223,7 @@ fn main() -> std::process::ExitCode {
     match run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("convey-netem: {e:#}");
+            eprintln!("convey-netem: {}", convey_node::error_chain(&e));
             std::process::ExitCode::FAILURE
         }
     }
@@ -248,7 +248,7 @@ fn run(args: Args) -> Result<()> {
                 }
                 println!("ok {new:?}");
             }
-            Err(e) => println!("error: {e:#}"),
+            Err(e) => println!("error: {}", convey_node::error_chain(&e)),
         }
     }
     Ok(())
