@@ -1,7 +1,8 @@
 //! The docs cannot drift: the README stays a short front page, every relative link of
 //! the README and the book resolves (files and the headings they point at), and the
 //! book's crate table and dependency diagram are what `cargo metadata` says
-//! (`UPDATE_DOCS=1 cargo test -p convey-tests --test docs` rewrites them).
+//! (`UPDATE_DOCS=1 cargo test -p convey-tests --test docs` rewrites them), and the
+//! troubleshooting chapter quotes messages the programs really print.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_tests::workspace_root;
@@ -242,5 +243,107 @@ fn the_crate_table_and_the_diagram_are_what_cargo_metadata_says() {
         fresh == text,
         "docs/src/architecture.md is not what cargo metadata says; regenerate it with \
          UPDATE_DOCS=1 cargo test -p convey-tests --test docs"
+    );
+}
+
+/// The lines with a string literal of the programs' Rust sources (not this test
+/// crate's, which quotes messages to check them), a literal's line continuations (`\`
+/// then a newline and indentation) joined as the compiler joins them.
+fn source_text() -> String {
+    fn walk(dir: &Path, out: &mut String) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy();
+            if path.is_dir() {
+                if name != "target"
+                    && !name.starts_with('.')
+                    && path != workspace_root().join("tests")
+                {
+                    walk(&path, out);
+                }
+            } else if name.ends_with(".rs") {
+                let text = std::fs::read_to_string(&path).unwrap();
+                let mut joined = String::new();
+                let mut pieces = text.split("\\\n");
+                joined.push_str(pieces.next().unwrap_or_default());
+                for piece in pieces {
+                    joined.push_str(piece.trim_start());
+                }
+                for line in joined.lines().filter(|l| l.contains('"')) {
+                    out.push_str(line.trim());
+                    out.push('\n');
+                }
+            }
+        }
+    }
+    let mut out = String::new();
+    walk(&workspace_root(), &mut out);
+    out
+}
+
+/// The messages the troubleshooting chapter quotes: each entry's heading, `**`…`**`
+/// opening a paragraph, its code spans joined across line breaks.
+fn quoted_messages(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut paragraph = String::new();
+    for line in prose(text).into_iter().chain([""]) {
+        if line.trim().is_empty() {
+            if let Some(heading) = paragraph.strip_prefix("**`")
+                && let Some(end) = heading.find("`**")
+            {
+                out.push(heading[..end].to_string());
+            }
+            paragraph.clear();
+        } else {
+            if !paragraph.is_empty() {
+                paragraph.push(' ');
+            }
+            paragraph.push_str(line.trim());
+        }
+    }
+    out
+}
+
+/// The share of `message`'s characters that lie in a run of at least `run` characters
+/// found in `source`.
+fn covered(message: &str, source: &str, run: usize) -> f64 {
+    let chars: Vec<char> = message.chars().collect();
+    let mut hit = vec![false; chars.len()];
+    for start in 0..chars.len().saturating_sub(run - 1) {
+        let window: String = chars[start..start + run].iter().collect();
+        if source.contains(&window) {
+            hit[start..start + run].iter_mut().for_each(|h| *h = true);
+        }
+    }
+    hit.iter().filter(|h| **h).count() as f64 / chars.len().max(1) as f64
+}
+
+/// Messages mostly in a dependency's words (clap, serde, the OS), not convey's.
+const FROM_DEPENDENCIES: [&str; 3] = [
+    "starting the MCAP bag: bag runs/x.mcap: Permission denied (os error 13)",
+    "unknown field `layuot`, expected one of …",
+    "the argument '--robots <ID,...>' cannot be used with '--robot-id <ROBOT_ID>'",
+];
+
+#[test]
+fn the_troubleshooting_chapter_quotes_messages_the_programs_print() {
+    let chapter =
+        std::fs::read_to_string(workspace_root().join("docs/src/troubleshooting.md")).unwrap();
+    let source = source_text();
+    let messages = quoted_messages(&chapter);
+    assert!(messages.len() >= 20, "{messages:#?}");
+    // A message is found when most of it is in the source in runs of 12 characters or
+    // more: the rest are the values filled in (a robot id, a path, an OS error).
+    const RUN: usize = 12;
+    let stale: Vec<(&String, f64)> = messages
+        .iter()
+        .filter(|m| !FROM_DEPENDENCIES.contains(&m.as_str()))
+        .map(|m| (m, covered(m, &source, RUN)))
+        .filter(|(_, share)| *share < 0.6)
+        .collect();
+    assert!(
+        stale.is_empty(),
+        "the troubleshooting chapter quotes messages no program prints (reword them as \
+         the program does, or list a dependency's in FROM_DEPENDENCIES): {stale:#?}"
     );
 }
