@@ -1,7 +1,8 @@
 //! One arm, one planner, one executor, across processes: a second planner or executor
 //! on a robot id that is taken refuses to start, the executor follows one planner's
 //! command stream at a time (the other's are refused, counted and reported), and the
-//! planner follows one executor's states and says when the arm follows someone else.
+//! planner follows one executor's states and says when the arm follows someone else;
+//! a second station is told that its commands are ignored, and moves nothing.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_tests::unique;
@@ -184,5 +185,82 @@ fn the_planner_follows_one_executors_states() {
     assert!(
         seen[0] < 2.0,
         "the planner took the other arm's state: {seen:?}"
+    );
+}
+
+#[test]
+fn a_second_station_on_a_robot_is_told_it_is_ignored_and_moves_nothing() {
+    let _serial = convey_tests::serial();
+    let topology = Topology::new(&unique("stations")).unwrap();
+    let (_planner, _robot) = start(&topology);
+    let observer = Observer::new(topology.client_config().unwrap(), &topology.robot_id).unwrap();
+    observer.wait_for("both up", Duration::from_secs(20), |o| {
+        o.last_status().filter(|s| s.peers.robot && s.peers.planner)
+    });
+    let station =
+        |goal: &str| topology.operator_args("run", &["--input", "simulated", "--goal", goal]);
+    // The first person drives to the soup can; a second starts later for the notepad.
+    let first_log = std::env::temp_dir().join(format!("{}-first.log", topology.robot_id));
+    let mut first = NodeProcess::spawn_logged(
+        "first station",
+        "convey-operator",
+        &station("soup_can"),
+        &first_log,
+    )
+    .unwrap();
+    let following = observer.wait_for("the first station followed", Duration::from_secs(20), |o| {
+        o.last_status().and_then(|s| s.following_operator)
+    });
+    let second_log = std::env::temp_dir().join(format!("{}-second.log", topology.robot_id));
+    let mut second = NodeProcess::spawn_logged(
+        "second station",
+        "convey-operator",
+        &station("notepad"),
+        &second_log,
+    )
+    .unwrap();
+    // Both stations' tokens are up: the planner's status says so in a user's words.
+    let status = observer.wait_for("the conflict", Duration::from_secs(20), |o| {
+        o.last_status().filter(|s| s.conflict.is_some())
+    });
+    let conflict = status.conflict.clone().unwrap();
+    assert!(
+        conflict.contains("more than one station (convey-operator)")
+            && conflict.contains("ignores the other's commands"),
+        "{conflict}"
+    );
+    // The arm reaches the first station's goal; the planner never left it.
+    let exit = first
+        .wait(Duration::from_secs(60))
+        .expect("the first station reached its goal");
+    assert!(
+        exit.success(),
+        "{}",
+        std::fs::read_to_string(&first_log).unwrap()
+    );
+    let last = observer.last_status().unwrap();
+    assert_eq!(last.theta_star, "soup_can", "{last:?}");
+    assert!(
+        last.counters.foreign_operator_commands > 0,
+        "{:?}",
+        last.counters
+    );
+    let statuses = observer.statuses.lock().unwrap().clone();
+    assert!(
+        statuses
+            .iter()
+            .filter_map(|s| s.following_operator.as_ref())
+            .all(|s| *s == following),
+        "the planner followed the second station while the first drove"
+    );
+    // The second station's panel told its operator why nothing happened.
+    second.signal(libc::SIGTERM);
+    let _ = second.wait(Duration::from_secs(10));
+    let log = std::fs::read_to_string(&second_log).unwrap();
+    let _ = std::fs::remove_file(&first_log);
+    let _ = std::fs::remove_file(&second_log);
+    assert!(
+        log.contains("the planner follows another station"),
+        "the second station's panel did not say it was ignored: {log}"
     );
 }

@@ -65,6 +65,8 @@ fn the_readme_quick_start_runs_as_written() {
     let log = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{}: {log}", operator.join(" "));
     eprintln!("the simulated operator finished in {:?}", started.elapsed());
+    // It says that it got there, not only that it stopped.
+    assert!(log.contains(&format!("reached {goal}: ")), "{log}");
     // The planner inferred the operator's task (its status, as the tools read it).
     let status = std::process::Command::new(binary("convey-planner").unwrap())
         .args(["status", "--json", "--timeout", "10"])

@@ -281,14 +281,7 @@ impl PeerWatch {
 
     /// The conflict on this robot id in words, if a kind of node is up twice.
     pub fn conflict(&self) -> Option<String> {
-        let peers = self.peers();
-        (!peers.duplicated.is_empty()).then(|| {
-            format!(
-                "more than one {} on robot {}",
-                peers.duplicated.join(" and more than one "),
-                self.robot
-            )
-        })
+        self.peers().conflict(&self.robot.to_string())
     }
 
     /// Resolves once a node of this exclusive node's kind that ranks before it is

@@ -179,6 +179,37 @@ pub struct Peers {
     pub duplicated: Vec<String>,
 }
 
+impl Peers {
+    /// The conflict on `robot` in words, if a kind of node is up twice: each kind by
+    /// the program a user started, and what the stack does about it.
+    pub fn conflict(&self, robot: &str) -> Option<String> {
+        if self.duplicated.is_empty() {
+            return None;
+        }
+        let kinds: Vec<&str> = self
+            .duplicated
+            .iter()
+            .map(|kind| match kind.as_str() {
+                "operator" => "station (convey-operator)",
+                "planner" => "planner (convey-planner)",
+                "robot" => "executor (convey-robot)",
+                other => other,
+            })
+            .collect();
+        let mut text = format!(
+            "more than one {} on robot {robot}",
+            kinds.join(" and more than one ")
+        );
+        if self.duplicated.iter().any(|k| k == "operator") {
+            text.push_str(
+                ": the planner follows the station it heard first and ignores the other's \
+                 commands (stop one)",
+            );
+        }
+        Some(text)
+    }
+}
+
 /// A wire stream's id as status messages write it (8 hex digits).
 pub fn stream_id_text(stream_id: u32) -> String {
     format!("{stream_id:08x}")

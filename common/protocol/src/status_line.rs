@@ -125,12 +125,8 @@ impl RobotStatus {
                 self.backend_errors
             );
         }
-        if !self.peers.duplicated.is_empty() {
-            let _ = write!(
-                out,
-                " | CONFLICT: {} up twice",
-                self.peers.duplicated.join(", ")
-            );
+        if let Some(conflict) = self.peers.conflict(&self.robot_id) {
+            let _ = write!(out, " | CONFLICT: {conflict}");
         }
         out
     }

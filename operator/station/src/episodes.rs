@@ -241,12 +241,12 @@ pub fn run(
         // can, pull the drawer) holding it.
         let mut grasped = None;
         if let Some(point) = grasp {
-            let mut to_grasp = Simulated::new(point, seeded(&config.simulated, i));
+            let mut to_grasp = Simulated::new(task, point, seeded(&config.simulated, i));
             let there = drive.run(|_, view, _| to_grasp.read(view));
             grasped = Some(there && drive.grip(true));
         }
         if grasped != Some(false) {
-            let mut simulated = Simulated::new(*goal, seeded(&config.simulated, i + 1000));
+            let mut simulated = Simulated::new(task, *goal, seeded(&config.simulated, i + 1000));
             drive.run(|position, view, status| match operator.as_mut() {
                 Some(op) => op.read_with(position, status),
                 None => simulated.read(view),

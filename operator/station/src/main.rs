@@ -249,6 +249,7 @@ fn run(
             let name = goal.context("--input simulated needs --goal TASK")?;
             let goals = planner_setup(&station, SETUP_TIMEOUT)?.goals;
             Box::new(input::simulated::Simulated::new(
+                &name,
                 goal_named(&goals, &name)?,
                 config.simulated.clone(),
             ))
@@ -402,6 +403,9 @@ fn run(
         false,
         gripper.request(),
     );
+    if let Some(summary) = source.summary() {
+        tracing::info!("{summary}");
+    }
     drop(source);
     station.close();
     tracing::info!("operator stopped: the arm was told to rest, the deadman released");

@@ -79,4 +79,9 @@ pub trait InputSource {
     fn take_request(&mut self) -> Option<Request> {
         None
     }
+    /// What the source did, once it has read [`Reading::Done`] (a simulated operator:
+    /// the goal it reached, how close and how long it took).
+    fn summary(&self) -> Option<String> {
+        None
+    }
 }

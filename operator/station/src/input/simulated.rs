@@ -30,17 +30,24 @@ impl Noise {
 }
 
 pub struct Simulated {
+    goal_name: String,
     goal: Vector,
     config: SimulatedConfig,
     noise: Noise,
+    /// When it first pushed (the station's clock) and where it ended, once done.
+    first_push: Option<f64>,
+    reached: Option<(f64, f64)>,
 }
 
 impl Simulated {
-    pub fn new(goal: Vector, config: SimulatedConfig) -> Self {
+    pub fn new(goal_name: &str, goal: Vector, config: SimulatedConfig) -> Self {
         Simulated {
+            goal_name: goal_name.to_string(),
             goal,
             noise: Noise::new(config.seed),
             config,
+            first_push: None,
+            reached: None,
         }
     }
 }
@@ -59,12 +66,14 @@ impl InputSource for Simulated {
             };
         };
         let to_goal = self.goal - position;
-        if to_goal.norm() <= self.config.tolerance {
-            return Reading::Done;
-        }
-        let Some(direction) = to_goal.normalized() else {
+        let Some(direction) = to_goal
+            .normalized()
+            .filter(|_| to_goal.norm() > self.config.tolerance)
+        else {
+            self.reached = Some((to_goal.norm(), view.elapsed));
             return Reading::Done;
         };
+        self.first_push.get_or_insert(view.elapsed);
         let jitter = Vector::new3(
             self.noise.gaussian(),
             self.noise.gaussian(),
@@ -76,5 +85,16 @@ impl InputSource for Simulated {
             velocity: noisy * speed,
             deadman: true,
         }
+    }
+
+    fn summary(&self) -> Option<String> {
+        let (distance, at) = self.reached?;
+        let took = at - self.first_push.unwrap_or(at);
+        Some(format!(
+            "reached {}: {:.2} cm from it (within {:.1} cm), {took:.1} s after the first push",
+            self.goal_name,
+            distance * 100.0,
+            self.config.tolerance * 100.0
+        ))
     }
 }
