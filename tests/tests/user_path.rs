@@ -125,6 +125,12 @@ impl Cell {
     fn position(&self) -> [f64; 3] {
         self.observer.last_state().expect("robot states").position
     }
+
+    /// Stops the planner (SIGTERM), so that its bag is closed.
+    fn stop_planner(&mut self) {
+        let exit = self._planner.terminate(Duration::from_secs(10));
+        assert!(exit.is_some_and(|e| e.success()), "the planner: {exit:?}");
+    }
 }
 
 /// A station script line at `t` moving the flange at `v` (m/s, base frame) with the
@@ -580,6 +586,142 @@ fn at_a_goal_pushing_for_another_one_leaves_for_it() {
         assert!(
             there < 8.0,
             "{case}: at the notepad only after {there:.2} s"
+        );
+    }
+}
+
+/// `Σ x_j·basis_j(t)` fitted to `(t, y)` by least squares (normal equations, Gaussian
+/// elimination): the coefficients.
+#[allow(clippy::needless_range_loop)] // Gaussian elimination reads by index
+fn least_squares<const N: usize>(
+    samples: &[(f64, f64)],
+    basis: impl Fn(f64) -> [f64; N],
+) -> [f64; N] {
+    let mut m = [[0.0; N]; N];
+    let mut r = [0.0; N];
+    for &(t, y) in samples {
+        let b = basis(t);
+        for i in 0..N {
+            r[i] += b[i] * y;
+            for j in 0..N {
+                m[i][j] += b[i] * b[j];
+            }
+        }
+    }
+    for col in 0..N {
+        for row in col + 1..N {
+            let f = m[row][col] / m[col][col];
+            for k in col..N {
+                m[row][k] -= f * m[col][k];
+            }
+            r[row] -= f * r[col];
+        }
+    }
+    let mut x = [0.0; N];
+    for row in (0..N).rev() {
+        let known: f64 = (row + 1..N).map(|k| m[row][k] * x[k]).sum();
+        x[row] = (r[row] - known) / m[row][row];
+    }
+    x
+}
+
+/// Under the amplitude convention the robot shows each task its own wiggle, as the
+/// planner's bag records it: the operator wiggles forward at the task's amplitude
+/// until θ* is that task, then lets go of the stick with the deadman held; while it
+/// carries them, the robot's revealing action (`planner_status.robot_action`, in
+/// `/convey/planner_status`) is a sinusoid of the convention's period whose fitted
+/// amplitude is the task's, ± 20 %. (Before, it pushed to one side at a constant
+/// speed once the operator stopped wiggling, and a straight push read as the
+/// notepad's.)
+#[test]
+fn the_planners_bag_shows_each_task_demonstrated_at_its_own_amplitude() {
+    use convey_ros2::Message;
+    let _serial = convey_tests::serial();
+    let bag = temp(&format!("{}-revealing.mcap", unique("bag")));
+    let bag_arg = bag.display().to_string();
+    // Both tasks straight ahead (the wiggle across the approach, as the study's part
+    // 3 has them): where an approach runs along the wiggle's axis, ε and the speed
+    // bound narrow one side of the wiggle.
+    let scene = temp(&format!("{}-ahead.toml", unique("scene")));
+    std::fs::write(
+        &scene,
+        "name = \"ahead\"\nstart = [0.50, 0.0, 0.40]\n[[layouts]]\nname = \"ahead\"\ntasks = [\n  \
+         { name = \"soup_can\", goal = [0.95, 0.04, 0.40] },\n  \
+         { name = \"drawer\", goal = [0.95, -0.04, 0.40] },\n]\n",
+    )
+    .unwrap();
+    let scene_arg = scene.display().to_string();
+    let mut cell = Cell::start(
+        "revealing",
+        &[
+            "--record", &bag_arg, "--scene", &scene_arg, "--layout", "ahead",
+        ],
+        "",
+        None,
+    );
+    let _ = std::fs::remove_file(&scene);
+    cell.change(
+        r#"{"convention": {"kind": "amplitude", "beta": 125, "axis": [0, 1, 0], "amplitudes": [0.10, 0.03], "window": 8, "period_s": 0.5}}"#,
+    );
+    let tasks = [("soup_can", 0.10), ("drawer", 0.03)];
+    let mut runs = Vec::new();
+    for (task, amplitude) in tasks {
+        cell.observer
+            .query(&cell.observer.keys.robot_home(), None)
+            .unwrap();
+        cell.reset();
+        // Forward only (no left-right of its own), the wiggle across it.
+        let mut script = line(0.0, [0.0; 3], false, None);
+        for k in 0..50 {
+            let t = 0.2 + 0.02 * f64::from(k);
+            let side = amplitude * (std::f64::consts::TAU * t / 0.5).sin();
+            script += &line(t, [0.08, side, 0.0], true, None);
+        }
+        script += &line(1.2, [0.0; 3], true, None);
+        script += &line(2.4, [0.0; 3], true, None);
+        script += &line(2.6, [0.0; 3], false, None);
+        let from = convey_protocol::clock::now_ns();
+        cell.drive(&script);
+        runs.push((task, amplitude, from, convey_protocol::clock::now_ns()));
+    }
+    cell.stop_planner();
+    let contents = convey_bag::read(&bag).unwrap();
+    let _ = std::fs::remove_file(&bag);
+    let statuses: Vec<PlannerStatus> = contents
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/convey/planner_status")
+        .map(|m| {
+            let text = convey_ros2::msg::StringMessage::decode(&m.data).unwrap();
+            PlannerStatus::decode(text.data.as_bytes()).unwrap()
+        })
+        .collect();
+    let omega = std::f64::consts::TAU / 0.5;
+    for (task, amplitude, from, until) in runs {
+        // Carried toward θ* = the task with no input, ε not yet decaying.
+        let shown: Vec<(f64, f64)> = statuses
+            .iter()
+            .filter(|s| (from..until).contains(&s.stamp_ns))
+            .filter(|s| s.theta_star == task && s.human_action == [0.0; 3])
+            .filter(|s| s.epsilon >= 0.04 - 1e-9 && !s.arrived)
+            .map(|s| ((s.stamp_ns - from) as f64 * 1e-9, s.robot_action[1]))
+            .collect();
+        assert!(
+            shown.len() >= 12,
+            "{task}: {} carried statuses at full ε",
+            shown.len()
+        );
+        // The assistive part drifts slowly as the arm moves: a line besides the wiggle.
+        let [_, _, p, q] =
+            least_squares(&shown, |t| [1.0, t, (omega * t).cos(), (omega * t).sin()]);
+        let fitted = p.hypot(q);
+        eprintln!(
+            "{task}: the robot's wiggle {fitted:.4} m/s over {} statuses (the task's {amplitude})",
+            shown.len()
+        );
+        assert!(
+            (0.8 * amplitude..=1.2 * amplitude).contains(&fitted),
+            "{task}: the robot's wiggle is {fitted:.4} m/s, the task's {amplitude}"
         );
     }
 }

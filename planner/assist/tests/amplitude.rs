@@ -1,11 +1,12 @@
 //! The sinusoidal amplitude convention in the service's own tick: a steady wiggle at a
 //! task's amplitude is read as that task with the default window, at the control
-//! rates the service runs at, and the robot's revealing action under it oscillates.
+//! rates the service runs at, a straight push is no evidence, and the robot shows each
+//! task's own wiggle — on its own clock, also while the operator is carried.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::assistance::{AssistanceConfig, Condition, SharedAutonomy, TickOutput};
-use convey_assist::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weighting};
-use convey_math::{ActionSet, ConventionSpec, InputHistory, Situation, Task, TaskKind, Vector};
+use convey_assist::reveal::OptimizerSettings;
+use convey_math::{ConventionSpec, Task, TaskKind, Vector};
 
 const AMPLITUDES: [f64; 2] = [0.04, 0.12];
 const PERIOD_S: f64 = 0.5;
@@ -82,53 +83,114 @@ fn a_steady_wiggle_at_each_amplitude_is_read_as_its_task_at_100_and_500_hz() {
     }
 }
 
-/// Eq. (opt) for the soup can along a straight push that carries no wiggle: the
-/// revealing action's lateral side follows the convention's sinusoid.
-#[test]
-fn the_revealing_action_oscillates_even_when_the_operator_does_not() {
-    let tasks = tasks();
-    let AssistanceConfig { convention, .. } = planner(Condition::Ours).config().clone();
-    let convention = convention.build(&tasks).unwrap();
-    for dt in [0.01, 0.002] {
-        let mut optimizer = RevealingOptimizer::new(OptimizerSettings::REAL_TIME);
-        let mut history = InputHistory::with_capacity(8);
-        let mut s = Vector::new2(0.5, 0.0);
-        let mut warm = None;
-        let mut sides = Vec::new();
-        let steps = (2.0 * PERIOD_S / dt) as u32;
-        for k in 0..steps {
-            let toward = (Vector::new2(0.90, -0.04) - s).normalized().unwrap() * 0.25;
-            let revealed = optimizer.solve(&RevealRequest {
-                convention: convention.as_ref(),
-                situation: Situation {
-                    state: s,
-                    dt,
-                    elapsed: f64::from(k) * dt,
-                    tasks: &tasks,
-                    history: &history,
-                },
-                actions: &ActionSet::Ball { v_max: 0.25 },
-                target: 1,
-                // Unbounded: the convention's own most informative input.
-                epsilon: 1e6,
-                weighting: Weighting::Uniform,
-                belief: None,
-                warm_start: warm,
-                log_normalizers: None,
-            });
-            warm = Some(revealed.action);
-            let lateral = revealed.action.get(1);
-            if lateral.abs() > 1e-3 {
-                sides.push(lateral.signum());
+/// `c + p·cos ωt + q·sin ωt` fitted to `(t, y)` by least squares: `(c, √(p² + q²))`.
+#[allow(clippy::needless_range_loop)] // Gaussian elimination reads by index
+fn fitted_sinusoid(samples: &[(f64, f64)], omega: f64) -> (f64, f64) {
+    let mut m = [[0.0; 3]; 3];
+    let mut r = [0.0; 3];
+    for &(t, y) in samples {
+        let basis = [1.0, (omega * t).cos(), (omega * t).sin()];
+        for i in 0..3 {
+            r[i] += basis[i] * y;
+            for j in 0..3 {
+                m[i][j] += basis[i] * basis[j];
             }
-            history.push(Vector::new2(0.2, 0.0));
-            s += toward * dt;
         }
-        let flips = sides.windows(2).filter(|w| w[0] != w[1]).count();
+    }
+    // Gaussian elimination on the 3×3 normal equations.
+    for col in 0..3 {
+        let pivot = m[col][col];
+        for row in col + 1..3 {
+            let f = m[row][col] / pivot;
+            for k in col..3 {
+                m[row][k] -= f * m[col][k];
+            }
+            r[row] -= f * r[col];
+        }
+    }
+    let mut x = [0.0; 3];
+    for row in (0..3).rev() {
+        let known: f64 = (row + 1..3).map(|k| m[row][k] * x[k]).sum();
+        x[row] = (r[row] - known) / m[row][row];
+    }
+    (x[0], x[1].hypot(x[2]))
+}
+
+/// The operator wiggles at `task`'s amplitude until θ* is that task, then lets go of
+/// the stick (the deadman held: the robot carries them); the robot's revealing
+/// action meanwhile, as `(time, lateral)`, over two wiggles.
+fn carried_demonstration(task: usize, dt: f64) -> Vec<(f64, f64)> {
+    let mut planner = planner(Condition::Ours);
+    let mut s = Vector::new2(0.2, 0.0);
+    let omega = std::f64::consts::TAU / PERIOD_S;
+    let mut t = 0.0;
+    while planner.belief().probability(task) < 0.9 {
+        assert!(t < 2.0, "task {task}: the wiggle was not read within 2 s");
+        let human = Vector::new2(0.2, AMPLITUDES[task] * (omega * t).sin());
+        s += planner.tick(s, human, dt).unwrap().blended * dt;
+        t += dt;
+    }
+    let mut shown = Vec::new();
+    for _ in 0..(2.0 * PERIOD_S / dt) as u32 {
+        let out = planner.tick(s, Vector::zeros(2), dt).unwrap();
+        assert_eq!(out.theta_star, task);
+        assert!(out.epsilon > 0.0, "ε decayed: the arm is too near the goal");
+        shown.push((t, out.robot_action.get(1)));
+        s += out.blended * dt;
+        t += dt;
+    }
+    shown
+}
+
+/// The robot shows each task's own wiggle: its revealing action's lateral part is a
+/// sinusoid of that task's amplitude and of the convention's period, on its own clock,
+/// and it keeps showing it while the operator, carried, gives no input at all.
+#[test]
+fn the_robot_shows_each_tasks_own_wiggle_and_keeps_it_while_the_operator_is_carried() {
+    let omega = std::f64::consts::TAU / PERIOD_S;
+    for dt in [0.01, 0.002] {
+        for (task, &expected) in AMPLITUDES.iter().enumerate() {
+            let shown = carried_demonstration(task, dt);
+            let (_, amplitude) = fitted_sinusoid(&shown, omega);
+            let ratio = amplitude / expected;
+            assert!(
+                (0.8..=1.2).contains(&ratio),
+                "task {task} at {} Hz: the robot's wiggle is {amplitude:.4} m/s, the \
+                 task's {expected} (ratio {ratio:.2})",
+                1.0 / dt,
+            );
+            // A sinusoid, not a constant push to one side: it changes side every
+            // half period, four times in two wiggles.
+            let sides: Vec<f64> = shown
+                .iter()
+                .filter(|(_, y)| y.abs() > 0.2 * expected)
+                .map(|(_, y)| y.signum())
+                .collect();
+            let flips = sides.windows(2).filter(|w| w[0] != w[1]).count();
+            assert!(
+                (3..=5).contains(&flips),
+                "task {task}: {flips} changes of side"
+            );
+        }
+    }
+}
+
+/// A straight push carries no wiggle and so no evidence: the belief stays where it
+/// started, at every rate, while the arm moves.
+#[test]
+fn a_straight_push_is_no_evidence_for_the_small_wiggle() {
+    for dt in [0.01, 0.002] {
+        let mut planner = planner(Condition::Ours);
+        let mut s = Vector::new2(0.2, 0.0);
+        for _ in 0..(1.0 / dt) as u32 {
+            s += planner.tick(s, Vector::new2(0.2, 0.0), dt).unwrap().blended * dt;
+        }
+        let drawer = planner.belief().probability(0);
         assert!(
-            (3..=6).contains(&flips),
-            "at {} Hz the soup can's revealing action changed side {flips} times in two wiggles",
+            (drawer - 0.5).abs() < 1e-6,
+            "at {} Hz a straight push moved the drawer's belief to {drawer}",
             1.0 / dt
         );
+        assert!(s.get(0) > 0.3, "the arm did not move: {s:?}");
     }
 }

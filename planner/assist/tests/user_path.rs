@@ -128,10 +128,10 @@ fn pushing_on_past_the_goal_the_arm_holds_there_under_every_convention() {
     }
 }
 
-/// Under the amplitude convention a steady push reads as the task of the smallest
-/// wiggle: an operator who wiggles to the can and, arrived, pushes on steadily about
-/// the way they came is pushing into the goal — no evidence, θ* stays, the arm holds — while
-/// the same steady push elsewhere moves the belief to the notepad.
+/// Under the amplitude convention an operator who wiggles to the can and, arrived,
+/// pushes on steadily about the way they came is pushing into the goal — no evidence,
+/// θ* stays, the arm holds. The same steady push elsewhere is no evidence either: not
+/// wiggling is not the small wiggle (it once read as the notepad's, at 0.9 and more).
 #[test]
 fn a_steady_push_on_into_a_reached_goal_is_no_evidence() {
     let (convention, wiggle) = conventions().pop().unwrap();
@@ -161,14 +161,14 @@ fn a_steady_push_on_into_a_reached_goal_is_no_evidence() {
         s.distance(&at_the_can) < 0.02,
         "the arm left the can: {s:?}"
     );
-    // The same steady push, away from any goal, is evidence for the notepad.
+    // The same steady push, away from any goal, leaves the belief where it was.
     let mut elsewhere = planner(reaching(), convention);
     let s = Vector::from(START);
     for _ in 0..200 {
         elsewhere.tick(s, way, DT).unwrap();
     }
     assert!(
-        elsewhere.belief().probability(1) > 0.9,
+        (elsewhere.belief().probability(1) - 0.5).abs() < 1e-6,
         "{:?}",
         elsewhere.belief().probabilities().collect::<Vec<_>>()
     );

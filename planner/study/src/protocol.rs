@@ -355,7 +355,9 @@ fn stage<'a>(
 const UNBOUNDED_EPSILON: f64 = f64::MAX / 4.0;
 
 /// The style of the revealing action for `task` at the start, eq. (opt) for θ* = task
-/// with the step `epsilon` (m/s · dt), read in the operator's style space.
+/// with the step `epsilon` (m/s · dt), read in the operator's style space. A
+/// convention read from a rhythm shows a wiggle on the robot's clock: it is read at
+/// the wiggle's peak, a quarter period in.
 fn revealed_style(
     config: &StudyConfig,
     tasks: &[Task],
@@ -374,7 +376,7 @@ fn revealed_style(
         situation: Situation {
             state: start,
             dt: config.dt,
-            elapsed: 0.0,
+            elapsed: spec.period_s().map_or(0.0, |period| period / 4.0),
             tasks,
             history: &history,
         },

@@ -409,13 +409,16 @@ impl Topology {
         let mut a = vec!["run".to_string()];
         a.extend(self.common(extra));
         a.extend(["--listen".into(), endpoint(self.planner_port)]);
-        a.extend([
-            "--scene".into(),
-            workspace_root()
-                .join("deploy/scenes/paper.toml")
-                .display()
-                .to_string(),
-        ]);
+        // The repository's paper scene, wherever the test runs, unless `extra` names one.
+        if !extra.contains(&"--scene") {
+            a.extend([
+                "--scene".into(),
+                workspace_root()
+                    .join("deploy/scenes/paper.toml")
+                    .display()
+                    .to_string(),
+            ]);
+        }
         a.extend(extra.iter().map(|s| s.to_string()));
         a
     }

@@ -7,15 +7,27 @@
 //! what the sinusoid predicts for it from the inputs *before* it:
 //! `π(a | history, θ) ∝ exp(−β·(ℓ − A_θ·sin φ̂)²)`, with β in 1/(m/s)². The phase φ̂ is
 //! fitted to the previous `window` lateral inputs (a least-squares sinusoid of the
-//! convention's period, advanced by one step); while those carry no oscillation it
-//! runs free with the time since the interaction started. The phase does not depend on
-//! θ, so overlapping windows count no input twice: at the wiggle's peaks the
-//! predictions of the tasks differ most and so does the evidence, near its zero
-//! crossings they agree and there is none. The revealing action follows the predicted
-//! sinusoid, so it oscillates itself. The penalty is squared, not absolute, so that the
-//! evidence for one task over another grows steadily with ℓ on the right side: with an
-//! absolute penalty it is flat beyond both predictions, and a gradient step that starts
-//! on the wrong side when the phase turns never finds its way back.
+//! convention's period, advanced by one step). The phase does not depend on θ, so
+//! overlapping windows count no input twice: at the wiggle's peaks the predictions of
+//! the tasks differ most and so does the evidence, near its zero crossings they agree
+//! and there is none.
+//!
+//! **Not wiggling is no evidence.** While the window carries no oscillation (its
+//! fitted amplitude below a quarter of the smallest task's), every task predicts the
+//! same input (no lateral motion), so the input tells the tasks apart no more than
+//! an idle stick does: a straight push is not the small wiggle. (An earlier version
+//! let the phase run with the clock there, which made a straight push strong
+//! evidence for the drawer, whose predictions stay nearest zero.)
+//!
+//! **The robot shows each task's own wiggle** ([`Convention::demonstration`]): `A_θ*`
+//! sinusoidally across `axis`, on its own clock (the time since the interaction
+//! started), added to its assistive action — not eq. (opt)'s most legible input,
+//! which for this convention is as wide a wiggle as ε allows for every task. ε still
+//! bounds it: the wiggle is narrowed until the progress it gives up is within ε.
+//!
+//! The penalty is squared, not absolute, so that the evidence for one task over
+//! another grows steadily with ℓ on the right side: with an absolute penalty it is
+//! flat beyond both predictions.
 
 use super::{Convention, ConventionSpec, Situation};
 use crate::quadrature::{LogSumExp, add_interval};
@@ -23,7 +35,7 @@ use crate::vector::Vector;
 use std::f64::consts::{PI, TAU};
 
 /// Below this fitted amplitude, as a fraction of the smallest task's, the history
-/// carries no oscillation and the phase runs free.
+/// carries no oscillation: the input is no evidence.
 const NO_OSCILLATION: f64 = 0.25;
 
 /// The amplitude convention (see the module).
@@ -42,13 +54,12 @@ pub struct Amplitude {
 }
 
 impl Amplitude {
-    /// The predicted `sin φ̂` of the current input.
+    /// The predicted `sin φ̂` of the current input; 0 (every task predicts no lateral
+    /// input) while the history carries no oscillation.
     fn predicted_sine(&self, situation: &Situation) -> f64 {
         let step = TAU * situation.dt / self.period_s;
-        self.fitted_phase(situation, step).map_or_else(
-            || (TAU * situation.elapsed / self.period_s).sin(),
-            |phase| (phase + step).sin(),
-        )
+        self.fitted_phase(situation, step)
+            .map_or(0.0, |phase| (phase + step).sin())
     }
 
     /// The phase of the newest previous input, from a least-squares fit of
@@ -136,6 +147,11 @@ impl Convention for Amplitude {
     fn uses_history(&self) -> bool {
         true
     }
+
+    fn demonstration(&self, situation: &Situation, task: usize) -> Option<Vector> {
+        let sine = (TAU * situation.elapsed / self.period_s).sin();
+        Some(self.axis * (self.amplitudes[task] * sine))
+    }
 }
 
 #[cfg(test)]
@@ -186,7 +202,7 @@ mod tests {
     }
 
     #[test]
-    fn without_an_oscillation_the_phase_runs_with_time() {
+    fn without_an_oscillation_no_task_is_favoured_and_the_robot_still_shows_its_wiggle() {
         let c = convention();
         let tasks = [
             Task::reach("a", Vector::new2(1.0, 0.0)),
@@ -196,16 +212,35 @@ mod tests {
         for _ in 0..8 {
             history.push(Vector::new2(0.2, 0.0));
         }
-        let at = |elapsed: f64| {
-            c.predicted_sine(&Situation {
-                state: Vector::new2(0.0, 0.0),
-                dt: 0.01,
-                elapsed,
-                tasks: &tasks,
-                history: &history,
-            })
+        let situation = |elapsed: f64| Situation {
+            state: Vector::new2(0.0, 0.0),
+            dt: 0.01,
+            elapsed,
+            tasks: &tasks,
+            history: &history,
         };
-        assert!((at(0.125) - 1.0).abs() < 1e-12);
-        assert!((at(0.375) + 1.0).abs() < 1e-12);
+        // A straight push (and any other input) weighs the same under both tasks,
+        // and so do the normalisers: no evidence, whatever the clock says.
+        for elapsed in [0.0, 0.125, 0.3] {
+            let s = situation(elapsed);
+            for input in [Vector::new2(0.2, 0.0), Vector::new2(0.2, 0.05)] {
+                let (a, b) = (c.log_weight(&s, 0, &input), c.log_weight(&s, 1, &input));
+                assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+            }
+            let (za, zb) = (
+                c.log_normalizer_ball(&s, 0, 0.25),
+                c.log_normalizer_ball(&s, 1, 0.25),
+            );
+            assert!((za - zb).abs() < 1e-9, "{za} vs {zb}");
+        }
+        // The robot's own wiggle runs with its clock: a quarter period in, each
+        // task's peak; three quarters in, the other side.
+        for task in 0..2 {
+            let peak = c.demonstration(&situation(0.125), task).unwrap();
+            assert!((peak.get(1) - c.amplitudes[task]).abs() < 1e-12, "{peak:?}");
+            assert_eq!(peak.get(0), 0.0);
+            let trough = c.demonstration(&situation(0.375), task).unwrap();
+            assert!((trough.get(1) + c.amplitudes[task]).abs() < 1e-12);
+        }
     }
 }

@@ -75,6 +75,18 @@ pub trait Convention: Send + Sync + std::fmt::Debug {
     fn uses_history(&self) -> bool {
         false
     }
+
+    /// What the robot adds to its assistive action to show `task`'s own input, for a
+    /// convention whose evidence is a rhythm; `None` (the default) for the others,
+    /// which reveal by eq. (opt)'s ratio. The ratio cannot show a rhythm: its
+    /// likelihoods' ratio grows without bound with the width of the motion, so every
+    /// task's most legible input would be as wide as ε allows (the small wiggle's most
+    /// legible input is a wide one in anti-phase), where the operator needs to see
+    /// each task's own wiggle. The robot shows it on its own clock
+    /// (`situation.elapsed`), whatever the operator does.
+    fn demonstration(&self, _situation: &Situation, _task: usize) -> Option<Vector> {
+        None
+    }
 }
 
 /// Normalised log-likelihoods of one action under every task, reusing normalisers.

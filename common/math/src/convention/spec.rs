@@ -94,6 +94,14 @@ impl ConventionSpec {
         self.into()
     }
 
+    /// The period of the rhythm the convention reads (s), for the amplitude convention.
+    pub fn period_s(&self) -> Option<f64> {
+        match self {
+            ConventionSpec::Amplitude { period_s, .. } => Some(*period_s),
+            _ => None,
+        }
+    }
+
     /// Inputs of history the convention reads (0 for memoryless ones).
     pub fn window(&self) -> usize {
         match self {

@@ -195,10 +195,63 @@ impl RevealingOptimizer {
                 &mut self.log_normalizers,
             ),
         }
+        if let Some(offset) = request
+            .convention
+            .demonstration(&request.situation, request.target)
+        {
+            return self.solve_demonstration(request, offset);
+        }
         match request.actions {
             ActionSet::Discrete(list) => self.solve_discrete(request, list),
             ActionSet::Ball { v_max } => self.solve_ball(request, *v_max),
         }
+    }
+
+    /// A convention that shows θ*'s own input ([`Convention::demonstration`]): the
+    /// assistive action plus that offset, within the speed ball, narrowed until the
+    /// progress it gives up is within ε (on a listed set, the feasible action nearest
+    /// to it).
+    fn solve_demonstration(&mut self, request: &RevealRequest, offset: Vector) -> Revealed {
+        let s = &request.situation;
+        let tv = request
+            .actions
+            .task_value(&s.tasks[request.target], &s.state, s.dt);
+        let assistive = tv.assistive_action;
+        let (action, slack) = match request.actions {
+            ActionSet::Ball { v_max } => {
+                let feasibility = Feasibility {
+                    request,
+                    v_max: *v_max,
+                    value: tv.value,
+                    epsilon: request.epsilon,
+                    assistive,
+                };
+                let shown = |t: f64| within_speed(assistive, offset * t, *v_max);
+                let t = if request.epsilon <= 0.0 {
+                    0.0
+                } else if feasibility.feasible(&shown(1.0)) {
+                    1.0
+                } else {
+                    feasibility.last_feasible(1.0, shown)
+                };
+                let action = shown(t);
+                (action, feasibility.slack(&action))
+            }
+            ActionSet::Discrete(list) => {
+                let wanted = assistive + offset;
+                let task = &s.tasks[request.target];
+                let mut best = (assistive, request.epsilon, f64::INFINITY);
+                for a in list {
+                    let gap = tv.value - task.q_value(&s.state, a, s.dt);
+                    let distance = a.distance(&wanted);
+                    if gap <= request.epsilon && distance < best.2 {
+                        best = (*a, request.epsilon - gap, distance);
+                    }
+                }
+                (best.0, best.1)
+            }
+        };
+        self.revealed(request, action, slack, tv.value, assistive)
     }
 
     /// The paper's objective and the optimised (possibly posterior-weighted) one at `a`.
@@ -231,15 +284,27 @@ impl RevealingOptimizer {
                 best = Some((weighted, *a, request.epsilon - gap));
             }
         }
-        let (weighted, action, slack) = best.unwrap_or((0.0, tv.assistive_action, request.epsilon));
-        let (objective, _) = self.objectives(request, &action);
+        let (_, action, slack) = best.unwrap_or((0.0, tv.assistive_action, request.epsilon));
+        self.revealed(request, action, slack, tv.value, tv.assistive_action)
+    }
+
+    /// The result for `action`, found with no convex sub-problem.
+    fn revealed(
+        &self,
+        request: &RevealRequest,
+        action: Vector,
+        slack: f64,
+        value: f64,
+        assistive_action: Vector,
+    ) -> Revealed {
+        let (objective, weighted) = self.objectives(request, &action);
         Revealed {
             action,
             objective,
             weighted_objective: weighted,
             slack: slack.max(0.0),
-            value: tv.value,
-            assistive_action: tv.assistive_action,
+            value,
+            assistive_action,
             subproblems: 0,
         }
     }
@@ -518,6 +583,24 @@ impl Feasibility<'_> {
         }
         inside
     }
+}
+
+/// `assistive + offset` if it is within `v_max`; else the action that reads the same
+/// along the offset's axis (`n·a = n·assistive + |offset|`, clamped to ±`v_max`) and
+/// keeps as much of the assistive action's part across that axis as the speed bound
+/// leaves room for — the most progress a wiggle of that reading allows.
+fn within_speed(assistive: Vector, offset: Vector, v_max: f64) -> Vector {
+    let whole = assistive + offset;
+    if whole.norm() <= v_max {
+        return whole;
+    }
+    let Some(axis) = offset.normalized() else {
+        return assistive.clamp_norm(v_max);
+    };
+    let reading = (assistive.dot(&axis) + offset.norm()).clamp(-v_max, v_max);
+    let across = assistive - axis * assistive.dot(&axis);
+    let room = (v_max * v_max - reading * reading).max(0.0).sqrt();
+    axis * reading + across.clamp_norm(room)
 }
 
 /// θ*'s region `{a : V − Q(a) ≤ ε}` in action space, or `Inactive` where it cannot bind.
