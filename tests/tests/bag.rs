@@ -80,7 +80,8 @@ fn a_recorded_run_replays_exactly_and_reads_in_independent_tools() {
             "--set",
             r#"{"convention": {"kind": "cosine", "beta": 8}}"#,
             "--rerun",
-            &arg(&dir.join("replay.rrd")),
+            // `run --rerun`'s form; the bare path works too.
+            &format!("save:{}", arg(&dir.join("replay.rrd"))),
         ],
     );
     assert!(ok, "{stderr}");

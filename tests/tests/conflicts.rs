@@ -257,10 +257,19 @@ fn a_second_station_on_a_robot_is_told_it_is_ignored_and_moves_nothing() {
     second.signal(libc::SIGTERM);
     let _ = second.wait(Duration::from_secs(10));
     let log = std::fs::read_to_string(&second_log).unwrap();
+    let first_said = std::fs::read_to_string(&first_log).unwrap();
     let _ = std::fs::remove_file(&first_log);
     let _ = std::fs::remove_file(&second_log);
     assert!(
         log.contains("the planner follows another station"),
         "the second station's panel did not say it was ignored: {log}"
+    );
+    // The first station, which saw the second come, says what happens — not that
+    // the later one gives way (it does not: it drives once the first has gone).
+    assert!(
+        first_said.contains("CONFLICT: 2 stations (convey-operator) are up")
+            && !first_said.contains("gives way")
+            && !log.contains("gives way"),
+        "{first_said}"
     );
 }

@@ -77,6 +77,47 @@ fn the_robot_config_drives_an_arm_with_its_gripper_and_the_script_plays_through(
     );
 }
 
+/// The amplitude planner with the robot config's gripper and 15 cm tool: the tool
+/// keeps the flange above the can's grasp point, so a simulated operator cannot get
+/// there — it gives up after its `give_up_after_s` and says how far it stopped and
+/// where to look, instead of pushing at the table for ever.
+#[test]
+fn a_simulated_operator_that_cannot_reach_its_goal_gives_up_and_says_so() {
+    let _serial = convey_tests::serial();
+    let topology = Topology::new(&unique("example-tool")).unwrap();
+    let _planner = topology
+        .start_planner(&["--config", &example("planner-amplitude.toml")])
+        .unwrap();
+    let _robot = topology
+        .start_robot(&["--config", &example("robot-with-gripper.toml")])
+        .unwrap();
+    let config = std::env::temp_dir().join(format!("{}-station.toml", topology.robot_id));
+    std::fs::write(&config, "[simulated]\ngive_up_after_s = 4.0\n").unwrap();
+    let config_arg = config.display().to_string();
+    let out = std::process::Command::new(binary("convey-operator").unwrap())
+        .args(topology.operator_args(
+            "run",
+            &[
+                "--input",
+                "simulated",
+                "--goal",
+                "soup_can",
+                "--config",
+                &config_arg,
+            ],
+        ))
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_file(&config);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    let last = err.trim().lines().last().unwrap_or_default();
+    assert!(
+        last.contains("did not reach soup_can within 4 s") && last.contains("convey-robot status"),
+        "{last}"
+    );
+}
+
 #[test]
 fn the_fleet_command_line_serves_both_robots_with_their_own_conventions() {
     let _serial = convey_tests::serial();

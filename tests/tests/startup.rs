@@ -79,6 +79,21 @@ fn command_lines_that_would_mislead_are_refused_before_anything_connects() {
         stderr.contains("--set needs a JSON change request"),
         "{stderr}"
     );
+    // A TOML file (or any text that is not JSON) is refused here, saying what --set takes.
+    let (code, stderr) = run(
+        "convey-planner",
+        &[
+            "config",
+            "--no-multicast",
+            "--set",
+            "[assistance.convention]",
+        ],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("--set takes a JSON change request"),
+        "{stderr}"
+    );
     // An input source the station does not have, named by clap's parser.
     let (code, stderr) = run("convey-operator", &["run", "--input", "joystick"]);
     assert_eq!(code, Some(2), "{stderr}");

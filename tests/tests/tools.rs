@@ -77,6 +77,23 @@ fn the_status_reset_and_home_tools_work_on_a_running_stack_and_say_when_nothing_
         .wait_listening(topology.robot_port, Duration::from_secs(20), &never)
         .unwrap();
 
+    // A tool pointed at a robot id nobody serves names the ones that are up.
+    for (program, tool) in [("convey-planner", "status"), ("convey-planner", "reset")] {
+        let mut args = arg(tool, &["--timeout", "1"]);
+        let id = args.iter().position(|a| a == "--robot-id").unwrap();
+        args[id + 1] = "nobody".into();
+        let out = run(program, &args);
+        let err = text(&out.stderr);
+        assert!(!out.status.success(), "{err}");
+        assert!(
+            err.contains(&format!(
+                "Robot ids with nodes up here: {}",
+                topology.robot_id
+            )) || err.contains(&format!(", {}", topology.robot_id)),
+            "{program} {tool} --robot-id nobody: {err}"
+        );
+    }
+
     // One readable line each.
     let out = run("convey-planner", &arg("status", &["--timeout", "20"]));
     let line = text(&out.stdout);

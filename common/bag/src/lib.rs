@@ -32,6 +32,23 @@ pub enum BagError {
         /// Why.
         source: mcap::McapError,
     },
+    /// A file of that name exists: a bag is never written over (as `ros2 bag record`
+    /// refuses an existing output).
+    #[error(
+        "bag {path} exists already: give another path (a bag is never written over), or remove it"
+    )]
+    Exists {
+        /// The bag.
+        path: String,
+    },
+    /// A file stands where the bag's folder should be made.
+    #[error("bag {path}: cannot make its folder {folder}, a file of that name is in the way")]
+    FileInTheWay {
+        /// The bag.
+        path: String,
+        /// The folder it would go in.
+        folder: String,
+    },
     /// The file is not an MCAP file at all (it lacks MCAP's opening magic bytes).
     #[error("{path} is not an MCAP bag (it does not start with MCAP's magic bytes)")]
     NotMcap {

@@ -90,9 +90,23 @@ impl BagRecorder {
             source,
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
+                return Err(BagError::FileInTheWay {
+                    path: path.display().to_string(),
+                    folder: file.display().to_string(),
+                });
+            }
             std::fs::create_dir_all(dir).map_err(io_err)?;
         }
-        let file = std::fs::File::create(path).map_err(io_err)?;
+        let file = std::fs::File::create_new(path).map_err(|source| {
+            if source.kind() == std::io::ErrorKind::AlreadyExists {
+                BagError::Exists {
+                    path: path.display().to_string(),
+                }
+            } else {
+                io_err(source)
+            }
+        })?;
         let mcap_err = |source| BagError::Mcap {
             path: path.display().to_string(),
             source,
@@ -329,8 +343,14 @@ mod tests {
         let Err(e) = BagRecorder::create(&file.join("x.mcap")) else {
             panic!("a bag under a file was made");
         };
-        let chain = error_chain(&e);
-        assert_eq!(chain.matches("(os error").count(), 1, "{chain}");
+        assert!(matches!(e, BagError::FileInTheWay { .. }), "{e}");
+        assert!(error_chain(&e).contains("a file of that name is in the way"));
+        // An existing file is never written over.
+        let Err(e) = BagRecorder::create(&file) else {
+            panic!("a bag was written over an existing file");
+        };
+        assert!(matches!(e, BagError::Exists { .. }), "{e}");
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a bag\n");
         let e = crate::read(&file).unwrap_err();
         assert!(matches!(e, BagError::NotMcap { .. }), "{e}");
         assert!(error_chain(&e).contains("is not an MCAP bag"));

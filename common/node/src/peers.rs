@@ -326,9 +326,14 @@ fn note(seen: &mut Seen, keys: &Keys, node: Node, instance: &str, alive: bool, o
             if alive { "is up" } else { "is gone" },
             keys.robot_id()
         ),
+        (_, n) if n > 1 && alive && node == Node::Operator => tracing::warn!(
+            "CONFLICT: {n} stations (convey-operator) are up on robot {}: the planner \
+             follows the one it heard first and ignores the others' commands (stop one)",
+            keys.robot_id()
+        ),
         (_, n) if n > 1 && alive => tracing::error!(
             "CONFLICT: {n} {}s are up on robot {}; one arm takes one planner and one \
-             executor: the one that came up last, {}, gives way",
+             executor: the one that came up last (zenoh id {}) gives way",
             node.name(),
             keys.robot_id(),
             latest.map_or_else(|| shown.to_string(), |l| l.to_string())

@@ -184,6 +184,9 @@ pub struct SimulatedConfig {
     pub noise: f64,
     /// It stops pushing within this distance of its goal (m).
     pub tolerance: f64,
+    /// It gives up, and the station exits with an error, when it has not reached its
+    /// goal this long after its first push (s).
+    pub give_up_after_s: f64,
     pub seed: u64,
 }
 
@@ -241,6 +244,7 @@ impl Default for SimulatedConfig {
             speed: 0.2,
             noise: 0.15,
             tolerance: 0.02,
+            give_up_after_s: 60.0,
             seed: 1,
         }
     }
@@ -335,9 +339,12 @@ impl OperatorConfig {
             && s.speed > 0.0
             && s.noise.is_finite()
             && s.noise >= 0.0
-            && s.tolerance > 0.0)
+            && s.tolerance > 0.0
+            && s.give_up_after_s > 0.0)
         {
-            anyhow::bail!("simulated: speed and tolerance must be > 0 and noise >= 0");
+            anyhow::bail!(
+                "simulated: speed, tolerance and give_up_after_s must be > 0 and noise >= 0"
+            );
         }
         Ok(())
     }

@@ -304,7 +304,27 @@ pub fn run(
             belief_in_task,
             final_distance,
         };
-        tracing::info!("{episode:?}");
+        tracing::info!(
+            "{} round {}: {} in {:.1} s ({:.1} s pushed), {:.1} cm from it{}; θ* {}, b({}) {:.2}",
+            episode.task,
+            episode.round,
+            if episode.reached {
+                "reached"
+            } else {
+                "not reached"
+            },
+            episode.seconds,
+            episode.pushed_seconds,
+            episode.final_distance * 100.0,
+            match episode.grasped {
+                Some(true) => ", grasped",
+                Some(false) => ", not grasped",
+                None => "",
+            },
+            episode.theta_star,
+            episode.task,
+            episode.belief_in_task
+        );
         results.push(episode);
     }
     let mut table = vec![format!(

@@ -226,7 +226,13 @@ fn goal_named(goals: &[(String, Vector)], name: &str) -> Result<Vector> {
         .iter()
         .find(|(n, _)| n == name)
         .map(|(_, g)| *g)
-        .with_context(|| format!("no task {name:?} in the planner's scene"))
+        .with_context(|| {
+            let names: Vec<&str> = goals.iter().map(|(n, _)| n.as_str()).collect();
+            format!(
+                "no task {name:?} in the planner's layout; its tasks are {}",
+                names.join(", ")
+            )
+        })
 }
 
 fn run(
@@ -403,12 +409,16 @@ fn run(
         false,
         gripper.request(),
     );
-    if let Some(summary) = source.summary() {
-        tracing::info!("{summary}");
+    let summary = source.summary();
+    if let Some(Ok(line)) = &summary {
+        tracing::info!("{line}");
     }
     drop(source);
     station.close();
     tracing::info!("operator stopped: the arm was told to rest, the deadman released");
+    if let Some(Err(failure)) = summary {
+        anyhow::bail!(failure);
+    }
     Ok(std::process::ExitCode::SUCCESS)
 }
 

@@ -43,6 +43,16 @@ pub fn run(args: ConfigArgs) -> Result<()> {
             "--set needs a JSON change request, e.g. '{{\"epsilon\": 0.02}}' (without --set the config is read)"
         );
     }
+    if let Some(request) = &request
+        && let Err(e) = serde_json::from_str::<serde_json::Value>(request)
+    {
+        bail!(
+            "--set takes a JSON change request, e.g. '{{\"convention\": {{\"kind\": \"cosine\", \
+             \"beta\": 8}}}}' (keys as in the config file's [assistance] section, and tasks); \
+             this one is not JSON ({e}). A whole TOML config file is loaded at start: \
+             convey-planner run --config FILE"
+        );
+    }
     let keys = Keys::new(&args.robot_id);
     let key = match &request {
         Some(_) => keys.planner_config_change(),

@@ -28,7 +28,8 @@ pub struct ReplayArgs {
     /// `planner/config/change` takes it). Repeat for several.
     #[arg(long = "set", value_name = "JSON")]
     pub sets: Vec<String>,
-    /// Write the belief curves of every configuration to this rerun recording.
+    /// Write the belief curves of every configuration to this rerun recording
+    /// (`PATH.rrd`, or `save:PATH.rrd` as `run --rerun` takes it).
     #[arg(long, value_name = "PATH.rrd")]
     pub rerun: Option<PathBuf>,
     /// Print the table as JSON instead.
@@ -377,7 +378,13 @@ pub fn run(args: ReplayArgs) -> Result<()> {
     } else {
         print!("{}", table(&rows));
     }
-    if let Some(path) = &args.rerun {
+    // `save:PATH` as `run --rerun` takes it, or the bare path.
+    let rerun = args.rerun.as_ref().map(|path| {
+        path.to_str()
+            .and_then(|p| p.strip_prefix("save:"))
+            .map_or_else(|| path.clone(), PathBuf::from)
+    });
+    if let Some(path) = &rerun {
         write_rerun(path, &runs)?;
         eprintln!(
             "belief curves in {} (open with: rerun {})",

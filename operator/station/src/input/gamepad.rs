@@ -28,7 +28,8 @@ impl Gamepad {
             tracing::info!("gamepad connected: {}", pad.name());
             state.apply(PadEvent::Connected { pad: id.into() });
         }
-        if !state.has_pad() {
+        let state_has_pad = state.has_pad();
+        if !state_has_pad {
             tracing::warn!(
                 "no gamepad connected; plug one in (hot-plug works) — commanding nothing until then"
             );
@@ -38,7 +39,8 @@ impl Gamepad {
             state,
             buttons,
             requests: std::collections::VecDeque::new(),
-            last_notice: None,
+            // The start already said so: the reminder comes 10 s later.
+            last_notice: (!state_has_pad).then(Instant::now),
         })
     }
 }

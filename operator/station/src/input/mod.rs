@@ -80,8 +80,9 @@ pub trait InputSource {
         None
     }
     /// What the source did, once it has read [`Reading::Done`] (a simulated operator:
-    /// the goal it reached, how close and how long it took).
-    fn summary(&self) -> Option<String> {
+    /// the goal it reached, how close and how long it took); an error when it failed
+    /// at it (the station then exits with it).
+    fn summary(&self) -> Option<Result<String, String>> {
         None
     }
 }

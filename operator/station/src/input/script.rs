@@ -64,9 +64,18 @@ impl Script {
                 ),
             };
             let num = |i: usize, what: &str| -> Result<f64> {
-                let v: f64 = fields[i]
-                    .parse()
-                    .with_context(|| format!("line {}: {what} is not a number", n + 1))?;
+                let v: f64 = fields[i].parse().with_context(|| {
+                    format!(
+                        "line {}: {what} is not a number: {:?}{}",
+                        n + 1,
+                        fields[i],
+                        if fields[i].contains(',') {
+                            " (the columns are separated by spaces, not commas)"
+                        } else {
+                            ""
+                        }
+                    )
+                })?;
                 if !v.is_finite() {
                     bail!("line {}: {what} must be finite", n + 1);
                 }
@@ -197,6 +206,16 @@ mod tests {
     }
 
     /// A comma-separated script (as a spreadsheet writes it) is told what to change.
+    #[test]
+    fn a_field_with_a_comma_names_it_and_gives_the_hint() {
+        let Err(e) = Script::parse("0 0 0 0 1\n0.5,0.2 0 0 0 1\n") else {
+            panic!("a comma in a field was read");
+        };
+        let e = format!("{e:#}");
+        assert!(e.contains("\"0.5,0.2\""), "{e}");
+        assert!(e.contains("separated by spaces, not commas"), "{e}");
+    }
+
     #[test]
     fn commas_get_a_hint() {
         let Err(e) = Script::parse("0,0.5,0,0,1\n") else {

@@ -34,9 +34,10 @@ pub struct Simulated {
     goal: Vector,
     config: SimulatedConfig,
     noise: Noise,
-    /// When it first pushed (the station's clock) and where it ended, once done.
+    /// When it first pushed (the station's clock), and once done its distance from
+    /// the goal, when, and whether it got there.
     first_push: Option<f64>,
-    reached: Option<(f64, f64)>,
+    ended: Option<(f64, f64, bool)>,
 }
 
 impl Simulated {
@@ -47,7 +48,7 @@ impl Simulated {
             noise: Noise::new(config.seed),
             config,
             first_push: None,
-            reached: None,
+            ended: None,
         }
     }
 }
@@ -70,10 +71,14 @@ impl InputSource for Simulated {
             .normalized()
             .filter(|_| to_goal.norm() > self.config.tolerance)
         else {
-            self.reached = Some((to_goal.norm(), view.elapsed));
+            self.ended = Some((to_goal.norm(), view.elapsed, true));
             return Reading::Done;
         };
-        self.first_push.get_or_insert(view.elapsed);
+        let first_push = *self.first_push.get_or_insert(view.elapsed);
+        if view.elapsed - first_push > self.config.give_up_after_s {
+            self.ended = Some((to_goal.norm(), view.elapsed, false));
+            return Reading::Done;
+        }
         let jitter = Vector::new3(
             self.noise.gaussian(),
             self.noise.gaussian(),
@@ -87,14 +92,23 @@ impl InputSource for Simulated {
         }
     }
 
-    fn summary(&self) -> Option<String> {
-        let (distance, at) = self.reached?;
+    fn summary(&self) -> Option<Result<String, String>> {
+        let (distance, at, reached) = self.ended?;
         let took = at - self.first_push.unwrap_or(at);
-        Some(format!(
-            "reached {}: {:.2} cm from it (within {:.1} cm), {took:.1} s after the first push",
-            self.goal_name,
-            distance * 100.0,
-            self.config.tolerance * 100.0
-        ))
+        Some(if reached {
+            Ok(format!(
+                "reached {}: {:.2} cm from it (within {:.1} cm), {took:.1} s after the first push",
+                self.goal_name,
+                distance * 100.0,
+                self.config.tolerance * 100.0
+            ))
+        } else {
+            Err(format!(
+                "did not reach {} within {took:.0} s (simulated.give_up_after_s): the arm \
+                 stopped {:.1} cm from it; `convey-robot status` says why it does not follow",
+                self.goal_name,
+                distance * 100.0
+            ))
+        })
     }
 }
