@@ -176,6 +176,23 @@ fn the_status_reset_and_home_tools_work_on_a_running_stack_and_say_when_nothing_
     let out = run("convey-planner", &arg("config", &[]));
     assert!(out.status.success(), "config: {}", text(&out.stderr));
 
+    // The station's episodes into a reader that has already gone (`| head -0`): the
+    // reaches run, the table finds no reader, the exit is clean (it was a panic, 101).
+    let mut episodes = Command::new(binary("convey-operator").unwrap())
+        .args(arg("episodes", &[]))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(episodes.stdout.take());
+    let exit = episodes.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut episodes.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(
+        exit.success(),
+        "episodes into a closed pipe: {exit:?} {err}"
+    );
+
     // Each tool came and went; the nodes said nothing about it (zenoh once logged
     // `Error syncing transport with peer` after every `convey-planner config`).
     std::thread::sleep(Duration::from_millis(500));

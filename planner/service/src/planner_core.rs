@@ -539,7 +539,10 @@ impl PlannerCore {
             return false;
         }
         self.planner.reset();
+        // The status then says what happened since: nothing sent yet, not the last
+        // command of the interaction before beside a fresh tie.
         self.last_tick = None;
+        self.last_sent = None;
         out.push(Output::BeliefReset(ResetCause::Requested));
         true
     }
@@ -575,6 +578,7 @@ impl PlannerCore {
         }
         self.planner.reset();
         self.last_tick = None;
+        self.last_sent = None;
         self.command_period.restart();
         // The next command's station is then a new one: its measures start afresh.
         self.measured_station = None;

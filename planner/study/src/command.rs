@@ -22,9 +22,11 @@ pub struct StudyArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Run this many studies, seeds SEED, SEED+1, …, and report per claim of the paper
-    /// the fraction of seeds in which it holds (claims.json, summary.md); the other
-    /// files are the first seed's.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    /// the fraction of seeds in which it holds, its pooled effect and interval
+    /// (claims.json, summary.md); the other files are the first seed's. 30 by default:
+    /// a claim's verdict from one seed is a coin toss of its power (`--seeds 1` for a
+    /// quick look, about 40 s).
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub seeds: u32,
     /// Directory for results.json, details.json, summary.md, claims.json, regret.svg,
     /// success.svg.
@@ -113,7 +115,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
     )?;
     if across.len() == 1 {
         convey_node::outln!(
-            "the paper's claims (✓ only where the test is significant, p < 0.05, in the claimed direction):"
+            "the paper's claims (✓ only where the test is significant in the claimed direction after Holm's correction across the claims; exact Mann–Whitney, TOST for a non-difference):"
         )?;
         for check in summary.checks() {
             convey_node::outln!(
@@ -125,7 +127,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
         }
     } else {
         convey_node::outln!(
-            "the paper's claims over {} seeds (holds: p < 0.05 in the claimed direction):",
+            "the paper's claims over {} seeds (holds: significant in the claimed direction after Holm's correction; over seeds, the power of a study this size):",
             across.len()
         )?;
         for (i, check) in across[0].iter().enumerate() {

@@ -4,7 +4,7 @@
 //! `summary.md` (the tables).
 
 use super::metrics::{self, LogFit, PerParticipant};
-use super::stats::{Comparison, compare};
+use super::stats::{Comparison, compare, equivalence, holm, mean_interval};
 use super::{StudyCondition, StudyRun};
 use convey_operator_models::{ModelKind, StyleSpace};
 use serde::Serialize;
@@ -202,7 +202,9 @@ impl Summary {
     }
 
     /// The paper's claims, checked on this run: a difference holds only where the test
-    /// is significant (p < 0.05) in the claimed direction.
+    /// is significant in the claimed direction after Holm's correction across the
+    /// claims; a claimed non-difference only where TOST shows the means within its
+    /// margin.
     pub fn checks(&self) -> Vec<Check> {
         use StudyCondition::{
             NoAssist, Ours, OursAdaptive, OursAdaptiveAutoWritten, OursAutoWritten, OursWritten,
@@ -220,22 +222,27 @@ impl Summary {
                 return;
             };
             let (va, vb) = (measure(ca), measure(cb));
-            let test = compare(&va, &vb);
             let (ma, mb) = (metrics::mean(&va), metrics::mean(&vb));
             let effect = ma - mb;
-            let p_value = test.map(|t| t.p_value);
-            let significant = p_value.is_some_and(|p| p < SIGNIFICANCE);
-            let holds = match expect {
-                Expect::Greater => significant && effect > 0.0,
-                Expect::Smaller => significant && effect < 0.0,
-                Expect::NoDifference => !significant,
+            let p_value = match expect {
+                Expect::Equivalent { margin } => equivalence(&va, &vb, margin).map(|t| t.p_value),
+                Expect::Greater | Expect::Smaller => compare(&va, &vb).map(|t| t.p_value),
+            };
+            let below = p_value.is_some_and(|p| p < SIGNIFICANCE);
+            let significant = match expect {
+                Expect::Greater => below && effect > 0.0,
+                Expect::Smaller => below && effect < 0.0,
+                Expect::Equivalent { .. } => below,
             };
             checks.push(Check {
                 claim,
                 paper: paper.into(),
-                holds,
+                // Until the family's correction below.
+                holds: significant,
+                significant,
                 effect,
                 p_value,
+                p_holm: None,
                 evidence: format!(
                     "{} {} vs {} {}{}",
                     a.label(),
@@ -270,11 +277,15 @@ impl Summary {
         }
         difference(
             &mut checks,
-            "part 2 Belief Change: no difference, Ours vs No Assist".into(),
+            format!(
+                "part 2 Belief Change: Ours and No Assist equivalent within ±{BELIEF_CHANGE_MARGIN} (TOST)"
+            ),
             "gains of 2–4 % in every condition; H2 not supported",
             (Ours, NoAssist),
             &|c| c.belief_change.clone(),
-            Expect::NoDifference,
+            Expect::Equivalent {
+                margin: BELIEF_CHANGE_MARGIN,
+            },
             Unit::Signed,
         );
         difference(
@@ -316,8 +327,10 @@ impl Summary {
                 claim: format!("REG(k) at {headline} for Ours levels off"),
                 paper: "Prop. 1 (theory)".into(),
                 holds: g.class == GrowthClass::LevelsOff,
+                significant: g.class == GrowthClass::LevelsOff,
                 effect: g.ratio,
                 p_value: None,
+                p_holm: None,
                 evidence: format!(
                     "second-half / first-half growth {:.3} (log k would give {:.3}): {}",
                     g.ratio, g.log_ratio, g.class
@@ -387,8 +400,10 @@ impl Summary {
                         claim: format!("cancellers' part 1 success at {name}: Ours+auto-Written > Ours"),
                         paper: "proposed (Written + Ours for them), not run".into(),
                         holds: effect > 0.0,
+                        significant: effect > 0.0,
                         effect,
                         p_value: None,
+                        p_holm: None,
                         evidence: format!(
                             "{:.0}% vs {:.0}% over {} and {} cancellers (too few to test; holds = higher)",
                             100.0 * metrics::mean(&a),
@@ -400,6 +415,15 @@ impl Summary {
                 }
             }
         }
+        // Holm's correction across every tested claim of the run: a claim holds only
+        // if it is still significant after it.
+        let adjusted = holm(&checks.iter().map(|c| c.p_value).collect::<Vec<_>>());
+        for (check, p_holm) in checks.iter_mut().zip(adjusted) {
+            if let Some(p) = p_holm {
+                check.p_holm = Some(p);
+                check.holds = check.significant && p < SIGNIFICANCE;
+            }
+        }
         checks
     }
 }
@@ -407,12 +431,20 @@ impl Summary {
 /// The level below which a difference counts.
 pub const SIGNIFICANCE: f64 = 0.05;
 
+/// The margin within which Belief Change counts as the same under two conditions: the
+/// smallest gain the paper reports for any condition (2 %), so that "no difference"
+/// means smaller than every effect the paper saw.
+pub const BELIEF_CHANGE_MARGIN: f64 = 0.02;
+
 /// What a claim expects of the test.
 #[derive(Clone, Copy)]
 enum Expect {
     Greater,
     Smaller,
-    NoDifference,
+    /// No difference: the means within ±margin (two one-sided tests).
+    Equivalent {
+        margin: f64,
+    },
 }
 
 /// How a claim's means are shown.
@@ -440,14 +472,20 @@ pub struct Check {
     pub claim: String,
     /// What the paper reports for it.
     pub paper: String,
-    /// Whether the run supports it: significant (p < 0.05) in the claimed direction,
-    /// or, for a claimed non-difference, not significant.
+    /// Whether the run supports it: significant in the claimed direction after Holm's
+    /// correction across the run's claims (for a claimed non-difference: equivalent
+    /// within the margin, by TOST, after the correction).
     pub holds: bool,
+    /// The same before the correction (p < 0.05).
+    pub significant: bool,
     /// The effect: mean of the first condition minus the second's (for the growth
     /// claim, the growth ratio).
     pub effect: f64,
-    /// The test's p-value, where there is a test.
+    /// The test's p-value, where there is a test (exact Mann–Whitney, two-sided; TOST
+    /// for a non-difference).
     pub p_value: Option<f64>,
+    /// The p-value after Holm's correction across the run's tested claims.
+    pub p_holm: Option<f64>,
     /// The numbers behind the verdict.
     pub evidence: String,
 }
@@ -807,33 +845,47 @@ pub fn discriminability_markdown(out: &mut String, run: &StudyRun) {
     );
 }
 
-/// The claims table over one or more seeds: `claim | paper | this study`.
+/// The claims table over one or more seeds. Per claim: in how many seeds it holds
+/// after Holm's correction and before it — over seeds, that is the power of a study of
+/// this size under the simulated population, not the probability that the claim is
+/// true — and the pooled effect (the mean over seeds of the difference in means) with
+/// its 95 % interval across seeds.
 pub fn claims_markdown(out: &mut String, seeds: &[Vec<Check>]) {
     let n = seeds.len();
     let _ = writeln!(
         out,
-        "| claim | paper | this study: holds in (p < 0.05) | median effect | median p |\n|---|---|---:|---:|---:|"
+        "| claim | paper | holds (Holm) in | significant (uncorrected) in | pooled effect [95 % interval over seeds] | median p |\n|---|---|---:|---:|---|---:|"
     );
     let Some(first) = seeds.first() else {
         return;
     };
+    let plural = if n == 1 { "" } else { "s" };
     for (i, check) in first.iter().enumerate() {
         let rows: Vec<&Check> = seeds.iter().filter_map(|s| s.get(i)).collect();
         let holds = rows.iter().filter(|c| c.holds).count();
+        let significant = rows.iter().filter(|c| c.significant).count();
         let effects: Vec<f64> = rows.iter().map(|c| c.effect).collect();
         let ps: Vec<f64> = rows.iter().filter_map(|c| c.p_value).collect();
-        let effect = metrics::median(&effects);
-        let shown = if check.claim.contains("success") {
-            format!("{:+.0} pts", 100.0 * effect)
-        } else {
-            format!("{effect:+.3}")
+        let pooled = mean_interval(&effects);
+        let points = check.claim.contains("success");
+        let show = |v: f64| {
+            if points {
+                format!("{:+.0} pts", 100.0 * v)
+            } else {
+                format!("{v:+.3}")
+            }
+        };
+        let effect = match (pooled.low, pooled.high) {
+            (Some(low), Some(high)) => {
+                format!("{} [{}, {}]", show(pooled.mean), show(low), show(high))
+            }
+            _ => show(pooled.mean),
         };
         let _ = writeln!(
             out,
-            "| {} | {} | {holds} of {n} seed{} | {shown} | {} |",
+            "| {} | {} | {holds} of {n} seed{plural} | {significant} of {n} | {effect} | {} |",
             check.claim,
             check.paper,
-            if n == 1 { "" } else { "s" },
             if ps.is_empty() {
                 "–".to_string()
             } else {
@@ -938,8 +990,10 @@ pub fn claims_json(first_seed: u64, across: &[Vec<Check>]) -> serde_json::Value 
                         "claim": check.claim,
                         "paper": check.paper,
                         "holds_in": rows.iter().filter(|c| c.holds).count(),
+                        "significant_uncorrected_in": rows.iter().filter(|c| c.significant).count(),
                         "seeds": rows.len(),
                         "median_effect": metrics::median(&effects),
+                        "pooled_effect": mean_interval(&effects),
                         "per_seed": rows,
                     })
                 })

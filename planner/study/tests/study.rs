@@ -42,6 +42,8 @@ fn writes_the_documented_outputs_and_the_same_seed_gives_the_same_files() {
             "8".into(),
             "--seed".into(),
             "5".into(),
+            "--seeds".into(),
+            "2".into(),
             "--out".into(),
             dir.display().to_string(),
         ]

@@ -385,6 +385,10 @@ fn a_reset_makes_the_belief_uniform_again() {
         assert!((p - 1.0 / 3.0).abs() < 1e-9, "{:?}", status.belief);
     }
     assert_eq!(status.seq, 2);
+    // Nothing has been sent since the reset: the status does not pair the tie with
+    // the command sent before it (the monkey test read that as motion at a tie).
+    assert_eq!(status.blended, [0.0; 3], "{status:?}");
+    assert_eq!(status.human_action, [0.0; 3]);
 }
 
 #[test]
