@@ -75,18 +75,40 @@ fn the_robot_config_drives_an_arm_with_its_gripper_and_the_script_plays_through(
         "the script: {} operator commands, the arm at {:?}",
         planner.counters.operator_commands, planner.robot_position
     );
+    // Its first push is forward, as its comment says (a1, the left stick's y).
+    let x = planner.robot_position.unwrap()[0];
+    assert!(
+        x > 0.55,
+        "the arm did not go forward from home (x 0.50): x {x}"
+    );
 }
 
-/// The amplitude planner with the robot config's gripper and 15 cm tool: the tool
-/// keeps the flange above the can's grasp point, so a simulated operator cannot get
-/// there — it gives up after its `give_up_after_s` and says how far it stopped and
-/// where to look, instead of pushing at the table for ever.
+/// The robot config's 15 cm tool keeps the flange above the paper's goals (10 cm up),
+/// so a simulated operator cannot get there — it gives up after its
+/// `give_up_after_s` and says how far it stopped and where to look, instead of pushing
+/// at the table for ever. On the grasp layout (the amplitude example) it refuses at
+/// once: it does not grasp, and says what does.
 #[test]
 fn a_simulated_operator_that_cannot_reach_its_goal_gives_up_and_says_so() {
     let _serial = convey_tests::serial();
+    let grasping = Topology::new(&unique("example-grasp")).unwrap();
+    let _grasp_planner = grasping
+        .start_planner(&["--config", &example("planner-amplitude.toml")])
+        .unwrap();
+    let out = std::process::Command::new(binary("convey-operator").unwrap())
+        .args(grasping.operator_args("run", &["--input", "simulated", "--goal", "soup_can"]))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("soup_can ends with a grasp") && err.contains("convey-operator episodes"),
+        "{err}"
+    );
+
     let topology = Topology::new(&unique("example-tool")).unwrap();
     let _planner = topology
-        .start_planner(&["--config", &example("planner-amplitude.toml")])
+        .start_planner(&["--config", &example("planner-boltzmann.toml")])
         .unwrap();
     let _robot = topology
         .start_robot(&["--config", &example("robot-with-gripper.toml")])

@@ -78,7 +78,11 @@ fn the_status_reset_and_home_tools_work_on_a_running_stack_and_say_when_nothing_
         .unwrap();
 
     // A tool pointed at a robot id nobody serves names the ones that are up.
-    for (program, tool) in [("convey-planner", "status"), ("convey-planner", "reset")] {
+    for (program, tool) in [
+        ("convey-planner", "status"),
+        ("convey-planner", "reset"),
+        ("convey-planner", "config"),
+    ] {
         let mut args = arg(tool, &["--timeout", "1"]);
         let id = args.iter().position(|a| a == "--robot-id").unwrap();
         args[id + 1] = "nobody".into();

@@ -24,13 +24,15 @@ pub enum QueryError {
     /// The node never showed up.
     #[error(
         "no {node} node for robot {robot} is up (waited {waited:.1} s for its `alive/{node}` token): \
-         start `{} run --robot-id {robot}`, or reach the one that runs (--connect, --mode)",
+         start `{} run --robot-id {robot}`, or reach the one that runs (--connect, --mode). {seen}",
         program_of(node)
     )]
     NoPeer {
         node: &'static str,
         robot: String,
         waited: f64,
+        /// Which robot ids this session sees nodes of, in words.
+        seen: String,
     },
     /// The node answered with a refusal.
     #[error("{key}: refused: {reason}")]
@@ -43,6 +45,44 @@ pub enum QueryError {
     /// Zenoh could not send the query.
     #[error("{key}: {reason}")]
     Zenoh { key: String, reason: String },
+}
+
+/// Which robot ids other than `asked` have nodes up where `session` can see, in words
+/// (a tool pointed at the wrong robot id then says which ones are there).
+pub fn robots_seen(session: &zenoh::Session, asked: &str) -> String {
+    let up: Vec<String> = robots_up(session)
+        .into_iter()
+        .filter(|id| id != asked)
+        .collect();
+    if up.is_empty() {
+        "No node of any robot id is up where this tool can see.".to_string()
+    } else {
+        format!(
+            "Robot ids with nodes up here: {} (--robot-id).",
+            up.join(", ")
+        )
+    }
+}
+
+/// The robot ids whose nodes' liveliness tokens this session sees (within 0.5 s).
+fn robots_up(session: &zenoh::Session) -> Vec<String> {
+    let Ok(replies) = session
+        .liveliness()
+        .get("convey/*/alive/*/*")
+        .timeout(Duration::from_millis(500))
+        .wait()
+    else {
+        return Vec::new();
+    };
+    let mut ids = std::collections::BTreeSet::new();
+    while let Ok(reply) = replies.recv() {
+        if let Ok(sample) = reply.result()
+            && let Some(id) = convey_protocol::keys::robot_of_key(sample.key_expr().as_str())
+        {
+            ids.insert(id.to_string());
+        }
+    }
+    ids.into_iter().collect()
 }
 
 /// Waits up to `timeout` for `node`'s liveliness token on `keys`' robot.
@@ -72,6 +112,7 @@ pub fn wait_for_peer(
                 node: node.name(),
                 robot: keys.robot_id().to_string(),
                 waited: started.elapsed().as_secs_f64(),
+                seen: robots_seen(session, keys.robot_id().as_str()),
             });
         }
         std::thread::sleep(Duration::from_millis(50).min(left));

@@ -89,53 +89,22 @@ pub fn watch(
     result
 }
 
-/// `error`, and which robot ids have nodes up where this session can see: a tool
-/// pointed at the wrong robot id then says which ones are there.
+/// `error`, and which robot ids have nodes up where this session can see.
 fn with_robots_up(
     error: anyhow::Error,
     session: &zenoh::Session,
     asked: &RobotId,
 ) -> anyhow::Error {
-    let up: Vec<String> = robots_up(session)
-        .into_iter()
-        .filter(|id| id != asked.as_str())
-        .collect();
-    let seen = if up.is_empty() {
-        "No node of any robot id is up where this tool can see.".to_string()
-    } else {
-        format!(
-            "Robot ids with nodes up here: {} (--robot-id).",
-            up.join(", ")
-        )
-    };
     let message = crate::error_chain(&error).to_string();
     let stop = if message.ends_with(['?', '.']) {
         ""
     } else {
         "."
     };
-    anyhow::anyhow!("{message}{stop} {seen}")
-}
-
-/// The robot ids whose nodes' liveliness tokens this session sees (within 0.5 s).
-fn robots_up(session: &zenoh::Session) -> Vec<String> {
-    let Ok(replies) = session
-        .liveliness()
-        .get("convey/*/alive/*/*")
-        .timeout(Duration::from_millis(500))
-        .wait()
-    else {
-        return Vec::new();
-    };
-    let mut ids = std::collections::BTreeSet::new();
-    while let Ok(reply) = replies.recv() {
-        if let Ok(sample) = reply.result()
-            && let Some(id) = convey_protocol::keys::robot_of_key(sample.key_expr().as_str())
-        {
-            ids.insert(id.to_string());
-        }
-    }
-    ids.into_iter().collect()
+    anyhow::anyhow!(
+        "{message}{stop} {}",
+        crate::query::robots_seen(session, asked.as_str())
+    )
 }
 
 /// The loop of [`watch`]: each status from `rx` printed, until one has been (or the
@@ -207,17 +176,8 @@ pub fn ask(
     };
     let session = open(&args.zenoh)?;
     let keys = Keys::new(&args.robot_id);
-    let answer =
-        crate::query::ask(&session, &keys, node, &key(&keys), None, timeout).map_err(|e| {
-            let no_peer = matches!(e, crate::query::QueryError::NoPeer { .. });
-            let e = anyhow::Error::new(e);
-            let e = if no_peer {
-                with_robots_up(e, &session, &args.robot_id)
-            } else {
-                e
-            };
-            e.context(format!("{doing} of robot {}", args.robot_id))
-        });
+    let answer = crate::query::ask(&session, &keys, node, &key(&keys), None, timeout)
+        .with_context(|| format!("{doing} of robot {}", args.robot_id));
     let _ = session.close().wait();
     answer
 }

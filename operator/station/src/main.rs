@@ -253,7 +253,15 @@ fn run(
         InputChoice::Keyboard => Box::new(input::keyboard::Keyboard::open()?),
         InputChoice::Simulated => {
             let name = goal.context("--input simulated needs --goal TASK")?;
-            let goals = planner_setup(&station, SETUP_TIMEOUT)?.goals;
+            let setup = planner_setup(&station, SETUP_TIMEOUT)?;
+            if setup.grasps.iter().any(|(task, _)| *task == name) {
+                anyhow::bail!(
+                    "{name} ends with a grasp, and --input simulated does not grasp: \
+                     `convey-operator episodes` drives to the grasp point, closes the gripper \
+                     and carries the task out (or write a script with a gripper column)"
+                );
+            }
+            let goals = setup.goals;
             Box::new(input::simulated::Simulated::new(
                 &name,
                 goal_named(&goals, &name)?,
@@ -379,7 +387,8 @@ fn run(
                 deadman,
                 speed_scale: speed.value(),
                 position: view.robot_position,
-                goals: &goals,
+                goals: &goals.goals,
+                grasp_tasks: &goals.grasp_tasks,
                 help: source.help(),
             });
             let bad = station.bad_statuses();
@@ -425,10 +434,17 @@ fn run(
 /// How long the station waits for a planner's configuration it cannot drive without.
 const SETUP_TIMEOUT: Duration = Duration::from_secs(10);
 
+/// What the panel knows of the tasks: each one's goal, and which end with a grasp.
+#[derive(Clone, Debug, Default)]
+struct PanelGoals {
+    goals: Vec<(String, Vector)>,
+    grasp_tasks: Vec<String>,
+}
+
 /// The goals for the panel's distances, read from the planner in a helper thread (the
 /// control loop never waits on a query), again after each failure.
-fn watch_goals(station: &Station, stop: Arc<AtomicBool>) -> Arc<Mutex<Vec<(String, Vector)>>> {
-    let goals = Arc::new(Mutex::new(Vec::new()));
+fn watch_goals(station: &Station, stop: Arc<AtomicBool>) -> Arc<Mutex<PanelGoals>> {
+    let goals = Arc::new(Mutex::new(PanelGoals::default()));
     let (slot, session, keys) = (goals.clone(), station.session.clone(), station.keys.clone());
     let spawned = std::thread::Builder::new()
         .name("goals".into())
@@ -437,7 +453,10 @@ fn watch_goals(station: &Station, stop: Arc<AtomicBool>) -> Arc<Mutex<Vec<(Strin
                 match planner_setup_over(&session, &keys, Duration::from_secs(5)) {
                     Ok(setup) => {
                         if let Ok(mut g) = slot.lock() {
-                            *g = setup.goals;
+                            *g = PanelGoals {
+                                grasp_tasks: setup.grasps.iter().map(|(n, _)| n.clone()).collect(),
+                                goals: setup.goals,
+                            };
                         }
                         return;
                     }

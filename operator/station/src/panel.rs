@@ -26,6 +26,8 @@ pub struct PanelInput<'a> {
     pub position: Option<Vector>,
     /// Each task's name and goal, if known.
     pub goals: &'a [(String, Vector)],
+    /// The tasks that end with a grasp.
+    pub grasp_tasks: &'a [String],
     /// Key help, for the keyboard.
     pub help: Option<&'a str>,
 }
@@ -86,6 +88,11 @@ pub fn render(input: &PanelInput) -> Vec<String> {
     match &s.carrying {
         Some(task) => lines.push(format!(
             "  carrying out {task}: the gripper holds it; open the gripper to finish"
+        )),
+        None if s.arrived && input.grasp_tasks.contains(&s.theta_star) => lines.push(format!(
+            "  at {}: held at its grasp point — close the gripper to grasp it (sticks centred, \
+             then the gripper button), or push another way",
+            s.theta_star
         )),
         None if s.arrived => lines.push(format!(
             "  at {}: held there (pushing on is not read; push another way, or start a new interaction)",
@@ -282,6 +289,7 @@ mod tests {
             speed_scale: 0.6,
             position: Some(Vector::new3(0.5, 0.0, 0.4)),
             goals: &[("soup_can".into(), Vector::new3(0.5, 0.1, 0.4))],
+            grasp_tasks: &[],
             help: Some("keys: …"),
         })
         .join("\n")
@@ -299,6 +307,23 @@ mod tests {
         assert!(
             t.contains("at soup_can: held there") && t.contains("certainty 0.97"),
             "{t}"
+        );
+        // At a grasp task's grasp point, the panel says how to grasp.
+        let grasping = render(&PanelInput {
+            status: Some(&s),
+            health: &h,
+            source: "gamepad",
+            deadman: true,
+            speed_scale: 1.0,
+            position: None,
+            goals: &[],
+            grasp_tasks: &["soup_can".into()],
+            help: None,
+        })
+        .join("\n");
+        assert!(
+            grasping.contains("close the gripper to grasp it"),
+            "{grasping}"
         );
         s.carrying = Some("soup_can".into());
         let t = text(&s, &h);

@@ -912,7 +912,7 @@ fn log_evidence(log_likelihoods: &[f64], target: usize, n: f64) -> f64 {
 }
 
 fn convention_history(spec: &ConventionSpec) -> usize {
-    spec.window().max(1)
+    spec.history_needed().max(1)
 }
 
 #[cfg(test)]

@@ -113,7 +113,7 @@ impl Scenario {
                 set
             }
         };
-        let history = InputHistory::with_capacity(convention.spec().window().max(1));
+        let history = InputHistory::with_capacity(convention.spec().history_needed().max(1));
         let situation = Situation {
             state,
             dt: self.dt,

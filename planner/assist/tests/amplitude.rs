@@ -10,10 +10,12 @@ use convey_math::{ConventionSpec, Task, TaskKind, Vector};
 
 const AMPLITUDES: [f64; 2] = [0.04, 0.12];
 const PERIOD_S: f64 = 0.5;
-/// A steady wiggle reaches belief 0.9 in its task within a third of one wiggle,
-/// whatever its phase: 16 inputs at 100 Hz, 83 at 500 Hz (measured: at most 15 and 43).
+/// A steady wiggle reaches belief 0.9 in its task within a third of a wiggle once half
+/// a wiggle has been seen (no fit is trusted on less: a steady sideways push would
+/// pass for one), whatever its phase: 41 inputs at 100 Hz, 208 at 500 Hz (measured:
+/// 28–39 and 129–152).
 fn within_inputs(dt: f64) -> u32 {
-    (PERIOD_S / dt / 3.0) as u32
+    (PERIOD_S / dt * (0.5 + 1.0 / 3.0)) as u32
 }
 
 fn tasks() -> Vec<Task> {
@@ -175,22 +177,26 @@ fn the_robot_shows_each_tasks_own_wiggle_and_keeps_it_while_the_operator_is_carr
     }
 }
 
-/// A straight push carries no wiggle and so no evidence: the belief stays where it
-/// started, at every rate, while the arm moves.
+/// A push with no wiggle carries no evidence, whether straight ahead or with a steady
+/// sideways part the size of either task's wiggle (a diagonal approach): the belief
+/// stays where it started, at every rate, while the arm moves.
 #[test]
-fn a_straight_push_is_no_evidence_for_the_small_wiggle() {
+fn a_push_without_a_wiggle_is_no_evidence_straight_or_diagonal() {
     for dt in [0.01, 0.002] {
-        let mut planner = planner(Condition::Ours);
-        let mut s = Vector::new2(0.2, 0.0);
-        for _ in 0..(1.0 / dt) as u32 {
-            s += planner.tick(s, Vector::new2(0.2, 0.0), dt).unwrap().blended * dt;
+        for sideways in [0.0, 0.03, 0.087, -0.12] {
+            let mut planner = planner(Condition::Ours);
+            let mut s = Vector::new2(0.2, 0.0);
+            for _ in 0..(1.0 / dt) as u32 {
+                let push = Vector::new2(0.2, sideways);
+                s += planner.tick(s, push, dt).unwrap().blended * dt;
+            }
+            let drawer = planner.belief().probability(0);
+            assert!(
+                (drawer - 0.5).abs() < 1e-6,
+                "at {} Hz a push {sideways} m/s sideways moved the drawer's belief to {drawer}",
+                1.0 / dt
+            );
+            assert!(s.get(0) > 0.3, "the arm did not move: {s:?}");
         }
-        let drawer = planner.belief().probability(0);
-        assert!(
-            (drawer - 0.5).abs() < 1e-6,
-            "at {} Hz a straight push moved the drawer's belief to {drawer}",
-            1.0 / dt
-        );
-        assert!(s.get(0) > 0.3, "the arm did not move: {s:?}");
     }
 }

@@ -368,7 +368,7 @@ fn revealed_style(
 ) -> Result<usize> {
     let convention = spec.build(tasks)?;
     let actions = config.actions.build(2, config.v_max)?;
-    let history = InputHistory::with_capacity(spec.window().max(1));
+    let history = InputHistory::with_capacity(spec.history_needed().max(1));
     let start = config.start;
     let mut optimizer = RevealingOptimizer::new(OptimizerSettings::THOROUGH);
     let revealed = optimizer.solve(&RevealRequest {

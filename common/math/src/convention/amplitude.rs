@@ -12,12 +12,15 @@
 //! the tasks differ most and so does the evidence, near its zero crossings they agree
 //! and there is none.
 //!
-//! **Not wiggling is no evidence.** While the window carries no oscillation (its
-//! fitted amplitude below a quarter of the smallest task's), every task predicts the
-//! same input (no lateral motion), so the input tells the tasks apart no more than
-//! an idle stick does: a straight push is not the small wiggle. (An earlier version
-//! let the phase run with the clock there, which made a straight push strong
-//! evidence for the drawer, whose predictions stay nearest zero.)
+//! **Not wiggling is no evidence.** The fit has a constant term, which takes up a
+//! steady sideways push, and it needs half a period of inputs — the least over which
+//! a wiggle and a steady push look different. Until then, and while the window carries
+//! no oscillation (its fitted amplitude below a quarter of the smallest task's), every
+//! task predicts the same input, so the input tells the tasks apart no more than an
+//! idle stick does: neither a straight push nor a diagonal one is a wiggle. (An
+//! earlier version let the phase run with the clock there, which made a straight
+//! push strong evidence for the drawer; and without the constant, a diagonal push's
+//! steady sideways part read as a wiggle of that size.)
 //!
 //! **The robot shows each task's own wiggle** ([`Convention::demonstration`]): `A_θ*`
 //! sinusoidally across `axis`, on its own clock (the time since the interaction
@@ -63,31 +66,37 @@ impl Amplitude {
     }
 
     /// The phase of the newest previous input, from a least-squares fit of
-    /// `ℓ_k ≈ p·cos(kδ) − q·sin(kδ)` (k inputs back, δ one step of phase): `φ = atan2(p, q)`.
-    /// `None` when the window holds too few inputs or no oscillation.
+    /// `ℓ_k ≈ c + p·cos(kδ) − q·sin(kδ)` (k inputs back, δ one step of phase) to the
+    /// previous `window` inputs or half a period of them, whichever is more:
+    /// `φ = atan2(p, q)`. The constant `c` takes up a steady sideways push, which is no
+    /// wiggle, and half a period is the least over which a wiggle and a steady push
+    /// look different. `None` while the history holds less than half a period, or no
+    /// oscillation.
     fn fitted_phase(&self, situation: &Situation, step: f64) -> Option<f64> {
-        let (mut cc, mut cs, mut ss, mut lc, mut ls) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let half_period = (0.5 * self.period_s / situation.dt).ceil() as usize;
+        let mut m = [[0.0f64; 3]; 3];
+        let mut r = [0.0f64; 3];
         let mut n = 0;
-        for (k, h) in situation.history.recent(self.window).enumerate() {
+        for (k, h) in situation
+            .history
+            .recent(self.window.max(half_period))
+            .enumerate()
+        {
             let lateral = h.dot(&self.axis);
             let (s, c) = (k as f64 * step).sin_cos();
-            let s = -s;
-            cc += c * c;
-            cs += c * s;
-            ss += s * s;
-            lc += lateral * c;
-            ls += lateral * s;
+            let basis = [1.0, c, -s];
+            for i in 0..3 {
+                r[i] += basis[i] * lateral;
+                for j in 0..3 {
+                    m[i][j] += basis[i] * basis[j];
+                }
+            }
             n += 1;
         }
-        if n < 3 {
+        if n < half_period.max(3) {
             return None;
         }
-        let det = cc * ss - cs * cs;
-        if det <= 1e-12 * (cc * ss).max(1e-300) {
-            return None;
-        }
-        let p = (lc * ss - ls * cs) / det;
-        let q = (ls * cc - lc * cs) / det;
+        let [_, p, q] = solve3(m, r)?;
         let smallest = self
             .amplitudes
             .iter()
@@ -98,6 +107,30 @@ impl Amplitude {
         }
         Some(p.atan2(q))
     }
+}
+
+/// `x` with `m·x = r` (Cramer's rule), `None` when `m` is singular to working precision.
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |a: [[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(m);
+    let scale = m[0][0] * m[1][1] * m[2][2];
+    // NaN (a degenerate window) is singular too.
+    if d.is_nan() || d.abs() <= 1e-12 * scale.abs().max(1e-300) {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (col, x) in x.iter_mut().enumerate() {
+        let mut a = m;
+        for (row, value) in r.iter().enumerate() {
+            a[row][col] = *value;
+        }
+        *x = det(a) / d;
+    }
+    Some(x)
 }
 
 impl Convention for Amplitude {
@@ -178,9 +211,10 @@ mod tests {
             Task::reach("b", Vector::new2(1.0, 0.1)),
         ];
         for dt in [0.01, 0.002] {
-            let mut history = InputHistory::with_capacity(8);
+            let mut history = InputHistory::with_capacity(c.spec().history_needed());
             let step = TAU * dt / c.period_s;
-            for k in 0..40 {
+            let half_period = (0.5 * c.period_s / dt).ceil() as usize;
+            for k in 0..half_period + 40 {
                 let situation = Situation {
                     state: Vector::new2(0.0, 0.0),
                     dt,
@@ -189,7 +223,7 @@ mod tests {
                     history: &history,
                 };
                 let truth = (0.3 + k as f64 * step).sin();
-                if k >= 3 {
+                if k >= half_period {
                     let predicted = c.predicted_sine(&situation);
                     assert!(
                         (predicted - truth).abs() < 1e-6,
@@ -202,15 +236,17 @@ mod tests {
     }
 
     #[test]
-    fn without_an_oscillation_no_task_is_favoured_and_the_robot_still_shows_its_wiggle() {
+    fn a_steady_sideways_push_favours_no_task_and_the_robot_still_shows_its_wiggle() {
         let c = convention();
         let tasks = [
             Task::reach("a", Vector::new2(1.0, 0.0)),
             Task::reach("b", Vector::new2(1.0, 0.1)),
         ];
-        let mut history = InputHistory::with_capacity(8);
-        for _ in 0..8 {
-            history.push(Vector::new2(0.2, 0.0));
+        // A steady push with a sideways part as large as the big wiggle's peak: no
+        // wiggle either.
+        let mut history = InputHistory::with_capacity(c.spec().history_needed());
+        for _ in 0..200 {
+            history.push(Vector::new2(0.2, 0.1));
         }
         let situation = |elapsed: f64| Situation {
             state: Vector::new2(0.0, 0.0),
@@ -223,7 +259,11 @@ mod tests {
         // and so do the normalisers: no evidence, whatever the clock says.
         for elapsed in [0.0, 0.125, 0.3] {
             let s = situation(elapsed);
-            for input in [Vector::new2(0.2, 0.0), Vector::new2(0.2, 0.05)] {
+            for input in [
+                Vector::new2(0.2, 0.1),
+                Vector::new2(0.2, 0.0),
+                Vector::new2(0.2, 0.05),
+            ] {
                 let (a, b) = (c.log_weight(&s, 0, &input), c.log_weight(&s, 1, &input));
                 assert!((a - b).abs() < 1e-12, "{a} vs {b}");
             }

@@ -38,7 +38,8 @@ pub enum ConventionSpec {
         axis: Vector,
         /// The peak amplitude A_θ per task, in task order (m/s).
         amplitudes: Vec<f64>,
-        /// Previous inputs the wiggle's phase is fitted to.
+        /// Previous inputs the wiggle's phase is fitted to, at least (the fit takes half
+        /// a period of inputs if that is more).
         window: usize,
         /// Period of the wiggle (s); 0.5 s when not given.
         #[serde(default = "default_wiggle_period")]
@@ -88,6 +89,9 @@ impl std::fmt::Display for ConventionSpec {
 /// Longest input window the amplitude convention may ask for.
 pub const MAX_WINDOW: usize = 1024;
 
+/// The fastest rate inputs come at (the station's `rate_hz` is at most this).
+pub const MAX_INPUT_RATE_HZ: f64 = 500.0;
+
 impl ConventionSpec {
     /// The `kind` in configs (serde's).
     pub fn name(&self) -> &'static str {
@@ -102,10 +106,14 @@ impl ConventionSpec {
         }
     }
 
-    /// Inputs of history the convention reads (0 for memoryless ones).
-    pub fn window(&self) -> usize {
+    /// Inputs of history the convention reads at most, at any control rate up to
+    /// [`MAX_INPUT_RATE_HZ`] (0 for memoryless ones): the amplitude convention fits its
+    /// wiggle to `window` inputs or half a period, whichever is more.
+    pub fn history_needed(&self) -> usize {
         match self {
-            ConventionSpec::Amplitude { window, .. } => *window,
+            ConventionSpec::Amplitude {
+                window, period_s, ..
+            } => (*window).max((0.5 * period_s * MAX_INPUT_RATE_HZ).ceil() as usize + 1),
             _ => 0,
         }
     }
