@@ -19,6 +19,7 @@ use anyhow::{Context, Result};
 use convey_bag::{BagRecorder, Channel};
 use convey_ros2::msg::{JointState, StringMessage, TickInput, TwistStamped};
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The topics, shared with `replay`.
 pub const CONFIG: &str = "/convey/config";
@@ -43,6 +44,12 @@ pub struct PlannerBag {
     command: Channel<TwistStamped>,
     belief: Channel<JointState>,
     status: Channel<StringMessage>,
+    /// The last log time given to a record the replay reads (ns): those records get
+    /// strictly increasing log times in the order they were made, so that a bag read in
+    /// log-time order replays them in the order the planner acted on them. (A tick's
+    /// own time is when its command arrived; under load a reset made after that
+    /// arrival, but acted on before the tick, was stamped later and replayed after it.)
+    last_log_ns: AtomicU64,
 }
 
 impl PlannerBag {
@@ -58,7 +65,20 @@ impl PlannerBag {
             belief: recorder.channel(BELIEF),
             status: recorder.channel(STATUS),
             recorder,
+            last_log_ns: AtomicU64::new(0),
         })
+    }
+
+    /// `now_ns`, or just after the last ordered record if that was later.
+    fn in_order(&self, now_ns: u64) -> u64 {
+        let mut given = now_ns;
+        let _ = self
+            .last_log_ns
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |last| {
+                given = now_ns.max(last + 1);
+                Some(given)
+            });
+        given
     }
 
     fn text(channel: &Channel<StringMessage>, data: &str, now_ns: u64) {
@@ -72,15 +92,15 @@ impl PlannerBag {
     }
 
     pub fn config(&self, json: &str, now_ns: u64) {
-        Self::text(&self.config, json, now_ns);
+        Self::text(&self.config, json, self.in_order(now_ns));
     }
 
     pub fn change(&self, request: &str, now_ns: u64) {
-        Self::text(&self.change, request, now_ns);
+        Self::text(&self.change, request, self.in_order(now_ns));
     }
 
     pub fn reset(&self, what: &str, now_ns: u64) {
-        Self::text(&self.reset, what, now_ns);
+        Self::text(&self.reset, what, self.in_order(now_ns));
     }
 
     pub fn status(&self, json: &str, now_ns: u64) {
@@ -88,12 +108,14 @@ impl PlannerBag {
     }
 
     pub fn tick_input(&self, input: &TickInput, now_ns: u64) {
-        self.tick.write(input, now_ns, now_ns);
+        let at = self.in_order(now_ns);
+        self.tick.write(input, at, at);
     }
 
     pub fn decided(&self, decided: &Decided, now_ns: u64) {
-        self.command.write(&decided.command, now_ns, now_ns);
-        self.belief.write(&decided.belief, now_ns, now_ns);
+        let at = self.in_order(now_ns);
+        self.command.write(&decided.command, at, at);
+        self.belief.write(&decided.belief, at, at);
     }
 }
 
@@ -115,5 +137,31 @@ pub fn gripper_of_code(code: u8) -> convey_assist::assistance::Gripper {
         TickInput::GRIPPER_OPEN => Gripper::Open,
         TickInput::GRIPPER_CLOSED => Gripper::Closed,
         _ => Gripper::Unknown,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests fail loudly
+    use super::*;
+
+    #[test]
+    fn records_the_replay_reads_keep_the_order_they_were_made_in() {
+        let path = std::env::temp_dir().join(format!("convey-order-{}.mcap", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        let bag = PlannerBag::create(&path).unwrap();
+        // A tick stamped when its command arrived (100), a reset acted on before the
+        // next tick but stamped later (300), and that next tick, whose command had
+        // arrived at 200 — before the reset was made.
+        bag.tick_input(&TickInput::default(), 100);
+        bag.reset(RESET_INTERACTION, 300);
+        bag.tick_input(&TickInput::default(), 200);
+        bag.recorder.finish().unwrap();
+        let contents = convey_bag::read(&path).unwrap();
+        let _ = std::fs::remove_file(&path);
+        let topics: Vec<&str> = contents.messages.iter().map(|m| m.topic.as_str()).collect();
+        assert_eq!(topics, [TICK_INPUT, RESET, TICK_INPUT]);
+        let times: Vec<u64> = contents.messages.iter().map(|m| m.log_time).collect();
+        assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
     }
 }
