@@ -646,8 +646,8 @@ fn the_planners_bag_shows_each_task_demonstrated_at_its_own_amplitude() {
     std::fs::write(
         &scene,
         "name = \"ahead\"\nstart = [0.50, 0.0, 0.40]\n[[layouts]]\nname = \"ahead\"\ntasks = [\n  \
-         { name = \"soup_can\", goal = [0.95, 0.04, 0.40] },\n  \
-         { name = \"drawer\", goal = [0.95, -0.04, 0.40] },\n]\n",
+         { name = \"soup_can\", goal = [1.05, 0.04, 0.40] },\n  \
+         { name = \"drawer\", goal = [1.05, -0.04, 0.40] },\n]\n",
     )
     .unwrap();
     let scene_arg = scene.display().to_string();
@@ -672,14 +672,16 @@ fn the_planners_bag_shows_each_task_demonstrated_at_its_own_amplitude() {
         cell.reset();
         // Forward only (no left-right of its own), the wiggle across it.
         let mut script = line(0.0, [0.0; 3], false, None);
-        for k in 0..50 {
+        // (The station's deadband eats much of the drawer's small wiggle, so it is read
+        // slowly: 1.5 s of it.)
+        for k in 0..75 {
             let t = 0.2 + 0.02 * f64::from(k);
             let side = amplitude * (std::f64::consts::TAU * t / 0.5).sin();
             script += &line(t, [0.08, side, 0.0], true, None);
         }
-        script += &line(1.2, [0.0; 3], true, None);
-        script += &line(2.4, [0.0; 3], true, None);
-        script += &line(2.6, [0.0; 3], false, None);
+        script += &line(1.7, [0.0; 3], true, None);
+        script += &line(2.9, [0.0; 3], true, None);
+        script += &line(3.1, [0.0; 3], false, None);
         let from = convey_protocol::clock::now_ns();
         cell.drive(&script);
         runs.push((task, amplitude, from, convey_protocol::clock::now_ns()));
@@ -696,13 +698,13 @@ fn the_planners_bag_shows_each_task_demonstrated_at_its_own_amplitude() {
             PlannerStatus::decode(text.data.as_bytes()).unwrap()
         })
         .collect();
-    let omega = std::f64::consts::TAU / 0.5;
     for (task, amplitude, from, until) in runs {
         // Carried toward θ* = the task with no input, ε not yet decaying.
         let shown: Vec<(f64, f64)> = statuses
             .iter()
             .filter(|s| (from..until).contains(&s.stamp_ns))
-            .filter(|s| s.theta_star == task && s.human_action == [0.0; 3])
+            // (θ* by certainty, not by the tie before the first push.)
+            .filter(|s| s.theta_star == task && s.certainty >= 0.5 && s.human_action == [0.0; 3])
             .filter(|s| s.epsilon >= 0.04 - 1e-9 && !s.arrived)
             .map(|s| ((s.stamp_ns - from) as f64 * 1e-9, s.robot_action[1]))
             .collect();
@@ -711,10 +713,18 @@ fn the_planners_bag_shows_each_task_demonstrated_at_its_own_amplitude() {
             "{task}: {} carried statuses at full ε",
             shown.len()
         );
-        // The assistive part drifts slowly as the arm moves: a line besides the wiggle.
-        let [_, _, p, q] =
-            least_squares(&shown, |t| [1.0, t, (omega * t).cos(), (omega * t).sin()]);
-        let fitted = p.hypot(q);
+        // The assistive part drifts slowly as the arm moves: a line is taken out, and
+        // the wiggle's amplitude is √2 times what is left's RMS. (Not a sinusoid fitted
+        // against the statuses' stamps: a status goes out up to a few tens of ms after
+        // the tick it shows, which on a loaded machine smears a fitted phase and shrinks
+        // a fitted amplitude; the values themselves are the ticks'.)
+        let [c, slope] = least_squares(&shown, |t| [1.0, t]);
+        let mean_square = shown
+            .iter()
+            .map(|&(t, y)| (y - c - slope * t).powi(2))
+            .sum::<f64>()
+            / shown.len() as f64;
+        let fitted = (2.0 * mean_square).sqrt();
         eprintln!(
             "{task}: the robot's wiggle {fitted:.4} m/s over {} statuses (the task's {amplitude})",
             shown.len()
