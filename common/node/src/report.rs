@@ -31,14 +31,36 @@ impl RateLimitedWarning {
             .0
             .is_none_or(|last| now.duration_since(last) >= self.interval);
         if due {
-            let suppressed = state.1;
-            tracing::warn!(
-                "{}: {detail} ({suppressed} more since the last report)",
-                self.what
-            );
+            tracing::warn!("{}", report_line(self.what, detail, state.1));
             *state = (Some(now), 0);
         } else {
             state.1 += 1;
         }
+    }
+}
+
+/// `what: detail`, and how many were held back since the last report when any were.
+fn report_line(what: &str, detail: &dyn std::fmt::Display, suppressed: u64) -> String {
+    if suppressed == 0 {
+        format!("{what}: {detail}")
+    } else {
+        format!("{what}: {detail} ({suppressed} more since the last report)")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_report_counts_what_it_held_back_only_when_it_held_something_back() {
+        assert_eq!(
+            report_line("bad payload", &"too short", 0),
+            "bad payload: too short"
+        );
+        assert_eq!(
+            report_line("bad payload", &"too short", 3),
+            "bad payload: too short (3 more since the last report)"
+        );
     }
 }
