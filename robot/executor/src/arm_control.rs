@@ -386,15 +386,23 @@ impl ArmController {
         if lead.norm() > CARTESIAN_LEAD.0 {
             self.cartesian_velocity = joints + lead.clamp_norm(CARTESIAN_LEAD.0);
         }
-        // The joints' turn less the IK's correction toward the hold: fed back in full,
-        // a correction would become part of the commanded turn, turn the hold with it
-        // and keep the tool turning with nothing commanded.
+        // The turn may only be slowed to stay within the lead of the joints' turn
+        // along it (less the IK's correction toward the hold), never started or
+        // redirected by them: fed back, a correction, or the turn a damped IK makes
+        // near a singularity when it gives up some of the hold, would become part of
+        // the commanded turn, turn the hold with it and keep the tool turning with
+        // nothing commanded (0.053 rad pushing toward the base).
         let c = self.correction;
         let turning = Vector::from(angular_velocity(&self.chain, frames, &self.rates.qd))
             - Vector::new3(c.x, c.y, c.z);
-        let lead = Vector::from(self.angular_velocity) - turning;
-        if lead.norm() > CARTESIAN_LEAD.1 {
-            self.angular_velocity = (turning + lead.clamp_norm(CARTESIAN_LEAD.1)).to_array3();
+        let commanded = Vector::from(self.angular_velocity);
+        let speed = commanded.norm();
+        if speed > 0.0 {
+            let along = (turning.dot(&commanded) / speed).max(0.0);
+            let most = along + CARTESIAN_LEAD.1;
+            if speed > most {
+                self.angular_velocity = (commanded * (most / speed)).to_array3();
+            }
         }
     }
 
@@ -752,7 +760,7 @@ mod tests {
             let push = Motion::Follow { linear: Vector::from(push), angular: [0.0; 3], speed_scale: 1.0 };
             let (turned, _) = turn_while(&mut c, q, push, 1000);
             // Within the hold's tolerance: the damped IK trades a little orientation
-            // for position near a singularity (0.011 rad seen pushing toward the base).
+            // for position near a singularity (0.019 rad seen pushing toward the base).
             prop_assert!(turned < MAX_HOLD_LAG, "the tool turned {turned} rad with no turn commanded");
         }
     }
