@@ -3,13 +3,35 @@
 //! on a convention swap. Allocates once.
 
 use crate::vector::Vector;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// A ring of at most `capacity` values.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Ring<T> {
     buffer: Vec<T>,
     capacity: usize,
     next: usize,
+    /// Which ring and which of its contents: see [`Ring::version`].
+    version: (u64, u64),
+}
+
+/// Gives every ring, clones included, an id of its own.
+static NEXT_RING: AtomicU64 = AtomicU64::new(0);
+
+fn fresh_id() -> u64 {
+    NEXT_RING.fetch_add(1, Ordering::Relaxed)
+}
+
+impl<T: Clone> Clone for Ring<T> {
+    /// A copy with an id of its own: the two change apart from here on.
+    fn clone(&self) -> Self {
+        Ring {
+            buffer: self.buffer.clone(),
+            capacity: self.capacity,
+            next: self.next,
+            version: (fresh_id(), self.version.1),
+        }
+    }
 }
 
 /// The most recent human inputs.
@@ -23,7 +45,14 @@ impl<T: Copy> Ring<T> {
             buffer: Vec::with_capacity(capacity),
             capacity,
             next: 0,
+            version: (fresh_id(), 0),
         }
+    }
+
+    /// The ring's id and how often it changed: equal versions are the same contents of
+    /// the same ring (what a convention may cache a fit of the history under).
+    pub fn version(&self) -> (u64, u64) {
+        self.version
     }
 
     /// The most values it keeps.
@@ -45,6 +74,7 @@ impl<T: Copy> Ring<T> {
     pub fn clear(&mut self) {
         self.buffer.clear();
         self.next = 0;
+        self.version.1 += 1;
     }
 
     /// Adds `value`, replacing the oldest once full.
@@ -55,6 +85,7 @@ impl<T: Copy> Ring<T> {
             self.buffer[self.next] = value;
         }
         self.next = (self.next + 1) % self.capacity;
+        self.version.1 += 1;
     }
 
     /// The newest `n` values (fewer if not yet recorded), newest first.
@@ -103,5 +134,20 @@ mod tests {
         assert_eq!(r.recent(2).copied().collect::<Vec<_>>(), [7, 6]);
         r.clear();
         assert!(r.is_empty());
+    }
+
+    #[test]
+    fn the_version_tells_contents_and_rings_apart() {
+        let mut a = Ring::with_capacity(2);
+        let v0 = a.version();
+        a.push(1);
+        let v1 = a.version();
+        assert_ne!(v0, v1);
+        let b = a.clone();
+        assert_ne!(a.version(), b.version());
+        a.clear();
+        assert_ne!(a.version(), v1);
+        assert_ne!(a.version(), v0);
+        assert_ne!(Ring::<u8>::with_capacity(2).version(), v0);
     }
 }

@@ -2,7 +2,8 @@
 //! plus the paper's 2-D scenario. Criterion measures the medians; a second pass times
 //! single ticks along a reach to report p50/p99/max, which criterion does not.
 //!
-//! `cargo bench -p convey-planner --bench tick`
+//! `cargo bench -p convey-assist --bench tick` (`-- --percentiles` for the latency
+//! table alone, `-- --percentiles --only amplitude,ampl@500` for some of its rows)
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector};
@@ -33,6 +34,7 @@ struct Driver {
     planner: SharedAutonomy,
     state: Vector,
     tick: usize,
+    dt: f64,
 }
 
 const START: Vector = Vector::new3(0.3, 0.0, 0.4);
@@ -48,25 +50,40 @@ impl Driver {
             planner: planner(n, convention, remedies),
             state: START,
             tick: 0,
+            dt: DT,
         }
     }
 
     fn step(&mut self) {
         let goal = self.planner.tasks()[0].final_point();
-        let k = self.tick as f64;
+        let k = self.tick as f64 * self.dt / DT;
         let wobble = Vector::new3(0.0, 0.05 * (k * 0.07).sin(), 0.03 * (k * 0.05).cos());
         let toward = (goal - self.state).normalized().unwrap_or(Vector::zeros(3));
         let human = (toward * 0.2 + wobble).clamp_norm(0.25);
         let out = self
             .planner
-            .tick(self.state, human, DT)
+            .tick(self.state, human, self.dt)
             .expect("valid tick");
-        self.state += black_box(out.blended) * DT;
+        self.state += black_box(out.blended) * self.dt;
         self.tick += 1;
         if self.state.distance(&goal) < 0.01 {
             self.state = START;
             self.planner.reset();
         }
+    }
+}
+
+/// The amplitude convention over `n` tasks: amplitudes spread from 0.03 to 0.12 m/s
+/// sideways, the wiggle of period 0.5 s.
+fn amplitude(n: usize) -> ConventionSpec {
+    ConventionSpec::Amplitude {
+        beta: 125.0,
+        axis: Vector::new3(0.0, 1.0, 0.0),
+        amplitudes: (0..n)
+            .map(|i| 0.03 + 0.09 * i as f64 / (n.max(2) - 1) as f64)
+            .collect(),
+        window: 8,
+        period_s: 0.5,
     }
 }
 
@@ -119,6 +136,10 @@ fn percentiles() {
     let cosine = ConventionSpec::Cosine { beta: 8.0 };
     let rows = [
         ("boltzmann", boltzmann.clone(), false, false),
+        // A rhythm: the phase is fitted to half a period of inputs each tick (25 at
+        // 100 Hz; "ampl@500" runs the ticks at 500 Hz, 125 inputs).
+        ("amplitude", amplitude(1), false, false),
+        ("ampl@500", amplitude(1), false, false),
         ("cosine", cosine.clone(), false, false),
         // Adaptive ε and the fighting detector on: their cost on the tick.
         ("boltz+adapt", boltzmann.clone(), true, false),
@@ -126,9 +147,26 @@ fn percentiles() {
         ("boltz/clar", boltzmann, false, true),
         ("cos/clar", cosine, false, true),
     ];
+    // `--only a,b`: just those rows.
+    let args: Vec<String> = std::env::args().collect();
+    let only: Option<Vec<&str>> = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|i| args.get(i + 1))
+        .map(|list| list.split(',').collect());
     for (name, conv, remedies, clarabel) in rows {
+        if only.as_ref().is_some_and(|only| !only.contains(&name)) {
+            continue;
+        }
         for n in [2usize, 8, 32, 64] {
-            let mut driver = Driver::with(n, conv.clone(), remedies);
+            let conv = match conv {
+                ConventionSpec::Amplitude { .. } => amplitude(n),
+                _ => conv.clone(),
+            };
+            let mut driver = Driver::with(n, conv, remedies);
+            if name == "ampl@500" {
+                driver.dt = 0.002;
+            }
             if clarabel {
                 driver.planner = driver.planner.clarabel_only();
             }

@@ -18,6 +18,17 @@ fn steady_state_ticks_do_not_allocate() {
         (ConventionSpec::Cosine { beta: 8.0 }, false),
         // Adaptive ε and the fighting detector measure every input: still no allocation.
         (ConventionSpec::Boltzmann { beta: 100.0 }, true),
+        // A rhythm: the phase fit and its cache, the demonstration (no clarabel).
+        (
+            ConventionSpec::Amplitude {
+                beta: 125.0,
+                axis: Vector::new3(0.0, 1.0, 0.0),
+                amplitudes: vec![0.04, 0.08, 0.12],
+                window: 8,
+                period_s: 0.5,
+            },
+            false,
+        ),
     ] {
         let tasks = vec![
             Task::reach("soup_can", Vector::new3(0.7, 0.2, 0.1)),
@@ -34,8 +45,9 @@ fn steady_state_ticks_do_not_allocate() {
         let goal = Vector::new3(0.7, -0.2, 0.1);
         let mut s = Vector::new3(0.3, 0.0, 0.4);
         let run = |planner: &mut SharedAutonomy, ticks: usize, s: &mut Vector| {
-            for _ in 0..ticks {
-                let human = (goal - *s).normalized().unwrap() * 0.2;
+            for k in 0..ticks {
+                let wiggle = Vector::new3(0.0, 0.08 * (k as f64 * 0.13).sin(), 0.0);
+                let human = (goal - *s).normalized().unwrap() * 0.2 + wiggle;
                 let out = planner.tick(*s, human, 0.01).unwrap();
                 *s += out.blended * 0.01;
             }
@@ -48,7 +60,8 @@ fn steady_state_ticks_do_not_allocate() {
         .count_total;
         let (solves_after, rebuilds) = planner.solver_counters();
         let clarabel_solves = solves_after - solves_before;
-        assert!(clarabel_solves > 0);
+        let rhythm = matches!(convention, ConventionSpec::Amplitude { .. });
+        assert!(rhythm || clarabel_solves > 0);
         assert_eq!(
             rebuilds, rebuilds_before,
             "the clarabel solver must be reused, not rebuilt"

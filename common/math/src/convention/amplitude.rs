@@ -36,6 +36,7 @@ use super::{Convention, ConventionSpec, Situation};
 use crate::quadrature::{LogSumExp, add_interval};
 use crate::vector::Vector;
 use std::f64::consts::{PI, TAU};
+use std::sync::Mutex;
 
 /// Below this fitted amplitude, as a fraction of the smallest task's, the history
 /// carries no oscillation: the input is no evidence.
@@ -54,15 +55,62 @@ pub struct Amplitude {
     pub period_s: f64,
     /// Previous inputs the phase is fitted to.
     pub window: usize,
+    /// The last fit, under the history's version and the step: a tick asks for it
+    /// once per task and weight, and it depends on neither.
+    pub(crate) last_fit: FitCache,
+}
+
+/// One fit: the history's version, the step's bits, the predicted sine.
+type Fit = ((u64, u64), u64, f64);
+
+/// The last [`Amplitude::predicted_sine`].
+#[derive(Debug, Default)]
+pub(crate) struct FitCache(Mutex<Option<Fit>>);
+
+impl Clone for FitCache {
+    fn clone(&self) -> Self {
+        FitCache::default()
+    }
 }
 
 impl Amplitude {
+    /// The convention with these parameters.
+    pub fn new(
+        beta: f64,
+        axis: Vector,
+        amplitudes: Vec<f64>,
+        period_s: f64,
+        window: usize,
+    ) -> Self {
+        Amplitude {
+            beta,
+            axis,
+            amplitudes,
+            period_s,
+            window,
+            last_fit: FitCache::default(),
+        }
+    }
+
     /// The predicted `sin φ̂` of the current input; 0 (every task predicts no lateral
-    /// input) while the history carries no oscillation.
+    /// input) while the history carries no oscillation. Fitted once per history
+    /// version and step; a cache another thread holds is not waited for.
     fn predicted_sine(&self, situation: &Situation) -> f64 {
+        let key = (situation.history.version(), situation.dt.to_bits());
+        let mut cache = self.last_fit.0.try_lock().ok();
+        if let Some(Some((version, dt, sine))) = cache.as_deref()
+            && (*version, *dt) == key
+        {
+            return *sine;
+        }
         let step = TAU * situation.dt / self.period_s;
-        self.fitted_phase(situation, step)
-            .map_or(0.0, |phase| (phase + step).sin())
+        let sine = self
+            .fitted_phase(situation, step)
+            .map_or(0.0, |phase| (phase + step).sin());
+        if let Some(cache) = cache.as_deref_mut() {
+            *cache = Some((key.0, key.1, sine));
+        }
+        sine
     }
 
     /// The phase of the newest previous input, from a least-squares fit of
@@ -194,13 +242,7 @@ mod tests {
     use crate::task::Task;
 
     fn convention() -> Amplitude {
-        Amplitude {
-            beta: 125.0,
-            axis: Vector::new2(0.0, 1.0),
-            amplitudes: vec![0.04, 0.12],
-            period_s: 0.5,
-            window: 8,
-        }
+        Amplitude::new(125.0, Vector::new2(0.0, 1.0), vec![0.04, 0.12], 0.5, 8)
     }
 
     #[test]
@@ -233,6 +275,42 @@ mod tests {
                 history.push(Vector::new2(0.2, 0.09 * truth));
             }
         }
+    }
+
+    /// The fit is cached per history version: two histories of the same length read
+    /// one after the other, and one history read again after a push, each get their own.
+    #[test]
+    fn the_cached_fit_follows_the_history_it_was_made_from() {
+        let c = convention();
+        let tasks = [
+            Task::reach("a", Vector::new2(1.0, 0.0)),
+            Task::reach("b", Vector::new2(1.0, 0.1)),
+        ];
+        let dt = 0.01;
+        let step = TAU * dt / c.period_s;
+        let wiggle = |phase: f64| {
+            let mut h = InputHistory::with_capacity(c.spec().history_needed());
+            for k in 0..40 {
+                h.push(Vector::new2(0.2, 0.09 * (phase + k as f64 * step).sin()));
+            }
+            h
+        };
+        let (mut a, b) = (wiggle(0.3), wiggle(1.9));
+        let sine = |h: &InputHistory| {
+            c.predicted_sine(&Situation {
+                state: Vector::new2(0.0, 0.0),
+                dt,
+                elapsed: 0.0,
+                tasks: &tasks,
+                history: h,
+            })
+        };
+        for _ in 0..2 {
+            assert!((sine(&a) - (0.3 + 40.0 * step).sin()).abs() < 1e-6);
+            assert!((sine(&b) - (1.9 + 40.0 * step).sin()).abs() < 1e-6);
+        }
+        a.push(Vector::new2(0.2, 0.09 * (0.3 + 40.0 * step).sin()));
+        assert!((sine(&a) - (0.3 + 41.0 * step).sin()).abs() < 1e-6);
     }
 
     #[test]

@@ -175,15 +175,14 @@ impl ConventionSpec {
                         format!("must be between 1 and {MAX_WINDOW} inputs, got {window}"),
                     ));
                 }
-                Box::new(Amplitude {
-                    beta: beta(*b)?,
-                    axis: axis
-                        .normalized()
+                Box::new(Amplitude::new(
+                    beta(*b)?,
+                    axis.normalized()
                         .ok_or_else(|| MathError::invalid("convention.axis", "must not be zero"))?,
-                    amplitudes: amplitudes.clone(),
-                    period_s: *period_s,
-                    window: *window,
-                })
+                    amplitudes.clone(),
+                    *period_s,
+                    *window,
+                ))
             }
         })
     }
