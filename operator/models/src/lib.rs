@@ -11,6 +11,7 @@
 
 mod adapter;
 mod canceller;
+pub mod description;
 mod direct;
 mod explorer;
 mod mimic;
@@ -21,13 +22,14 @@ pub mod styles;
 
 pub use adapter::{Adapter, AdapterParameters};
 pub use canceller::Canceller;
+pub use description::WordSense;
 pub use direct::Direct;
 pub use explorer::{Explorer, ExplorerStrategy};
 pub use mimic::Mimic;
 pub use perception::{Perception, RobotView};
 pub use population::{ModelKind, ParticipantDraw, Population, PopulationError};
 pub use reader::{ReadHint, read_hint, understood_style};
-pub use styles::StyleSpace;
+pub use styles::{HeldStyle, StyleSpace};
 
 /// The random number generator of every simulated operator: seeded, portable, fast.
 pub type SimRng = rand_chacha::ChaCha8Rng;
@@ -74,8 +76,8 @@ pub fn build_model(
             own,
             AdapterParameters {
                 spread: draw.initial_spread,
+                exploration_scale: draw.exploration_scale,
                 adoption_rate: draw.adoption_rate,
-                reward_step: draw.reward_step,
                 trust: draw.trust,
             },
         )),

@@ -30,8 +30,8 @@ use strum::{IntoStaticStr, VariantArray};
 #[serde(rename_all = "kebab-case")]
 #[strum(serialize_all = "kebab-case")]
 pub enum ModelKind {
-    /// Starts direct, explores from the inputs a reach cost, adopts what the robot
-    /// demonstrates (the paper's Proposition 1).
+    /// Starts direct, explores by decaying ε-greedy on the inputs a reach cost,
+    /// follows what the robot demonstrates (the paper's Proposition 1).
     Adapter,
     /// Holds the straight push.
     Direct,
@@ -178,7 +178,8 @@ pub struct ParticipantDraw {
     pub release_share: f64,
     /// Mimic: learning rate α ~ U(0.3, 0.7).
     pub learning_rate: f64,
-    /// Mimic: initial probability mass off the own convention ~ U(0.05, 0.2).
+    /// Mimic: initial probability mass off the own convention; adapter: the largest
+    /// exploration rate, that of the first reaches ~ U(0.05, 0.2).
     pub initial_spread: f64,
     /// Mimic: how far a written hint moves them ~ U(0.4, 0.9).
     pub trust: f64,
@@ -191,9 +192,13 @@ pub struct ParticipantDraw {
     /// paper: adapters "only needed one or two interactions" (after one, p ≥ 0.5 on
     /// the demonstrated style; after two, p ≥ 0.75).
     pub adoption_rate: f64,
-    /// Adapter: η, the gradient bandit's step ~ U(0.5, 1.5) — not from the paper
-    /// (it reports no trial-and-error rate); fixed before any comparison.
-    pub reward_step: f64,
+    /// Adapter: c of the decaying exploration rate `min(spread, c·K/t)` ~ U(0.1, 0.3) —
+    /// not from the paper (it reports no trial-and-error rate); fixed before any
+    /// comparison.
+    pub exploration_scale: f64,
+    /// What the words of a written description mean to them
+    /// ([`crate::description::WordSense`]).
+    pub words: crate::WordSense,
 }
 
 impl Population {
@@ -256,7 +261,8 @@ impl Population {
                 let ucb_c = rng.random_range(0.2..0.6);
                 let reading_noise_deg = rng.random_range(10.0..25.0);
                 let adoption_rate = rng.random_range(0.5..0.9);
-                let reward_step = rng.random_range(0.5..1.5);
+                let exploration_scale = rng.random_range(0.1..0.3);
+                let words = crate::WordSense::draw(rng);
                 ParticipantDraw {
                     kind,
                     speed,
@@ -272,7 +278,8 @@ impl Population {
                     },
                     reading_noise_deg,
                     adoption_rate,
-                    reward_step,
+                    exploration_scale,
+                    words,
                 }
             })
             .collect()

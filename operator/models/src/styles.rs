@@ -1,7 +1,15 @@
 //! The inputs a simulated operator chooses between: the styles of the paper's bandit
-//! ("Driving Adaptation to Robot Conventions"). An style is a way of pushing the stick
-//! that the operator holds for one interaction, described relative to the straight
-//! line to their goal so that it means the same thing wherever the style starts.
+//! ("Driving Adaptation to Robot Conventions"). A style is a way of pushing the stick
+//! that the operator holds for one interaction ([`HeldStyle`]), chosen relative to the
+//! straight line to their goal as they see it at the start, so that it means the same
+//! thing in every layout.
+//!
+//! A rotation style is a *stick direction*, fixed when the reach starts: the operator
+//! keeps pushing that way while it still brings them closer to their goal, and from
+//! the first input on which it no longer does they push straight at the goal (no
+//! sentence of the paper; a person holding "left of the can" does not circle it). An
+//! earlier version turned the style with the goal's direction at every input, so that
+//! a 90° style circled the goal for ever under teleoperation.
 
 use convey_math::error::MathError;
 use convey_math::vector::Vector;
@@ -172,6 +180,55 @@ impl StyleSpace {
     }
 }
 
+/// One reach's style as the operator holds it, input by input (see the module).
+#[derive(Clone, Copy, Debug)]
+pub struct HeldStyle {
+    /// The style held.
+    pub style: usize,
+    /// A rotation style's stick direction, fixed at the reach's first input.
+    held: Option<Vector>,
+    /// The held direction stopped bringing them closer: straight at the goal since.
+    turned: bool,
+    /// Inputs given so far.
+    inputs: u64,
+}
+
+impl HeldStyle {
+    /// `style`, before the reach's first input.
+    pub fn new(style: usize) -> Self {
+        HeldStyle {
+            style,
+            held: None,
+            turned: false,
+            inputs: 0,
+        }
+    }
+
+    /// Whether a rotation style has given way to pushing straight at the goal.
+    pub fn turned_to_goal(&self) -> bool {
+        self.turned
+    }
+
+    /// The next stick deflection (norm ≤ 1): `toward` is the unit direction of the
+    /// goal now, `lateral` the stick's unit left-right axis; both planar.
+    pub fn next(&mut self, styles: &StyleSpace, toward: Vector, lateral: Vector) -> Vector {
+        let step = self.inputs;
+        self.inputs += 1;
+        match styles {
+            StyleSpace::Rotation { .. } => {
+                let held = *self
+                    .held
+                    .get_or_insert_with(|| styles.input(self.style, toward, lateral, 0));
+                if !self.turned && held.dot(&toward) <= 1e-9 {
+                    self.turned = true;
+                }
+                if self.turned { toward } else { held }
+            }
+            StyleSpace::Wiggle { .. } => styles.input(self.style, toward, lateral, step),
+        }
+    }
+}
+
 /// Rotates a planar vector counter-clockwise by `angle` radians.
 pub fn rotate(v: Vector, angle: f64) -> Vector {
     let (s, c) = angle.sin_cos();
@@ -203,6 +260,40 @@ mod tests {
             assert_eq!(styles.nearest(read), style);
         }
         assert_eq!(styles.nearest(34.0), styles.nearest(30.0));
+    }
+
+    /// A rotation style is held as a stick direction while it brings the operator
+    /// closer, then gives way to the goal: a 60° style reaches a goal 0.3 m ahead; a
+    /// 90° one pushes straight at once.
+    #[test]
+    fn a_held_rotation_keeps_its_stick_direction_until_it_stops_helping() {
+        let styles = StyleSpace::rotation_grid(7, 90.0); // −90, −60, … 90
+        let lateral = Vector::new2(0.0, 1.0);
+        let goal = Vector::new2(0.3, 0.0);
+        for (style, first) in [(5, 60f64), (6, 0.0)] {
+            let mut hold = HeldStyle::new(style);
+            let mut s = Vector::new2(0.0, 0.0);
+            let mut inputs = 0;
+            let mut directions = Vec::new();
+            while s.distance(&goal) > 0.005 && inputs < 10_000 {
+                let toward = (goal - s).normalized().unwrap();
+                let input = hold.next(&styles, toward, lateral);
+                directions.push(input.get(1).atan2(input.get(0)).to_degrees());
+                s += input * 0.002;
+                inputs += 1;
+            }
+            assert!(inputs < 10_000, "style {style} never got there");
+            assert!(
+                (directions[0] - first).abs() < 1e-9,
+                "{:?}",
+                &directions[..3]
+            );
+            if style == 5 {
+                // Held at 60° for a while, then straight at the goal.
+                assert!(directions.iter().take(20).all(|d| (d - 60.0).abs() < 1e-9));
+                assert!(hold.turned_to_goal());
+            }
+        }
     }
 
     #[test]

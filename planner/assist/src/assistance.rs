@@ -439,6 +439,9 @@ impl SharedAutonomy {
 
     /// Starts a new interaction: uniform belief, empty history, no grasp, no arrival.
     pub fn reset(&mut self) {
+        if self.arrived.is_none() {
+            self.measures.end_reach(self.config.fighting.as_ref());
+        }
         self.belief = Belief::uniform(self.tasks.len()).with_floor(self.config.belief_floor);
         self.history.clear();
         self.recent.clear();
@@ -612,6 +615,8 @@ impl SharedAutonomy {
                 task: target,
                 into: self.recent_push.normalized().or(self.last_heading),
             });
+            // Arriving ends a reach for the fighting detector.
+            self.measures.end_reach(self.config.fighting.as_ref());
         }
         if let (Some(_), Some(p)) = (self.arrived, point)
             && p.distance(&state) > 3.0 * tolerance
@@ -790,20 +795,38 @@ impl SharedAutonomy {
         // Under a convention that reads a rhythm (the amplitude wiggle) the revealing
         // part swings from side to side in the robot's own phase, so one input's push
         // against it says nothing about fighting: only memoryless conventions are scored.
-        let Some(detector) = self.config.fighting.filter(|f| {
-            !self.convention.uses_history() && self.belief.probability(target) >= f.min_confidence
-        }) else {
+        if self.config.fighting.is_none() || self.convention.uses_history() {
             return false;
-        };
+        }
         // The revealing part of a_R: what it adds across the straight line to θ*.
         let across = shown - toward * shown.dot(&toward);
-        match across.normalized() {
-            Some(side) if across.norm() > 0.05 * shown.norm() => {
-                let score = -human.dot(&side) / speed;
-                self.measures.observe_fighting(score, &detector)
-            }
-            _ => false,
+        let Some(side) = across
+            .normalized()
+            .filter(|_| across.norm() > 0.05 * shown.norm())
+        else {
+            return false;
+        };
+        let seen_before = self.measures.was_demonstrated(target);
+        self.measures.demonstrating(target);
+        let Some(detector) = self
+            .config
+            .fighting
+            .filter(|f| seen_before && self.belief.probability(target) >= f.min_confidence)
+        else {
+            return false;
+        };
+        // Angles from the line, positive on the robot's side.
+        let angle = |a: &Vector| a.dot(&side).atan2(a.dot(&toward));
+        let shown_angle = angle(&shown);
+        if shown_angle.abs() < 1e-6 {
+            return false;
         }
+        self.measures.observe_mirror(
+            -angle(&human) / shown_angle,
+            target,
+            self.tasks.len(),
+            &detector,
+        )
     }
 
     /// What was measured of the operator so far.

@@ -232,7 +232,7 @@ mod tests {
             Some(AdaptiveEpsilon::default())
         );
         assert_eq!(p.config().fighting.map(|f| f.threshold), Some(0.3));
-        assert_eq!(p.config().fighting.map(|f| f.min_inputs), Some(20));
+        assert_eq!(p.config().fighting.map(|f| f.min_inputs), Some(5));
         let err = request(r#"{"adaptive_epsilon": {"least": 5, "most": 2}, "fighting": false}"#)
             .unwrap()
             .apply(&mut p)

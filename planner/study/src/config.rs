@@ -57,6 +57,9 @@ pub struct Part1 {
     pub interactions_per_layout: usize,
     /// The layouts, in the order they are run.
     pub layouts: Vec<StudyLayout>,
+    /// The lay descriptions of the convention a reading participant gets one of
+    /// (`planner/study/descriptions/part1.txt`).
+    pub descriptions: Vec<String>,
 }
 
 /// A new layout without assistance, before and after part 1: Belief Change.
@@ -83,6 +86,8 @@ pub struct Part3 {
     pub interactions: usize,
     /// The objects.
     pub layout: StudyLayout,
+    /// The lay descriptions of the convention (`planner/study/descriptions/part3.txt`).
+    pub descriptions: Vec<String>,
 }
 
 /// The long runs behind REG(k): K interactions on every part-1 layout, each from a
@@ -107,6 +112,21 @@ pub struct StudyLayout {
     /// Its tasks.
     pub tasks: Vec<Task>,
 }
+
+/// The lines of a description pool that are not comments or blank.
+pub fn description_pool(text: &str) -> Vec<String> {
+    text.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(str::to_string)
+        .collect()
+}
+
+/// The built-in pools: 16 lay descriptions each, written for convey the way the paper
+/// made its 15 (short free text, no numbers; several vague, a few wrong-sided).
+pub const PART1_DESCRIPTIONS: &str = include_str!("../descriptions/part1.txt");
+/// See [`PART1_DESCRIPTIONS`].
+pub const PART3_DESCRIPTIONS: &str = include_str!("../descriptions/part3.txt");
 
 fn reach(name: &str, x: f64, y: f64) -> Task {
     Task::reach(name, Vector::new2(x, y))
@@ -171,6 +191,7 @@ impl Default for StudyConfig {
                     table_layout("middle", SCENE_OBJECTS_X, 0.20),
                     table_layout("near", SCENE_OBJECTS_X, 0.10),
                 ],
+                descriptions: description_pool(PART1_DESCRIPTIONS),
             },
             part2: Part2 {
                 interactions: 2,
@@ -214,6 +235,7 @@ impl Default for StudyConfig {
                         reach("soup_can", 0.90, -0.04),
                     ],
                 },
+                descriptions: description_pool(PART3_DESCRIPTIONS),
             },
             // The layout the discriminability table shows can tell the methods apart
             // best (direct 26 inputs to confidence, the best style 9).
@@ -296,6 +318,15 @@ impl StudyConfig {
             (1..=100).contains(&self.part3.interactions),
             "part3.interactions: 1 to 100"
         );
+        for (part, pool) in [
+            ("part1", &self.part1.descriptions),
+            ("part3", &self.part3.descriptions),
+        ] {
+            ensure!(
+                !pool.is_empty() && pool.iter().all(|d| !d.trim().is_empty()),
+                "{part}.descriptions: at least one description, none empty"
+            );
+        }
         for (part, styles) in [("part1", &self.part1.styles), ("part3", &self.part3.styles)] {
             styles
                 .validate()

@@ -193,6 +193,7 @@ pub fn inputs_to_confidence(
     let goal = &tasks[task];
     let lateral = Vector::new2(0.0, 1.0);
     let mut s = config.start;
+    let mut held = convey_operator_models::HeldStyle::new(style);
     for k in 0..config.max_ticks() {
         if planner.belief().probability(task) >= CONFIDENT {
             return Ok(Some(k));
@@ -203,7 +204,7 @@ pub fn inputs_to_confidence(
         let Some(direction) = toward(goal, &s) else {
             return Ok(None);
         };
-        let human = styles.input(style, direction, lateral, u64::from(k)) * config.v_max;
+        let human = held.next(styles, direction, lateral) * config.v_max;
         let out = planner.tick(s, human, config.dt)?;
         s += out.blended * config.dt;
     }

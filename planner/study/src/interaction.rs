@@ -1,5 +1,6 @@
 //! One simulated interaction, in lockstep with the service's own tick
-//! ([`SharedAutonomy::tick`]): the operator pushes their style (with motor noise) until
+//! ([`SharedAutonomy::tick`]): the operator pushes their style ([`HeldStyle`], with
+//! motor noise) until
 //! the task is done, letting go while the robot carries them toward their goal; the
 //! planner infers, reveals and blends; the robot moves by the blended command.
 
@@ -7,7 +8,7 @@ use convey_assist::assistance::SharedAutonomy;
 use convey_math::{MathError, Task, Vector};
 use convey_operator_models::styles::rotate;
 use convey_operator_models::{
-    Feedback, ParticipantDraw, Perception, RobotView, SimRng, StyleSpace,
+    Feedback, HeldStyle, ParticipantDraw, Perception, RobotView, SimRng, StyleSpace,
 };
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -68,6 +69,7 @@ pub fn run_interaction(
     let mut belief_sum = 0.0;
     let mut fighting_detected_at = None;
     let mut perception = Perception::new(setup.max_robot_share, draw.release_share);
+    let mut held = HeldStyle::new(style);
     while ticks < setup.max_ticks {
         if goal.cost_to_go(&s) <= setup.goal_tolerance {
             completed = true;
@@ -80,9 +82,7 @@ pub fn run_interaction(
         let human = if carried {
             Vector::zeros(2)
         } else {
-            let intended = setup
-                .styles
-                .input(style, direction, setup.lateral, u64::from(inputs));
+            let intended = held.next(setup.styles, direction, setup.lateral);
             inputs += 1;
             let z: f64 = rng.sample(StandardNormal);
             rotate(intended, z * motor_noise) * stick

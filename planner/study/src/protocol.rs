@@ -3,9 +3,13 @@
 //! part 2 after, part 3 (amplitude convention), and the long REG(k) runs, one per
 //! part-1 layout, each from a fresh start. The operator's task in each interaction is drawn at random.
 //!
-//! Written conditions read the planner's hint (worked out at the study's control period
-//! and action set) before every reach of a block, with reading noise: it stays in
-//! force for the whole block.
+//! Reading conditions hand each participant one lay description per part, drawn from
+//! the part's pool ([`crate::config::Part1::descriptions`]), as the paper gave its
+//! Written participants one of 15 crowd-sourced texts: they read it once, at the start
+//! of part 1 and of part 3 (and of each REG run, a fresh start), through their own
+//! sense of its words ([`convey_operator_models::description`]). With the fighting
+//! detector the description is handed over once it fires, read then and at the start
+//! of each later part.
 
 use super::config::{StudyConfig, StudyLayout};
 use super::discriminability::{LayoutCosts, layout_costs};
@@ -13,14 +17,11 @@ use super::interaction::{Outcome, Setup, run_interaction, toward};
 use anyhow::{Context, Result};
 use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector, OperatorMeasures};
 use convey_assist::assistance::{AssistanceConfig, Condition, SharedAutonomy};
-use convey_assist::hint::{HintContext, written_hint};
 use convey_assist::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weighting};
-use convey_assist::scene::OperatorFrame;
 use convey_math::{ConventionSpec, EpsilonSchedule, InputHistory};
 use convey_math::{Situation, Task, Vector};
-use convey_operator_models::{
-    OperatorModel, ParticipantDraw, SimRng, StyleSpace, build_model, understood_style,
-};
+use convey_operator_models::description::understood;
+use convey_operator_models::{OperatorModel, ParticipantDraw, SimRng, StyleSpace, build_model};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use strum::{IntoStaticStr, VariantArray};
@@ -140,6 +141,9 @@ pub struct ParticipantRecord {
     pub ticks: u64,
     /// When the fighting detector fired, in the conditions that run it.
     pub fighting_detected: Option<Detection>,
+    /// The descriptions this participant was handed, if they read: indices into
+    /// part 1's and part 3's pools.
+    pub descriptions: (usize, usize),
 }
 
 /// When the fighting detector fired for a participant: counted from their first
@@ -152,6 +156,10 @@ pub struct Detection {
     pub inputs: u32,
     /// Time of assisted teleoperation up to it (s).
     pub seconds: f64,
+    /// Assisted reaches on a task the robot had already demonstrated for, up to and
+    /// including the one in which it fired: the detector's own delay, since it scores
+    /// nothing before a demonstration.
+    pub after_shown: u32,
 }
 
 /// The per-part pieces that do not change between participants.
@@ -164,8 +172,8 @@ struct Stage<'a> {
     shown: Vec<usize>,
     /// Inputs to confidence per style, and which styles are informative.
     costs: LayoutCosts,
-    /// The written hint, worked out at the study's control period and action set.
-    hint: String,
+    /// The part's pool of lay descriptions.
+    descriptions: &'a [String],
 }
 
 /// Every stage of the protocol, worked out once for all participants.
@@ -185,6 +193,7 @@ impl<'a> Stages<'a> {
                 &config.part1.convention,
                 epsilon,
                 &config.part1.styles,
+                &config.part1.descriptions,
             )
         };
         Ok(Stages {
@@ -201,6 +210,7 @@ impl<'a> Stages<'a> {
                 &config.part3.convention,
                 config.part3.epsilon,
                 &config.part3.styles,
+                &config.part3.descriptions,
             )?,
             regret: config
                 .part1
@@ -237,10 +247,16 @@ pub fn run_participant(
         part3,
         regret,
     } = stages;
+    let descriptions = (
+        rng.random_range(0..config.part1.descriptions.len()),
+        rng.random_range(0..config.part3.descriptions.len()),
+    );
     let mut run = Runner {
         config,
         draw,
         rng,
+        handed: false,
+        after_shown: 0,
         ticks: 0,
         measures: OperatorMeasures::default(),
         assisted: (0, 0, 0),
@@ -253,18 +269,22 @@ pub fn run_participant(
     let observed = Block {
         condition: Condition::Teleop,
         reads: false,
+        description: 0,
         count: config.part2.interactions,
     };
     let mut model = build_model(draw, 2, &config.part1.styles);
     let part2_before = run.block(part2, &observed, &mut *model)?;
-    let part1_block = Block {
+    // Part 1 is read once, before its first layout.
+    let part1_block = |first: bool| Block {
         condition: assisted,
-        reads,
+        reads: reads && first,
+        description: descriptions.0,
         count: config.part1.interactions_per_layout,
     };
     let part1_records = part1
         .iter()
-        .map(|stage| run.block(stage, &part1_block, &mut *model))
+        .enumerate()
+        .map(|(k, stage)| run.block(stage, &part1_block(k == 0), &mut *model))
         .collect::<Result<Vec<_>>>()?;
     let part2_after = run.block(part2, &observed, &mut *model)?;
 
@@ -272,6 +292,7 @@ pub fn run_participant(
     let part3_block = Block {
         condition: assisted,
         reads,
+        description: descriptions.1,
         count: config.part3.interactions,
     };
     let part3_records = run.block(part3, &part3_block, &mut *model)?;
@@ -279,6 +300,7 @@ pub fn run_participant(
     let regret_block = Block {
         condition: assisted,
         reads,
+        description: descriptions.0,
         count: interactions,
     };
     // The detection delay is that of the protocol proper; each REG run is a fresh start.
@@ -288,6 +310,7 @@ pub fn run_participant(
         .map(|stage| {
             let mut model = build_model(draw, 2, &config.part1.styles);
             run.measures = OperatorMeasures::default();
+            run.handed = false;
             run.block(stage, &regret_block, &mut *model)
         })
         .collect::<Result<Vec<_>>>()?;
@@ -300,6 +323,7 @@ pub fn run_participant(
         regret_runs,
         ticks,
         fighting_detected,
+        descriptions,
     })
 }
 
@@ -309,6 +333,7 @@ fn stage<'a>(
     convention: &'a ConventionSpec,
     epsilon: EpsilonSchedule,
     styles: &'a StyleSpace,
+    descriptions: &'a [String],
 ) -> Result<Stage<'a>> {
     let tasks = &layout.tasks;
     let revealed = |epsilon_step: &dyn Fn(usize) -> f64| {
@@ -328,18 +353,6 @@ fn stage<'a>(
         &shown,
         &most_informative,
     )?;
-    let actions = config.actions.build(2, config.v_max)?;
-    let hint = written_hint(
-        convention,
-        tasks,
-        &HintContext {
-            start: config.start,
-            dt: config.dt,
-            actions: &actions,
-            v_max: config.v_max,
-            frame: &OperatorFrame::default(),
-        },
-    );
     Ok(Stage {
         layout,
         convention,
@@ -347,7 +360,7 @@ fn stage<'a>(
         styles,
         shown,
         costs,
-        hint,
+        descriptions,
     })
 }
 
@@ -400,10 +413,12 @@ fn lateral() -> Vector {
 }
 
 /// How a block of interactions runs: the planner's condition, whether the
-/// participant first reads the hint, and how many interactions.
+/// participant first reads their description (which of the stage's pool), and how
+/// many interactions.
 struct Block {
     condition: Condition,
     reads: bool,
+    description: usize,
     count: usize,
 }
 
@@ -422,8 +437,12 @@ struct Runner<'a> {
     detection: Option<Detection>,
     /// Adaptive ε on.
     adaptive: bool,
-    /// The fighting detector on; the hint is added once it fires.
+    /// The fighting detector on; the description is handed over once it fires.
     detects: bool,
+    /// The detector fired and the participant was handed the description.
+    handed: bool,
+    /// Assisted reaches on a task the planner had demonstrated for before.
+    after_shown: u32,
 }
 
 impl Runner<'_> {
@@ -471,14 +490,23 @@ impl Runner<'_> {
         };
         let learns = block.condition != Condition::Teleop;
         let mut records = Vec::with_capacity(block.count);
+        // Read once at the start of a reading part, and at the start of each part
+        // after the detector handed the description over.
+        let text = &stage.descriptions[block.description.min(stage.descriptions.len() - 1)];
+        if block.condition != Condition::Teleop && (block.reads || self.handed) {
+            let understood = read_description(config, stage, text, self.draw, self.rng);
+            model.read(&understood);
+        }
         for _ in 0..block.count {
-            // The hint stays in force for the whole block: read before every reach —
-            // and, once the planner has seen this operator fight the guidance, added.
-            if block.reads || (self.detects && planner.measures().fighting_detected) {
-                let understood = read_the_hint(config, stage, self.draw, self.rng);
+            // Handed over, and read, once the planner has seen this operator fight.
+            if self.detects && !self.handed && planner.measures().fighting_detected {
+                self.handed = true;
+                let understood = read_description(config, stage, text, self.draw, self.rng);
                 model.read(&understood);
             }
             let task = self.rng.random_range(0..tasks.len());
+            // The detector scores a reach only on a task it demonstrated for before.
+            let shown_before = planner.measures().was_demonstrated(task);
             let style = model.choose(task, self.rng);
             let outcome: Outcome =
                 run_interaction(&mut planner, &setup, task, style, self.draw, self.rng)?;
@@ -486,6 +514,9 @@ impl Runner<'_> {
                 model.learn(task, style, &outcome.feedback);
             }
             if assisted {
+                if shown_before {
+                    self.after_shown += 1;
+                }
                 let (reaches, inputs, ticks) = self.assisted;
                 if self.detection.is_none()
                     && let Some((at_input, at_tick)) = outcome.fighting_detected_at
@@ -494,6 +525,7 @@ impl Runner<'_> {
                         reaches,
                         inputs: inputs + at_input,
                         seconds: (ticks + u64::from(at_tick)) as f64 * config.dt,
+                        after_shown: self.after_shown,
                     });
                 }
                 self.assisted = (
@@ -519,27 +551,31 @@ impl Runner<'_> {
     }
 }
 
-/// What this participant understands from the planner's hint for the stage, per task:
-/// the style nearest to what they read, with reading noise. Own convention for a task
-/// the hint says nothing readable about.
-fn read_the_hint(
+/// What this participant understands from `text` for the stage, per task: the style
+/// nearest to their reading of its words, with reading noise. Own convention for a
+/// task the text says nothing readable about.
+fn read_description(
     config: &StudyConfig,
     stage: &Stage,
+    text: &str,
     draw: &ParticipantDraw,
     rng: &mut SimRng,
 ) -> Vec<usize> {
+    let names: Vec<&str> = stage.layout.tasks.iter().map(|t| t.name.as_str()).collect();
     stage
         .layout
         .tasks
         .iter()
         .map(|task| {
-            understood_style(
+            understood(
                 stage.styles,
-                &stage.hint,
+                text,
                 &task.name,
+                &names,
                 toward(task, &config.start),
-                &lateral(),
-                draw,
+                &Vector::new2(1.0, 0.0),
+                &draw.words,
+                draw.reading_noise_deg,
                 rng,
             )
         })

@@ -930,8 +930,9 @@ pub fn detection_markdown(out: &mut String, facts: &[DetectionFact], seeds: usiz
         out,
         "## The fighting detector ({} seed{}, conditions {} and {})\n\n\
          Delay from the first assisted input of part 1 to the input on which it fired. For cancellers a firing is a detection; \
-         for every other model it is a false alarm.\n\n\
-         | model | participants | fired | median delay: reaches / inputs / s | fastest / slowest (inputs) |\n|---|---:|---:|---|---|",
+         for every other model it is a false alarm. \"Within 2 shown\": fired by the second reach on a task the participant had \
+         already seen demonstrated (the detector scores nothing before that; target ≥ 90 % of cancellers, ≤ 2 % of the others).\n\n\
+         | model | participants | fired | within 2 shown | median delay: reaches / inputs / s | fastest / slowest (inputs) |\n|---|---:|---:|---:|---|---|",
         seeds,
         if seeds == 1 { "" } else { "s" },
         StudyCondition::OursAutoWritten.label(),
@@ -964,12 +965,14 @@ pub fn detection_markdown(out: &mut String, facts: &[DetectionFact], seeds: usiz
             (Some(a), Some(b)) => format!("{a} / {b}"),
             _ => "–".into(),
         };
+        let soon = fired.iter().filter(|d| d.after_shown <= 2).count();
         let _ = writeln!(
             out,
-            "| {kind} | {} | {} ({:.0}%) | {delay} | {range} |",
+            "| {kind} | {} | {} ({:.0}%) | {soon} ({:.0}%) | {delay} | {range} |",
             of_kind.len(),
             fired.len(),
-            100.0 * fired.len() as f64 / of_kind.len() as f64
+            100.0 * fired.len() as f64 / of_kind.len() as f64,
+            100.0 * soon as f64 / of_kind.len() as f64
         );
     }
     out.push('\n');

@@ -196,16 +196,22 @@ fn regret_of(population: &str, kind: ModelKind) -> (Vec<f64>, Vec<f64>) {
     )
 }
 
-/// The default operator (Proposition 1's: starts direct, explores from the inputs a
-/// reach cost, adopts what the robot demonstrates) stops making uninformative inputs
-/// under Ours within a few reaches; under No Assist the same kind of operator does not
-/// find the informative input in 60 reaches.
+/// The default operator (Proposition 1's: starts direct, explores by decaying
+/// ε-greedy on the inputs a reach cost, follows what the robot demonstrates) stops
+/// making uninformative inputs under Ours within a few reaches. Under No Assist the
+/// same operator learns by trial and error alone: its REG(k) grows ever more slowly
+/// (the second 30 reaches add less than three quarters of what the first 30 did, as
+/// a bandit learner's logarithmic regret does), and stays well above Ours'.
 #[test]
 fn adapters_find_the_informative_input_when_the_robot_reveals_it() {
     let (ours, none) = regret_of("adapter=1", ModelKind::Adapter);
     assert!(ours[59] < 10.0, "{ours:?}");
     assert!(ours[59] - ours[29] < 3.0, "levels off: {ours:?}");
-    assert!(none[59] > 50.0, "{none:?}");
+    assert!(
+        none[59] - none[29] < 0.75 * none[29],
+        "trial and error slows its regret: {none:?}"
+    );
+    assert!(none[59] > ours[59] + 10.0, "{none:?} vs {ours:?}");
 }
 
 /// The paper's assumption — every input has a non-zero initial probability and the

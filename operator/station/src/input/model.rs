@@ -1,6 +1,7 @@
 //! A simulated operator from the study's models (`--input model:KIND`, and
-//! `episodes --model KIND`): it holds one style per reach — a way of pushing relative
-//! to the straight line to its goal on the table plane — lets go of the stick while
+//! `episodes --model KIND`): it holds one style per reach — a stick direction chosen
+//! relative to the straight line to its goal on the table plane as seen when the reach
+//! starts, held while it brings it closer ([`HeldStyle`]) — lets go of the stick while
 //! the planner's status shows the robot carrying it toward its goal, and between
 //! reaches learns from what the robot showed (the planner's revealing action while
 //! θ* was its goal) and from how much of the way it was carried.
@@ -9,8 +10,8 @@ use super::{InputSource, Reading, View};
 use convey_math::Vector;
 use convey_operator_models::styles::rotate;
 use convey_operator_models::{
-    ModelKind, OperatorModel, ParticipantDraw, Perception, Population, RobotView, SimRng,
-    StyleSpace, build_model, understood_style,
+    HeldStyle, ModelKind, OperatorModel, ParticipantDraw, Perception, Population, RobotView,
+    SimRng, StyleSpace, build_model, understood_style,
 };
 use convey_protocol::status::PlannerStatus;
 use rand::{Rng, SeedableRng};
@@ -47,6 +48,7 @@ struct Reach {
     name: String,
     goal: Vector,
     style: usize,
+    held: HeldStyle,
     inputs: u64,
     perception: Perception,
 }
@@ -128,6 +130,7 @@ impl ModelOperator {
             name: name.to_string(),
             goal,
             style,
+            held: HeldStyle::new(style),
             inputs: 0,
             perception: Perception::new(self.max_robot_share, self.draw.release_share),
         });
@@ -188,8 +191,7 @@ impl ModelOperator {
         }
         let noise: f64 = self.motor.sample(StandardNormal);
         let planar = rotate(
-            self.styles
-                .input(reach.style, toward, self.left, reach.inputs),
+            reach.held.next(&self.styles, toward, self.left),
             noise * self.draw.motor_noise_deg.to_radians(),
         ) * stick;
         reach.inputs += 1;
@@ -219,7 +221,15 @@ fn fallback_draw(kind: ModelKind) -> ParticipantDraw {
         exploration: 0.1,
         reading_noise_deg: 15.0,
         adoption_rate: 0.7,
-        reward_step: 1.0,
+        exploration_scale: 0.2,
+        words: convey_operator_models::WordSense {
+            slight_deg: 15.0,
+            plain_deg: 40.0,
+            far_deg: 65.0,
+            small_wiggle: 0.15,
+            plain_wiggle: 0.3,
+            wide_wiggle: 0.55,
+        },
     }
 }
 
