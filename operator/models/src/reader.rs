@@ -25,8 +25,10 @@ pub enum ReadHint {
 /// The style an operator understands from `hint` for `task_name`, whose goal lies along
 /// the planar unit `toward` (their left being `lateral`), with reading noise drawn from
 /// `rng` (σ = the participant's `reading_noise_deg`; a wiggle's amplitude is off by a
-/// factor exp(N(0, σ/60°)) and divided by their stick speed). Their own convention
-/// when the hint says nothing readable about the task.
+/// factor exp(N(0, σ/60°)), taken as a fraction of full tilt: nobody knows their own
+/// stick deflection well enough to rescale it). Their own convention when the hint
+/// says nothing readable about the task. (The study's reading conditions read lay
+/// descriptions instead: [`crate::description`].)
 pub fn understood_style(
     styles: &StyleSpace,
     hint: &str,
@@ -53,7 +55,7 @@ pub fn understood_style(
         Some(ReadHint::Wiggle { amplitude }) => {
             let z: f64 = rng.sample(StandardNormal);
             let factor = (z * sigma / 60.0).exp();
-            styles.nearest(amplitude * factor / draw.speed)
+            styles.nearest(amplitude * factor)
         }
         None => own,
     }
