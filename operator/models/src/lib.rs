@@ -27,7 +27,7 @@ pub use direct::Direct;
 pub use explorer::{Explorer, ExplorerStrategy};
 pub use mimic::Mimic;
 pub use perception::{Perception, RobotView};
-pub use population::{ModelKind, ParticipantDraw, Population, PopulationError};
+pub use population::{ModelKind, ParameterScales, ParticipantDraw, Population, PopulationError};
 pub use reader::{ReadHint, read_hint, understood_style};
 pub use styles::{HeldStyle, StyleSpace};
 

@@ -201,6 +201,132 @@ pub struct ParticipantDraw {
     pub words: crate::WordSense,
 }
 
+/// Factors on the drawn participant parameters that no sentence of the paper fixes,
+/// for sensitivity runs (`convey-study --sensitivity`): 1 leaves a parameter as drawn.
+/// Each participant keeps their draws; only the scaled value changes, clamped to the
+/// parameter's range (a probability at most 1).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ParameterScales {
+    /// λ, how far one demonstration moves an adapter (and a mimic's rate).
+    pub adoption_rate: f64,
+    /// The largest exploration rate (the probability off the own style at first).
+    pub spread: f64,
+    /// c of the adapter's decaying exploration, and the explorers' ε or UCB weight.
+    pub exploration: f64,
+    /// How far a description moves them.
+    pub trust: f64,
+    /// σ of the reading noise.
+    pub reading_noise: f64,
+    /// Every meaning of a description's words (angles and wiggle sizes).
+    pub word_sense: f64,
+    /// σ of the motor noise.
+    pub motor_noise: f64,
+    /// The robot share from which they let go of the stick.
+    pub release_share: f64,
+}
+
+impl Default for ParameterScales {
+    fn default() -> Self {
+        ParameterScales {
+            adoption_rate: 1.0,
+            spread: 1.0,
+            exploration: 1.0,
+            trust: 1.0,
+            reading_noise: 1.0,
+            word_sense: 1.0,
+            motor_noise: 1.0,
+            release_share: 1.0,
+        }
+    }
+}
+
+impl ParameterScales {
+    /// The parameters' names, as in the config.
+    pub const NAMES: [&'static str; 8] = [
+        "adoption_rate",
+        "spread",
+        "exploration",
+        "trust",
+        "reading_noise",
+        "word_sense",
+        "motor_noise",
+        "release_share",
+    ];
+
+    /// These scales with `name`'s factor set to `factor`; `None` for an unknown name.
+    pub fn with(mut self, name: &str, factor: f64) -> Option<Self> {
+        let slot = match name {
+            "adoption_rate" => &mut self.adoption_rate,
+            "spread" => &mut self.spread,
+            "exploration" => &mut self.exploration,
+            "trust" => &mut self.trust,
+            "reading_noise" => &mut self.reading_noise,
+            "word_sense" => &mut self.word_sense,
+            "motor_noise" => &mut self.motor_noise,
+            "release_share" => &mut self.release_share,
+            _ => return None,
+        };
+        *slot = factor;
+        Some(self)
+    }
+
+    /// Every factor finite and in (0, 10].
+    pub fn validate(&self) -> Result<(), String> {
+        for name in Self::NAMES {
+            let value = self.get(name);
+            if !(value.is_finite() && value > 0.0 && value <= 10.0) {
+                return Err(format!(
+                    "operator_scales.{name}: must be in (0, 10], got {value}"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn get(&self, name: &str) -> f64 {
+        match name {
+            "adoption_rate" => self.adoption_rate,
+            "spread" => self.spread,
+            "exploration" => self.exploration,
+            "trust" => self.trust,
+            "reading_noise" => self.reading_noise,
+            "word_sense" => self.word_sense,
+            "motor_noise" => self.motor_noise,
+            _ => self.release_share,
+        }
+    }
+}
+
+impl ParticipantDraw {
+    /// This participant with `scales` applied.
+    pub fn scaled(&self, scales: &ParameterScales) -> ParticipantDraw {
+        let probability = |v: f64, f: f64| (v * f).clamp(0.0, 1.0);
+        let w = &self.words;
+        let f = scales.word_sense;
+        ParticipantDraw {
+            adoption_rate: probability(self.adoption_rate, scales.adoption_rate),
+            learning_rate: probability(self.learning_rate, scales.adoption_rate),
+            initial_spread: probability(self.initial_spread, scales.spread),
+            exploration: self.exploration * scales.exploration,
+            exploration_scale: self.exploration_scale * scales.exploration,
+            trust: probability(self.trust, scales.trust),
+            reading_noise_deg: self.reading_noise_deg * scales.reading_noise,
+            motor_noise_deg: self.motor_noise_deg * scales.motor_noise,
+            release_share: probability(self.release_share, scales.release_share),
+            words: crate::WordSense {
+                slight_deg: (w.slight_deg * f).min(180.0),
+                plain_deg: (w.plain_deg * f).min(180.0),
+                far_deg: (w.far_deg * f).min(180.0),
+                small_wiggle: probability(w.small_wiggle, f),
+                plain_wiggle: probability(w.plain_wiggle, f),
+                wide_wiggle: probability(w.wide_wiggle, f),
+            },
+            ..self.clone()
+        }
+    }
+}
+
 impl Population {
     /// Checks the weights: finite, not negative, not all zero, no model twice.
     pub fn validate(&self) -> Result<(), PopulationError> {
@@ -313,6 +439,35 @@ mod tests {
             9
         );
         assert_eq!(p.to_string().parse::<Population>().unwrap(), p);
+    }
+
+    #[test]
+    fn scales_change_only_their_parameter_and_keep_probabilities_in_range() {
+        let draw = Population::default().draw(1, &mut SimRng::seed_from_u64(5))[0].clone();
+        assert_eq!(draw.scaled(&ParameterScales::default()), draw);
+        let scales = ParameterScales::default()
+            .with("adoption_rate", 5.0)
+            .unwrap();
+        let scaled = draw.scaled(&scales);
+        assert_eq!(scaled.adoption_rate, 1.0);
+        assert_eq!(scaled.trust, draw.trust);
+        let half = draw.scaled(&ParameterScales::default().with("word_sense", 0.5).unwrap());
+        assert!((half.words.plain_deg - draw.words.plain_deg / 2.0).abs() < 1e-12);
+        assert!(ParameterScales::default().with("beta", 2.0).is_none());
+        assert!(scales.validate().is_ok());
+        assert!(
+            ParameterScales::default()
+                .with("spread", 0.0)
+                .unwrap()
+                .validate()
+                .is_err()
+        );
+        for name in ParameterScales::NAMES {
+            assert!(
+                ParameterScales::default().with(name, 2.0).is_some(),
+                "{name}"
+            );
+        }
     }
 
     #[test]

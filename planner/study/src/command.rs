@@ -44,6 +44,12 @@ pub struct StudyArgs {
     /// Print the default study set-up as TOML and exit.
     #[arg(long)]
     pub show_default_config: bool,
+    /// What decides the result: run the seeds again with each operator parameter the
+    /// paper does not fix at ½× and 1.5× (the same people otherwise), and write
+    /// sensitivity.md and sensitivity.json (17 runs of --seeds each; try --seeds 5
+    /// --interactions 30).
+    #[arg(long)]
+    pub sensitivity: bool,
 }
 
 /// Runs the study with a progress bar, writes its outputs and prints the checks.
@@ -52,7 +58,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
         print!("{}", toml::to_string(&StudyConfig::default())?);
         return Ok(());
     }
-    let out = args.out.context("--out DIR is required")?;
+    let out = args.out.clone().context("--out DIR is required")?;
     let mut config = match &args.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -62,23 +68,20 @@ pub fn run(args: StudyArgs) -> Result<()> {
         }
         None => StudyConfig::default(),
     };
-    if let Some(population) = args.population {
-        config.population = population;
+    if let Some(population) = &args.population {
+        config.population = population.clone();
     }
     config.validate().context("invalid study configuration")?;
     let threads = args.threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
     });
     anyhow::ensure!(threads >= 1, "--threads: at least 1");
-    let jobs =
-        (args.participants * super::StudyCondition::ALL.len()) as u64 * u64::from(args.seeds);
-    let bar = ProgressBar::new(jobs).with_style(
-        ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} participant-conditions, {elapsed} (eta {eta})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
+    let per_study = (args.participants * super::StudyCondition::ALL.len()) as u64;
+    if args.sensitivity {
+        return sensitivity(&args, &config, threads, per_study, &out);
+    }
+    let jobs = per_study * u64::from(args.seeds);
+    let bar = progress_bar(jobs);
     let request = |seed| StudyRequest {
         config: config.clone(),
         participants: args.participants,
@@ -142,5 +145,67 @@ pub fn run(args: StudyArgs) -> Result<()> {
         "wrote {}/{{results.json,details.json,summary.md,claims.json,regret.svg,success.svg}}",
         out.display()
     )?;
+    Ok(())
+}
+
+fn progress_bar(jobs: u64) -> ProgressBar {
+    ProgressBar::new(jobs).with_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} participant-conditions, {elapsed} (eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    )
+}
+
+/// `--sensitivity`: every variation over the same seeds; writes sensitivity.md and
+/// sensitivity.json and prints the table.
+fn sensitivity(
+    args: &StudyArgs,
+    config: &StudyConfig,
+    threads: usize,
+    per_study: u64,
+    out: &std::path::Path,
+) -> Result<()> {
+    use crate::sensitivity::{Variation, json, markdown, variations};
+    let all = variations(&config.operator_scales);
+    let bar = progress_bar(per_study * u64::from(args.seeds) * all.len() as u64);
+    let mut runs = Vec::with_capacity(all.len());
+    for (parameter, factor, scales) in all {
+        let label = parameter.map_or("baseline".to_string(), |p| format!("{p} ×{factor}"));
+        let mut checks = Vec::with_capacity(args.seeds as usize);
+        for k in 0..u64::from(args.seeds) {
+            let seed = args.seed.wrapping_add(k);
+            bar.set_message(format!("{label}, seed {seed}"));
+            let request = StudyRequest {
+                config: StudyConfig {
+                    operator_scales: scales,
+                    ..config.clone()
+                },
+                participants: args.participants,
+                interactions: args.interactions,
+                seed,
+                threads,
+            };
+            let run = super::run(request, &|| bar.inc(1))?;
+            checks.push(Summary::of(&run).checks());
+        }
+        runs.push(Variation {
+            parameter,
+            factor,
+            checks,
+        });
+    }
+    bar.finish_and_clear();
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let table = markdown(&runs);
+    let md = out.join("sensitivity.md");
+    std::fs::write(&md, format!("# What decides the result\n\n{table}"))
+        .with_context(|| format!("writing {}", md.display()))?;
+    let js = out.join("sensitivity.json");
+    std::fs::write(&js, serde_json::to_string_pretty(&json(&runs, args.seed))?)
+        .with_context(|| format!("writing {}", js.display()))?;
+    convey_node::outln!("{}", table.trim_end())?;
+    convey_node::outln!("wrote {} and {}", md.display(), js.display())?;
     Ok(())
 }

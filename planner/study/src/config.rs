@@ -41,6 +41,10 @@ pub struct StudyConfig {
     pub part3: Part3,
     /// The REG(k) run.
     pub regret: RegretRun,
+    /// Factors on the participants' drawn parameters (all 1: as drawn), for
+    /// sensitivity runs (`--sensitivity`).
+    #[serde(default)]
+    pub operator_scales: convey_operator_models::ParameterScales,
 }
 
 /// Reaching the soup can or the notepad under Boltzmann, layouts moving closer.
@@ -246,6 +250,7 @@ impl Default for StudyConfig {
                     decay_distance: 0.0,
                 },
             },
+            operator_scales: convey_operator_models::ParameterScales::default(),
         }
     }
 }
@@ -299,6 +304,9 @@ impl StudyConfig {
         );
         self.blend.validate().map_err(convey_node::zenoh_error)?;
         self.population()?;
+        self.operator_scales
+            .validate()
+            .map_err(|e| anyhow::anyhow!(e))?;
         self.actions
             .build(2, self.v_max)
             .map_err(convey_node::zenoh_error)?;

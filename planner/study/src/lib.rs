@@ -15,6 +15,7 @@ mod outputs;
 mod plots;
 mod protocol;
 pub mod report;
+pub mod sensitivity;
 mod stats;
 
 pub use config::StudyConfig;
@@ -72,15 +73,21 @@ fn participant_rng(seed: u64, condition: usize, participant: usize) -> SimRng {
 
 /// The participants of condition `condition`: drawn from their own stream, so that the
 /// conditions have different people and adding a condition changes no one else.
+/// Scaled by `scales` after the draw, so a sensitivity run has the same people.
 fn condition_draws(
     population: &convey_operator_models::Population,
+    scales: &convey_operator_models::ParameterScales,
     seed: u64,
     condition: usize,
     participants: usize,
 ) -> Vec<ParticipantDraw> {
     let mut rng = SimRng::seed_from_u64(seed);
     rng.set_stream(u64::MAX - condition as u64);
-    population.draw(participants, &mut rng)
+    population
+        .draw(participants, &mut rng)
+        .iter()
+        .map(|d| d.scaled(scales))
+        .collect()
 }
 
 /// Runs every condition for every participant. `progress` is called once per
@@ -101,7 +108,15 @@ pub fn run(request: StudyRequest, progress: &(dyn Fn() + Sync)) -> Result<StudyR
     let population = request.config.population()?;
     let stages = protocol::Stages::new(&request.config)?;
     let draws: Vec<Vec<ParticipantDraw>> = (0..StudyCondition::ALL.len())
-        .map(|c| condition_draws(&population, request.seed, c, request.participants))
+        .map(|c| {
+            condition_draws(
+                &population,
+                &request.config.operator_scales,
+                request.seed,
+                c,
+                request.participants,
+            )
+        })
         .collect();
     let jobs: Vec<(usize, usize)> = (0..StudyCondition::ALL.len())
         .flat_map(|c| (0..request.participants).map(move |p| (c, p)))
