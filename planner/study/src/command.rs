@@ -25,7 +25,7 @@ pub struct StudyArgs {
     /// the fraction of seeds in which it holds, its pooled effect and interval
     /// (claims.json, summary.md); the other files are the first seed's. 30 by default:
     /// a claim's verdict from one seed is a coin toss of its power (`--seeds 1` for a
-    /// quick look, about 40 s).
+    /// quick look, about 20 s).
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub seeds: u32,
     /// Directory for results.json, details.json, summary.md, claims.json, regret.svg,
@@ -59,6 +59,11 @@ pub fn run(args: StudyArgs) -> Result<()> {
         return Ok(());
     }
     let out = args.out.clone().context("--out DIR is required")?;
+    anyhow::ensure!(
+        !out.exists() || out.is_dir(),
+        "--out {}: is a file, not a directory",
+        out.display()
+    );
     let mut config = match &args.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)

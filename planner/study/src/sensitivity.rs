@@ -80,7 +80,8 @@ pub fn markdown(variations: &[Variation]) -> String {
     let _ = writeln!(
         out,
         "Pooled effect over {seeds} seed{} (in parentheses: seeds in which the claim holds after Holm's correction); \
-         each parameter at ×{} / ×{} of its drawn value, the same people otherwise. Success in points.\n",
+         each parameter at ×{} / ×{} of its drawn value, the same people otherwise; probabilities (λ, spread, trust, \
+         the release share, wiggle sizes) are clamped at 1, so a ×{2} cell can understate its factor. Success in points.\n",
         if seeds == 1 { "" } else { "s" },
         FACTORS[0],
         FACTORS[1]

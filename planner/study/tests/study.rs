@@ -165,8 +165,28 @@ fn bad_input_is_refused_with_a_clear_message_and_writes_nothing() {
     std::fs::write(&config, default.replace("dt = 0.02", "dt = -1.0")).unwrap();
     let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
     assert!(!ok && stderr.contains("dt"), "{stderr}");
+    std::fs::write(
+        &config,
+        default.replace("adoption_rate = 1.0", "adoption_rate = 0.0"),
+    )
+    .unwrap();
+    let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
+    assert!(
+        !ok && stderr.contains("operator_scales.adoption_rate"),
+        "{stderr}"
+    );
     assert!(!dir.join("results.json").exists());
     let _ = std::fs::remove_file(&config);
+    // An --out that is a file is named before anything runs.
+    let file = std::env::temp_dir().join(format!("convey-study-out-{}", std::process::id()));
+    std::fs::write(&file, "").unwrap();
+    let (ok, stdout, stderr) = study(&["--seeds", "1", "--out", file.to_str().unwrap()]);
+    assert!(
+        !ok && stderr.contains("is a file, not a directory"),
+        "{stderr}"
+    );
+    assert!(stdout.is_empty(), "{stdout}");
+    let _ = std::fs::remove_file(&file);
 }
 
 /// REG(1..=60) at the headline layout under Ours and under No Assist for six
