@@ -604,7 +604,11 @@ fn a_lossy_late_link_never_executes_an_old_command() {
         "robot status stopped flowing ({} in 12 s)",
         robot_times.len()
     );
-    assert!(robot_gap < 2.0, "robot status gap of {robot_gap:.2} s");
+    // The status must keep flowing, not arrive within a period: over TCP with 20 %
+    // loss each way, a segment or its acknowledgement is lost on about a third of the
+    // tries, and the retransmission timer doubles from 200 ms, so three or four lost
+    // tries in a row (1.4 s, 3.0 s) happen in a 12 s run now and then (2.65 s once).
+    assert!(robot_gap < 4.0, "robot status gap of {robot_gap:.2} s");
 
     // The belief stayed a distribution and the planner kept working through it.
     let statuses: Vec<_> = lock(&observer.statuses).clone();
