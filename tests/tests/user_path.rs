@@ -247,8 +247,12 @@ fn over_rtde_from_anywhere_a_push_turns_no_wrist_and_a_blocked_push_says_why() {
     );
 }
 
-/// The far layout's soup can and the flange's home.
-const CAN: [f64; 3] = [0.75, 0.35, 0.10];
+/// The far layout's soup can and notepad, and the flange's home.
+const CAN: [f64; 3] = [0.75, 0.20, 0.10];
+const NOTEPAD: [f64; 3] = [0.75, -0.20, 0.10];
+/// The grasp layout's soup can and drawer handle.
+const GRASP_CAN: [f64; 3] = [0.75, 0.35, 0.10];
+const DRAWER: [f64; 3] = [0.80, -0.35, 0.15];
 const HOME: [f64; 3] = [0.5, 0.0, 0.4];
 
 /// For every convention the planner offers, switched live, an operator pushes from
@@ -326,9 +330,11 @@ fn pushing_on_past_the_goal_the_arm_holds_there_under_every_convention() {
                 range = range.max(distance(a.position, b.position));
             }
         }
-        let worst_reversal = states
+        // From 0.5 s after arrival, as the range: arriving while wiggling sideways the
+        // flange may pass a few millimetres by the point before the hold settles it
+        // (once under CI load: 55 mm/s "away" in the arrival's first ticks).
+        let worst_reversal = held
             .iter()
-            .filter(|s| (arrival.stamp_ns..pushed_until).contains(&s.header.stamp_ns))
             .filter(|s| distance(s.position, CAN) > 0.003)
             .map(|s| {
                 let u = toward(s.position, CAN, 1.0);
@@ -403,13 +409,12 @@ fn a_grasp_holds_at_the_handle_until_the_gripper_closes_and_the_carry_is_no_evid
         "[gripper]\ndriver = \"tool_digital_output\"\n",
         None,
     );
-    let v = toward(HOME, CAN, 0.2);
-    let drawer = [0.80, -0.35, 0.15];
+    let v = toward(HOME, GRASP_CAN, 0.2);
     let mut script = line(0.0, [0.0; 3], true, Some(false));
     script += &line(0.2, v, true, Some(false));
     script += &line(3.2, [0.0; 3], true, Some(false)); // centred, deadman held
     script += &line(5.5, [0.0; 3], true, Some(true)); // close, deadman held
-    script += &line(7.0, toward(CAN, drawer, 0.15), true, Some(true)); // carry
+    script += &line(7.0, toward(GRASP_CAN, DRAWER, 0.15), true, Some(true)); // carry
     script += &line(9.0, [0.0; 3], false, Some(true));
     script += &line(9.5, [0.0; 3], false, Some(false)); // open
     script += &line(11.0, [0.0; 3], false, Some(false));
@@ -529,7 +534,7 @@ fn the_status_shows_what_was_sent() {
 fn at_a_goal_pushing_for_another_one_leaves_for_it() {
     let _serial = convey_tests::serial();
     let cell = Cell::start("change-of-mind", &[], "", None);
-    let notepad = [0.75, -0.35, 0.10];
+    let notepad = NOTEPAD;
     for offset_deg in [0.0f64, 20.0] {
         cell.observer
             .query(&cell.observer.keys.robot_home(), None)

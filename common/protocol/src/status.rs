@@ -116,7 +116,8 @@ pub struct AdaptationStatus {
     pub informativeness: Option<f64>,
     /// Whether the fighting detector is on.
     pub detector: bool,
-    /// The smoothed push against the guidance (about 0 direct, > 0 cancelling).
+    /// The last judged reach's mean mirror score (about 0 direct, 1 the mirror of the
+    /// demonstration, −1 following it).
     pub fighting: f64,
     /// Whether the detector has fired for this operator.
     pub fighting_detected: bool,

@@ -3,7 +3,10 @@
 //! think is right (their own convention, or what a written hint told them); when it
 //! demonstrated something else, next time they push the mirror image of that
 //! deviation: `expected − (shown − expected)`. When the robot shows what they expected
-//! there is nothing to cancel and they hold their expected style.
+//! there is nothing to cancel and they hold their expected style, and so when the
+//! robot does not assist at all: the paper's participant pushed against the guidance
+//! "to cancel out any autonomous guidance and move directly to the goal", so with none
+//! to cancel they move directly.
 
 use super::{Feedback, ModelKind, OperatorModel, SimRng, StyleSpace};
 
@@ -12,6 +15,7 @@ pub struct Canceller {
     styles: StyleSpace,
     expected: Vec<usize>,
     last_shown: Vec<Option<usize>>,
+    assisted: bool,
 }
 
 impl Canceller {
@@ -22,6 +26,7 @@ impl Canceller {
             styles,
             expected: vec![own; tasks],
             last_shown: vec![None; tasks],
+            assisted: true,
         }
     }
 }
@@ -34,7 +39,7 @@ impl OperatorModel for Canceller {
     fn choose(&mut self, task: usize, _rng: &mut SimRng) -> usize {
         let expected = self.expected[task];
         match self.last_shown[task] {
-            Some(shown) if shown != expected => {
+            Some(shown) if shown != expected && self.assisted => {
                 let e = self.styles.value(expected);
                 self.styles.nearest(e - (self.styles.value(shown) - e))
             }
@@ -52,6 +57,10 @@ impl OperatorModel for Canceller {
         for (task, style) in understood.iter().enumerate().take(self.expected.len()) {
             self.expected[task] = *style;
         }
+    }
+
+    fn assisted(&mut self, assisted: bool) {
+        self.assisted = assisted;
     }
 }
 
@@ -73,6 +82,11 @@ mod tests {
             inputs: 0,
         };
         c.learn(0, 6, &feedback);
+        assert_eq!(styles.value(c.choose(0, &mut rng)), -30.0);
+        // Without assistance there is nothing to cancel: straight at the goal.
+        c.assisted(false);
+        assert_eq!(c.choose(0, &mut rng), 6);
+        c.assisted(true);
         assert_eq!(styles.value(c.choose(0, &mut rng)), -30.0);
         c.read(&[shown]);
         assert_eq!(c.choose(0, &mut rng), shown);

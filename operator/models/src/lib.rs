@@ -59,6 +59,10 @@ pub trait OperatorModel: Send {
     fn learn(&mut self, task: usize, style: usize, feedback: &Feedback);
     /// Takes in a written hint: the style the operator understood for each task.
     fn read(&mut self, understood: &[usize]);
+    /// Told whether the robot takes part in the coming reaches, as a participant is
+    /// (the paper's part 2: "participants teleoperated the robot without any
+    /// assistance"). Only the canceller acts on it.
+    fn assisted(&mut self, _assisted: bool) {}
 }
 
 /// Builds the model of one participant draw for `tasks` tasks over `styles`.

@@ -254,27 +254,18 @@ impl ParameterScales {
         "release_share",
     ];
 
-    /// These scales with `name`'s factor set to `factor`; `None` for an unknown name.
+    /// These scales with `name`'s factor multiplied by `factor` (a sensitivity run's
+    /// ½× of a calibrated factor is half of it); `None` for an unknown name.
     pub fn with(mut self, name: &str, factor: f64) -> Option<Self> {
-        let slot = match name {
-            "adoption_rate" => &mut self.adoption_rate,
-            "spread" => &mut self.spread,
-            "exploration" => &mut self.exploration,
-            "trust" => &mut self.trust,
-            "reading_noise" => &mut self.reading_noise,
-            "word_sense" => &mut self.word_sense,
-            "motor_noise" => &mut self.motor_noise,
-            "release_share" => &mut self.release_share,
-            _ => return None,
-        };
-        *slot = factor;
+        *self.slot(name)? *= factor;
         Some(self)
     }
 
     /// Every factor finite and in (0, 10].
     pub fn validate(&self) -> Result<(), String> {
+        let mut scales = *self;
         for name in Self::NAMES {
-            let value = self.get(name);
+            let value = scales.slot(name).map_or(f64::NAN, |v| *v);
             if !(value.is_finite() && value > 0.0 && value <= 10.0) {
                 return Err(format!(
                     "operator_scales.{name}: must be in (0, 10], got {value}"
@@ -284,17 +275,18 @@ impl ParameterScales {
         Ok(())
     }
 
-    fn get(&self, name: &str) -> f64 {
-        match name {
-            "adoption_rate" => self.adoption_rate,
-            "spread" => self.spread,
-            "exploration" => self.exploration,
-            "trust" => self.trust,
-            "reading_noise" => self.reading_noise,
-            "word_sense" => self.word_sense,
-            "motor_noise" => self.motor_noise,
-            _ => self.release_share,
-        }
+    fn slot(&mut self, name: &str) -> Option<&mut f64> {
+        Some(match name {
+            "adoption_rate" => &mut self.adoption_rate,
+            "spread" => &mut self.spread,
+            "exploration" => &mut self.exploration,
+            "trust" => &mut self.trust,
+            "reading_noise" => &mut self.reading_noise,
+            "word_sense" => &mut self.word_sense,
+            "motor_noise" => &mut self.motor_noise,
+            "release_share" => &mut self.release_share,
+            _ => return None,
+        })
     }
 }
 
@@ -454,6 +446,9 @@ mod tests {
         let half = draw.scaled(&ParameterScales::default().with("word_sense", 0.5).unwrap());
         assert!((half.words.plain_deg - draw.words.plain_deg / 2.0).abs() < 1e-12);
         assert!(ParameterScales::default().with("beta", 2.0).is_none());
+        // A factor on a factor multiplies (½× of a calibrated ×0.7 is ×0.35).
+        let twice = scales.with("adoption_rate", 0.5).unwrap();
+        assert_eq!(twice.adoption_rate, 2.5);
         assert!(scales.validate().is_ok());
         assert!(
             ParameterScales::default()

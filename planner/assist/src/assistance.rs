@@ -28,7 +28,7 @@
 //!   no pull); then it is carried — θ* fixed, no input is evidence, no revealing —
 //!   and the gripper opening ends the interaction (the belief starts again).
 
-use crate::adaptation::{AdaptiveEpsilon, FightingDetector, OperatorMeasures};
+use crate::adaptation::{AdaptiveEpsilon, DETECTOR_TASKS, FightingDetector, OperatorMeasures};
 use crate::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weighting};
 use convey_math::convention::{log_likelihoods_into, log_normalizers_into};
 use convey_math::error::positive;
@@ -318,7 +318,8 @@ pub struct TickOutput {
     pub belief_updated: bool,
     /// The scale adaptive ε applied to the schedule (1 when off).
     pub epsilon_scale: f64,
-    /// Whether the fighting detector fired on this tick's input.
+    /// Whether the fighting detector fired on this tick (it judges a reach when the
+    /// reach ends, here on arriving).
     pub fighting_detected_now: bool,
 }
 
@@ -361,6 +362,10 @@ pub struct SharedAutonomy {
     measures: OperatorMeasures,
     /// Scratch log-likelihoods for the measures (no allocation per tick).
     scratch: Vec<f64>,
+    /// The state of the last tick (where a reach ends at a reset).
+    last_state: Option<Vector>,
+    /// The current reach was ended (arrival or [`Self::end_reach`]).
+    reach_ended: bool,
 }
 
 impl SharedAutonomy {
@@ -389,6 +394,8 @@ impl SharedAutonomy {
             elapsed: 0.0,
             measures: OperatorMeasures::default(),
             scratch: vec![0.0; n],
+            last_state: None,
+            reach_ended: false,
             convention,
             working: tasks.iter().map(Task::before_grasp).collect(),
             phase: GraspPhase::Reaching,
@@ -438,10 +445,13 @@ impl SharedAutonomy {
     }
 
     /// Starts a new interaction: uniform belief, empty history, no grasp, no arrival.
+    /// A reach not yet ended ends where the arm last was.
     pub fn reset(&mut self) {
-        if self.arrived.is_none() {
-            self.measures.end_reach(self.config.fighting.as_ref());
+        if !self.reach_ended {
+            let reached = self.last_state.map(|s| self.goal_at(&s));
+            self.close_reach(reached);
         }
+        self.reach_ended = false;
         self.belief = Belief::uniform(self.tasks.len()).with_floor(self.config.belief_floor);
         self.history.clear();
         self.recent.clear();
@@ -538,6 +548,7 @@ impl SharedAutonomy {
         positive("dt", dt)?;
         let v_max = self.config.v_max;
         let human = human.clamp_norm(v_max);
+        self.last_state = Some(state);
         let arrival = self.config.arrival;
         let interaction_ended = self.follow_the_gripper(gripper);
         let carrying = matches!(self.phase, GraspPhase::Carrying(_));
@@ -571,7 +582,7 @@ impl SharedAutonomy {
             let measuring =
                 self.config.adaptive_epsilon.is_some() || self.config.fighting.is_some();
             if belief_updated && measuring && self.config.condition == Condition::Ours {
-                fighting_detected_now = self.measure_operator(state, human, dt);
+                self.measure_operator(state, human, dt);
             }
             self.remember(Observation {
                 state: judged_at,
@@ -616,7 +627,9 @@ impl SharedAutonomy {
                 into: self.recent_push.normalized().or(self.last_heading),
             });
             // Arriving ends a reach for the fighting detector.
-            self.measures.end_reach(self.config.fighting.as_ref());
+            if !self.reach_ended {
+                fighting_detected_now |= self.close_reach(Some(target));
+            }
         }
         if let (Some(_), Some(p)) = (self.arrived, point)
             && p.distance(&state) > 3.0 * tolerance
@@ -747,17 +760,17 @@ impl SharedAutonomy {
 
     /// The measures of [`crate::adaptation`] for one observed input, with the
     /// normalisers `observe` just computed: the input's informativeness against the
-    /// direct push and the robot's last action, and its push against the guidance.
-    /// Returns whether the fighting detector fired.
-    fn measure_operator(&mut self, state: Vector, human: Vector, dt: f64) -> bool {
+    /// direct push and the robot's last action, and its push against each task's
+    /// earlier demonstration.
+    fn measure_operator(&mut self, state: Vector, human: Vector, dt: f64) {
         let Some(shown) = self.last_robot_action else {
-            return false;
+            return;
         };
         let target = self.belief.most_likely();
         let Some(toward) =
             (self.working[target].cost_shape(&state).gradient(&state) * -1.0).normalized()
         else {
-            return false;
+            return;
         };
         let speed = human.norm();
         let situation = Situation {
@@ -796,42 +809,75 @@ impl SharedAutonomy {
         // part swings from side to side in the robot's own phase, so one input's push
         // against it says nothing about fighting: only memoryless conventions are scored.
         if self.config.fighting.is_none() || self.convention.uses_history() {
-            return false;
+            return;
         }
-        // The revealing part of a_R: what it adds across the straight line to θ*.
+        // The revealing part of a_R, what it adds across the straight line to θ*, is
+        // kept as θ*'s demonstration for later reaches.
         let across = shown - toward * shown.dot(&toward);
-        let Some(side) = across
-            .normalized()
-            .filter(|_| across.norm() > 0.05 * shown.norm())
-        else {
-            return false;
-        };
-        let seen_before = self.measures.was_demonstrated(target);
-        self.measures.demonstrating(target);
-        let Some(detector) = self
-            .config
-            .fighting
-            .filter(|f| seen_before && self.belief.probability(target) >= f.min_confidence)
-        else {
-            return false;
-        };
-        // Angles from the line, positive on the robot's side.
-        let angle = |a: &Vector| a.dot(&side).atan2(a.dot(&toward));
-        let shown_angle = angle(&shown);
-        if shown_angle.abs() < 1e-6 {
-            return false;
+        let near_goal =
+            |task: usize| self.working[task].cost_to_go(&state) <= 3.0 * self.tasks[task].tolerance;
+        if let Some(length) = Some(shown.norm()).filter(|l| *l > 1e-9 && !near_goal(target)) {
+            self.measures.demonstrating(
+                target,
+                across * (1.0 / length),
+                shown.dot(&toward) / length,
+            );
         }
-        self.measures.observe_mirror(
-            -angle(&human) / shown_angle,
-            target,
-            self.tasks.len(),
-            &detector,
-        )
+        // The input against every task demonstrated for in an earlier reach; the
+        // reach is judged against the goal it ends at.
+        for task in 0..self.working.len().min(DETECTOR_TASKS) {
+            let Some(shown) = self.measures.demonstration(task) else {
+                continue;
+            };
+            let goal = &self.working[task];
+            // At the goal the line's direction says nothing.
+            if near_goal(task) {
+                continue;
+            }
+            let Some(toward) = (goal.cost_shape(&state).gradient(&state) * -1.0).normalized()
+            else {
+                continue;
+            };
+            let Some(side) = (shown.side - toward * shown.side.dot(&toward)).normalized() else {
+                continue;
+            };
+            if shown.angle > 1e-6 {
+                let angle = human.dot(&side).atan2(human.dot(&toward));
+                self.measures.observe_mirror(task, -angle / shown.angle);
+            }
+        }
     }
 
     /// What was measured of the operator so far.
     pub fn measures(&self) -> &OperatorMeasures {
         &self.measures
+    }
+
+    /// Ends the current reach with the arm at `at` (the goal it is at, if any, is the
+    /// one the fighting detector judges it against); a later [`Self::reset`] does not
+    /// end it again. Returns whether the detector fired.
+    pub fn end_reach(&mut self, at: &Vector) -> bool {
+        if self.reach_ended {
+            return false;
+        }
+        let reached = self.goal_at(at);
+        self.close_reach(Some(reached))
+    }
+
+    /// The task whose goal `state` is at (within half again its tolerance: the last
+    /// tick's state may be a step short); away from every goal, the one the robot
+    /// believes in most.
+    fn goal_at(&self, state: &Vector) -> usize {
+        self.tasks
+            .iter()
+            .position(|t| t.cost_to_go(state) <= 1.5 * t.tolerance)
+            .unwrap_or_else(|| self.belief.most_likely())
+    }
+
+    fn close_reach(&mut self, reached: Option<usize>) -> bool {
+        self.reach_ended = true;
+        self.measures
+            .end_reach(self.config.fighting.as_ref(), reached, self.tasks.len())
     }
 
     /// Carries the measures of an operator over from another planner (the same

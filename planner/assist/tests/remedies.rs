@@ -1,8 +1,9 @@
 //! The paper's two proposed remedies in the service's own tick: adaptive ε falls for an
 //! operator who adopts the robot's demonstration and rises for one who stays direct;
 //! the fighting detector fires on an operator who cancels the guidance, once they have
-//! mirrored the demonstration for three reaches of one task, and not on a direct one,
-//! a follower or one who tries the other side far wider than the mirror.
+//! mirrored the demonstration for three reaches of one task (each judged against the
+//! goal it ended at), and not on a direct one, a follower or one who tries the other
+//! side far wider than the mirror.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector};
@@ -12,11 +13,13 @@ use convey_math::{Task, Vector};
 
 const DT: f64 = 0.01;
 const START: Vector = Vector::new2(0.5, 0.0);
+const CAN: Vector = Vector::new2(0.89, 0.35);
+const NOTEPAD: Vector = Vector::new2(0.89, -0.35);
 
 fn planner() -> SharedAutonomy {
     let tasks = vec![
-        Task::reach("soup_can", Vector::new2(0.89, 0.10)),
-        Task::reach("notepad", Vector::new2(0.89, -0.10)),
+        Task::reach("soup_can", CAN),
+        Task::reach("notepad", NOTEPAD),
     ];
     let config = AssistanceConfig {
         adaptive_epsilon: Some(AdaptiveEpsilon::default()),
@@ -26,9 +29,11 @@ fn planner() -> SharedAutonomy {
     SharedAutonomy::new(tasks, config, OptimizerSettings::REAL_TIME).unwrap()
 }
 
-/// How an operator answers the robot's last revealing action, reaching for the soup
-/// can at 0.2 m/s: `direct`, copying the robot's side, pushing its mirror image about
-/// the line to the goal, or pushing 80° to the other side.
+/// How an operator answers what the robot demonstrated in their last reach, reaching
+/// for the soup can at 0.2 m/s and holding one angle from the line to it per reach
+/// (as the study's operators do): `direct`, the robot's angle (adopting it), its
+/// mirror image about the line (cancelling it), or 80° to the other side. In the first
+/// reach, with nothing shown yet, every one pushes straight.
 #[derive(Clone, Copy, PartialEq, Debug)]
 enum Operator {
     Direct,
@@ -37,49 +42,71 @@ enum Operator {
     WideOtherSide,
 }
 
-/// Runs `reaches` reaches; returns ε's last scale and the (reach, input) on which the
-/// detector fired, if it did.
+/// The signed angle from `line` to `a` in the plane (counter-clockwise positive).
+fn signed_angle(line: Vector, a: Vector) -> f64 {
+    let cross = line.get(0) * a.get(1) - line.get(1) * a.get(0);
+    cross.atan2(line.dot(&a))
+}
+
+/// `v` turned by `angle` in the plane.
+fn turned(v: Vector, angle: f64) -> Vector {
+    let (sin, cos) = angle.sin_cos();
+    Vector::new2(
+        v.get(0) * cos - v.get(1) * sin,
+        v.get(0) * sin + v.get(1) * cos,
+    )
+}
+
+/// Runs `reaches` reaches, each ended where it got to; returns ε's last scale and the
+/// (reach, input) on which the detector fired, if it did.
 fn drive(operator: Operator, reaches: usize) -> (f64, Option<(usize, u32)>) {
     let mut p = planner();
-    let goal = Vector::new2(0.89, 0.10);
+    let goal = CAN;
     let mut inputs = 0u32;
     let mut fired = None;
     let mut scale = 1.0;
+    let mut shown: Option<f64> = None;
     for reach in 0..reaches {
         p.reset();
+        let held = match (operator, shown) {
+            (_, None) | (Operator::Direct, _) => 0.0,
+            (Operator::Adopter, Some(a)) => a,
+            (Operator::Canceller, Some(a)) => -a,
+            (Operator::WideOtherSide, Some(a)) => -80f64.to_radians().copysign(a),
+        };
         let mut s = START;
-        let mut shown: Option<Vector> = None;
-        for _ in 0..400 {
-            if s.distance(&goal) < 0.02 {
+        let (mut angles, mut n) = (0.0, 0u32);
+        for _ in 0..600 {
+            if s.distance(&goal) < 0.02 || s.distance(&NOTEPAD) < 0.02 {
                 break;
             }
             let toward = (goal - s).normalized().unwrap();
-            let side = shown
-                .map(|a| a - toward * a.dot(&toward))
-                .and_then(|across| across.normalized())
-                .unwrap_or(Vector::zeros(2));
-            let along = shown.map_or(1.0, |a| a.dot(&toward));
-            let across = shown.map_or(0.0, |a| (a - toward * along).norm());
-            let human = match operator {
-                Operator::Direct => toward,
-                Operator::Adopter => (toward + side).normalized().unwrap(),
-                Operator::Canceller => (toward * along - side * across)
-                    .normalized()
-                    .unwrap_or(toward),
-                Operator::WideOtherSide if side.norm() > 0.0 => (toward * 80f64.to_radians().cos()
-                    - side * 80f64.to_radians().sin())
-                .normalized()
-                .unwrap(),
-                Operator::WideOtherSide => toward,
-            } * 0.2;
-            let out = p.tick(s, human, DT).unwrap();
+            let out = p.tick(s, turned(toward, held) * 0.2, DT).unwrap();
             inputs += 1;
             if out.fighting_detected_now {
                 fired.get_or_insert((reach, inputs));
             }
             scale = out.epsilon_scale;
-            shown = Some(out.robot_action);
+            // What the robot showed for the can, while it helped with the can.
+            if out.theta_star == 0 && s.distance(&goal) > 0.06 && out.robot_action.norm() > 1e-9 {
+                angles += signed_angle(toward, out.robot_action);
+                n += 1;
+            }
             s += out.blended * DT;
+        }
+        // Pushing 80° to the other side ends at the notepad; every other operator
+        // gets to the can.
+        if operator != Operator::WideOtherSide {
+            assert!(
+                s.distance(&goal) < 0.03,
+                "{operator:?}: reach {reach} ended at {s:?}"
+            );
+        }
+        if n > 0 {
+            shown = Some(angles / f64::from(n));
+        }
+        if p.end_reach(&s) {
+            fired.get_or_insert((reach, inputs));
         }
     }
     (scale, fired)
@@ -94,8 +121,9 @@ fn adaptive_epsilon_falls_for_an_adopter_and_rises_for_a_direct_operator() {
 }
 
 /// The first reach shows the demonstration (nothing is scored: nothing was seen
-/// before it); the next ones mirror it. With one task only, a row of two could be an
-/// explorer of that task's other side, so it fires on the third, in the fourth reach.
+/// before it); the next ones mirror it. With one goal only, a row of two could be an
+/// explorer of that task's other side, so it fires on the third, when the fourth reach
+/// ends at the can.
 #[test]
 fn the_detector_fires_on_a_canceller_in_the_third_reach_after_a_demonstration_only() {
     let (_, canceller) = drive(Operator::Canceller, 5);

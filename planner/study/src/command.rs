@@ -29,7 +29,8 @@ pub struct StudyArgs {
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub seeds: u32,
     /// Directory for results.json, details.json, summary.md, claims.json, regret.svg,
-    /// success.svg.
+    /// success.svg (with --sensitivity: sensitivity.md and .json; with --calibrate:
+    /// calibration.md and .json).
     #[arg(long, required_unless_present = "show_default_config")]
     pub out: Option<PathBuf>,
     /// Study set-up (TOML); see --show-default-config.
@@ -45,11 +46,18 @@ pub struct StudyArgs {
     #[arg(long)]
     pub show_default_config: bool,
     /// What decides the result: run the seeds again with each operator parameter the
-    /// paper does not fix at ½× and 1.5× (the same people otherwise), and write
-    /// sensitivity.md and sensitivity.json (17 runs of --seeds each; try --seeds 5
-    /// --interactions 30).
-    #[arg(long)]
+    /// paper does not fix at ½× and 1.5× (the same people otherwise), then each of the
+    /// set-up's own choices (β, ε, the objects' spread, the operator's least share),
+    /// and write sensitivity.md and sensitivity.json (25 runs of --seeds each; try
+    /// --seeds 5 --interactions 30).
+    #[arg(long, conflicts_with = "calibrate")]
     pub sensitivity: bool,
+    /// Fit the operator models to what the paper reports of its people (8 of 9 Ours
+    /// users adapted within one or two interactions) over λ's scale, on seeds 9001–9005
+    /// that the claims never use, and write calibration.md and calibration.json
+    /// (35 studies; --seed and --seeds are not used; try --interactions 10).
+    #[arg(long)]
+    pub calibrate: bool,
 }
 
 /// Runs the study with a progress bar, writes its outputs and prints the checks.
@@ -84,6 +92,9 @@ pub fn run(args: StudyArgs) -> Result<()> {
     let per_study = (args.participants * super::StudyCondition::ALL.len()) as u64;
     if args.sensitivity {
         return sensitivity(&args, &config, threads, per_study, &out);
+    }
+    if args.calibrate {
+        return calibrate(&args, &config, threads, per_study, &out);
     }
     let jobs = per_study * u64::from(args.seeds);
     let bar = progress_bar(jobs);
@@ -173,20 +184,17 @@ fn sensitivity(
     out: &std::path::Path,
 ) -> Result<()> {
     use crate::sensitivity::{Variation, json, markdown, variations};
-    let all = variations(&config.operator_scales);
+    let all = variations(config);
     let bar = progress_bar(per_study * u64::from(args.seeds) * all.len() as u64);
     let mut runs = Vec::with_capacity(all.len());
-    for (parameter, factor, scales) in all {
+    for (parameter, factor, varied) in all {
         let label = parameter.map_or("baseline".to_string(), |p| format!("{p} ×{factor}"));
         let mut checks = Vec::with_capacity(args.seeds as usize);
         for k in 0..u64::from(args.seeds) {
             let seed = args.seed.wrapping_add(k);
             bar.set_message(format!("{label}, seed {seed}"));
             let request = StudyRequest {
-                config: StudyConfig {
-                    operator_scales: scales,
-                    ..config.clone()
-                },
+                config: varied.clone(),
                 participants: args.participants,
                 interactions: args.interactions,
                 seed,
@@ -202,15 +210,78 @@ fn sensitivity(
         });
     }
     bar.finish_and_clear();
+    let (md, js) = write_table(
+        out,
+        "sensitivity",
+        "What decides the result",
+        &markdown(&runs),
+        &json(&runs, args.seed),
+    )?;
+    convey_node::outln!("wrote {} and {}", md.display(), js.display())?;
+    Ok(())
+}
+
+/// Writes `NAME.md` (the table under a title) and `NAME.json` into `out` and prints the
+/// table; returns both paths.
+fn write_table(
+    out: &std::path::Path,
+    name: &str,
+    title: &str,
+    table: &str,
+    value: &serde_json::Value,
+) -> Result<(PathBuf, PathBuf)> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let table = markdown(&runs);
-    let md = out.join("sensitivity.md");
-    std::fs::write(&md, format!("# What decides the result\n\n{table}"))
+    let md = out.join(format!("{name}.md"));
+    std::fs::write(&md, format!("# {title}\n\n{table}"))
         .with_context(|| format!("writing {}", md.display()))?;
-    let js = out.join("sensitivity.json");
-    std::fs::write(&js, serde_json::to_string_pretty(&json(&runs, args.seed))?)
+    let js = out.join(format!("{name}.json"));
+    std::fs::write(&js, serde_json::to_string_pretty(value)?)
         .with_context(|| format!("writing {}", js.display()))?;
     convey_node::outln!("{}", table.trim_end())?;
+    Ok((md, js))
+}
+
+/// `--calibrate`: the grid over the calibration seeds; writes calibration.md and
+/// calibration.json and prints the table and the choice.
+fn calibrate(
+    args: &StudyArgs,
+    config: &StudyConfig,
+    threads: usize,
+    per_study: u64,
+    out: &std::path::Path,
+) -> Result<()> {
+    use crate::calibration::{ADOPTION_GRID, SEEDS, calibrate, json, markdown};
+    let base_rate = config.operator_scales.adoption_rate;
+    let runs = ADOPTION_GRID.len() as u64 * u64::from(SEEDS);
+    let bar = progress_bar(per_study * runs);
+    let base = StudyRequest {
+        config: config.clone(),
+        participants: args.participants,
+        interactions: args.interactions,
+        seed: 0,
+        threads,
+    };
+    let caveat = crate::calibration::caveat(&config.population, args.participants);
+    if let Some(caveat) = &caveat {
+        convey_node::outln!("note: {caveat}")?;
+    }
+    let calibration = calibrate(
+        &base,
+        &ADOPTION_GRID,
+        SEEDS,
+        &|| bar.inc(1),
+        &|scale, seed| {
+            bar.set_message(format!("λ ×{scale}, seed {seed}"));
+        },
+    )?;
+    bar.finish_and_clear();
+    let (md, js) = write_table(
+        out,
+        "calibration",
+        "Calibration",
+        &markdown(&calibration, SEEDS, base_rate, caveat.as_deref()),
+        &json(&calibration, SEEDS, base_rate, caveat.as_deref()),
+    )?;
     convey_node::outln!("wrote {} and {}", md.display(), js.display())?;
     Ok(())
 }

@@ -189,19 +189,27 @@ impl Default for StudyConfig {
                 epsilon: paper_epsilon,
                 styles: StyleSpace::rotation_grid(13, 90.0),
                 interactions_per_layout: 3,
-                // The scene's three layouts (a test checks them against the file).
+                // The scene's three layouts (a test checks them against the file):
+                // 40, 30 and 20 cm apart. The paper: "exaggerated inputs conveyed the
+                // human's task more efficiently" at each location, the objects "far
+                // apart" at first and "gradually moved closer together". At 70 cm
+                // apart the direct push needs 5 inputs to confidence and the best
+                // style 4: no location where exaggerating pays (the discriminability
+                // test holds every location to it).
                 layouts: vec![
-                    table_layout("far", SCENE_OBJECTS_X, 0.35),
-                    table_layout("middle", SCENE_OBJECTS_X, 0.20),
+                    table_layout("far", SCENE_OBJECTS_X, 0.20),
+                    table_layout("middle", SCENE_OBJECTS_X, 0.15),
                     table_layout("near", SCENE_OBJECTS_X, 0.10),
                 ],
                 descriptions: description_pool(PART1_DESCRIPTIONS),
             },
             part2: Part2 {
                 interactions: 2,
-                // A place not seen in part 1: the objects nearer the base and wider
-                // apart, on the same table.
-                layout: table_layout("transfer", 0.65, 0.25),
+                // A place not seen in part 1: the objects nearer the base, 35 cm
+                // apart, on the same table; exaggerating pays there too (direct 10
+                // inputs to confidence, the best style 5), or part 2 could not show
+                // that a convention carried over.
+                layout: table_layout("transfer", 0.65, 0.175),
             },
             part3: Part3 {
                 // The paper's sinusoidal convention with the service's defaults (phase

@@ -237,20 +237,14 @@ mod tests {
     }
 
     #[test]
-    fn the_scenes_near_layout_discriminates_and_the_far_one_does_not() {
+    fn every_location_of_part_one_and_part_two_discriminates_most_where_the_goals_are_close() {
         let config = StudyConfig::default();
         let styles = &config.part1.styles;
-        let row = |name: &str| {
-            let layout = config
-                .part1
-                .layouts
-                .iter()
-                .find(|l| l.name == name)
-                .unwrap();
+        let row = |layout: &crate::config::StudyLayout| {
             let own = vec![styles.own_style(); layout.tasks.len()];
             layout_costs(
                 &config,
-                name,
+                &layout.name,
                 &layout.tasks,
                 &config.part1.convention,
                 styles,
@@ -259,12 +253,17 @@ mod tests {
             )
             .unwrap()
         };
-        let (far, near) = (row("far"), row("near"));
-        assert!(near.discriminates(), "{near:?}");
-        assert!(!far.discriminates(), "{far:?}");
-        // Exaggerating always helps, most where the goals are close.
-        for r in [&far, &near] {
-            assert!(r.mean(|t| t.best_style) < r.mean(|t| t.direct_style));
+        let rows: Vec<LayoutCosts> = config.part1.layouts.iter().map(row).collect();
+        let names: Vec<&str> = rows.iter().map(|r| r.layout.as_str()).collect();
+        assert_eq!(names, ["far", "middle", "near"]);
+        for r in rows.iter().chain([&row(&config.part2.layout)]) {
+            assert!(r.discriminates(), "{r:?}");
+        }
+        // The goals move closer, and exaggerating saves ever more: the direct push's
+        // share of the best style's inputs grows far → near.
+        let ratio = |r: &LayoutCosts| r.mean(|t| t.direct_style) / r.mean(|t| t.best_style);
+        for pair in rows.windows(2) {
+            assert!(ratio(&pair[1]) > ratio(&pair[0]), "{pair:?}");
         }
     }
 }

@@ -102,6 +102,10 @@ pub fn run_interaction(
         // The operator reads the robot's own motion, as fast as they push.
         carried = perception.observe(setup.styles, Some(robot), &direction, &setup.lateral, stick);
     }
+    // The reach ends here, at the operator's goal or where the time ran out.
+    if planner.end_reach(&s) {
+        fighting_detected_at = Some((inputs, ticks));
+    }
     let per_tick = |sum: f64| {
         if ticks > 0 {
             sum / f64::from(ticks)

@@ -489,6 +489,7 @@ impl Runner<'_> {
             max_robot_share: config.blend.max_robot_share(),
         };
         let learns = block.condition != Condition::Teleop;
+        model.assisted(learns);
         let mut records = Vec::with_capacity(block.count);
         // Read once at the start of a reading part, and at the start of each part
         // after the detector handed the description over.

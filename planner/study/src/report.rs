@@ -966,13 +966,22 @@ pub fn detection_markdown(out: &mut String, facts: &[DetectionFact], seeds: usiz
             _ => "–".into(),
         };
         let soon = fired.iter().filter(|d| d.after_shown <= 2).count();
+        // One decimal below 10 %: 1 of 480 is 0.2 %, not 0 %.
+        let share = |n: usize| {
+            let p = 100.0 * n as f64 / of_kind.len() as f64;
+            if p > 0.0 && p < 10.0 {
+                format!("{p:.1}%")
+            } else {
+                format!("{p:.0}%")
+            }
+        };
         let _ = writeln!(
             out,
-            "| {kind} | {} | {} ({:.0}%) | {soon} ({:.0}%) | {delay} | {range} |",
+            "| {kind} | {} | {} ({}) | {soon} ({}) | {delay} | {range} |",
             of_kind.len(),
             fired.len(),
-            100.0 * fired.len() as f64 / of_kind.len() as f64,
-            100.0 * soon as f64 / of_kind.len() as f64
+            share(fired.len()),
+            share(soon)
         );
     }
     out.push('\n');

@@ -1,11 +1,14 @@
 //! `convey-study --sensitivity`: what decides the result. The same seeds and the same
 //! people — their parameters scaled after they are drawn — with each operator
-//! parameter that no sentence of the paper fixes at ½× and 1.5× its drawn value; per
-//! variation and claim of the paper, the pooled effect over the seeds and in how many
-//! seeds the claim holds.
+//! parameter that no sentence of the paper fixes at ½× and 1.5× its drawn value, and
+//! each of the set-up's own choices ([`SETUP_NAMES`]) at ½× and 1.5×; per variation and
+//! claim of the paper, the pooled effect over the seeds and in how many seeds the claim
+//! holds.
 
+use crate::StudyConfig;
 use crate::report::Check;
 use crate::stats::mean_interval;
+use convey_math::{Blend, ConventionSpec, TaskKind};
 use convey_operator_models::ParameterScales;
 use serde_json::json;
 use std::fmt::Write as _;
@@ -24,13 +27,79 @@ pub struct Variation {
     pub checks: Vec<Vec<Check>>,
 }
 
-/// The baseline, then every parameter at every factor, as scales on `base`.
-pub fn variations(base: &ParameterScales) -> Vec<(Option<&'static str>, f64, ParameterScales)> {
-    let mut all = vec![(None, 1.0, *base)];
+/// The set-up's own choices varied: the conventions' β (parts 1 and 3; the paper
+/// gives none), ε at the start of a reach (parts 1 and 3; the paper's 0.04 m/s),
+/// how far apart part 1's and part 2's objects stand (their left-right offsets), and
+/// the operator's least share of the blended motion (ours).
+pub const SETUP_NAMES: [&str; 4] = ["beta", "epsilon", "layout_spread", "min_human_share"];
+
+/// `config` with the set-up choice `name` at `factor` times its value; `None` for an
+/// unknown name.
+pub fn scaled_setup(config: &StudyConfig, name: &str, factor: f64) -> Option<StudyConfig> {
+    let mut c = config.clone();
+    let beta = |spec: &mut ConventionSpec| match spec {
+        ConventionSpec::Boltzmann { beta }
+        | ConventionSpec::Amplitude { beta, .. }
+        | ConventionSpec::Cosine { beta }
+        | ConventionSpec::Directional { beta, .. } => *beta *= factor,
+    };
+    match name {
+        "beta" => {
+            beta(&mut c.part1.convention);
+            beta(&mut c.part3.convention);
+        }
+        "epsilon" => {
+            c.part1.epsilon.start *= factor;
+            c.part3.epsilon.start *= factor;
+            c.regret.epsilon.start *= factor;
+        }
+        "layout_spread" => {
+            let layouts = c.part1.layouts.iter_mut().chain([&mut c.part2.layout]);
+            for task in layouts.flat_map(|l| l.tasks.iter_mut()) {
+                if let TaskKind::Reach { goal } = &mut task.kind {
+                    let mut coords = goal.as_slice().to_vec();
+                    if let Some(y) = coords.get_mut(1) {
+                        *y *= factor;
+                    }
+                    *goal = convey_math::Vector::from_slice(&coords).ok()?;
+                }
+            }
+        }
+        "min_human_share" => {
+            if let Blend::Arbitrated {
+                min_human_share, ..
+            } = &mut c.blend
+            {
+                *min_human_share = (*min_human_share * factor).min(1.0);
+            }
+        }
+        _ => return None,
+    }
+    Some(c)
+}
+
+/// The baseline, then every operator parameter and every set-up choice at every
+/// factor, as set-ups derived from `base`.
+pub fn variations(base: &StudyConfig) -> Vec<(Option<&'static str>, f64, StudyConfig)> {
+    let mut all = vec![(None, 1.0, base.clone())];
     for name in ParameterScales::NAMES {
         for factor in FACTORS {
-            if let Some(scales) = base.with(name, factor) {
-                all.push((Some(name), factor, scales));
+            if let Some(scales) = base.operator_scales.with(name, factor) {
+                all.push((
+                    Some(name),
+                    factor,
+                    StudyConfig {
+                        operator_scales: scales,
+                        ..base.clone()
+                    },
+                ));
+            }
+        }
+    }
+    for name in SETUP_NAMES {
+        for factor in FACTORS {
+            if let Some(config) = scaled_setup(base, name, factor) {
+                all.push((Some(name), factor, config));
             }
         }
     }
@@ -76,12 +145,18 @@ pub fn markdown(variations: &[Variation]) -> String {
         return out;
     };
     let seeds = base.checks.len();
-    let params: Vec<&'static str> = ParameterScales::NAMES.to_vec();
+    let params: Vec<&'static str> = ParameterScales::NAMES
+        .iter()
+        .chain(SETUP_NAMES.iter())
+        .copied()
+        .collect();
     let _ = writeln!(
         out,
         "Pooled effect over {seeds} seed{} (in parentheses: seeds in which the claim holds after Holm's correction); \
-         each parameter at ×{} / ×{} of its drawn value, the same people otherwise; probabilities (λ, spread, trust, \
-         the release share, wiggle sizes) are clamped at 1, so a ×{2} cell can understate its factor. Success in points.\n",
+         each operator parameter at ×{} / ×{} of its drawn value, the same people otherwise, then the set-up's own \
+         choices (β, ε at the start, the objects' left-right spread, the operator's least share) at the same factors; \
+         probabilities (λ, spread, trust, the release share, wiggle sizes, the share) are clamped at 1, so a ×{2} cell \
+         can understate its factor. Success in points.\n",
         if seeds == 1 { "" } else { "s" },
         FACTORS[0],
         FACTORS[1]
@@ -158,8 +233,11 @@ mod tests {
 
     #[test]
     fn the_table_gives_each_claim_under_each_variation() {
-        let all = variations(&ParameterScales::default());
-        assert_eq!(all.len(), 1 + 2 * ParameterScales::NAMES.len());
+        let all = variations(&StudyConfig::default());
+        assert_eq!(
+            all.len(),
+            1 + 2 * (ParameterScales::NAMES.len() + SETUP_NAMES.len())
+        );
         let mut runs: Vec<Variation> = all
             .iter()
             .map(|(parameter, factor, _)| Variation {
@@ -184,5 +262,53 @@ mod tests {
         assert!(!table.contains("remedy"), "{table}");
         let value = json(&runs, 1);
         assert_eq!(value["variations"].as_array().unwrap().len(), all.len());
+    }
+
+    #[test]
+    fn each_set_up_choice_scales_only_itself_and_stays_valid() {
+        let base = StudyConfig::default();
+        let beta = |spec: &ConventionSpec| match spec {
+            ConventionSpec::Boltzmann { beta }
+            | ConventionSpec::Amplitude { beta, .. }
+            | ConventionSpec::Cosine { beta }
+            | ConventionSpec::Directional { beta, .. } => *beta,
+        };
+        for name in SETUP_NAMES {
+            for factor in FACTORS {
+                let c = scaled_setup(&base, name, factor).unwrap();
+                c.validate()
+                    .unwrap_or_else(|e| panic!("{name} ×{factor}: {e:#}"));
+                assert_ne!(c, base, "{name} ×{factor} changed nothing");
+            }
+        }
+        let c = scaled_setup(&base, "beta", 0.5).unwrap();
+        assert_eq!(
+            beta(&c.part1.convention),
+            beta(&base.part1.convention) / 2.0
+        );
+        assert_eq!(
+            beta(&c.part3.convention),
+            beta(&base.part3.convention) / 2.0
+        );
+        assert_eq!(c.part1.epsilon, base.part1.epsilon);
+        let c = scaled_setup(&base, "epsilon", 1.5).unwrap();
+        assert!((c.part1.epsilon.start - 1.5 * base.part1.epsilon.start).abs() < 1e-12);
+        assert_eq!(c.part1.convention, base.part1.convention);
+        // The spread moves part 1's and part 2's objects sideways, nothing else.
+        let c = scaled_setup(&base, "layout_spread", 0.5).unwrap();
+        let goal = |l: &crate::config::StudyLayout| match &l.tasks[0].kind {
+            TaskKind::Reach { goal } => *goal,
+            _ => unreachable!("part 1's tasks are reaches"),
+        };
+        let (was, now) = (goal(&base.part1.layouts[0]), goal(&c.part1.layouts[0]));
+        assert_eq!(now.get(0), was.get(0));
+        assert!((now.get(1) - was.get(1) / 2.0).abs() < 1e-12);
+        assert!(
+            (goal(&c.part2.layout).get(1) - goal(&base.part2.layout).get(1) / 2.0).abs() < 1e-12
+        );
+        assert_eq!(c.part3, base.part3);
+        let c = scaled_setup(&base, "min_human_share", 1.5).unwrap();
+        assert_ne!(c.blend, base.blend);
+        assert!(scaled_setup(&base, "gravity", 2.0).is_none());
     }
 }

@@ -245,3 +245,51 @@ fn mimics_stop_making_uninformative_inputs_only_when_the_robot_reveals() {
     assert!(ours[59] < 10.0, "{ours:?}");
     assert!(none[59] > 50.0, "{none:?}");
 }
+
+/// `--calibrate` runs its own seeds over λ's grid and writes the table and the
+/// choice; it will not run together with `--sensitivity`.
+#[test]
+fn the_calibration_writes_its_grid_and_its_choice_on_its_own_seeds() {
+    let dir = out_dir("calibrate");
+    let out = dir.to_str().unwrap().to_string();
+    let (ok, stdout, stderr) = study(&[
+        "--calibrate",
+        "--participants",
+        "2",
+        "--interactions",
+        "3",
+        "--out",
+        &out,
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stdout.contains("Chosen: ×"), "{stdout}");
+    // Two per condition cannot hold the paper's 8 adapters and 1 canceller: said.
+    assert!(stdout.contains("note: the target"), "{stdout}");
+    let table = std::fs::read_to_string(dir.join("calibration.md")).unwrap();
+    assert_eq!(table.matches("(chosen)").count(), 1, "{table}");
+    let js = read_json(&dir.join("calibration.json"));
+    let grid = convey_study::calibration::ADOPTION_GRID;
+    assert_eq!(js["points"].as_array().unwrap().len(), grid.len());
+    let seeds: Vec<u64> = js["seeds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_u64().unwrap())
+        .collect();
+    assert!(seeds.iter().all(|s| *s > 1000), "{seeds:?}");
+    let chosen = js["chosen"]["scale"].as_f64().unwrap();
+    assert!(grid.contains(&chosen), "{chosen}");
+    // The value to put in a config: the config's own factor (1) times the scale.
+    assert_eq!(js["chosen"]["operator_scales.adoption_rate"], chosen);
+    assert!(js["caveat"].is_string());
+    // Every point's share is a share.
+    for p in js["points"].as_array().unwrap() {
+        for a in p["adapted"].as_array().unwrap() {
+            assert!((0.0..=1.0).contains(&a.as_f64().unwrap()), "{p}");
+        }
+    }
+    assert!(!dir.join("results.json").exists(), "no study outputs");
+    let (ok, _, stderr) = study(&["--calibrate", "--sensitivity", "--out", &out]);
+    assert!(!ok && stderr.contains("--sensitivity"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
