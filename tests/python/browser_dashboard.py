@@ -107,6 +107,8 @@ try:
             const name = h.get_active_timeline(rid);
             if (!name) return null;
             const range = h.get_timeline_time_range(rid, name);
+            // A timeline is named before it holds data: no range yet.
+            if (!range) return null;
             return {recording: rid, timeline: name, min: range.min, max: range.max};
             """
         )
