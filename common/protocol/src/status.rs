@@ -116,8 +116,9 @@ pub struct AdaptationStatus {
     pub informativeness: Option<f64>,
     /// Whether the fighting detector is on.
     pub detector: bool,
-    /// The last judged reach's mean mirror score (about 0 direct, 1 the mirror of the
-    /// demonstration, −1 following it).
+    /// The share of the last judged reach's pushes that mirrored the robot's earlier
+    /// demonstration for its goal (0 before any; from ½ on the reach counts as
+    /// fighting the guidance).
     pub fighting: f64,
     /// Whether the detector has fired for this operator.
     pub fighting_detected: bool,

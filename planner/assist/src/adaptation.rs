@@ -11,32 +11,38 @@
 //!   `least` at 1 — an operator who has adopted the convention stops paying for a
 //!   demonstration, one who stays direct gets more of it.
 //! - **Fighting the guidance** ([`FightingDetector`]), judged per reach *against the
-//!   goal the reach ended at*, the task the operator wanted. While the robot
-//!   demonstrates for θ* (a_R has a part across the straight line to θ*), it keeps
-//!   that part's side and angle for θ* ([`Demonstration`]) for later reaches. Each
-//!   input is scored against every task the robot demonstrated for in an *earlier*
-//!   reach (an operator who has seen nothing yet cannot be fighting it, whatever they
-//!   try): its angle from the line to that task, on the side opposite the
-//!   demonstration's, over the demonstration's angle, `m = −∠(a_H) / ∠(shown)` — 1
-//!   for the exact mirror (the paper's non-adapting participant "applied the opposite
-//!   input in order to cancel out any autonomous guidance and move directly to the
-//!   goal"), 0 for the direct push, −1 for following it. When the reach ends at a
-//!   goal, its scores against that goal are judged: it mirrors when at least
-//!   `min_inputs` were scored and their mean lies between `threshold` and
-//!   [`MIRROR_AT_MOST`]. Judging against θ* instead cannot see a canceller where the
-//!   goals are close: the mirror of the exaggeration shown for one object points at
-//!   the other, the robot reads that task, and the push is no mirror of *its*
-//!   guidance. The detector fires on the `reaches`-th mirroring reach in a row that
-//!   takes in two goals (where there are two: a canceller fights the guidance
-//!   whatever the task, an explorer trying the other side for one task does not do so
-//!   for the other in step), or on one more in a row whatever the goals. A judged
-//!   reach that does not mirror starts the count again, and so does one scored but
-//!   too short to judge; a reach that ends at no goal (a reset on the way) is not
-//!   judged. A reach ends on arriving at a goal, at [`crate::assistance::SharedAutonomy::end_reach`],
-//!   or with a belief reset. Only conventions that read no input history are scored
-//!   (under the amplitude wiggle the revealing part swings in the robot's own phase).
-//!   When it fires the planner switches that operator to Written + Ours unless told
-//!   not to.
+//!   goal the reach ended at*, the task the operator wanted. What the robot showed is
+//!   watched on every tick, whether or not the operator pushes (a person sees the
+//!   robot's motion most while it carries them): the direction of its action against
+//!   the straight line to θ*, weighted by the robot's share of the motion. At the
+//!   reach's end the reached goal's weighted mean becomes that goal's
+//!   [`Demonstration`] (side and angle) if a person would have seen it — at least
+//!   [`SHOWN_AT_LEAST`] off the line and [`SHOWN_FOR_AT_LEAST`] of the robot's share —;
+//!   what the robot showed for another task while the operator reached for this one
+//!   is no demonstration of that task, and an invisible one does not replace the last
+//!   visible one. Each input is scored against every goal demonstrated for in an
+//!   *earlier* reach (an operator who has seen nothing yet cannot be fighting it,
+//!   whatever they try), measured against the line to that goal at the reach's first
+//!   scored input (a stick held in one direction keeps one angle to it while the arm
+//!   drifts): its angle on the side opposite the demonstration's, over the
+//!   demonstration's angle, `m = −∠(a_H) / ∠(shown)` — 1 for the exact mirror (the
+//!   paper's non-adapting participant "applied the opposite input in order to cancel
+//!   out any autonomous guidance and move directly to the goal"), 0 for the direct
+//!   push, −1 for following it. An input mirrors when `threshold ≤ m ≤ at_most`. When
+//!   the reach ends, its inputs scored against the goal it ended at are judged: at
+//!   least `min_inputs` of them, of which at least half mirror, make a mirroring reach.
+//!   Judging against θ* instead cannot see a canceller where the goals are close: the
+//!   mirror of the exaggeration shown for one object points at the other, the robot
+//!   reads that task, and the push is no mirror of *its* guidance. The detector fires
+//!   on the `reaches`-th mirroring reach in a row. A judged reach that does not
+//!   mirror starts the count again, and so does one scored but too short to judge; a
+//!   reach with no scores for its goal (none demonstrated yet) leaves the count as it
+//!   is. A reach ends on arriving at a goal, at
+//!   [`crate::assistance::SharedAutonomy::end_reach`], or with a belief reset; one
+//!   that ends away from every goal is judged against the task the robot believed in
+//!   most. Only conventions that read no input history are scored (under the
+//!   amplitude wiggle the revealing part swings in the robot's own phase). When it
+//!   fires the planner switches that operator to Written + Ours unless told not to.
 
 use convey_math::error::positive;
 use convey_math::{MathError, Vector};
@@ -105,15 +111,16 @@ impl AdaptiveEpsilon {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FightingDetector {
-    /// A reach mirrors when its mean mirror score is at least this (and at most
-    /// [`MIRROR_AT_MOST`]).
+    /// An input mirrors when its mirror score is at least this …
     #[serde(default = "default_threshold")]
     pub threshold: f64,
+    /// … and at most this.
+    #[serde(default = "default_at_most")]
+    pub at_most: f64,
     /// Scored inputs before a reach is judged.
     #[serde(default = "default_min_inputs")]
     pub min_inputs: u32,
-    /// Mirroring reaches in a row that fire it if the row takes in two tasks (where
-    /// there are two); one more fires it in any case.
+    /// Mirroring reaches in a row that fire it.
     #[serde(default = "default_reaches")]
     pub reaches: u32,
     /// Whether a detection switches the operator to Written + Ours (otherwise it is
@@ -122,15 +129,22 @@ pub struct FightingDetector {
     pub switch_to_written: bool,
 }
 
-/// A reach's mean a_R within this of the line (rad, about 3°) demonstrated nothing.
-pub const SHOWN_AT_LEAST: f64 = 0.05;
+/// A reach whose robot motion, seen in proportion to its share, kept within this of
+/// the line (rad, about 9°) demonstrated nothing a person would see: a few degrees are
+/// within the spread of their own pushes (the study's operators' motor noise is drawn
+/// at 3–10° per input). No sentence of the paper fixes it.
+pub const SHOWN_AT_LEAST: f64 = 0.15;
 
-/// A reach whose mean mirror score is above this pushes far wider than the mirror of
-/// what it was shown: exploring the other side, not cancelling.
-pub const MIRROR_AT_MOST: f64 = 2.0;
+/// A reach in which the robot's share of the motion added up to less than this
+/// (seconds at full share) showed nothing.
+pub const SHOWN_FOR_AT_LEAST: f64 = 0.1;
 
+// The band: the mirror within about a third of the angle shown, either way.
 fn default_threshold() -> f64 {
-    0.5
+    0.7
+}
+fn default_at_most() -> f64 {
+    1.4
 }
 fn default_min_inputs() -> u32 {
     // A reach scored on fewer inputs was carried to its goal almost at once.
@@ -148,6 +162,7 @@ impl Default for FightingDetector {
     fn default() -> Self {
         FightingDetector {
             threshold: default_threshold(),
+            at_most: default_at_most(),
             min_inputs: default_min_inputs(),
             reaches: default_reaches(),
             switch_to_written: default_switch(),
@@ -158,11 +173,14 @@ impl Default for FightingDetector {
 impl FightingDetector {
     /// Checks the numbers.
     pub fn validate(&self) -> Result<(), MathError> {
-        if !(self.threshold > 0.0 && self.threshold < MIRROR_AT_MOST) {
+        if !(self.threshold > 0.0 && self.threshold < self.at_most) {
             return Err(MathError::invalid(
                 "fighting.threshold",
-                format!("must be in (0, {MIRROR_AT_MOST})"),
+                "must be above 0 and below fighting.at_most",
             ));
+        }
+        if !(self.at_most.is_finite() && self.at_most <= 10.0) {
+            return Err(MathError::invalid("fighting.at_most", "must be at most 10"));
         }
         if self.min_inputs == 0 || self.min_inputs > 100_000 {
             return Err(MathError::invalid(
@@ -211,28 +229,34 @@ pub struct OperatorMeasures {
     pub informativeness: f64,
     /// Inputs the ratio was measured on.
     pub informativeness_inputs: u64,
-    /// The last judged reach's mean mirror score (0 before any).
+    /// The share of the last judged reach's pushes that mirrored what was shown, in
+    /// the band (0 before any; from ½ on the reach mirrors).
     pub fighting: f64,
     /// Inputs the mirror score was measured on, over every reach and task.
     pub fighting_inputs: u64,
+    /// Reaches judged so far (each sets [`Self::fighting`] and [`Self::mirrored`]).
+    pub judged_reaches: u64,
+    /// Whether most pushes of the last judged reach mirrored what was shown.
+    pub mirrored: bool,
     /// Mirroring reaches in a row so far.
     pub mirroring_reaches: u32,
-    /// The goals (bit k for task k) of those reaches.
-    #[serde(skip)]
-    mirroring_tasks: u64,
     /// Whether the detector has fired (it stays fired).
     pub fighting_detected: bool,
     /// Per task, what was demonstrated in an earlier reach.
     #[serde(skip)]
     demonstrated: [Option<Demonstration>; DETECTOR_TASKS],
-    /// Per task, this reach's a_R so far, as unit vectors summed: their part across the
-    /// line and along it.
+    /// Per task, this reach's a_R so far, as unit vectors weighted by the robot's share
+    /// and summed: their part across the line, along it, and the weights' sum.
     #[serde(skip)]
-    demonstrating: [Option<(Vector, f64)>; DETECTOR_TASKS],
+    demonstrating: [Option<(Vector, f64, f64)>; DETECTOR_TASKS],
     /// Per task, this reach's mirror scores against that task's earlier
-    /// demonstration: their sum and count.
+    /// demonstration: how many lay in the band, how many there were.
     #[serde(skip)]
-    reach: [(f64, u32); DETECTOR_TASKS],
+    reach: [(u32, u32); DETECTOR_TASKS],
+    /// Per task, the direction toward the goal at this reach's first scored input:
+    /// the straight line the reach's pushes are measured against.
+    #[serde(skip)]
+    reference: [Option<Vector>; DETECTOR_TASKS],
 }
 
 impl Default for OperatorMeasures {
@@ -243,12 +267,14 @@ impl Default for OperatorMeasures {
             informativeness_inputs: 0,
             fighting: 0.0,
             fighting_inputs: 0,
+            judged_reaches: 0,
+            mirrored: false,
             mirroring_reaches: 0,
-            mirroring_tasks: 0,
             fighting_detected: false,
             demonstrated: [None; DETECTOR_TASKS],
             demonstrating: [None; DETECTOR_TASKS],
-            reach: [(0.0, 0); DETECTOR_TASKS],
+            reach: [(0, 0); DETECTOR_TASKS],
+            reference: [None; DETECTOR_TASKS],
         }
     }
 }
@@ -266,17 +292,24 @@ impl OperatorMeasures {
         self.informativeness_inputs += 1;
     }
 
-    /// The robot's action for θ* = `task` on this input, as a unit vector split into
-    /// its part `across` the straight line to the goal and `along` it. At the reach's
-    /// end their sums give the demonstration: the mean direction's side and angle
-    /// (inputs with nothing across count too, as a person sees them).
-    pub fn demonstrating(&mut self, task: usize, across: Vector, along: f64) {
+    /// The robot's action for θ* = `task` on one tick, as a unit vector split into its
+    /// part `across` the straight line to the goal and `along` it, seen for `weight`
+    /// (its share of the motion times the tick's length). At the reach's end the
+    /// weighted sums give the demonstration: the mean direction's side and angle
+    /// (ticks with nothing across count too, as a person sees them).
+    pub fn demonstrating(&mut self, task: usize, across: Vector, along: f64, weight: f64) {
         let Some(slot) = self.demonstrating.get_mut(task) else {
             return;
         };
+        if !(weight.is_finite() && weight > 0.0) {
+            return;
+        }
+        let (across, along) = (across * weight, along * weight);
         *slot = Some(match *slot {
-            Some((acrosses, alongs)) => (acrosses + across, alongs + along),
-            None => (across, along),
+            Some((acrosses, alongs, weights)) => {
+                (acrosses + across, alongs + along, weights + weight)
+            }
+            None => (across, along, weight),
         });
     }
 
@@ -290,53 +323,68 @@ impl OperatorMeasures {
         self.demonstration(task).is_some()
     }
 
+    /// The direction toward `task`'s goal that this reach's pushes are measured
+    /// against: the one at its first scored input, `now` if this is it.
+    pub fn reference(&mut self, task: usize, now: Vector) -> Vector {
+        match self.reference.get_mut(task) {
+            Some(slot) => *slot.get_or_insert(now),
+            None => now,
+        }
+    }
+
     /// Takes in one input's mirror score against `task`'s earlier demonstration (see
     /// the module); judged when the reach ends.
-    pub fn observe_mirror(&mut self, task: usize, score: f64) {
+    pub fn observe_mirror(&mut self, detector: &FightingDetector, task: usize, score: f64) {
         let Some(slot) = self.reach.get_mut(task) else {
             return;
         };
-        let score = score.clamp(-2.0 * MIRROR_AT_MOST, 2.0 * MIRROR_AT_MOST);
-        *slot = (slot.0 + score, slot.1 + 1);
+        if score.is_nan() {
+            return;
+        }
+        let in_band = (detector.threshold..=detector.at_most).contains(&score);
+        *slot = (slot.0 + u32::from(in_band), slot.1 + 1);
         self.fighting_inputs += 1;
     }
 
-    /// Ends a reach at the goal of `reached` (`None`: at none), of `tasks` tasks:
-    /// judges it against that goal's demonstration and keeps this reach's
-    /// demonstrations for the next ones. Returns whether the detector fired.
+    /// Ends a reach at the goal of `reached` (`None`: at none): judges it against
+    /// that goal's demonstration and keeps this reach's demonstration of it for the
+    /// next ones. Returns whether the detector fired.
     pub fn end_reach(
         &mut self,
         detector: Option<&FightingDetector>,
         reached: Option<usize>,
-        tasks: usize,
     ) -> bool {
         // The goal's scores (only the first DETECTOR_TASKS goals have any).
-        let scored = reached.and_then(|g| self.reach.get(g).map(|&(sum, n)| (g, sum, n)));
+        let scored = reached.and_then(|g| self.reach.get(g).copied());
         let mut fires = false;
-        if let (Some(detector), Some((goal, sum, n))) = (detector, scored)
+        if let (Some(detector), Some((in_band, n))) = (detector, scored)
             && n > 0
         {
-            let mean = sum / f64::from(n);
             let judged = n >= detector.min_inputs;
+            // Most of the reach's pushes mirror what was shown.
+            let mirrored = judged && 2 * in_band >= n;
             if judged {
-                self.fighting = mean;
+                self.fighting = f64::from(in_band) / f64::from(n);
+                self.judged_reaches += 1;
+                self.mirrored = mirrored;
             }
-            if judged && (detector.threshold..=MIRROR_AT_MOST).contains(&mean) {
+            if mirrored {
                 self.mirroring_reaches += 1;
-                self.mirroring_tasks |= 1 << goal;
-                let both = self.mirroring_tasks.count_ones() >= tasks.clamp(1, 2) as u32;
-                let row = self.mirroring_reaches;
-                fires = !self.fighting_detected
-                    && ((row >= detector.reaches && both) || row > detector.reaches);
+                fires = !self.fighting_detected && self.mirroring_reaches >= detector.reaches;
                 self.fighting_detected |= fires;
             } else {
                 // Judged and not mirroring, or scored but too short to judge.
                 self.mirroring_reaches = 0;
-                self.mirroring_tasks = 0;
             }
         }
-        for (kept, now) in self.demonstrated.iter_mut().zip(&mut self.demonstrating) {
-            if let Some((across, along)) = now.take()
+        // Only the reached goal's demonstration is kept: what the robot showed while it
+        // believed in another task is, to the operator reaching for this one, no
+        // demonstration for that other task.
+        let kept_tasks = self.demonstrated.iter_mut().zip(&mut self.demonstrating);
+        for (task, (kept, now)) in kept_tasks.enumerate() {
+            if let Some((across, along, seen)) = now.take()
+                && reached == Some(task)
+                && seen >= SHOWN_FOR_AT_LEAST
                 && let Some(side) = across.normalized()
             {
                 let angle = across.norm().atan2(along);
@@ -346,7 +394,8 @@ impl OperatorMeasures {
                 }
             }
         }
-        self.reach = [(0.0, 0); DETECTOR_TASKS];
+        self.reach = [(0, 0); DETECTOR_TASKS];
+        self.reference = [None; DETECTOR_TASKS];
         fires
     }
 
@@ -395,9 +444,9 @@ mod tests {
         // A reach ending at goal `task`, its inputs scored `scores` against it.
         let on = |m: &mut OperatorMeasures, task: usize, scores: &[f64]| {
             for s in scores {
-                m.observe_mirror(task, *s);
+                m.observe_mirror(&detector, task, *s);
             }
-            usize::from(m.end_reach(Some(&detector), Some(task), 2))
+            usize::from(m.end_reach(Some(&detector), Some(task)))
         };
         let reach = |m: &mut OperatorMeasures, scores: &[f64]| on(m, 0, scores);
         // Direct pushes, then a follower: never.
@@ -409,70 +458,113 @@ mod tests {
             assert_eq!(reach(&mut direct, &noise), 0);
             assert_eq!(reach(&mut direct, &[-1.0; 30]), 0);
         }
-        // One mirroring reach between others, and wide explorations of the other side
-        // (scores of 3): never.
+        // One mirroring reach between others; pushes far wider or narrower than the
+        // mirror (exploring the other side); reaches mirroring in under half their
+        // pushes, however high their mean: never.
         let mut explorer = OperatorMeasures::default();
+        let mostly_wide: Vec<f64> = (0..30).map(|i| if i < 14 { 1.0 } else { 3.0 }).collect();
         for _ in 0..20 {
             assert_eq!(reach(&mut explorer, &[1.0; 30]), 0);
             assert_eq!(reach(&mut explorer, &[0.0; 30]), 0);
-            assert_eq!(reach(&mut explorer, &[3.0; 30]), 0);
+            assert_eq!(reach(&mut explorer, &[2.0; 30]), 0);
+            assert_eq!(reach(&mut explorer, &[0.5; 30]), 0);
+            assert_eq!(reach(&mut explorer, &mostly_wide), 0);
         }
+        assert!(
+            (explorer.fighting - 14.0 / 30.0).abs() < 1e-12,
+            "share in the band"
+        );
+        assert!(!explorer.mirrored);
         // A reach too short to judge breaks a row; one with nothing scored (no
         // demonstration for its goal yet) does not, nor one that ends at no goal.
         let mut explorer = OperatorMeasures::default();
         for _ in 0..20 {
             assert_eq!(reach(&mut explorer, &[1.0; 30]), 0);
-            assert_eq!(reach(&mut explorer, &[0.0; 3]), 0);
+            assert_eq!(reach(&mut explorer, &[1.0; 3]), 0);
         }
         let mut canceller = OperatorMeasures::default();
         assert_eq!(reach(&mut canceller, &[1.0; 30]), 0);
         assert_eq!(on(&mut canceller, 1, &[]), 0);
         for s in [1.0; 30] {
-            canceller.observe_mirror(1, s);
+            canceller.observe_mirror(&detector, 1, s);
         }
-        assert!(!canceller.end_reach(Some(&detector), None, 2), "no goal");
+        assert!(!canceller.end_reach(Some(&detector), None), "no goal");
         assert_eq!(canceller.mirroring_reaches, 1);
-        // Judged against the goal reached: scores against the other task do not count.
-        for s in [1.0; 30] {
-            canceller.observe_mirror(0, s);
+        // Two mirroring reaches in a row fire it, once, whatever their goals: most of
+        // the pushes within a third of the exact mirror.
+        let half_mirrors: Vec<f64> = (0..30)
+            .map(|i| if i % 2 == 0 { 1.2 } else { -2.0 })
+            .collect();
+        assert_eq!(on(&mut canceller, 1, &half_mirrors), 1);
+        assert!(canceller.fighting_detected);
+        assert!(canceller.mirrored);
+        assert_eq!(on(&mut canceller, 0, &[1.0; 10]), 0, "fires once");
+        let mut one_goal = OperatorMeasures::default();
+        assert_eq!(on(&mut one_goal, 1, &[0.8; 10]), 0);
+        assert_eq!(on(&mut one_goal, 1, &[1.3; 10]), 1);
+        // Pushes are measured against the line at the reach's first scored input.
+        let mut m = OperatorMeasures::default();
+        let first = Vector::new2(1.0, 0.0);
+        assert_eq!(m.reference(0, first), first);
+        assert_eq!(m.reference(0, Vector::new2(0.0, 1.0)), first);
+        m.end_reach(Some(&detector), Some(0));
+        assert_eq!(
+            m.reference(0, Vector::new2(0.0, 1.0)),
+            Vector::new2(0.0, 1.0)
+        );
+        // Settings that make no band are refused.
+        for bad in [(0.0, 1.4), (1.5, 1.4), (0.7, f64::NAN), (f64::NAN, 1.4)] {
+            let d = FightingDetector {
+                threshold: bad.0,
+                at_most: bad.1,
+                ..detector
+            };
+            assert!(d.validate().is_err(), "{bad:?}");
         }
-        assert_eq!(on(&mut canceller, 1, &[0.0; 30]), 0);
-        assert_eq!(canceller.mirroring_reaches, 0);
-        // Mirroring one goal twice, between reaches that do not: an explorer of that
-        // task's other side, not a canceller; three times in a row fires it.
-        let mut one_task = OperatorMeasures::default();
-        for _ in 0..10 {
-            assert_eq!(reach(&mut one_task, &[1.0; 30]), 0);
-            assert_eq!(reach(&mut one_task, &[1.0; 30]), 0);
-            assert_eq!(on(&mut one_task, 1, &[-1.0; 30]), 0);
-        }
-        assert_eq!(reach(&mut one_task, &[1.0; 30]), 0);
-        assert_eq!(reach(&mut one_task, &[1.0; 30]), 0);
-        assert_eq!(reach(&mut one_task, &[1.0; 30]), 1);
-        // Two goals mirrored in a row fire it, once.
-        let mut two = OperatorMeasures::default();
-        assert_eq!(on(&mut two, 0, &[0.8; 10]), 0);
-        assert_eq!(on(&mut two, 1, &[1.2; 10]), 1);
-        assert!(two.fighting_detected);
-        assert!((two.fighting - 1.2).abs() < 1e-12, "the last judged reach");
-        assert_eq!(on(&mut two, 0, &[1.0; 10]), 0, "fires once");
         // Demonstrations are kept for later reaches, not the one they were shown in.
         let mut shown = OperatorMeasures::default();
         assert!(!shown.was_demonstrated(0));
         let side = Vector::new2(0.0, 1.0);
         // Straight, then 60° off the line: the mean direction is 30° off.
-        shown.demonstrating(1, side * 0.0, 1.0);
-        shown.demonstrating(1, side * 60f64.to_radians().sin(), 60f64.to_radians().cos());
-        shown.demonstrating(0, side * 0.01, 1.0);
+        let (sin60, cos60) = 60f64.to_radians().sin_cos();
+        shown.demonstrating(1, side * 0.0, 1.0, 0.1);
+        shown.demonstrating(1, side * sin60, cos60, 0.1);
         assert!(!shown.was_demonstrated(1));
-        shown.end_reach(None, None, 2);
+        shown.end_reach(None, Some(1));
         assert!(shown.was_demonstrated(1), "shown in an earlier reach");
-        assert!(
-            !shown.was_demonstrated(0),
-            "0.6° off the line shows nothing"
-        );
         let d = shown.demonstration(1).unwrap();
         assert!((d.angle - 30f64.to_radians()).abs() < 1e-9, "{d:?}");
         assert_eq!(d.side, side);
+        // Weighted by how long and how much of the motion the robot had: 60° seen
+        // three times as long as the straight line is a mean direction of 45°.
+        shown.demonstrating(1, side * 0.0, 1.0, 0.1);
+        shown.demonstrating(1, side * sin60, cos60, 0.3);
+        shown.end_reach(None, Some(1));
+        let d = shown.demonstration(1).unwrap();
+        let expected = (0.3 * sin60).atan2(0.1 + 0.3 * cos60);
+        assert!((d.angle - expected).abs() < 1e-9, "{d:?}");
+        // What a person would not see does not replace it: a few degrees off the
+        // line, a glimpse, or what was shown for a goal the reach did not end at.
+        let few = 3f64.to_radians();
+        shown.demonstrating(1, side * few.sin(), few.cos(), 1.0);
+        shown.end_reach(None, Some(1));
+        shown.demonstrating(1, side * sin60, cos60, 0.05);
+        shown.end_reach(None, Some(1));
+        shown.demonstrating(0, side * sin60, cos60, 1.0);
+        shown.demonstrating(1, side * (-sin60), cos60, 1.0);
+        shown.end_reach(None, Some(1));
+        assert!(
+            !shown.was_demonstrated(0),
+            "shown while reaching for another goal"
+        );
+        let d = shown.demonstration(1).unwrap();
+        assert_eq!(d.side, side * -1.0, "replaced by the reached goal's");
+        shown.demonstrating(1, side * sin60, cos60, 1.0);
+        shown.end_reach(None, None);
+        assert_eq!(
+            shown.demonstration(1).unwrap().side,
+            side * -1.0,
+            "no goal reached"
+        );
     }
 }

@@ -695,6 +695,9 @@ impl SharedAutonomy {
             }
             (revealed.action, blended, share, revealed.objective)
         };
+        if !held {
+            self.watch_demonstration(state, target, &robot_action, (1.0 - human_share) * dt);
+        }
         self.actions = actions;
         self.last_robot_action = Some(robot_action);
         if let Some(heading) = blended.normalized().filter(|_| !held) {
@@ -808,21 +811,14 @@ impl SharedAutonomy {
         // Under a convention that reads a rhythm (the amplitude wiggle) the revealing
         // part swings from side to side in the robot's own phase, so one input's push
         // against it says nothing about fighting: only memoryless conventions are scored.
-        if self.config.fighting.is_none() || self.convention.uses_history() {
+        let Some(detector) = self.config.fighting.as_ref() else {
+            return;
+        };
+        if self.convention.uses_history() {
             return;
         }
-        // The revealing part of a_R, what it adds across the straight line to θ*, is
-        // kept as θ*'s demonstration for later reaches.
-        let across = shown - toward * shown.dot(&toward);
         let near_goal =
             |task: usize| self.working[task].cost_to_go(&state) <= 3.0 * self.tasks[task].tolerance;
-        if let Some(length) = Some(shown.norm()).filter(|l| *l > 1e-9 && !near_goal(target)) {
-            self.measures.demonstrating(
-                target,
-                across * (1.0 / length),
-                shown.dot(&toward) / length,
-            );
-        }
         // The input against every task demonstrated for in an earlier reach; the
         // reach is judged against the goal it ends at.
         for task in 0..self.working.len().min(DETECTOR_TASKS) {
@@ -834,18 +830,44 @@ impl SharedAutonomy {
             if near_goal(task) {
                 continue;
             }
-            let Some(toward) = (goal.cost_shape(&state).gradient(&state) * -1.0).normalized()
-            else {
+            let Some(now) = (goal.cost_shape(&state).gradient(&state) * -1.0).normalized() else {
                 continue;
             };
+            // Against the line as it was when the reach's pushes began: a stick held
+            // in one direction keeps one angle to it while the arm drifts.
+            let toward = self.measures.reference(task, now);
             let Some(side) = (shown.side - toward * shown.side.dot(&toward)).normalized() else {
                 continue;
             };
             if shown.angle > 1e-6 {
                 let angle = human.dot(&side).atan2(human.dot(&toward));
-                self.measures.observe_mirror(task, -angle / shown.angle);
+                self.measures
+                    .observe_mirror(detector, task, -angle / shown.angle);
             }
         }
+    }
+
+    /// What the robot shows for θ* = `target` on this tick, for the fighting detector:
+    /// the part of its action across the straight line to the goal, seen for `seen`
+    /// (its share of the motion times the tick), whether or not the operator pushes —
+    /// a person sees the robot's motion most while it carries them.
+    fn watch_demonstration(&mut self, state: Vector, target: usize, action: &Vector, seen: f64) {
+        if self.config.fighting.is_none()
+            || self.config.condition != Condition::Ours
+            || self.convention.uses_history()
+            || self.working[target].cost_to_go(&state) <= 3.0 * self.tasks[target].tolerance
+        {
+            return;
+        }
+        let (Some(unit), Some(toward)) = (
+            action.normalized(),
+            (self.working[target].cost_shape(&state).gradient(&state) * -1.0).normalized(),
+        ) else {
+            return;
+        };
+        let along = unit.dot(&toward);
+        self.measures
+            .demonstrating(target, unit - toward * along, along, seen);
     }
 
     /// What was measured of the operator so far.
@@ -877,7 +899,7 @@ impl SharedAutonomy {
     fn close_reach(&mut self, reached: Option<usize>) -> bool {
         self.reach_ended = true;
         self.measures
-            .end_reach(self.config.fighting.as_ref(), reached, self.tasks.len())
+            .end_reach(self.config.fighting.as_ref(), reached)
     }
 
     /// Carries the measures of an operator over from another planner (the same

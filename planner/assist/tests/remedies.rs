@@ -1,9 +1,9 @@
 //! The paper's two proposed remedies in the service's own tick: adaptive ε falls for an
 //! operator who adopts the robot's demonstration and rises for one who stays direct;
 //! the fighting detector fires on an operator who cancels the guidance, once they have
-//! mirrored the demonstration for three reaches of one task (each judged against the
-//! goal it ended at), and not on a direct one, a follower or one who tries the other
-//! side far wider than the mirror.
+//! mirrored the demonstration for two reaches (each judged against the goal it ended
+//! at), and not on a direct one, a follower or one who tries the other side far wider
+//! or at half the mirror's angle.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector};
@@ -30,16 +30,20 @@ fn planner() -> SharedAutonomy {
 }
 
 /// How an operator answers what the robot demonstrated in their last reach, reaching
-/// for the soup can at 0.2 m/s and holding one angle from the line to it per reach
-/// (as the study's operators do): `direct`, the robot's angle (adopting it), its
-/// mirror image about the line (cancelling it), or 80° to the other side. In the first
-/// reach, with nothing shown yet, every one pushes straight.
+/// for the soup can at 0.2 m/s at one angle per reach: from the line to the can as it
+/// is now (steering), or from the line at the reach's start with the stick held in one
+/// direction while that still brings them closer, then straight at the can (as the
+/// study's operators and the station's model operators do): `direct`, the robot's angle (adopting it), its mirror image about
+/// the line (cancelling it), 80° to the other side, or the other side at half the
+/// angle. In the first reach, with nothing shown yet, every one pushes straight.
 #[derive(Clone, Copy, PartialEq, Debug)]
 enum Operator {
     Direct,
     Adopter,
     Canceller,
     WideOtherSide,
+    /// The other side at half the angle shown.
+    HalfMirror,
 }
 
 /// The signed angle from `line` to `a` in the plane (counter-clockwise positive).
@@ -59,7 +63,7 @@ fn turned(v: Vector, angle: f64) -> Vector {
 
 /// Runs `reaches` reaches, each ended where it got to; returns ε's last scale and the
 /// (reach, input) on which the detector fired, if it did.
-fn drive(operator: Operator, reaches: usize) -> (f64, Option<(usize, u32)>) {
+fn drive(operator: Operator, reaches: usize, hold: bool) -> (f64, Option<(usize, u32)>) {
     let mut p = planner();
     let goal = CAN;
     let mut inputs = 0u32;
@@ -73,15 +77,24 @@ fn drive(operator: Operator, reaches: usize) -> (f64, Option<(usize, u32)>) {
             (Operator::Adopter, Some(a)) => a,
             (Operator::Canceller, Some(a)) => -a,
             (Operator::WideOtherSide, Some(a)) => -80f64.to_radians().copysign(a),
+            (Operator::HalfMirror, Some(a)) => -a / 2.0,
         };
         let mut s = START;
         let (mut angles, mut n) = (0.0, 0u32);
+        let stick = turned((goal - s).normalized().unwrap(), held);
+        let mut straight = false;
         for _ in 0..600 {
             if s.distance(&goal) < 0.02 || s.distance(&NOTEPAD) < 0.02 {
                 break;
             }
             let toward = (goal - s).normalized().unwrap();
-            let out = p.tick(s, turned(toward, held) * 0.2, DT).unwrap();
+            straight |= stick.dot(&toward) <= 0.0;
+            let push = match (hold, straight) {
+                (false, _) => turned(toward, held),
+                (true, false) => stick,
+                (true, true) => toward,
+            };
+            let out = p.tick(s, push * 0.2, DT).unwrap();
             inputs += 1;
             if out.fighting_detected_now {
                 fired.get_or_insert((reach, inputs));
@@ -114,23 +127,28 @@ fn drive(operator: Operator, reaches: usize) -> (f64, Option<(usize, u32)>) {
 
 #[test]
 fn adaptive_epsilon_falls_for_an_adopter_and_rises_for_a_direct_operator() {
-    let (adopter, _) = drive(Operator::Adopter, 3);
-    let (direct, _) = drive(Operator::Direct, 3);
+    let (adopter, _) = drive(Operator::Adopter, 3, false);
+    let (direct, _) = drive(Operator::Direct, 3, false);
     assert!(adopter < 0.8, "adopter's ε scale {adopter}");
     assert!(direct > 1.5, "direct operator's ε scale {direct}");
 }
 
 /// The first reach shows the demonstration (nothing is scored: nothing was seen
-/// before it); the next ones mirror it. With one goal only, a row of two could be an
-/// explorer of that task's other side, so it fires on the third, when the fourth reach
-/// ends at the can.
+/// before it); the next ones mirror it, and the second of them fires it when the third
+/// reach ends at the can. Pushing to the other side at half the angle shown, or far
+/// wider, is no mirror of it.
 #[test]
-fn the_detector_fires_on_a_canceller_in_the_third_reach_after_a_demonstration_only() {
-    let (_, canceller) = drive(Operator::Canceller, 5);
+fn the_detector_fires_on_a_canceller_in_the_second_reach_after_a_demonstration_only() {
+    let (_, canceller) = drive(Operator::Canceller, 5, true);
     let (reach, _) = canceller.expect("the detector fires on a canceller");
-    assert_eq!(reach, 3, "fired in reach {reach} (0-based)");
-    for operator in [Operator::Direct, Operator::Adopter, Operator::WideOtherSide] {
-        let (_, fired) = drive(operator, 6);
+    assert_eq!(reach, 2, "fired in reach {reach} (0-based)");
+    for operator in [
+        Operator::Direct,
+        Operator::Adopter,
+        Operator::WideOtherSide,
+        Operator::HalfMirror,
+    ] {
+        let (_, fired) = drive(operator, 6, true);
         assert_eq!(fired, None, "{operator:?}");
     }
 }

@@ -289,6 +289,7 @@ mod tests {
             inputs: 10,
             ticks: 10,
             mean_belief: 0.5,
+            mirror: None,
         }
     }
 

@@ -45,6 +45,9 @@ pub struct StudyConfig {
     /// sensitivity runs (`--sensitivity`).
     #[serde(default)]
     pub operator_scales: convey_operator_models::ParameterScales,
+    /// The fighting detector of the conditions that run it (the service's defaults).
+    #[serde(default)]
+    pub fighting: convey_assist::adaptation::FightingDetector,
 }
 
 /// Reaching the soup can or the notepad under Boltzmann, layouts moving closer.
@@ -259,6 +262,7 @@ impl Default for StudyConfig {
                 },
             },
             operator_scales: convey_operator_models::ParameterScales::default(),
+            fighting: convey_assist::adaptation::FightingDetector::default(),
         }
     }
 }

@@ -91,6 +91,19 @@ pub fn median(values: &[f64]) -> f64 {
     }
 }
 
+/// The `q`-quantile of `values` (0 ≤ q ≤ 1, linear between order statistics; NaN for
+/// none).
+pub fn quantile(values: &[f64], q: f64) -> f64 {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let at = q.clamp(0.0, 1.0) * (v.len() - 1) as f64;
+    let (low, high) = (at.floor() as usize, at.ceil() as usize);
+    v[low] + (v[high] - v[low]) * (at - low as f64)
+}
+
 pub fn mean(values: &[f64]) -> f64 {
     if values.is_empty() {
         0.0
@@ -163,6 +176,7 @@ mod tests {
             inputs,
             ticks: inputs,
             mean_belief: 0.5,
+            mirror: None,
         };
         let rs = [r(true, 10), r(true, 30), r(false, 5), r(true, 19)];
         assert_eq!(success_rate(&rs, 20.0), 0.5);

@@ -15,7 +15,7 @@ use super::config::{StudyConfig, StudyLayout};
 use super::discriminability::{LayoutCosts, layout_costs};
 use super::interaction::{Outcome, Setup, run_interaction, toward};
 use anyhow::{Context, Result};
-use convey_assist::adaptation::{AdaptiveEpsilon, FightingDetector, OperatorMeasures};
+use convey_assist::adaptation::{AdaptiveEpsilon, OperatorMeasures};
 use convey_assist::assistance::{AssistanceConfig, Condition, SharedAutonomy};
 use convey_assist::reveal::{OptimizerSettings, RevealRequest, RevealingOptimizer, Weighting};
 use convey_math::{ConventionSpec, EpsilonSchedule, InputHistory};
@@ -122,6 +122,17 @@ pub struct InteractionRecord {
     pub inputs: u32,
     pub ticks: u32,
     pub mean_belief: f64,
+    /// The fighting detector's judgement of the reach, where it judged it.
+    pub mirror: Option<Judgement>,
+}
+
+/// How the fighting detector judged one reach, against the goal it ended at.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Judgement {
+    /// The pushes' mean mirror score (1 the exact mirror of what was shown).
+    pub score: f64,
+    /// Most pushes lay in the mirror band.
+    pub mirrored: bool,
 }
 
 /// Everything one participant did under one condition.
@@ -470,7 +481,7 @@ impl Runner<'_> {
                 ..Default::default()
             },
             adaptive_epsilon: self.adaptive.then(AdaptiveEpsilon::default),
-            fighting: self.detects.then(FightingDetector::default),
+            fighting: self.detects.then_some(config.fighting),
             ..AssistanceConfig::paper_defaults()
         };
         let mut planner =
@@ -509,6 +520,7 @@ impl Runner<'_> {
             // The detector scores a reach only on a task it demonstrated for before.
             let shown_before = planner.measures().was_demonstrated(task);
             let style = model.choose(task, self.rng);
+            let judged_before = planner.measures().judged_reaches;
             let outcome: Outcome =
                 run_interaction(&mut planner, &setup, task, style, self.draw, self.rng)?;
             if learns {
@@ -545,6 +557,10 @@ impl Runner<'_> {
                 inputs: outcome.inputs,
                 ticks: outcome.ticks,
                 mean_belief: outcome.mean_belief,
+                mirror: (planner.measures().judged_reaches > judged_before).then(|| Judgement {
+                    score: planner.measures().fighting,
+                    mirrored: planner.measures().mirrored,
+                }),
             });
         }
         self.measures = *planner.measures();

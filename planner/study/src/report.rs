@@ -897,7 +897,7 @@ pub fn claims_markdown(out: &mut String, seeds: &[Vec<Check>]) {
 }
 
 /// One participant of a condition that runs the fighting detector.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct DetectionFact {
     /// The condition.
     pub condition: StudyCondition,
@@ -905,6 +905,8 @@ pub struct DetectionFact {
     pub model: ModelKind,
     /// When the detector fired, if it did.
     pub detected: Option<crate::protocol::Detection>,
+    /// The reaches it judged, in order.
+    pub judged: Vec<crate::protocol::Judgement>,
 }
 
 /// The detector's outcome for every participant of the conditions that run it.
@@ -918,6 +920,13 @@ pub fn detection_facts(run: &StudyRun) -> Vec<DetectionFact> {
                 condition: *c,
                 model: d.kind,
                 detected: p.fighting_detected,
+                judged: p
+                    .part1
+                    .iter()
+                    .flatten()
+                    .chain(&p.part3)
+                    .filter_map(|r| r.mirror)
+                    .collect(),
             })
         })
         .collect()
@@ -932,7 +941,10 @@ pub fn detection_markdown(out: &mut String, facts: &[DetectionFact], seeds: usiz
          Delay from the first assisted input of part 1 to the input on which it fired. For cancellers a firing is a detection; \
          for every other model it is a false alarm. \"Within 2 shown\": fired by the second reach on a task the participant had \
          already seen demonstrated (the detector scores nothing before that; target ≥ 90 % of cancellers, ≤ 2 % of the others).\n\n\
-         | model | participants | fired | within 2 shown | median delay: reaches / inputs / s | fastest / slowest (inputs) |\n|---|---:|---:|---:|---|---|",
+         \"Judged reaches\": the reaches it judged (scored against a goal demonstrated for in an earlier reach), with the \
+         quartiles of the share of their pushes that mirrored what was shown (within the band) and the share of reaches \
+         judged to mirror (half their pushes or more).\n\n\
+         | model | participants | fired | within 2 shown | median delay: reaches / inputs / s | fastest / slowest (inputs) | judged reaches | pushes mirroring, p25 / median / p75 | reaches mirroring |\n|---|---:|---:|---:|---|---|---:|---|---:|",
         seeds,
         if seeds == 1 { "" } else { "s" },
         StudyCondition::OursAutoWritten.label(),
@@ -975,13 +987,35 @@ pub fn detection_markdown(out: &mut String, facts: &[DetectionFact], seeds: usiz
                 format!("{p:.0}%")
             }
         };
+        let judged: Vec<crate::protocol::Judgement> = of_kind
+            .iter()
+            .flat_map(|f| f.judged.iter().copied())
+            .collect();
+        let mirrors: Vec<f64> = judged.iter().map(|j| j.score).collect();
+        let in_band = judged.iter().filter(|j| j.mirrored).count();
+        let quartiles = if mirrors.is_empty() {
+            "–".to_string()
+        } else {
+            format!(
+                "{:.2} / {:.2} / {:.2}",
+                metrics::quantile(&mirrors, 0.25),
+                metrics::quantile(&mirrors, 0.5),
+                metrics::quantile(&mirrors, 0.75)
+            )
+        };
+        let band_share = if mirrors.is_empty() {
+            "–".to_string()
+        } else {
+            format!("{:.0}%", 100.0 * in_band as f64 / mirrors.len() as f64)
+        };
         let _ = writeln!(
             out,
-            "| {kind} | {} | {} ({}) | {soon} ({}) | {delay} | {range} |",
+            "| {kind} | {} | {} ({}) | {soon} ({}) | {delay} | {range} | {} | {quartiles} | {band_share} |",
             of_kind.len(),
             fired.len(),
             share(fired.len()),
-            share(soon)
+            share(soon),
+            mirrors.len()
         );
     }
     out.push('\n');
