@@ -38,6 +38,8 @@ pub struct Station {
     bad_statuses: Arc<AtomicU64>,
     stream_id: u32,
     seq: u64,
+    /// When this station sent its first command.
+    sending_since: Option<Instant>,
     /// In the ROS graph (`--ros2`, or a ROS 2 input).
     pub ros2: Option<convey_node::ros2::Ros2Node>,
     /// `--ros2`: the command, also as `geometry_msgs/TwistStamped`.
@@ -185,6 +187,7 @@ impl Station {
             bad_statuses,
             stream_id: node::new_stream_id(),
             seq: 0,
+            sending_since: None,
             ros2: None,
             ros2_command: None,
             bag: bag.map(|recorder| StationBag {
@@ -241,6 +244,7 @@ impl Station {
         gripper: GripperRequest,
     ) {
         self.seq += 1;
+        self.sending_since.get_or_insert_with(Instant::now);
         let command = OperatorCommand {
             header: Header {
                 stream_id: self.stream_id,
@@ -334,10 +338,13 @@ impl Station {
             status_age: planner.map(|(_, at)| now.duration_since(*at)),
             peers: self.peers.peers(),
             conflict: self.peers.conflict(),
-            followed: planner.map(|(s, _)| match &s.following_operator {
-                None => Followed::NoStation,
-                Some(stream) if *stream == own => Followed::This,
-                Some(stream) => Followed::Other(stream.clone()),
+            followed: planner.map(|(s, at)| {
+                followed(
+                    s.following_operator.as_deref(),
+                    &own,
+                    *at,
+                    self.sending_since,
+                )
             }),
             motion_refused: robot.and_then(|(s, _)| s.motion_refused.clone()),
             not_following: robot.and_then(|(s, _)| s.not_following.clone()),
@@ -388,13 +395,40 @@ impl Station {
 /// A robot status older than this is not shown (it is published at 5 Hz).
 const ROBOT_STATUS_FRESH: Duration = Duration::from_secs(1);
 
+/// A planner status that arrived this long after the station's first command should
+/// show that the planner follows it (statuses come at 10 Hz; commands at the station's
+/// rate).
+const ANSWER_WITHIN: Duration = Duration::from_secs(1);
+
+/// Whose commands the planner follows, by its status `following` (a stream id) that
+/// arrived at `status_at`, for the station `own` that has sent since `sending_since`.
+fn followed(
+    following: Option<&str>,
+    own: &str,
+    status_at: Instant,
+    sending_since: Option<Instant>,
+) -> Followed {
+    match following {
+        Some(stream) if stream == own => Followed::This,
+        Some(stream) => Followed::Other(stream.to_string()),
+        None => match sending_since {
+            Some(since) if status_at.saturating_duration_since(since) >= ANSWER_WITHIN => {
+                Followed::NoStation
+            }
+            _ => Followed::NotYet,
+        },
+    }
+}
+
 /// Whose commands the planner follows, by its latest status.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Followed {
     /// This station's.
     This,
-    /// No station is sending.
+    /// No station's, though this one has been sending for a while.
     NoStation,
+    /// No station's yet: this one has sent nothing, or only just started.
+    NotYet,
     /// Another station's (its stream id): this one's commands are ignored.
     Other(String),
 }
@@ -420,4 +454,31 @@ pub struct Health {
     pub gripper: Option<convey_protocol::status::GripperStatus>,
     /// Executor commands of another wire version the executor refused.
     pub executor_wrong_version: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_planner_not_yet_following_is_no_alarm_until_the_station_has_sent_a_while() {
+        let start = Instant::now();
+        let later = start + Duration::from_secs(2);
+        // Nothing sent yet, or sent only just before the status: not yet.
+        assert_eq!(followed(None, "0a", later, None), Followed::NotYet);
+        assert_eq!(
+            followed(None, "0a", later, Some(later - Duration::from_millis(300))),
+            Followed::NotYet
+        );
+        // Sending for over a second and still no station followed: an alarm.
+        assert_eq!(
+            followed(None, "0a", later, Some(start)),
+            Followed::NoStation
+        );
+        assert_eq!(followed(Some("0a"), "0a", later, None), Followed::This);
+        assert_eq!(
+            followed(Some("0b"), "0a", later, Some(start)),
+            Followed::Other("0b".into())
+        );
+    }
 }
