@@ -117,8 +117,8 @@ pub struct AdaptationStatus {
     /// Whether the fighting detector is on.
     pub detector: bool,
     /// The share of the last judged reach's pushes that mirrored the robot's earlier
-    /// demonstration for its goal (0 before any; from ½ on the reach counts as
-    /// fighting the guidance).
+    /// demonstration for its goal (0 before any; from the detector's
+    /// `mirroring_share`, 0.4 by default, the reach counts as mirroring).
     pub fighting: f64,
     /// Whether the detector has fired for this operator.
     pub fighting_detected: bool,

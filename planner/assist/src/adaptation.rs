@@ -30,7 +30,8 @@
 //!   out any autonomous guidance and move directly to the goal"), 0 for the direct
 //!   push, −1 for following it. An input mirrors when `threshold ≤ m ≤ at_most`. When
 //!   the reach ends, its inputs scored against the goal it ended at are judged: at
-//!   least `min_inputs` of them, of which at least half mirror, make a mirroring reach.
+//!   least `min_inputs` of them, of which at least `mirroring_share` mirror, make a
+//!   mirroring reach.
 //!   Judging against θ* instead cannot see a canceller where the goals are close: the
 //!   mirror of the exaggeration shown for one object points at the other, the robot
 //!   reads that task, and the push is no mirror of *its* guidance. The detector fires
@@ -120,6 +121,9 @@ pub struct FightingDetector {
     /// Scored inputs before a reach is judged.
     #[serde(default = "default_min_inputs")]
     pub min_inputs: u32,
+    /// A judged reach mirrors when at least this share of its scored inputs mirror.
+    #[serde(default = "default_mirroring_share")]
+    pub mirroring_share: f64,
     /// Mirroring reaches in a row that fire it.
     #[serde(default = "default_reaches")]
     pub reaches: u32,
@@ -139,12 +143,16 @@ pub const SHOWN_AT_LEAST: f64 = 0.15;
 /// (seconds at full share) showed nothing.
 pub const SHOWN_FOR_AT_LEAST: f64 = 0.1;
 
-// The band: the mirror within about a third of the angle shown, either way.
+// The band: the mirror within a factor 4/3 of the angle shown, either way; band and
+// share chosen on the study's calibration seeds (docs/src/study.md).
 fn default_threshold() -> f64 {
-    0.7
+    0.75
 }
 fn default_at_most() -> f64 {
-    1.4
+    4.0 / 3.0
+}
+fn default_mirroring_share() -> f64 {
+    0.4
 }
 fn default_min_inputs() -> u32 {
     // A reach scored on fewer inputs was carried to its goal almost at once.
@@ -164,6 +172,7 @@ impl Default for FightingDetector {
             threshold: default_threshold(),
             at_most: default_at_most(),
             min_inputs: default_min_inputs(),
+            mirroring_share: default_mirroring_share(),
             reaches: default_reaches(),
             switch_to_written: default_switch(),
         }
@@ -181,6 +190,12 @@ impl FightingDetector {
         }
         if !(self.at_most.is_finite() && self.at_most <= 10.0) {
             return Err(MathError::invalid("fighting.at_most", "must be at most 10"));
+        }
+        if !(self.mirroring_share > 0.0 && self.mirroring_share <= 1.0) {
+            return Err(MathError::invalid(
+                "fighting.mirroring_share",
+                "must be in (0, 1]",
+            ));
         }
         if self.min_inputs == 0 || self.min_inputs > 100_000 {
             return Err(MathError::invalid(
@@ -230,7 +245,8 @@ pub struct OperatorMeasures {
     /// Inputs the ratio was measured on.
     pub informativeness_inputs: u64,
     /// The share of the last judged reach's pushes that mirrored what was shown, in
-    /// the band (0 before any; from ½ on the reach mirrors).
+    /// the band (0 before any; from the detector's `mirroring_share` on the reach
+    /// mirrors).
     pub fighting: f64,
     /// Inputs the mirror score was measured on, over every reach and task.
     pub fighting_inputs: u64,
@@ -361,8 +377,8 @@ impl OperatorMeasures {
             && n > 0
         {
             let judged = n >= detector.min_inputs;
-            // Most of the reach's pushes mirror what was shown.
-            let mirrored = judged && 2 * in_band >= n;
+            // Enough of the reach's pushes mirror what was shown.
+            let mirrored = judged && f64::from(in_band) >= detector.mirroring_share * f64::from(n);
             if judged {
                 self.fighting = f64::from(in_band) / f64::from(n);
                 self.judged_reaches += 1;
@@ -459,10 +475,10 @@ mod tests {
             assert_eq!(reach(&mut direct, &[-1.0; 30]), 0);
         }
         // One mirroring reach between others; pushes far wider or narrower than the
-        // mirror (exploring the other side); reaches mirroring in under half their
+        // mirror (exploring the other side); reaches mirroring in under 40 % of their
         // pushes, however high their mean: never.
         let mut explorer = OperatorMeasures::default();
-        let mostly_wide: Vec<f64> = (0..30).map(|i| if i < 14 { 1.0 } else { 3.0 }).collect();
+        let mostly_wide: Vec<f64> = (0..30).map(|i| if i < 11 { 1.0 } else { 3.0 }).collect();
         for _ in 0..20 {
             assert_eq!(reach(&mut explorer, &[1.0; 30]), 0);
             assert_eq!(reach(&mut explorer, &[0.0; 30]), 0);
@@ -471,7 +487,7 @@ mod tests {
             assert_eq!(reach(&mut explorer, &mostly_wide), 0);
         }
         assert!(
-            (explorer.fighting - 14.0 / 30.0).abs() < 1e-12,
+            (explorer.fighting - 11.0 / 30.0).abs() < 1e-12,
             "share in the band"
         );
         assert!(!explorer.mirrored);
