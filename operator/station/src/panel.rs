@@ -131,7 +131,12 @@ fn problems(input: &PanelInput) -> Vec<String> {
     if let Some(conflict) = &health.conflict {
         lines.push(format!("  CONFLICT: {conflict}"));
     }
-    if let Some(conflict) = input.status.and_then(|s| s.conflict.as_ref()) {
+    // The planner words a duplicated node as the station does: shown once.
+    if let Some(conflict) = input
+        .status
+        .and_then(|s| s.conflict.as_ref())
+        .filter(|c| health.conflict.as_ref() != Some(*c))
+    {
         lines.push(format!("  CONFLICT (planner): {conflict}"));
     }
     match health.status_age {
@@ -420,5 +425,24 @@ mod tests {
             "{t}"
         );
         assert!(t.contains("CONFLICT: more than one planner"), "{t}");
+    }
+
+    #[test]
+    fn a_conflict_both_the_station_and_the_planner_see_is_shown_once() {
+        let mut s = status();
+        let mut h = health(40, true);
+        let both = "more than one station (convey-operator) on robot ur10".to_string();
+        h.conflict = Some(both.clone());
+        s.conflict = Some(both);
+        let t = text(&s, &h);
+        assert_eq!(t.matches("more than one station").count(), 1, "{t}");
+        // What only the planner knows is still shown.
+        s.conflict = Some("the arm follows another planner (stream 0000000b)".into());
+        let t = text(&s, &h);
+        assert!(
+            t.contains("CONFLICT (planner): the arm follows another planner"),
+            "{t}"
+        );
+        assert!(t.contains("CONFLICT: more than one station"), "{t}");
     }
 }
