@@ -770,9 +770,7 @@ impl SharedAutonomy {
             return;
         };
         let target = self.belief.most_likely();
-        let Some(toward) =
-            (self.working[target].cost_shape(&state).gradient(&state) * -1.0).normalized()
-        else {
+        let Some(toward) = self.toward(target, &state) else {
             return;
         };
         let speed = human.norm();
@@ -817,20 +815,17 @@ impl SharedAutonomy {
         if self.convention.uses_history() {
             return;
         }
-        let near_goal =
-            |task: usize| self.working[task].cost_to_go(&state) <= 3.0 * self.tasks[task].tolerance;
         // The input against every task demonstrated for in an earlier reach; the
         // reach is judged against the goal it ends at.
         for task in 0..self.working.len().min(DETECTOR_TASKS) {
             let Some(shown) = self.measures.demonstration(task) else {
                 continue;
             };
-            let goal = &self.working[task];
             // At the goal the line's direction says nothing.
-            if near_goal(task) {
+            if self.near_goal(task, &state) {
                 continue;
             }
-            let Some(now) = (goal.cost_shape(&state).gradient(&state) * -1.0).normalized() else {
+            let Some(now) = self.toward(task, &state) else {
                 continue;
             };
             // Against the line as it was when the reach's pushes began: a stick held
@@ -855,19 +850,27 @@ impl SharedAutonomy {
         if self.config.fighting.is_none()
             || self.config.condition != Condition::Ours
             || self.convention.uses_history()
-            || self.working[target].cost_to_go(&state) <= 3.0 * self.tasks[target].tolerance
+            || self.near_goal(target, &state)
         {
             return;
         }
-        let (Some(unit), Some(toward)) = (
-            action.normalized(),
-            (self.working[target].cost_shape(&state).gradient(&state) * -1.0).normalized(),
-        ) else {
+        let (Some(unit), Some(toward)) = (action.normalized(), self.toward(target, &state)) else {
             return;
         };
         let along = unit.dot(&toward);
         self.measures
             .demonstrating(target, unit - toward * along, along, seen);
+    }
+
+    /// The unit direction that makes progress on `task` from `state`, if any.
+    fn toward(&self, task: usize, state: &Vector) -> Option<Vector> {
+        (self.working[task].cost_shape(state).gradient(state) * -1.0).normalized()
+    }
+
+    /// Within the last stretch before `task`'s goal (3 tolerances), where the line's
+    /// direction says nothing: the fighting detector neither watches nor scores there.
+    fn near_goal(&self, task: usize, state: &Vector) -> bool {
+        self.working[task].cost_to_go(state) <= 3.0 * self.tasks[task].tolerance
     }
 
     /// What was measured of the operator so far.
