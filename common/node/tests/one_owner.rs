@@ -20,6 +20,26 @@ fn free_port() -> u16 {
 /// A peer session on loopback listening on `listen` (if any) and connecting to
 /// `connect` (if any), retrying a failed connect only after `retry_ms`.
 async fn session(listen: Option<u16>, connect: Option<u16>, retry_ms: u64) -> zenoh::Session {
+    open(listen, connect, retry_ms).await.unwrap()
+}
+
+/// A listening session on a port found free: another socket's connect can take that
+/// port before the session binds it (seen in CI), so another port is tried then.
+async fn listening_session() -> (zenoh::Session, u16) {
+    for _ in 0..10 {
+        let port = free_port();
+        if let Ok(s) = open(Some(port), None, 1000).await {
+            return (s, port);
+        }
+    }
+    panic!("no free port to listen on in ten tries");
+}
+
+async fn open(
+    listen: Option<u16>,
+    connect: Option<u16>,
+    retry_ms: u64,
+) -> zenoh::Result<zenoh::Session> {
     let mut c = zenoh::Config::default();
     let endpoints = |port: Option<u16>| {
         serde_json::to_string(
@@ -48,15 +68,14 @@ async fn session(listen: Option<u16>, connect: Option<u16>, retry_ms: u64) -> ze
     ] {
         c.insert_json5(key, &value).unwrap();
     }
-    zenoh::open(c).await.unwrap()
+    zenoh::open(c).await
 }
 
 /// One round: two sessions start an exclusive `node` on one robot id at once.
 /// Returns the error of the one that did not come up, and the watch of the one that
 /// did, with its session (its zid).
 async fn race(round: usize, node: Node) -> (PeerError, PeerWatch, String) {
-    let port = free_port();
-    let a = session(Some(port), None, 1000).await;
+    let (a, port) = listening_session().await;
     let b = session(None, Some(port), 1000).await;
     let keys = Keys::new(&RobotId::new(format!("race-{}-{round}", std::process::id())).unwrap());
     let barrier = Arc::new(tokio::sync::Barrier::new(2));
