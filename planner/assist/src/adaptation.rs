@@ -46,7 +46,7 @@
 //!   fires the planner switches that operator to Written + Ours unless told not to.
 
 use convey_math::error::positive;
-use convey_math::{MathError, Vector};
+use convey_math::{MathError, Task, Vector};
 use serde::{Deserialize, Serialize};
 
 /// Adaptive ε: the scale of the schedule's ε from the operator's measured
@@ -236,8 +236,9 @@ pub struct Demonstration {
 }
 
 /// What the planner has measured of one operator so far (carried across their
-/// interactions, and across planners with the same task order; a new operator starts
-/// from [`OperatorMeasures::default`]).
+/// interactions and layouts — a demonstration with its task's name, see
+/// [`OperatorMeasures::carry_demonstrations`]; a new operator starts from
+/// [`OperatorMeasures::default`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct OperatorMeasures {
     /// Smoothed informativeness ratio (0 direct, 1 as the robot shows).
@@ -346,6 +347,32 @@ impl OperatorMeasures {
             Some(slot) => *slot.get_or_insert(now),
             None => now,
         }
+    }
+
+    /// A new task set: each new task keeps what was demonstrated for the old task of
+    /// the same name (the same object, moved or listed in another order), the others
+    /// start with none — what the robot showed for one object demonstrates nothing
+    /// for another that took its place in the list. The reach under way is over
+    /// without a judgement. What belongs to the operator stays: informativeness, the
+    /// row of mirroring reaches, whether the detector fired.
+    pub fn carry_demonstrations(&mut self, old: &[Task], new: &[Task]) {
+        let mut carried = [None; DETECTOR_TASKS];
+        for (slot, task) in carried.iter_mut().zip(new) {
+            *slot = old
+                .iter()
+                .position(|o| o.name == task.name)
+                .and_then(|i| self.demonstration(i));
+        }
+        self.demonstrated = carried;
+        self.demonstrating = [None; DETECTOR_TASKS];
+        self.reach = [(0, 0); DETECTOR_TASKS];
+        self.reference = [None; DETECTOR_TASKS];
+    }
+
+    /// Forgets every demonstration (the robot now shows another convention), as
+    /// [`Self::carry_demonstrations`] does for a task that is gone.
+    pub fn forget_demonstrations(&mut self) {
+        self.carry_demonstrations(&[], &[]);
     }
 
     /// Takes in one input's mirror score against `task`'s earlier demonstration (see
@@ -582,5 +609,28 @@ mod tests {
             side * -1.0,
             "no goal reached"
         );
+        // A new task set forgets what was shown and the reach under way, not the
+        // operator's row.
+        let mut row = OperatorMeasures::default();
+        on(&mut row, 0, &[1.0; 10]);
+        row.demonstrating(0, side * sin60, cos60, 1.0);
+        row.end_reach(None, Some(0));
+        row.observe_mirror(&detector, 0, 1.0);
+        let at = |name: &str, y: f64| Task::reach(name, Vector::new2(0.9, y));
+        let (can, notepad, cup) = (at("can", 0.2), at("notepad", -0.2), at("cup", 0.1));
+        // The same objects, moved and listed the other way round: the can's follows it.
+        row.carry_demonstrations(&[can.clone(), notepad.clone()], &[notepad, can.clone()]);
+        assert!(!row.was_demonstrated(0));
+        assert_eq!(row.demonstration(1).unwrap().side, side);
+        assert_eq!(row.mirroring_reaches, 1);
+        assert!(!row.end_reach(Some(&detector), Some(0)), "nothing scored");
+        assert_eq!(row.judged_reaches, 1);
+        // Another object in the can's place starts with nothing, as after a convention
+        // swap every task does.
+        row.carry_demonstrations(&[at("notepad", -0.2), can.clone()], &[can.clone(), cup]);
+        assert!(row.was_demonstrated(0) && !row.was_demonstrated(1));
+        row.forget_demonstrations();
+        assert!(!row.was_demonstrated(0));
+        assert_eq!(row.mirroring_reaches, 1);
     }
 }

@@ -492,12 +492,16 @@ impl SharedAutonomy {
         self.config = config;
         if convention_changed {
             self.rescore();
+            // What the robot showed under the old convention is not what it shows now.
+            self.measures.forget_demonstrations();
         }
         Ok(())
     }
 
     /// Replaces the task set (and the configuration, whose convention may depend on the
-    /// task order). The belief starts again from uniform.
+    /// task order). The belief starts again from uniform; the fighting detector keeps
+    /// what was demonstrated for the tasks that keep their names
+    /// ([`OperatorMeasures::carry_demonstrations`]).
     pub fn set_tasks(
         &mut self,
         tasks: Vec<Task>,
@@ -512,8 +516,17 @@ impl SharedAutonomy {
             ));
         }
         config.validate(&tasks)?;
-        self.convention = config.convention.build(&tasks)?;
-        self.actions = config.actions.build(dim, config.v_max)?;
+        let convention = config.convention.build(&tasks)?;
+        let actions = config.actions.build(dim, config.v_max)?;
+        // The reach under way ends at the old tasks' goals, judged against what was
+        // shown for them; what was shown stays with the tasks of the same name.
+        if !self.reach_ended {
+            let reached = self.last_state.map(|s| self.goal_at(&s));
+            self.close_reach(reached);
+        }
+        self.measures.carry_demonstrations(&self.tasks, &tasks);
+        self.convention = convention;
+        self.actions = actions;
         self.log_normalizers = vec![0.0; tasks.len()];
         self.log_likelihoods = vec![0.0; tasks.len()];
         self.scratch = vec![0.0; tasks.len()];
@@ -906,7 +919,7 @@ impl SharedAutonomy {
     }
 
     /// Carries the measures of an operator over from another planner (the same
-    /// operator in a new block or layout).
+    /// operator in a new block; for other tasks, carry the demonstrations first).
     pub fn set_measures(&mut self, measures: OperatorMeasures) {
         self.measures = measures;
     }

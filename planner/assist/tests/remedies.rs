@@ -16,17 +16,38 @@ const START: Vector = Vector::new2(0.5, 0.0);
 const CAN: Vector = Vector::new2(0.89, 0.35);
 const NOTEPAD: Vector = Vector::new2(0.89, -0.35);
 
+fn config() -> AssistanceConfig {
+    AssistanceConfig {
+        adaptive_epsilon: Some(AdaptiveEpsilon::default()),
+        fighting: Some(FightingDetector::default()),
+        ..AssistanceConfig::paper_defaults()
+    }
+}
+
 fn planner() -> SharedAutonomy {
     let tasks = vec![
         Task::reach("soup_can", CAN),
         Task::reach("notepad", NOTEPAD),
     ];
-    let config = AssistanceConfig {
-        adaptive_epsilon: Some(AdaptiveEpsilon::default()),
-        fighting: Some(FightingDetector::default()),
-        ..AssistanceConfig::paper_defaults()
-    };
-    SharedAutonomy::new(tasks, config, OptimizerSettings::REAL_TIME).unwrap()
+    SharedAutonomy::new(tasks, config(), OptimizerSettings::REAL_TIME).unwrap()
+}
+
+/// One reach from the start pushing straight at `goal` at 0.2 m/s, ended where it got
+/// to; whether the detector fired.
+fn straight_reach(p: &mut SharedAutonomy, goal: Vector) -> bool {
+    p.reset();
+    let mut s = START;
+    for _ in 0..600 {
+        if s.distance(&goal) < 0.02 {
+            break;
+        }
+        let out = p
+            .tick(s, (goal - s).normalized().unwrap() * 0.2, DT)
+            .unwrap();
+        s += out.blended * DT;
+    }
+    assert!(s.distance(&goal) < 0.03, "ended at {s:?}");
+    p.end_reach(&s)
 }
 
 /// How an operator answers what the robot demonstrated in their last reach, reaching
@@ -151,4 +172,48 @@ fn the_detector_fires_on_a_canceller_in_the_second_reach_after_a_demonstration_o
         let (_, fired) = drive(operator, 6, true);
         assert_eq!(fired, None, "{operator:?}");
     }
+}
+
+/// A layout switched live: what the robot showed for the can stays with the can,
+/// wherever it is listed, and demonstrates nothing for another object in its place —
+/// the first reach for that one is not judged, and shows its own.
+#[test]
+fn a_demonstration_stays_with_its_object_when_the_layout_changes() {
+    let mut p = planner();
+    assert!(!straight_reach(&mut p, CAN));
+    assert!(
+        p.measures().was_demonstrated(0),
+        "the can's exaggeration was shown"
+    );
+    assert!(!straight_reach(&mut p, CAN));
+    let judged = p.measures().judged_reaches;
+    assert_eq!(judged, 1, "the second reach was judged against the first's");
+    // The same two objects, listed the other way round: the can's is kept, as task 1.
+    let swapped = vec![
+        Task::reach("notepad", NOTEPAD),
+        Task::reach("soup_can", CAN),
+    ];
+    p.set_tasks(swapped, config()).unwrap();
+    assert!(!p.measures().was_demonstrated(0) && p.measures().was_demonstrated(1));
+    // Other objects: nothing was shown for them.
+    let (cup, book) = (Vector::new2(0.75, -0.4), Vector::new2(0.75, 0.4));
+    p.set_tasks(
+        vec![Task::reach("cup", cup), Task::reach("book", book)],
+        config(),
+    )
+    .unwrap();
+    assert!(!p.measures().was_demonstrated(0) && !p.measures().was_demonstrated(1));
+    assert!(!straight_reach(&mut p, cup));
+    assert_eq!(
+        p.measures().judged_reaches,
+        judged,
+        "judged against the can's"
+    );
+    assert!(p.measures().was_demonstrated(0), "the cup's was shown");
+    // Another convention shows something else: what the old one showed is gone.
+    let mut other = config();
+    other.convention = convey_math::ConventionSpec::Cosine { beta: 7.5 };
+    assert_ne!(other.convention, config().convention);
+    p.set_config(other).unwrap();
+    assert!(!p.measures().was_demonstrated(0));
 }

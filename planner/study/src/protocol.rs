@@ -270,6 +270,7 @@ pub fn run_participant(
         after_shown: 0,
         ticks: 0,
         measures: OperatorMeasures::default(),
+        measured_tasks: Vec::new(),
         assisted: (0, 0, 0),
         detection: None,
         adaptive: condition.adaptive(),
@@ -321,6 +322,7 @@ pub fn run_participant(
         .map(|stage| {
             let mut model = build_model(draw, 2, &config.part1.styles);
             run.measures = OperatorMeasures::default();
+            run.measured_tasks = Vec::new();
             run.handed = false;
             run.block(stage, &regret_block, &mut *model)
         })
@@ -442,6 +444,8 @@ struct Runner<'a> {
     ticks: u64,
     /// What the planner measured of this participant, carried from block to block.
     measures: OperatorMeasures,
+    /// The tasks the measures' demonstrations were shown for.
+    measured_tasks: Vec<Task>,
     /// Assisted reaches, inputs and ticks so far (for the detection delay).
     assisted: (u32, u32, u64),
     /// When the fighting detector fired.
@@ -487,6 +491,10 @@ impl Runner<'_> {
         let mut planner =
             SharedAutonomy::new(tasks.clone(), assistance, OptimizerSettings::REAL_TIME)
                 .with_context(|| format!("planner for layout {:?}", stage.layout.name))?;
+        // A demonstration stays with its object (part 1 moves the same two).
+        self.measures
+            .carry_demonstrations(&self.measured_tasks, tasks);
+        self.measured_tasks.clone_from(tasks);
         planner.set_measures(self.measures);
         let setup = Setup {
             tasks,
