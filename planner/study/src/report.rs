@@ -943,7 +943,7 @@ pub fn detection_markdown(out: &mut String, facts: &[DetectionFact], seeds: usiz
          already seen demonstrated (the detector scores nothing before that; target ≥ 90 % of cancellers, ≤ 2 % of the others).\n\n\
          \"Judged reaches\": the reaches it judged (scored against a goal demonstrated for in an earlier reach), with the \
          quartiles of the share of their pushes that mirrored what was shown (within the band) and the share of reaches \
-         judged to mirror (half their pushes or more).\n\n\
+         judged to mirror (at least the detector's `mirroring_share` of their pushes, 40 % by default).\n\n\
          | model | participants | fired | within 2 shown | median delay: reaches / inputs / s | fastest / slowest (inputs) | judged reaches | pushes mirroring, p25 / median / p75 | reaches mirroring |\n|---|---:|---:|---:|---|---|---:|---|---:|",
         seeds,
         if seeds == 1 { "" } else { "s" },
