@@ -63,7 +63,7 @@ pub struct StudyArgs {
 /// Runs the study with a progress bar, writes its outputs and prints the checks.
 pub fn run(args: StudyArgs) -> Result<()> {
     if args.show_default_config {
-        print!("{}", toml::to_string(&StudyConfig::default())?);
+        print!("{}", crate::annotated::annotated_default()?);
         return Ok(());
     }
     let out = args.out.clone().context("--out DIR is required")?;

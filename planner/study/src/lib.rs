@@ -6,6 +6,7 @@
 //! (model and parameters drawn from the seed and the condition), each with their own
 //! random stream, so results do not depend on how many threads simulate them.
 
+pub mod annotated;
 pub mod calibration;
 pub mod command;
 pub mod config;

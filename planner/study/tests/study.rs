@@ -158,6 +158,7 @@ fn bad_input_is_refused_with_a_clear_message_and_writes_nothing() {
     assert!(ok);
     let parsed: StudyConfig = toml::from_str(&default).unwrap();
     assert_eq!(parsed, StudyConfig::default());
+    assert!(default.contains("# Control period of the simulated teleoperation (s).\ndt = 0.02"));
     let config = std::env::temp_dir().join(format!("convey-study-{}.toml", std::process::id()));
     std::fs::write(&config, format!("{default}\nspeed_of_light = 1\n")).unwrap();
     let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
