@@ -222,23 +222,23 @@ const NOTES: &[(&str, &str)] = &[
     ),
     (
         "fighting.threshold",
-        "An input mirrors what was shown when its mirror score is at least this …",
+        "An input's mirror score m = −∠(push)/∠(shown), both from the straight line to\nthe goal: 1 the exact mirror of what was shown, 0 the direct push, −1 following\nit. The input mirrors when m is at least this (above 0) …",
     ),
     (
         "fighting.at_most",
-        "… and at most this (1: the exact mirror).",
+        "… and at most this (above threshold, at most 10).",
     ),
     (
         "fighting.min_inputs",
-        "Scored inputs before a reach is judged.",
+        "Least inputs scored against the goal reached for a reach to be judged (1 to\n100000); a scored reach shorter than that starts the row again.",
     ),
     (
         "fighting.mirroring_share",
-        "A judged reach mirrors when at least this share of its inputs mirror.",
+        "A judged reach mirrors when at least this share of its inputs mirror (0 to 1).",
     ),
     (
         "fighting.reaches",
-        "Mirroring reaches in a row that fire it.",
+        "Mirroring reaches in a row that fire it (1 to 100).",
     ),
     (
         "fighting.switch_to_written",
@@ -250,7 +250,8 @@ const NOTES: &[(&str, &str)] = &[
 const HEADER: &str = "\
 # convey-study: the default study set-up (`convey-study --show-default-config`).
 # Save it, edit it and pass it with --config FILE. Unknown keys are refused, and so
-# are missing ones (only the [operator_scales] and [fighting] tables may be left out).
+# are missing ones, except in [operator_scales] and [fighting]: those tables, and any
+# of their keys, may be left out (a key left out there takes its default).
 
 ";
 

@@ -84,7 +84,10 @@ pub fn run(args: StudyArgs) -> Result<()> {
     if let Some(population) = &args.population {
         config.population = population.clone();
     }
-    config.validate().context("invalid study configuration")?;
+    config.validate().with_context(|| match &args.config {
+        Some(path) => format!("invalid study config {}", path.display()),
+        None => "invalid study configuration".to_string(),
+    })?;
     let threads = args.threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
     });

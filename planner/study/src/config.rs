@@ -315,6 +315,7 @@ impl StudyConfig {
             "start: must be a finite [x, y]"
         );
         self.blend.validate().map_err(convey_node::zenoh_error)?;
+        self.fighting.validate().map_err(convey_node::zenoh_error)?;
         self.population()?;
         self.operator_scales
             .validate()

@@ -692,6 +692,7 @@ pub fn details_json(run: &StudyRun, summary: &Summary) -> serde_json::Value {
         "participants_per_condition": run.request.participants,
         "interactions": run.request.interactions,
         "population": run.request.config.population,
+        "config": run.request.config,
         "layouts": summary.layouts,
         "success_thresholds_inputs": {"part1": summary.part1_thresholds, "part3": summary.part3_threshold},
         "tests": {
@@ -934,21 +935,34 @@ pub fn detection_facts(run: &StudyRun) -> Vec<DetectionFact> {
 
 /// The detection table: per model, how often the detector fired (for the cancellers a
 /// detection, for everyone else a false alarm) and after how long.
-pub fn detection_markdown(out: &mut String, facts: &[DetectionFact], seeds: usize) {
+pub fn detection_markdown(
+    out: &mut String,
+    facts: &[DetectionFact],
+    seeds: usize,
+    detector: &convey_assist::adaptation::FightingDetector,
+) {
     let _ = writeln!(
         out,
         "## The fighting detector ({} seed{}, conditions {} and {})\n\n\
-         Delay from the first assisted input of part 1 to the input on which it fired. For cancellers a firing is a detection; \
+         Its settings: an input mirrors when its mirror score lies in [{:.3}, {:.3}], a reach of at least {} scored inputs \
+         mirrors when at least {:.0} % of them do, {} mirroring reaches in a row fire it.\n\n\
+         Delay from the first assisted input of part 1 to the input on which it fired (reaches: those finished before the one \
+         it fired in). For cancellers a firing is a detection; \
          for every other model it is a false alarm. \"Within 2 shown\": fired by the second reach on a task the participant had \
          already seen demonstrated (the detector scores nothing before that; target ≥ 90 % of cancellers, ≤ 2 % of the others).\n\n\
          \"Judged reaches\": the reaches it judged (scored against a goal demonstrated for in an earlier reach), with the \
          quartiles of the share of their pushes that mirrored what was shown (within the band) and the share of reaches \
-         judged to mirror (at least the detector's `mirroring_share` of their pushes, 40 % by default).\n\n\
+         judged to mirror.\n\n\
          | model | participants | fired | within 2 shown | median delay: reaches / inputs / s | fastest / slowest (inputs) | judged reaches | pushes mirroring, p25 / median / p75 | reaches mirroring |\n|---|---:|---:|---:|---|---|---:|---|---:|",
         seeds,
         if seeds == 1 { "" } else { "s" },
         StudyCondition::OursAutoWritten.label(),
-        StudyCondition::OursAdaptiveAutoWritten.label()
+        StudyCondition::OursAdaptiveAutoWritten.label(),
+        detector.threshold,
+        detector.at_most,
+        detector.min_inputs,
+        100.0 * detector.mirroring_share,
+        detector.reaches,
     );
     for &kind in ModelKind::ALL {
         let of_kind: Vec<&DetectionFact> = facts.iter().filter(|f| f.model == kind).collect();
@@ -1091,7 +1105,12 @@ pub fn summary_markdown(
     }
     let _ = writeln!(out, "## The paper's claims, seed {}\n", r.seed);
     claims_markdown(&mut out, &[summary.checks()]);
-    detection_markdown(&mut out, detections, across.len().max(1));
+    detection_markdown(
+        &mut out,
+        detections,
+        across.len().max(1),
+        &r.config.fighting,
+    );
     if let Some((fit, g)) = explorer_fit(run, summary) {
         let _ = writeln!(
             out,

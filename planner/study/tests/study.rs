@@ -166,6 +166,19 @@ fn bad_input_is_refused_with_a_clear_message_and_writes_nothing() {
     std::fs::write(&config, default.replace("dt = 0.02", "dt = -1.0")).unwrap();
     let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
     assert!(!ok && stderr.contains("dt"), "{stderr}");
+    // The detector's settings are checked when the file is read, naming it.
+    std::fs::write(
+        &config,
+        default.replace("mirroring_share = 0.4", "mirroring_share = 1.5"),
+    )
+    .unwrap();
+    let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
+    assert!(
+        !ok && stderr.contains("fighting.mirroring_share")
+            && stderr.contains(config.to_str().unwrap())
+            && !stderr.contains("participant"),
+        "{stderr}"
+    );
     std::fs::write(
         &config,
         default.replace("adoption_rate = 1.0", "adoption_rate = 0.0"),
