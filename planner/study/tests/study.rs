@@ -160,35 +160,28 @@ fn bad_input_is_refused_with_a_clear_message_and_writes_nothing() {
     assert_eq!(parsed, StudyConfig::default());
     assert!(default.contains("# Control period of the simulated teleoperation (s).\ndt = 0.02"));
     let config = std::env::temp_dir().join(format!("convey-study-{}.toml", std::process::id()));
-    std::fs::write(&config, format!("{default}\nspeed_of_light = 1\n")).unwrap();
-    let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
-    assert!(!ok && stderr.contains("speed_of_light"), "{stderr}");
-    std::fs::write(&config, default.replace("dt = 0.02", "dt = -1.0")).unwrap();
-    let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
-    assert!(!ok && stderr.contains("dt"), "{stderr}");
+    let config_path = config.to_str().unwrap();
+    // Runs the study on `text` as its config file; its stderr, having failed.
+    let refused = |text: String| {
+        std::fs::write(&config, text).unwrap();
+        let (ok, _, stderr) = study(&["--config", config_path, "--out", &out]);
+        assert!(!ok, "accepted: {stderr}");
+        stderr
+    };
+    let stderr = refused(format!("{default}\nspeed_of_light = 1\n"));
+    assert!(stderr.contains("speed_of_light"), "{stderr}");
+    let stderr = refused(default.replace("dt = 0.02", "dt = -1.0"));
+    assert!(stderr.contains("dt"), "{stderr}");
     // The detector's settings are checked when the file is read, naming it.
-    std::fs::write(
-        &config,
-        default.replace("mirroring_share = 0.4", "mirroring_share = 1.5"),
-    )
-    .unwrap();
-    let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
+    let stderr = refused(default.replace("mirroring_share = 0.4", "mirroring_share = 1.5"));
     assert!(
-        !ok && stderr.contains("fighting.mirroring_share")
-            && stderr.contains(config.to_str().unwrap())
+        stderr.contains("fighting.mirroring_share")
+            && stderr.contains(config_path)
             && !stderr.contains("participant"),
         "{stderr}"
     );
-    std::fs::write(
-        &config,
-        default.replace("adoption_rate = 1.0", "adoption_rate = 0.0"),
-    )
-    .unwrap();
-    let (ok, _, stderr) = study(&["--config", config.to_str().unwrap(), "--out", &out]);
-    assert!(
-        !ok && stderr.contains("operator_scales.adoption_rate"),
-        "{stderr}"
-    );
+    let stderr = refused(default.replace("adoption_rate = 1.0", "adoption_rate = 0.0"));
+    assert!(stderr.contains("operator_scales.adoption_rate"), "{stderr}");
     assert!(!dir.join("results.json").exists());
     let _ = std::fs::remove_file(&config);
     // An --out that is a file is named before anything runs.
