@@ -129,9 +129,9 @@ pub struct InteractionRecord {
 /// How the fighting detector judged one reach, against the goal it ended at.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Judgement {
-    /// The pushes' mean mirror score (1 the exact mirror of what was shown).
+    /// The share of the reach's scored pushes that lay in the mirror band.
     pub score: f64,
-    /// Most pushes lay in the mirror band.
+    /// At least the detector's `mirroring_share` of them did: a mirroring reach.
     pub mirrored: bool,
 }
 
