@@ -1063,6 +1063,19 @@ pub fn claims_json(first_seed: u64, across: &[Vec<Check>]) -> serde_json::Value 
     json!({"first_seed": first_seed, "seeds": across.len(), "claims": claims})
 }
 
+/// Which seeds summary.md covers: one, or several of which the per-seed tables show the
+/// first.
+fn seeds_heading(first: u64, seeds: usize) -> String {
+    if seeds > 1 {
+        format!(
+            "seeds {first}…{} (the claims over all of them and the fighting detector pool every seed; the other tables are seed {first}'s)",
+            first.wrapping_add(seeds as u64 - 1)
+        )
+    } else {
+        format!("seed {first}")
+    }
+}
+
 /// summary.md: the tables with p-values; `across` holds the checks of every seed run.
 pub fn summary_markdown(
     run: &StudyRun,
@@ -1074,10 +1087,13 @@ pub fn summary_markdown(
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "# Study simulation\n\nseed {}, {} participants per condition (different people in every condition, as the paper's between-subjects design), \
+        "# Study simulation\n\n{}, {} participants per condition (different people in every condition, as the paper's between-subjects design), \
          REG runs of {} interactions, population `{}`.\n\
          p: two-sided Mann–Whitney U on per-participant values. The success bars pool No Assist, Written and Ours (the paper's conditions).\n",
-        r.seed, r.participants, r.interactions, r.config.population
+        seeds_heading(r.seed, across.len()),
+        r.participants,
+        r.interactions,
+        r.config.population
     );
     for (condition, draws) in StudyCondition::ALL.iter().zip(&run.draws) {
         let composition: Vec<String> = ModelKind::ALL

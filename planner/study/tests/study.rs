@@ -96,6 +96,7 @@ fn writes_the_documented_outputs_and_the_same_seed_gives_the_same_files() {
         "Mann–Whitney",
         "claims",
         "Can the layouts tell the methods apart?",
+        "seeds 5…6 (the claims over all of them",
     ] {
         assert!(summary.contains(section), "summary.md lacks {section}");
     }
