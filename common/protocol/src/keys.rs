@@ -226,6 +226,12 @@ impl Keys {
         format!("{}/planner/config/live", self.root)
     }
 
+    /// Study session → station: JSON [`crate::prompt::StudyPrompt`], what the operator
+    /// is asked to do now.
+    pub fn study_prompt(&self) -> String {
+        format!("{}/study/prompt", self.root)
+    }
+
     /// Planner queryable: start a new interaction (belief back to the prior).
     pub fn planner_reset(&self) -> String {
         format!("{}/planner/reset", self.root)

@@ -6,6 +6,7 @@
 pub mod clock;
 pub mod fields;
 pub mod keys;
+pub mod prompt;
 pub mod sender_gate;
 pub mod status;
 pub mod status_line;

@@ -47,7 +47,9 @@ enum Command {
         /// mimic, reader, canceller.
         #[arg(long, default_value = "gamepad", value_name = "SOURCE")]
         input: InputChoice,
-        /// The simulated operator's goal (a task name of the running scene).
+        /// The simulated operator's goal (a task name of the running scene). A
+        /// `model:KIND` operator without one reaches for what a study session
+        /// (`convey-study session`) prompts.
         #[arg(long)]
         goal: Option<String>,
     },
@@ -281,6 +283,19 @@ fn run(
             topic.as_deref(),
             &config.ros2,
         )?),
+        InputChoice::Model(kind) if goal.is_none() => {
+            tracing::info!(
+                "{kind} operator: no --goal, so it reaches for what a study session \
+                 (convey-study session) prompts"
+            );
+            let setup = planner_setup(&station, SETUP_TIMEOUT)?;
+            Box::new(input::model::PromptedModel::new(
+                kind,
+                config.mapping.max_speed,
+                setup.max_robot_share,
+                config.simulated.seed,
+            ))
+        }
         InputChoice::Model(kind) => {
             let name = goal.context("--input model:KIND needs --goal TASK")?;
             let setup = planner_setup(&station, SETUP_TIMEOUT)?;
@@ -321,6 +336,7 @@ fn run(
             robot_position: station.robot_position(),
         };
         source.observe_planner(status.as_ref());
+        source.observe_prompt(station.prompt().map(|(p, _)| p).as_ref());
         let (twist, frames, deadman) = match source.read(&view) {
             Reading::Axes { axes, deadman } => (
                 mapping::map_axes(&config.mapping, axes),
@@ -380,6 +396,7 @@ fn run(
         if last_panel.elapsed() >= panel_period {
             let health = station.health();
             let goals = goals.lock().map(|g| g.clone()).unwrap_or_default();
+            let prompt = station.prompt();
             let mut lines = panel::render(&panel::PanelInput {
                 status: status.as_ref(),
                 health: &health,
@@ -390,6 +407,7 @@ fn run(
                 goals: &goals.goals,
                 grasp_tasks: &goals.grasp_tasks,
                 help: source.help(),
+                prompt: prompt.as_ref().map(|(p, age)| (p, *age)),
             });
             let bad = station.bad_statuses();
             if bad > 0 {

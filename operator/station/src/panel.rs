@@ -2,11 +2,12 @@
 //! arm's position and its distance to each goal, in the Written condition the
 //! plain-language hint, and whatever is wrong — a stale status, a planner gone, a
 //! conflict on the robot id, commands not followed, the robot's own reason for
-//! refusing motion. Drawn in place on an interactive terminal, as a log line once a
+//! refusing motion; during a study session, its prompt and the description shown. Drawn in place on an interactive terminal, as a log line once a
 //! second otherwise.
 
 use crate::station::{Followed, Health};
 use convey_math::Vector;
+use convey_protocol::prompt::StudyPrompt;
 use convey_protocol::status::PlannerStatus;
 use std::io::Write;
 use std::time::Duration;
@@ -30,6 +31,35 @@ pub struct PanelInput<'a> {
     pub grasp_tasks: &'a [String],
     /// Key help, for the keyboard.
     pub help: Option<&'a str>,
+    /// The study session's prompt and its age, when a session runs.
+    pub prompt: Option<(&'a StudyPrompt, Duration)>,
+}
+
+/// A session prompts every second while a step lasts: silent for longer, it is gone.
+const PROMPT_SILENT_AFTER: Duration = Duration::from_secs(3);
+
+/// The study session's lines: what to do now, and the description shown.
+fn prompt_lines(prompt: Option<(&StudyPrompt, Duration)>) -> Vec<String> {
+    let Some((p, age)) = prompt else {
+        return Vec::new();
+    };
+    if p.done {
+        return vec![format!("  study ({}): {}", p.participant, p.text)];
+    }
+    let mut lines = vec![format!(
+        "  study ({}, {}): {}",
+        p.participant, p.part, p.text
+    )];
+    if let Some(description) = &p.description {
+        lines.push(format!("  description: {description}"));
+    }
+    if age > PROMPT_SILENT_AFTER {
+        lines.push(format!(
+            "  the study session is silent ({:.0} s since its last prompt)",
+            age.as_secs_f64()
+        ));
+    }
+    lines
 }
 
 pub fn render(input: &PanelInput) -> Vec<String> {
@@ -41,6 +71,7 @@ pub fn render(input: &PanelInput) -> Vec<String> {
             "convey operator [{}] — waiting for the planner's status…",
             input.source
         ));
+        lines.extend(prompt_lines(input.prompt));
         lines.extend(problems);
         lines.extend(input.help.map(str::to_string));
         return lines;
@@ -58,6 +89,7 @@ pub fn render(input: &PanelInput) -> Vec<String> {
         input.speed_scale * 100.0,
         if input.deadman { "held" } else { "released" }
     ));
+    lines.extend(prompt_lines(input.prompt));
     let stale = health.status_age.is_some_and(|age| age > STALE_AFTER);
     for name in &s.tasks {
         let p = s.belief.get(name).copied().unwrap_or(0.0);
@@ -296,8 +328,49 @@ mod tests {
             goals: &[("soup_can".into(), Vector::new3(0.5, 0.1, 0.4))],
             grasp_tasks: &[],
             help: Some("keys: …"),
+            prompt: None,
         })
         .join("\n")
+    }
+
+    /// A study session's prompt and description are shown, and so is its silence.
+    #[test]
+    fn the_study_prompt_is_shown_and_a_silent_session_said() {
+        let s = status();
+        let h = health(40, true);
+        let prompt = StudyPrompt {
+            participant: "P07".into(),
+            step: 4,
+            part: "part 1, far".into(),
+            text: "Reach the soup can.".into(),
+            description: Some("Push left for the soup can.".into()),
+            ..StudyPrompt::default()
+        };
+        let with = |age: u64| {
+            render(&PanelInput {
+                status: Some(&s),
+                health: &h,
+                source: "gamepad",
+                deadman: false,
+                speed_scale: 1.0,
+                position: None,
+                goals: &[],
+                grasp_tasks: &[],
+                help: None,
+                prompt: Some((&prompt, Duration::from_secs(age))),
+            })
+            .join("\n")
+        };
+        let t = with(0);
+        assert!(
+            t.contains("study (P07, part 1, far): Reach the soup can.")
+                && t.contains("description: Push left for the soup can.")
+                && !t.contains("silent"),
+            "{t}"
+        );
+        let t = with(10);
+        assert!(t.contains("the study session is silent (10 s"), "{t}");
+        assert!(!text(&s, &h).contains("study"));
     }
 
     /// The hold at a goal and a carry are said on the panel, with what ends them.
@@ -324,6 +397,7 @@ mod tests {
             goals: &[],
             grasp_tasks: &["soup_can".into()],
             help: None,
+            prompt: None,
         })
         .join("\n");
         assert!(

@@ -8,6 +8,7 @@ use anyhow::Context as _;
 use convey_math::Vector;
 use convey_node::{self as node, NodeArgs, PeerWatch};
 use convey_protocol::keys::{Keys, Node};
+use convey_protocol::prompt::StudyPrompt;
 use convey_protocol::status::{self, PlannerStatus, RobotStatus};
 use convey_protocol::wire::{
     GripperRequest, GripperState, Header, OperatorCommand, RobotState, TwistFrames,
@@ -30,6 +31,8 @@ pub struct Station {
     robot: Latest<RobotState>,
     robot_status: Latest<RobotStatus>,
     status: Latest<PlannerStatus>,
+    /// The study session's latest prompt (`convey-study session`), if one runs.
+    prompt: Latest<StudyPrompt>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     peers: PeerWatch,
     /// The rerun recording of what the station sees, if `--rerun` asked for one.
@@ -83,6 +86,29 @@ fn store<T>(slot: &Latest<T>, value: T) {
     }
 }
 
+/// Keeps the latest message on `key` in `slot`; one that does not decode is counted in
+/// `bad` and warned of (rate-limited).
+fn keep_latest<T: Send + 'static, E: std::fmt::Display + 'static>(
+    session: &zenoh::Session,
+    key: String,
+    slot: &Latest<T>,
+    bad: &Arc<AtomicU64>,
+    decode: fn(&[u8]) -> Result<T, E>,
+) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
+    let (slot, bad) = (slot.clone(), bad.clone());
+    session
+        .declare_subscriber(key)
+        .callback(move |sample| match decode(&sample.payload().to_bytes()) {
+            Ok(value) => store(&slot, value),
+            Err(e) => {
+                bad.fetch_add(1, Ordering::Relaxed);
+                BAD_STATUS.warn(&e);
+            }
+        })
+        .wait()
+        .map_err(err)
+}
+
 fn record(recorder: &Option<RerunHandle>, event: impl FnOnce() -> Event) {
     if let Some(r) = recorder {
         r.send(event());
@@ -124,20 +150,13 @@ impl Station {
             .map_err(err)?;
         let bad_statuses = Arc::new(AtomicU64::new(0));
         let robot_status: Latest<RobotStatus> = Arc::default();
-        let (robot_status_slot, bad) = (robot_status.clone(), bad_statuses.clone());
-        let robot_status_sub = session
-            .declare_subscriber(keys.robot_status())
-            .callback(
-                move |sample| match RobotStatus::decode(&sample.payload().to_bytes()) {
-                    Ok(s) => store(&robot_status_slot, s),
-                    Err(e) => {
-                        bad.fetch_add(1, Ordering::Relaxed);
-                        BAD_STATUS.warn(&e);
-                    }
-                },
-            )
-            .wait()
-            .map_err(err)?;
+        let robot_status_sub = keep_latest(
+            &session,
+            keys.robot_status(),
+            &robot_status,
+            &bad_statuses,
+            RobotStatus::decode,
+        )?;
         let bag = station_args
             .bag
             .record
@@ -174,6 +193,14 @@ impl Station {
             })
             .wait()
             .map_err(err)?;
+        let prompt: Latest<StudyPrompt> = Arc::default();
+        let prompt_sub = keep_latest(
+            &session,
+            keys.study_prompt(),
+            &prompt,
+            &bad_statuses,
+            StudyPrompt::decode,
+        )?;
         Station {
             session,
             keys,
@@ -181,7 +208,8 @@ impl Station {
             robot,
             robot_status,
             status,
-            _subscribers: vec![robot_sub, robot_status_sub, status_sub],
+            prompt,
+            _subscribers: vec![robot_sub, robot_status_sub, status_sub, prompt_sub],
             peers,
             recorder,
             bad_statuses,
@@ -315,6 +343,14 @@ impl Station {
     /// How many statuses (planner's or robot's) did not decode so far.
     pub fn bad_statuses(&self) -> u64 {
         self.bad_statuses.load(Ordering::Relaxed)
+    }
+
+    /// The study session's latest prompt and how long ago it came (a session prompts
+    /// every second while a step lasts).
+    pub fn prompt(&self) -> Option<(StudyPrompt, Duration)> {
+        let slot = self.prompt.lock().ok()?;
+        let (prompt, at) = slot.as_ref()?;
+        Some((prompt.clone(), at.elapsed()))
     }
 
     /// The latest planner status, however old.

@@ -63,6 +63,9 @@ pub trait InputSource {
     /// The planner's latest status, given before every `read` (simulated operators
     /// watch what the robot does).
     fn observe_planner(&mut self, _status: Option<&convey_protocol::status::PlannerStatus>) {}
+    /// The study session's latest prompt, if a session runs, given before every `read`
+    /// (a model operator reaches for what it asks).
+    fn observe_prompt(&mut self, _prompt: Option<&convey_protocol::prompt::StudyPrompt>) {}
     /// Interactive sources own the terminal (raw mode) and want the panel.
     fn interactive(&self) -> bool {
         false

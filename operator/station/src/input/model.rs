@@ -13,6 +13,7 @@ use convey_operator_models::{
     HeldStyle, ModelKind, OperatorModel, ParticipantDraw, Perception, Population, RobotView,
     SimRng, StyleSpace, build_model, understood_style,
 };
+use convey_protocol::prompt::StudyPrompt;
 use convey_protocol::status::PlannerStatus;
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
@@ -254,6 +255,124 @@ impl InputSource for ModelInput {
     }
 }
 
+/// `--input model:KIND` without `--goal`: a study participant driven by the study
+/// session's prompts (`convey-study session`). Each prompt with a new step ends the
+/// reach under way (the model learns from it); a reach prompt starts the next one for
+/// its task; a description it has not read yet it reads once, as the session's
+/// participant reads the one they are handed; between reaches it lets go. A new set
+/// of task names (another part's objects) is a new model of the same participant.
+pub struct PromptedModel {
+    kind: ModelKind,
+    max_speed: f64,
+    max_robot_share: f64,
+    seed: u64,
+    operator: Option<ModelOperator>,
+    /// The step being driven (0: none yet).
+    step: u32,
+    /// The descriptions read so far.
+    read: Vec<String>,
+    prompt: Option<StudyPrompt>,
+    status: Option<PlannerStatus>,
+}
+
+impl PromptedModel {
+    pub fn new(kind: ModelKind, max_speed: f64, max_robot_share: f64, seed: u64) -> Self {
+        PromptedModel {
+            kind,
+            max_speed,
+            max_robot_share,
+            seed,
+            operator: None,
+            step: 0,
+            read: Vec::new(),
+            prompt: None,
+            status: None,
+        }
+    }
+
+    /// Takes up a prompt of a new step.
+    fn next_step(&mut self, prompt: &StudyPrompt, position: Vector) {
+        self.step = prompt.step;
+        if let Some(op) = self.operator.as_mut() {
+            op.end();
+        }
+        let names: Vec<String> = prompt.tasks.iter().map(|t| t.name.clone()).collect();
+        if self.operator.as_ref().is_none_or(|op| op.tasks != names) {
+            self.operator = Some(ModelOperator::new(
+                self.kind,
+                names,
+                self.max_speed,
+                self.max_robot_share,
+                self.seed,
+            ));
+        }
+        let Some(op) = self.operator.as_mut() else {
+            return;
+        };
+        if let Some(description) = &prompt.description
+            && !self.read.contains(description)
+        {
+            let goals: Vec<(String, Vector)> = prompt
+                .tasks
+                .iter()
+                .map(|t| (t.name.clone(), Vector::from(t.goal)))
+                .collect();
+            op.read_written(description, &goals, position);
+            self.read.push(description.clone());
+        }
+        if let (Some(task), Some(goal)) = (&prompt.task, prompt.goal()) {
+            op.begin(task, Vector::from(goal));
+        }
+    }
+}
+
+impl InputSource for PromptedModel {
+    fn name(&self) -> &'static str {
+        self.kind.name()
+    }
+
+    fn observe_planner(&mut self, status: Option<&PlannerStatus>) {
+        self.status = status.cloned();
+    }
+
+    fn observe_prompt(&mut self, prompt: Option<&StudyPrompt>) {
+        self.prompt = prompt.cloned();
+    }
+
+    fn read(&mut self, view: &View) -> Reading {
+        let rest = Reading::Velocity {
+            velocity: Vector::zeros(3),
+            deadman: false,
+        };
+        let Some(prompt) = self.prompt.take() else {
+            return rest;
+        };
+        if prompt.done {
+            if let Some(op) = self.operator.as_mut() {
+                op.end();
+            }
+            return Reading::Done;
+        }
+        let Some(position) = view.robot_position else {
+            self.prompt = Some(prompt);
+            return rest;
+        };
+        if prompt.step != self.step {
+            self.next_step(&prompt, position);
+        }
+        let reaching = prompt.task.is_some();
+        self.prompt = Some(prompt);
+        match self.operator.as_mut() {
+            Some(op) if reaching => match op.read_with(Some(position), self.status.as_ref()) {
+                // There: let go and wait for the session's next step.
+                Reading::Done => rest,
+                reading => reading,
+            },
+            _ => rest,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -346,5 +465,60 @@ mod tests {
             few.iter().any(|s| *s != own),
             "every pick the same: {few:?}"
         );
+    }
+
+    /// Driven by prompts: it rests until a reach is prompted, pushes toward the
+    /// prompted task, lets go between reaches, and ends with the session.
+    #[test]
+    fn follows_the_sessions_prompts() {
+        use convey_protocol::prompt::PromptTask;
+        let start = Vector::new3(0.5, 0.0, 0.4);
+        let view = |at: Vector| View {
+            elapsed: 0.0,
+            robot_position: Some(at),
+        };
+        let tasks = vec![
+            PromptTask {
+                name: "soup_can".into(),
+                goal: [0.9, 0.2, 0.4],
+            },
+            PromptTask {
+                name: "notepad".into(),
+                goal: [0.9, -0.2, 0.4],
+            },
+        ];
+        let prompt = |step: u32, task: Option<&str>| StudyPrompt {
+            step,
+            task: task.map(str::to_string),
+            tasks: tasks.clone(),
+            ..StudyPrompt::default()
+        };
+        let mut m = PromptedModel::new(ModelKind::Direct, 0.25, 0.7, 3);
+        let rests = |r: Reading| matches!(r, Reading::Velocity { velocity, deadman: false } if velocity.norm() == 0.0);
+        // No session: at rest.
+        m.observe_prompt(None);
+        assert!(rests(m.read(&view(start))));
+        // Between reaches: at rest.
+        m.observe_prompt(Some(&prompt(1, None)));
+        assert!(rests(m.read(&view(start))));
+        // A reach for the notepad: pushes toward it (to the right, −y).
+        m.observe_prompt(Some(&prompt(2, Some("notepad"))));
+        let Reading::Velocity { velocity, deadman } = m.read(&view(start)) else {
+            panic!("no push");
+        };
+        assert!(deadman && velocity.get(1) < -0.05, "{velocity:?}");
+        // At the goal it lets go and waits for the next step.
+        assert!(rests(m.read(&view(Vector::new3(0.9, -0.2, 0.4)))));
+        m.observe_prompt(Some(&prompt(4, Some("soup_can"))));
+        let Reading::Velocity { velocity, .. } = m.read(&view(start)) else {
+            panic!("no push");
+        };
+        assert!(velocity.get(1) > 0.05, "{velocity:?}");
+        // The session's end ends the source.
+        m.observe_prompt(Some(&StudyPrompt {
+            done: true,
+            ..prompt(u32::MAX, None)
+        }));
+        assert_eq!(m.read(&view(start)), Reading::Done);
     }
 }
