@@ -60,6 +60,31 @@ pub struct StudyArgs {
     pub calibrate: bool,
 }
 
+/// The study set-up from `path` (the default without one), its population replaced
+/// by `population` if given, validated; errors name the file.
+pub fn load_config(
+    path: Option<&std::path::Path>,
+    population: Option<&str>,
+) -> Result<StudyConfig> {
+    let mut config = match path {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            toml::from_str::<StudyConfig>(&text)
+                .with_context(|| format!("invalid study config {}", path.display()))?
+        }
+        None => StudyConfig::default(),
+    };
+    if let Some(population) = population {
+        config.population = population.to_string();
+    }
+    config.validate().with_context(|| match path {
+        Some(path) => format!("invalid study config {}", path.display()),
+        None => "invalid study configuration".to_string(),
+    })?;
+    Ok(config)
+}
+
 /// Runs the study with a progress bar, writes its outputs and prints the checks.
 pub fn run(args: StudyArgs) -> Result<()> {
     if args.show_default_config {
@@ -72,22 +97,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
         "--out {}: is a file, not a directory",
         out.display()
     );
-    let mut config = match &args.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading {}", path.display()))?;
-            toml::from_str::<StudyConfig>(&text)
-                .with_context(|| format!("invalid study config {}", path.display()))?
-        }
-        None => StudyConfig::default(),
-    };
-    if let Some(population) = &args.population {
-        config.population = population.clone();
-    }
-    config.validate().with_context(|| match &args.config {
-        Some(path) => format!("invalid study config {}", path.display()),
-        None => "invalid study configuration".to_string(),
-    })?;
+    let config = load_config(args.config.as_deref(), args.population.as_deref())?;
     let threads = args.threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
     });

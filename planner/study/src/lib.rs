@@ -1,6 +1,7 @@
 //! The study simulator (`convey-study`): the paper's user study re-run with
 //! simulated operators, in-process and in lockstep with the service's tick (no
-//! network), deterministically from a seed.
+//! network), deterministically from a seed; and [`session`], the same protocol with a
+//! participant on the live stack.
 //!
 //! Between subjects, as the paper's study: every condition has its own participants
 //! (model and parameters drawn from the seed and the condition), each with their own
@@ -18,6 +19,7 @@ mod plots;
 mod protocol;
 pub mod report;
 pub mod sensitivity;
+pub mod session;
 mod stats;
 
 pub use config::StudyConfig;

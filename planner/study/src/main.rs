@@ -1,5 +1,6 @@
 //! `convey-study`: re-runs the paper's user study with simulated operators,
 //! in-process and deterministic from a seed; writes results.json, tables and plots.
+//! `convey-study session` runs one participant of it on the live stack.
 
 use clap::Parser;
 
@@ -9,16 +10,30 @@ use clap::Parser;
     version,
     about = "Re-run the paper's user study with simulated operators (deterministic from a seed)"
 )]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
     #[command(flatten)]
     study: convey_study::command::StudyArgs,
+}
+
+#[derive(clap::Subcommand)]
+enum Command {
+    /// Run one participant through the paper's protocol on the live stack (a station,
+    /// the planner and the executor already running), recording into a study directory.
+    Session(convey_study::session::SessionArgs),
 }
 
 fn main() -> std::process::ExitCode {
     convey_node::init_logging();
     let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Session(args)) => convey_study::session::run(args),
+        None => convey_study::command::run(cli.study),
+    };
     convey_node::exit_with(
         "convey-study",
-        convey_study::command::run(cli.study).map(|()| std::process::ExitCode::SUCCESS),
+        result.map(|()| std::process::ExitCode::SUCCESS),
     )
 }

@@ -72,7 +72,8 @@ impl StudyCondition {
         }
     }
 
-    fn planner_condition(&self) -> Condition {
+    /// The planner's condition for it (Written is No Assist with a description).
+    pub fn planner_condition(&self) -> Condition {
         match self {
             StudyCondition::NoAssist | StudyCondition::Written => Condition::NoAssist,
             _ => Condition::Ours,
@@ -87,7 +88,8 @@ impl StudyCondition {
         )
     }
 
-    fn adaptive(&self) -> bool {
+    /// Whether ε adapts to the operator (the first remedy).
+    pub fn adaptive(&self) -> bool {
         matches!(
             self,
             StudyCondition::OursAdaptive | StudyCondition::OursAdaptiveAutoWritten
@@ -103,7 +105,8 @@ impl StudyCondition {
         )
     }
 
-    fn reads(&self) -> bool {
+    /// Whether the participant is handed a written description at the start of each part.
+    pub fn reads(&self) -> bool {
         matches!(self, StudyCondition::Written | StudyCondition::OursWritten)
     }
 }

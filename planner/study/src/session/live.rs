@@ -1,0 +1,257 @@
+//! The session's link to the running stack, over zenoh like any other node: it
+//! prompts the station (`study/prompt`, on each change and every second), changes the
+//! planner's layout and condition live (`planner/config/change`), homes the arm
+//! (`robot/home`), starts each interaction (`planner/reset`), and watches the arm's
+//! position (`robot/state`), the operator's commands (`operator/command`, to count
+//! the pushed ones of the station the planner follows) and the planner's status.
+
+use anyhow::{Context, Result};
+use convey_math::Vector;
+use convey_node::{ZenohArgs, query};
+use convey_protocol::keys::{Keys, Node, RobotId};
+use convey_protocol::prompt::StudyPrompt;
+use convey_protocol::status::PlannerStatus;
+use convey_protocol::wire::{OperatorCommand, RobotState};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// A robot state older than this is not where the arm is.
+const FRESH: Duration = Duration::from_millis(500);
+
+/// How long the arm may take to get home.
+const HOMING: Duration = Duration::from_secs(60);
+
+/// How long the planner and the executor may take to answer anything else.
+const ANSWER: Duration = Duration::from_secs(10);
+
+type Latest<T> = Arc<Mutex<Option<(T, Instant)>>>;
+
+/// No station followed.
+const NOBODY: u64 = u64::MAX;
+
+fn zenoh_error(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("{e}")
+}
+
+/// The open link (see the module).
+pub struct Live {
+    session: zenoh::Session,
+    keys: Keys,
+    prompt: Arc<Mutex<StudyPrompt>>,
+    prompt_publisher: Arc<zenoh::pubsub::Publisher<'static>>,
+    position: Latest<Vector>,
+    status: Latest<PlannerStatus>,
+    pushes: Arc<AtomicU64>,
+    stop_prompting: Arc<AtomicBool>,
+    prompter: Option<std::thread::JoinHandle<()>>,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+impl Live {
+    /// Opens the session and starts watching and prompting.
+    pub fn connect(zenoh: &ZenohArgs, robot: &RobotId) -> Result<Live> {
+        let keys = Keys::new(robot);
+        let session = zenoh::open(zenoh.to_tool_config()?)
+            .wait()
+            .map_err(zenoh_error)
+            .context("opening the zenoh session")?;
+        let position: Latest<Vector> = Arc::default();
+        let slot = position.clone();
+        let robot_sub = session
+            .declare_subscriber(keys.robot_state())
+            .callback(move |sample| {
+                if let Ok(state) = RobotState::decode(&sample.payload().to_bytes())
+                    && let Ok(mut s) = slot.lock()
+                {
+                    *s = Some((Vector::from(state.position), Instant::now()));
+                }
+            })
+            .wait()
+            .map_err(zenoh_error)?;
+        // The station the planner follows: only its pushes count (a second station's
+        // are ignored by the planner, and so here).
+        let following = Arc::new(AtomicU64::new(NOBODY));
+        let status: Latest<PlannerStatus> = Arc::default();
+        let (slot, followed) = (status.clone(), following.clone());
+        let status_sub = session
+            .declare_subscriber(keys.planner_status())
+            .callback(move |sample| {
+                if let Ok(s) = PlannerStatus::decode(&sample.payload().to_bytes()) {
+                    let stream = s
+                        .following_operator
+                        .as_deref()
+                        .and_then(|id| u32::from_str_radix(id, 16).ok())
+                        .map_or(NOBODY, u64::from);
+                    followed.store(stream, Ordering::Relaxed);
+                    if let Ok(mut slot) = slot.lock() {
+                        *slot = Some((s, Instant::now()));
+                    }
+                }
+            })
+            .wait()
+            .map_err(zenoh_error)?;
+        let pushes = Arc::new(AtomicU64::new(0));
+        let (count, followed) = (pushes.clone(), following.clone());
+        let command_sub = session
+            .declare_subscriber(keys.operator_command())
+            .callback(move |sample| {
+                if let Ok(c) = OperatorCommand::decode(&sample.payload().to_bytes())
+                    && u64::from(c.header.stream_id) == followed.load(Ordering::Relaxed)
+                    && c.deadman
+                    && c.linear.iter().chain(&c.angular).any(|x| x.abs() > 1e-9)
+                {
+                    count.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(zenoh_error)?;
+        let prompt_publisher = Arc::new(
+            session
+                .declare_publisher(keys.study_prompt())
+                .wait()
+                .map_err(zenoh_error)?,
+        );
+        let prompt = Arc::new(Mutex::new(StudyPrompt::default()));
+        let stop_prompting = Arc::new(AtomicBool::new(false));
+        let (p, publisher, stop) = (
+            prompt.clone(),
+            prompt_publisher.clone(),
+            stop_prompting.clone(),
+        );
+        let prompter = std::thread::Builder::new()
+            .name("prompt".into())
+            .spawn(move || {
+                while !stop.load(Ordering::Relaxed) {
+                    let text = p.lock().ok().filter(|p| p.step > 0).map(|p| p.encode());
+                    if let Some(text) = text
+                        && let Err(e) = publisher.put(text).wait()
+                    {
+                        tracing::warn!("prompt not published: {e}");
+                    }
+                    std::thread::sleep(Duration::from_secs(1));
+                }
+            })
+            .context("starting the prompt thread")?;
+        Ok(Live {
+            session,
+            keys,
+            prompt,
+            prompt_publisher,
+            position,
+            status,
+            pushes,
+            stop_prompting,
+            prompter: Some(prompter),
+            _subscribers: vec![robot_sub, status_sub, command_sub],
+        })
+    }
+
+    /// Shows `prompt` at the station now, and every second until the next.
+    pub fn prompt(&self, prompt: StudyPrompt) -> Result<()> {
+        let text = prompt.encode();
+        if let Ok(mut p) = self.prompt.lock() {
+            *p = prompt;
+        }
+        self.prompt_publisher
+            .put(text)
+            .wait()
+            .map_err(zenoh_error)
+            .context("publishing the prompt")
+    }
+
+    fn ask(
+        &self,
+        node: Node,
+        key: &str,
+        payload: Option<&str>,
+        timeout: Duration,
+    ) -> Result<String> {
+        Ok(query::ask(
+            &self.session,
+            &self.keys,
+            node,
+            key,
+            payload,
+            timeout,
+        )?)
+    }
+
+    /// The planner's configuration as it replies it.
+    pub fn planner_config(&self, timeout: Duration) -> Result<serde_json::Value> {
+        let text = self
+            .ask(Node::Planner, &self.keys.planner_config(), None, timeout)
+            .context("reading the planner's configuration")?;
+        serde_json::from_str(&text).context("the planner's configuration is not JSON")
+    }
+
+    /// Changes the planner's configuration live (a JSON request).
+    pub fn change(&self, request: &serde_json::Value) -> Result<()> {
+        self.ask(
+            Node::Planner,
+            &self.keys.planner_config_change(),
+            Some(&request.to_string()),
+            ANSWER,
+        )
+        .context("changing the planner's layout and condition")?;
+        Ok(())
+    }
+
+    /// Sends the arm home and waits until a fresh state says it is there (within
+    /// 1 cm of `home` if given).
+    pub fn home(&self, home: Option<&Vector>) -> Result<Vector> {
+        self.ask(Node::Robot, &self.keys.robot_home(), None, HOMING)
+            .context("homing the arm")?;
+        let since = Instant::now();
+        loop {
+            if let Some(at) = self.position()
+                && home.is_none_or(|h| at.distance(h) <= 0.01)
+            {
+                return Ok(at);
+            }
+            anyhow::ensure!(
+                since.elapsed() < ANSWER,
+                "the arm answered that it is home, but its state does not say so"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Starts a new interaction: the planner's belief back to its prior.
+    pub fn reset(&self) -> Result<()> {
+        self.ask(Node::Planner, &self.keys.planner_reset(), None, ANSWER)
+            .context("starting a new interaction (planner/reset)")?;
+        Ok(())
+    }
+
+    /// Where the arm is, from a fresh state.
+    pub fn position(&self) -> Option<Vector> {
+        let slot = self.position.lock().ok()?;
+        let (at, when) = slot.as_ref()?;
+        (when.elapsed() < FRESH).then_some(*at)
+    }
+
+    /// Pushed operator commands heard so far.
+    pub fn pushes(&self) -> u64 {
+        self.pushes.load(Ordering::Relaxed)
+    }
+
+    /// What the planner believes the task is (from its latest status).
+    pub fn theta_star(&self) -> String {
+        self.status
+            .lock()
+            .ok()
+            .and_then(|s| s.as_ref().map(|(s, _)| s.theta_star.clone()))
+            .unwrap_or_default()
+    }
+
+    /// Stops prompting and closes the session.
+    pub fn close(mut self) {
+        self.stop_prompting.store(true, Ordering::Relaxed);
+        if let Some(t) = self.prompter.take() {
+            let _ = t.join();
+        }
+        let _ = self.session.close().wait();
+    }
+}

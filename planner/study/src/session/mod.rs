@@ -1,0 +1,467 @@
+//! `convey-study session`: one participant through the paper's protocol on the live
+//! stack — a station (a person at a pad, or a study model with `--input model:KIND`),
+//! the planner and the executor, on any backend. The condition is assigned between
+//! subjects, balanced over the study directory (or forced); part 2 before, part 1's
+//! layouts, part 2 after and part 3 are run reach by reach: the layout and condition
+//! switched live through `planner/config/change`, the arm homed and the interaction
+//! reset before each reach, the operator prompted on the station's panel ("Reach the
+//! soup can."), with the written description for the conditions that show one. Every
+//! reach is kept in `STUDY_DIR/<participant>/session.json` as soon as it ends; Ctrl-C
+//! stops the session (the station is told to let go) and `--resume` goes on from the
+//! first reach not done.
+
+pub mod live;
+pub mod plan;
+pub mod record;
+
+use crate::StudyCondition;
+use anyhow::{Context, Result, bail, ensure};
+use clap::Args;
+use convey_math::{Task, Vector};
+use convey_node::ZenohArgs;
+use convey_protocol::keys::RobotId;
+use convey_protocol::prompt::{PromptTask, StudyPrompt};
+use live::Live;
+use plan::Part;
+use record::{Descriptions, ReachRecord, SessionRecord};
+use sha2::{Digest, Sha256};
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+/// `convey-study session`'s command line.
+#[derive(Args, Debug)]
+pub struct SessionArgs {
+    /// How to reach the stack.
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    /// The robot whose stack runs the session.
+    #[arg(long, default_value = "ur10", value_parser = clap::value_parser!(RobotId))]
+    pub robot_id: RobotId,
+    /// The study's directory: a folder per participant, each with its session.json.
+    #[arg(long, value_name = "DIR")]
+    pub study_dir: PathBuf,
+    /// The participant's ID (e.g. P07; letters, digits, '-', '_': never a name).
+    #[arg(long, value_name = "ID")]
+    pub participant: String,
+    /// Give this participant this condition instead of the least used one.
+    #[arg(long, value_parser = parse_condition)]
+    pub condition: Option<StudyCondition>,
+    /// The conditions a new participant is balanced over, in the order ties go.
+    #[arg(long, value_delimiter = ',', value_parser = parse_condition,
+          default_value = "no_assist,written,ours")]
+    pub conditions: Vec<StudyCondition>,
+    /// Study set-up (TOML; `convey-study --show-default-config`): the layouts, the
+    /// conventions, ε, the reaches per part and the descriptions.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Go on with this participant's session from its first reach not done.
+    #[arg(long)]
+    pub resume: bool,
+    /// At most this many reaches per layout and part (a shortened session).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub reaches: Option<u32>,
+    /// Give up on a reach after this many seconds (it counts as not completed).
+    #[arg(long, default_value_t = 60.0)]
+    pub reach_timeout: f64,
+}
+
+fn parse_condition(s: &str) -> Result<StudyCondition, String> {
+    StudyCondition::ALL
+        .iter()
+        .copied()
+        .find(|c| c.key() == s)
+        .ok_or_else(|| {
+            let names: Vec<&str> = StudyCondition::ALL.iter().map(|c| c.key()).collect();
+            format!("{s:?} is not a condition; one of {}", names.join(", "))
+        })
+}
+
+/// How close to the study's start the arm's home must be (m): the layouts are laid out
+/// from it.
+const START_TOLERANCE: f64 = 0.01;
+
+/// Runs (or resumes) one participant's session.
+pub fn run(args: SessionArgs) -> Result<()> {
+    record::check_participant(&args.participant)?;
+    ensure!(
+        args.reach_timeout.is_finite() && args.reach_timeout > 0.0,
+        "--reach-timeout: a positive number of seconds"
+    );
+    ensure!(!args.conditions.is_empty(), "--conditions: at least one");
+    let config = crate::command::load_config(args.config.as_deref(), None)?;
+    let dir = record::session_dir(&args.study_dir, &args.participant);
+    let existing = dir.join(record::SESSION_FILE);
+    let previous = if existing.exists() {
+        let record = SessionRecord::load(&existing)?;
+        if !args.resume {
+            bail!(
+                "participant {} already has a session in {} ({} of {} reaches done{}): \
+                 --resume to go on with it, or give another ID",
+                args.participant,
+                dir.display(),
+                record.reaches.len(),
+                record.plan.len(),
+                if record.aborted { ", stopped" } else { "" }
+            );
+        }
+        ensure!(
+            !record.complete(),
+            "participant {}'s session in {} is complete: nothing to resume",
+            args.participant,
+            dir.display()
+        );
+        Some(record)
+    } else {
+        ensure!(
+            !args.resume,
+            "--resume: participant {} has no session in {} to go on with",
+            args.participant,
+            args.study_dir.display()
+        );
+        None
+    };
+    let config_text = toml::to_string(&config).context("writing the study set-up as TOML")?;
+    let config_sha256 = hex(&Sha256::digest(config_text.as_bytes()));
+    if let Some(p) = &previous {
+        ensure!(
+            p.study_config_sha256 == config_sha256,
+            "the study set-up is not the one participant {}'s session started with \
+             (its SHA-256 {}); resume with that --config",
+            args.participant,
+            p.study_config_sha256
+        );
+        if let Some(forced) = args.condition {
+            ensure!(
+                forced == p.condition,
+                "--condition {}: participant {} was given {} when the session started",
+                forced.key(),
+                args.participant,
+                p.condition.key()
+            );
+        }
+    }
+
+    let stop = convey_node::stop_flag()?;
+    let live = Live::connect(&args.zenoh, &args.robot_id)?;
+    let outcome = session(&args, &config, &config_sha256, previous, &dir, &live, &stop);
+    // Whatever happened: the station lets go.
+    let text = match &outcome {
+        Ok(true) => "The session is over. Thank you!",
+        _ => "The session stopped: let go of the stick.",
+    };
+    let _ = live.prompt(StudyPrompt {
+        participant: args.participant.clone(),
+        step: u32::MAX,
+        text: text.into(),
+        done: true,
+        ..StudyPrompt::default()
+    });
+    // Let the station see it before the session goes.
+    std::thread::sleep(Duration::from_millis(300));
+    live.close();
+    match outcome {
+        Ok(true) => Ok(()),
+        Ok(false) => bail!(
+            "stopped; what was done is kept in {} — go on with --resume",
+            existing.display()
+        ),
+        Err(e) => Err(e.context(format!(
+            "the session stopped; what was done is kept in {} — go on with --resume",
+            existing.display()
+        ))),
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn unix_now() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// The seed of a participant's reach order: from their ID, so the same ID walks the
+/// same reaches.
+fn seed_of(participant: &str) -> u64 {
+    let digest = Sha256::digest(participant.as_bytes());
+    u64::from_le_bytes(digest[..8].try_into().unwrap_or([0; 8]))
+}
+
+/// The reaches themselves; `Ok(false)` when stopped.
+fn session(
+    args: &SessionArgs,
+    config: &crate::StudyConfig,
+    config_sha256: &str,
+    previous: Option<SessionRecord>,
+    dir: &std::path::Path,
+    live: &Live,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<bool> {
+    let planner_config = live
+        .planner_config(Duration::from_secs(20))
+        .context("the session needs a running planner (convey-planner run)")?;
+    let home = live.home(None)?;
+    let start = config.start;
+    let home_on_plane = Vector::new2(home.get(0), home.get(1));
+    ensure!(
+        home_on_plane.distance(&start) <= START_TOLERANCE,
+        "the arm's home ({:.3}, {:.3}) is not the study's start ({:.3}, {:.3}): the study's \
+         layouts are laid out from it (set `start` in the study config, or the executor's home)",
+        home.get(0),
+        home.get(1),
+        start.get(0),
+        start.get(1)
+    );
+    let mut record = match previous {
+        Some(mut p) => {
+            tracing::info!(
+                "resuming participant {} at reach {} of {}",
+                p.participant,
+                p.reaches.len() + 1,
+                p.plan.len()
+            );
+            // A reach begun and not ended (a crash, a stop) is run again from its start.
+            if p.in_progress.take().is_some() {
+                p.interrupted += 1;
+            }
+            p.started_unix_s.push(unix_now());
+            p.aborted = false;
+            p
+        }
+        None => new_record(args, config, config_sha256, planner_config, &home)?,
+    };
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    record.save(dir)?;
+    tracing::info!(
+        "participant {}: {} ({}), {} reaches",
+        record.participant,
+        record.condition.label(),
+        record.assigned,
+        record.plan.len()
+    );
+    let height = home.get(2);
+    let mut layout_in_force: Option<(Part, String)> = None;
+    while record.reaches.len() < record.plan.len() {
+        if stop.load(Ordering::Relaxed) {
+            record.aborted = true;
+            record.save(dir)?;
+            return Ok(false);
+        }
+        let index = record.reaches.len();
+        let reach = record.plan[index].clone();
+        let layout = plan::layout_of(config, &reach)
+            .with_context(|| format!("reach {}: no layout {:?}", index + 1, reach.layout))?;
+        let tasks: Vec<Task> = layout
+            .tasks
+            .iter()
+            .map(|t| plan::lift_task(t, height))
+            .collect::<Result<_>>()?;
+        let step = 2 * index as u32 + 1;
+        let prompt_tasks: Vec<PromptTask> = tasks
+            .iter()
+            .map(|t| {
+                let p = t.final_point();
+                PromptTask {
+                    name: t.name.clone(),
+                    goal: [p.get(0), p.get(1), p.get(2)],
+                }
+            })
+            .collect();
+        let base = StudyPrompt {
+            participant: record.participant.clone(),
+            part: format!("{}, {}", reach.part.label(), reach.layout),
+            tasks: prompt_tasks,
+            description: description_for(&record, reach.part),
+            ..StudyPrompt::default()
+        };
+        live.prompt(StudyPrompt {
+            step,
+            text: "Hands off the stick: the arm goes back to its start.".into(),
+            ..base.clone()
+        })?;
+        let here = (reach.part, reach.layout.clone());
+        if layout_in_force.as_ref() != Some(&here) {
+            live.change(&planner_request(
+                config,
+                record.condition,
+                reach.part,
+                &tasks,
+            ))
+            .with_context(|| format!("reach {}: {}", index + 1, base.part))?;
+            layout_in_force = Some(here);
+        }
+        live.home(Some(&home))?;
+        live.reset()?;
+        let task = tasks
+            .iter()
+            .find(|t| t.name == reach.task)
+            .with_context(|| format!("reach {}: no task {:?}", index + 1, reach.task))?;
+        record.in_progress = Some(index);
+        record.save(dir)?;
+        let outcome = one_reach(args, live, stop, task, &base, step + 1)?;
+        let Some(done) = outcome else {
+            record.aborted = true;
+            record.save(dir)?;
+            return Ok(false);
+        };
+        tracing::info!(
+            "reach {} of {} ({}, {}): {} in {:.1} s, {} inputs",
+            index + 1,
+            record.plan.len(),
+            base.part,
+            reach.task,
+            if done.completed {
+                "reached"
+            } else {
+                "NOT reached"
+            },
+            done.seconds,
+            done.inputs
+        );
+        record.reaches.push(ReachRecord { index, ..done });
+        record.in_progress = None;
+        record.save(dir)?;
+    }
+    record.finished_unix_s = Some(unix_now());
+    record.save(dir)?;
+    Ok(true)
+}
+
+/// Prompts one reach and waits for its end; `None` when stopped.
+fn one_reach(
+    args: &SessionArgs,
+    live: &Live,
+    stop: &std::sync::atomic::AtomicBool,
+    task: &Task,
+    base: &StudyPrompt,
+    step: u32,
+) -> Result<Option<ReachRecord>> {
+    let pushes = live.pushes();
+    let started_unix_s = unix_now();
+    let started = Instant::now();
+    live.prompt(StudyPrompt {
+        step,
+        text: format!("Reach the {}.", task.name.replace('_', " ")),
+        task: Some(task.name.clone()),
+        ..base.clone()
+    })?;
+    let timeout = Duration::from_secs_f64(args.reach_timeout);
+    let mut distance = f64::INFINITY;
+    let completed = loop {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(None);
+        }
+        if let Some(at) = live.position() {
+            distance = task.cost_to_go(&at);
+            if distance <= 1.5 * task.tolerance {
+                break true;
+            }
+        }
+        if started.elapsed() >= timeout {
+            break false;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    Ok(Some(ReachRecord {
+        index: 0,
+        completed,
+        inputs: live.pushes() - pushes,
+        seconds: started.elapsed().as_secs_f64(),
+        final_distance: distance,
+        theta_star: live.theta_star(),
+        started_unix_s,
+    }))
+}
+
+/// The planner's set-up for a reach of `part` under `condition`: the layout's tasks,
+/// the part's convention and ε, the study's blend, and the remedies of the condition.
+fn planner_request(
+    config: &crate::StudyConfig,
+    condition: StudyCondition,
+    part: Part,
+    tasks: &[Task],
+) -> serde_json::Value {
+    let (convention, epsilon) = match part {
+        Part::Part3 => (&config.part3.convention, config.part3.epsilon),
+        _ => (&config.part1.convention, config.part1.epsilon),
+    };
+    let planner_condition = if part.assisted() {
+        condition.planner_condition()
+    } else {
+        convey_assist::assistance::Condition::Teleop
+    };
+    let fighting = if condition.detects() {
+        serde_json::to_value(config.fighting).unwrap_or(serde_json::Value::Bool(true))
+    } else {
+        serde_json::Value::Bool(false)
+    };
+    serde_json::json!({
+        "tasks": tasks,
+        "condition": planner_condition,
+        "convention": plan::lift_convention(convention),
+        "epsilon": epsilon,
+        "blend": config.blend,
+        "adaptive_epsilon": condition.adaptive(),
+        "fighting": fighting,
+    })
+}
+
+/// The description shown in `part`, if the participant's condition shows one.
+fn description_for(record: &SessionRecord, part: Part) -> Option<String> {
+    let d = record.descriptions.as_ref()?;
+    match part {
+        Part::Part1 => Some(d.part1_text.clone()),
+        Part::Part3 => Some(d.part3_text.clone()),
+        Part::Part2Before | Part::Part2After => None,
+    }
+}
+
+/// A new participant's record: condition, descriptions, plan.
+fn new_record(
+    args: &SessionArgs,
+    config: &crate::StudyConfig,
+    config_sha256: &str,
+    planner_config: serde_json::Value,
+    home: &Vector,
+) -> Result<SessionRecord> {
+    let sessions = record::sessions(&args.study_dir)?;
+    let (condition, assigned) = match args.condition {
+        Some(c) => (c, "forced"),
+        None => (record::balanced(&args.conditions, &sessions), "balanced"),
+    };
+    // One description per participant, in turn through each pool.
+    let descriptions = condition.reads().then(|| {
+        let n = sessions.len();
+        let part1 = n % config.part1.descriptions.len();
+        let part3 = n % config.part3.descriptions.len();
+        Descriptions {
+            part1,
+            part1_text: config.part1.descriptions[part1].clone(),
+            part3,
+            part3_text: config.part3.descriptions[part3].clone(),
+        }
+    });
+    let seed = seed_of(&args.participant);
+    Ok(SessionRecord {
+        kind: record::SESSION_KIND.into(),
+        participant: args.participant.clone(),
+        condition,
+        assigned: assigned.into(),
+        seed,
+        descriptions,
+        software: format!("convey-study {}", env!("CARGO_PKG_VERSION")),
+        study_config_sha256: config_sha256.into(),
+        planner_config,
+        home: [home.get(0), home.get(1), home.get(2)],
+        started_unix_s: vec![unix_now()],
+        finished_unix_s: None,
+        aborted: false,
+        interrupted: 0,
+        in_progress: None,
+        plan: plan::plan(config, seed, args.reaches.map(|r| r as usize)),
+        reaches: Vec::new(),
+    })
+}

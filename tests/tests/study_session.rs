@@ -1,0 +1,236 @@
+//! `convey-study session` through the real processes (issue 33): a planner, a
+//! simulated arm and a station whose operator is a study model reaching for what the
+//! session prompts. Participants get the conditions in turn, every reach of the
+//! (shortened) protocol is recorded, an ID used twice is refused with nothing
+//! overwritten, and a session killed mid-way goes on with `--resume` from the first
+//! reach it did not finish.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
+
+use convey_tests::{NodeProcess, Topology, binary, unique};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+struct Stack {
+    topology: Topology,
+    study: PathBuf,
+    // None: a session refused before it looks for a stack.
+    _robot: Option<NodeProcess>,
+    _planner: Option<NodeProcess>,
+}
+
+impl Stack {
+    fn start() -> Stack {
+        let topology = Topology::new(&unique("session")).unwrap();
+        let planner = topology.start_planner(&[]).unwrap();
+        let robot = topology.start_robot(&[]).unwrap();
+        let study = std::env::temp_dir().join(unique("convey-study-dir"));
+        Stack {
+            topology,
+            study,
+            _robot: Some(robot),
+            _planner: Some(planner),
+        }
+    }
+
+    /// A station whose operator is the study model `kind`, following the prompts.
+    fn station(&self, kind: &str) -> NodeProcess {
+        let input = format!("model:{kind}");
+        NodeProcess::spawn(
+            "operator",
+            "convey-operator",
+            &self.topology.operator_args("run", &["--input", &input]),
+            true,
+        )
+        .unwrap()
+    }
+
+    fn session_args(&self, participant: &str, extra: &[&str]) -> Vec<String> {
+        let study = self.study.display().to_string();
+        let mut args = vec![
+            "--study-dir",
+            &study,
+            "--participant",
+            participant,
+            "--reaches",
+            "1",
+            "--reach-timeout",
+            "40",
+        ];
+        args.extend(extra);
+        self.topology.client_args("session", &args)
+    }
+
+    fn session(&self, participant: &str, extra: &[&str]) -> Output {
+        Command::new(binary("convey-study").unwrap())
+            .args(self.session_args(participant, extra))
+            .output()
+            .unwrap()
+    }
+
+    fn record(&self, participant: &str) -> Value {
+        read(&self.study.join(participant).join("session.json"))
+    }
+}
+
+impl Drop for Stack {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.study);
+    }
+}
+
+fn read(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Every planned reach done, reached, with inputs counted.
+fn assert_complete(record: &Value) {
+    let plan = record["plan"].as_array().unwrap();
+    let reaches = record["reaches"].as_array().unwrap();
+    // --reaches 1: one per block — part 2 before, part 1's three layouts, part 2
+    // after, part 3.
+    assert_eq!(plan.len(), 6, "{record:#}");
+    assert_eq!(reaches.len(), plan.len(), "{record:#}");
+    for (i, r) in reaches.iter().enumerate() {
+        assert_eq!(r["index"].as_u64(), Some(i as u64));
+        assert_eq!(r["completed"], true, "reach {i} not completed: {r}");
+        assert!(
+            r["inputs"].as_u64().unwrap() > 0,
+            "reach {i} without inputs: {r}"
+        );
+    }
+    assert!(record["finished_unix_s"].as_f64().is_some());
+    assert_eq!(record["aborted"], false);
+}
+
+#[test]
+fn participants_run_the_protocol_in_turn_and_a_killed_session_resumes() {
+    let stack = Stack::start();
+
+    // The first participant: the first condition, no description.
+    let mut station = stack.station("adapter");
+    let first = stack.session("P01", &[]);
+    assert!(first.status.success(), "{}", stderr(&first));
+    let p01 = stack.record("P01");
+    assert_complete(&p01);
+    assert_eq!(p01["condition"], "no_assist");
+    assert_eq!(p01["descriptions"], Value::Null);
+    assert_eq!(p01["kind"], "convey-study session");
+    assert_eq!(p01["study_config_sha256"].as_str().unwrap().len(), 64);
+    // The session's end told the station: its model let go and it ended.
+    let exit = station
+        .wait(Duration::from_secs(10))
+        .expect("the station ends");
+    assert!(exit.success(), "{exit:?}");
+
+    // The same ID again: refused, and its record is left as it was.
+    let before = std::fs::read(stack.study.join("P01/session.json")).unwrap();
+    let again = stack.session("P01", &[]);
+    assert!(!again.status.success());
+    assert!(
+        stderr(&again).contains("participant P01 already has a session"),
+        "{}",
+        stderr(&again)
+    );
+    assert_eq!(
+        std::fs::read(stack.study.join("P01/session.json")).unwrap(),
+        before
+    );
+
+    // The second: the next condition, handed a description from the pool.
+    let mut station = stack.station("reader");
+    let second = stack.session("P02", &[]);
+    assert!(second.status.success(), "{}", stderr(&second));
+    let p02 = stack.record("P02");
+    assert_complete(&p02);
+    assert_eq!(p02["condition"], "written");
+    station
+        .wait(Duration::from_secs(10))
+        .expect("the station ends");
+    assert!(
+        p02["descriptions"]["part1_text"]
+            .as_str()
+            .is_some_and(|t| !t.is_empty()),
+        "{p02:#}"
+    );
+
+    // The third, killed once its second reach is under way, then resumed; the
+    // station stays up through the crash, as a person at it would.
+    let _station = stack.station("adapter");
+    let mut killed = NodeProcess::spawn(
+        "session",
+        "convey-study",
+        &stack.session_args("P03", &[]),
+        true,
+    )
+    .unwrap();
+    let path = stack.study.join("P03/session.json");
+    let deadline = Instant::now() + Duration::from_secs(90);
+    loop {
+        assert!(Instant::now() < deadline, "P03's first reach never ended");
+        if path.exists() {
+            let r = read(&path);
+            if r["reaches"].as_array().unwrap().len() == 1 && r["in_progress"] == 1 {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    killed.kill();
+    let stopped = read(&path);
+    assert_eq!(stopped["condition"], "ours");
+    let resumed = stack.session("P03", &["--resume"]);
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    let p03 = stack.record("P03");
+    assert_complete(&p03);
+    assert_eq!(
+        p03["plan"], stopped["plan"],
+        "the resumed session walked another plan"
+    );
+    assert_eq!(
+        p03["reaches"][0], stopped["reaches"][0],
+        "a reach done was redone"
+    );
+    assert_eq!(p03["interrupted"], 1, "{p03:#}");
+    assert_eq!(p03["started_unix_s"].as_array().unwrap().len(), 2);
+    // Nothing to resume in a finished session.
+    let done = stack.session("P03", &["--resume"]);
+    assert!(
+        stderr(&done).contains("complete: nothing to resume"),
+        "{}",
+        stderr(&done)
+    );
+}
+
+/// What a session refuses before it moves anything.
+#[test]
+fn bad_ids_and_foreign_files_are_refused() {
+    let stack = Stack {
+        topology: Topology::new(&unique("session-refusals")).unwrap(),
+        study: std::env::temp_dir().join(unique("convey-study-refusals")),
+        _robot: None,
+        _planner: None,
+    };
+    let bad = stack.session("../elsewhere", &[]);
+    assert!(stderr(&bad).contains("not a name"), "{}", stderr(&bad));
+    // A session.json that is no session (another tool's file) is not taken up.
+    std::fs::create_dir_all(stack.study.join("P09")).unwrap();
+    std::fs::write(stack.study.join("P09/session.json"), r#"{"kind": "bag"}"#).unwrap();
+    let foreign = stack.session("P09", &["--resume"]);
+    assert!(
+        stderr(&foreign).contains("is not a convey-study session"),
+        "{}",
+        stderr(&foreign)
+    );
+    let resume_nothing = stack.session("P10", &["--resume"]);
+    assert!(
+        stderr(&resume_nothing).contains("has no session"),
+        "{}",
+        stderr(&resume_nothing)
+    );
+}
