@@ -2,8 +2,9 @@
 //! simulated arm and a station whose operator is a study model reaching for what the
 //! session prompts. Participants get the conditions in turn, every reach of the
 //! (shortened) protocol is recorded, an ID used twice is refused with nothing
-//! overwritten, and a session killed mid-way goes on with `--resume` from the first
-//! reach it did not finish.
+//! overwritten, a session killed mid-way goes on with `--resume` from the first
+//! reach it did not finish, and `convey-study analyze` reads the paper's measures from
+//! what was recorded.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_tests::{NodeProcess, Topology, binary, unique};
@@ -205,6 +206,48 @@ fn participants_run_the_protocol_in_turn_and_a_killed_session_resumes() {
         "{}",
         stderr(&done)
     );
+
+    // The analysis, from the sessions alone: every participant, per condition.
+    let analysis = analyze(&stack.study);
+    assert!(analysis.status.success(), "{}", stderr(&analysis));
+    let json = read(&stack.study.join("analysis.json"));
+    let participants = json["participants"].as_array().unwrap();
+    let conditions: Vec<&str> = participants
+        .iter()
+        .map(|p| p["condition"].as_str().unwrap())
+        .collect();
+    assert_eq!(conditions, ["no_assist", "written", "ours"], "{json:#}");
+    for p in participants {
+        // Part 2 ran under the planner's statuses: a belief on both sides.
+        assert!(p["belief_change"].as_f64().is_some(), "{p}");
+        assert_eq!(p["completed"], serde_json::json!([6, 6]), "{p}");
+    }
+    let bars = json["part1_thresholds"].as_array().unwrap();
+    assert!(bars.iter().all(|t| t.as_f64().unwrap() > 0.0), "{json:#}");
+    let markdown = std::fs::read_to_string(stack.study.join("analysis.md")).unwrap();
+    assert!(markdown.contains("## Part 1: Success Rate") && markdown.contains("| P02 | Written |"));
+    assert!(stack.study.join("success.svg").exists());
+
+    // A session of another study set-up in the directory: refused, naming it.
+    let mut other = p01.clone();
+    other["participant"] = "P99".into();
+    other["study_config_sha256"] = "0".repeat(64).into();
+    std::fs::create_dir_all(stack.study.join("P99")).unwrap();
+    std::fs::write(stack.study.join("P99/session.json"), other.to_string()).unwrap();
+    let mixed = analyze(&stack.study);
+    assert!(
+        stderr(&mixed).contains("P99's session ran another study set-up"),
+        "{}",
+        stderr(&mixed)
+    );
+}
+
+fn analyze(study: &Path) -> Output {
+    Command::new(binary("convey-study").unwrap())
+        .arg("analyze")
+        .arg(study)
+        .output()
+        .unwrap()
 }
 
 /// What a session refuses before it moves anything.

@@ -23,6 +23,8 @@ enum Command {
     /// Run one participant through the paper's protocol on the live stack (a station,
     /// the planner and the executor already running), recording into a study directory.
     Session(convey_study::session::SessionArgs),
+    /// The paper's measures, tables and tests from the sessions of a study directory.
+    Analyze(convey_study::session::analyze::AnalyzeArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -30,6 +32,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Session(args)) => convey_study::session::run(args),
+        Some(Command::Analyze(args)) => convey_study::session::analyze::run(args),
         None => convey_study::command::run(cli.study),
     };
     convey_node::exit_with(

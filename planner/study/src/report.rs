@@ -775,7 +775,14 @@ fn table_with_tests(
     for (name, measure) in rows {
         let mut line = format!("| {name} |");
         for c in &summary.conditions {
-            let _ = write!(line, " {} |", format_value(&measure(c)));
+            let values = measure(c);
+            // A measure no participant gave (a live session without beliefs) is no 0.
+            let cell = if values.is_empty() {
+                "–".to_string()
+            } else {
+                format_value(&values)
+            };
+            let _ = write!(line, " {cell} |");
         }
         for (a, b) in PAIRS {
             let cell = match (summary.condition(a), summary.condition(b)) {
@@ -1076,6 +1083,66 @@ fn seeds_heading(first: u64, seeds: usize) -> String {
     }
 }
 
+/// The tables of the paper's measures per condition, with the pairwise tests: part 1's
+/// success per layout, Belief Change, part 3's success, inputs per part-1 reach (the
+/// simulated study's summary and a live study's analysis alike).
+pub fn measures_markdown(out: &mut String, summary: &Summary) {
+    let _ = writeln!(
+        out,
+        "## Part 1: Success Rate (completed with fewer inputs than the average completed interaction at the layout, No Assist + Written + Ours)\n"
+    );
+    let rows: Vec<(String, OwnedMeasure)> = summary
+        .layouts
+        .iter()
+        .enumerate()
+        .map(|(l, name)| {
+            (
+                format!("{name} (average {:.1} inputs)", summary.part1_thresholds[l]),
+                Box::new(move |c: &ConditionSummary| c.success_part1[l].clone()) as OwnedMeasure,
+            )
+        })
+        .collect();
+    let rows_ref: Vec<(String, Measure)> =
+        rows.iter().map(|(n, f)| (n.clone(), f.as_ref())).collect();
+    table_with_tests(out, summary, &rows_ref, &pct);
+
+    let _ = writeln!(
+        out,
+        "## Part 2: Belief Change (after part 1 minus before, no assistance)\n"
+    );
+    table_with_tests(
+        out,
+        summary,
+        &[("belief change".into(), &|c: &ConditionSummary| {
+            c.belief_change.clone()
+        })],
+        &|v| format!("{:+.3}", metrics::mean(v)),
+    );
+    let _ = writeln!(
+        out,
+        "## Part 3: Success Rate under the amplitude convention\n"
+    );
+    table_with_tests(
+        out,
+        summary,
+        &[(
+            format!(
+                "drawer vs soup can (average {:.1} inputs)",
+                summary.part3_threshold
+            ),
+            &|c: &ConditionSummary| c.success_part3.clone(),
+        )],
+        &pct,
+    );
+    let _ = writeln!(out, "## Inputs per part-1 interaction\n");
+    table_with_tests(
+        out,
+        summary,
+        &[("inputs".into(), &|c: &ConditionSummary| c.inputs.clone())],
+        &|v| format!("{:.1}", metrics::mean(v)),
+    );
+}
+
 /// summary.md: the tables with p-values; `across` holds the checks of every seed run.
 pub fn summary_markdown(
     run: &StudyRun,
@@ -1135,60 +1202,7 @@ pub fn summary_markdown(
         );
     }
 
-    let _ = writeln!(
-        out,
-        "## Part 1: Success Rate (completed with fewer inputs than the average completed interaction at the layout, No Assist + Written + Ours)\n"
-    );
-    let rows: Vec<(String, OwnedMeasure)> = summary
-        .layouts
-        .iter()
-        .enumerate()
-        .map(|(l, name)| {
-            (
-                format!("{name} (average {:.1} inputs)", summary.part1_thresholds[l]),
-                Box::new(move |c: &ConditionSummary| c.success_part1[l].clone()) as OwnedMeasure,
-            )
-        })
-        .collect();
-    let rows_ref: Vec<(String, Measure)> =
-        rows.iter().map(|(n, f)| (n.clone(), f.as_ref())).collect();
-    table_with_tests(&mut out, summary, &rows_ref, &pct);
-
-    let _ = writeln!(
-        out,
-        "## Part 2: Belief Change (after part 1 minus before, no assistance)\n"
-    );
-    table_with_tests(
-        &mut out,
-        summary,
-        &[("belief change".into(), &|c: &ConditionSummary| {
-            c.belief_change.clone()
-        })],
-        &|v| format!("{:+.3}", metrics::mean(v)),
-    );
-    let _ = writeln!(
-        out,
-        "## Part 3: Success Rate under the amplitude convention\n"
-    );
-    table_with_tests(
-        &mut out,
-        summary,
-        &[(
-            format!(
-                "drawer vs soup can (average {:.1} inputs)",
-                summary.part3_threshold
-            ),
-            &|c: &ConditionSummary| c.success_part3.clone(),
-        )],
-        &pct,
-    );
-    let _ = writeln!(out, "## Inputs per part-1 interaction\n");
-    table_with_tests(
-        &mut out,
-        summary,
-        &[("inputs".into(), &|c: &ConditionSummary| c.inputs.clone())],
-        &|v| format!("{:.1}", metrics::mean(v)),
-    );
+    measures_markdown(&mut out, summary);
 
     let k = r.interactions;
     let _ = writeln!(

@@ -237,6 +237,14 @@ impl Live {
         self.pushes.load(Ordering::Relaxed)
     }
 
+    /// The planner's latest status: its number and its belief in `task` (0 if the
+    /// status does not list it).
+    pub fn belief(&self, task: &str) -> Option<(u64, f64)> {
+        let slot = self.status.lock().ok()?;
+        let (status, _) = slot.as_ref()?;
+        Some((status.seq, status.belief.get(task).copied().unwrap_or(0.0)))
+    }
+
     /// What the planner believes the task is (from its latest status).
     pub fn theta_star(&self) -> String {
         self.status

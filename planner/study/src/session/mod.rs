@@ -10,6 +10,7 @@
 //! stops the session (the station is told to let go) and `--resume` goes on from the
 //! first reach not done.
 
+pub mod analyze;
 pub mod live;
 pub mod plan;
 pub mod record;
@@ -350,9 +351,19 @@ fn one_reach(
     })?;
     let timeout = Duration::from_secs_f64(args.reach_timeout);
     let mut distance = f64::INFINITY;
+    // The belief in the task, over the planner's statuses during the reach.
+    let mut last_seq = live.belief(&task.name).map(|(seq, _)| seq);
+    let (mut belief_sum, mut beliefs) = (0.0, 0u32);
     let completed = loop {
         if stop.load(Ordering::Relaxed) {
             return Ok(None);
+        }
+        if let Some((seq, belief)) = live.belief(&task.name)
+            && Some(seq) != last_seq
+        {
+            last_seq = Some(seq);
+            belief_sum += belief;
+            beliefs += 1;
         }
         if let Some(at) = live.position() {
             distance = task.cost_to_go(&at);
@@ -371,6 +382,7 @@ fn one_reach(
         inputs: live.pushes() - pushes,
         seconds: started.elapsed().as_secs_f64(),
         final_distance: distance,
+        mean_belief: (beliefs > 0).then(|| belief_sum / f64::from(beliefs)),
         theta_star: live.theta_star(),
         started_unix_s,
     }))

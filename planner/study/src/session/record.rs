@@ -88,6 +88,9 @@ pub struct ReachRecord {
     pub seconds: f64,
     /// Distance to the task's end at the end (m).
     pub final_distance: f64,
+    /// The planner's mean belief in the task over its statuses during the reach (the
+    /// simulated study's per-tick mean; `None` if no status came).
+    pub mean_belief: Option<f64>,
     /// What the planner believed it was at the end.
     pub theta_star: String,
     /// Unix time the reach was prompted (s).
