@@ -4,7 +4,7 @@
 //! (shortened) protocol is recorded, an ID used twice is refused with nothing
 //! overwritten, a session killed mid-way goes on with `--resume` from the first
 //! reach it did not finish, and `convey-study analyze` reads the paper's measures from
-//! what was recorded.
+//! the reaches' bags, refusing one of another session.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use convey_tests::{NodeProcess, Topology, binary, unique};
@@ -239,6 +239,35 @@ fn participants_run_the_protocol_in_turn_and_a_killed_session_resumes() {
         stderr(&mixed).contains("P99's session ran another study set-up"),
         "{}",
         stderr(&mixed)
+    );
+    std::fs::remove_dir_all(stack.study.join("P99")).unwrap();
+
+    // A bag per reach; the killed attempt's kept beside the one run again; the
+    // analysis counted from the bags what the session counted live.
+    for i in 1..=6 {
+        assert!(stack.study.join(format!("P01/reach-{i:03}.mcap")).exists());
+    }
+    assert!(
+        stack
+            .study
+            .join("P03/reach-002.interrupted-1.mcap")
+            .exists()
+    );
+    let bags = &json["bags"];
+    assert_eq!(bags["reaches"], 18, "{bags}");
+    // (Without the status a bag starts with, its first pushes went uncounted: 3 off.)
+    assert!(bags["largest_difference"].as_u64().unwrap() <= 1, "{bags}");
+    // Another participant's bag in P02's folder: refused, naming it.
+    std::fs::copy(
+        stack.study.join("P01/reach-001.mcap"),
+        stack.study.join("P02/reach-001.mcap"),
+    )
+    .unwrap();
+    let swapped = analyze(&stack.study);
+    assert!(
+        stderr(&swapped).contains("a bag from another session or study"),
+        "{}",
+        stderr(&swapped)
     );
 }
 

@@ -4,10 +4,12 @@
 //! success rate (completed with fewer inputs than the average completed reach there
 //! over the paper's three conditions), Belief Change (mean belief in the task over part
 //! 2 after minus before), part 3's success, inputs per part-1 reach, with the pairwise
-//! Mann–Whitney tests. REG(k) needs the style of each reach, which a person's inputs
+//! Mann–Whitney tests. Inputs and beliefs come from each reach's bag ([`from_bags`]),
+//! which must be there and be that reach's. REG(k) needs the style of each reach, which a person's inputs
 //! do not name: it is not computed. Only complete sessions are analysed; a study
 //! directory holds one study (one set-up), and sessions of another are refused.
 
+use super::bag;
 use super::plan::Part;
 use super::record::{self, ReachRecord, SessionRecord};
 use crate::StudyCondition;
@@ -49,6 +51,66 @@ pub struct ParticipantMeasures {
     pub completed: (usize, usize),
 }
 
+/// How the bags' measures agree with what session.json kept live.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct BagAgreement {
+    /// Reaches measured from their bags.
+    pub reaches: usize,
+    /// Of those, with the same inputs counted.
+    pub same_inputs: usize,
+    /// The largest difference in inputs (commands).
+    pub largest_difference: u64,
+    /// Bags cut short (a crash while writing), and why.
+    pub cut_short: Vec<String>,
+}
+
+/// Takes each reach's inputs and belief in the complete sessions from its bag (the
+/// analysis measures what was recorded), refusing a missing bag or one of another
+/// reach, session or study; says how they agree with session.json.
+pub fn from_bags(sessions: &mut [SessionRecord], study: &std::path::Path) -> Result<BagAgreement> {
+    let mut agreement = BagAgreement::default();
+    for s in sessions.iter_mut().filter(|s| s.complete()) {
+        let dir = record::session_dir(study, &s.participant);
+        for r in &mut s.reaches {
+            let path = bag::path_of(&dir, r.index);
+            ensure!(
+                path.exists(),
+                "reach {} of participant {} has no bag ({}): the analysis measures from the bags",
+                r.index + 1,
+                s.participant,
+                path.display()
+            );
+            let m = bag::measure(&path)?;
+            let h = &m.header;
+            ensure!(
+                h.participant == s.participant
+                    && h.study_config_sha256 == s.study_config_sha256
+                    && h.index == r.index
+                    && s.plan.get(r.index) == Some(&h.reach),
+                "{} holds reach {} of participant {} (study set-up {}), not reach {} of {}:                  a bag from another session or study",
+                path.display(),
+                h.index + 1,
+                h.participant,
+                h.study_config_sha256,
+                r.index + 1,
+                s.participant
+            );
+            let difference = m.inputs.abs_diff(r.inputs);
+            agreement.reaches += 1;
+            agreement.same_inputs += usize::from(difference == 0);
+            agreement.largest_difference = agreement.largest_difference.max(difference);
+            if let Some(why) = m.cut_short {
+                agreement
+                    .cut_short
+                    .push(format!("{}: {why}", path.display()));
+            }
+            r.inputs = m.inputs;
+            r.mean_belief = m.mean_belief;
+        }
+    }
+    Ok(agreement)
+}
+
 /// The whole analysis.
 #[derive(Clone, Debug, Serialize)]
 pub struct Analysis {
@@ -65,6 +127,8 @@ pub struct Analysis {
     pub incomplete: Vec<(String, usize, usize)>,
     /// The study set-up's SHA-256, shared by every session.
     pub study_config_sha256: String,
+    /// How the bags agree with session.json (set by [`run`]).
+    pub bags: BagAgreement,
 }
 
 /// The reaches of a session in `part` (at `layout` if given).
@@ -104,8 +168,9 @@ fn mean_belief<'a>(reaches: impl Iterator<Item = &'a ReachRecord>) -> Option<f64
     (!beliefs.is_empty()).then(|| metrics::mean(&beliefs))
 }
 
-/// Measures the complete sessions among `sessions` (all of one study set-up).
-pub fn analyse(sessions: &[SessionRecord]) -> Result<Analysis> {
+/// The first of `sessions`, once every one is of its study set-up (a study directory
+/// holds one study).
+fn one_study(sessions: &[SessionRecord]) -> Result<&SessionRecord> {
     let first = sessions.first().context("no sessions")?;
     for s in sessions {
         ensure!(
@@ -118,6 +183,12 @@ pub fn analyse(sessions: &[SessionRecord]) -> Result<Analysis> {
             first.study_config_sha256
         );
     }
+    Ok(first)
+}
+
+/// Measures the complete sessions among `sessions` (all of one study set-up).
+pub fn analyse(sessions: &[SessionRecord]) -> Result<Analysis> {
+    let first = one_study(sessions)?;
     let (complete, incomplete): (Vec<&SessionRecord>, Vec<&SessionRecord>) =
         sessions.iter().partition(|s| s.complete());
     let mut layouts: Vec<String> = Vec::new();
@@ -167,6 +238,7 @@ pub fn analyse(sessions: &[SessionRecord]) -> Result<Analysis> {
             .map(|s| (s.participant.clone(), s.reaches.len(), s.plan.len()))
             .collect(),
         study_config_sha256: first.study_config_sha256.clone(),
+        bags: BagAgreement::default(),
     })
 }
 
@@ -212,15 +284,26 @@ impl Analysis {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "# Study analysis: {}\n\n{} complete sessions; study set-up SHA-256 `{}`.\n\
+            "# Study analysis: {}\n\n{} complete sessions; study set-up SHA-256 `{}`. \
+             Inputs and beliefs are measured from the reaches' bags: {} of {} reaches count \
+             the same inputs as the session did live (largest difference {}).\n\
              p: two-sided Mann–Whitney U on per-participant values, as the simulated study's \
              summary. The success bars pool No Assist, Written and Ours (the paper's conditions). \
              REG(k) is not computed: it needs the style of each reach, which a person's inputs \
              do not name.\n",
             study.display(),
             self.participants.len(),
-            self.study_config_sha256
+            self.study_config_sha256,
+            self.bags.same_inputs,
+            self.bags.reaches,
+            self.bags.largest_difference
         );
+        for cut in &self.bags.cut_short {
+            let _ = writeln!(
+                out,
+                "- a bag cut short (read up to its last whole record): {cut}"
+            );
+        }
         for c in StudyCondition::ALL {
             let ids: Vec<&str> = self
                 .participants
@@ -289,13 +372,16 @@ pub fn run(args: AnalyzeArgs) -> Result<()> {
         "{} is not a study directory (convey-study session --study-dir DIR writes one)",
         study.display()
     );
-    let sessions = record::sessions(study)?;
+    let mut sessions = record::sessions(study)?;
     ensure!(
         !sessions.is_empty(),
         "no sessions in {} (each participant's is <ID>/session.json)",
         study.display()
     );
-    let analysis = analyse(&sessions)?;
+    one_study(&sessions)?;
+    let bags = from_bags(&mut sessions, study)?;
+    let mut analysis = analyse(&sessions)?;
+    analysis.bags = bags;
     ensure!(
         !analysis.participants.is_empty(),
         "no complete session in {} ({} begun: go on with convey-study session --resume)",

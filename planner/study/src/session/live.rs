@@ -3,8 +3,10 @@
 //! planner's layout and condition live (`planner/config/change`), homes the arm
 //! (`robot/home`), starts each interaction (`planner/reset`), and watches the arm's
 //! position (`robot/state`), the operator's commands (`operator/command`, to count
-//! the pushed ones of the station the planner follows) and the planner's status.
+//! the pushed ones of the station the planner follows) and the planner's status; and
+//! records what it hears during a reach into that reach's bag.
 
+use super::bag::{ReachBag, followed_stream, pushed};
 use anyhow::{Context, Result};
 use convey_math::Vector;
 use convey_node::{ZenohArgs, query};
@@ -44,6 +46,8 @@ pub struct Live {
     position: Latest<Vector>,
     status: Latest<PlannerStatus>,
     pushes: Arc<AtomicU64>,
+    /// The bag of the reach under way, if one is.
+    bag: Arc<Mutex<Option<Arc<ReachBag>>>>,
     stop_prompting: Arc<AtomicBool>,
     prompter: Option<std::thread::JoinHandle<()>>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
@@ -57,6 +61,7 @@ impl Live {
             .wait()
             .map_err(zenoh_error)
             .context("opening the zenoh session")?;
+        let bag: Arc<Mutex<Option<Arc<ReachBag>>>> = Arc::default();
         let position: Latest<Vector> = Arc::default();
         let slot = position.clone();
         let robot_sub = session
@@ -74,16 +79,16 @@ impl Live {
         // are ignored by the planner, and so here).
         let following = Arc::new(AtomicU64::new(NOBODY));
         let status: Latest<PlannerStatus> = Arc::default();
-        let (slot, followed) = (status.clone(), following.clone());
+        let (slot, followed, recording) = (status.clone(), following.clone(), bag.clone());
         let status_sub = session
             .declare_subscriber(keys.planner_status())
             .callback(move |sample| {
-                if let Ok(s) = PlannerStatus::decode(&sample.payload().to_bytes()) {
-                    let stream = s
-                        .following_operator
-                        .as_deref()
-                        .and_then(|id| u32::from_str_radix(id, 16).ok())
-                        .map_or(NOBODY, u64::from);
+                let payload = sample.payload().to_bytes();
+                if let Ok(s) = PlannerStatus::decode(&payload) {
+                    if let Some(bag) = recording.lock().ok().and_then(|b| b.clone()) {
+                        bag.status(&payload, s.stamp_ns);
+                    }
+                    let stream = followed_stream(&s).map_or(NOBODY, u64::from);
                     followed.store(stream, Ordering::Relaxed);
                     if let Ok(mut slot) = slot.lock() {
                         *slot = Some((s, Instant::now()));
@@ -93,15 +98,17 @@ impl Live {
             .wait()
             .map_err(zenoh_error)?;
         let pushes = Arc::new(AtomicU64::new(0));
-        let (count, followed) = (pushes.clone(), following.clone());
+        let (count, followed, recording) = (pushes.clone(), following.clone(), bag.clone());
         let command_sub = session
             .declare_subscriber(keys.operator_command())
             .callback(move |sample| {
-                if let Ok(c) = OperatorCommand::decode(&sample.payload().to_bytes())
-                    && u64::from(c.header.stream_id) == followed.load(Ordering::Relaxed)
-                    && c.deadman
-                    && c.linear.iter().chain(&c.angular).any(|x| x.abs() > 1e-9)
-                {
+                let Ok(c) = OperatorCommand::decode(&sample.payload().to_bytes()) else {
+                    return;
+                };
+                if let Some(bag) = recording.lock().ok().and_then(|b| b.clone()) {
+                    bag.command(&c);
+                }
+                if u64::from(c.header.stream_id) == followed.load(Ordering::Relaxed) && pushed(&c) {
                     count.fetch_add(1, Ordering::Relaxed);
                 }
             })
@@ -142,6 +149,7 @@ impl Live {
             position,
             status,
             pushes,
+            bag,
             stop_prompting,
             prompter: Some(prompter),
             _subscribers: vec![robot_sub, status_sub, command_sub],
@@ -151,6 +159,9 @@ impl Live {
     /// Shows `prompt` at the station now, and every second until the next.
     pub fn prompt(&self, prompt: StudyPrompt) -> Result<()> {
         let text = prompt.encode();
+        if let Some(bag) = self.bag.lock().ok().and_then(|b| b.clone()) {
+            bag.prompt(&text);
+        }
         if let Ok(mut p) = self.prompt.lock() {
             *p = prompt;
         }
@@ -230,6 +241,19 @@ impl Live {
         let slot = self.position.lock().ok()?;
         let (at, when) = slot.as_ref()?;
         (when.elapsed() < FRESH).then_some(*at)
+    }
+
+    /// Records what is heard into `bag` from now on (`None`: into none); returns the
+    /// bag recorded into until now.
+    /// A new bag starts with the planner's latest status: which station it follows.
+    pub fn record(&self, bag: Option<Arc<ReachBag>>) -> Option<Arc<ReachBag>> {
+        if let Some(bag) = &bag
+            && let Some(status) = self.status.lock().ok().and_then(|s| s.clone())
+        {
+            bag.status(status.0.encode().as_bytes(), status.0.stamp_ns);
+        }
+        let mut slot = self.bag.lock().ok()?;
+        std::mem::replace(&mut *slot, bag)
     }
 
     /// Pushed operator commands heard so far.

@@ -6,11 +6,13 @@
 //! switched live through `planner/config/change`, the arm homed and the interaction
 //! reset before each reach, the operator prompted on the station's panel ("Reach the
 //! soup can."), with the written description for the conditions that show one. Every
-//! reach is kept in `STUDY_DIR/<participant>/session.json` as soon as it ends; Ctrl-C
+//! reach is kept in `STUDY_DIR/<participant>/session.json` as soon as it ends, with a
+//! bag of what was heard during it ([`bag`]); Ctrl-C
 //! stops the session (the station is told to let go) and `--resume` goes on from the
 //! first reach not done.
 
 pub mod analyze;
+pub mod bag;
 pub mod live;
 pub mod plan;
 pub mod record;
@@ -302,7 +304,19 @@ fn session(
             .with_context(|| format!("reach {}: no task {:?}", index + 1, reach.task))?;
         record.in_progress = Some(index);
         record.save(dir)?;
-        let outcome = one_reach(args, live, stop, task, &base, step + 1)?;
+        let reach_bag = std::sync::Arc::new(bag::ReachBag::create(
+            dir,
+            &bag::BagHeader {
+                kind: bag::BAG_KIND.into(),
+                participant: record.participant.clone(),
+                study_config_sha256: record.study_config_sha256.clone(),
+                index,
+                reach: reach.clone(),
+            },
+        )?);
+        let outcome = one_reach(args, live, stop, task, &base, step + 1, &reach_bag);
+        reach_bag.finish()?;
+        let outcome = outcome?;
         let Some(done) = outcome else {
             record.aborted = true;
             record.save(dir)?;
@@ -333,6 +347,22 @@ fn session(
 
 /// Prompts one reach and waits for its end; `None` when stopped.
 fn one_reach(
+    args: &SessionArgs,
+    live: &Live,
+    stop: &std::sync::atomic::AtomicBool,
+    task: &Task,
+    base: &StudyPrompt,
+    step: u32,
+    reach_bag: &std::sync::Arc<bag::ReachBag>,
+) -> Result<Option<ReachRecord>> {
+    // The bag and the live count start and end together: they count the same pushes.
+    live.record(Some(reach_bag.clone()));
+    let recorded = one_reach_recorded(args, live, stop, task, base, step);
+    live.record(None);
+    recorded
+}
+
+fn one_reach_recorded(
     args: &SessionArgs,
     live: &Live,
     stop: &std::sync::atomic::AtomicBool,
@@ -376,10 +406,11 @@ fn one_reach(
         }
         std::thread::sleep(Duration::from_millis(10));
     };
+    let inputs = live.pushes() - pushes;
     Ok(Some(ReachRecord {
         index: 0,
         completed,
-        inputs: live.pushes() - pushes,
+        inputs,
         seconds: started.elapsed().as_secs_f64(),
         final_distance: distance,
         mean_belief: (beliefs > 0).then(|| belief_sum / f64::from(beliefs)),
