@@ -113,6 +113,16 @@ fn assert_complete(record: &Value) {
 fn participants_run_the_protocol_in_turn_and_a_killed_session_resumes() {
     let stack = Stack::start();
 
+    // No station: the session stops before recording anything (a reach prompted to
+    // nobody would count as failed).
+    let alone = stack.session("P00", &["--station-wait", "2"]);
+    let said = stderr(&alone);
+    assert!(
+        said.contains("no operator station") && said.contains("nothing was recorded"),
+        "{said}"
+    );
+    assert!(!stack.study.join("P00").exists());
+
     // The first participant: the first condition, no description.
     let mut station = stack.station("adapter");
     let first = stack.session("P01", &[]);

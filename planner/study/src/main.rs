@@ -19,6 +19,7 @@ struct Cli {
 }
 
 #[derive(clap::Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once, at start
 enum Command {
     /// Run one participant through the paper's protocol on the live stack (a station,
     /// the planner and the executor already running), recording into a study directory.

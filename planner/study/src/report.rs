@@ -767,7 +767,12 @@ fn table_with_tests(
         let _ = write!(header, " {} |", c.condition.label());
         rule.push_str("---:|");
     }
-    for (a, b) in PAIRS {
+    // The pairs whose conditions both ran (a live study runs some of them).
+    let pairs: Vec<(StudyCondition, StudyCondition)> = PAIRS
+        .into_iter()
+        .filter(|(a, b)| summary.condition(*a).is_some() && summary.condition(*b).is_some())
+        .collect();
+    for (a, b) in &pairs {
         let _ = write!(header, " p {} vs {} |", a.label(), b.label());
         rule.push_str("---:|");
     }
@@ -784,8 +789,8 @@ fn table_with_tests(
             };
             let _ = write!(line, " {cell} |");
         }
-        for (a, b) in PAIRS {
-            let cell = match (summary.condition(a), summary.condition(b)) {
+        for (a, b) in &pairs {
+            let cell = match (summary.condition(*a), summary.condition(*b)) {
                 (Some(ca), Some(cb)) => {
                     compare(&measure(ca), &measure(cb)).map_or("–".into(), |t| p(t.p_value))
                 }

@@ -351,6 +351,7 @@ impl InputSource for PromptedModel {
             if let Some(op) = self.operator.as_mut() {
                 op.end();
             }
+            tracing::info!("study session ({}): {}", prompt.participant, prompt.text);
             return Reading::Done;
         }
         let Some(position) = view.robot_position else {

@@ -288,7 +288,10 @@ impl Analysis {
              Inputs and beliefs are measured from the reaches' bags: {} of {} reaches count \
              the same inputs as the session did live (largest difference {}).\n\
              p: two-sided Mann–Whitney U on per-participant values, as the simulated study's \
-             summary. The success bars pool No Assist, Written and Ours (the paper's conditions). \
+             summary, for each pair of conditions that both ran; with 3 participants or fewer \
+             per condition no difference can reach p < .05 (the smallest exact p of 3 against 3 \
+             is 0.1). The success bars pool No Assist, Written and Ours (the paper's conditions); \
+             Written runs the planner's no-assist condition, with the description on the panel. \
              REG(k) is not computed: it needs the style of each reach, which a person's inputs \
              do not name.\n",
             study.display(),

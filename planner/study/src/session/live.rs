@@ -236,6 +236,16 @@ impl Live {
         Ok(())
     }
 
+    /// Waits up to `timeout` for an operator station to be up: a reach prompted to
+    /// nobody would be recorded as failed.
+    pub fn station_up(&self, timeout: Duration) -> Result<()> {
+        query::wait_for_peer(&self.session, &self.keys, Node::Operator, timeout).context(
+            "no operator station: start one (convey-operator run --input gamepad, or \
+             --input model:KIND) before the participant's next reach",
+        )?;
+        Ok(())
+    }
+
     /// Where the arm is, from a fresh state.
     pub fn position(&self) -> Option<Vector> {
         let slot = self.position.lock().ok()?;

@@ -67,6 +67,11 @@ pub struct SessionArgs {
     /// Give up on a reach after this many seconds (it counts as not completed).
     #[arg(long, default_value_t = 60.0)]
     pub reach_timeout: f64,
+    /// Before the session and each reach, wait this many seconds for an operator
+    /// station to be up; without one the session stops (a reach prompted to nobody
+    /// would be recorded as failed).
+    #[arg(long, default_value_t = 30.0)]
+    pub station_wait: f64,
 }
 
 fn parse_condition(s: &str) -> Result<StudyCondition, String> {
@@ -92,6 +97,10 @@ pub fn run(args: SessionArgs) -> Result<()> {
         "--reach-timeout: a positive number of seconds"
     );
     ensure!(!args.conditions.is_empty(), "--conditions: at least one");
+    ensure!(
+        args.station_wait.is_finite() && args.station_wait >= 0.0,
+        "--station-wait: a number of seconds"
+    );
     let config = crate::command::load_config(args.config.as_deref(), None)?;
     let dir = record::session_dir(&args.study_dir, &args.participant);
     let existing = dir.join(record::SESSION_FILE);
@@ -163,16 +172,18 @@ pub fn run(args: SessionArgs) -> Result<()> {
     // Let the station see it before the session goes.
     std::thread::sleep(Duration::from_millis(300));
     live.close();
+    let kept = if existing.exists() {
+        format!(
+            "what was done is kept in {} — go on with --resume",
+            existing.display()
+        )
+    } else {
+        "nothing was recorded (no reach had begun)".to_string()
+    };
     match outcome {
         Ok(true) => Ok(()),
-        Ok(false) => bail!(
-            "stopped; what was done is kept in {} — go on with --resume",
-            existing.display()
-        ),
-        Err(e) => Err(e.context(format!(
-            "the session stopped; what was done is kept in {} — go on with --resume",
-            existing.display()
-        ))),
+        Ok(false) => bail!("stopped; {kept}"),
+        Err(e) => Err(e.context(format!("the session stopped; {kept}"))),
     }
 }
 
@@ -206,6 +217,8 @@ fn session(
     let planner_config = live
         .planner_config(Duration::from_secs(20))
         .context("the session needs a running planner (convey-planner run)")?;
+    let station_wait = Duration::from_secs_f64(args.station_wait);
+    live.station_up(station_wait)?;
     let home = live.home(None)?;
     let start = config.start;
     let home_on_plane = Vector::new2(home.get(0), home.get(1));
@@ -302,6 +315,7 @@ fn session(
             .iter()
             .find(|t| t.name == reach.task)
             .with_context(|| format!("reach {}: no task {:?}", index + 1, reach.task))?;
+        live.station_up(station_wait)?;
         record.in_progress = Some(index);
         record.save(dir)?;
         let reach_bag = std::sync::Arc::new(bag::ReachBag::create(
@@ -314,7 +328,10 @@ fn session(
                 reach: reach.clone(),
             },
         )?);
-        let outcome = one_reach(args, live, stop, task, &base, step + 1, &reach_bag);
+        // The bag and the live count start and end together: they count the same pushes.
+        live.record(Some(reach_bag.clone()));
+        let outcome = one_reach(args, live, stop, task, &base, step + 1);
+        live.record(None);
         reach_bag.finish()?;
         let outcome = outcome?;
         let Some(done) = outcome else {
@@ -347,22 +364,6 @@ fn session(
 
 /// Prompts one reach and waits for its end; `None` when stopped.
 fn one_reach(
-    args: &SessionArgs,
-    live: &Live,
-    stop: &std::sync::atomic::AtomicBool,
-    task: &Task,
-    base: &StudyPrompt,
-    step: u32,
-    reach_bag: &std::sync::Arc<bag::ReachBag>,
-) -> Result<Option<ReachRecord>> {
-    // The bag and the live count start and end together: they count the same pushes.
-    live.record(Some(reach_bag.clone()));
-    let recorded = one_reach_recorded(args, live, stop, task, base, step);
-    live.record(None);
-    recorded
-}
-
-fn one_reach_recorded(
     args: &SessionArgs,
     live: &Live,
     stop: &std::sync::atomic::AtomicBool,
