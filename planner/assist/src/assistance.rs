@@ -532,6 +532,9 @@ impl SharedAutonomy {
         self.scratch = vec![0.0; tasks.len()];
         self.working = tasks.iter().map(Task::before_grasp).collect();
         self.tasks = tasks;
+        // The new convention's history: one that reads a rhythm needs more inputs than
+        // the old one kept (`reset` only empties it).
+        self.history = InputHistory::with_capacity(convention_history(&config.convention));
         self.config = config;
         self.reset();
         Ok(())

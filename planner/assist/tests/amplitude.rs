@@ -200,3 +200,124 @@ fn a_push_without_a_wiggle_is_no_evidence_straight_or_diagonal() {
         }
     }
 }
+
+/// A hand's noise: the stick's direction off by a normal angle of `sd_deg`, drawn
+/// afresh each input (the study models' motor noise), from a fixed seed.
+struct Hand(u64, f64);
+
+impl Hand {
+    fn normal(&mut self) -> f64 {
+        // Box–Muller on a 64-bit LCG: portable, and enough for a test's noise.
+        let mut uniform = || {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (u, v) = (uniform(), uniform());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+
+    fn push(&mut self, intended: Vector) -> Vector {
+        let angle = self.normal() * self.1.to_radians();
+        let (s, c) = angle.sin_cos();
+        Vector::new2(
+            c * intended.get(0) - s * intended.get(1),
+            s * intended.get(0) + c * intended.get(1),
+        )
+    }
+}
+
+/// Nor is a straight push with a hand's noise in it (10° sd, twice the study models'
+/// mean): over 2 s the drawer's belief stays within 0.5 ± 0.1, at 100 and 500 Hz —
+/// while the drawer's own small wiggle, with the models' mean noise (5°), is still
+/// read as the drawer within one wiggle. (Before the noise test, the
+/// noise's share at the convention's period passed for a small wiggle: the drawer,
+/// and a straight push for the soup can never got there, found by `convey-study
+/// compare` in the live sessions' part 3.)
+#[test]
+fn a_hands_noise_is_no_wiggle_and_a_noisy_small_wiggle_still_is() {
+    for dt in [0.01, 0.002] {
+        for seed in 1..=8u64 {
+            let mut hand = Hand(seed, 10.0);
+            let mut sa = planner(Condition::Teleop);
+            let mut s = Vector::new2(0.2, 0.0);
+            let mut widest: f64 = 0.0;
+            for _ in 0..(2.0 / dt) as u32 {
+                let push = hand.push(Vector::new2(0.2, 0.0));
+                s += sa.tick(s, push, dt).unwrap().blended * dt;
+                widest = widest.max((sa.belief().probability(0) - 0.5).abs());
+            }
+            assert!(
+                widest < 0.1,
+                "at {} Hz, seed {seed}: a noisy straight push moved the drawer's belief by {widest:.3}",
+                1.0 / dt
+            );
+            let mut hand = Hand(seed, 5.0);
+            let mut sa = planner(Condition::Teleop);
+            let mut s = Vector::new2(0.5, 0.0);
+            let omega = std::f64::consts::TAU / PERIOD_S;
+            let within = (PERIOD_S / dt) as u32;
+            let read_at = (0..2 * within).find(|k| {
+                let lateral = AMPLITUDES[0] * (omega * dt * f64::from(*k)).sin();
+                let push = hand.push(Vector::new2(0.2, lateral));
+                s += sa.tick(s, push, dt).unwrap().blended * dt;
+                sa.belief().probability(0) >= 0.9
+            });
+            assert!(
+                read_at.is_some_and(|n| n <= within),
+                "at {} Hz, seed {seed}: the drawer's noisy wiggle read after {read_at:?} inputs",
+                1.0 / dt
+            );
+        }
+    }
+}
+
+/// A planner started under another convention and switched to this one live, with a
+/// new task set as `planner/config/change` sends it (the study session's part 3),
+/// reads a wiggle as one started under it does: the switch gives it the history the
+/// convention needs (it kept the old convention's one input, and so never saw half a
+/// wiggle — no evidence, ever, found by `convey-study compare`).
+#[test]
+fn a_live_switch_to_it_with_a_new_task_set_reads_the_wiggle() {
+    let mut switched = SharedAutonomy::new(
+        vec![
+            Task::reach("soup_can", Vector::new2(0.7, 0.3)),
+            Task::reach("notepad", Vector::new2(0.7, -0.3)),
+        ],
+        AssistanceConfig {
+            condition: Condition::Teleop,
+            ..AssistanceConfig::paper_defaults()
+        },
+        OptimizerSettings::REAL_TIME,
+    )
+    .unwrap();
+    let config = planner(Condition::Teleop).config().clone();
+    let request: convey_assist::live_config::ConfigRequest = serde_json::from_value(
+        serde_json::json!({ "tasks": tasks(), "convention": config.convention }),
+    )
+    .unwrap();
+    request.apply(&mut switched).unwrap();
+    for (name, planner) in [
+        ("switched", &mut switched),
+        ("built", &mut planner(Condition::Teleop)),
+    ] {
+        let dt = 0.01;
+        let omega = std::f64::consts::TAU / PERIOD_S;
+        let mut s = Vector::new2(0.5, 0.0);
+        let mut read_at = None;
+        for k in 0..200u32 {
+            if planner.belief().probability(1) >= 0.9 {
+                read_at = Some(k);
+                break;
+            }
+            let human = Vector::new2(0.2, AMPLITUDES[1] * (omega * dt * f64::from(k)).sin());
+            s += planner.tick(s, human, dt).unwrap().blended * dt;
+        }
+        assert!(
+            read_at.is_some_and(|n| n <= within_inputs(dt)),
+            "{name}: the soup can's wiggle read after {read_at:?} inputs"
+        );
+    }
+}

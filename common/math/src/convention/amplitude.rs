@@ -15,9 +15,11 @@
 //! **Not wiggling is no evidence.** The fit has a constant term, which takes up a
 //! steady sideways push, and it needs half a period of inputs — the least over which
 //! a wiggle and a steady push look different. Until then, and while the window carries
-//! no oscillation (its fitted amplitude below a quarter of the smallest task's), every
-//! task predicts the same input, so the input tells the tasks apart no more than an
-//! idle stick does: neither a straight push nor a diagonal one is a wiggle. (An
+//! no oscillation — its fitted amplitude below a quarter of the smallest task's, or
+//! the sinusoid explaining too little beyond the residual noise to tell it from a
+//! hand's noise (an F test) — every task predicts the same input, so the input tells
+//! the tasks apart no more than an idle stick does: neither a straight push nor a
+//! diagonal one is a wiggle, nor a push with a hand's noise in it. (An
 //! earlier version let the phase run with the clock there, which made a straight
 //! push strong evidence for the drawer; and without the constant, a diagonal push's
 //! steady sideways part read as a wiggle of that size.)
@@ -41,6 +43,16 @@ use std::sync::Mutex;
 /// Below this fitted amplitude, as a fraction of the smallest task's, the history
 /// carries no oscillation: the input is no evidence.
 const NO_OSCILLATION: f64 = 0.25;
+
+/// The sinusoid must explain this many times the residual's variance per input
+/// (twice the F statistic of its two terms) to count as an oscillation: with a
+/// hand's white noise alone that happens in about one window in 8 000 at 100 Hz
+/// (F(2, 22) > 14) and less at higher rates.
+const OSCILLATION_EVIDENCE: f64 = 28.0;
+
+/// The residual's noise is taken as at least this (m/s): a noiseless input (a script,
+/// a test) is judged by the amplitude alone.
+const NOISE_FLOOR: f64 = 1e-4;
 
 /// The amplitude convention (see the module).
 #[derive(Clone, Debug)]
@@ -124,6 +136,7 @@ impl Amplitude {
         let half_period = (0.5 * self.period_s / situation.dt).ceil() as usize;
         let mut m = [[0.0f64; 3]; 3];
         let mut r = [0.0f64; 3];
+        let mut squares = 0.0;
         let mut n = 0;
         for (k, h) in situation
             .history
@@ -139,18 +152,27 @@ impl Amplitude {
                     m[i][j] += basis[i] * basis[j];
                 }
             }
+            squares += lateral * lateral;
             n += 1;
         }
-        if n < half_period.max(3) {
+        if n < half_period.max(4) {
             return None;
         }
-        let [_, p, q] = solve3(m, r)?;
+        let [c, p, q] = solve3(m, r)?;
         let smallest = self
             .amplitudes
             .iter()
             .copied()
             .fold(f64::INFINITY, f64::min);
         if p.hypot(q) < NO_OSCILLATION * smallest {
+            return None;
+        }
+        // What the sinusoid explains beyond the constant, against the residual's
+        // noise (an F test of p = q = 0): a hand's noise has a share at the period too.
+        let residual = (squares - (c * r[0] + p * r[1] + q * r[2])).max(0.0);
+        let constant_only = (squares - r[0] * r[0] / m[0][0]).max(0.0);
+        let noise = (residual / (n - 3) as f64).max(NOISE_FLOOR * NOISE_FLOOR);
+        if (constant_only - residual) / noise < OSCILLATION_EVIDENCE {
             return None;
         }
         Some(p.atan2(q))
