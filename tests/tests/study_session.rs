@@ -49,16 +49,14 @@ impl Stack {
 
     fn session_args(&self, participant: &str, extra: &[&str]) -> Vec<String> {
         let study = self.study.display().to_string();
-        let mut args = vec![
-            "--study-dir",
-            &study,
-            "--participant",
-            participant,
-            "--reaches",
-            "1",
-            "--reach-timeout",
-            "40",
-        ];
+        let mut args = vec!["--study-dir", &study, "--participant", participant];
+        // Shortened, unless the caller says how long.
+        if !extra.contains(&"--reaches") {
+            args.extend(["--reaches", "1"]);
+        }
+        if !extra.contains(&"--reach-timeout") {
+            args.extend(["--reach-timeout", "40"]);
+        }
         args.extend(extra);
         self.topology.client_args("session", &args)
     }
@@ -315,4 +313,163 @@ fn bad_ids_and_foreign_files_are_refused() {
         "{}",
         stderr(&resume_nothing)
     );
+}
+
+/// Issue 33's proof that the live pipeline measures what the simulation measures:
+/// 27 participants, 9 per condition (the paper's), each a study model at a real
+/// station (seeded) through the planner and the simulated arm, recorded into bags —
+/// and each again in-process (`session --in-process`) with the same model, seed, ID,
+/// condition and planner configuration. `convey-study compare` then measures both
+/// from their bags: every reach completed alike, inputs within the stated tolerance,
+/// the same successes except near the bar. The three conditions run on three stacks
+/// at once; sessions are shortened to one reach per block (`--reaches 1`) unless
+/// `CONVEY_EQUIVALENCE_REACHES` says more (the README's full run).
+#[test]
+fn live_sessions_measure_what_the_in_process_stack_measures() {
+    const CONDITIONS: [&str; 3] = ["no_assist", "written", "ours"];
+    const MODELS: [&str; 3] = ["adapter", "mimic", "explorer-ucb"];
+    const PER_CONDITION: usize = 9;
+    // A reach takes a few seconds; one that cannot end ends here, alike on both sides
+    // (one did before the planner told a hand's noise from a wiggle).
+    const REACH_TIMEOUT: &str = "15";
+    let reaches = std::env::var("CONVEY_EQUIVALENCE_REACHES").unwrap_or_else(|_| "1".into());
+    let participant = |c: usize, i: usize| format!("P{c}{i}");
+    let seed = |c: usize, i: usize| (7000 + 10 * c + i).to_string();
+    let live_all = std::env::temp_dir().join(unique("convey-equivalence-live"));
+    let reference_all = std::env::temp_dir().join(unique("convey-equivalence-reference"));
+
+    // Live: one stack per condition, its participants one after the other.
+    let started = Instant::now();
+    let live_dirs: Vec<PathBuf> = std::thread::scope(|scope| {
+        let runs: Vec<_> = (0..CONDITIONS.len())
+            .map(|c| {
+                let reaches = reaches.clone();
+                scope.spawn(move || {
+                    let stack = Stack::start();
+                    for i in 0..PER_CONDITION {
+                        let input = format!("model:{}", MODELS[i % MODELS.len()]);
+                        let seed = seed(c, i);
+                        let mut station = NodeProcess::spawn(
+                            "operator",
+                            "convey-operator",
+                            &stack
+                                .topology
+                                .operator_args("run", &["--input", &input, "--seed", &seed]),
+                            true,
+                        )
+                        .unwrap();
+                        let id = participant(c, i);
+                        let args = stack.session_args(
+                            &id,
+                            &[
+                                "--condition",
+                                CONDITIONS[c],
+                                "--reaches",
+                                &reaches,
+                                "--reach-timeout",
+                                REACH_TIMEOUT,
+                            ],
+                        );
+                        let out = Command::new(binary("convey-study").unwrap())
+                            .args(args)
+                            .output()
+                            .unwrap();
+                        assert!(out.status.success(), "{id}: {}", stderr(&out));
+                        station
+                            .wait(Duration::from_secs(10))
+                            .expect("the station ends with the session");
+                    }
+                    // Keep the study past the stack (its Drop removes it).
+                    let kept = std::env::temp_dir().join(unique("convey-equivalence-part"));
+                    std::fs::rename(&stack.study, &kept).unwrap();
+                    kept
+                })
+            })
+            .collect();
+        runs.into_iter().map(|r| r.join().unwrap()).collect()
+    });
+    eprintln!(
+        "27 live sessions on 3 stacks in {:.0} s",
+        started.elapsed().as_secs_f64()
+    );
+
+    // In-process: the same participants, in the same order per condition (the
+    // descriptions go in turn), from the planner configuration each live one ran.
+    let started = Instant::now();
+    let mut reference_dirs = Vec::new();
+    for (c, live) in live_dirs.iter().enumerate() {
+        let reference = std::env::temp_dir().join(unique("convey-equivalence-part"));
+        for i in 0..PER_CONDITION {
+            let id = participant(c, i);
+            let planner = live.join(&id).join("session.json");
+            let out = Command::new(binary("convey-study").unwrap())
+                .args([
+                    "session",
+                    "--in-process",
+                    MODELS[i % MODELS.len()],
+                    "--seed",
+                    &seed(c, i),
+                    "--planner-config",
+                    &planner.display().to_string(),
+                    "--study-dir",
+                    &reference.display().to_string(),
+                    "--participant",
+                    &id,
+                    "--condition",
+                    CONDITIONS[c],
+                    "--reaches",
+                    &reaches,
+                    "--reach-timeout",
+                    REACH_TIMEOUT,
+                ])
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{id} in-process: {}", stderr(&out));
+        }
+        reference_dirs.push(reference);
+    }
+    eprintln!(
+        "27 in-process sessions in {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+
+    // One study directory each, as a lab would keep them.
+    for (parts, all) in [(&live_dirs, &live_all), (&reference_dirs, &reference_all)] {
+        std::fs::create_dir_all(all).unwrap();
+        for part in parts.iter() {
+            for entry in std::fs::read_dir(part).unwrap() {
+                let entry = entry.unwrap();
+                std::fs::rename(entry.path(), all.join(entry.file_name())).unwrap();
+            }
+            std::fs::remove_dir_all(part).unwrap();
+        }
+    }
+    let reference_record = read(&reference_all.join("P20/session.json"));
+    assert!(
+        reference_record["stack"]
+            .as_str()
+            .is_some_and(|s| s.starts_with("in-process")),
+        "{reference_record:#}"
+    );
+    assert_eq!(read(&live_all.join("P20/session.json"))["stack"], "live");
+
+    let compared = Command::new(binary("convey-study").unwrap())
+        .arg("compare")
+        .arg(&live_all)
+        .arg(&reference_all)
+        .output()
+        .unwrap();
+    let report = std::fs::read_to_string(live_all.join("comparison.md")).unwrap_or_default();
+    // The summary table, for the record (the docs quote it).
+    eprintln!("{}", report.lines().take(12).collect::<Vec<_>>().join("\n"));
+    assert!(compared.status.success(), "{}\n{report}", stderr(&compared));
+    let json = read(&live_all.join("comparison.json"));
+    assert_eq!(json["participants"], 27, "{report}");
+    let n = json["reaches"].as_array().unwrap().len();
+    assert!(n >= 27 * 6, "{report}");
+    assert_eq!(json["same_completion"].as_u64(), Some(n as u64), "{report}");
+    assert_eq!(json["inputs_agree"].as_u64(), Some(n as u64), "{report}");
+    assert_eq!(json["agree"], true, "{report}");
+    let _ = std::fs::remove_dir_all(&live_all);
+    let _ = std::fs::remove_dir_all(&reference_all);
 }

@@ -10,6 +10,7 @@
 //! letting go of the stick while the robot carries them) belongs to the caller.
 
 mod adapter;
+pub mod at_station;
 mod canceller;
 pub mod description;
 mod direct;

@@ -248,7 +248,7 @@ pub fn run(
         if grasped != Some(false) {
             let mut simulated = Simulated::new(task, *goal, seeded(&config.simulated, i + 1000));
             drive.run(|position, view, status| match operator.as_mut() {
-                Some(op) => op.read_with(position, status),
+                Some(op) => op.read_with(position, status).into(),
                 None => simulated.read(view),
             });
         }

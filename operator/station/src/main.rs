@@ -52,6 +52,10 @@ enum Command {
         /// (`convey-study session`) prompts.
         #[arg(long)]
         goal: Option<String>,
+        /// The seed of a `simulated` or `model:KIND` operator (default: the config's
+        /// `simulated.seed`): a model participant is drawn from it.
+        #[arg(long)]
+        seed: Option<u64>,
     },
     /// Run one reach per task with the simulated operator, resetting between reaches,
     /// and print a summary (the one-command demo runs this).
@@ -137,7 +141,12 @@ fn main() -> std::process::ExitCode {
     }
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { node, input, goal } => run(node, input, goal),
+        Command::Run {
+            node,
+            input,
+            goal,
+            seed,
+        } => run(node, input, goal, seed),
         Command::Episodes {
             node,
             timeout,
@@ -241,12 +250,16 @@ fn run(
     args: StationArgs,
     input: InputChoice,
     goal: Option<String>,
+    seed: Option<u64>,
 ) -> Result<std::process::ExitCode> {
     node::init_logging();
     let node = &args.node;
-    let Some(config) = load(node)? else {
+    let Some(mut config) = load(node)? else {
         return Ok(std::process::ExitCode::SUCCESS);
     };
+    if let Some(seed) = seed {
+        config.simulated.seed = seed;
+    }
     let mut station = Station::connect(&args)?;
     let mut source: Box<dyn InputSource> = match input {
         InputChoice::Gamepad => Box::new(input::gamepad::Gamepad::open(
@@ -289,11 +302,13 @@ fn run(
                  (convey-study session) prompts"
             );
             let setup = planner_setup(&station, SETUP_TIMEOUT)?;
-            Box::new(input::model::PromptedModel::new(
-                kind,
-                config.mapping.max_speed,
-                setup.max_robot_share,
-                config.simulated.seed,
+            Box::new(input::model::PromptedInput(
+                input::model::PromptedModel::new(
+                    kind,
+                    config.mapping.max_speed,
+                    setup.max_robot_share,
+                    config.simulated.seed,
+                ),
             ))
         }
         InputChoice::Model(kind) => {

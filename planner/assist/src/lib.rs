@@ -11,3 +11,4 @@ pub mod live_config;
 pub mod reveal;
 pub mod scenario;
 pub mod scene;
+pub mod status;

@@ -18,13 +18,11 @@ use crate::command_period::CommandPeriod;
 use crate::gripper_relay::GripperRelay;
 use crate::ros2_out::Decided;
 use convey_assist::adaptation::OperatorMeasures;
-use convey_assist::assistance::{
-    AssistanceConfig, Condition, GraspPhase, Gripper, SharedAutonomy, TickOutput,
-};
+use convey_assist::assistance::{AssistanceConfig, Condition, Gripper, SharedAutonomy, TickOutput};
 use convey_assist::hint::{HintContext, written_hint};
 use convey_assist::live_config::{ConfigRequest, LiveConfig, live_config};
 use convey_assist::scene::OperatorFrame;
-use convey_math::{ActionSet, Task, Vector};
+use convey_math::{ActionSet, Vector};
 pub use convey_node::Now;
 use convey_protocol::sender_gate::{Admission, SenderGate};
 use convey_protocol::status::{
@@ -709,37 +707,12 @@ impl PlannerCore {
             ));
         }
         let planner = &self.planner;
-        let tasks: &[Task] = planner.tasks();
-        status.tasks = tasks.iter().map(|t| t.name.clone()).collect();
-        for (t, p) in tasks.iter().zip(planner.belief().probabilities()) {
-            status.belief.insert(t.name.clone(), p);
-        }
-        let star = self
-            .last_tick
-            .map_or_else(|| planner.belief().most_likely(), |t| t.theta_star);
-        status.theta_star = tasks[star].name.clone();
-        status.confidence = planner.belief().probability(star);
-        status.certainty = convey_math::certainty(status.confidence, tasks.len());
-        status.condition = planner.config().condition.name().into();
-        status.convention = Some(planner.config().convention.clone());
-        status.epsilon = match planner.config().condition {
-            Condition::Ours => planner.config().epsilon.start,
-            _ => 0.0,
-        };
-        // Before the first tick the robot has added nothing: the operator's share is whole.
-        status.human_share = 1.0;
-        if let Some(out) = &self.last_tick {
-            status.epsilon = out.epsilon;
-            status.human_share = out.human_share;
-            status.human_action = out.human_action.to_array3();
-            status.robot_action = out.robot_action.to_array3();
-            status.proposed = out.blended.to_array3();
-            status.arrived = out.arrived;
-        }
-        status.blended = self.last_sent.map_or([0.0; 3], |v| v.to_array3());
-        if let GraspPhase::Carrying(k) = planner.phase() {
-            status.carrying = Some(tasks[k].name.clone());
-        }
+        convey_assist::status::describe(
+            &mut status,
+            planner,
+            self.last_tick.as_ref(),
+            self.last_sent.map_or([0.0; 3], |v| v.to_array3()),
+        );
         status.speed_scale = self.speed_scale;
         if let Some(l) = &self.robot {
             status.robot_position = Some(l.state.position);

@@ -1,6 +1,8 @@
 //! `convey-study`: re-runs the paper's user study with simulated operators,
 //! in-process and deterministic from a seed; writes results.json, tables and plots.
-//! `convey-study session` runs one participant of it on the live stack.
+//! `convey-study session` runs one participant of it on the live stack (or in-process),
+//! `analyze` measures a study directory of sessions, `compare` checks two against
+//! each other.
 
 use clap::Parser;
 
@@ -26,6 +28,9 @@ enum Command {
     Session(convey_study::session::SessionArgs),
     /// The paper's measures, tables and tests from the sessions of a study directory.
     Analyze(convey_study::session::analyze::AnalyzeArgs),
+    /// Whether two studies of the same participants measure the same (a live one and
+    /// its in-process reference, `session --in-process`).
+    Compare(convey_study::session::compare::CompareArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -34,6 +39,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Some(Command::Session(args)) => convey_study::session::run(args),
         Some(Command::Analyze(args)) => convey_study::session::analyze::run(args),
+        Some(Command::Compare(args)) => convey_study::session::compare::run(args),
         None => convey_study::command::run(cli.study),
     };
     convey_node::exit_with(

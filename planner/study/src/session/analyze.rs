@@ -452,6 +452,7 @@ mod tests {
             seed: 1,
             descriptions: None,
             software: "test".into(),
+            stack: record::LIVE.into(),
             study_config_sha256: "abc".into(),
             planner_config: serde_json::Value::Null,
             home: [0.5, 0.0, 0.4],

@@ -7,6 +7,7 @@
 //! records what it hears during a reach into that reach's bag.
 
 use super::bag::{ReachBag, followed_stream, pushed};
+use super::stack::Stack;
 use anyhow::{Context, Result};
 use convey_math::Vector;
 use convey_node::{ZenohArgs, query};
@@ -49,6 +50,7 @@ pub struct Live {
     /// The bag of the reach under way, if one is.
     bag: Arc<Mutex<Option<Arc<ReachBag>>>>,
     stop_prompting: Arc<AtomicBool>,
+    started: Instant,
     prompter: Option<std::thread::JoinHandle<()>>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
@@ -151,25 +153,10 @@ impl Live {
             pushes,
             bag,
             stop_prompting,
+            started: Instant::now(),
             prompter: Some(prompter),
             _subscribers: vec![robot_sub, status_sub, command_sub],
         })
-    }
-
-    /// Shows `prompt` at the station now, and every second until the next.
-    pub fn prompt(&self, prompt: StudyPrompt) -> Result<()> {
-        let text = prompt.encode();
-        if let Some(bag) = self.bag.lock().ok().and_then(|b| b.clone()) {
-            bag.prompt(&text);
-        }
-        if let Ok(mut p) = self.prompt.lock() {
-            *p = prompt;
-        }
-        self.prompt_publisher
-            .put(text)
-            .wait()
-            .map_err(zenoh_error)
-            .context("publishing the prompt")
     }
 
     fn ask(
@@ -188,9 +175,27 @@ impl Live {
             timeout,
         )?)
     }
+}
+
+impl Stack for Live {
+    /// Shows `prompt` at the station now, and every second until the next.
+    fn prompt(&self, prompt: StudyPrompt) -> Result<()> {
+        let text = prompt.encode();
+        if let Some(bag) = self.bag.lock().ok().and_then(|b| b.clone()) {
+            bag.prompt(&text);
+        }
+        if let Ok(mut p) = self.prompt.lock() {
+            *p = prompt;
+        }
+        self.prompt_publisher
+            .put(text)
+            .wait()
+            .map_err(zenoh_error)
+            .context("publishing the prompt")
+    }
 
     /// The planner's configuration as it replies it.
-    pub fn planner_config(&self, timeout: Duration) -> Result<serde_json::Value> {
+    fn planner_config(&self, timeout: Duration) -> Result<serde_json::Value> {
         let text = self
             .ask(Node::Planner, &self.keys.planner_config(), None, timeout)
             .context("reading the planner's configuration")?;
@@ -198,7 +203,7 @@ impl Live {
     }
 
     /// Changes the planner's configuration live (a JSON request).
-    pub fn change(&self, request: &serde_json::Value) -> Result<()> {
+    fn change(&self, request: &serde_json::Value) -> Result<()> {
         self.ask(
             Node::Planner,
             &self.keys.planner_config_change(),
@@ -211,7 +216,7 @@ impl Live {
 
     /// Sends the arm home and waits until a fresh state says it is there (within
     /// 1 cm of `home` if given).
-    pub fn home(&self, home: Option<&Vector>) -> Result<Vector> {
+    fn home(&self, home: Option<&Vector>) -> Result<Vector> {
         self.ask(Node::Robot, &self.keys.robot_home(), None, HOMING)
             .context("homing the arm")?;
         let since = Instant::now();
@@ -230,7 +235,7 @@ impl Live {
     }
 
     /// Starts a new interaction: the planner's belief back to its prior.
-    pub fn reset(&self) -> Result<()> {
+    fn reset(&self) -> Result<()> {
         self.ask(Node::Planner, &self.keys.planner_reset(), None, ANSWER)
             .context("starting a new interaction (planner/reset)")?;
         Ok(())
@@ -238,7 +243,7 @@ impl Live {
 
     /// Waits up to `timeout` for an operator station to be up: a reach prompted to
     /// nobody would be recorded as failed.
-    pub fn station_up(&self, timeout: Duration) -> Result<()> {
+    fn station_up(&self, timeout: Duration) -> Result<()> {
         query::wait_for_peer(&self.session, &self.keys, Node::Operator, timeout).context(
             "no operator station: start one (convey-operator run --input gamepad, or \
              --input model:KIND) before the participant's next reach",
@@ -247,7 +252,7 @@ impl Live {
     }
 
     /// Where the arm is, from a fresh state.
-    pub fn position(&self) -> Option<Vector> {
+    fn position(&self) -> Option<Vector> {
         let slot = self.position.lock().ok()?;
         let (at, when) = slot.as_ref()?;
         (when.elapsed() < FRESH).then_some(*at)
@@ -256,7 +261,7 @@ impl Live {
     /// Records what is heard into `bag` from now on (`None`: into none); returns the
     /// bag recorded into until now.
     /// A new bag starts with the planner's latest status: which station it follows.
-    pub fn record(&self, bag: Option<Arc<ReachBag>>) -> Option<Arc<ReachBag>> {
+    fn record(&self, bag: Option<Arc<ReachBag>>) -> Option<Arc<ReachBag>> {
         if let Some(bag) = &bag
             && let Some(status) = self.status.lock().ok().and_then(|s| s.clone())
         {
@@ -267,20 +272,20 @@ impl Live {
     }
 
     /// Pushed operator commands heard so far.
-    pub fn pushes(&self) -> u64 {
+    fn pushes(&self) -> u64 {
         self.pushes.load(Ordering::Relaxed)
     }
 
     /// The planner's latest status: its number and its belief in `task` (0 if the
     /// status does not list it).
-    pub fn belief(&self, task: &str) -> Option<(u64, f64)> {
+    fn belief(&self, task: &str) -> Option<(u64, f64)> {
         let slot = self.status.lock().ok()?;
         let (status, _) = slot.as_ref()?;
         Some((status.seq, status.belief.get(task).copied().unwrap_or(0.0)))
     }
 
     /// What the planner believes the task is (from its latest status).
-    pub fn theta_star(&self) -> String {
+    fn theta_star(&self) -> String {
         self.status
             .lock()
             .ok()
@@ -288,12 +293,21 @@ impl Live {
             .unwrap_or_default()
     }
 
-    /// Stops prompting and closes the session.
-    pub fn close(mut self) {
-        self.stop_prompting.store(true, Ordering::Relaxed);
-        if let Some(t) = self.prompter.take() {
+    fn now(&self) -> Duration {
+        self.started.elapsed()
+    }
+
+    fn wait(&self, d: Duration) -> Result<()> {
+        std::thread::sleep(d);
+        Ok(())
+    }
+
+    fn close(self: Box<Self>) {
+        let mut live = *self;
+        live.stop_prompting.store(true, Ordering::Relaxed);
+        if let Some(t) = live.prompter.take() {
             let _ = t.join();
         }
-        let _ = self.session.close().wait();
+        let _ = live.session.close().wait();
     }
 }

@@ -13,9 +13,12 @@
 
 pub mod analyze;
 pub mod bag;
+pub mod compare;
+pub mod in_process;
 pub mod live;
 pub mod plan;
 pub mod record;
+pub mod stack;
 
 use crate::StudyCondition;
 use anyhow::{Context, Result, bail, ensure};
@@ -24,13 +27,15 @@ use convey_math::{Task, Vector};
 use convey_node::ZenohArgs;
 use convey_protocol::keys::RobotId;
 use convey_protocol::prompt::{PromptTask, StudyPrompt};
+use in_process::{InProcess, InProcessSetup};
 use live::Live;
 use plan::Part;
 use record::{Descriptions, ReachRecord, SessionRecord};
 use sha2::{Digest, Sha256};
+use stack::Stack;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// `convey-study session`'s command line.
 #[derive(Args, Debug)]
@@ -72,6 +77,34 @@ pub struct SessionArgs {
     /// would be recorded as failed).
     #[arg(long, default_value_t = 30.0)]
     pub station_wait: f64,
+    /// Run the session on a stack inside this process instead of the live one.
+    #[command(flatten)]
+    pub in_process: InProcessArgs,
+}
+
+/// `convey-study session --in-process KIND`: the session on a stack inside this
+/// process (a dry run of the protocol, or the live pipeline's reference).
+#[derive(Args, Debug)]
+pub struct InProcessArgs {
+    /// Run the session in this process, on a simulated clock, with this study model at
+    /// the station (as `convey-operator run --input model:KIND`), the planner's tick and
+    /// the executor's control tick on the kinematic arm; no zenoh.
+    #[arg(long, value_name = "KIND", value_parser = parse_model)]
+    pub in_process: Option<convey_operator_models::ModelKind>,
+    /// The model's seed (the station's `simulated.seed`).
+    #[arg(long, default_value_t = 1, requires = "in_process")]
+    pub seed: u64,
+    /// The station's largest stick speed (its `mapping.max_speed`, m/s).
+    #[arg(long, default_value_t = 0.25, requires = "in_process")]
+    pub max_speed: f64,
+    /// The planner's configuration before the session (JSON as `planner/config`
+    /// replies it, or a session.json whose `planner_config` to take); default: the
+    /// planner's built-in one.
+    #[arg(long, value_name = "FILE", requires = "in_process")]
+    pub planner_config: Option<PathBuf>,
+    /// The executor's configuration (TOML; default: the built-in one).
+    #[arg(long, value_name = "FILE", requires = "in_process")]
+    pub robot_config: Option<PathBuf>,
 }
 
 fn parse_condition(s: &str) -> Result<StudyCondition, String> {
@@ -85,6 +118,11 @@ fn parse_condition(s: &str) -> Result<StudyCondition, String> {
         })
 }
 
+fn parse_model(s: &str) -> Result<convey_operator_models::ModelKind, String> {
+    s.parse()
+        .map_err(|e: convey_operator_models::PopulationError| e.to_string())
+}
+
 /// How close to the study's start the arm's home must be (m): the layouts are laid out
 /// from it.
 const START_TOLERANCE: f64 = 0.01;
@@ -92,6 +130,11 @@ const START_TOLERANCE: f64 = 0.01;
 /// Runs (or resumes) one participant's session.
 pub fn run(args: SessionArgs) -> Result<()> {
     record::check_participant(&args.participant)?;
+    ensure!(
+        !(args.resume && args.in_process.in_process.is_some()),
+        "--resume with --in-process: an in-process session runs whole (its model's \
+         learning is not kept between runs); run it again under a new ID"
+    );
     ensure!(
         args.reach_timeout.is_finite() && args.reach_timeout > 0.0,
         "--reach-timeout: a positive number of seconds"
@@ -155,8 +198,12 @@ pub fn run(args: SessionArgs) -> Result<()> {
     }
 
     let stop = convey_node::stop_flag()?;
-    let live = Live::connect(&args.zenoh, &args.robot_id)?;
-    let outcome = session(&args, &config, &config_sha256, previous, &dir, &live, &stop);
+    let stack: Box<dyn Stack> = match args.in_process.in_process {
+        Some(model) => Box::new(in_process_stack(&args.in_process, model, &config)?),
+        None => Box::new(Live::connect(&args.zenoh, &args.robot_id)?),
+    };
+    let live = stack.as_ref();
+    let outcome = session(&args, &config, &config_sha256, previous, &dir, live, &stop);
     // Whatever happened: the station lets go.
     let text = match &outcome {
         Ok(true) => "The session is over. Thank you!",
@@ -170,8 +217,8 @@ pub fn run(args: SessionArgs) -> Result<()> {
         ..StudyPrompt::default()
     });
     // Let the station see it before the session goes.
-    std::thread::sleep(Duration::from_millis(300));
-    live.close();
+    let _ = live.wait(Duration::from_millis(300));
+    stack.close();
     let kept = if existing.exists() {
         format!(
             "what was done is kept in {} — go on with --resume",
@@ -211,7 +258,7 @@ fn session(
     config_sha256: &str,
     previous: Option<SessionRecord>,
     dir: &std::path::Path,
-    live: &Live,
+    live: &dyn Stack,
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<bool> {
     let planner_config = live
@@ -365,7 +412,7 @@ fn session(
 /// Prompts one reach and waits for its end; `None` when stopped.
 fn one_reach(
     args: &SessionArgs,
-    live: &Live,
+    live: &dyn Stack,
     stop: &std::sync::atomic::AtomicBool,
     task: &Task,
     base: &StudyPrompt,
@@ -373,7 +420,7 @@ fn one_reach(
 ) -> Result<Option<ReachRecord>> {
     let pushes = live.pushes();
     let started_unix_s = unix_now();
-    let started = Instant::now();
+    let started = live.now();
     live.prompt(StudyPrompt {
         step,
         text: format!("Reach the {}.", task.name.replace('_', " ")),
@@ -402,22 +449,61 @@ fn one_reach(
                 break true;
             }
         }
-        if started.elapsed() >= timeout {
+        if live.now() - started >= timeout {
             break false;
         }
-        std::thread::sleep(Duration::from_millis(10));
+        live.wait(Duration::from_millis(10))?;
     };
     let inputs = live.pushes() - pushes;
     Ok(Some(ReachRecord {
         index: 0,
         completed,
         inputs,
-        seconds: started.elapsed().as_secs_f64(),
+        seconds: (live.now() - started).as_secs_f64(),
         final_distance: distance,
         mean_belief: (beliefs > 0).then(|| belief_sum / f64::from(beliefs)),
         theta_star: live.theta_star(),
         started_unix_s,
     }))
+}
+
+/// The in-process stack of `args`, for the study set-up `config`.
+fn in_process_stack(
+    args: &InProcessArgs,
+    model: convey_operator_models::ModelKind,
+    config: &crate::StudyConfig,
+) -> Result<InProcess> {
+    ensure!(
+        args.max_speed.is_finite() && args.max_speed > 0.0,
+        "--max-speed: a positive speed (m/s)"
+    );
+    let planner = args
+        .planner_config
+        .as_deref()
+        .map(in_process::read_planner_config)
+        .transpose()?;
+    let robot: convey_robot::config::RobotConfig =
+        convey_node::load_config(args.robot_config.as_deref())?;
+    // The built-in planner starts on part 1's first layout, as a planner started on
+    // the study's scene would; the session changes it before the first reach anyway.
+    let height = robot.start[2];
+    let tasks = config
+        .part1
+        .layouts
+        .first()
+        .context("the study set-up has no part-1 layout")?
+        .tasks
+        .iter()
+        .map(|t| plan::lift_task(t, height))
+        .collect::<Result<_>>()?;
+    InProcess::new(InProcessSetup {
+        model,
+        seed: args.seed,
+        max_speed: args.max_speed,
+        planner,
+        robot,
+        tasks,
+    })
 }
 
 /// The planner's set-up for a reach of `part` under `condition`: the layout's tasks,
@@ -497,6 +583,13 @@ fn new_record(
         seed,
         descriptions,
         software: format!("convey-study {}", env!("CARGO_PKG_VERSION")),
+        stack: match args.in_process.in_process {
+            Some(model) => format!(
+                "in-process: model {model} seed {} at the station",
+                args.in_process.seed
+            ),
+            None => record::LIVE.into(),
+        },
         study_config_sha256: config_sha256.into(),
         planner_config,
         home: [home.get(0), home.get(1), home.get(2)],

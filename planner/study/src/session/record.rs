@@ -18,6 +18,13 @@ pub const SESSION_FILE: &str = "session.json";
 /// What a session.json says it is (a file of another kind is refused).
 pub const SESSION_KIND: &str = "convey-study session";
 
+/// [`SessionRecord::stack`] of a session on the live stack.
+pub const LIVE: &str = "live";
+
+fn live() -> String {
+    LIVE.into()
+}
+
 /// One participant's session.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -36,6 +43,9 @@ pub struct SessionRecord {
     pub descriptions: Option<Descriptions>,
     /// `convey-study` version.
     pub software: String,
+    /// What ran it: [`LIVE`], or the in-process stack and its model.
+    #[serde(default = "live")]
+    pub stack: String,
     /// SHA-256 of the study set-up as run (its TOML).
     pub study_config_sha256: String,
     /// The planner's configuration at the start, as it replied.
@@ -190,6 +200,7 @@ mod tests {
             seed: 1,
             descriptions: None,
             software: "test".into(),
+            stack: LIVE.into(),
             study_config_sha256: String::new(),
             planner_config: serde_json::Value::Null,
             home: [0.5, 0.0, 0.4],
