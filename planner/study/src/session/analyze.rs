@@ -129,6 +129,8 @@ pub struct Analysis {
     pub study_config_sha256: String,
     /// How the bags agree with session.json (set by [`run`]).
     pub bags: BagAgreement,
+    /// What ran the complete sessions ([`SessionRecord::stack`]), and how many each.
+    pub stacks: Vec<(String, usize)>,
 }
 
 /// The reaches of a session in `part` (at `layout` if given).
@@ -186,6 +188,18 @@ fn one_study(sessions: &[SessionRecord]) -> Result<&SessionRecord> {
     Ok(first)
 }
 
+/// How many of `sessions` each stack ran, in the order first met.
+fn stacks(sessions: &[&SessionRecord]) -> Vec<(String, usize)> {
+    let mut stacks: Vec<(String, usize)> = Vec::new();
+    for s in sessions {
+        match stacks.iter_mut().find(|(name, _)| *name == s.stack) {
+            Some((_, n)) => *n += 1,
+            None => stacks.push((s.stack.clone(), 1)),
+        }
+    }
+    stacks
+}
+
 /// Measures the complete sessions among `sessions` (all of one study set-up).
 pub fn analyse(sessions: &[SessionRecord]) -> Result<Analysis> {
     let first = one_study(sessions)?;
@@ -239,6 +253,7 @@ pub fn analyse(sessions: &[SessionRecord]) -> Result<Analysis> {
             .collect(),
         study_config_sha256: first.study_config_sha256.clone(),
         bags: BagAgreement::default(),
+        stacks: stacks(&complete),
     })
 }
 
@@ -284,7 +299,7 @@ impl Analysis {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "# Study analysis: {}\n\n{} complete sessions; study set-up SHA-256 `{}`. \
+            "# Study analysis: {}\n\n{} complete sessions ({}); study set-up SHA-256 `{}`. \
              Inputs and beliefs are measured from the reaches' bags: {} of {} reaches count \
              the same inputs as the session did live (largest difference {}).\n\
              p: two-sided Mann–Whitney U on per-participant values, as the simulated study's \
@@ -296,6 +311,11 @@ impl Analysis {
              do not name.\n",
             study.display(),
             self.participants.len(),
+            self.stacks
+                .iter()
+                .map(|(stack, n)| format!("{n} on {stack}"))
+                .collect::<Vec<_>>()
+                .join(", "),
             self.study_config_sha256,
             self.bags.same_inputs,
             self.bags.reaches,
