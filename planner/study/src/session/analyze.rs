@@ -188,6 +188,11 @@ fn one_study(sessions: &[SessionRecord]) -> Result<&SessionRecord> {
     Ok(first)
 }
 
+/// "1 complete session", "3 complete sessions".
+fn complete_sessions(n: usize) -> String {
+    format!("{n} complete session{}", if n == 1 { "" } else { "s" })
+}
+
 /// How many of `sessions` each stack ran, in the order first met.
 fn stacks(sessions: &[&SessionRecord]) -> Vec<(String, usize)> {
     let mut stacks: Vec<(String, usize)> = Vec::new();
@@ -299,9 +304,9 @@ impl Analysis {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "# Study analysis: {}\n\n{} complete sessions ({}); study set-up SHA-256 `{}`. \
+            "# Study analysis: {}\n\n{} ({}); study set-up SHA-256 `{}`. \
              Inputs and beliefs are measured from the reaches' bags: {} of {} reaches count \
-             the same inputs as the session did live (largest difference {}).\n\
+             the same inputs as the session did while it ran (largest difference {}).\n\
              p: two-sided Mann–Whitney U on per-participant values, as the simulated study's \
              summary, for each pair of conditions that both ran; with 3 participants or fewer \
              per condition no difference can reach p < .05 (the smallest exact p of 3 against 3 \
@@ -310,7 +315,7 @@ impl Analysis {
              REG(k) is not computed: it needs the style of each reach, which a person's inputs \
              do not name.\n",
             study.display(),
-            self.participants.len(),
+            complete_sessions(self.participants.len()),
             self.stacks
                 .iter()
                 .map(|(stack, n)| format!("{n} on {stack}"))
@@ -407,7 +412,8 @@ pub fn run(args: AnalyzeArgs) -> Result<()> {
     analysis.bags = bags;
     ensure!(
         !analysis.participants.is_empty(),
-        "no complete session in {} ({} begun: go on with convey-study session --resume)",
+        "no complete session in {} ({} begun: go on with convey-study session --resume, \
+         or run an in-process one again under a new ID)",
         study.display(),
         analysis.incomplete.len()
     );
@@ -423,8 +429,8 @@ pub fn run(args: AnalyzeArgs) -> Result<()> {
     .with_context(|| format!("writing {}", out.join("analysis.json").display()))?;
     crate::plots::success_svg(&out.join("success.svg"), &analysis.summary())?;
     convey_node::outln!(
-        "{} complete sessions analysed ({} not complete); wrote {}/{{analysis.md,analysis.json,success.svg}}",
-        analysis.participants.len(),
+        "{} analysed ({} not complete); wrote {}/{{analysis.md,analysis.json,success.svg}}",
+        complete_sessions(analysis.participants.len()),
         analysis.incomplete.len(),
         out.display()
     )?;

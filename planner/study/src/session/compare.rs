@@ -147,23 +147,42 @@ pub fn compare(
         analysis.study_config_sha256,
         reference_analysis.study_config_sha256
     );
+    let ids = |list: &[SessionRecord]| -> Vec<String> {
+        let mut ids: Vec<String> = list.iter().map(|s| s.participant.clone()).collect();
+        ids.sort();
+        ids
+    };
+    ensure!(
+        ids(&sessions) == ids(&references),
+        "the two hold other participants (complete sessions): {} has {}; {} has {}",
+        study.display(),
+        ids(&sessions).join(", "),
+        reference.display(),
+        ids(&references).join(", ")
+    );
     let mut reaches = Vec::new();
     for s in &sessions {
-        let r = references
-            .iter()
-            .find(|r| r.participant == s.participant)
-            .with_context(|| {
-                format!(
-                    "participant {} has no complete session in {}",
-                    s.participant,
-                    reference.display()
-                )
-            })?;
+        let Some(r) = references.iter().find(|r| r.participant == s.participant) else {
+            continue;
+        };
         ensure!(
-            r.condition == s.condition && r.plan == s.plan,
-            "participant {} ran another condition or plan in {}",
+            r.condition == s.condition,
+            "participant {} ran {} in {} and {} in {} (--condition)",
             s.participant,
+            s.condition.key(),
+            study.display(),
+            r.condition.key(),
             reference.display()
+        );
+        ensure!(
+            r.plan == s.plan,
+            "participant {} walked another plan in {} ({} reaches) than in {} ({}): \
+             the same --reaches and study --config on both",
+            s.participant,
+            reference.display(),
+            r.plan.len(),
+            study.display(),
+            s.plan.len()
         );
         for (a, b) in s.reaches.iter().zip(&r.reaches) {
             let planned = &s.plan[a.index];
@@ -248,14 +267,25 @@ impl Comparison {
     pub fn markdown(&self, study: &Path, reference: &Path) -> String {
         let n = self.reaches.len();
         let mut md = format!(
-            "# {} against {}\n\n{} participants, {n} reaches, each measured from its bag. \
-             Inputs agree within max({} commands, {:.0} % of the reference's).\n\n",
+            "# {} against {}\n\n{} participant{}, {n} reaches, each measured from its bag. \
+             Inputs agree within max({} commands, {:.0} % of the reference's). The reference \
+             must run what the study's station ran (model and seed): its session.json cannot \
+             say what was at the station, and with another model or seed nearly every reach \
+             differs.\n\n",
             study.display(),
             reference.display(),
             self.participants,
+            if self.participants == 1 { "" } else { "s" },
             self.tolerance.0,
             self.tolerance.1 * 100.0
         );
+        if self.participants < 3 {
+            md.push_str(
+                "With this few participants each study's success bar is the mean of these few \
+                 reaches themselves, so success agreeing says little; completion and inputs \
+                 are the measures to read.\n\n",
+            );
+        }
         let (median, p90, max) = self.relative_difference;
         let _ = writeln!(
             md,
@@ -347,10 +377,15 @@ pub fn run(args: CompareArgs) -> Result<()> {
     let n = comparison.reaches.len();
     let (median, _, max) = comparison.relative_difference;
     convey_node::outln!(
-        "{} participants, {n} reaches: completed alike {}, inputs within the tolerance {}, \
+        "{} participant{}, {n} reaches: completed alike {}, inputs within the tolerance {}, \
          success alike {} (+{} near the bar); inputs |Δ| median {:.1} %, largest {:.1} %; \
          wrote {}/comparison.{{md,json}}",
         comparison.participants,
+        if comparison.participants == 1 {
+            ""
+        } else {
+            "s"
+        },
         comparison.same_completion,
         comparison.inputs_agree,
         comparison.same_success,

@@ -42,6 +42,9 @@ const STATION_STREAM: u32 = 0x5e55_1011;
 /// The planner's.
 const PLANNER_STREAM: u32 = 0x91a0_0001;
 
+/// The robot id its statuses name.
+const ROBOT_ID: &str = "in-process";
+
 /// What the in-process stack is built from.
 pub struct InProcessSetup {
     /// The model at the station …
@@ -91,6 +94,8 @@ struct Inner {
     arm: Arm,
     /// The simulated clock, and when the station and the status are next due.
     now: Duration,
+    /// The wall time (ns since the epoch) the clock started at.
+    epoch_ns: u64,
     next_command: Duration,
     next_status: Duration,
     prompt: Option<StudyPrompt>,
@@ -198,6 +203,7 @@ impl InProcess {
                 planner,
                 arm: Arm::new(&setup.robot).context("the in-process arm")?,
                 now: Duration::ZERO,
+                epoch_ns: convey_protocol::clock::now_ns(),
                 next_command: Duration::ZERO,
                 next_status: Duration::ZERO,
                 prompt: None,
@@ -263,8 +269,10 @@ impl Inner {
         Ok(())
     }
 
+    /// The simulated clock as a wall time: from when the stack was made.
     fn stamp_ns(&self) -> u64 {
-        u64::try_from(self.now.as_nanos()).unwrap_or(u64::MAX)
+        self.epoch_ns
+            .saturating_add(u64::try_from(self.now.as_nanos()).unwrap_or(u64::MAX))
     }
 
     /// The planner's status, as the service fills what a session and a station read.
@@ -273,9 +281,11 @@ impl Inner {
         let mut status = PlannerStatus {
             seq: self.status_seq,
             stamp_ns: self.stamp_ns(),
+            robot_id: ROBOT_ID.into(),
             stream_id: stream_id_text(PLANNER_STREAM),
             robot_position: Some(self.arm.position.to_array3()),
-            following_operator: (self.command_seq > 0).then(|| stream_id_text(STATION_STREAM)),
+            // The station is up from the start, as a live session waits for one.
+            following_operator: Some(stream_id_text(STATION_STREAM)),
             speed_scale: Some(1.0),
             ..PlannerStatus::default()
         };
@@ -362,6 +372,10 @@ impl Stack for InProcess {
 
     fn record(&self, bag: Option<Arc<ReachBag>>) -> Option<Arc<ReachBag>> {
         let mut inner = self.inner.borrow_mut();
+        // A bag starts with the planner's latest status (whom it follows), as live.
+        if inner.status.is_none() {
+            inner.publish_status();
+        }
         if let (Some(bag), Some(status)) = (&bag, &inner.status) {
             bag.status(status.encode().as_bytes(), status.stamp_ns);
         }

@@ -91,19 +91,20 @@ pub struct InProcessArgs {
     /// the executor's control tick on the kinematic arm; no zenoh.
     #[arg(long, value_name = "KIND", value_parser = parse_model)]
     pub in_process: Option<convey_operator_models::ModelKind>,
-    /// The model's seed (the station's `simulated.seed`).
-    #[arg(long, default_value_t = 1, requires = "in_process")]
-    pub seed: u64,
-    /// The station's largest stick speed (its `mapping.max_speed`, m/s).
-    #[arg(long, default_value_t = 0.25, requires = "in_process")]
-    pub max_speed: f64,
-    /// The planner's configuration before the session (JSON as `planner/config`
-    /// replies it, or a session.json whose `planner_config` to take); default: the
-    /// planner's built-in one.
-    #[arg(long, value_name = "FILE", requires = "in_process")]
+    /// With --in-process: the model's seed (the station's `simulated.seed`; default 1).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// With --in-process: the station's largest stick speed (its `mapping.max_speed`,
+    /// m/s; default 0.25).
+    #[arg(long)]
+    pub max_speed: Option<f64>,
+    /// With --in-process: the planner's configuration before the session (JSON as
+    /// `planner/config` replies it, or a session.json whose `planner_config` to take);
+    /// default: the planner's built-in one.
+    #[arg(long, value_name = "FILE")]
     pub planner_config: Option<PathBuf>,
-    /// The executor's configuration (TOML; default: the built-in one).
-    #[arg(long, value_name = "FILE", requires = "in_process")]
+    /// With --in-process: the executor's configuration (TOML; default: the built-in one).
+    #[arg(long, value_name = "FILE")]
     pub robot_config: Option<PathBuf>,
 }
 
@@ -130,6 +131,17 @@ const START_TOLERANCE: f64 = 0.01;
 /// Runs (or resumes) one participant's session.
 pub fn run(args: SessionArgs) -> Result<()> {
     record::check_participant(&args.participant)?;
+    let ip = &args.in_process;
+    ensure!(
+        ip.in_process.is_some()
+            || (ip.seed.is_none()
+                && ip.max_speed.is_none()
+                && ip.planner_config.is_none()
+                && ip.robot_config.is_none()),
+        "--seed, --max-speed, --planner-config and --robot-config set up an in-process \
+         stack: they go with --in-process KIND (a live station takes its own seed: \
+         convey-operator run --seed N)"
+    );
     ensure!(
         !(args.resume && args.in_process.in_process.is_some()),
         "--resume with --in-process: an in-process session runs whole (its model's \
@@ -150,9 +162,15 @@ pub fn run(args: SessionArgs) -> Result<()> {
     let previous = if existing.exists() {
         let record = SessionRecord::load(&existing)?;
         if !args.resume {
+            let what = if record.complete() {
+                "give another ID"
+            } else if record.stack != record::LIVE {
+                "an in-process session cannot be resumed: give another ID"
+            } else {
+                "--resume to go on with it, or give another ID"
+            };
             bail!(
-                "participant {} already has a session in {} ({} of {} reaches done{}): \
-                 --resume to go on with it, or give another ID",
+                "participant {} already has a session in {} ({} of {} reaches done{}): {what}",
                 args.participant,
                 dir.display(),
                 record.reaches.len(),
@@ -473,8 +491,9 @@ fn in_process_stack(
     model: convey_operator_models::ModelKind,
     config: &crate::StudyConfig,
 ) -> Result<InProcess> {
+    let max_speed = args.max_speed.unwrap_or(0.25);
     ensure!(
-        args.max_speed.is_finite() && args.max_speed > 0.0,
+        max_speed.is_finite() && max_speed > 0.0,
         "--max-speed: a positive speed (m/s)"
     );
     let planner = args
@@ -498,8 +517,8 @@ fn in_process_stack(
         .collect::<Result<_>>()?;
     InProcess::new(InProcessSetup {
         model,
-        seed: args.seed,
-        max_speed: args.max_speed,
+        seed: args.seed.unwrap_or(1),
+        max_speed,
         planner,
         robot,
         tasks,
@@ -586,7 +605,7 @@ fn new_record(
         stack: match args.in_process.in_process {
             Some(model) => format!(
                 "in-process: model {model} seed {} at the station",
-                args.in_process.seed
+                args.in_process.seed.unwrap_or(1)
             ),
             None => record::LIVE.into(),
         },
