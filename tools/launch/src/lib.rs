@@ -46,8 +46,35 @@ pub fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("."))
 }
 
-/// A free TCP port on 127.0.0.1.
+/// A port on 127.0.0.1 that no one listens on now, for a node to listen on: below the
+/// kernel's ephemeral range (Linux's 32768–60999, where outgoing connections take
+/// their local ports — one could take a port handed out from there before its node
+/// binds it), and never the same twice in one process (tests start stacks at once).
 pub fn free_port() -> Result<u16> {
+    use std::collections::BTreeSet;
+    use std::sync::Mutex;
+    const FIRST: u32 = 20_000;
+    const SPAN: u32 = 12_000;
+    static GIVEN: Mutex<BTreeSet<u16>> = Mutex::new(BTreeSet::new());
+    let mut given = GIVEN
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    // Where to start looking: apart for each process, so that test binaries run one
+    // after another do not walk the same ports.
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let start = (std::process::id() ^ nanos) % SPAN;
+    for step in 0..SPAN {
+        let port = (FIRST + (start + step * 7_919) % SPAN) as u16;
+        if given.contains(&port) {
+            continue;
+        }
+        if std::net::TcpListener::bind(("127.0.0.1", port)).is_ok() {
+            given.insert(port);
+            return Ok(port);
+        }
+    }
     let listener = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
     Ok(listener.local_addr()?.port())
 }
@@ -318,6 +345,15 @@ impl NodeProcess {
                 );
             }
             if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+                // Another's listener on the port, and this node exiting on it, look
+                // alike for a moment: only one still running counts.
+                std::thread::sleep(Duration::from_millis(100));
+                if let Some(status) = self.exited() {
+                    anyhow::bail!(
+                        "the {} exited at start ({status}): is port {port} another's? Its error is above",
+                        self.name
+                    );
+                }
                 return Ok(());
             }
             if stop.load(std::sync::atomic::Ordering::Relaxed) {
