@@ -184,7 +184,12 @@ fn participants_run_the_protocol_in_turn_and_a_killed_session_resumes() {
         assert!(Instant::now() < deadline, "P03's first reach never ended");
         if path.exists() {
             let r = read(&path);
-            if r["reaches"].as_array().unwrap().len() == 1 && r["in_progress"] == 1 {
+            // Under way: marked in session.json and its bag begun (the session marks
+            // the reach first, so a kill between the two leaves no bag to keep).
+            if r["reaches"].as_array().unwrap().len() == 1
+                && r["in_progress"] == 1
+                && stack.study.join("P03/reach-002.mcap").exists()
+            {
                 break;
             }
         }
