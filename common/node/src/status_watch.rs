@@ -170,13 +170,25 @@ pub fn ask(
     key: impl Fn(&Keys) -> String,
     doing: &str,
 ) -> Result<String> {
+    ask_with(args, default_timeout, node, key, None, doing)
+}
+
+/// [`ask`] with a payload.
+pub fn ask_with(
+    args: &AskArgs,
+    default_timeout: Duration,
+    node: Node,
+    key: impl Fn(&Keys) -> String,
+    payload: Option<&str>,
+    doing: &str,
+) -> Result<String> {
     let timeout = match args.timeout {
         Some(seconds) => timeout_of(seconds)?,
         None => default_timeout,
     };
     let session = open(&args.zenoh)?;
     let keys = Keys::new(&args.robot_id);
-    let answer = crate::query::ask(&session, &keys, node, &key(&keys), None, timeout)
+    let answer = crate::query::ask(&session, &keys, node, &key(&keys), payload, timeout)
         .with_context(|| format!("{doing} of robot {}", args.robot_id));
     let _ = session.close().wait();
     answer

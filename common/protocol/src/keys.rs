@@ -232,6 +232,18 @@ impl Keys {
         format!("{}/study/prompt", self.root)
     }
 
+    /// Station → study session: JSON [`crate::prompt::StudyReady`], the participant
+    /// pressed the ready button on a step that waits for it.
+    pub fn study_ready(&self) -> String {
+        format!("{}/study/ready", self.root)
+    }
+
+    /// Executor queryable: hold the arm at rest (`{"hold": true, "reason": …}`) or
+    /// let it move again (`{"hold": false}`); see [`crate::hold::HoldRequest`].
+    pub fn robot_hold(&self) -> String {
+        format!("{}/robot/hold", self.root)
+    }
+
     /// Planner queryable: start a new interaction (belief back to the prior).
     pub fn planner_reset(&self) -> String {
         format!("{}/planner/reset", self.root)

@@ -5,6 +5,7 @@
 
 pub mod clock;
 pub mod fields;
+pub mod hold;
 pub mod keys;
 pub mod prompt;
 pub mod sender_gate;

@@ -247,6 +247,9 @@ pub struct RobotStatus {
     /// "workspace box: …", "homing: …"), seen within the last 0.5 s; `None` while it
     /// follows.
     pub not_following: Option<String>,
+    /// Why the arm is held at rest (`robot/hold`: a study session's abort, an
+    /// experimenter), or `None` while it is not held.
+    pub held: Option<String>,
     /// |det J| of the arm's Jacobian (m³); `None` before the first tick.
     pub manipulability: Option<f64>,
     /// A UR controller's speed slider (`target_speed_fraction`, 0–1): the controller

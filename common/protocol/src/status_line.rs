@@ -82,14 +82,17 @@ impl RobotStatus {
     /// planner followed, the loop's health, and any refused command.
     pub fn line(&self) -> String {
         let mut out = format!("{} robot ({})", self.robot_id, self.backend);
-        match (&self.motion_refused, &self.not_following) {
-            (Some(why), _) => {
+        match (&self.held, &self.motion_refused, &self.not_following) {
+            (Some(why), _, _) => {
+                let _ = write!(out, " | held at rest: {why}");
+            }
+            (None, Some(why), _) => {
                 let _ = write!(out, " | refuses motion: {why}");
             }
-            (None, Some(why)) => {
+            (None, None, Some(why)) => {
                 let _ = write!(out, " | not following: {why}");
             }
-            (None, None) => out.push_str(" | ready"),
+            (None, None, None) => out.push_str(" | ready"),
         }
         match &self.following_planner {
             Some(planner) => {
@@ -188,5 +191,15 @@ mod tests {
         ] {
             assert!(line.contains(part), "{part:?} not in {line:?}");
         }
+        let held = RobotStatus {
+            held: Some("study session P07 stopped".into()),
+            ..robot
+        };
+        assert!(
+            held.line()
+                .contains("held at rest: study session P07 stopped"),
+            "{}",
+            held.line()
+        );
     }
 }

@@ -80,6 +80,9 @@ pub struct Requests {
     pub shutdown: AtomicBool,
     /// Move the joints home; cleared by the loop when there.
     pub home: AtomicBool,
+    /// Hold the arm at rest (`robot/hold`) whatever is commanded, homing included,
+    /// until cleared.
+    pub hold: AtomicBool,
 }
 
 /// What the loop reports to the status publisher: atomics only, so the control
@@ -260,6 +263,7 @@ struct Sensed {
     target: Target,
     shutting_down: bool,
     homing: bool,
+    held: bool,
 }
 
 /// What a tick decided: the control step, what the published state says of it, and
@@ -420,6 +424,7 @@ impl Executor {
             target: watchdog.target(now.instant),
             shutting_down: requests.shutdown.load(Ordering::Relaxed),
             homing: requests.home.load(Ordering::Relaxed),
+            held: requests.hold.load(Ordering::Relaxed),
         }
     }
 
@@ -433,6 +438,7 @@ impl Executor {
             target,
             shutting_down,
             homing,
+            held,
         } = *sensed;
         let gripper_request = match target {
             Target::Follow { gripper, .. } => Some(gripper),
@@ -440,6 +446,11 @@ impl Executor {
         };
         let (motion, watchdog_fired, last_seq) = match target {
             _ if shutting_down || measured.refused.is_some() => (Motion::Rest, false, 0),
+            // Held: to rest under the limits, a fresh command's number kept.
+            Target::Follow { seq, .. } if held => (Motion::Rest, false, seq),
+            Target::Rest {
+                watchdog, last_seq, ..
+            } if held => (Motion::Rest, watchdog, last_seq),
             Target::Rest {
                 watchdog, last_seq, ..
             } if homing => (Motion::Home, watchdog, last_seq),
@@ -503,6 +514,8 @@ impl Executor {
                 .is_some_and(|slider| slider < 0.5);
             let why = if measured.refused.is_some() {
                 Some(Holdback::Refused)
+            } else if held {
+                Some(Holdback::Held)
             } else if homing {
                 Some(Holdback::Homing)
             } else {
@@ -513,7 +526,7 @@ impl Executor {
             }
         }
         let situation = ArmSituation {
-            motion_refused: measured.refused.is_some(),
+            motion_refused: measured.refused.is_some() || held,
             speed: step.linear_velocity.norm(),
             angular_speed: step
                 .angular_velocity

@@ -73,6 +73,8 @@ pub enum Holdback {
     SpeedSlider,
     /// The controller refuses motion (`robot/status.motion_refused` says why).
     Refused,
+    /// The arm is held at rest (`robot/hold`; `robot/status.held` says why).
+    Held,
 }
 
 const JOINT_NAMES: [&str; 6] = [
@@ -98,6 +100,7 @@ impl Holdback {
             Holdback::Homing => (8, 0, 0),
             Holdback::SpeedSlider => (9, 0, 0),
             Holdback::Refused => (10, 0, 0),
+            Holdback::Held => (11, 0, 0),
         };
         u64::from(kind) | u64::from(a) << 8 | u64::from(b) << 16
     }
@@ -130,6 +133,7 @@ impl Holdback {
             8 => Holdback::Homing,
             9 => Holdback::SpeedSlider,
             10 => Holdback::Refused,
+            11 => Holdback::Held,
             _ => return None,
         })
     }
@@ -176,6 +180,9 @@ impl Holdback {
                 "the controller's speed slider slows the arm below half of the command".into()
             }
             Holdback::Refused => "the controller refuses motion (see motion_refused)".into(),
+            Holdback::Held => {
+                "held at rest (robot/hold; see held): convey-robot release lets it move".into()
+            }
         }
     }
 }
@@ -209,6 +216,7 @@ mod tests {
             Holdback::Homing,
             Holdback::SpeedSlider,
             Holdback::Refused,
+            Holdback::Held,
         ];
         for h in all {
             assert_ne!(h.code(), 0);

@@ -8,6 +8,7 @@ mod step_response;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use convey_node::{self as node, NodeArgs, PeerWatch, RateLimitedWarning};
+use convey_protocol::hold::HoldRequest;
 use convey_protocol::keys::RobotId;
 use convey_protocol::keys::{Keys, Node};
 use convey_protocol::status::RobotStatus;
@@ -73,6 +74,17 @@ enum Command {
     Status(node::status_watch::WatchArgs),
     /// Send the arm home (the configured home joints) and wait until it is there.
     Home(node::status_watch::AskArgs),
+    /// Hold the arm at rest, whatever the planner and the stations send, until
+    /// `convey-robot release` (a study session's abort holds it too).
+    Hold {
+        #[command(flatten)]
+        ask: node::status_watch::AskArgs,
+        /// Why, shown in `robot/status` while the hold lasts.
+        #[arg(long, default_value = "held by convey-robot hold")]
+        reason: String,
+    },
+    /// Let a held arm move again.
+    Release(node::status_watch::AskArgs),
     /// Run the control loop for a while with an in-process command stream and count
     /// deadline misses (sim backend, or a UR controller with --controller).
     LoopBench(loop_bench::LoopBenchArgs),
@@ -142,6 +154,8 @@ fn main() -> std::process::ExitCode {
             "homing the arm",
         )
         .and_then(|_| Ok(node::outln!("{}: the arm is home", args.robot_id)?)),
+        Command::Hold { ask, reason } => hold_or_release(&ask, true, reason),
+        Command::Release(ask) => hold_or_release(&ask, false, String::new()),
         Command::LoopBench(args) => loop_bench::run(args),
         Command::StepResponse(args) => step_response::run(args),
     };
@@ -149,6 +163,35 @@ fn main() -> std::process::ExitCode {
         "convey-robot",
         result.map(|()| std::process::ExitCode::SUCCESS),
     )
+}
+
+/// `convey-robot hold` and `release`: asks the executor and prints its answer.
+fn hold_or_release(ask: &node::status_watch::AskArgs, hold: bool, reason: String) -> Result<()> {
+    let request = HoldRequest { hold, reason };
+    // Refused here as the executor would refuse it.
+    HoldRequest::decode(request.encode().as_bytes()).context("--reason")?;
+    node::status_watch::ask_with(
+        ask,
+        Duration::from_secs(5),
+        Node::Robot,
+        Keys::robot_hold,
+        Some(&request.encode()),
+        if hold {
+            "holding the arm"
+        } else {
+            "releasing the arm"
+        },
+    )?;
+    node::outln!(
+        "{}: {}",
+        ask.robot_id,
+        if hold {
+            "the arm is held at rest (convey-robot release lets it move)"
+        } else {
+            "the arm may move again"
+        }
+    )?;
+    Ok(())
 }
 
 fn run(
@@ -338,6 +381,12 @@ async fn serve(
         .declare_queryable(keys.robot_home())
         .await
         .map_err(convey_node::zenoh_error)?;
+    let hold = session
+        .declare_queryable(keys.robot_hold())
+        .await
+        .map_err(convey_node::zenoh_error)?;
+    // Why the arm is held (the status's `held`); the control loop reads only the flag.
+    let mut held: Option<String> = None;
     let status_key = keys.robot_status();
     let robot_id = args.robot_id.clone();
     let mut status_timer = tokio::time::interval(Duration::from_millis(200));
@@ -353,9 +402,22 @@ async fn serve(
                 gave_way = Some(outranked);
                 break;
             }
-            _ = status_timer.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers, &report, ArmNames { backend: backend_name, gripper: &gripper_driver, objects: &object_names, holdback_ticks }).await,
+            _ = status_timer.tick() => publish_status(&session, &status_key, &robot_id, &gate, &peers, &report, ArmNames { backend: backend_name, gripper: &gripper_driver, objects: &object_names, holdback_ticks, held: held.as_deref() }).await,
+            query = hold.recv_async() => {
+                let Ok(query) = query else { break };
+                answer_hold(query, &requests, &mut held, keys.robot_hold()).await;
+            }
             query = home.recv_async() => {
                 let Ok(query) = query else { break };
+                if requests.hold.load(Ordering::Relaxed) {
+                    if let Err(e) = query
+                        .reply_err("the arm is held at rest (robot/hold): release it before homing")
+                        .await
+                    {
+                        tracing::warn!("home reply failed: {e}");
+                    }
+                    continue;
+                }
                 // Answered by its own task: the loop keeps publishing status and
                 // hearing signals while the arm travels home.
                 requests.home.store(true, Ordering::Relaxed);
@@ -520,10 +582,14 @@ impl RobotBag {
 /// with an error after [`HOMING_TIMEOUT`].
 async fn answer_home(query: zenoh::query::Query, requests: Arc<Requests>, key: String) {
     let deadline = Instant::now() + HOMING_TIMEOUT;
-    while requests.home.load(Ordering::Relaxed) && Instant::now() < deadline {
+    while requests.home.load(Ordering::SeqCst) && Instant::now() < deadline {
         tokio::time::sleep(Duration::from_millis(2)).await;
     }
-    let reply = if requests.home.load(Ordering::Relaxed) {
+    let reply = if requests.hold.load(Ordering::SeqCst) {
+        query
+            .reply_err("the arm was held at rest (robot/hold) before it got home")
+            .await
+    } else if requests.home.load(Ordering::SeqCst) {
         query
             .reply_err(format!(
                 "the arm did not reach home within {} s",
@@ -538,7 +604,52 @@ async fn answer_home(query: zenoh::query::Query, requests: Arc<Requests>, key: S
     }
 }
 
-/// How `robot/status` names the arm's backend and its gripper's driver.
+/// Holds or releases the arm as a `robot/hold` query asks; a payload that is not a
+/// hold request changes nothing and is answered with why.
+async fn answer_hold(
+    query: zenoh::query::Query,
+    requests: &Requests,
+    held: &mut Option<String>,
+    key: String,
+) {
+    let payload = query
+        .payload()
+        .map(|p| p.to_bytes().to_vec())
+        .unwrap_or_default();
+    let reply = match HoldRequest::decode(&payload) {
+        Ok(HoldRequest { hold: true, reason }) => {
+            let reason = if reason.is_empty() {
+                "held".to_string()
+            } else {
+                reason
+            };
+            tracing::warn!("the arm is held at rest: {reason}");
+            // A homing under way gives way to the hold: its query is answered that the
+            // arm was held (the hold first, so that it sees why homing ended).
+            requests.hold.store(true, Ordering::SeqCst);
+            requests.home.store(false, Ordering::SeqCst);
+            *held = Some(reason);
+            query.reply(key, r#"{"held":true}"#).await
+        }
+        Ok(HoldRequest { hold: false, .. }) => {
+            if held.take().is_some() {
+                tracing::info!("the arm is released: it may move again");
+            }
+            requests.hold.store(false, Ordering::Relaxed);
+            query.reply(key, r#"{"held":false}"#).await
+        }
+        Err(e) => {
+            tracing::warn!("robot/hold: {e}");
+            query.reply_err(e.to_string()).await
+        }
+    };
+    if let Err(e) = reply {
+        tracing::warn!("hold reply failed: {e}");
+    }
+}
+
+/// What `robot/status` says of the arm besides the loop's figures: how it names the
+/// backend and the gripper's driver, the workspace's objects, the hold.
 #[derive(Clone, Copy)]
 pub(crate) struct ArmNames<'a> {
     pub backend: &'a str,
@@ -547,6 +658,8 @@ pub(crate) struct ArmNames<'a> {
     pub objects: &'a [String],
     /// How many control ticks a holdback stays reported after it was last seen.
     pub holdback_ticks: u64,
+    /// Why the arm is held (`robot/hold`), if it is.
+    pub held: Option<&'a str>,
 }
 
 /// The gripper's part of `robot/status`.
@@ -585,6 +698,7 @@ async fn publish_status(
         not_following: report
             .holdback(arm.holdback_ticks)
             .map(|why| why.describe(arm.objects)),
+        held: arm.held.map(str::to_string),
         manipulability: manipulability.is_finite().then_some(manipulability),
         speed_slider: report.speed_slider(),
         control_ticks: report.ticks.load(Ordering::Relaxed),

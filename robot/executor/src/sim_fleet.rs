@@ -155,7 +155,7 @@ pub async fn serve(zenoh: &node::ZenohArgs, ids: Vec<RobotId>, config: RobotConf
             _ = &mut shutdown => break,
             _ = status_timer.tick() => {
                 for arm in &arms {
-                    publish_status(&session, &arm.keys.robot_status(), &arm.robot_id, &arm.gate, &arm.peers, &arm.report, crate::ArmNames { backend: "sim", gripper: &gripper_driver, objects: &object_names, holdback_ticks }).await;
+                    publish_status(&session, &arm.keys.robot_status(), &arm.robot_id, &arm.gate, &arm.peers, &arm.report, crate::ArmNames { backend: "sim", gripper: &gripper_driver, objects: &object_names, holdback_ticks, held: None }).await;
                 }
             }
         }
