@@ -57,6 +57,8 @@ impl Stack {
         if !extra.contains(&"--reach-timeout") {
             args.extend(["--reach-timeout", "40"]);
         }
+        // A station that cannot answer fails the test, not hangs it.
+        args.extend(["--ready-wait", "60"]);
         args.extend(extra);
         self.topology.client_args("session", &args)
     }
@@ -477,4 +479,193 @@ fn live_sessions_measure_what_the_in_process_stack_measures() {
     assert_eq!(json["agree"], true, "{report}");
     let _ = std::fs::remove_dir_all(&live_all);
     let _ = std::fs::remove_dir_all(&reference_all);
+}
+
+/// A station as a person works one, built here so that it can keep pushing after the
+/// session stops: it holds the deadman and pushes forward whenever the session's step
+/// is a reach (as the real station, the stick moves nothing between reaches), and
+/// answers a step that waits for the participant with the ready button.
+struct PushingStation {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl PushingStation {
+    fn start(topology: &Topology) -> PushingStation {
+        use convey_protocol::keys::{Instance, Keys, Node, RobotId};
+        use convey_protocol::prompt::{StudyPrompt, StudyReady};
+        use convey_protocol::wire::{Header, OperatorCommand, TwistFrames};
+        use std::sync::atomic::{AtomicBool, Ordering};
+        use std::sync::{Arc, Mutex};
+        use zenoh::Wait;
+        // A client, as the session is: the peers it connects to route for it.
+        let mut config = topology.client_config().unwrap();
+        config.insert_json5("mode", r#""client""#).unwrap();
+        let session = zenoh::open(config).wait().unwrap();
+        let keys = Keys::new(&RobotId::new(topology.robot_id.clone()).unwrap());
+        let stop = Arc::new(AtomicBool::new(false));
+        let (running, prompt) = (stop.clone(), Arc::new(Mutex::new(None::<StudyPrompt>)));
+        let slot = prompt.clone();
+        let thread = std::thread::spawn(move || {
+            let instance =
+                Instance::new(convey_protocol::clock::now_ns(), session.zid().to_string());
+            let _token = session
+                .liveliness()
+                .declare_token(keys.alive_instance(Node::Operator, &instance.key_chunk()))
+                .wait()
+                .unwrap();
+            let _prompts = session
+                .declare_subscriber(keys.study_prompt())
+                .callback(move |sample| {
+                    if let Ok(p) = StudyPrompt::decode(&sample.payload().to_bytes()) {
+                        *slot.lock().unwrap() = Some(p);
+                    }
+                })
+                .wait()
+                .unwrap();
+            let mut answered = 0;
+            for seq in 1.. {
+                if running.load(Ordering::Relaxed) {
+                    break;
+                }
+                let current = prompt.lock().unwrap().clone();
+                // Asked again (a session resumed), answered again.
+                if current.as_ref().is_some_and(|p| !p.ready) {
+                    answered = 0;
+                }
+                if let Some(p) = current.as_ref().filter(|p| p.ready && p.step != answered) {
+                    answered = p.step;
+                    let ready = StudyReady {
+                        participant: p.participant.clone(),
+                        step: p.step,
+                        stream_id: "0c0ffee0".into(),
+                        input: "a test's pushing station".into(),
+                    };
+                    session
+                        .put(keys.study_ready(), ready.encode())
+                        .wait()
+                        .unwrap();
+                }
+                // After the session's end too: a person who does not let go.
+                let reaching = current.as_ref().is_some_and(|p| p.task.is_some() || p.done);
+                let command = OperatorCommand {
+                    header: Header {
+                        stream_id: 0x0c0f_fee0,
+                        seq,
+                        stamp_ns: convey_protocol::clock::now_ns(),
+                    },
+                    linear: if reaching { [0.1, 0.0, 0.0] } else { [0.0; 3] },
+                    angular: [0.0; 3],
+                    speed_scale: 1.0,
+                    frames: TwistFrames::BASE,
+                    deadman: reaching,
+                    gripper: Default::default(),
+                };
+                session
+                    .put(keys.operator_command(), command.encode())
+                    .wait()
+                    .unwrap();
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            let _ = session.close().wait();
+        });
+        PushingStation {
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for PushingStation {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The experimenter's abort (Ctrl-C at the session) stops the arm itself: a station
+/// that keeps pushing moves nothing once the session has stopped — the executor holds
+/// it (`robot/hold`), and says so — what was recorded is kept, and the next session
+/// (here the resume) lets it move again.
+#[test]
+fn an_abort_holds_the_arm_under_a_station_that_keeps_pushing_until_the_next_session() {
+    let stack = Stack::start();
+    let observer = convey_tests::observer::Observer::new(
+        stack.topology.client_config().unwrap(),
+        &stack.topology.robot_id,
+    )
+    .unwrap();
+    let _station = PushingStation::start(&stack.topology);
+    let mut session = NodeProcess::spawn(
+        "session",
+        "convey-study",
+        &stack.session_args("P01", &["--reach-timeout", "600"]),
+        false,
+    )
+    .unwrap();
+    // The first reach under way, the arm pushed along by the station.
+    let path = stack.study.join("P01/session.json");
+    let moving = convey_tests::poll_until(Duration::from_secs(60), || {
+        let under_way = path.exists() && read(&path)["in_progress"] == 0;
+        let state = observer.last_state()?;
+        (under_way && state.linear_velocity[0] > 0.05).then_some(state)
+    });
+    assert!(moving.is_some(), "the first reach never moved the arm");
+    let interrupted = Instant::now();
+    session.signal(2); // SIGINT: Ctrl-C
+    let exit = session
+        .wait(Duration::from_secs(20))
+        .expect("the session stops on Ctrl-C");
+    assert!(!exit.success());
+    let stopped = read(&path);
+    assert_eq!(stopped["aborted"], true, "{stopped:#}");
+    assert_eq!(stopped["in_progress"], 0, "{stopped:#}");
+    assert!(stack.study.join("P01/reach-001.mcap").exists());
+    // The station still pushes (the done prompt is a "reach" to it); the arm rests
+    // within half a second and stays where it stopped.
+    let rest = observer.wait_for("the arm at rest", Duration::from_secs(5), |o| {
+        o.last_state().filter(|s| s.linear_velocity == [0.0; 3])
+    });
+    let to_rest = interrupted.elapsed();
+    std::thread::sleep(Duration::from_secs(2));
+    let later = observer.last_state().unwrap();
+    assert!(
+        later.linear_velocity == [0.0; 3] && later.position == rest.position,
+        "the arm moved on after the abort: {:?} → {:?}",
+        rest.position,
+        later.position
+    );
+    let held = observer.wait_for("a robot status", Duration::from_secs(5), |o| {
+        o.robot_status().and_then(|s| s.held)
+    });
+    assert!(held.contains("study session P01 stopped"), "{held}");
+    let status = observer.last_status().unwrap();
+    assert!(
+        status.following_operator.as_deref() == Some("0c0ffee0"),
+        "the planner did not follow the pushing station: {status:?}"
+    );
+    eprintln!(
+        "at rest {:.2} s after Ctrl-C at the session, held: {held}",
+        to_rest.as_secs_f64()
+    );
+    // The next session lets it move: resumed, the reach runs again.
+    let mut resumed = NodeProcess::spawn(
+        "resumed",
+        "convey-study",
+        &stack.session_args("P01", &["--resume", "--reach-timeout", "600"]),
+        true,
+    )
+    .unwrap();
+    let released = convey_tests::poll_until(Duration::from_secs(60), || {
+        let status = observer.robot_status()?;
+        let state = observer.last_state()?;
+        (status.held.is_none() && state.linear_velocity[0] > 0.05).then_some(())
+    });
+    assert!(
+        released.is_some(),
+        "the resumed session's reach never moved the arm"
+    );
+    resumed.kill();
 }

@@ -3,8 +3,10 @@
 //! participant is shown, if any. Published as JSON on `convey/<robot_id>/study/prompt`
 //! at each step and every second while the step lasts. The station shows it on its
 //! panel; a model operator at the station (`--input model:KIND` without `--goal`)
-//! reaches for the prompted task. One encode/decode entry; readers tolerate fields they
-//! do not know.
+//! reaches for the prompted task. A step that waits for the participant ([`StudyPrompt::ready`])
+//! is answered by the station's ready button with a [`StudyReady`] on
+//! `convey/<robot_id>/study/ready`. One encode/decode entry each; readers tolerate
+//! fields they do not know.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -16,6 +18,10 @@ pub struct PromptDecodeError(String);
 
 /// Most tasks a prompt's layout lists.
 pub const MAX_TASKS: usize = 64;
+
+/// A session prompts every second while a step lasts: silent for longer, it is gone
+/// (the station neither shows its step as current nor holds still for it).
+pub const SILENT_AFTER: std::time::Duration = std::time::Duration::from_secs(3);
 
 /// Longest text a station shows of a prompt or a description (characters).
 pub const PROMPT_TEXT_MAX: usize = 2000;
@@ -50,6 +56,12 @@ pub struct StudyPrompt {
     pub description: Option<String>,
     /// Whether the session has ended (or was aborted): nothing more to do.
     pub done: bool,
+    /// The step waits for the participant to press the station's ready button; the
+    /// reach prompted next starts only then.
+    pub ready: bool,
+    /// The paper's part the step belongs to (1, 2 or 3; 0 when not said): what a
+    /// participant is told of where they are in the protocol.
+    pub part_number: u8,
 }
 
 impl StudyPrompt {
@@ -110,6 +122,56 @@ impl StudyPrompt {
     }
 }
 
+/// The station's answer to a step that waits for the participant: they pressed the
+/// ready button while `step` was shown.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StudyReady {
+    /// The participant the answered prompt named.
+    pub participant: String,
+    /// The step answered.
+    pub step: u32,
+    /// The station's command stream (8 hex digits): which station pressed it.
+    pub stream_id: String,
+    /// What the station drives with ("gamepad", "keyboard", "model:adapter seed 7"):
+    /// a session run by a model station records which.
+    pub input: String,
+}
+
+impl StudyReady {
+    /// The answer as JSON.
+    pub fn encode(&self) -> String {
+        serde_json::to_string(self).unwrap_or_default()
+    }
+
+    /// Reads an answer, tolerating unknown fields; refuses texts longer than
+    /// [`PROMPT_TEXT_MAX`] and step 0 (no step).
+    pub fn decode(bytes: &[u8]) -> Result<Self, PromptDecodeError> {
+        let ready: StudyReady =
+            serde_json::from_slice(bytes).map_err(|e| PromptDecodeError(e.to_string()))?;
+        if [&ready.participant, &ready.stream_id, &ready.input]
+            .iter()
+            .any(|t| t.chars().count() > PROMPT_TEXT_MAX)
+        {
+            return Err(PromptDecodeError(format!(
+                "a text is longer than {PROMPT_TEXT_MAX} characters"
+            )));
+        }
+        if ready.step == 0 {
+            return Err(PromptDecodeError("a ready answer to step 0".into()));
+        }
+        Ok(ready)
+    }
+
+    /// Whether this answers `prompt` (its participant and step, a step that waits).
+    pub fn answers(&self, prompt: &StudyPrompt) -> bool {
+        prompt.ready
+            && !prompt.done
+            && self.step == prompt.step
+            && self.participant == prompt.participant
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -134,6 +196,8 @@ mod tests {
             ],
             description: Some("Push left for the soup can.".into()),
             done: false,
+            ready: false,
+            part_number: 1,
         };
         assert_eq!(
             StudyPrompt::decode(prompt.encode().as_bytes()).unwrap(),
@@ -143,6 +207,60 @@ mod tests {
         let newer = r#"{"step": 2, "text": "Press A when ready.", "colour": "green"}"#;
         let read = StudyPrompt::decode(newer.as_bytes()).unwrap();
         assert_eq!((read.step, read.task), (2, None));
+    }
+
+    #[test]
+    fn a_ready_answer_round_trips_and_answers_only_its_waiting_step() {
+        let waiting = StudyPrompt {
+            participant: "P07".into(),
+            step: 5,
+            text: "Press Start when ready.".into(),
+            ready: true,
+            ..StudyPrompt::default()
+        };
+        let ready = StudyReady {
+            participant: "P07".into(),
+            step: 5,
+            stream_id: "0a0b0c0d".into(),
+            input: "model:adapter seed 7".into(),
+        };
+        let read = StudyReady::decode(ready.encode().as_bytes()).unwrap();
+        assert_eq!(read, ready);
+        assert!(read.answers(&waiting));
+        for other in [
+            StudyPrompt {
+                step: 6,
+                ..waiting.clone()
+            },
+            StudyPrompt {
+                participant: "P08".into(),
+                ..waiting.clone()
+            },
+            StudyPrompt {
+                ready: false,
+                ..waiting.clone()
+            },
+            StudyPrompt {
+                done: true,
+                ..waiting.clone()
+            },
+        ] {
+            assert!(!read.answers(&other), "answers {other:?}");
+        }
+        for bad in [
+            "not json".to_string(),
+            r#"{"participant": "P07"}"#.to_string(),
+            r#"{"step": -1}"#.to_string(),
+            format!(
+                r#"{{"step": 2, "participant": "{}"}}"#,
+                "a".repeat(PROMPT_TEXT_MAX + 1)
+            ),
+        ] {
+            assert!(
+                StudyReady::decode(bad.as_bytes()).is_err(),
+                "accepted {bad}"
+            );
+        }
     }
 
     #[test]

@@ -70,12 +70,43 @@ struct Reach {
     perception: Perception,
 }
 
+/// The styles a study participant tries in the paper's part `part_number` at a
+/// station reading its stick `rate_hz` times a second, as the simulated study's
+/// default set-up has them (`convey-study --show-default-config`): in part 3 (the
+/// drawer and the soup can) seven left-right wiggles up to 0.6 of full tilt, one
+/// wiggle every 0.5 s; elsewhere thirteen directions over ±90° of the goal.
+pub fn styles_for_part(part_number: u8, rate_hz: f64) -> StyleSpace {
+    if part_number == 3 {
+        let period = (WIGGLE_PERIOD_S * rate_hz).round().clamp(2.0, 1e6) as u32;
+        StyleSpace::wiggle_grid(7, 0.6, period)
+    } else {
+        StyleSpace::rotation_grid(13, 90.0)
+    }
+}
+
+/// One wiggle of a part-3 style (s): the simulated study's 25 inputs at 50 Hz.
+const WIGGLE_PERIOD_S: f64 = 0.5;
+
 impl ModelOperator {
     /// One participant of `kind` with parameters drawn from `seed`, driving a planner
-    /// whose blend gives the robot at most `max_robot_share` of the command.
+    /// whose blend gives the robot at most `max_robot_share` of the command; it tries
+    /// directions (part 1's styles).
     pub fn new(
         kind: ModelKind,
         tasks: Vec<String>,
+        max_speed: f64,
+        max_robot_share: f64,
+        seed: u64,
+    ) -> Self {
+        let styles = StyleSpace::rotation_grid(13, 90.0);
+        ModelOperator::with_styles(kind, tasks, styles, max_speed, max_robot_share, seed)
+    }
+
+    /// [`ModelOperator::new`] trying `styles`.
+    pub fn with_styles(
+        kind: ModelKind,
+        tasks: Vec<String>,
+        styles: StyleSpace,
         max_speed: f64,
         max_robot_share: f64,
         seed: u64,
@@ -88,7 +119,6 @@ impl ModelOperator {
             .draw(1, &mut rng)
             .pop()
             .unwrap_or_else(|| fallback_draw(kind));
-        let styles = StyleSpace::rotation_grid(13, 90.0);
         ModelOperator {
             model: build_model(&draw, tasks.len().max(1), &styles),
             draw,
@@ -251,13 +281,20 @@ fn fallback_draw(kind: ModelKind) -> ParticipantDraw {
 /// at a station `--input model:KIND` without `--goal`). Each prompt with a new step ends the
 /// reach under way (the model learns from it); a reach prompt starts the next one for
 /// its task; a description it has not read yet it reads once, as the session's
-/// participant reads the one they are handed; between reaches it lets go. A new set
-/// of task names (another part's objects) is a new model of the same participant.
+/// participant reads the one they are handed; between reaches it lets go; a step that
+/// waits for it, it answers ready at once. A new set of task names or a new part (another
+/// part's objects, another part's styles: [`styles_for_part`]) is a new model of the
+/// same participant.
 pub struct PromptedModel {
     kind: ModelKind,
     max_speed: f64,
     max_robot_share: f64,
     seed: u64,
+    rate_hz: f64,
+    /// The part the model's styles are for.
+    part_number: u8,
+    /// A ready press not taken yet.
+    ready: bool,
     operator: Option<ModelOperator>,
     /// The step being driven (0: none yet).
     step: u32,
@@ -269,14 +306,24 @@ pub struct PromptedModel {
 
 impl PromptedModel {
     /// A participant of `kind` drawn from `seed`, at a station whose stick goes up to
-    /// `max_speed`, driving a planner whose blend gives the robot at most
-    /// `max_robot_share`; each part's model of them is drawn from the same seed.
-    pub fn new(kind: ModelKind, max_speed: f64, max_robot_share: f64, seed: u64) -> Self {
+    /// `max_speed` and is read `rate_hz` times a second, driving a planner whose blend
+    /// gives the robot at most `max_robot_share`; each part's model of them is drawn
+    /// from the same seed.
+    pub fn new(
+        kind: ModelKind,
+        max_speed: f64,
+        max_robot_share: f64,
+        seed: u64,
+        rate_hz: f64,
+    ) -> Self {
         PromptedModel {
             kind,
             max_speed,
             max_robot_share,
             seed,
+            rate_hz,
+            part_number: 0,
+            ready: false,
             operator: None,
             step: 0,
             read: Vec::new(),
@@ -291,15 +338,24 @@ impl PromptedModel {
         if let Some(op) = self.operator.as_mut() {
             op.end();
         }
+        // Steps between reaches name no part: the model stays as it is.
+        let part_changed = prompt.part_number != 0 && prompt.part_number != self.part_number;
         let names: Vec<String> = prompt.tasks.iter().map(|t| t.name.clone()).collect();
-        if self.operator.as_ref().is_none_or(|op| op.tasks != names) {
-            self.operator = Some(ModelOperator::new(
+        if part_changed || self.operator.as_ref().is_none_or(|op| op.tasks != names) {
+            if prompt.part_number != 0 {
+                self.part_number = prompt.part_number;
+            }
+            self.operator = Some(ModelOperator::with_styles(
                 self.kind,
                 names,
+                styles_for_part(self.part_number, self.rate_hz),
                 self.max_speed,
                 self.max_robot_share,
                 self.seed,
             ));
+        }
+        if prompt.ready {
+            self.ready = true;
         }
         let Some(op) = self.operator.as_mut() else {
             return;
@@ -325,6 +381,11 @@ impl PromptedModel {
     /// Which model this is.
     pub fn kind(&self) -> ModelKind {
         self.kind
+    }
+
+    /// Whether it pressed ready (on a step that waits for it) since the last call.
+    pub fn take_ready(&mut self) -> bool {
+        std::mem::take(&mut self.ready)
     }
 
     /// The planner's latest status, given before every [`Self::read`].
@@ -488,7 +549,7 @@ mod tests {
             tasks: tasks.clone(),
             ..StudyPrompt::default()
         };
-        let mut m = PromptedModel::new(ModelKind::Direct, 0.25, 0.7, 3);
+        let mut m = PromptedModel::new(ModelKind::Direct, 0.25, 0.7, 3, 100.0);
         let rests = |r: Stick| matches!(r, Stick::Velocity { velocity, deadman: false } if velocity.norm() == 0.0);
         // No session: at rest.
         m.observe_prompt(None);
@@ -515,5 +576,75 @@ mod tests {
             ..prompt(u32::MAX, None)
         }));
         assert_eq!(m.read(view(start)), Stick::Done);
+    }
+
+    /// A step that waits for the participant is answered ready once; in part 3 the
+    /// model wiggles left and right on its way (the paper's part-3 inputs), and in
+    /// part 1 it does not.
+    #[test]
+    fn answers_ready_once_and_wiggles_in_part_3_only() {
+        use convey_protocol::prompt::PromptTask;
+        let start = Vector::new3(0.5, 0.0, 0.4);
+        let tasks = vec![
+            PromptTask {
+                name: "drawer".into(),
+                goal: [0.9, 0.04, 0.4],
+            },
+            PromptTask {
+                name: "soup_can".into(),
+                goal: [0.9, -0.04, 0.4],
+            },
+        ];
+        let prompt = |step: u32, ready: bool, task: Option<&str>, part_number: u8| StudyPrompt {
+            participant: "P01".into(),
+            step,
+            ready,
+            task: task.map(str::to_string),
+            tasks: tasks.clone(),
+            part_number,
+            ..StudyPrompt::default()
+        };
+        let lateral_swing = |part_number: u8, seed: u64| {
+            let mut m = PromptedModel::new(ModelKind::ExplorerThompson, 0.25, 0.7, seed, 100.0);
+            m.observe_prompt(Some(&prompt(1, false, None, part_number)));
+            m.read(Some(start));
+            assert!(!m.take_ready(), "ready on a step that does not wait");
+            m.observe_prompt(Some(&prompt(2, true, None, part_number)));
+            m.read(Some(start));
+            m.observe_prompt(Some(&prompt(2, true, None, part_number)));
+            m.read(Some(start));
+            assert!(m.take_ready(), "no ready on the step that waits");
+            assert!(!m.take_ready(), "ready twice");
+            // The sideways input's part at one wiggle a half-second (50 inputs), the
+            // largest over six reaches (the first is the participant's own style: no
+            // wiggle; then they explore).
+            let mut largest: f64 = 0.0;
+            for reach in 0..6 {
+                let (mut sin, mut cos, mut n) = (0.0, 0.0, 0.0);
+                for i in 0..100 {
+                    m.observe_prompt(Some(&prompt(3 + reach, false, Some("drawer"), part_number)));
+                    if let Stick::Velocity { velocity, .. } = m.read(Some(start)) {
+                        let phase = std::f64::consts::TAU * f64::from(i) / 50.0;
+                        sin += velocity.get(1) * phase.sin();
+                        cos += velocity.get(1) * phase.cos();
+                        n += 1.0;
+                    }
+                }
+                largest = largest.max(2.0 * (sin * sin + cos * cos).sqrt() / n);
+            }
+            largest
+        };
+        // Over participants, many wiggle in part 3, none in part 1.
+        let part3: Vec<f64> = (1..=20).map(|seed| lateral_swing(3, seed)).collect();
+        let part1: Vec<f64> = (1..=20).map(|seed| lateral_swing(1, seed)).collect();
+        eprintln!("part 3 {part3:.3?}\npart 1 {part1:.3?}");
+        assert!(
+            part3.iter().filter(|w| **w > 0.03).count() >= 15,
+            "part 3: few wiggle (m/s at a wiggle every 0.5 s: {part3:.3?})"
+        );
+        assert!(
+            part1.iter().all(|w| *w < 0.015),
+            "part 1: the sideways input wiggles (m/s at a wiggle every 0.5 s: {part1:.3?})"
+        );
     }
 }

@@ -36,12 +36,16 @@ pub struct Ros2InputConfig {
     pub joy_deadman_button: usize,
     /// The `Joy.buttons` entry that works the gripper (as the gamepad's button).
     pub joy_gripper_button: usize,
+    /// The `Joy.buttons` entry that says "ready" to a study session's step that waits
+    /// for it (as the gamepad's button).
+    pub joy_ready_button: usize,
 }
 
 impl Default for Ros2InputConfig {
     fn default() -> Self {
         // joy_node's layout for an Xbox-style pad: axes 0/1 left stick, 3/4 right
-        // stick, 6/7 the D-pad (left and up positive); button 4 the left shoulder (LB).
+        // stick, 6/7 the D-pad (left and up positive); button 4 the left shoulder (LB),
+        // 0 A, 7 Start.
         let axis = |axis, invert| AxisMap { axis, invert };
         Ros2InputConfig {
             stale_after: 0.25,
@@ -55,6 +59,7 @@ impl Default for Ros2InputConfig {
             ],
             joy_deadman_button: 4,
             joy_gripper_button: 0,
+            joy_ready_button: 7,
         }
     }
 }
@@ -172,6 +177,8 @@ pub struct GamepadConfig {
     pub slower_button: String,
     /// The button that opens and closes the gripper.
     pub gripper_button: String,
+    /// The button that says "ready" to a study session's step that waits for it.
+    pub ready_button: String,
 }
 
 /// The simulated operator: points at its goal with noise.
@@ -234,6 +241,7 @@ impl Default for GamepadConfig {
             faster_button: "North".into(),
             slower_button: "West".into(),
             gripper_button: "South".into(),
+            ready_button: "Start".into(),
         }
     }
 }
@@ -312,21 +320,26 @@ impl OperatorConfig {
             &g.faster_button,
             &g.slower_button,
             &g.gripper_button,
+            &g.ready_button,
         ];
         for (i, name) in buttons.iter().enumerate() {
             crate::input::pad::PadButton::parse(name)?;
             if buttons[..i].contains(name) {
                 anyhow::bail!(
-                    "gamepad: {name:?} is given two jobs (deadman, faster, slower, gripper)"
+                    "gamepad: {name:?} is given two jobs (deadman, faster, slower, gripper, ready)"
                 );
             }
         }
         let r = &self.ros2;
-        if r.joy_gripper_button == r.joy_deadman_button {
-            anyhow::bail!(
-                "ros2: joy button {} is both the deadman and the gripper",
-                r.joy_deadman_button
-            );
+        let joy = [
+            ("deadman", r.joy_deadman_button),
+            ("gripper", r.joy_gripper_button),
+            ("ready", r.joy_ready_button),
+        ];
+        for (i, (job, button)) in joy.iter().enumerate() {
+            if let Some((other, _)) = joy[..i].iter().find(|(_, b)| b == button) {
+                anyhow::bail!("ros2: joy button {button} is both the {other} and the {job}");
+            }
         }
         if !(r.stale_after.is_finite() && r.stale_after > 0.0 && r.stale_after <= 5.0) {
             anyhow::bail!(
@@ -388,6 +401,13 @@ mod tests {
         let mut bad = OperatorConfig::default();
         bad.gamepad.gripper_button = "RightTrigger".into();
         assert!(bad.validate().is_err());
+        let mut bad = OperatorConfig::default();
+        bad.gamepad.ready_button = "South".into();
+        assert!(bad.validate().is_err());
+        let mut bad = OperatorConfig::default();
+        bad.ros2.joy_ready_button = bad.ros2.joy_deadman_button;
+        let error = bad.validate().unwrap_err().to_string();
+        assert!(error.contains("both the deadman and the ready"), "{error}");
         assert!(toml::from_str::<OperatorConfig>("[gripper]\nmode = \"pulse\"").is_err());
         assert!(toml::from_str::<OperatorConfig>("[mapping]\nangular_frame = \"flange\"").is_err());
     }

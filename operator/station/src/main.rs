@@ -261,6 +261,15 @@ fn run(
         config.simulated.seed = seed;
     }
     let mut station = Station::connect(&args)?;
+    // What a study session records the station drove with.
+    let input_label = match &input {
+        InputChoice::Model(kind) => format!("model:{kind} seed {}", config.simulated.seed),
+        InputChoice::Gamepad => "gamepad".into(),
+        InputChoice::Keyboard => "keyboard".into(),
+        InputChoice::Simulated => "simulated".into(),
+        InputChoice::Script(_) => "script".into(),
+        InputChoice::Ros2(kind, _) => format!("ros2:{kind:?}").to_lowercase(),
+    };
     let mut source: Box<dyn InputSource> = match input {
         InputChoice::Gamepad => Box::new(input::gamepad::Gamepad::open(
             input::pad::PadButtons::from_config(&config.gamepad)?,
@@ -308,6 +317,7 @@ fn run(
                     config.mapping.max_speed,
                     setup.max_robot_share,
                     config.simulated.seed,
+                    config.rate_hz,
                 ),
             ))
         }
@@ -329,6 +339,12 @@ fn run(
                 status: None,
             })
         }
+    };
+    let ready_hint = match source.name() {
+        "gamepad" => format!("{} on the pad", config.gamepad.ready_button),
+        "keyboard" => "Enter".to_string(),
+        "ros2:joy" => format!("Joy button {}", config.ros2.joy_ready_button),
+        _ => "the ready button".to_string(),
     };
     let stop = stop_flag()?;
     let interactive = source.interactive();
@@ -382,6 +398,9 @@ fn run(
             ),
             Reading::Done => break,
         };
+        // Between a study session's reaches the stick moves nothing (hands off while
+        // the arm goes home; the reach starts when the participant says ready).
+        let deadman = deadman && !station.between_reaches();
         // No deadman, no motion.
         let twist = if deadman { twist } else { Twist::zero() };
         match source.take_request() {
@@ -398,6 +417,13 @@ fn run(
                         "gripper: asking to {}",
                         if close { "close" } else { "open" }
                     );
+                }
+            }
+            Some(input::Request::Ready) => {
+                if station.answer_ready(&input_label) {
+                    tracing::info!("ready: the reach begins");
+                } else {
+                    tracing::info!("ready pressed, but no study session step waits for it");
                 }
             }
             Some(request) => send_request(&station, request),
@@ -423,6 +449,7 @@ fn run(
                 grasp_tasks: &goals.grasp_tasks,
                 help: source.help(),
                 prompt: prompt.as_ref().map(|(p, age)| (p, *age)),
+                ready_hint: &ready_hint,
             });
             let bad = station.bad_statuses();
             if bad > 0 {
@@ -519,7 +546,10 @@ fn send_request(station: &Station, request: input::Request) {
             "new interaction (belief reset)",
         ),
         // Taken by the loop, not sent.
-        input::Request::Faster | input::Request::Slower | input::Request::Gripper(_) => return,
+        input::Request::Faster
+        | input::Request::Slower
+        | input::Request::Gripper(_)
+        | input::Request::Ready => return,
     };
     tracing::info!("{what}…");
     let spawned = std::thread::Builder::new()

@@ -33,13 +33,14 @@ pub struct PanelInput<'a> {
     pub help: Option<&'a str>,
     /// The study session's prompt and its age, when a session runs.
     pub prompt: Option<(&'a StudyPrompt, Duration)>,
+    /// How this station's input says "ready" ("Start on the pad", "Enter").
+    pub ready_hint: &'a str,
 }
 
-/// A session prompts every second while a step lasts: silent for longer, it is gone.
-const PROMPT_SILENT_AFTER: Duration = Duration::from_secs(3);
+use convey_protocol::prompt::SILENT_AFTER as PROMPT_SILENT_AFTER;
 
 /// The study session's lines: what to do now, and the description shown.
-fn prompt_lines(prompt: Option<(&StudyPrompt, Duration)>) -> Vec<String> {
+fn prompt_lines(prompt: Option<(&StudyPrompt, Duration)>, ready_hint: &str) -> Vec<String> {
     let Some((p, age)) = prompt else {
         return Vec::new();
     };
@@ -58,6 +59,10 @@ fn prompt_lines(prompt: Option<(&StudyPrompt, Duration)>) -> Vec<String> {
             "  the study session is silent ({:.0} s since its last prompt)",
             age.as_secs_f64()
         ));
+    } else if p.ready {
+        lines.push(format!("  → press {ready_hint} when you are ready"));
+    } else if p.task.is_none() {
+        lines.push("  (the stick does nothing until the reach begins)".into());
     }
     lines
 }
@@ -71,7 +76,7 @@ pub fn render(input: &PanelInput) -> Vec<String> {
             "convey operator [{}] — waiting for the planner's status…",
             input.source
         ));
-        lines.extend(prompt_lines(input.prompt));
+        lines.extend(prompt_lines(input.prompt, input.ready_hint));
         lines.extend(problems);
         lines.extend(input.help.map(str::to_string));
         return lines;
@@ -89,7 +94,7 @@ pub fn render(input: &PanelInput) -> Vec<String> {
         input.speed_scale * 100.0,
         if input.deadman { "held" } else { "released" }
     ));
-    lines.extend(prompt_lines(input.prompt));
+    lines.extend(prompt_lines(input.prompt, input.ready_hint));
     let stale = health.status_age.is_some_and(|age| age > STALE_AFTER);
     for name in &s.tasks {
         let p = s.belief.get(name).copied().unwrap_or(0.0);
@@ -329,6 +334,7 @@ mod tests {
             grasp_tasks: &[],
             help: Some("keys: …"),
             prompt: None,
+            ready_hint: "Start on the pad",
         })
         .join("\n")
     }
@@ -338,7 +344,7 @@ mod tests {
     fn the_study_prompt_is_shown_and_a_silent_session_said() {
         let s = status();
         let h = health(40, true);
-        let prompt = StudyPrompt {
+        let mut prompt = StudyPrompt {
             participant: "P07".into(),
             step: 4,
             part: "part 1, far".into(),
@@ -346,7 +352,7 @@ mod tests {
             description: Some("Push left for the soup can.".into()),
             ..StudyPrompt::default()
         };
-        let with = |age: u64| {
+        let with = |prompt: &StudyPrompt, age: u64| {
             render(&PanelInput {
                 status: Some(&s),
                 health: &h,
@@ -357,19 +363,27 @@ mod tests {
                 goals: &[],
                 grasp_tasks: &[],
                 help: None,
-                prompt: Some((&prompt, Duration::from_secs(age))),
+                prompt: Some((prompt, Duration::from_secs(age))),
+                ready_hint: "Start on the pad",
             })
             .join("\n")
         };
-        let t = with(0);
+        let t = with(&prompt, 0);
         assert!(
             t.contains("study (P07, part 1, far): Reach the soup can.")
                 && t.contains("description: Push left for the soup can.")
                 && !t.contains("silent"),
             "{t}"
         );
-        let t = with(10);
+        let t = with(&prompt, 10);
         assert!(t.contains("the study session is silent (10 s"), "{t}");
+        prompt.ready = true;
+        let t = with(&prompt, 0);
+        assert!(
+            t.contains("press Start on the pad when you are ready"),
+            "{t}"
+        );
+        assert!(!with(&prompt, 10).contains("when you are ready"));
         assert!(!text(&s, &h).contains("study"));
     }
 
@@ -398,6 +412,7 @@ mod tests {
             grasp_tasks: &["soup_can".into()],
             help: None,
             prompt: None,
+            ready_hint: "Start on the pad",
         })
         .join("\n");
         assert!(

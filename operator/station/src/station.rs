@@ -8,7 +8,7 @@ use anyhow::Context as _;
 use convey_math::Vector;
 use convey_node::{self as node, NodeArgs, PeerWatch};
 use convey_protocol::keys::{Keys, Node};
-use convey_protocol::prompt::StudyPrompt;
+use convey_protocol::prompt::{StudyPrompt, StudyReady};
 use convey_protocol::status::{self, PlannerStatus, RobotStatus};
 use convey_protocol::wire::{
     GripperRequest, GripperState, Header, OperatorCommand, RobotState, TwistFrames,
@@ -351,6 +351,43 @@ impl Station {
         let slot = self.prompt.lock().ok()?;
         let (prompt, at) = slot.as_ref()?;
         Some((prompt.clone(), at.elapsed()))
+    }
+
+    /// The study session's current step, if it is not silent (see
+    /// [`convey_protocol::prompt::SILENT_AFTER`]) and not over.
+    fn current_step(&self) -> Option<StudyPrompt> {
+        self.prompt()
+            .filter(|(p, age)| *age <= convey_protocol::prompt::SILENT_AFTER && !p.done)
+            .map(|(p, _)| p)
+    }
+
+    /// Whether a study session's current step is not a reach (the arm homing, the
+    /// participant asked to get ready): the stick moves nothing then.
+    pub fn between_reaches(&self) -> bool {
+        self.current_step().is_some_and(|p| p.task.is_none())
+    }
+
+    /// Answers the study session's current step with "ready" if it waits for it,
+    /// saying what the station drives with (`input`); `false` when no step waits.
+    pub fn answer_ready(&self, input: &str) -> bool {
+        let Some(prompt) = self.current_step().filter(|p| p.ready) else {
+            return false;
+        };
+        let ready = StudyReady {
+            participant: prompt.participant,
+            step: prompt.step,
+            stream_id: status::stream_id_text(self.stream_id),
+            input: input.to_string(),
+        };
+        if let Err(e) = self
+            .session
+            .put(self.keys.study_ready(), ready.encode())
+            .wait()
+        {
+            tracing::warn!("ready not sent: {e}");
+            return false;
+        }
+        true
     }
 
     /// The latest planner status, however old.

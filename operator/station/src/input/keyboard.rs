@@ -30,7 +30,7 @@ pub const REPEAT_HOLD: Duration = Duration::from_millis(150);
 /// The key help shown on the panel.
 pub const HELP: &str = "  keys: W/S forward/back  A/D left/right  R/F up/down  \
                         J/L yaw  I/K pitch  U/O roll  (held = deadman)  \
-                        +/- speed  G gripper  H home the arm  N new interaction  Q quit";
+                        +/- speed  G gripper  Enter ready (study)  H home the arm  N new interaction  Q quit";
 
 /// One movement key's state.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -115,6 +115,7 @@ impl Keyboard {
         }
         match code {
             KeyCode::Char('h') => self.request = Some(Request::Home),
+            KeyCode::Enter => self.request = Some(Request::Ready),
             KeyCode::Char('n') => self.request = Some(Request::NewInteraction),
             KeyCode::Char('+') | KeyCode::Char('=') => self.request = Some(Request::Faster),
             KeyCode::Char('-') => self.request = Some(Request::Slower),
@@ -281,6 +282,8 @@ mod tests {
         assert_eq!(k.take_request(), Some(Request::Faster));
         k.on_key(KeyCode::Char('-'), KeyEventKind::Press, NONE, t0);
         assert_eq!(k.take_request(), Some(Request::Slower));
+        k.on_key(KeyCode::Enter, KeyEventKind::Press, NONE, t0);
+        assert_eq!(k.take_request(), Some(Request::Ready));
         assert!(!k.quit);
         k.on_key(KeyCode::Char('q'), KeyEventKind::Press, NONE, t0);
         assert!(k.quit);

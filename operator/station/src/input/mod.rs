@@ -48,6 +48,8 @@ pub enum Request {
     Slower,
     /// The gripper button or key.
     Gripper(crate::gripper::GripperInput),
+    /// The ready button or key: answers a study session's step that waits for it.
+    Ready,
 }
 
 /// What the station knows when it asks a source.

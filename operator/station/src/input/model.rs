@@ -3,7 +3,7 @@
 //! same code `convey-study session --in-process` runs; here they only turn into
 //! [`Reading`]s.
 
-use super::{InputSource, Reading, View};
+use super::{InputSource, Reading, Request, View};
 pub use convey_operator_models::at_station::{ModelOperator, PromptedModel, Stick};
 use convey_protocol::prompt::StudyPrompt;
 use convey_protocol::status::PlannerStatus;
@@ -58,5 +58,9 @@ impl InputSource for PromptedInput {
 
     fn read(&mut self, view: &View) -> Reading {
         self.0.read(view.robot_position).into()
+    }
+
+    fn take_request(&mut self) -> Option<Request> {
+        self.0.take_ready().then_some(Request::Ready)
     }
 }

@@ -54,14 +54,16 @@ impl PadButton {
     }
 }
 
-/// The buttons with a job: the deadman (held to move), the speed steps (pressed) and
-/// the gripper (pressed, and released in hold mode).
+/// The buttons with a job: the deadman (held to move), the speed steps (pressed), the
+/// gripper (pressed, and released in hold mode) and ready (pressed, for a study
+/// session's step that waits for it).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PadButtons {
     pub deadman: PadButton,
     pub faster: PadButton,
     pub slower: PadButton,
     pub gripper: PadButton,
+    pub ready: PadButton,
 }
 
 impl PadButtons {
@@ -72,6 +74,7 @@ impl PadButtons {
             faster: PadButton::parse(&config.faster_button)?,
             slower: PadButton::parse(&config.slower_button)?,
             gripper: PadButton::parse(&config.gripper_button)?,
+            ready: PadButton::parse(&config.ready_button)?,
         })
     }
 }
@@ -195,6 +198,7 @@ impl PadState {
                 match (pressed, button) {
                     (true, b) if b == buttons.faster => Some(Request::Faster),
                     (true, b) if b == buttons.slower => Some(Request::Slower),
+                    (true, b) if b == buttons.ready => Some(Request::Ready),
                     (true, b) if b == buttons.gripper => {
                         Some(Request::Gripper(GripperInput::Pressed))
                     }
@@ -430,8 +434,12 @@ mod tests {
             press(0, PadButton::West, true),
             press(1, PadButton::North, true),
             press(0, PadButton::East, true),
+            press(0, PadButton::Start, true),
+            press(0, PadButton::Start, true),
+            press(0, PadButton::Start, false),
+            press(1, PadButton::Start, true),
         ]);
-        assert_eq!(requests, [Request::Faster, Request::Slower]);
+        assert_eq!(requests, [Request::Faster, Request::Slower, Request::Ready]);
     }
 
     /// The gripper button: a press and a release each once, on the followed pad only;

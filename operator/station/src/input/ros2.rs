@@ -38,8 +38,16 @@ impl Ros2Kind {
 static JOY: [Accepted; 1] = [Accepted::of::<Joy>()];
 static TWISTS: [Accepted; 2] = [Accepted::of::<Twist>(), Accepted::of::<TwistStamped>()];
 
-/// The latest reading, whether its gripper button is held (Joy only), and when it came.
-type Slot = Arc<Mutex<Option<(Reading, Option<bool>, Instant)>>>;
+/// The latest reading, whether its gripper and ready buttons are held (Joy only), and
+/// when it came.
+type Slot = Arc<Mutex<Option<(Reading, Option<JoyButtons>, Instant)>>>;
+
+/// The Joy buttons with a job besides the deadman, as held in one message.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct JoyButtons {
+    gripper: bool,
+    ready: bool,
+}
 
 pub struct Ros2Input {
     kind: Ros2Kind,
@@ -49,8 +57,8 @@ pub struct Ros2Input {
     subscription: Ros2Subscription,
     started: Instant,
     last_notice: Option<Instant>,
-    /// The gripper button as last read, and a press or release not taken yet.
-    gripper_held: bool,
+    /// The gripper and ready buttons as last read, and a request not taken yet.
+    held: JoyButtons,
     request: Option<Request>,
 }
 
@@ -85,8 +93,8 @@ impl Ros2Input {
                 if let Some(joy) = m.decode::<Joy>()
                     && fresh(&m, joy.header.stamp, stale_after)
                 {
-                    let (reading, gripper) = joy_reading(&joy, &config);
-                    put(&slot, reading, gripper);
+                    let (reading, buttons) = joy_reading(&joy, &config);
+                    put(&slot, reading, Some(buttons));
                 }
             })?,
             Ros2Kind::Twist => node.subscribe(&topic, &TWISTS, Qos::default(), move |m| {
@@ -131,15 +139,15 @@ impl Ros2Input {
             subscription,
             started: Instant::now(),
             last_notice: None,
-            gripper_held: false,
+            held: JoyButtons::default(),
             request: None,
         })
     }
 }
 
-fn put(slot: &Slot, reading: Reading, gripper: Option<bool>) {
+fn put(slot: &Slot, reading: Reading, buttons: Option<JoyButtons>) {
     if let Ok(mut s) = slot.lock() {
-        *s = Some((reading, gripper, Instant::now()));
+        *s = Some((reading, buttons, Instant::now()));
     }
 }
 
@@ -163,9 +171,9 @@ fn fresh(m: &Incoming<'_>, stamp: Time, stale_after: Duration) -> bool {
     }
 }
 
-/// Joy → the gamepad's six device axes and deadman, and whether the gripper button
-/// is held (a missing button is released).
-fn joy_reading(joy: &Joy, config: &Ros2InputConfig) -> (Reading, Option<bool>) {
+/// Joy → the gamepad's six device axes and deadman, and whether the gripper and ready
+/// buttons are held (a missing button is released).
+fn joy_reading(joy: &Joy, config: &Ros2InputConfig) -> (Reading, JoyButtons) {
     let axis = |m: AxisMap| match joy.axes.get(m.axis) {
         Some(&v) => {
             let v = f64::from(v);
@@ -188,10 +196,13 @@ fn joy_reading(joy: &Joy, config: &Ros2InputConfig) -> (Reading, Option<bool>) {
             false
         }
     };
-    let gripper = joy.buttons.get(config.joy_gripper_button).map(|b| *b != 0);
+    let held = |button: usize| joy.buttons.get(button).is_some_and(|b| *b != 0);
     (
         Reading::Axes { axes, deadman },
-        Some(gripper.unwrap_or(false)),
+        JoyButtons {
+            gripper: held(config.joy_gripper_button),
+            ready: held(config.joy_ready_button),
+        },
     )
 }
 
@@ -214,18 +225,26 @@ impl InputSource for Ros2Input {
     fn read(&mut self, _: &View) -> Reading {
         let latest = self.latest.lock().ok().and_then(|s| *s);
         match latest {
-            Some((reading, gripper, at)) if at.elapsed() <= self.stale_after => {
-                // A press or a release of the gripper button; a silent stream makes
-                // neither (the gripper is not opened because the topic went quiet).
-                if let Some(held) = gripper
-                    && held != self.gripper_held
-                {
-                    self.gripper_held = held;
-                    self.request = Some(Request::Gripper(if held {
-                        GripperInput::Pressed
-                    } else {
-                        GripperInput::Released
-                    }));
+            Some((reading, buttons, at)) if at.elapsed() <= self.stale_after => {
+                // A press or a release of the gripper button, a press of the ready
+                // button; a silent stream makes none (the gripper is not opened
+                // because the topic went quiet).
+                // One request a read: a ready press that comes with a gripper change
+                // is taken on the next message.
+                if let Some(now) = buttons {
+                    if now.gripper != self.held.gripper {
+                        self.request = Some(Request::Gripper(if now.gripper {
+                            GripperInput::Pressed
+                        } else {
+                            GripperInput::Released
+                        }));
+                        self.held.gripper = now.gripper;
+                    } else if now.ready != self.held.ready {
+                        if now.ready {
+                            self.request = Some(Request::Ready);
+                        }
+                        self.held.ready = now.ready;
+                    }
                 }
                 reading
             }
@@ -272,11 +291,19 @@ mod tests {
                     axes: [-0.5, -0.25, 1.0, -0.75, -1.0, -1.0],
                     deadman: true
                 },
-                Some(false)
+                JoyButtons::default()
             )
         );
         joy.buttons[0] = 1;
-        assert_eq!(joy_reading(&joy, &config).1, Some(true));
+        assert!(joy_reading(&joy, &config).1.gripper);
+        joy.buttons.extend([0, 1]);
+        assert_eq!(
+            joy_reading(&joy, &config).1,
+            JoyButtons {
+                gripper: true,
+                ready: true
+            }
+        );
         joy.axes.truncate(2);
         joy.buttons.truncate(3);
         joy.buttons[0] = 0;
@@ -287,7 +314,7 @@ mod tests {
                     axes: [-0.5, -0.25, 0.0, 0.0, 0.0, 0.0],
                     deadman: false
                 },
-                Some(false)
+                JoyButtons::default()
             )
         );
     }

@@ -477,6 +477,8 @@ mod tests {
             assigned: "balanced".into(),
             seed: 1,
             descriptions: None,
+            description_handed_at: None,
+            station_inputs: Vec::new(),
             software: "test".into(),
             stack: record::LIVE.into(),
             study_config_sha256: "abc".into(),

@@ -184,6 +184,19 @@ pub fn compare(
             study.display(),
             s.plan.len()
         );
+        // Sessions of before the stations said what they drove with record none.
+        ensure!(
+            s.station_inputs.is_empty()
+                || r.station_inputs.is_empty()
+                || s.station_inputs == r.station_inputs,
+            "participant {}'s station drove with {} in {} and with {} in {}: the reference \
+             must run the station's model and seed (session --in-process KIND --seed N)",
+            s.participant,
+            s.station_inputs.join(", then "),
+            study.display(),
+            r.station_inputs.join(", then "),
+            reference.display()
+        );
         for (a, b) in s.reaches.iter().zip(&r.reaches) {
             let planned = &s.plan[a.index];
             let success = (

@@ -107,6 +107,12 @@ struct Inner {
     motion: Option<Vector>,
     bag: Option<Arc<ReachBag>>,
     pushes: u64,
+    /// The last step the model answered ready.
+    ready: Option<u32>,
+    /// Held at rest (the session's abort).
+    held: bool,
+    /// What the station drives with, as a live one says it.
+    input: String,
 }
 
 /// The kinematic arm and the executor's control tick.
@@ -195,7 +201,13 @@ impl InProcess {
             .map_err(|e| anyhow!("the planner configuration: {e}"))?;
         // As the station does: the robot's largest share from the planner it found.
         let max_robot_share = planner.config().blend.max_robot_share();
-        let model = PromptedModel::new(setup.model, setup.max_speed, max_robot_share, setup.seed);
+        let model = PromptedModel::new(
+            setup.model,
+            setup.max_speed,
+            max_robot_share,
+            setup.seed,
+            1.0 / STATION_PERIOD.as_secs_f64(),
+        );
         Ok(InProcess {
             inner: RefCell::new(Inner {
                 model,
@@ -214,6 +226,9 @@ impl InProcess {
                 motion: None,
                 bag: None,
                 pushes: 0,
+                ready: None,
+                held: false,
+                input: format!("model:{} seed {}", setup.model, setup.seed),
             }),
         })
     }
@@ -238,6 +253,18 @@ impl Inner {
                 (Vector::zeros(3), false)
             }
         };
+        // As the station: a step that waits is answered, and between reaches the stick
+        // moves nothing.
+        if self.model.take_ready()
+            && let Some(prompt) = self.prompt.as_ref().filter(|p| p.ready)
+        {
+            self.ready = Some(prompt.step);
+        }
+        let between_reaches = self
+            .prompt
+            .as_ref()
+            .is_some_and(|p| !p.done && p.task.is_none());
+        let deadman = deadman && !between_reaches;
         let velocity = if deadman { velocity } else { Vector::zeros(3) };
         self.command_seq += 1;
         let command = OperatorCommand {
@@ -265,7 +292,8 @@ impl Inner {
             .tick(self.arm.position, human, STATION_PERIOD.as_secs_f64())
             .map_err(|e| anyhow!("the planner's tick failed: {e}"))?;
         self.last_tick = Some(tick);
-        self.motion = deadman.then_some(tick.blended);
+        // Held, the arm rests whatever is commanded (as the executor's hold).
+        self.motion = (deadman && !self.held).then_some(tick.blended);
         Ok(())
     }
 
@@ -333,6 +361,10 @@ impl Stack for InProcess {
 
     fn home(&self, home: Option<&Vector>) -> Result<Vector> {
         let mut inner = self.inner.borrow_mut();
+        ensure!(
+            !inner.held,
+            "the arm is held at rest: release it before homing"
+        );
         inner.arm.go_home();
         inner.motion = None;
         let at = inner.arm.position;
@@ -351,6 +383,7 @@ impl Stack for InProcess {
             bag.prompt(&prompt.encode());
         }
         inner.prompt = Some(prompt);
+        inner.ready = None;
         Ok(())
     }
 
@@ -367,6 +400,20 @@ impl Stack for InProcess {
         let mut inner = self.inner.borrow_mut();
         inner.planner.reset();
         inner.last_tick = None;
+        Ok(())
+    }
+
+    fn ready(&self, step: u32) -> Option<String> {
+        let inner = self.inner.borrow();
+        (inner.ready == Some(step)).then(|| inner.input.clone())
+    }
+
+    fn hold(&self, reason: Option<&str>) -> Result<()> {
+        let mut inner = self.inner.borrow_mut();
+        inner.held = reason.is_some();
+        if inner.held {
+            inner.motion = None;
+        }
         Ok(())
     }
 
@@ -394,6 +441,14 @@ impl Stack for InProcess {
 
     fn position(&self) -> Option<Vector> {
         Some(self.inner.borrow().arm.position)
+    }
+
+    fn written_added(&self) -> bool {
+        let inner = self.inner.borrow();
+        inner
+            .status
+            .as_ref()
+            .is_some_and(|s| s.adaptation.written_added)
     }
 
     fn theta_star(&self) -> String {

@@ -11,8 +11,9 @@ use super::stack::Stack;
 use anyhow::{Context, Result};
 use convey_math::Vector;
 use convey_node::{ZenohArgs, query};
+use convey_protocol::hold::HoldRequest;
 use convey_protocol::keys::{Keys, Node, RobotId};
-use convey_protocol::prompt::StudyPrompt;
+use convey_protocol::prompt::{StudyPrompt, StudyReady};
 use convey_protocol::status::PlannerStatus;
 use convey_protocol::wire::{OperatorCommand, RobotState};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -31,6 +32,9 @@ const ANSWER: Duration = Duration::from_secs(10);
 
 type Latest<T> = Arc<Mutex<Option<(T, Instant)>>>;
 
+static BAD_READY: convey_node::RateLimitedWarning =
+    convey_node::RateLimitedWarning::new("study/ready ignored", Duration::from_secs(5));
+
 /// No station followed.
 const NOBODY: u64 = u64::MAX;
 
@@ -47,6 +51,8 @@ pub struct Live {
     position: Latest<Vector>,
     status: Latest<PlannerStatus>,
     pushes: Arc<AtomicU64>,
+    /// The latest ready answer heard.
+    ready: Arc<Mutex<Option<StudyReady>>>,
     /// The bag of the reach under way, if one is.
     bag: Arc<Mutex<Option<Arc<ReachBag>>>>,
     stop_prompting: Arc<AtomicBool>,
@@ -116,6 +122,22 @@ impl Live {
             })
             .wait()
             .map_err(zenoh_error)?;
+        let ready: Arc<Mutex<Option<StudyReady>>> = Arc::default();
+        let slot = ready.clone();
+        let ready_sub = session
+            .declare_subscriber(keys.study_ready())
+            .callback(
+                move |sample| match StudyReady::decode(&sample.payload().to_bytes()) {
+                    Ok(answer) => {
+                        if let Ok(mut s) = slot.lock() {
+                            *s = Some(answer);
+                        }
+                    }
+                    Err(e) => BAD_READY.warn(&e),
+                },
+            )
+            .wait()
+            .map_err(zenoh_error)?;
         let prompt_publisher = Arc::new(
             session
                 .declare_publisher(keys.study_prompt())
@@ -151,11 +173,12 @@ impl Live {
             position,
             status,
             pushes,
+            ready,
             bag,
             stop_prompting,
             started: Instant::now(),
             prompter: Some(prompter),
-            _subscribers: vec![robot_sub, status_sub, command_sub],
+            _subscribers: vec![robot_sub, status_sub, command_sub, ready_sub],
         })
     }
 
@@ -186,6 +209,10 @@ impl Stack for Live {
         }
         if let Ok(mut p) = self.prompt.lock() {
             *p = prompt;
+        }
+        // A step is answered ready after it is shown, never by an earlier press.
+        if let Ok(mut r) = self.ready.lock() {
+            *r = None;
         }
         self.prompt_publisher
             .put(text)
@@ -241,6 +268,33 @@ impl Stack for Live {
         Ok(())
     }
 
+    /// Whether the participant answered `step` ready (the current prompt's participant).
+    fn ready(&self, step: u32) -> Option<String> {
+        let prompt = self.prompt.lock().ok()?;
+        let answer = self.ready.lock().ok().and_then(|r| r.clone())?;
+        (prompt.step == step && answer.answers(&prompt)).then_some(answer.input)
+    }
+
+    /// Holds the arm (`robot/hold`) or lets it move again.
+    fn hold(&self, reason: Option<&str>) -> Result<()> {
+        let request = HoldRequest {
+            hold: reason.is_some(),
+            reason: reason.unwrap_or_default().to_string(),
+        };
+        self.ask(
+            Node::Robot,
+            &self.keys.robot_hold(),
+            Some(&request.encode()),
+            ANSWER,
+        )
+        .context(if request.hold {
+            "holding the arm at rest (robot/hold)"
+        } else {
+            "letting the arm move (robot/hold)"
+        })?;
+        Ok(())
+    }
+
     /// Waits up to `timeout` for an operator station to be up: a reach prompted to
     /// nobody would be recorded as failed.
     fn station_up(&self, timeout: Duration) -> Result<()> {
@@ -282,6 +336,14 @@ impl Stack for Live {
         let slot = self.status.lock().ok()?;
         let (status, _) = slot.as_ref()?;
         Some((status.seq, status.belief.get(task).copied().unwrap_or(0.0)))
+    }
+
+    fn written_added(&self) -> bool {
+        self.status
+            .lock()
+            .ok()
+            .and_then(|s| s.as_ref().map(|(s, _)| s.adaptation.written_added))
+            .unwrap_or(false)
     }
 
     /// What the planner believes the task is (from its latest status).

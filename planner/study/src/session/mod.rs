@@ -4,12 +4,13 @@
 //! subjects, balanced over the study directory (or forced); part 2 before, part 1's
 //! layouts, part 2 after and part 3 are run reach by reach: the layout and condition
 //! switched live through `planner/config/change`, the arm homed and the interaction
-//! reset before each reach, the operator prompted on the station's panel ("Reach the
-//! soup can."), with the written description for the conditions that show one. Every
-//! reach is kept in `STUDY_DIR/<participant>/session.json` as soon as it ends, with a
-//! bag of what was heard during it ([`bag`]); Ctrl-C
-//! stops the session (the station is told to let go) and `--resume` goes on from the
-//! first reach not done.
+//! reset before each reach, the participant asked to press the station's ready button
+//! and the reach begun when they do, the operator prompted on the station's panel
+//! ("Reach the soup can."), with the written description for the conditions that show
+//! one. Every reach is kept in `STUDY_DIR/<participant>/session.json` as soon as it
+//! ends, with a bag of what was heard during it ([`bag`]); Ctrl-C stops the session —
+//! the arm held at rest by the executor (`robot/hold`), the station told to let go —
+//! and `--resume` goes on from the first reach not done.
 
 pub mod analyze;
 pub mod bag;
@@ -77,6 +78,10 @@ pub struct SessionArgs {
     /// would be recorded as failed).
     #[arg(long, default_value_t = 30.0)]
     pub station_wait: f64,
+    /// Before each reach, wait at most this many seconds for the participant to press
+    /// ready, then stop the session (default: as long as they take).
+    #[arg(long, value_name = "S")]
+    pub ready_wait: Option<f64>,
     /// Run the session on a stack inside this process instead of the live one.
     #[command(flatten)]
     pub in_process: InProcessArgs,
@@ -156,6 +161,10 @@ pub fn run(args: SessionArgs) -> Result<()> {
         args.station_wait.is_finite() && args.station_wait >= 0.0,
         "--station-wait: a number of seconds"
     );
+    ensure!(
+        args.ready_wait.is_none_or(|s| s.is_finite() && s > 0.0),
+        "--ready-wait: a positive number of seconds"
+    );
     let config = crate::command::load_config(args.config.as_deref(), None)?;
     let dir = record::session_dir(&args.study_dir, &args.participant);
     let existing = dir.join(record::SESSION_FILE);
@@ -222,9 +231,26 @@ pub fn run(args: SessionArgs) -> Result<()> {
     };
     let live = stack.as_ref();
     let outcome = session(&args, &config, &config_sha256, previous, &dir, live, &stop);
+    // Stopped or failed once begun: the arm is held at rest, whatever the station
+    // still sends (a session refused before its first reach leaves the arm alone).
+    let held = match &outcome {
+        Ok(true) => None,
+        _ if !existing.exists() => None,
+        _ => Some(
+            live.hold(Some(&format!("study session {} stopped", args.participant)))
+                .map_err(|e| {
+                    tracing::error!(
+                        "the arm could not be held ({}): it stops only when the stick is let go",
+                        convey_node::error_chain(&e)
+                    );
+                })
+                .is_ok(),
+        ),
+    };
     // Whatever happened: the station lets go.
     let text = match &outcome {
         Ok(true) => "The session is over. Thank you!",
+        _ if held == Some(true) => "The session stopped and the arm is held: let go of the stick.",
         _ => "The session stopped: let go of the stick.",
     };
     let _ = live.prompt(StudyPrompt {
@@ -244,6 +270,14 @@ pub fn run(args: SessionArgs) -> Result<()> {
         )
     } else {
         "nothing was recorded (no reach had begun)".to_string()
+    };
+    let kept = if held == Some(true) {
+        format!(
+            "{kept}; the arm is held at rest (`convey-robot release`, or the next session, \
+             lets it move)"
+        )
+    } else {
+        kept
     };
     match outcome {
         Ok(true) => Ok(()),
@@ -283,6 +317,9 @@ fn session(
         .planner_config(Duration::from_secs(20))
         .context("the session needs a running planner (convey-planner run)")?;
     let station_wait = Duration::from_secs_f64(args.station_wait);
+    // A hold an earlier session's stop left on the arm is the experimenter's to lift,
+    // which starting a session is.
+    live.hold(None)?;
     live.station_up(station_wait)?;
     let home = live.home(None)?;
     let start = config.start;
@@ -340,7 +377,8 @@ fn session(
             .iter()
             .map(|t| plan::lift_task(t, height))
             .collect::<Result<_>>()?;
-        let step = 2 * index as u32 + 1;
+        // Three steps a reach: hands off while the arm goes home, ready, the reach.
+        let step = 3 * index as u32 + 1;
         let prompt_tasks: Vec<PromptTask> = tasks
             .iter()
             .map(|t| {
@@ -355,7 +393,8 @@ fn session(
             participant: record.participant.clone(),
             part: format!("{}, {}", reach.part.label(), reach.layout),
             tasks: prompt_tasks,
-            description: description_for(&record, reach.part),
+            description: description_for(&record, reach.part, index),
+            part_number: reach.part.number(),
             ..StudyPrompt::default()
         };
         live.prompt(StudyPrompt {
@@ -374,13 +413,28 @@ fn session(
             .with_context(|| format!("reach {}: {}", index + 1, base.part))?;
             layout_in_force = Some(here);
         }
-        live.home(Some(&home))?;
-        live.reset()?;
         let task = tasks
             .iter()
             .find(|t| t.name == reach.task)
             .with_context(|| format!("reach {}: no task {:?}", index + 1, reach.task))?;
-        live.station_up(station_wait)?;
+        let waits = Waits {
+            station: station_wait,
+            ready: args.ready_wait.map(Duration::from_secs_f64),
+        };
+        let Some(input) = get_ready(live, stop, &home, &base, step + 1, task, waits)? else {
+            record.aborted = true;
+            record.save(dir)?;
+            return Ok(false);
+        };
+        if !record.station_inputs.contains(&input) {
+            if let Some(before) = record.station_inputs.last() {
+                tracing::warn!(
+                    "participant {}'s station now drives with {input} (it drove with {before})",
+                    record.participant
+                );
+            }
+            record.station_inputs.push(input);
+        }
         record.in_progress = Some(index);
         record.save(dir)?;
         let reach_bag = std::sync::Arc::new(bag::ReachBag::create(
@@ -395,7 +449,7 @@ fn session(
         )?);
         // The bag and the live count start and end together: they count the same pushes.
         live.record(Some(reach_bag.clone()));
-        let outcome = one_reach(args, live, stop, task, &base, step + 1);
+        let outcome = one_reach(args, live, stop, task, &base, step + 2);
         live.record(None);
         reach_bag.finish()?;
         let outcome = outcome?;
@@ -420,12 +474,105 @@ fn session(
         );
         record.reaches.push(ReachRecord { index, ..done });
         record.in_progress = None;
+        // Auto-Written, as the simulated study: once the planner has seen this
+        // participant fight, the description is handed over from the next reach.
+        if record.condition.detects()
+            && record.description_handed_at.is_none()
+            && live.written_added()
+        {
+            tracing::info!(
+                "participant {}: the planner detected fighting; the description is shown \
+                 from reach {} on",
+                record.participant,
+                index + 2
+            );
+            record.description_handed_at = Some(index + 1);
+        }
         record.save(dir)?;
     }
     record.finished_unix_s = Some(unix_now());
     record.save(dir)?;
     Ok(true)
 }
+
+/// Before a reach: the arm home, a new interaction, the participant asked to say
+/// ready (`step`) and waited for — as long as they take — and the arm checked still
+/// at home then (homed again and asked again if it is not). What the station drives
+/// with, or `None` when stopped.
+fn get_ready(
+    live: &dyn Stack,
+    stop: &std::sync::atomic::AtomicBool,
+    home: &Vector,
+    base: &StudyPrompt,
+    step: u32,
+    task: &Task,
+    waits: Waits,
+) -> Result<Option<String>> {
+    loop {
+        live.home(Some(home))?;
+        live.reset()?;
+        live.station_up(waits.station)?;
+        live.prompt(StudyPrompt {
+            step,
+            text: format!(
+                "Next: the {}. Hands on the stick, and press ready when you are ready.",
+                task.name.replace('_', " ")
+            ),
+            ready: true,
+            ..base.clone()
+        })?;
+        let asked = live.now();
+        let mut told = asked;
+        let input = loop {
+            if let Some(input) = live.ready(step) {
+                break input;
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            if let Some(limit) = waits.ready
+                && live.now() - asked >= limit
+            {
+                bail!(
+                    "participant {} did not press ready within {:.0} s (--ready-wait): is the \
+                     station's ready button the one its panel names, and may the station \
+                     answer (in the secure profile, the operator identity's study/ready)?",
+                    base.participant,
+                    limit.as_secs_f64()
+                );
+            }
+            if live.now() - told >= READY_REMINDER {
+                told = live.now();
+                tracing::info!(
+                    "waiting {:.0} s for participant {} to press ready",
+                    (told - asked).as_secs_f64(),
+                    base.participant
+                );
+            }
+            live.wait(Duration::from_millis(10))?;
+        };
+        match live.position() {
+            Some(at) if at.distance(home) <= 0.01 => return Ok(Some(input)),
+            at => tracing::warn!(
+                "the arm left its start before the reach began ({}): homing it again",
+                at.map_or("position not known".to_string(), |a| format!(
+                    "{:.1} cm away",
+                    a.distance(home) * 100.0
+                ))
+            ),
+        }
+    }
+}
+
+/// How long a session waits, for a station and for the participant's ready.
+#[derive(Clone, Copy)]
+struct Waits {
+    station: Duration,
+    ready: Option<Duration>,
+}
+
+/// How often the log says that the session waits for the participant.
+const READY_REMINDER: Duration = Duration::from_secs(30);
 
 /// Prompts one reach and waits for its end; `None` when stopped.
 fn one_reach(
@@ -558,8 +705,16 @@ fn planner_request(
     })
 }
 
-/// The description shown in `part`, if the participant's condition shows one.
-fn description_for(record: &SessionRecord, part: Part) -> Option<String> {
+/// The description shown in `part` at reach `index`, if the participant's condition
+/// shows one (Auto-Written: from the reach it was handed over on).
+fn description_for(record: &SessionRecord, part: Part, index: usize) -> Option<String> {
+    let shown = record.condition.reads()
+        || record
+            .description_handed_at
+            .is_some_and(|from| index >= from);
+    if !shown {
+        return None;
+    }
     let d = record.descriptions.as_ref()?;
     match part {
         Part::Part1 => Some(d.part1_text.clone()),
@@ -581,8 +736,9 @@ fn new_record(
         Some(c) => (c, "forced"),
         None => (record::balanced(&args.conditions, &sessions), "balanced"),
     };
-    // One description per participant, in turn through each pool.
-    let descriptions = condition.reads().then(|| {
+    // One description per participant, in turn through each pool (Auto-Written's is
+    // kept until the planner hands it over).
+    let descriptions = (condition.reads() || condition.detects()).then(|| {
         let n = sessions.len();
         let part1 = n % config.part1.descriptions.len();
         let part3 = n % config.part3.descriptions.len();
@@ -601,6 +757,8 @@ fn new_record(
         assigned: assigned.into(),
         seed,
         descriptions,
+        description_handed_at: None,
+        station_inputs: Vec::new(),
         software: format!("convey-study {}", env!("CARGO_PKG_VERSION")),
         stack: match args.in_process.in_process {
             Some(model) => format!(

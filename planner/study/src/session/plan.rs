@@ -40,6 +40,15 @@ impl Part {
         }
     }
 
+    /// The paper's number for it (1, 2 or 3).
+    pub fn number(&self) -> u8 {
+        match self {
+            Part::Part1 => 1,
+            Part::Part2Before | Part::Part2After => 2,
+            Part::Part3 => 3,
+        }
+    }
+
     /// Whether the robot assists (part 2 is teleoperation).
     pub fn assisted(&self) -> bool {
         matches!(self, Part::Part1 | Part::Part3)

@@ -39,13 +39,22 @@ pub struct SessionRecord {
     pub assigned: String,
     /// Seed of the reaches' order.
     pub seed: u64,
-    /// The written descriptions they were shown, if their condition shows one.
+    /// The written descriptions they were shown, if their condition shows one (or,
+    /// with Auto-Written, hands one over once the planner detects fighting).
     pub descriptions: Option<Descriptions>,
+    /// Auto-Written: the reach (index in the plan) from which the description was
+    /// shown, once the planner's fighting detector had fired; `None` before.
+    #[serde(default)]
+    pub description_handed_at: Option<usize>,
     /// `convey-study` version.
     pub software: String,
     /// What ran it: [`LIVE`], or the in-process stack and its model.
     #[serde(default = "live")]
     pub stack: String,
+    /// What the participant's station drove with, as it said when they pressed ready
+    /// ("gamepad", "model:adapter seed 7"); each different one once, in order.
+    #[serde(default)]
+    pub station_inputs: Vec<String>,
     /// SHA-256 of the study set-up as run (its TOML).
     pub study_config_sha256: String,
     /// The planner's configuration at the start, as it replied.
@@ -199,6 +208,8 @@ mod tests {
             assigned: "balanced".into(),
             seed: 1,
             descriptions: None,
+            description_handed_at: None,
+            station_inputs: Vec::new(),
             software: "test".into(),
             stack: LIVE.into(),
             study_config_sha256: String::new(),

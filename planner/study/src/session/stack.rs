@@ -25,6 +25,12 @@ pub trait Stack {
     fn change(&self, request: &serde_json::Value) -> Result<()>;
     /// Starts a new interaction: the planner's belief back to its prior.
     fn reset(&self) -> Result<()>;
+    /// Whether the participant answered `step` (a prompt that waits for it) ready;
+    /// if so, what their station drives with ("gamepad", "model:adapter seed 7").
+    fn ready(&self, step: u32) -> Option<String>;
+    /// Holds the arm at rest, whatever is commanded, for `reason` (`robot/hold`), or
+    /// with `None` lets it move again.
+    fn hold(&self, reason: Option<&str>) -> Result<()>;
     /// Records what is heard into `bag` from now on (`None`: into none), starting with
     /// the planner's latest status; returns the bag recorded into until now.
     fn record(&self, bag: Option<Arc<ReachBag>>) -> Option<Arc<ReachBag>>;
@@ -34,6 +40,9 @@ pub trait Stack {
     fn belief(&self, task: &str) -> Option<(u64, f64)>;
     /// Where the arm is, from a fresh state.
     fn position(&self) -> Option<Vector>;
+    /// Whether the planner's fighting detector has handed this operator the written
+    /// description (from its latest status).
+    fn written_added(&self) -> bool;
     /// What the planner believes the task is (from its latest status).
     fn theta_star(&self) -> String;
     /// The time on the stack's clock since it started.
