@@ -8,6 +8,8 @@
 #   convey-planner   publishes executor commands and planner status, answers config
 #   convey-robot     publishes robot state and status, executes executor commands
 #   convey-config    changes the planner's configuration live
+#   convey-study     runs study sessions: prompts the station, sets each reach up,
+#                    holds the arm when a session stops; commands no motion
 #   convey-observer  watches (dashboards): subscribes and reads, publishes nothing
 #
 # Usage: deploy/tls/make-certs.sh [--out DIR] [--days N] ROUTER_NAME_OR_IP...
@@ -24,7 +26,7 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --out) out="$2"; shift 2 ;;
     --days) days="$2"; shift 2 ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
     -*) echo "make-certs.sh: unknown option $1" >&2; exit 2 ;;
     *) router_names+=("$1"); shift ;;
   esac
@@ -74,7 +76,7 @@ for n in "${router_names[@]}"; do
   sans="${sans:+$sans,}$entry"
 done
 sign convey-router serverAuth "$sans"
-for id in convey-operator convey-planner convey-robot convey-config convey-observer; do
+for id in convey-operator convey-planner convey-robot convey-config convey-observer convey-study; do
   sign "$id" clientAuth "DNS:$id"
 done
 chmod 0644 "$out"/*.pem

@@ -172,59 +172,106 @@ fn flood(session: &zenoh::Session, observer: &Observer, run: Duration, as_operat
     }
 }
 
+/// The secure stack: a TLS router with access control, and a planner and an executor
+/// under their own identities.
+struct SecureStack {
+    port: u16,
+    robot_id: String,
+    router_args: Vec<String>,
+    _router: NodeProcess,
+    _planner: NodeProcess,
+    _robot: NodeProcess,
+}
+
+fn profile_arg(file: &str) -> String {
+    profile(file).display().to_string()
+}
+
+impl SecureStack {
+    fn start(certs: &Certificates, name: &str) -> SecureStack {
+        let port = free_port().unwrap();
+        let robot_id = format!("{name}-{}", std::process::id());
+        let mut router_args = args(&[
+            "--zenoh-config",
+            &profile_arg("router.json5"),
+            "--listen",
+            &format!("tls/127.0.0.1:{port}"),
+            "--cfg",
+            "transport/link/tx/lease:1000",
+        ]);
+        for (key, file) in [
+            ("root_ca_certificate", "ca.pem"),
+            ("listen_private_key", "convey-router-key.pem"),
+            ("listen_certificate", "convey-router.pem"),
+        ] {
+            router_args.extend([
+                "--cfg".into(),
+                format!("transport/link/tls/{key}:\"{}\"", certs.path(file)),
+            ]);
+        }
+        let router = NodeProcess::spawn("router", "convey-router", &router_args, false).unwrap();
+        assert!(
+            wait_for_listener(port, Duration::from_secs(20)),
+            "router not listening"
+        );
+        let scene = workspace_root().join("deploy/scenes/paper.toml");
+        let scene = scene.display().to_string();
+        let planner = secure_node(
+            certs,
+            port,
+            &robot_id,
+            "convey-planner",
+            "planner",
+            &["--scene", &scene],
+        );
+        let robot = secure_node(certs, port, &robot_id, "convey-robot", "robot", &[]);
+        SecureStack {
+            port,
+            robot_id,
+            router_args,
+            _router: router,
+            _planner: planner,
+            _robot: robot,
+        }
+    }
+
+    /// `binary run` as identity `convey-<id>` with its profile.
+    fn node(&self, certs: &Certificates, binary: &str, id: &str, extra: &[&str]) -> NodeProcess {
+        secure_node(certs, self.port, &self.robot_id, binary, id, extra)
+    }
+}
+
+/// `binary run` for `robot_id` through the router at `port`, as identity
+/// `convey-<id>` with its profile.
+fn secure_node(
+    certs: &Certificates,
+    port: u16,
+    robot_id: &str,
+    binary: &str,
+    id: &str,
+    extra: &[&str],
+) -> NodeProcess {
+    let mut a = vec!["run".to_string(), "--robot-id".into(), robot_id.to_string()];
+    a.extend(args(&[
+        "--zenoh-config",
+        &profile_arg(&format!("{id}.json5")),
+    ]));
+    a.extend(overrides(
+        certs,
+        Some((certs, &format!("convey-{id}"))),
+        port,
+    ));
+    a.extend(args(extra));
+    NodeProcess::spawn(id, binary, &a, false).unwrap()
+}
+
 #[test]
 fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change_config() {
     let certs = Certificates::make("ours");
     let foreign = Certificates::make("foreign");
-    let port = free_port().unwrap();
-    let robot_id = format!("secure-{}", std::process::id());
-    let profile_arg = |file: &str| profile(file).display().to_string();
-
-    let mut router_args = args(&[
-        "--zenoh-config",
-        &profile_arg("router.json5"),
-        "--listen",
-        &format!("tls/127.0.0.1:{port}"),
-        "--cfg",
-        "transport/link/tx/lease:1000",
-    ]);
-    for (key, file) in [
-        ("root_ca_certificate", "ca.pem"),
-        ("listen_private_key", "convey-router-key.pem"),
-        ("listen_certificate", "convey-router.pem"),
-    ] {
-        router_args.extend([
-            "--cfg".into(),
-            format!("transport/link/tls/{key}:\"{}\"", certs.path(file)),
-        ]);
-    }
-    let _router = NodeProcess::spawn("router", "convey-router", &router_args, false).unwrap();
-    assert!(
-        wait_for_listener(port, Duration::from_secs(20)),
-        "router not listening"
-    );
-
-    let node = |binary: &str, id: &str, extra: &[&str]| {
-        let mut a = vec!["run".to_string(), "--robot-id".into(), robot_id.clone()];
-        a.extend(args(&[
-            "--zenoh-config",
-            &profile_arg(&format!("{id}.json5")),
-        ]));
-        a.extend(overrides(
-            &certs,
-            Some((&certs, &format!("convey-{id}"))),
-            port,
-        ));
-        a.extend(args(extra));
-        NodeProcess::spawn(id, binary, &a, false).unwrap()
-    };
-    let scene = workspace_root().join("deploy/scenes/paper.toml");
-    let _planner = node(
-        "convey-planner",
-        "planner",
-        &["--scene", &scene.display().to_string()],
-    );
-    let _robot = node("convey-robot", "robot", &[]);
+    let stack = SecureStack::start(&certs, "secure");
+    let (port, robot_id, router_args) = (stack.port, stack.robot_id.clone(), &stack.router_args);
+    let node = |binary: &str, id: &str, extra: &[&str]| stack.node(&certs, binary, id, extra);
     let script = script(&robot_id);
     let mut operator = node(
         "convey-operator",
@@ -431,5 +478,132 @@ fn the_secure_profile_runs_the_stack_and_strangers_cannot_move_the_arm_or_change
     assert_eq!(
         status.counters.operator_commands, operator_commands_at_rest,
         "the planner heard a stranger's operator commands"
+    );
+}
+
+/// A study session under its own identity (`convey-study`): it prompts the station,
+/// hears the participant's ready, sets each reach up and may hold the arm; no other
+/// identity may hold it, and the study identity's own commands move nothing.
+#[test]
+fn a_study_session_runs_under_its_own_identity_and_no_other_may_hold_the_arm() {
+    let certs = Certificates::make("study");
+    let stack = SecureStack::start(&certs, "secure-study");
+    let mut station = stack.node(
+        &certs,
+        "convey-operator",
+        "operator",
+        &["--input", "model:adapter"],
+    );
+    let study_dir = std::env::temp_dir().join(convey_tests::unique("secure-study-dir"));
+    let study = |extra: &[&str]| {
+        let mut a = args(&[
+            "session",
+            "--robot-id",
+            &stack.robot_id,
+            "--zenoh-config",
+            &profile_arg("study.json5"),
+        ]);
+        a.extend(overrides(
+            &certs,
+            Some((&certs, "convey-study")),
+            stack.port,
+        ));
+        a.extend(args(&["--study-dir", &study_dir.display().to_string()]));
+        a.extend(args(extra));
+        std::process::Command::new(convey_tests::binary("convey-study").unwrap())
+            .args(a)
+            .output()
+            .unwrap()
+    };
+    let out = study(&[
+        "--participant",
+        "P01",
+        "--reaches",
+        "1",
+        "--reach-timeout",
+        "40",
+        "--ready-wait",
+        "30",
+    ]);
+    assert!(
+        out.status.success(),
+        "the session under the study identity failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(study_dir.join("P01/session.json")).unwrap())
+            .unwrap();
+    let reaches = record["reaches"].as_array().unwrap();
+    assert_eq!(reaches.len(), 6, "{record:#}");
+    assert!(reaches.iter().all(|r| r["completed"] == true), "{record:#}");
+    let _ = std::fs::remove_dir_all(&study_dir);
+    // The session's end ended the model's station: nobody drives from here on.
+    assert!(station.wait(Duration::from_secs(10)).is_some());
+
+    let observer = Observer::new(
+        session_config(
+            &profile("observer.json5"),
+            &overrides(&certs, Some((&certs, "convey-observer")), stack.port),
+        ),
+        &stack.robot_id,
+    )
+    .unwrap();
+    let rest = observer.wait_for("the arm at rest", Duration::from_secs(10), |o| {
+        o.last_state().filter(|s| s.linear_velocity == [0.0; 3])
+    });
+    let hold = r#"{"hold": true, "reason": "not yours"}"#;
+    for id in ["convey-operator", "convey-observer", "convey-config"] {
+        let file = format!("{}.json5", id.trim_start_matches("convey-"));
+        let session = zenoh::open(session_config(
+            &profile(&file),
+            &overrides(&certs, Some((&certs, id)), stack.port),
+        ))
+        .wait()
+        .unwrap();
+        let refused = convey_tests::observer::query(
+            &session,
+            &observer.keys.robot_hold(),
+            Some(hold),
+            Duration::from_secs(2),
+        );
+        assert!(refused.is_err(), "{id} held the arm: {refused:?}");
+        eprintln!("{id}: robot/hold refused");
+    }
+    let status = observer.wait_for("a fresh robot status", Duration::from_secs(5), |o| {
+        o.robot_status()
+            .filter(|s| s.stamp_ns > convey_protocol::clock::now_ns() - 100_000_000)
+    });
+    assert_eq!(status.held, None, "held by a stranger: {status:?}");
+    // The study identity may hold the arm, and its own commands move nothing.
+    let study_session = zenoh::open(session_config(
+        &profile("study.json5"),
+        &overrides(&certs, Some((&certs, "convey-study")), stack.port),
+    ))
+    .wait()
+    .unwrap();
+    let held = convey_tests::observer::query(
+        &study_session,
+        &observer.keys.robot_hold(),
+        Some(r#"{"hold": true, "reason": "the experimenter"}"#),
+        Duration::from_secs(5),
+    );
+    assert!(held.is_ok(), "the study identity could not hold: {held:?}");
+    let held = observer.wait_for("the hold in the status", Duration::from_secs(5), |o| {
+        o.robot_status().and_then(|s| s.held)
+    });
+    assert_eq!(held, "the experimenter");
+    let released = convey_tests::observer::query(
+        &study_session,
+        &observer.keys.robot_hold(),
+        Some(r#"{"hold": false}"#),
+        Duration::from_secs(5),
+    );
+    assert!(released.is_ok(), "{released:?}");
+    flood(&study_session, &observer, Duration::from_secs(1), true);
+    std::thread::sleep(Duration::from_millis(300));
+    let now = observer.last_state().unwrap();
+    assert_eq!(
+        now.position, rest.position,
+        "the study identity moved the arm"
     );
 }
