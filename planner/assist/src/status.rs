@@ -1,10 +1,19 @@
 //! The planner's decisions as `planner/status` reports them: the belief, θ*, the
 //! condition and convention, ε, the operator's share and the actions of the last
-//! tick, arrival and carrying. One filling for the service and for the study's
-//! in-process stack, so that a station reads the same status from both.
+//! tick, arrival and carrying, and what it measured of the operator (adaptive ε, the
+//! fighting detector). One filling for the service and for the study's in-process
+//! stack, so that a station and a study session read the same status from both.
 
-use crate::assistance::{Condition, GraspPhase, SharedAutonomy, TickOutput};
-use convey_protocol::status::PlannerStatus;
+use crate::adaptation::OperatorMeasures;
+use crate::assistance::{AssistanceConfig, Condition, GraspPhase, SharedAutonomy, TickOutput};
+use convey_protocol::status::{AdaptationStatus, PlannerStatus};
+
+/// Whether the fighting detector has switched this operator to Written + Ours.
+pub fn adds_written(config: &AssistanceConfig, measures: &OperatorMeasures) -> bool {
+    config.condition == Condition::Ours
+        && measures.fighting_detected
+        && config.fighting.is_some_and(|f| f.switch_to_written)
+}
 
 /// Fills `status` with what `planner` decided, its last tick being `last_tick` (`None`
 /// before the first tick of an interaction); `blended` is what was sent.
@@ -45,4 +54,14 @@ pub fn describe(
     if let GraspPhase::Carrying(k) = planner.phase() {
         status.carrying = Some(tasks[k].name.clone());
     }
+    let measures = planner.measures();
+    status.adaptation = AdaptationStatus {
+        adaptive_epsilon: config.adaptive_epsilon.is_some(),
+        epsilon_scale: last_tick.map_or(1.0, |t| t.epsilon_scale),
+        informativeness: (measures.informativeness_inputs > 0).then_some(measures.informativeness),
+        detector: config.fighting.is_some(),
+        fighting: measures.fighting,
+        fighting_detected: measures.fighting_detected,
+        written_added: adds_written(config, measures),
+    };
 }

@@ -18,7 +18,7 @@ use crate::command_period::CommandPeriod;
 use crate::gripper_relay::GripperRelay;
 use crate::ros2_out::Decided;
 use convey_assist::adaptation::OperatorMeasures;
-use convey_assist::assistance::{AssistanceConfig, Condition, Gripper, SharedAutonomy, TickOutput};
+use convey_assist::assistance::{Gripper, SharedAutonomy, TickOutput};
 use convey_assist::hint::{HintContext, written_hint};
 use convey_assist::live_config::{ConfigRequest, LiveConfig, live_config};
 use convey_assist::scene::OperatorFrame;
@@ -26,7 +26,7 @@ use convey_math::{ActionSet, Vector};
 pub use convey_node::Now;
 use convey_protocol::sender_gate::{Admission, SenderGate};
 use convey_protocol::status::{
-    self as status_msg, AdaptationStatus, Peers, PlannerCounters, PlannerStatus, RobotStatus,
+    self as status_msg, Peers, PlannerCounters, PlannerStatus, RobotStatus,
 };
 use convey_protocol::wire::{
     self, ExecutorCommand, GripperRequest, Header, OperatorCommand, RobotState, StateFlags,
@@ -430,7 +430,10 @@ impl PlannerCore {
         if tick.fighting_detected_now {
             // Once per operator: the detector stays fired.
             out.push(Output::Fighting {
-                written_added: adds_written(self.planner.config(), self.planner.measures()),
+                written_added: convey_assist::status::adds_written(
+                    self.planner.config(),
+                    self.planner.measures(),
+                ),
             });
         }
         Sent {
@@ -718,18 +721,6 @@ impl PlannerCore {
             status.robot_position = Some(l.state.position);
             status.robot_motion_refused = l.state.flags.contains(StateFlags::MOTION_REFUSED);
         }
-        let config = planner.config();
-        let measures = planner.measures();
-        status.adaptation = AdaptationStatus {
-            adaptive_epsilon: config.adaptive_epsilon.is_some(),
-            epsilon_scale: self.last_tick.map_or(1.0, |t| t.epsilon_scale),
-            informativeness: (measures.informativeness_inputs > 0)
-                .then_some(measures.informativeness),
-            detector: config.fighting.is_some(),
-            fighting: measures.fighting,
-            fighting_detected: measures.fighting_detected,
-            written_added: adds_written(config, measures),
-        };
         status.following_operator = self
             .operator_gate
             .following(now.instant)
@@ -748,13 +739,6 @@ fn gripper_of(state: wire::GripperState) -> Gripper {
             Gripper::Open
         }
     }
-}
-
-/// Whether the fighting detector has switched this operator to Written + Ours.
-fn adds_written(config: &AssistanceConfig, measures: &OperatorMeasures) -> bool {
-    config.condition == Condition::Ours
-        && measures.fighting_detected
-        && config.fighting.is_some_and(|f| f.switch_to_written)
 }
 
 fn one_line(s: &str) -> String {

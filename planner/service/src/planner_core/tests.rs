@@ -2,6 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly
 
 use super::*;
+use convey_assist::assistance::{AssistanceConfig, Condition};
 use convey_math::Task;
 
 const STATION: u32 = 0x5747;

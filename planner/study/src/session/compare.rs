@@ -282,9 +282,9 @@ impl Comparison {
         let mut md = format!(
             "# {} against {}\n\n{} participant{}, {n} reaches, each measured from its bag. \
              Inputs agree within max({} commands, {:.0} % of the reference's). The reference \
-             must run what the study's station ran (model and seed): its session.json cannot \
-             say what was at the station, and with another model or seed nearly every reach \
-             differs.\n\n",
+             must run what the study's station ran (model and seed; both session.json files \
+             record it, and a pair that differs is refused): with another model or seed \
+             nearly every reach differs.\n\n",
             study.display(),
             reference.display(),
             self.participants,

@@ -20,6 +20,8 @@ pub mod live;
 pub mod plan;
 pub mod record;
 pub mod stack;
+#[cfg(test)]
+mod tests;
 
 use crate::StudyCondition;
 use anyhow::{Context, Result, bail, ensure};
