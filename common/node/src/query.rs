@@ -55,7 +55,7 @@ pub fn robots_seen(session: &zenoh::Session, asked: &str) -> String {
         .filter(|id| id != asked)
         .collect();
     if up.is_empty() {
-        "No node of any robot id is up where this tool can see.".to_string()
+        "No node of another robot id is up where this tool can see either.".to_string()
     } else {
         format!(
             "Robot ids with nodes up here: {} (--robot-id).",

@@ -9,7 +9,7 @@ use thiserror::Error;
 
 /// A hold payload that is not a hold request.
 #[derive(Debug, Error)]
-#[error("undecodable hold request: {0}")]
+#[error("hold request refused: {0}")]
 pub struct HoldDecodeError(String);
 
 /// Longest reason a hold keeps (characters).

@@ -370,6 +370,11 @@ impl Stack for Live {
         if let Some(t) = live.prompter.take() {
             let _ = t.join();
         }
+        // Undeclared before the session closes, so that no sample still on its way
+        // arrives for a subscription already gone (zenoh logs that as an error).
+        for s in std::mem::take(&mut live._subscribers) {
+            let _ = s.undeclare().wait();
+        }
         let _ = live.session.close().wait();
     }
 }

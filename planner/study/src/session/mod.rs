@@ -131,6 +131,9 @@ fn parse_model(s: &str) -> Result<convey_operator_models::ModelKind, String> {
         .map_err(|e: convey_operator_models::PopulationError| e.to_string())
 }
 
+/// The longest wait the session's options take (s): a year.
+const SECONDS_MAX: f64 = 365.0 * 24.0 * 3600.0;
+
 /// How close to the study's start the arm's home must be (m): the layouts are laid out
 /// from it.
 const START_TOLERANCE: f64 = 0.01;
@@ -154,18 +157,20 @@ pub fn run(args: SessionArgs) -> Result<()> {
         "--resume with --in-process: an in-process session runs whole (its model's \
          learning is not kept between runs); run it again under a new ID"
     );
+    // Each a number of seconds a Duration can hold (at most a year: 1e20 is no wait).
+    let in_range = |s: f64| s.is_finite() && s <= SECONDS_MAX;
     ensure!(
-        args.reach_timeout.is_finite() && args.reach_timeout > 0.0,
-        "--reach-timeout: a positive number of seconds"
+        in_range(args.reach_timeout) && args.reach_timeout > 0.0,
+        "--reach-timeout: a positive number of seconds, at most {SECONDS_MAX:.0}"
     );
     ensure!(!args.conditions.is_empty(), "--conditions: at least one");
     ensure!(
-        args.station_wait.is_finite() && args.station_wait >= 0.0,
-        "--station-wait: a number of seconds"
+        in_range(args.station_wait) && args.station_wait >= 0.0,
+        "--station-wait: a number of seconds, at most {SECONDS_MAX:.0}"
     );
     ensure!(
-        args.ready_wait.is_none_or(|s| s.is_finite() && s > 0.0),
-        "--ready-wait: a positive number of seconds"
+        args.ready_wait.is_none_or(|s| in_range(s) && s > 0.0),
+        "--ready-wait: a positive number of seconds, at most {SECONDS_MAX:.0}"
     );
     let config = crate::command::load_config(args.config.as_deref(), None)?;
     let dir = record::session_dir(&args.study_dir, &args.participant);
