@@ -428,6 +428,7 @@ fn run(
             }
             Some(request) => send_request(&station, request),
         }
+        station.repeat_ready();
         station.publish(twist, frames, speed.value(), deadman, gripper.request());
         let panel_period = if interactive {
             Duration::from_millis(100)

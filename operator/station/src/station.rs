@@ -43,6 +43,8 @@ pub struct Station {
     seq: u64,
     /// When this station sent its first command.
     sending_since: Option<Instant>,
+    /// The last ready answer and when it was sent (sent again while its step waits).
+    ready_sent: Option<(StudyReady, Instant)>,
     /// In the ROS graph (`--ros2`, or a ROS 2 input).
     pub ros2: Option<convey_node::ros2::Ros2Node>,
     /// `--ros2`: the command, also as `geometry_msgs/TwistStamped`.
@@ -216,6 +218,7 @@ impl Station {
             stream_id: node::new_stream_id(),
             seq: 0,
             sending_since: None,
+            ready_sent: None,
             ros2: None,
             ros2_command: None,
             bag: bag.map(|recorder| StationBag {
@@ -369,7 +372,7 @@ impl Station {
 
     /// Answers the study session's current step with "ready" if it waits for it,
     /// saying what the station drives with (`input`); `false` when no step waits.
-    pub fn answer_ready(&self, input: &str) -> bool {
+    pub fn answer_ready(&mut self, input: &str) -> bool {
         let Some(prompt) = self.current_step().filter(|p| p.ready) else {
             return false;
         };
@@ -379,15 +382,41 @@ impl Station {
             stream_id: status::stream_id_text(self.stream_id),
             input: input.to_string(),
         };
-        if let Err(e) = self
+        self.send_ready(&ready);
+        self.ready_sent = Some((ready, Instant::now()));
+        true
+    }
+
+    /// Sends the last ready answer again, once a second, while its step is still the
+    /// session's current one: a lost message does not leave the participant waiting.
+    pub fn repeat_ready(&mut self) {
+        let Some((ready, at)) = self.ready_sent.as_ref() else {
+            return;
+        };
+        if at.elapsed() < READY_AGAIN {
+            return;
+        }
+        let waiting = self
+            .current_step()
+            .is_some_and(|p| p.ready && p.step == ready.step && p.participant == ready.participant);
+        if !waiting {
+            self.ready_sent = None;
+            return;
+        }
+        let ready = ready.clone();
+        self.send_ready(&ready);
+        self.ready_sent = Some((ready, Instant::now()));
+    }
+
+    fn send_ready(&self, ready: &StudyReady) {
+        let sent = self
             .session
             .put(self.keys.study_ready(), ready.encode())
-            .wait()
-        {
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait();
+        if let Err(e) = sent {
             tracing::warn!("ready not sent: {e}");
-            return false;
         }
-        true
     }
 
     /// The latest planner status, however old.
@@ -464,6 +493,9 @@ impl Station {
         node::query::ask(&self.session, &self.keys, node, key, payload, timeout)
     }
 }
+
+/// How often a ready answer is sent again while its step still waits.
+const READY_AGAIN: Duration = Duration::from_secs(1);
 
 /// A robot status older than this is not shown (it is published at 5 Hz).
 const ROBOT_STATUS_FRESH: Duration = Duration::from_secs(1);

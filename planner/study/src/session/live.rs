@@ -207,12 +207,14 @@ impl Stack for Live {
         if let Some(bag) = self.bag.lock().ok().and_then(|b| b.clone()) {
             bag.prompt(&text);
         }
-        if let Ok(mut p) = self.prompt.lock() {
-            *p = prompt;
-        }
-        // A step is answered ready after it is shown, never by an earlier press.
+        // A step is answered ready after it is shown, never by an earlier press: the
+        // answer is forgotten before the step can be seen (the prompter thread may
+        // publish it as soon as it is in place).
         if let Ok(mut r) = self.ready.lock() {
             *r = None;
+        }
+        if let Ok(mut p) = self.prompt.lock() {
+            *p = prompt;
         }
         self.prompt_publisher
             .put(text)
